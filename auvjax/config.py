@@ -1,0 +1,222 @@
+"""Frozen configuration dataclasses: the single source of truth for every option.
+
+Each field's docstring (one line, with its unit) becomes the `--help` text of the
+command-line tools through tyro. YAML presets in `configs/` map field-for-field onto
+these classes; `load_yaml` rejects unknown keys with a message naming them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Literal
+
+import yaml
+
+OBSERVATION_NAMES = (
+    "full",
+    "no_position",
+    "no_euler",
+    "no_angular_speed",
+    "distance_only",
+    "no_linear_speed",
+    "no_yaw_error",
+    "no_prev_action",
+    "pitch_instead_of_position",
+)
+
+
+class ConfigError(ValueError):
+    """A configuration value or key is invalid."""
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvConfig:
+    """The waypoint task of the study (task-spec §2-§4)."""
+
+    task: Literal["simple", "hard"] = "simple"
+    """Waypoint box: simple = x,y in [-20, 20] (plus |x|,|y| > 30 collision); hard = x,y in [-50, 50]."""
+    observation: str = "full"
+    """Observation variant by name (task-spec §4): one of auvjax.config.OBSERVATION_NAMES."""
+    reward: Literal["v1", "v2"] = "v2"
+    """Reward version: v1 = 200 * progress - 10 * |omega|, v2 = 40 * exp(-d / 20) on approach."""
+    control_dt: float = 0.1
+    """Duration of one environment step [s]; the controller acts once per step."""
+    substeps: int = 1
+    """Integrator substeps inside one control step (rk4 x 1 meets the 1 cm accuracy test)."""
+    integrator: Literal["euler", "rk2", "rk4"] = "rk4"
+    """Integration scheme for the hull; propeller lag is always solved exactly."""
+    max_steps: int = 1000
+    """Timeout (truncation) after this many steps [steps]."""
+    success_radius: float = 3.0
+    """Success when the distance to the waypoint is below this [m]."""
+    sensor_noise_low: float = 0.05
+    """Lower bound of each sensor channel's noise scale [SI unit of the channel]."""
+    sensor_noise_high: float = 0.1
+    """Upper bound of each sensor channel's noise scale [SI unit of the channel]."""
+    action_noise_low: float = 0.01
+    """Lower bound of the action noise scale, as a fraction of max_command_rad_s [-]."""
+    action_noise_high: float = 0.05
+    """Upper bound of the action noise scale, as a fraction of max_command_rad_s [-]."""
+    noise_distribution: Literal["uniform", "gaussian"] = "uniform"
+    """Noise draws: uniform in [-scale, scale], or Gaussian with sigma = scale."""
+    noise_period: int = 100
+    """Noise scales are redrawn every this many steps [steps]."""
+    current_model: Literal["piecewise", "gauss_markov", "none"] = "piecewise"
+    """Ocean current: redrawn every current_period steps, UUV Simulator Gauss-Markov, or none."""
+    current_period: int = 100
+    """Piecewise current: a new current every this many steps [steps]."""
+    current_speed_max: float = 1.0
+    """Piecewise current: speed uniform in [0, this] [m/s]."""
+    current_angle_max: float = 0.5
+    """Piecewise current: horizontal and vertical angles uniform in [-this, this] [rad]."""
+    gm_speed_mu: float = 0.0
+    """Gauss-Markov speed decay rate mu [1/s] (UUV Simulator default 0)."""
+    gm_speed_noise: float = 0.1
+    """Gauss-Markov speed noise amplitude per control step [m/s]."""
+    gm_angle_mu: float = 0.0
+    """Gauss-Markov angle decay rate mu [1/s]."""
+    gm_angle_noise: float = 0.02
+    """Gauss-Markov horizontal/vertical angle noise amplitude per control step [rad]."""
+    max_command_rad_s: float = 240.0
+    """Action scale: actions are propeller-speed commands clipped to +-this [rad/s]."""
+    max_speed: float = 20.0
+    """A body speed above this (or a non-finite state) ends the episode as diverged [m/s]."""
+
+    def __post_init__(self):
+        if self.observation not in OBSERVATION_NAMES:
+            raise ConfigError(
+                f"unknown observation variant {self.observation!r}; choose one of {', '.join(OBSERVATION_NAMES)}"
+            )
+        _check_choice("task", self.task, ("simple", "hard"))
+        _check_choice("reward", self.reward, ("v1", "v2"))
+        _check_choice("integrator", self.integrator, ("euler", "rk2", "rk4"))
+        _check_choice("noise_distribution", self.noise_distribution, ("uniform", "gaussian"))
+        _check_choice("current_model", self.current_model, ("piecewise", "gauss_markov", "none"))
+        for name in ("control_dt", "success_radius", "max_command_rad_s", "max_speed"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"env.{name} must be > 0, got {getattr(self, name)}")
+        for name in ("substeps", "max_steps", "noise_period", "current_period"):
+            if int(getattr(self, name)) < 1:
+                raise ConfigError(f"env.{name} must be >= 1, got {getattr(self, name)}")
+        if not 0 <= self.sensor_noise_low <= self.sensor_noise_high:
+            raise ConfigError("env.sensor_noise_low must satisfy 0 <= low <= high")
+        if not 0 <= self.action_noise_low <= self.action_noise_high:
+            raise ConfigError("env.action_noise_low must satisfy 0 <= low <= high")
+
+
+@dataclasses.dataclass(frozen=True)
+class PidConfig:
+    """The UUV Simulator MIMO PID and thruster manager (task-spec §5, rexrov2.md §4-§5)."""
+
+    max_thrust: float = 1540.0
+    """Thruster-manager per-thruster clip [N]; the study's softer PID uses 1000."""
+    wrench_saturation: float = 5000.0
+    """Per-component clip of the PID wrench [N, N m] (hard-coded 5000 in the UUV Simulator)."""
+    pitch_error: Literal["faithful", "corrected"] = "faithful"
+    """Pitch-error formula: the UUV Simulator's (uses R32, a quirk) or the corrected one (R31)."""
+    point_pitch: bool = False
+    """If true the pitch reference also points the vehicle at the waypoint; default 0 as in the planner."""
+
+    def __post_init__(self):
+        _check_choice("pitch_error", self.pitch_error, ("faithful", "corrected"))
+        if not self.max_thrust > 0 or not self.wrench_saturation > 0:
+            raise ConfigError("pid.max_thrust and pid.wrench_saturation must be > 0")
+
+
+@dataclasses.dataclass(frozen=True)
+class SacConfig:
+    """SAC v1 with a value network (Haarnoja et al. 2018; task-spec §5)."""
+
+    hidden_sizes: tuple[int, ...] = (256, 256)
+    """Hidden layer widths of every network."""
+    leaky_relu_slope: float = 0.01
+    """Negative slope of the leaky ReLU activations."""
+    init_scale: float = 3e-3
+    """All weights and biases start uniform in [-init_scale, init_scale]."""
+    learning_rate: float = 3e-4
+    """Adam learning rate of the value, Q and policy networks."""
+    gamma: float = 0.99
+    """Discount factor."""
+    tau: float = 0.005
+    """Polyak rate of the target value network."""
+    alpha: float = 0.025
+    """Entropy temperature (1 / reward range = 1/40)."""
+    batch_size: int = 256
+    """Minibatch size of one gradient update."""
+    buffer_size: int = 1_000_000
+    """Replay capacity [transitions] (the study allows up to 5e6)."""
+    log_std_min: float = -20.0
+    """Lower clamp of the policy log standard deviation."""
+    log_std_max: float = 2.0
+    """Upper clamp of the policy log standard deviation."""
+    batch_norm: bool = False
+    """Batch normalisation in all three networks (study §6.4.3: eps 1e-5, scale 1, offset 0)."""
+
+    def __post_init__(self):
+        if self.batch_size < 1 or self.buffer_size < self.batch_size:
+            raise ConfigError("sac.buffer_size must be >= sac.batch_size >= 1")
+        if not 0 < self.tau <= 1 or not 0 <= self.gamma < 1:
+            raise ConfigError("sac.tau must be in (0, 1] and sac.gamma in [0, 1)")
+
+
+@dataclasses.dataclass(frozen=True)
+class EvalConfig:
+    """`evaluate.py`: paired test episodes and their outputs."""
+
+    policy: Literal["pid"] = "pid"
+    """Controller to evaluate."""
+    episodes: int = 500
+    """Number of test episodes (paired across controllers)."""
+    seed: int = 0
+    """Seed of the test episodes (waypoints, start yaws, currents, noise)."""
+    out_dir: str = "runs/eval"
+    """Run folder for the table (JSON, CSV) and figures."""
+    chunk: int = 100
+    """Episodes simulated per jitted call (memory vs progress granularity)."""
+    example_episode: int = 0
+    """Index of the episode drawn in the figures."""
+    env: EnvConfig = dataclasses.field(default_factory=EnvConfig)
+    pid: PidConfig = dataclasses.field(default_factory=PidConfig)
+
+    def __post_init__(self):
+        if self.episodes < 1 or self.chunk < 1:
+            raise ConfigError("eval.episodes and eval.chunk must be >= 1")
+        if not 0 <= self.example_episode < self.episodes:
+            raise ConfigError("eval.example_episode must be in [0, episodes)")
+
+
+def _check_choice(name: str, value: Any, choices: tuple) -> None:
+    if value not in choices:
+        raise ConfigError(f"unknown {name} {value!r}; choose one of {', '.join(map(str, choices))}")
+
+
+def from_dict(cls: type, data: dict[str, Any], where: str = "config"):
+    """Build a (nested) config dataclass from a dict, rejecting unknown keys by name."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where} must be a mapping, got {type(data).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(f"unknown key(s) in {where}: {', '.join(unknown)}; valid keys: {', '.join(fields)}")
+    kwargs = {}
+    for name, value in data.items():
+        default = fields[name].default_factory() if fields[name].default_factory is not dataclasses.MISSING else None
+        if dataclasses.is_dataclass(default):
+            kwargs[name] = from_dict(type(default), value, f"{where}.{name}")
+        elif isinstance(value, list):
+            kwargs[name] = tuple(value)
+        else:
+            kwargs[name] = value
+    return cls(**kwargs)
+
+
+def load_yaml(cls: type, path: str):
+    """Load a YAML preset into `cls`; unknown keys are an error."""
+    with open(path) as f:
+        data = yaml.safe_load(f) or {}
+    return from_dict(cls, data, where=path)
+
+
+def to_dict(config) -> dict[str, Any]:
+    """Plain-dict form of a config, for writing the resolved config of a run."""
+    return dataclasses.asdict(config)

@@ -1,0 +1,46 @@
+"""Thrusters: geometry and allocation matrix, thrust curve, first-order propeller lag.
+
+A thruster command is a propeller angular-velocity setpoint [rad/s]; the propeller speed x
+follows it through a first-order lag (time constant 0.05 s) and produces thrust k_r |x| x [N]
+along the thruster axis (UUV Simulator ThrusterPlugin.cc, Dynamics.cc, ThrusterConversionFcn.cc).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import jax.numpy as jnp
+
+from auvjax.types import Array
+
+
+def thruster_axis(rpy: np.ndarray) -> np.ndarray:
+    """Body-frame unit thrust axis: first column of Rz(yaw) Ry(pitch) Rx(roll) (URDF rpy)."""
+    _, pitch, yaw = rpy
+    return np.array([np.cos(yaw) * np.cos(pitch), np.sin(yaw) * np.cos(pitch), -np.sin(pitch)])
+
+
+def allocation_matrix(positions: np.ndarray, rpys: np.ndarray) -> np.ndarray:
+    """TAM (6, n): column i = [a_i ; p_i x a_i], the body wrench of 1 N of thruster i."""
+    columns = []
+    for position, rpy in zip(np.asarray(positions, float), np.asarray(rpys, float)):
+        axis = thruster_axis(rpy)
+        columns.append(np.concatenate([axis, np.cross(position, axis)]))
+    return np.stack(columns, axis=1)
+
+
+def thrust(rotor_constant: Array, propeller_speed: Array) -> Array:
+    """Thrust k_r |x| x [N] of propeller speed x [rad/s] (UUV Simulator 'Basic' conversion)."""
+    return rotor_constant * jnp.abs(propeller_speed) * propeller_speed
+
+
+def propeller_speed_after(propeller_speed: Array, command: Array, time_constant: Array, t: Array) -> Array:
+    """Exact solution of the first-order lag x' = (c - x) / T_p after time t under a held command.
+
+    x(t) = c + (x0 - c) exp(-t / T_p) [rad/s].
+    """
+    return command + (propeller_speed - command) * jnp.exp(-t / time_constant)
+
+
+def command_for_thrust(rotor_constant: Array, force: Array) -> Array:
+    """Propeller-speed command sign(f) sqrt(|f| / k_r) [rad/s] that gives thrust f in steady state."""
+    return jnp.sign(force) * jnp.sqrt(jnp.abs(force) / rotor_constant)

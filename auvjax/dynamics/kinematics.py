@@ -1,0 +1,84 @@
+"""Rotations, Euler-angle rates, angle wrapping and 3-vector algebra (Fossen 2021, Ch. 2).
+
+The physics is written over *components*: a vector is a tuple of scalars and a matrix a tuple
+of rows. Under `vmap` every component becomes one contiguous batch array and every formula an
+elementwise kernel, so XLA fuses a whole state derivative into a few loops; batched tiny
+matmuls, reductions and stacks would each be a kernel of their own (measured ~10x slower).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import jax.numpy as jnp
+
+from auvjax.types import Array
+
+Vec = tuple  # tuple of scalar arrays, one per component
+Mat = tuple  # tuple of rows, each a Vec
+
+
+def components(x: Array) -> Vec:
+    """Split a (n,) array into a tuple of n scalars."""
+    return tuple(x[i] for i in range(x.shape[0]))
+
+
+def cross(a: Sequence, b: Sequence) -> Vec:
+    """Cross product a x b = S(a) b of two 3-vectors (Fossen 2021, eq. 2.9)."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def matvec(m, x: Sequence) -> Vec:
+    """m @ x for a (n, k) matrix (array or tuple of rows) and a k-vector of components."""
+    return tuple(sum(m[i][j] * x[j] for j in range(len(x))) for i in range(len(m)))
+
+
+def transpose(m: Mat) -> Mat:
+    """Transpose of a tuple-of-rows matrix."""
+    return tuple(zip(*m))
+
+
+def add(*vectors: Sequence) -> Vec:
+    """Componentwise sum of vectors."""
+    return tuple(sum(parts) for parts in zip(*vectors))
+
+
+def sub(a: Sequence, b: Sequence) -> Vec:
+    """Componentwise a - b."""
+    return tuple(x - y for x, y in zip(a, b))
+
+
+def scale(s, a: Sequence) -> Vec:
+    """s * a for a scalar s."""
+    return tuple(s * x for x in a)
+
+
+def rotation_rows(rpy: Sequence) -> Mat:
+    """Rotation body -> world R = Rz(yaw) Ry(pitch) Rx(roll) as rows (Fossen 2021, eq. 2.18)."""
+    cr, sr = jnp.cos(rpy[0]), jnp.sin(rpy[0])
+    cp, sp = jnp.cos(rpy[1]), jnp.sin(rpy[1])
+    cy, sy = jnp.cos(rpy[2]), jnp.sin(rpy[2])
+    return (
+        (cy * cp, -sy * cr + cy * sp * sr, sy * sr + cy * cr * sp),
+        (sy * cp, cy * cr + sr * sp * sy, -cy * sr + sp * sy * cr),
+        (-sp, cp * sr, cp * cr),
+    )
+
+
+def euler_rates(rpy: Sequence, omega: Sequence) -> Vec:
+    """Theta_dot = T(Theta) omega for ZYX angles (Fossen 2021, eq. 2.28; singular at pitch +-90 deg)."""
+    cr, sr = jnp.cos(rpy[0]), jnp.sin(rpy[0])
+    cp, sp = jnp.cos(rpy[1]), jnp.sin(rpy[1])
+    p, q, r = omega
+    yaw_rate = (sr * q + cr * r) / cp
+    return (p + sp * yaw_rate, cr * q - sr * r, yaw_rate)
+
+
+def rotation_matrix(rpy: Array) -> Array:
+    """R (3,3) body -> world for ZYX Euler angles rpy (3,) [rad]."""
+    return jnp.stack([jnp.stack(row) for row in rotation_rows(components(rpy))])
+
+
+def wrap_angle(angle: Array) -> Array:
+    """Smallest signed angle equivalent to `angle`, in [-pi, pi) [rad]."""
+    return jnp.mod(angle + jnp.pi, 2.0 * jnp.pi) - jnp.pi

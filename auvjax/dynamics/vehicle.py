@@ -1,0 +1,225 @@
+"""Vehicle parameters, the RexROV 2 preset, the state derivative and one integration step.
+
+Frames: world ENU (z up), body FLU, see `auvjax.dynamics`. All constants are traced pytree
+fields so `vmap` over `VehicleParams` randomises the vehicle without recompiling.
+"""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+from typing import Callable
+
+import numpy as np
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from auvjax.dynamics import actuators, hydrodynamics, kinematics, rigid_body
+from auvjax.dynamics.kinematics import Vec
+from auvjax.types import Array
+
+# FRD (SNAME) <-> FLU conversion of a 6-vector: y and z axes flip (rexrov2.md §0).
+FRD_TO_FLU = np.diag([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
+
+# Explicit Runge-Kutta schemes whose Butcher matrix is sub-diagonal (stage i uses only
+# slope i-1): (shift a_{i,i-1}, weight b_i, time c_i) per stage.
+_TABLEAUS = {
+    "euler": ((0.0,), (1.0,), (0.0,)),
+    "rk2": ((0.0, 0.5), (0.0, 1.0), (0.0, 0.5)),  # explicit midpoint
+    "rk4": ((0.0, 0.5, 0.5, 1.0), (1 / 6, 1 / 3, 1 / 3, 1 / 6), (0.0, 0.5, 0.5, 1.0)),  # classic
+}
+
+
+@struct.dataclass
+class VehicleParams:
+    """Physical constants of one vehicle (body frame FLU, SI units)."""
+
+    mass: Array  # () rigid-body mass [kg]
+    inertia: Array  # (3,3) inertia about the CoG [kg m^2]
+    added_mass: Array  # (6,6) M_A, symmetrised [kg, kg m, kg m^2]
+    mass_matrix_inv: Array  # (6,6) (M_RB + M_A)^-1
+    linear_damping: Array  # (6,) positive linear damping coefficients [N s/m, N m s/rad]
+    quadratic_damping: Array  # (6,) positive quadratic coefficients [N s^2/m^2, N m s^2/rad^2]
+    weight: Array  # () m g [N]
+    buoyancy: Array  # () rho g V when fully submerged [N]
+    center_of_buoyancy: Array  # (3,) r_b [m]
+    buoyancy_box_height: Array  # () height used for partial submergence [m]
+    tam: Array  # (6,6) thruster allocation matrix, per newton
+    rotor_constant: Array  # () k_r, thrust = k_r |x| x [N/(rad/s)^2]
+    thruster_time_constant: Array  # () first-order propeller lag [s]
+
+
+@struct.dataclass
+class VehicleState:
+    """Physical state of the vehicle, stored as components (tuples of six scalars each).
+
+    Components keep every batch leaf a contiguous (B,) array under `vmap`, which lets XLA fuse
+    a whole control step (see `kinematics`). `from_arrays` / `arrays` convert to (..., 6).
+    """
+
+    eta: Vec  # x, y, z [m] world ENU; roll, pitch, yaw [rad] (ZYX)
+    nu: Vec  # u, v, w [m/s]; p, q, r [rad/s] in the body frame (FLU)
+    propeller_speed: Vec  # six actual propeller angular velocities [rad/s]
+
+    @classmethod
+    def from_arrays(cls, eta: Array, nu: Array, propeller_speed: Array) -> "VehicleState":
+        """Build from (6,) arrays (or (..., 6) batches)."""
+        split = lambda x: tuple(jnp.asarray(x, jnp.float32)[..., i] for i in range(6))
+        return cls(eta=split(eta), nu=split(nu), propeller_speed=split(propeller_speed))
+
+    def arrays(self) -> tuple[Array, Array, Array]:
+        """(eta, nu, propeller_speed) stacked on a trailing axis of size 6."""
+        return tuple(jnp.stack(x, axis=-1) for x in (self.eta, self.nu, self.propeller_speed))
+
+
+def load_rexrov2_data() -> dict:
+    """The RexROV 2 numbers shipped with auvjax (sources cited inside the file)."""
+    text = resources.files("auvjax.dynamics").joinpath("rexrov2.json").read_text()
+    return json.loads(text)
+
+
+def rexrov2_params(neutrally_buoyant: bool = False) -> VehicleParams:
+    """RexROV 2 preset from the UUV Simulator (rexrov2.md), converted to the FLU body frame.
+
+    M_A is symmetrised: the source's (Z, r) = 10.774 vs (N, w) = 10.775 differ by 1e-3 and a
+    symmetric M_A is what Fossen's energy arguments need. `neutrally_buoyant` sets B = W.
+    """
+    data = load_rexrov2_data()
+    value = lambda name: np.asarray(data[name]["value"], dtype=np.float64)
+    mass, inertia = float(value("mass")), value("inertia")
+    if np.any(value("center_of_gravity") != 0.0):
+        raise ValueError("the rigid-body terms assume the body origin at the CoG (r_g = 0)")
+    added_mass_frd = value("added_mass")
+    added_mass = FRD_TO_FLU @ (0.5 * (added_mass_frd + added_mass_frd.T)) @ FRD_TO_FLU
+    mass_matrix = rigid_body.rigid_body_mass_matrix(mass, inertia) + added_mass
+    gravity = float(value("gravity"))
+    weight = mass * gravity
+    buoyancy = weight if neutrally_buoyant else float(value("fluid_density")) * gravity * float(value("volume"))
+    thrusters = data["thrusters"]["value"]
+    tam = actuators.allocation_matrix([t["position"] for t in thrusters], [t["rpy_rad"] for t in thrusters])
+    f32 = lambda x: jnp.asarray(x, dtype=jnp.float32)
+    return VehicleParams(
+        mass=f32(mass),
+        inertia=f32(inertia),
+        added_mass=f32(added_mass),
+        mass_matrix_inv=f32(np.linalg.inv(mass_matrix)),
+        # Source coefficients are stored negative (D = -D_lin - ...); diagonal, so T D T = D.
+        linear_damping=f32(-value("linear_damping")),
+        quadratic_damping=f32(-value("quadratic_damping")),
+        weight=f32(weight),
+        buoyancy=f32(buoyancy),
+        center_of_buoyancy=f32(value("center_of_buoyancy")),
+        buoyancy_box_height=f32(1.6),
+        tam=f32(tam),
+        rotor_constant=f32(value("rotor_constant")),
+        thruster_time_constant=f32(value("thruster_time_constant")),
+    )
+
+
+def mass_matrix(params: VehicleParams) -> Array:
+    """M = M_RB + M_A (6,6) in the body frame."""
+    m_rb = jnp.zeros((6, 6)).at[:3, :3].set(params.mass * jnp.eye(3)).at[3:, 3:].set(params.inertia)
+    return m_rb + params.added_mass
+
+
+def hull_derivative(params: VehicleParams, eta: Vec, nu: Vec, propeller_speed: Vec, current_world: Vec) -> tuple[Vec, Vec]:
+    """(eta_dot, nu_dot) as component tuples; the propeller speeds [rad/s] set the thrust.
+
+    Solves M nu_dot = tau - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g(eta)
+    - M_A [S(w) R^T v_c; 0], where the last term is d(nu_r)/dt - d(nu)/dt for a current that is
+    constant in the world frame (rexrov2.md §2.2). `current_world` is ENU [m/s].
+    """
+    rotation = kinematics.rotation_rows(eta[3:])
+    current_body = kinematics.matvec(kinematics.transpose(rotation), current_world)
+    v, omega = nu[:3], nu[3:]
+    nu_r = kinematics.sub(v, current_body) + omega
+    buoyancy = params.buoyancy * rigid_body.submerged_fraction(eta[2], params.buoyancy_box_height)
+
+    thrusts = [actuators.thrust(params.rotor_constant, x) for x in propeller_speed]
+    tau = kinematics.matvec(params.tam, thrusts)
+    c_rb = rigid_body.rigid_body_coriolis(params.mass, params.inertia, v, omega)
+    c_a = hydrodynamics.added_mass_coriolis(params.added_mass, nu_r)
+    d = hydrodynamics.damping(params.linear_damping, params.quadratic_damping, nu_r)
+    g = rigid_body.restoring_forces(params.weight, buoyancy, params.center_of_buoyancy, rotation)
+    current_turning = kinematics.matvec(params.added_mass[:, :3], kinematics.cross(omega, current_body))
+    rhs = tuple(t - a - b - c - e - f for t, a, b, c, e, f in zip(tau, c_rb, c_a, d, g, current_turning))
+    nu_dot = kinematics.matvec(params.mass_matrix_inv, rhs)
+    eta_dot = kinematics.matvec(rotation, v) + kinematics.euler_rates(eta[3:], omega)
+    return eta_dot, nu_dot
+
+
+def state_derivative(params: VehicleParams, state: VehicleState, current_world: Array) -> tuple[Array, Array]:
+    """(eta_dot (6,), nu_dot (6,)) of `hull_derivative` as arrays; `current_world` (3,) [m/s]."""
+    current = kinematics.components(current_world)
+    eta_dot, nu_dot = hull_derivative(params, state.eta, state.nu, state.propeller_speed, current)
+    return jnp.stack(eta_dot), jnp.stack(nu_dot)
+
+
+DerivativeFn = Callable[[VehicleParams, Vec, Vec, Vec, Vec], tuple[Vec, Vec]]
+
+
+def integrate_step(
+    derivative_fn: DerivativeFn,
+    params: VehicleParams,
+    state: VehicleState,
+    command: Array,
+    current_world: Vec,
+    dt: float,
+    substeps: int = 1,
+    scheme: str = "rk4",
+) -> VehicleState:
+    """Advance the vehicle by dt [s] under a held propeller command (6,) [rad/s].
+
+    The propeller lag, the fastest mode (0.05 s), is solved exactly at every stage time; the
+    hull (modes of seconds) uses the explicit Runge-Kutta `scheme` with `substeps` substeps.
+    `derivative_fn` works on component tuples, see `hull_derivative`; `command` and
+    `current_world` (ENU [m/s]) may be arrays or component tuples.
+    """
+    if scheme not in _TABLEAUS:
+        raise ValueError(f"unknown integrator {scheme!r}; choose one of {', '.join(_TABLEAUS)}")
+    stage_shift, weights, stage_time = _TABLEAUS[scheme]
+    h = dt / substeps
+    as_components = lambda x: tuple(x) if isinstance(x, (tuple, list)) else kinematics.components(x)
+    prop0, cmd, current = state.propeller_speed, as_components(command), as_components(current_world)
+
+    def prop_at(t):
+        decay = jnp.exp(-t / params.thruster_time_constant)
+        return tuple(c_i + (x_i - c_i) * decay for x_i, c_i in zip(prop0, cmd))
+
+    # Each stage of these tableaus needs only the previous slope, so a loop over stages with
+    # carry (y, previous slope, weighted sum) integrates. The loop is deliberate: its carry is
+    # materialised, whereas XLA would fuse a straight-line RK chain into each of the 12 output
+    # components and recompute it 12 times.
+    coefficients = jnp.asarray([stage_shift, weights, stage_time], jnp.float32)
+    num_stages = len(weights)
+
+    def stage(i, carry):
+        y, slope, total = carry
+        k, j = i // num_stages, i % num_stages
+        shift, weight, time = coefficients[0, j], coefficients[1, j], coefficients[2, j]
+        y_stage = kinematics.add(y, kinematics.scale(shift * h, slope))
+        eta_dot, nu_dot = derivative_fn(params, y_stage[:6], y_stage[6:], prop_at((k + time) * h), current)
+        slope = eta_dot + nu_dot
+        total = kinematics.add(total, kinematics.scale(weight * h, slope))
+        is_last = j == num_stages - 1
+        y_next = tuple(jnp.where(is_last, a + b, a) for a, b in zip(y, total))
+        total = tuple(jnp.where(is_last, jnp.zeros_like(t), t) for t in total)
+        return y_next, slope, total
+
+    y0 = tuple(state.eta) + tuple(state.nu)
+    zeros = tuple(jnp.zeros_like(x) for x in y0)
+    y, _, _ = jax.lax.fori_loop(0, substeps * num_stages, stage, (y0, zeros, zeros))
+    eta = y[:3] + tuple(kinematics.wrap_angle(angle) for angle in y[3:6])
+    return VehicleState(eta=eta, nu=y[6:], propeller_speed=prop_at(dt))
+
+
+def step_vehicle(params: VehicleParams, state: VehicleState, command, current_world,
+                 dt: float, substeps: int, scheme: str) -> VehicleState:
+    """`integrate_step` with the RexROV 2 hull derivative (the default physics of the env)."""
+    return integrate_step(hull_derivative, params, state, command, current_world, dt, substeps, scheme)
+
+
+def kinetic_energy(params: VehicleParams, nu: Array) -> Array:
+    """1/2 nu^T M nu [J] with the full mass matrix M = M_RB + M_A."""
+    return 0.5 * jnp.dot(nu, mass_matrix(params) @ nu)

@@ -1,0 +1,329 @@
+"""The waypoint task of the study as pure functions (task-spec §2-§4).
+
+Action at the env boundary: six propeller angular-velocity commands [rad/s], one per
+thruster (the SAC's tanh output times `max_command_rad_s`; the PID's thruster-manager output).
+Actuator noise is added to them, then each propeller follows its command through the 0.05 s lag.
+
+All random numbers of one step are drawn by one `jax.random.uniform` call (cheap under vmap);
+noise scales and currents are redrawn every `noise_period` / `current_period` steps of the episode.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from auvjax import observations
+from auvjax.config import EnvConfig
+from auvjax.dynamics import hydrodynamics, kinematics
+from auvjax.dynamics.vehicle import VehicleParams, VehicleState, rexrov2_params, step_vehicle
+from auvjax.types import Array, Key
+
+NUM_SENSORS = 12  # position (3), Euler angles (3), body linear (3) and angular (3) velocity
+NUM_ACTIONS = 6
+# Layout of the uniforms drawn per step / per reset.
+_STEP_DRAWS = NUM_SENSORS + NUM_ACTIONS + (NUM_SENSORS + NUM_ACTIONS) + 3
+_RESET_DRAWS = 3 + 1 + (NUM_SENSORS + NUM_ACTIONS) + 3 + NUM_SENSORS
+
+
+@struct.dataclass
+class EnvParams:
+    """Task parameters: traced numbers plus the static (shape- or branch-changing) choices."""
+
+    vehicle: VehicleParams
+    start_position: Array  # (3,) world ENU [m]
+    waypoint_low: Array  # (3,) lower corner of the waypoint box [m]
+    waypoint_high: Array  # (3,) upper corner [m]
+    z_min: Array  # () collision below this depth [m]
+    z_max: Array  # () collision above this [m]
+    xy_limit: Array  # () collision if |x| or |y| exceeds this (inf on the hard task) [m]
+    success_radius: Array  # () [m]
+    sensor_noise_low: Array  # () [channel unit]
+    sensor_noise_high: Array
+    action_noise_low: Array  # () fraction of max_command_rad_s
+    action_noise_high: Array
+    current_speed_max: Array  # () [m/s]
+    current_angle_max: Array  # () [rad]
+    gm_speed_mu: Array  # () Gauss-Markov decay [1/s]
+    gm_speed_noise: Array  # () per control step [m/s]
+    gm_angle_mu: Array
+    gm_angle_noise: Array  # () per control step [rad]
+    max_command_rad_s: Array  # () action scale [rad/s]
+    max_speed: Array  # () divergence guard [m/s]
+    observation: str = struct.field(pytree_node=False, default="full")
+    reward: str = struct.field(pytree_node=False, default="v2")
+    control_dt: float = struct.field(pytree_node=False, default=0.1)
+    substeps: int = struct.field(pytree_node=False, default=1)
+    integrator: str = struct.field(pytree_node=False, default="rk4")
+    max_steps: int = struct.field(pytree_node=False, default=1000)
+    noise_distribution: str = struct.field(pytree_node=False, default="uniform")
+    noise_period: int = struct.field(pytree_node=False, default=100)
+    current_model: str = struct.field(pytree_node=False, default="piecewise")
+    current_period: int = struct.field(pytree_node=False, default=100)
+
+    @property
+    def obs_dim(self) -> int:
+        return observations.observation_size(self.observation)
+
+
+@struct.dataclass
+class Sensors:
+    """Noisy measurements, the only view of the vehicle a controller gets."""
+
+    position: Array  # (3,) world ENU [m]
+    euler: Array  # (3,) roll, pitch, yaw [rad]
+    linear_velocity: Array  # (3,) body FLU [m/s]
+    angular_velocity: Array  # (3,) body FLU [rad/s]
+
+
+@struct.dataclass
+class Observation:
+    """What a policy sees: the observation vector of the chosen variant and its sources."""
+
+    vector: Array  # (obs_dim,) the variant of task-spec §4
+    sensors: Sensors
+    waypoint: Array  # (3,) world ENU [m]
+    prev_command: Array  # (6,) previous command [rad/s]
+
+
+@struct.dataclass
+class EnvState:
+    """Everything that evolves during an episode."""
+
+    vehicle: VehicleState
+    waypoint: Array  # (3,) world ENU [m]
+    start_position: Array  # (3,) [m]
+    distance: Array  # () true distance to the waypoint after the last step [m]
+    prev_command: Array  # (6,) last commanded propeller speeds, before noise [rad/s]
+    current: Array  # (3,) speed [m/s], horizontal and vertical angle [rad] of the current
+    sensor_noise_scale: Array  # (12,)
+    action_noise_scale: Array  # (6,) fraction of max_command_rad_s
+    sensors: Sensors  # measurements of the current state
+    step: Array  # () int32, steps taken in this episode
+
+
+@struct.dataclass
+class StepInfo:
+    """Why an episode ended, and what was applied."""
+
+    is_success: Array  # () bool
+    is_collision: Array  # () bool: left the depth (or x/y) envelope
+    is_diverged: Array  # () bool: non-finite state or body speed above max_speed
+    is_invalid_action: Array  # () bool: a non-finite command (treated as zero, episode ends)
+    applied_command: Array  # (6,) command after actuator noise [rad/s]
+
+
+def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> EnvParams:
+    """EnvParams of a config; `vehicle` defaults to the RexROV 2 preset."""
+    f32 = lambda x: jnp.asarray(x, jnp.float32)
+    half = 20.0 if config.task == "simple" else 50.0
+    return EnvParams(
+        vehicle=rexrov2_params() if vehicle is None else vehicle,
+        start_position=f32([0.0, 0.0, -20.0]),
+        waypoint_low=f32([-half, -half, -60.0]),
+        waypoint_high=f32([half, half, -1.0]),
+        z_min=f32(-60.0),
+        z_max=f32(-1.0),
+        xy_limit=f32(30.0 if config.task == "simple" else math.inf),
+        success_radius=f32(config.success_radius),
+        sensor_noise_low=f32(config.sensor_noise_low),
+        sensor_noise_high=f32(config.sensor_noise_high),
+        action_noise_low=f32(config.action_noise_low),
+        action_noise_high=f32(config.action_noise_high),
+        current_speed_max=f32(config.current_speed_max if config.current_model != "none" else 0.0),
+        current_angle_max=f32(config.current_angle_max),
+        gm_speed_mu=f32(config.gm_speed_mu),
+        gm_speed_noise=f32(config.gm_speed_noise),
+        gm_angle_mu=f32(config.gm_angle_mu),
+        gm_angle_noise=f32(config.gm_angle_noise),
+        max_command_rad_s=f32(config.max_command_rad_s),
+        max_speed=f32(config.max_speed),
+        observation=config.observation,
+        reward=config.reward,
+        control_dt=float(config.control_dt),
+        substeps=int(config.substeps),
+        integrator=config.integrator,
+        max_steps=int(config.max_steps),
+        noise_distribution=config.noise_distribution,
+        noise_period=int(config.noise_period),
+        current_model=config.current_model,
+        current_period=int(config.current_period),
+    )
+
+
+def _noise(uniforms: Array, scale: Array, params: EnvParams) -> Array:
+    """Zero-mean noise of the given scale from U[0, 1) draws: U[-s, s] or N(0, s^2)."""
+    if params.noise_distribution == "gaussian":
+        centred = jnp.sqrt(2.0) * jax.scipy.special.erfinv(jnp.clip(2.0 * uniforms - 1.0, -0.999999, 0.999999))
+    else:
+        centred = 2.0 * uniforms - 1.0
+    return scale * centred
+
+
+def _draw_noise_scales(uniforms: Array, params: EnvParams) -> tuple[Array, Array]:
+    sensor = params.sensor_noise_low + (params.sensor_noise_high - params.sensor_noise_low) * uniforms[:NUM_SENSORS]
+    action = params.action_noise_low + (params.action_noise_high - params.action_noise_low) * uniforms[NUM_SENSORS:]
+    return sensor, action
+
+
+def _draw_current(uniforms: Array, params: EnvParams) -> Array:
+    """Piecewise current (task-spec §2): speed U[0, max], both angles U[-max, max]."""
+    angles = params.current_angle_max * (2.0 * uniforms[1:] - 1.0)
+    return jnp.concatenate([params.current_speed_max * uniforms[:1], angles])
+
+
+def _gauss_markov_current(current: Array, uniforms: Array, params: EnvParams) -> Array:
+    """One UUV Simulator Gauss-Markov update x <- (1 - dt mu) x + A (U - 0.5), clamped (GaussMarkovProcess.cc)."""
+    mu = jnp.stack([params.gm_speed_mu, params.gm_angle_mu, params.gm_angle_mu])
+    amplitude = jnp.stack([params.gm_speed_noise, params.gm_angle_noise, params.gm_angle_noise])
+    low = jnp.stack([0.0, -params.current_angle_max, -params.current_angle_max])
+    high = jnp.stack([params.current_speed_max, params.current_angle_max, params.current_angle_max])
+    updated = (1.0 - params.control_dt * mu) * current + amplitude * (uniforms - 0.5)
+    return jnp.clip(updated, low, high)
+
+
+def _measure(vehicle: VehicleState, scale: Array, uniforms: Array, params: EnvParams) -> Sensors:
+    """Noisy sensors of the true state: additive noise on each of the 12 channels."""
+    eta, nu, _ = vehicle.arrays()
+    noisy = jnp.concatenate([eta, nu]) + _noise(uniforms, scale, params)
+    return Sensors(
+        position=noisy[:3],
+        euler=kinematics.wrap_angle(noisy[3:6]),
+        linear_velocity=noisy[6:9],
+        angular_velocity=noisy[9:],
+    )
+
+
+def _observe(state: EnvState, params: EnvParams) -> Observation:
+    vector = observations.observation_vector(
+        params.observation, state.sensors, state.waypoint, state.prev_command / params.max_command_rad_s
+    )
+    return Observation(vector=vector, sensors=state.sensors, waypoint=state.waypoint, prev_command=state.prev_command)
+
+
+def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation, EnvState]:
+    """`reset` with its random numbers given: (_RESET_DRAWS,) uniforms in [0, 1)."""
+    waypoint = params.waypoint_low + (params.waypoint_high - params.waypoint_low) * uniforms[:3]
+    yaw = kinematics.wrap_angle(2.0 * jnp.pi * uniforms[3])
+    sensor_scale, action_scale = _draw_noise_scales(uniforms[4:22], params)
+    current = _draw_current(uniforms[22:25], params)
+    zero = jnp.zeros(6, jnp.float32)
+    eta = jnp.concatenate([params.start_position, jnp.stack([0.0, 0.0, yaw])])
+    vehicle = VehicleState.from_arrays(eta, zero, zero)
+    state = EnvState(
+        vehicle=vehicle,
+        waypoint=waypoint,
+        start_position=params.start_position,
+        distance=jnp.linalg.norm(waypoint - params.start_position),
+        prev_command=zero,
+        current=current,
+        sensor_noise_scale=sensor_scale,
+        action_noise_scale=action_scale,
+        sensors=_measure(vehicle, sensor_scale, uniforms[25:37], params),
+        step=jnp.zeros((), jnp.int32),
+    )
+    return _observe(state, params), state
+
+
+def reset(key: Key, params: EnvParams) -> tuple[Observation, EnvState]:
+    """Start an episode: waypoint uniform in the task box, start yaw uniform, fresh noise and current."""
+    return reset_from_uniforms(jax.random.uniform(key, (_RESET_DRAWS,)), params)
+
+
+def compute_reward(distance: Array, prev_distance: Array, angular_velocity: Array, is_success: Array,
+                   is_failure: Array, params: EnvParams) -> Array:
+    """Reward v1 or v2 (task-spec §3): +500 success, -550 collision, shaping otherwise."""
+    approached = distance < prev_distance
+    if params.reward == "v1":
+        omega_norm = jnp.linalg.norm(angular_velocity)
+        shaping = jnp.where(approached, 200.0 * (prev_distance - distance) - 10.0 * omega_norm, -10.0)
+    else:
+        shaping = jnp.where(approached, 40.0 * jnp.exp(-distance / 20.0), -10.0)
+    return jnp.where(is_success, 500.0, jnp.where(is_failure, -550.0, shaping))
+
+
+def check_termination(eta: Array, nu: Array, distance: Array, params: EnvParams) -> tuple[Array, Array, Array]:
+    """(is_success, is_collision, is_diverged) of a true state."""
+    is_success = distance < params.success_radius
+    out_of_depth = (eta[2] < params.z_min) | (eta[2] > params.z_max)
+    out_of_box = (jnp.abs(eta[0]) > params.xy_limit) | (jnp.abs(eta[1]) > params.xy_limit)
+    is_diverged = ~(jnp.all(jnp.isfinite(eta)) & jnp.all(jnp.isfinite(nu))) | (
+        jnp.linalg.norm(nu[:3]) > params.max_speed
+    )
+    return is_success & ~is_diverged, (out_of_depth | out_of_box) & ~is_diverged, is_diverged
+
+
+def step_from_uniforms(uniforms: Array, state: EnvState, action: Array, params: EnvParams):
+    """`step` with its random numbers given: (_STEP_DRAWS,) uniforms in [0, 1)."""
+    if action.shape != (NUM_ACTIONS,):
+        raise ValueError(f"action must have shape ({NUM_ACTIONS},) per env [rad/s], got {action.shape}")
+    n = NUM_SENSORS + NUM_ACTIONS
+    draws_sensor, draws_action, draws_scales, draws_current = jnp.split(uniforms, [NUM_SENSORS, n, 2 * n])
+    is_invalid = ~jnp.all(jnp.isfinite(action))
+    command = jnp.where(is_invalid, 0.0, action).astype(jnp.float32)
+
+    is_new_noise_period = (state.step % params.noise_period == 0) & (state.step > 0)
+    new_sensor_scale, new_action_scale = _draw_noise_scales(draws_scales, params)
+    sensor_scale = jnp.where(is_new_noise_period, new_sensor_scale, state.sensor_noise_scale)
+    action_scale = jnp.where(is_new_noise_period, new_action_scale, state.action_noise_scale)
+    if params.current_model == "gauss_markov":
+        current = _gauss_markov_current(state.current, draws_current, params)
+    else:
+        is_new_current = (state.step % params.current_period == 0) & (state.step > 0)
+        current = jnp.where(is_new_current, _draw_current(draws_current, params), state.current)
+
+    applied = command + _noise(draws_action, action_scale * params.max_command_rad_s, params)
+    current_world = hydrodynamics.current_vector(current[0], current[1], current[2])
+    vehicle = step_vehicle(params.vehicle, state.vehicle, applied, current_world,
+                           params.control_dt, params.substeps, params.integrator)
+    eta, nu, _ = vehicle.arrays()
+    distance = jnp.linalg.norm(state.waypoint - eta[:3])
+    is_success, is_collision, is_diverged = check_termination(eta, nu, distance, params)
+    step = state.step + 1
+    terminated = is_success | is_collision | is_diverged | is_invalid
+    truncated = (step >= params.max_steps) & ~terminated
+    reward = compute_reward(distance, state.distance, nu[3:], is_success, is_collision | is_diverged | is_invalid, params)
+    next_state = EnvState(
+        vehicle=vehicle,
+        waypoint=state.waypoint,
+        start_position=state.start_position,
+        distance=distance,
+        prev_command=command,
+        current=current,
+        sensor_noise_scale=sensor_scale,
+        action_noise_scale=action_scale,
+        sensors=_measure(vehicle, sensor_scale, draws_sensor, params),
+        step=step,
+    )
+    info = StepInfo(is_success=is_success, is_collision=is_collision, is_diverged=is_diverged,
+                    is_invalid_action=is_invalid, applied_command=applied)
+    return _observe(next_state, params), next_state, reward, terminated, truncated, info
+
+
+def step(key: Key, state: EnvState, action: Array, params: EnvParams):
+    """One control step -> (obs, state, reward, terminated, truncated, info); never resets.
+
+    `action` (6,) propeller-speed commands [rad/s]. A non-finite command is replaced by zero
+    and ends the episode (terminated, info.is_invalid_action, reward -550).
+    """
+    return step_from_uniforms(jax.random.uniform(key, (_STEP_DRAWS,)), state, action, params)
+
+
+def step_autoreset(key: Key, state: EnvState, action: Array, params: EnvParams):
+    """`step`, then a fresh episode where it ended; info gains the pre-reset `final_obs`.
+
+    Returns (obs, state, reward, terminated, truncated, info, final_obs): `obs`/`state` are
+    those of the new episode where one ended; `final_obs` is the true next observation
+    (what the replay buffer stores as next_obs).
+    """
+    uniforms = jax.random.uniform(key, (_STEP_DRAWS + _RESET_DRAWS,))
+    obs, next_state, reward, terminated, truncated, info = step_from_uniforms(
+        uniforms[:_STEP_DRAWS], state, action, params
+    )
+    reset_obs, reset_state = reset_from_uniforms(uniforms[_STEP_DRAWS:], params)
+    done = terminated | truncated
+    pick = lambda new, old: jax.tree.map(lambda a, b: jnp.where(done, a, b), new, old)
+    return pick(reset_obs, obs), pick(reset_state, next_state), reward, terminated, truncated, info, obs

@@ -1,0 +1,74 @@
+"""The nine observation vectors of the study (task-spec §4), built from noisy sensors.
+
+Every variant is a concatenation of named parts, all computed from the same noisy
+measurements a PID would read. The previous action enters normalised by the action scale
+(u_prev / max_command_rad_s, in [-1, 1] for the SAC's own actions).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from auvjax.config import OBSERVATION_NAMES
+from auvjax.dynamics.kinematics import wrap_angle
+from auvjax.types import Array
+
+# name -> parts, in order (task-spec §4 table).
+VARIANTS: dict[str, tuple[str, ...]] = {
+    "full": ("position", "euler", "linear_velocity", "angular_velocity", "pitch_error", "yaw_error",
+             "position_error", "prev_action"),
+    "no_position": ("euler", "linear_velocity", "angular_velocity", "pitch_error", "yaw_error",
+                    "position_error", "prev_action"),
+    "no_euler": ("linear_velocity", "angular_velocity", "yaw_error", "position_error", "prev_action"),
+    "no_angular_speed": ("linear_velocity", "yaw_error", "position_error", "prev_action"),
+    "distance_only": ("linear_velocity", "yaw_error", "distance", "prev_action"),
+    "no_linear_speed": ("yaw_error", "position_error", "prev_action"),
+    "no_yaw_error": ("position_error", "prev_action"),
+    "no_prev_action": ("yaw_error", "position_error"),
+    "pitch_instead_of_position": ("pitch_error", "yaw_error", "prev_action"),
+}
+PART_SIZES = {"position": 3, "euler": 3, "linear_velocity": 3, "angular_velocity": 3, "pitch_error": 1,
+              "yaw_error": 1, "position_error": 3, "distance": 1, "prev_action": 6}
+assert tuple(VARIANTS) == OBSERVATION_NAMES
+
+
+def _check_name(name: str) -> None:
+    if name not in VARIANTS:
+        raise ValueError(f"unknown observation variant {name!r}; choose one of {', '.join(VARIANTS)}")
+
+
+def observation_size(name: str) -> int:
+    """Length of the observation vector of a variant."""
+    _check_name(name)
+    return sum(PART_SIZES[part] for part in VARIANTS[name])
+
+
+def pointing_errors(position: Array, euler: Array, waypoint: Array) -> tuple[Array, Array]:
+    """(pitch_error, yaw_error) [rad]: the pitch and yaw the vehicle lacks to point at the waypoint.
+
+    World ENU, body FLU: a positive pitch turns the nose down, so pointing up at a waypoint
+    above needs pitch -atan2(dz, horizontal distance).
+    """
+    delta = waypoint - position
+    yaw_ref = jnp.arctan2(delta[1], delta[0])
+    pitch_ref = -jnp.arctan2(delta[2], jnp.hypot(delta[0], delta[1]))
+    return wrap_angle(pitch_ref - euler[1]), wrap_angle(yaw_ref - euler[2])
+
+
+def observation_vector(name: str, sensors, waypoint: Array, prev_action: Array) -> Array:
+    """(observation_size(name),) vector of variant `name` from `Sensors`, waypoint (3,) and prev action (6,)."""
+    _check_name(name)
+    pitch_error, yaw_error = pointing_errors(sensors.position, sensors.euler, waypoint)
+    position_error = waypoint - sensors.position
+    parts = {
+        "position": sensors.position,
+        "euler": sensors.euler,
+        "linear_velocity": sensors.linear_velocity,
+        "angular_velocity": sensors.angular_velocity,
+        "pitch_error": pitch_error[None],
+        "yaw_error": yaw_error[None],
+        "position_error": position_error,
+        "distance": jnp.linalg.norm(position_error)[None],
+        "prev_action": prev_action,
+    }
+    return jnp.concatenate([parts[part] for part in VARIANTS[name]])

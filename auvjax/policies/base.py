@@ -1,0 +1,19 @@
+"""The Policy container: two pure functions and nothing else.
+
+`init_carry(policy_params, obs) -> carry` and `act(policy_params, carry, obs, key) ->
+(command, carry)`, where `obs` is an `auvjax.env.Observation` and `command` is the six
+propeller-speed commands [rad/s] the env expects. Deterministic policies ignore `key`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable
+
+
+@dataclasses.dataclass(frozen=True)
+class Policy:
+    """A policy as a pair of pure functions; the rollout never needs to know which one it runs."""
+
+    init_carry: Callable[[Any, Any], Any]
+    act: Callable[[Any, Any, Any, Any], tuple[Any, Any]]

@@ -1,0 +1,86 @@
+"""The one rollout: a `lax.scan` of an env and a policy, vmapped over episodes.
+
+SAC, the PID, `evaluate.py` and the benchmarks all use it. Steps after an episode ended are
+still computed (fixed shapes) but the env state is frozen there and `valid` is False.
+Two policies rolled out with the same key see the same waypoints, start yaws, currents and
+noise draws: every random number of a step comes from that step's key alone (paired episodes).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from auvjax import env as env_lib
+from auvjax.policies.base import Policy
+from auvjax.types import Array, Key
+
+
+@struct.dataclass
+class RolloutRecord:
+    """Per-step record of one episode [T, ...] (or a batch [B, T, ...])."""
+
+    position: Array  # (T, 3) true world position after each step [m]
+    euler: Array  # (T, 3) true roll, pitch, yaw after each step [rad]
+    command: Array  # (T, 6) controller's command [rad/s]
+    reward: Array  # (T,)
+    terminated: Array  # (T,) bool
+    truncated: Array  # (T,) bool
+    is_success: Array  # (T,) bool
+    is_collision: Array  # (T,) bool
+    is_diverged: Array  # (T,) bool
+    distance: Array  # (T,) true distance to the waypoint after each step [m]
+    valid: Array  # (T,) bool: the step belongs to the episode (not after its end)
+    waypoint: Array  # (3,) [m]
+    start_position: Array  # (3,) [m]
+
+
+@struct.dataclass
+class _Carry:
+    env_state: env_lib.EnvState
+    obs: env_lib.Observation
+    policy_carry: object
+    is_alive: Array  # () bool
+
+
+def rollout(env_params: env_lib.EnvParams, policy: Policy, policy_params, key: Key, num_steps: int) -> RolloutRecord:
+    """Run one episode of at most `num_steps` steps from `reset(key_reset)`."""
+    key_reset, key_steps = jax.random.split(key)
+    obs, state = env_lib.reset(key_reset, env_params)
+    step_keys = jax.random.split(key_steps, (num_steps, 2))
+
+    def one_step(carry: _Carry, keys: Array):
+        key_policy, key_env = keys[0], keys[1]
+        command, policy_carry = policy.act(policy_params, carry.policy_carry, carry.obs, key_policy)
+        obs, state, reward, terminated, truncated, info = env_lib.step(key_env, carry.env_state, command, env_params)
+        keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(carry.is_alive, a, b), new, old)
+        eta, _, _ = state.vehicle.arrays()
+        record = dict(
+            position=eta[:3], euler=eta[3:], command=command, reward=reward, terminated=terminated,
+            truncated=truncated, is_success=info.is_success, is_collision=info.is_collision,
+            is_diverged=info.is_diverged | info.is_invalid_action, distance=state.distance, valid=carry.is_alive,
+        )
+        next_carry = _Carry(
+            env_state=keep(state, carry.env_state),
+            obs=keep(obs, carry.obs),
+            policy_carry=keep(policy_carry, carry.policy_carry),
+            is_alive=carry.is_alive & ~(terminated | truncated),
+        )
+        return next_carry, record
+
+    carry = _Carry(env_state=state, obs=obs, policy_carry=policy.init_carry(policy_params, obs),
+                   is_alive=jnp.asarray(True))
+    _, steps = jax.lax.scan(one_step, carry, step_keys)
+    return RolloutRecord(waypoint=state.waypoint, start_position=state.start_position, **steps)
+
+
+def rollout_batch(env_params: env_lib.EnvParams, policy: Policy, policy_params, keys: Key, num_steps: int) -> RolloutRecord:
+    """`rollout` vmapped over a batch of episode keys -> record with leading axis B."""
+    return jax.vmap(rollout, in_axes=(None, None, None, 0, None))(env_params, policy, policy_params, keys, num_steps)
+
+
+def episode_keys(seed: int, num_episodes: int) -> Key:
+    """The keys of test episodes 0..N-1 of a seed; episode i's key does not depend on N."""
+    base = jax.random.key(seed)
+    return jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.arange(num_episodes))

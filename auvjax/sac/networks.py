@@ -1,0 +1,183 @@
+"""The SAC v1 networks: policy pi(s), soft Q(s, a) and soft value V(s), as pure init/apply.
+
+Each net is an MLP with leaky-ReLU hidden layers and a linear output; every weight and bias
+starts uniform in [-init_scale, init_scale] (task-spec §5). With `config.batch_norm` the
+input of the net and every hidden pre-activation are batch-normalised (eps 1e-5, scale 1,
+offset 0 at start; study §6.4.3). Running statistics live in flax's `batch_stats`
+collection, kept apart from the trainable params in `SacBatchStats`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from auvjax.config import SacConfig
+from auvjax.types import Array, Key
+
+BATCH_NORM_EPSILON = 1e-5
+BATCH_NORM_MOMENTUM = 0.99  # running average update rate; flax's default
+
+
+@struct.dataclass
+class SacParams:
+    """Trainable parameters of the four SAC v1 networks (flax `params` collections)."""
+
+    policy: Any  # pi_theta: obs -> (mean, log_std) of the pre-tanh Gaussian
+    q: Any  # Q_w: (obs, action) -> soft Q
+    value: Any  # V_psi: obs -> soft state value
+    target_value: Any  # V_psi': Polyak average of `value`
+
+
+@struct.dataclass
+class SacBatchStats:
+    """Batch-norm running statistics per network; empty dicts when batch norm is off."""
+
+    policy: Any
+    q: Any
+    value: Any
+    target_value: Any  # Polyak average of `value`'s statistics, like its params
+
+
+def symmetric_uniform(scale: float) -> Callable:
+    """Initialiser drawing uniformly from [-scale, scale] (flax's `uniform` is [0, scale))."""
+
+    def init(key: Key, shape: tuple[int, ...], dtype: Any = jnp.float32) -> Array:
+        return jax.random.uniform(key, shape, dtype, -scale, scale)
+
+    return init
+
+
+class Mlp(nn.Module):
+    """Leaky-ReLU MLP with a linear output and optional batch normalisation."""
+
+    hidden_sizes: tuple[int, ...]
+    output_size: int
+    leaky_relu_slope: float
+    init_scale: float
+    batch_norm: bool
+
+    @nn.compact
+    def __call__(self, x: Array, is_training: bool) -> Array:
+        init = symmetric_uniform(self.init_scale)
+
+        def normalise(h: Array, name: str) -> Array:
+            if not self.batch_norm:
+                return h
+            return nn.BatchNorm(
+                use_running_average=not is_training,
+                momentum=BATCH_NORM_MOMENTUM,
+                epsilon=BATCH_NORM_EPSILON,
+                name=name,
+            )(h)
+
+        # Normalising the input too matters here: observation channels span metres to radians.
+        x = normalise(x, "input_norm")
+        for i, width in enumerate(self.hidden_sizes):
+            x = nn.Dense(width, kernel_init=init, bias_init=init, name=f"hidden_{i}")(x)
+            x = normalise(x, f"hidden_norm_{i}")
+            x = nn.leaky_relu(x, self.leaky_relu_slope)
+        return nn.Dense(self.output_size, kernel_init=init, bias_init=init, name="output")(x)
+
+
+@dataclasses.dataclass(frozen=True)
+class SacNetworks:
+    """Pure functions of the three SAC nets; sizes are closed over (not a pytree).
+
+    Every apply takes `(params, batch_stats, inputs..., is_training)` and returns
+    `(output, batch_stats)`. `is_training` is a static bool: True normalises with the batch's
+    statistics and returns updated running averages; False uses the running averages and
+    returns `batch_stats` unchanged.
+    """
+
+    obs_dim: int
+    action_dim: int
+    batch_norm: bool
+    log_std_min: float  # clamp of the policy's log std, applied when sampling
+    log_std_max: float
+    policy_module: Mlp
+    q_module: Mlp
+    value_module: Mlp
+
+    def policy_apply(
+        self, params: Any, batch_stats: Any, obs: Array, is_training: bool
+    ) -> tuple[tuple[Array, Array], Any]:
+        """(mean, log_std) of the pre-tanh Gaussian, each (..., action_dim); log_std unclamped."""
+        out, batch_stats = self._apply(self.policy_module, params, batch_stats, obs, is_training)
+        mean, log_std = jnp.split(out, 2, axis=-1)
+        return (mean, log_std), batch_stats
+
+    def q_apply(self, params: Any, batch_stats: Any, obs: Array, action: Array, is_training: bool) -> tuple[Array, Any]:
+        """Soft Q(s, a): obs (..., obs_dim), action (..., action_dim) in [-1, 1] -> (...)."""
+        inputs = jnp.concatenate([obs, action], axis=-1)
+        out, batch_stats = self._apply(self.q_module, params, batch_stats, inputs, is_training)
+        return out[..., 0], batch_stats
+
+    def value_apply(self, params: Any, batch_stats: Any, obs: Array, is_training: bool) -> tuple[Array, Any]:
+        """Soft state value V(s): obs (..., obs_dim) -> (...)."""
+        out, batch_stats = self._apply(self.value_module, params, batch_stats, obs, is_training)
+        return out[..., 0], batch_stats
+
+    def _apply(self, module: Mlp, params: Any, batch_stats: Any, inputs: Array, is_training: bool) -> tuple[Array, Any]:
+        if not self.batch_norm:
+            return module.apply({"params": params}, inputs, is_training), batch_stats
+        variables = {"params": params, "batch_stats": batch_stats}
+        if not is_training:
+            return module.apply(variables, inputs, False), batch_stats
+        out, updates = module.apply(variables, inputs, True, mutable=["batch_stats"])
+        return out, updates["batch_stats"]
+
+
+def make_networks(config: SacConfig, obs_dim: int, action_dim: int = 6) -> SacNetworks:
+    """Build the policy (2 * action_dim outputs), Q and V networks described by `config`."""
+    if obs_dim < 1 or action_dim < 1:
+        raise ValueError(f"obs_dim and action_dim must be >= 1, got {obs_dim} and {action_dim}")
+
+    def mlp(output_size: int) -> Mlp:
+        return Mlp(
+            hidden_sizes=tuple(config.hidden_sizes),
+            output_size=output_size,
+            leaky_relu_slope=config.leaky_relu_slope,
+            init_scale=config.init_scale,
+            batch_norm=config.batch_norm,
+        )
+
+    return SacNetworks(
+        obs_dim=obs_dim,
+        action_dim=action_dim,
+        batch_norm=config.batch_norm,
+        log_std_min=config.log_std_min,
+        log_std_max=config.log_std_max,
+        policy_module=mlp(2 * action_dim),
+        q_module=mlp(1),
+        value_module=mlp(1),
+    )
+
+
+def init_variables(key: Key, networks: SacNetworks) -> tuple[SacParams, SacBatchStats]:
+    """Initial params and batch-norm statistics; the target value net is an exact copy of V."""
+    key_policy, key_q, key_value = jax.random.split(key, 3)
+    obs = jnp.zeros((1, networks.obs_dim), jnp.float32)
+    action = jnp.zeros((1, networks.action_dim), jnp.float32)
+    policy = networks.policy_module.init(key_policy, obs, False)
+    q = networks.q_module.init(key_q, jnp.concatenate([obs, action], axis=-1), False)
+    value = networks.value_module.init(key_value, obs, False)
+    params = SacParams(policy=policy["params"], q=q["params"], value=value["params"], target_value=value["params"])
+    stats = SacBatchStats(
+        policy=policy.get("batch_stats", {}),
+        q=q.get("batch_stats", {}),
+        value=value.get("batch_stats", {}),
+        target_value=value.get("batch_stats", {}),
+    )
+    return params, stats
+
+
+def init_params(key: Key, networks: SacNetworks) -> SacParams:
+    """Initial trainable params of all four networks (see `init_variables`)."""
+    return init_variables(key, networks)[0]

@@ -1,0 +1,141 @@
+"""One SAC v1 gradient step of the value, Q and policy networks plus the target update.
+
+As in the reference implementation of Haarnoja et al. (2018), the three gradients are all
+taken at the same (pre-step) parameters; the target value net then follows the new V by
+Polyak averaging (Algorithm 1).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from auvjax.config import SacConfig
+from auvjax.sac import distributions
+from auvjax.sac.losses import policy_loss, polyak_update, q_loss, value_loss
+from auvjax.sac.networks import SacBatchStats, SacNetworks, SacParams, init_variables, make_networks
+from auvjax.types import Array, Key, Transition
+
+
+@struct.dataclass
+class SacState:
+    """Everything one SAC v1 update reads and writes."""
+
+    params: SacParams
+    policy_opt_state: optax.OptState  # Adam moments of the policy
+    q_opt_state: optax.OptState  # Adam moments of Q
+    value_opt_state: optax.OptState  # Adam moments of V (the target net is not optimised)
+    batch_stats: SacBatchStats  # batch-norm running statistics; empty dicts when disabled
+
+
+@struct.dataclass
+class SacMetrics:
+    """Diagnostics of one update, each a scalar taken before the step."""
+
+    q_loss: Array  # J_Q
+    value_loss: Array  # J_V
+    policy_loss: Array  # J_pi
+    mean_log_pi: Array  # mean log pi(a|s) of the reparameterised policy actions [nats]
+    mean_q: Array  # mean Q(s, a) over the replayed (s, a)
+
+
+def make_optimizer(config: SacConfig) -> optax.GradientTransformation:
+    """Adam with the config's learning rate; each network gets its own state."""
+    return optax.adam(config.learning_rate)
+
+
+def init_sac_state(key: Key, config: SacConfig, obs_dim: int, action_dim: int = 6) -> SacState:
+    """Fresh networks (target V = V) and zeroed optimiser states."""
+    networks = make_networks(config, obs_dim, action_dim)
+    params, batch_stats = init_variables(key, networks)
+    optimizer = make_optimizer(config)
+    return SacState(
+        params=params,
+        policy_opt_state=optimizer.init(params.policy),
+        q_opt_state=optimizer.init(params.q),
+        value_opt_state=optimizer.init(params.value),
+        batch_stats=batch_stats,
+    )
+
+
+def make_update(
+    config: SacConfig, networks: SacNetworks
+) -> Callable[[SacState, Transition, Key], tuple[SacState, SacMetrics]]:
+    """Return the pure `update(state, batch, key) -> (state, metrics)`; batch has leading axis B."""
+    optimizer = make_optimizer(config)
+    value_grad = jax.value_and_grad(value_loss, has_aux=True)
+    q_grad = jax.value_and_grad(q_loss, has_aux=True)
+    policy_grad = jax.value_and_grad(policy_loss, has_aux=True)
+
+    def apply_gradient(params: Any, grads: Any, opt_state: optax.OptState) -> tuple[Any, optax.OptState]:
+        updates, opt_state = optimizer.update(grads, opt_state, params)
+        return optax.apply_updates(params, updates), opt_state
+
+    def update(state: SacState, batch: Transition, key: Key) -> tuple[SacState, SacMetrics]:
+        key_value, key_policy = jax.random.split(key)
+        params, stats = state.params, state.batch_stats
+        (v_loss, v_aux), v_grads = value_grad(
+            params.value, params.policy, params.q, stats, batch.obs, key_value, networks, config
+        )
+        (q_value_loss, q_aux), q_grads = q_grad(params.q, params.target_value, stats, batch, networks, config)
+        (pi_loss, pi_aux), pi_grads = policy_grad(
+            params.policy, params.q, stats, batch.obs, key_policy, networks, config
+        )
+
+        value, value_opt_state = apply_gradient(params.value, v_grads, state.value_opt_state)
+        q, q_opt_state = apply_gradient(params.q, q_grads, state.q_opt_state)
+        policy, policy_opt_state = apply_gradient(params.policy, pi_grads, state.policy_opt_state)
+        new_params = SacParams(
+            policy=policy,
+            q=q,
+            value=value,
+            target_value=polyak_update(params.target_value, value, config.tau),
+        )
+        new_stats = SacBatchStats(
+            policy=pi_aux.batch_stats,
+            q=q_aux.batch_stats,
+            value=v_aux.batch_stats,
+            target_value=polyak_update(stats.target_value, v_aux.batch_stats, config.tau),
+        )
+        new_state = SacState(
+            params=new_params,
+            policy_opt_state=policy_opt_state,
+            q_opt_state=q_opt_state,
+            value_opt_state=value_opt_state,
+            batch_stats=new_stats,
+        )
+        metrics = SacMetrics(
+            q_loss=q_value_loss,
+            value_loss=v_loss,
+            policy_loss=pi_loss,
+            mean_log_pi=pi_aux.mean_log_pi,
+            mean_q=q_aux.mean_q,
+        )
+        return new_state, metrics
+
+    return update
+
+
+def sac_policy_action(
+    networks: SacNetworks,
+    params: SacParams,
+    batch_stats: SacBatchStats,
+    obs: Array,
+    key: Key,
+    deterministic: bool | Array,
+) -> Array:
+    """Normalised action in [-1, 1], (..., action_dim), for obs (..., obs_dim).
+
+    deterministic: tanh(mean) (evaluation); otherwise a sample of the squashed Gaussian
+    (exploration). Batch norm, if any, uses the running averages. May be a traced bool.
+    """
+    (mean, log_std), _ = networks.policy_apply(params.policy, batch_stats.policy, obs, False)
+    sampled, _ = distributions.sample(
+        mean, log_std, key, log_std_min=networks.log_std_min, log_std_max=networks.log_std_max
+    )
+    return jnp.where(deterministic, distributions.mode(mean), sampled)
