@@ -1,0 +1,216 @@
+"""The waypoint task: reset, termination, rewards, noise, currents, auto-reset, bad input."""
+
+import chex
+import numpy as np
+import jax
+import jax.numpy as jnp
+import pytest
+
+from auvjax import env, observations
+from auvjax.config import ConfigError, EnvConfig, OBSERVATION_NAMES
+from auvjax.dynamics.vehicle import VehicleState
+
+SIMPLE = env.make_env_params(EnvConfig())
+CALM = env.make_env_params(EnvConfig(sensor_noise_low=0.0, sensor_noise_high=0.0, action_noise_low=0.0,
+                                     action_noise_high=0.0, current_model="none"))
+STEP = jax.jit(env.step)
+
+
+def _place(state, eta, nu=None):
+    return state.replace(vehicle=VehicleState.from_arrays(jnp.asarray(eta, jnp.float32),
+                                                          jnp.zeros(6) if nu is None else jnp.asarray(nu), jnp.zeros(6)))
+
+
+def test_env__reset_draws_waypoints_in_the_box_and_starts_level_at_20m():
+    keys = jax.random.split(jax.random.key(0), 2000)
+    for params, half in ((SIMPLE, 20.0), (env.make_env_params(EnvConfig(task="hard")), 50.0)):
+        _, states = jax.vmap(env.reset, (0, None))(keys, params)
+        w = np.asarray(states.waypoint)
+        assert np.all(np.abs(w[:, :2]) <= half) and np.abs(w[:, :2]).max() > 0.9 * half
+        assert np.all((w[:, 2] >= -60) & (w[:, 2] <= -1))
+        eta, nu, prop = (np.asarray(x) for x in states.vehicle.arrays())
+        np.testing.assert_allclose(eta[:, :3], np.tile([0, 0, -20], (2000, 1)))
+        np.testing.assert_allclose(eta[:, 3:5], 0.0)
+        assert eta[:, 5].min() < -3.0 and eta[:, 5].max() > 3.0  # yaw covers the circle
+        assert np.all(nu == 0) and np.all(prop == 0)
+
+
+def test_env__success_within_3m_gives_500_and_terminates():
+    _, state = env.reset(jax.random.key(1), CALM)
+    state = _place(state, jnp.concatenate([state.waypoint + jnp.array([1.0, 0.0, 0.0]), jnp.zeros(3)]))
+    _, _, reward, terminated, truncated, info = STEP(jax.random.key(2), state, jnp.zeros(6), CALM)
+    assert bool(info.is_success) and bool(terminated) and not bool(truncated)
+    assert float(reward) == 500.0
+
+
+@pytest.mark.parametrize("position, task, collides", [
+    ((0, 0, -0.5), "simple", True), ((0, 0, -60.5), "simple", True), ((31, 0, -20), "simple", True),
+    ((0, -31, -20), "simple", True), ((31, 0, -20), "hard", False), ((0, 0, -0.5), "hard", True)])
+def test_env__collision_bounds_depend_on_the_task(position, task, collides):
+    params = env.make_env_params(EnvConfig(task=task, current_model="none"))
+    _, state = env.reset(jax.random.key(3), params)
+    state = _place(state, (*position, 0, 0, 0)).replace(waypoint=jnp.array([-40.0, 40.0, -30.0]))
+    _, _, reward, terminated, _, info = STEP(jax.random.key(4), state, jnp.zeros(6), params)
+    assert bool(info.is_collision) == collides and bool(terminated) == collides
+    if collides:
+        assert float(reward) == -550.0
+
+
+def test_env__timeout_truncates_without_terminating():
+    params = env.make_env_params(EnvConfig(max_steps=5, current_model="none"))
+    _, state = env.reset(jax.random.key(5), params)
+    state = state.replace(waypoint=jnp.array([15.0, 15.0, -50.0]))
+    flags = []
+    for i in range(5):
+        _, state, _, terminated, truncated, _ = STEP(jax.random.fold_in(jax.random.key(6), i), state, jnp.zeros(6), params)
+        flags.append((bool(terminated), bool(truncated)))
+    assert flags == [(False, False)] * 4 + [(False, True)]
+
+
+def test_env__rewards_v1_and_v2_follow_the_formulas():
+    v2 = lambda d, prev: float(env.compute_reward(jnp.array(d), jnp.array(prev), jnp.zeros(3), False, False, SIMPLE))
+    assert v2(10.0, 10.5) == pytest.approx(40 * np.exp(-10 / 20))
+    assert v2(10.5, 10.0) == -10.0
+    p1 = env.make_env_params(EnvConfig(reward="v1"))
+    omega = jnp.array([0.0, 0.3, 0.4])
+    v1 = lambda d, prev: float(env.compute_reward(jnp.array(d), jnp.array(prev), omega, False, False, p1))
+    assert v1(10.0, 10.5) == pytest.approx(200 * 0.5 - 10 * 0.5)
+    assert v1(10.5, 10.0) == -10.0
+    assert float(env.compute_reward(jnp.array(1.0), jnp.array(2.0), omega, True, False, p1)) == 500.0
+    assert float(env.compute_reward(jnp.array(1.0), jnp.array(2.0), omega, False, True, p1)) == -550.0
+
+
+def test_env__observation_variants_have_the_sizes_of_the_study():
+    sizes = {"full": 23, "no_position": 20, "no_euler": 16, "no_angular_speed": 13, "distance_only": 11,
+             "no_linear_speed": 10, "no_yaw_error": 9, "no_prev_action": 4, "pitch_instead_of_position": 8}
+    assert set(sizes) == set(OBSERVATION_NAMES)
+    for name, size in sizes.items():
+        params = env.make_env_params(EnvConfig(observation=name))
+        obs, _ = env.reset(jax.random.key(7), params)
+        assert obs.vector.shape == (size,) == (params.obs_dim,)
+
+
+def test_env__full_observation_is_built_from_the_sensors():
+    obs, state = env.reset(jax.random.key(8), SIMPLE)
+    s = obs.sensors
+    pitch_error, yaw_error = observations.pointing_errors(s.position, s.euler, state.waypoint)
+    expected = np.concatenate([s.position, s.euler, s.linear_velocity, s.angular_velocity, [pitch_error],
+                               [yaw_error], state.waypoint - s.position, np.zeros(6)])
+    np.testing.assert_allclose(np.asarray(obs.vector), expected, rtol=1e-6, atol=1e-6)
+
+
+def test_env__pointing_errors_point_at_the_waypoint():
+    pitch_error, yaw_error = observations.pointing_errors(jnp.zeros(3), jnp.zeros(3), jnp.array([0.0, 10.0, 10.0]))
+    assert float(yaw_error) == pytest.approx(np.pi / 2)
+    assert float(pitch_error) == pytest.approx(-np.pi / 4)  # nose up is negative pitch in FLU
+
+
+def test_env__unknown_observation_or_task_or_config_key_is_a_clear_error():
+    with pytest.raises(ConfigError, match="unknown observation variant 'no_such'"):
+        EnvConfig(observation="no_such")
+    with pytest.raises(ConfigError, match="unknown task"):
+        EnvConfig(task="medium")
+    with pytest.raises(ValueError, match="unknown observation variant"):
+        observations.observation_size("bogus")
+    from auvjax.config import from_dict
+    with pytest.raises(ConfigError, match="unknown key.*taks"):
+        from_dict(EnvConfig, {"taks": "hard"})
+
+
+def test_env__sensor_noise_is_bounded_by_its_scale_and_scales_lie_in_range():
+    keys = jax.random.split(jax.random.key(9), 500)
+    obs, states = jax.vmap(env.reset, (0, None))(keys, SIMPLE)
+    scale = np.asarray(states.sensor_noise_scale)
+    assert scale.min() >= 0.05 and scale.max() <= 0.1 and scale.std() > 0.01
+    action_scale = np.asarray(states.action_noise_scale)
+    assert action_scale.min() >= 0.01 and action_scale.max() <= 0.05
+    eta, nu, _ = (np.asarray(x) for x in states.vehicle.arrays())
+    error = np.asarray(obs.sensors.position) - eta[:, :3]
+    assert np.all(np.abs(error) <= scale[:, :3] + 1e-6) and np.abs(error).max() > 0.04
+    calm_obs, calm_states = jax.vmap(env.reset, (0, None))(keys[:5], CALM)
+    np.testing.assert_allclose(np.asarray(calm_obs.sensors.position), np.tile([0, 0, -20.0], (5, 1)))
+
+
+def test_env__gaussian_noise_option_has_the_requested_sigma():
+    params = env.make_env_params(EnvConfig(noise_distribution="gaussian", sensor_noise_low=0.1, sensor_noise_high=0.1))
+    obs, states = jax.vmap(env.reset, (0, None))(jax.random.split(jax.random.key(10), 4000), params)
+    error = np.asarray(obs.sensors.position)[:, 0]
+    assert np.std(error) == pytest.approx(0.1, rel=0.06) and np.abs(error).max() > 0.2
+
+
+def _run(params, key, steps, action=None):
+    _, state = env.reset(key, params)
+    action = jnp.zeros(6) if action is None else action
+    body = lambda s, k: (lambda out: (out[1], out[1]))(env.step(k, s, action, params))
+    _, states = jax.jit(lambda s: jax.lax.scan(body, s, jax.random.split(key, steps)))(state)
+    return state, states
+
+
+def test_env__piecewise_current_is_redrawn_every_period_and_stays_in_range():
+    params = env.make_env_params(EnvConfig(current_period=10, noise_period=7))
+    first, states = _run(params, jax.random.key(11), 40)
+    # Row i is the state after i steps; it holds the current that acted during step i.
+    # Steps 1-10 share the first current, steps 11-20 the second, ...
+    current = np.concatenate([np.asarray(first.current)[None], np.asarray(states.current)])
+    changes = np.flatnonzero(np.any(np.diff(current, axis=0) != 0, axis=1)) + 1
+    assert list(changes) == [11, 21, 31]
+    assert np.all((current[:, 0] >= 0) & (current[:, 0] <= 1.0))
+    assert np.all(np.abs(current[:, 1:]) <= 0.5)
+    scales = np.concatenate([np.asarray(first.sensor_noise_scale)[None], np.asarray(states.sensor_noise_scale)])
+    assert list(np.flatnonzero(np.any(np.diff(scales, axis=0) != 0, axis=1)) + 1) == [8, 15, 22, 29, 36]
+
+
+def test_env__gauss_markov_current_moves_by_bounded_increments_and_stays_clamped():
+    params = env.make_env_params(EnvConfig(current_model="gauss_markov", gm_speed_noise=0.2, gm_angle_noise=0.1))
+    _, states = _run(params, jax.random.key(12), 200)
+    current = np.asarray(states.current)
+    steps = np.abs(np.diff(current, axis=0))
+    assert steps[:, 0].max() <= 0.1 + 1e-6 and steps[:, 1:].max() <= 0.05 + 1e-6 and steps.max() > 0.0
+    assert current[:, 0].min() >= 0.0 and current[:, 0].max() <= 1.0 and np.abs(current[:, 1:]).max() <= 0.5
+
+
+def test_env__autoreset_starts_a_fresh_episode_and_keeps_the_final_observation():
+    params = env.make_env_params(EnvConfig(max_steps=3))
+    _, state = env.reset(jax.random.key(13), params)
+    fn = jax.jit(env.step_autoreset)
+    for i in range(3):
+        obs, state, _, terminated, truncated, info, final_obs = fn(jax.random.key(100 + i), state, jnp.zeros(6), params)
+    assert bool(truncated) and int(state.step) == 0
+    eta = np.asarray(state.vehicle.arrays()[0])
+    np.testing.assert_allclose(eta[:3], [0, 0, -20])
+    assert not np.allclose(np.asarray(obs.vector), np.asarray(final_obs.vector))
+    np.testing.assert_allclose(np.asarray(final_obs.vector[-6:]), 0.0)  # zero commands were applied
+
+
+def test_env__wrong_action_shape_is_an_error_and_nan_action_ends_the_episode():
+    _, state = env.reset(jax.random.key(14), SIMPLE)
+    with pytest.raises(ValueError, match=r"action must have shape \(6,\)"):
+        env.step(jax.random.key(15), state, jnp.zeros(5), SIMPLE)
+    _, next_state, reward, terminated, _, info = STEP(jax.random.key(15), state, jnp.full(6, jnp.nan), SIMPLE)
+    assert bool(info.is_invalid_action) and bool(terminated) and float(reward) == -550.0
+    chex.assert_tree_all_finite(next_state)
+
+
+def test_env__vmap_equals_a_python_loop_and_jit_traces_once():
+    keys = jax.random.split(jax.random.key(16), 4)
+    actions = jax.random.uniform(jax.random.key(17), (4, 6), minval=-240, maxval=240)
+    _, states = jax.vmap(env.reset, (0, None))(keys, SIMPLE)
+
+    @jax.jit
+    @chex.assert_max_traces(n=1)
+    def batched(keys, states, actions):
+        return jax.vmap(env.step, (0, 0, 0, None))(keys, states, actions, SIMPLE)
+
+    out = batched(keys, states, actions)
+    batched(jax.random.split(jax.random.key(18), 4), states, actions)  # no retrace
+    for i in range(4):
+        single = STEP(keys[i], jax.tree.map(lambda x: x[i], states), actions[i], SIMPLE)
+        chex.assert_trees_all_close(jax.tree.map(lambda x: x[i], out), single, rtol=1e-5, atol=1e-5)
+
+
+def test_env__same_key_same_result_different_key_different_result():
+    _, a = _run(SIMPLE, jax.random.key(19), 30, jnp.full(6, 100.0))
+    _, b = _run(SIMPLE, jax.random.key(19), 30, jnp.full(6, 100.0))
+    _, c = _run(SIMPLE, jax.random.key(20), 30, jnp.full(6, 100.0))
+    chex.assert_trees_all_equal(a, b)
+    assert not np.allclose(np.asarray(a.vehicle.arrays()[0]), np.asarray(c.vehicle.arrays()[0]))

@@ -1,0 +1,115 @@
+"""One rollout for every policy, paired episodes, and the study's metrics on known records."""
+
+import chex
+import numpy as np
+import jax
+import jax.numpy as jnp
+import pytest
+
+from auvjax import env, metrics, rollout
+from auvjax.config import EnvConfig, PidConfig
+from auvjax.policies import pid
+from auvjax.policies.base import Policy
+
+PARAMS = env.make_env_params(EnvConfig(max_steps=40))
+PID_PARAMS = pid.make_pid_params(PidConfig(), PARAMS.vehicle, 0.1)
+CONSTANT = Policy(init_carry=lambda p, obs: jnp.zeros(()),
+                  act=lambda p, carry, obs, key: (jnp.full(6, p), carry + 1.0))
+
+
+def _batch(policy, policy_params, n=3, steps=40):
+    return jax.jit(lambda k: rollout.rollout_batch(PARAMS, policy, policy_params, k, steps))(rollout.episode_keys(5, n))
+
+
+def test_rollout__pid_and_other_policies_give_records_of_identical_structure_on_paired_episodes():
+    a, b = _batch(pid.PID_POLICY, PID_PARAMS), _batch(CONSTANT, jnp.float32(50.0))
+    chex.assert_trees_all_equal_shapes_and_dtypes(a, b)
+    np.testing.assert_array_equal(np.asarray(a.waypoint), np.asarray(b.waypoint))  # same episodes
+    assert not np.allclose(np.asarray(a.position), np.asarray(b.position))
+
+
+def test_rollout__paired_policies_see_the_same_currents_and_noise():
+    """Every draw of a step comes from its key alone, whatever the policy did before."""
+    key = rollout.episode_keys(1, 1)[0]
+    _, start = env.reset(key, PARAMS)
+
+    def run(action):
+        def body(state, k):
+            _, state, *_ = env.step(k, state, jnp.full(6, action), PARAMS)
+            eta, nu, _ = state.vehicle.arrays()
+            noise = jnp.concatenate([state.sensors.position - eta[:3], state.sensors.linear_velocity - nu[:3]])
+            return state, (state.current, noise)
+        return jax.jit(lambda s: jax.lax.scan(body, s, jax.random.split(key, 150))[1])(start)
+
+    (current_a, noise_a), (current_b, noise_b) = run(0.0), run(200.0)
+    np.testing.assert_array_equal(np.asarray(current_a), np.asarray(current_b))
+    assert len(np.unique(np.asarray(current_a)[:, 0])) >= 2  # the current did change
+    np.testing.assert_allclose(np.asarray(noise_a), np.asarray(noise_b), atol=1e-4)
+
+
+def test_rollout__valid_mask_stops_at_the_end_of_the_episode():
+    params = env.make_env_params(EnvConfig(max_steps=15))
+    record = jax.jit(lambda k: rollout.rollout_batch(params, CONSTANT, jnp.float32(0.0), k, 25))(rollout.episode_keys(2, 2))
+    valid = np.asarray(record.valid)
+    assert valid[:, :15].all() and not valid[:, 15:].any()
+    assert np.asarray(record.truncated)[:, 14].all()
+    np.testing.assert_array_equal(np.asarray(metrics.episode_length(record)), [15, 15])
+
+
+def test_rollout__vmapped_batch_equals_single_rollouts():
+    keys = rollout.episode_keys(3, 2)
+    batch = jax.jit(lambda k: rollout.rollout_batch(PARAMS, pid.PID_POLICY, PID_PARAMS, k, 40))(keys)
+    for i in range(2):
+        single = jax.jit(lambda k: rollout.rollout(PARAMS, pid.PID_POLICY, PID_PARAMS, k, 40))(keys[i])
+        chex.assert_trees_all_close(jax.tree.map(lambda x: x[i], batch), single, rtol=1e-5, atol=1e-4)
+
+
+def test_rollout__episode_keys_do_not_depend_on_the_number_of_episodes():
+    np.testing.assert_array_equal(jax.random.key_data(rollout.episode_keys(0, 3)),
+                                  jax.random.key_data(rollout.episode_keys(0, 10)[:3]))
+
+
+def _record(position, command, valid, success, collision=None, truncated=None):
+    position, command, valid = (jnp.asarray(x, jnp.float32) for x in (position, command, valid))
+    b, t = valid.shape
+    z = jnp.zeros((b, t), bool)
+    flag = lambda rows: z.at[:, -1].set(jnp.asarray(rows)) if rows is not None else z
+    return rollout.RolloutRecord(
+        position=position, euler=jnp.zeros((b, t, 3)), command=command, reward=jnp.zeros((b, t)),
+        terminated=flag(success), truncated=flag(truncated), is_success=flag(success), is_collision=flag(collision),
+        is_diverged=z, distance=jnp.zeros((b, t)), valid=valid.astype(bool),
+        waypoint=jnp.tile(jnp.array([10.0, 0.0, -20.0]), (b, 1)), start_position=jnp.tile(jnp.array([0.0, 0.0, -20.0]), (b, 1)))
+
+
+def test_metrics__cross_track_error_is_distance_to_the_start_waypoint_line():
+    position = [[[2.0, 3.0, -20.0], [5.0, 0.0, -16.0], [-1.0, 0.0, -20.0]]]
+    record = _record(position, np.zeros((1, 3, 6)), [[1, 1, 1]], [True])
+    np.testing.assert_allclose(np.asarray(metrics.cross_track_error(record)), [[3.0, 4.0, 0.0]], atol=1e-6)
+
+
+def test_metrics__table_rows_respect_the_valid_mask_and_successful_episodes():
+    position = np.zeros((2, 3, 3)) + np.array([0.0, 0.0, -20.0])
+    position[1, :, 1] = 2.0  # episode 1 runs 2 m off the line
+    command = np.zeros((2, 3, 6))
+    command[0, :, 0] = 3.0  # ||u|| = 3 in episode 0
+    command[1, :, 0] = 4.0
+    command[1, 2, 0] = 1000.0  # an invalid step must not count
+    valid = [[1, 1, 1], [1, 1, 0]]
+    record = _record(position, command, valid, success=[True, False], truncated=[False, True])
+    record = record.replace(truncated=record.truncated.at[1, 1].set(True).at[1, 2].set(False))
+    table = metrics.summary(record)
+    assert table["success rate (%)"] == 50.0 and table["timeout rate (%)"] == 50.0
+    assert table["collision rate (%)"] == 0.0
+    assert table["mean ||u|| (rad/s)"] == pytest.approx((3 * 3 + 2 * 4) / 5)
+    assert table["mean ||u|| (rad/s) (S)"] == pytest.approx(3.0)
+    assert table["mean steps"] == pytest.approx(2.5) and table["mean steps (S)"] == pytest.approx(3.0)
+    assert table["mean d_delta (m)"] == pytest.approx(4 / 5)
+    assert table["SD d_delta (m)"] == pytest.approx(np.std([0, 0, 0, 2, 2]))
+    assert table["mean d_delta (m) (S)"] == pytest.approx(0.0)
+    assert table["mean sum ||u|| (1e5 rad/s)"] == pytest.approx((9 + 8) / 2 / 1e5)
+
+
+def test_metrics__successful_only_rows_are_nan_without_successes():
+    record = _record(np.zeros((1, 2, 3)), np.zeros((1, 2, 6)), [[1, 1]], success=[False], collision=[True])
+    table = metrics.summary(record)
+    assert table["collision rate (%)"] == 100.0 and np.isnan(table["mean steps (S)"])
