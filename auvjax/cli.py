@@ -1,0 +1,88 @@
+"""Command lines over the config dataclasses: a YAML preset, then flags without prefixes.
+
+`parse_config(EvalConfig, argv)` reads `--config PRESET.yaml` (if given) onto the dataclass
+with `config.load_yaml`, uses it as tyro's defaults, and lets every field, nested ones included,
+be overridden by a flag named after the field alone (`--task`, `--max-thrust`): the field names
+of the nested configs are unique, so no prefixes are needed. `--help` shows every field's
+docstring and the preset's values as defaults. Bad input exits with code 2 and a short message.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import io
+import sys
+from collections.abc import Sequence
+from typing import Generic, NoReturn, TypeVar
+
+import tyro
+import yaml
+
+from auvjax.config import ConfigError, load_yaml
+
+ConfigT = TypeVar("ConfigT")
+
+
+@dataclasses.dataclass(frozen=True)
+class WithPreset(Generic[ConfigT]):
+    """A config and the YAML preset its defaults came from."""
+
+    settings: ConfigT
+    config: str | None = None
+    """YAML preset loaded first (field-for-field onto the config, unknown keys are an error); flags override it."""
+
+
+def fail(message: str, code: int = 2) -> NoReturn:
+    """Print a one-line error to stderr and exit with `code` (no traceback)."""
+    print(f"error: {message}", file=sys.stderr)
+    raise SystemExit(code)
+
+
+def _preset_path(argv: Sequence[str], prog: str | None) -> str | None:
+    pre = argparse.ArgumentParser(prog=prog, add_help=False)
+    pre.add_argument("--config", default=None)
+    known, _ = pre.parse_known_args(list(argv))
+    return known.config
+
+
+def _config_error_in_chain(error: BaseException | None) -> ConfigError | None:
+    while error is not None:
+        if isinstance(error, ConfigError):
+            return error
+        error = error.__cause__ or error.__context__
+    return None
+
+
+def parse_config(cls: type[ConfigT], argv: Sequence[str] | None = None, prog: str | None = None,
+                 description: str | None = None) -> ConfigT:
+    """Parse `argv` (default sys.argv[1:]) into a `cls` instance: `--config` preset, then flags.
+
+    A ConfigError (unknown preset key, invalid value) prints `error: <message>` and exits 2;
+    malformed flags get tyro's own message, also with exit code 2.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    path = _preset_path(argv, prog)
+    try:
+        preset = cls() if path is None else load_yaml(cls, path)
+    except ConfigError as error:
+        fail(str(error))
+    except (OSError, yaml.YAMLError) as error:
+        fail(f"cannot read preset {path}: {error}".replace("\n", " "))
+    except TypeError as error:  # a preset value of the wrong type, caught by a comparison in a check
+        fail(f"invalid value in preset {path}: {error}")
+    default = WithPreset(settings=preset, config=path)
+    options = dict(default=default, args=argv, prog=prog, description=description,
+                   config=(tyro.conf.OmitArgPrefixes,))
+    try:
+        # Quiet first pass: a ConfigError raised while tyro builds the config becomes one line
+        # (tyro draws its own box for those even with console_outputs=False, hence the redirect).
+        with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
+            return tyro.cli(WithPreset[cls], console_outputs=False, **options).settings
+    except SystemExit as exit_:
+        error = _config_error_in_chain(exit_)
+        if error is not None:
+            fail(str(error))
+    # Help, or a malformed flag: parse again with tyro's console output (it prints and exits).
+    return tyro.cli(WithPreset[cls], **options).settings

@@ -1,0 +1,193 @@
+"""Paired test episodes of one or more controllers: the library side of `evaluate.py`.
+
+Every controller runs on the same episode keys (`rollout.episode_keys(seed, episodes)`), hence
+the same waypoints, start yaws, currents and noise draws (task-spec §6). Episodes are simulated
+in jitted chunks of a fixed size (the last chunk padded, so there is one compile) and brought
+to the host as numpy. A controller is a label, a Policy and its params: the SAC from a
+checkpoint becomes one more `Controller` in `make_controllers`, one more column everywhere.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from collections.abc import Callable, Collection, Mapping
+from typing import Any
+
+import jax
+import numpy as np
+from tqdm import tqdm
+
+from auvjax import metrics, plots, results, rollout
+from auvjax.config import ConfigError, EvalConfig, to_dict
+from auvjax.env import EnvParams, make_env_params
+from auvjax.policies.base import Policy
+from auvjax.policies.pid import PID_POLICY, make_pid_params
+from auvjax.rollout import RolloutRecord
+from auvjax.types import Key
+
+# What the metrics, episodes.csv and the figures read; the other per-step fields (euler, reward)
+# are not copied to the host (see `evaluate_policy`).
+HOST_FIELDS = ("position", "command", "terminated", "truncated", "is_success", "is_collision", "is_diverged",
+               "distance", "valid", "waypoint", "start_position")
+OUTCOMES = ("success", "collision", "diverged", "timeout")  # priority when naming an episode's outcome
+_PER_EPISODE_FIELDS = ("waypoint", "start_position")
+
+_rollout_chunk = jax.jit(rollout.rollout_batch, static_argnums=(1, 4))
+
+
+@dataclasses.dataclass(frozen=True)
+class Controller:
+    """One column of the evaluation: a table label (PID, SAC), its Policy and the policy params."""
+
+    label: str
+    policy: Policy
+    params: Any
+
+
+def make_controllers(config: EvalConfig, env_params: EnvParams) -> list[Controller]:
+    """The controllers `config.policy` names, in table-column order."""
+    if config.policy == "pid":
+        params = make_pid_params(config.pid, env_params.vehicle, env_params.control_dt)
+        return [Controller("PID", PID_POLICY, params)]
+    raise ConfigError(f"unknown policy {config.policy!r}; choose pid")
+
+
+def _placeholder(value: np.ndarray, num_episodes: int) -> np.ndarray:
+    """Zero-stride (B, ...) stand-in for a field not copied to the host: NaN (or False), no memory."""
+    fill = np.array(np.nan if np.issubdtype(value.dtype, np.floating) else False, value.dtype)
+    return np.broadcast_to(fill, (num_episodes,) + value.shape[1:])
+
+
+def evaluate_policy(env_params: EnvParams, policy: Policy, policy_params: Any, keys: Key, chunk: int,
+                    fields: Collection[str] | None = None,
+                    progress: Callable[[int], Any] | None = None) -> RolloutRecord:
+    """Roll out one episode per key in jitted chunks of `chunk` episodes -> host (numpy) record [B, T, ...].
+
+    Each chunk is `rollout_batch(env_params, policy, policy_params, chunk_keys, env_params.max_steps)`.
+    Every call has `chunk` episodes (one compile): the last chunk, or a single chunk larger than
+    the key count, is padded with copies of the last key and the padding is dropped. So episode
+    i's record depends only on its key, `chunk` and i mod chunk, never on the number of episodes.
+    (XLA vectorises a batch by its size, so float32 trajectories of different chunk sizes differ
+    in the last bits; the closed loop can grow that into a step more or less in an episode.)
+    `fields` names the record fields to copy to the host (None: all); the others become
+    read-only zero-stride placeholders of the right shape filled with NaN (False for bools), so
+    host memory is only spent on what is used. `progress(n)` is called with the number of real
+    episodes after each chunk (a tqdm bar's `update`).
+    """
+    num_episodes = int(keys.shape[0])
+    if num_episodes < 1 or chunk < 1:
+        raise ValueError(f"need at least one key and chunk >= 1, got {num_episodes} keys and chunk {chunk}")
+    names = [f.name for f in dataclasses.fields(RolloutRecord)]
+    kept = names if fields is None else [name for name in names if name in fields or name in _PER_EPISODE_FIELDS]
+    host: dict[str, np.ndarray] = {}
+    for start in range(0, num_episodes, chunk):
+        real = min(chunk, num_episodes - start)
+        chunk_keys = keys[np.minimum(np.arange(start, start + chunk), num_episodes - 1)]
+        record = _rollout_chunk(env_params, policy, policy_params, chunk_keys, env_params.max_steps)
+        values = jax.device_get({name: getattr(record, name) for name in kept})
+        if not host:
+            host = {name: np.empty((num_episodes,) + value.shape[1:], value.dtype) for name, value in values.items()}
+            shapes = {name: getattr(record, name) for name in names if name not in kept}
+            host.update({name: _placeholder(value, num_episodes) for name, value in shapes.items()})
+        for name, value in values.items():
+            host[name][start:start + real] = value[:real]
+        if progress is not None:
+            progress(real)
+    return RolloutRecord(**host)
+
+
+def select_episode(record: RolloutRecord, index: int) -> RolloutRecord:
+    """Episode `index` of a host batch record, per-step fields cut to its valid steps (a prefix)."""
+    steps = int(np.sum(record.valid[index]))
+    return RolloutRecord(**{
+        f.name: np.asarray(getattr(record, f.name)[index])
+        if f.name in _PER_EPISODE_FIELDS else np.asarray(getattr(record, f.name)[index, :steps])
+        for f in dataclasses.fields(RolloutRecord)
+    })
+
+
+def outcome_names(record: RolloutRecord) -> np.ndarray:
+    """(B,) outcome of each episode: success, collision, diverged or timeout ('unfinished' if none)."""
+    outcomes = {name: np.asarray(flag) for name, flag in metrics.episode_outcomes(record).items()}
+    names = np.full(record.valid.shape[0], "unfinished", dtype=object)
+    for name in reversed(OUTCOMES):
+        names[outcomes[name]] = name
+    return names
+
+
+def episode_rows(label: str, record: RolloutRecord) -> list[dict[str, Any]]:
+    """Rows of episodes.csv for one controller: outcome, steps, sum ||u||, final distance, waypoint."""
+    steps = np.asarray(metrics.episode_length(record))
+    command_sum = np.sum(np.where(record.valid, np.asarray(metrics.command_norm(record)), 0.0), axis=-1)
+    final_distance = record.distance[np.arange(steps.shape[0]), np.maximum(steps - 1, 0)]
+    return [
+        {
+            "controller": label,
+            "episode": i,
+            "outcome": outcome,
+            "steps": int(steps[i]),
+            "sum_command_norm_rad_s": float(command_sum[i]),
+            "final_distance_m": float(final_distance[i]),
+            "waypoint_x_m": float(record.waypoint[i, 0]),
+            "waypoint_y_m": float(record.waypoint[i, 1]),
+            "waypoint_z_m": float(record.waypoint[i, 2]),
+        }
+        for i, outcome in enumerate(outcome_names(record))
+    ]
+
+
+def metric_rows(columns: Mapping[str, Mapping[str, float]]) -> list[dict[str, Any]]:
+    """Rows of metrics.csv: one per metric, one value column per controller."""
+    names: list[str] = []
+    for summary in columns.values():
+        names.extend(name for name in summary if name not in names)
+    return [{"metric": name, **{label: summary.get(name) for label, summary in columns.items()}} for name in names]
+
+
+def write_example_figures(records: Mapping[str, RolloutRecord], index: int, out_dir: str, control_dt: float,
+                          success_radius: float) -> list[str]:
+    """The four figures of episode `index`, every controller in each, legends with outcome and steps."""
+    episodes = {}
+    for label, record in records.items():
+        episode = select_episode(record, index)
+        outcome = outcome_names(jax.tree.map(lambda x: x[None], episode))[0]
+        episodes[f"{label} ({outcome}, {episode.valid.shape[0]} steps)"] = episode
+    return plots.plot_episode(episodes, out_dir, control_dt, success_radius, name=f"episode_{index}")
+
+
+def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
+    """Evaluate the configured controllers on paired episodes and write the run folder.
+
+    Writes config.json, versions.json, metrics.json ({label: summary}), metrics.csv,
+    episodes.csv and the example episode's four PNGs into `config.out_dir`. Returns
+    {"metrics": {label: summary}, "table": str, "files": [paths], "seconds": {label: wall s}}.
+    """
+    env_params = make_env_params(config.env)
+    controllers = make_controllers(config, env_params)
+    out_dir = config.out_dir
+    os.makedirs(out_dir, exist_ok=True)
+    files = [
+        results.write_json_atomic(os.path.join(out_dir, "config.json"), to_dict(config)),
+        results.write_json_atomic(os.path.join(out_dir, "versions.json"), results.package_versions()),
+    ]
+    keys = rollout.episode_keys(config.seed, config.episodes)
+    records: dict[str, RolloutRecord] = {}
+    seconds: dict[str, float] = {}
+    for controller in controllers:
+        started = time.perf_counter()
+        with tqdm(total=config.episodes, desc=controller.label, unit="episode", disable=not progress) as bar:
+            records[controller.label] = evaluate_policy(env_params, controller.policy, controller.params, keys,
+                                                        config.chunk, fields=HOST_FIELDS, progress=bar.update)
+        seconds[controller.label] = time.perf_counter() - started
+    columns = {label: metrics.summary(record) for label, record in records.items()}
+    files += [
+        results.write_json_atomic(os.path.join(out_dir, "metrics.json"), columns),
+        results.write_csv_atomic(os.path.join(out_dir, "metrics.csv"), metric_rows(columns)),
+        results.write_csv_atomic(os.path.join(out_dir, "episodes.csv"),
+                                 [row for label, record in records.items() for row in episode_rows(label, record)]),
+    ]
+    files += write_example_figures(records, config.example_episode, out_dir, env_params.control_dt,
+                                   config.env.success_radius)
+    return {"metrics": columns, "table": results.format_table(columns), "files": files, "seconds": seconds}

@@ -1,0 +1,162 @@
+"""The study's example-episode figures (task-spec §6) as PNG files.
+
+Each function takes named single-episode records, `{label: RolloutRecord}` with per-step
+fields of shape (T, ...) holding only the episode's valid steps (see
+`auvjax.evaluation.select_episode`), and draws every controller in the same axes (PID, and
+the SAC once it is added). The records of one figure must share their start and waypoint
+(paired episodes). Figures are built on `matplotlib.figure.Figure` with the Agg canvas, so
+no pyplot state or global backend is touched, and written with `results.atomic_write`.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from auvjax import metrics
+from auvjax.results import atomic_write
+from auvjax.rollout import RolloutRecord
+
+FIGURE_NAMES = ("trajectory_3d", "trajectory_xy_xz", "command_norm", "cross_track_error")
+
+
+def _check_records(records: Mapping[str, RolloutRecord]) -> tuple[np.ndarray, np.ndarray]:
+    """(start, waypoint) (3,) [m] shared by all records; raises if none given or not paired."""
+    if not records:
+        raise ValueError("plots need at least one record")
+    first = next(iter(records.values()))
+    start, waypoint = np.asarray(first.start_position), np.asarray(first.waypoint)
+    for label, record in records.items():
+        if np.asarray(record.position).ndim != 2:
+            raise ValueError(f"record {label!r} must be one episode with position (T, 3), got {np.shape(record.position)}")
+        if not (np.allclose(record.waypoint, waypoint) and np.allclose(record.start_position, start)):
+            raise ValueError(f"record {label!r} has another start or waypoint: figures compare paired episodes")
+    return start, waypoint
+
+
+def _path_with_start(record: RolloutRecord) -> np.ndarray:
+    """(T + 1, 3) world positions [m], the start followed by the position after each step."""
+    return np.concatenate([np.asarray(record.start_position)[None], np.asarray(record.position)], axis=0)
+
+
+def _save(fig: Figure, path: str | os.PathLike) -> str:
+    with atomic_write(path, binary=True) as f:
+        fig.savefig(f, format="png", dpi=120, bbox_inches="tight")
+    return os.fspath(path)
+
+
+def _colours(records: Mapping[str, RolloutRecord]) -> dict[str, str]:
+    return {label: f"C{i}" for i, label in enumerate(records)}
+
+
+def plot_trajectory_3d(records: Mapping[str, RolloutRecord], path: str | os.PathLike, success_radius: float = 3.0,
+                       title: str = "Trajectory") -> str:
+    """3D world-frame path of each controller, the start, the waypoint and its success sphere [m]."""
+    start, waypoint = _check_records(records)
+    fig = Figure(figsize=(7.5, 6.5))
+    ax = fig.add_subplot(projection="3d")
+    colours = _colours(records)
+    for label, record in records.items():
+        xyz = _path_with_start(record)
+        ax.plot(xyz[:, 0], xyz[:, 1], xyz[:, 2], color=colours[label], label=label, linewidth=1.5)
+        ax.scatter(*xyz[-1], color=colours[label], marker="x", s=40)
+    ax.plot(*np.stack([start, waypoint], axis=1), color="grey", linestyle="--", linewidth=1, label="start-waypoint line")
+    azimuth, polar = np.meshgrid(np.linspace(0, 2 * np.pi, 25), np.linspace(0, np.pi, 13))
+    ax.plot_wireframe(waypoint[0] + success_radius * np.cos(azimuth) * np.sin(polar),
+                      waypoint[1] + success_radius * np.sin(azimuth) * np.sin(polar),
+                      waypoint[2] + success_radius * np.cos(polar),
+                      color="tab:green", linewidth=0.4, alpha=0.6, label=f"success sphere ({success_radius:g} m)")
+    ax.scatter(*start, color="black", marker="o", s=40, label="start")
+    ax.scatter(*waypoint, color="tab:green", marker="*", s=120, label="waypoint")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m] (up)", labelpad=12)
+    ax.set_aspect("equal")
+    ax.set_title(title)
+    ax.legend(loc="upper left", fontsize=8)
+    return _save(fig, path)
+
+
+def plot_projections(records: Mapping[str, RolloutRecord], path: str | os.PathLike, success_radius: float = 3.0,
+                     title: str = "Trajectory projections") -> str:
+    """XY (top view) and XZ (side view) panels with the 3 m circle and the straight start-waypoint line [m]."""
+    start, waypoint = _check_records(records)
+    fig = Figure(figsize=(12, 5.5))
+    axes = fig.subplots(1, 2)
+    colours = _colours(records)
+    circle_angle = np.linspace(0, 2 * np.pi, 100)
+    for ax, (i, j), plane in zip(axes, ((0, 1), (0, 2)), ("XY (top view)", "XZ (side view)")):
+        for label, record in records.items():
+            xyz = _path_with_start(record)
+            ax.plot(xyz[:, i], xyz[:, j], color=colours[label], label=label, linewidth=1.5)
+            ax.plot(xyz[-1, i], xyz[-1, j], color=colours[label], marker="x")
+        ax.plot([start[i], waypoint[i]], [start[j], waypoint[j]], color="grey", linestyle="--", linewidth=1,
+                label="start-waypoint line")
+        ax.plot(waypoint[i] + success_radius * np.cos(circle_angle), waypoint[j] + success_radius * np.sin(circle_angle),
+                color="tab:green", linewidth=1, label=f"success radius ({success_radius:g} m)")
+        ax.plot(start[i], start[j], "ko", label="start")
+        ax.plot(waypoint[i], waypoint[j], marker="*", color="tab:green", markersize=12, linestyle="none",
+                label="waypoint")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]" if j == 1 else "z [m] (up)")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+        ax.set_title(plane)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_command_norm(records: Mapping[str, RolloutRecord], path: str | os.PathLike, control_dt: float,
+                      title: str = "Thruster command norm") -> str:
+    """||u|| [rad/s] of the six propeller commands against time [s]; the command of step k is issued at k dt."""
+    _check_records(records)
+    fig = Figure(figsize=(9, 4.5))
+    ax = fig.subplots()
+    colours = _colours(records)
+    for label, record in records.items():
+        u = np.asarray(metrics.command_norm(record))
+        ax.plot(control_dt * np.arange(u.shape[0]), u, color=colours[label], label=label, linewidth=1)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("||u|| [rad/s]")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    ax.set_title(title)
+    return _save(fig, path)
+
+
+def plot_cross_track_error(records: Mapping[str, RolloutRecord], path: str | os.PathLike, control_dt: float,
+                           title: str = "Cross-track error") -> str:
+    """d_delta [m], distance to the straight start-waypoint line, against time [s] (after step k at (k+1) dt)."""
+    _check_records(records)
+    fig = Figure(figsize=(9, 4.5))
+    ax = fig.subplots()
+    colours = _colours(records)
+    for label, record in records.items():
+        d_delta = np.asarray(metrics.cross_track_error(record))
+        ax.plot(control_dt * np.arange(1, d_delta.shape[0] + 1), d_delta, color=colours[label], label=label,
+                linewidth=1)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("d_delta [m]")
+    ax.set_ylim(bottom=0)
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    ax.set_title(title)
+    return _save(fig, path)
+
+
+def plot_episode(records: Mapping[str, RolloutRecord], out_dir: str | os.PathLike, control_dt: float,
+                 success_radius: float = 3.0, name: str = "episode") -> list[str]:
+    """All four figures of one paired episode into `out_dir` as `{name}_{figure}.png`; returns their paths."""
+    path = lambda figure: os.path.join(out_dir, f"{name}_{figure}.png")
+    caption = f" ({name.replace('_', ' ')})"
+    return [
+        plot_trajectory_3d(records, path("trajectory_3d"), success_radius, "Trajectory" + caption),
+        plot_projections(records, path("trajectory_xy_xz"), success_radius, "Trajectory projections" + caption),
+        plot_command_norm(records, path("command_norm"), control_dt, "Thruster command norm ||u||" + caption),
+        plot_cross_track_error(records, path("cross_track_error"), control_dt,
+                               "Cross-track error d_delta" + caption),
+    ]

@@ -1,0 +1,156 @@
+"""Run outputs: atomic file writers, the environment's package versions and the metric table.
+
+Every writer goes through `atomic_write`: the content goes to a temporary file in the target's
+folder, is flushed and fsynced, then `os.replace`d onto the target. A reader (or a crash) sees
+either the old file or the complete new one, never a half-written file; if writing fails the
+temporary file is removed and the old file is left as it was.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import importlib.metadata
+import json
+import math
+import os
+import platform
+import tempfile
+from collections.abc import Iterator, Mapping, Sequence
+from typing import IO, Any
+
+VERSIONED_PACKAGES = ("jax", "jaxlib", "flax", "optax", "chex", "orbax-checkpoint", "numpy", "matplotlib", "tyro")
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | os.PathLike, binary: bool = False) -> Iterator[IO]:
+    """Open a temporary file beside `path`; on a clean exit it replaces `path` atomically."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp_path = tempfile.mkstemp(dir=folder, prefix=f".{os.path.basename(path)}.", suffix=".tmp")
+    try:
+        # mkstemp makes the file owner-only; give it the mode a plain open() would have.
+        os.chmod(tmp_path, _new_file_mode(path))
+        with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8", "newline": ""})) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp_path, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp_path)
+        raise
+    _fsync_folder(folder)
+
+
+def _new_file_mode(path: str) -> int:
+    try:
+        return os.stat(path).st_mode & 0o777
+    except FileNotFoundError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
+
+
+def _fsync_folder(folder: str) -> None:
+    # Makes the rename itself durable; not every platform can open a folder, so it is best effort.
+    with contextlib.suppress(OSError):
+        fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> str:
+    """Write `text` (UTF-8) to `path` atomically; returns the path."""
+    with atomic_write(path) as f:
+        f.write(text)
+    return os.fspath(path)
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Plain-JSON form: NaN/inf -> None, numpy scalars/arrays -> Python, tuples -> lists; others unchanged."""
+    if isinstance(obj, Mapping):
+        return {str(key): to_jsonable(value) for key, value in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(value) for value in obj]
+    if hasattr(obj, "tolist") and hasattr(obj, "dtype"):  # numpy (or jax) scalar or array
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def write_json_atomic(path: str | os.PathLike, obj: Any) -> str:
+    """Write `obj` as indented strict JSON (NaN and inf become null) atomically; returns the path."""
+    with atomic_write(path) as f:
+        # Streamed, so an unserialisable object fails part-way: atomic_write then keeps the old file.
+        json.dump(to_jsonable(obj), f, indent=2, allow_nan=False)
+        f.write("\n")
+    return os.fspath(path)
+
+
+def write_csv_atomic(path: str | os.PathLike, rows: Sequence[Mapping[str, Any]]) -> str:
+    """Write dict rows as CSV atomically; the header is the union of keys in first-seen order."""
+    fieldnames: list[str] = []
+    for row in rows:
+        fieldnames.extend(key for key in row if key not in fieldnames)
+    with atomic_write(path) as f:
+        writer = csv.DictWriter(f, fieldnames=fieldnames, lineterminator="\n")
+        if fieldnames:
+            writer.writeheader()
+        writer.writerows(rows)
+    return os.fspath(path)
+
+
+def package_versions() -> dict[str, Any]:
+    """Python, the key packages' versions, the platform, the CPU count and the JAX backend of this run."""
+    versions: dict[str, Any] = {"python": platform.python_version()}
+    for name in VERSIONED_PACKAGES:
+        try:
+            versions[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            versions[name] = None
+    versions["platform"] = platform.platform()
+    versions["cpu_count"] = os.cpu_count()
+    try:
+        import jax
+
+        versions["jax_backend"] = jax.default_backend()
+        versions["devices"] = [str(device) for device in jax.devices()]
+    except Exception as error:  # a broken accelerator setup must not stop a run from being recorded
+        versions["jax_backend"] = f"unavailable: {error}"
+    return versions
+
+
+def format_value(row: str, value: float | None) -> str:
+    """One table cell: counts as integers, percentages with 1 decimal, others with 3; n/a if missing or NaN."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "n/a"
+    if row == "episodes":
+        return str(int(value))
+    return f"{value:.1f}" if "(%)" in row else f"{value:.3f}"
+
+
+def format_table(columns: Mapping[str, Mapping[str, float]]) -> str:
+    """The study's metric table, one column per controller, rows in `metrics.summary` order.
+
+    `columns` maps a controller label (PID, SAC) to its `metrics.summary` dict. A row missing
+    from a column prints as n/a; "(S)" rows are over successful episodes only.
+    """
+    rows: list[str] = []
+    for summary in columns.values():
+        rows.extend(name for name in summary if name not in rows)
+    labels = list(columns)
+    cells = [[format_value(row, columns[label].get(row)) for label in labels] for row in rows]
+    row_width = max([len("metric")] + [len(row) for row in rows])
+    widths = [max([len(label)] + [len(line[i]) for line in cells]) for i, label in enumerate(labels)]
+    header = " | ".join(["metric".ljust(row_width)] + [label.rjust(w) for label, w in zip(labels, widths)])
+    rule = "-+-".join(["-" * row_width] + ["-" * w for w in widths])
+    body = [
+        " | ".join([row.ljust(row_width)] + [cell.rjust(w) for cell, w in zip(line, widths)])
+        for row, line in zip(rows, cells)
+    ]
+    return "\n".join([header, rule, *body])

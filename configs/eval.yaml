@@ -1,0 +1,38 @@
+# evaluate.py defaults written out (auvjax.config.EvalConfig, field for field; unknown keys are an error).
+# Use: python evaluate.py --config configs/eval.yaml [flags override any value]
+policy: pid            # controller to evaluate
+episodes: 500          # paired test episodes (task-spec §6)
+seed: 0                # seed of the episodes: waypoints, start yaws, currents, noise
+out_dir: runs/eval     # run folder for the table and figures
+chunk: 100             # episodes per jitted call
+example_episode: 0     # episode drawn in the figures
+env:
+  task: simple                  # simple: x,y in [-20, 20] m, |x|,|y| > 30 m is a collision; hard: x,y in [-50, 50] m
+  observation: full             # observation variant (task-spec §4)
+  reward: v2                    # reward version (task-spec §3)
+  control_dt: 0.1               # one control step [s]
+  substeps: 1                   # integrator substeps per control step
+  integrator: rk4               # euler | rk2 | rk4
+  max_steps: 1000               # timeout [steps]
+  success_radius: 3.0           # [m]
+  sensor_noise_low: 0.05        # sensor noise scale range [channel unit]
+  sensor_noise_high: 0.1
+  action_noise_low: 0.01        # action noise scale range [fraction of max_command_rad_s]
+  action_noise_high: 0.05
+  noise_distribution: uniform   # uniform | gaussian
+  noise_period: 100             # noise scales redrawn every this many steps
+  current_model: piecewise      # piecewise | gauss_markov | none
+  current_period: 100           # piecewise current redrawn every this many steps
+  current_speed_max: 1.0        # [m/s]
+  current_angle_max: 0.5        # [rad]
+  gm_speed_mu: 0.0              # Gauss-Markov speed decay [1/s]
+  gm_speed_noise: 0.1           # [m/s per step]
+  gm_angle_mu: 0.0              # [1/s]
+  gm_angle_noise: 0.02          # [rad per step]
+  max_command_rad_s: 240.0      # action scale [rad/s]
+  max_speed: 20.0               # divergence guard [m/s]
+pid:
+  max_thrust: 1540.0            # thruster-manager clip [N]; the softer PID uses 1000
+  wrench_saturation: 5000.0     # [N, N m]
+  pitch_error: faithful         # faithful (UUV Simulator quirk) | corrected
+  point_pitch: false            # pitch reference points at the waypoint

@@ -1,0 +1,276 @@
+"""evaluate.py and auvjax.evaluation: chunked paired rollouts, run-folder outputs, figures, CLI."""
+
+import csv
+import dataclasses
+import importlib.util
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import matplotlib.image
+import numpy as np
+import pytest
+
+from auvjax import evaluation, metrics, results, rollout
+from auvjax.cli import parse_config
+from auvjax.config import ConfigError, EnvConfig, EvalConfig, PidConfig, from_dict, load_yaml
+from auvjax.env import make_env_params
+from auvjax.policies.pid import PID_POLICY, make_pid_params
+
+REPO = Path(__file__).resolve().parents[1]
+MAX_STEPS = 50  # short episodes keep every test in seconds (all of them time out)
+CHUNK = 2  # one chunk size for most tests here, so the chunked rollout compiles once
+SHORT_ENV = EnvConfig(max_steps=MAX_STEPS)
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def load_evaluate_script():
+    spec = importlib.util.spec_from_file_location("evaluate_script", REPO / "evaluate.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def nan_equal(a, b):
+    """Exact equality where NaN (or JSON null) equals NaN."""
+    is_missing = lambda x: x is None or math.isnan(x)
+    return is_missing(a) if is_missing(b) else a == b
+
+
+@pytest.fixture(scope="module")
+def env_and_pid():
+    env_params = make_env_params(SHORT_ENV)
+    return env_params, make_pid_params(PidConfig(), env_params.vehicle, env_params.control_dt)
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """One small evaluation run: 5 paired episodes of 50 steps in chunks of 2 (the last one padded)."""
+    config = EvalConfig(episodes=5, chunk=CHUNK, example_episode=1, out_dir=str(tmp_path_factory.mktemp("run")),
+                        env=SHORT_ENV)
+    return config, evaluation.run_evaluation(config, progress=False)
+
+
+ROLLOUT_BATCH = jax.jit(rollout.rollout_batch, static_argnums=(1, 4))  # shares the compile cache of evaluation's
+
+
+def assert_records_equal(ours, reference):
+    for field in dataclasses.fields(rollout.RolloutRecord):
+        mine, theirs = getattr(ours, field.name), np.asarray(getattr(reference, field.name))
+        assert isinstance(mine, np.ndarray) and mine.shape == theirs.shape, field.name
+        np.testing.assert_array_equal(mine, theirs, err_msg=field.name)  # exact, not approximate
+
+
+def test_evaluate_policy__chunked_with_padding_equals_rollout_batch_of_each_chunk(env_and_pid):
+    env_params, pid_params = env_and_pid
+    keys = rollout.episode_keys(3, 5)  # 5 = 2 + 2 + 1: the last chunk is padded with one copy
+    done = []
+    chunked = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, keys, CHUNK, progress=done.append)
+    assert done == [2, 2, 1]  # progress counts real episodes only, padding excluded
+    chunks = [keys[0:2], keys[2:4], keys[np.array([4, 4])]]
+    parts = [ROLLOUT_BATCH(env_params, PID_POLICY, pid_params, part, MAX_STEPS) for part in chunks]
+    reference = jax.tree.map(lambda *x: np.concatenate(x)[:5], *parts)
+    assert_records_equal(chunked, reference)
+    assert chunked.position.dtype == np.float32 and chunked.command.dtype == np.float32
+    assert not np.array_equal(chunked.waypoint[3], chunked.waypoint[4])  # the padded copy was dropped
+
+
+def test_evaluate_policy__one_chunk_equals_one_unchunked_rollout_batch(env_and_pid):
+    env_params, pid_params = env_and_pid
+    keys = rollout.episode_keys(3, 5)
+    whole = ROLLOUT_BATCH(env_params, PID_POLICY, pid_params, keys, MAX_STEPS)
+    assert_records_equal(evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, keys, 5), whole)
+    # Another chunk size pairs the very same episodes: identical waypoints, starts and outcomes. XLA
+    # vectorises each batch size its own way, so the float32 paths may differ in the last bits only.
+    chunked = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, keys, CHUNK)
+    for name in ("waypoint", "start_position", "valid", "terminated", "truncated", "is_success", "is_collision"):
+        np.testing.assert_array_equal(getattr(chunked, name), np.asarray(getattr(whole, name)), err_msg=name)
+    np.testing.assert_allclose(chunked.position, whole.position, rtol=0, atol=1e-4)  # [m] after 50 steps
+    np.testing.assert_allclose(chunked.command, whole.command, rtol=0, atol=1e-2)  # [rad/s], of ~240
+
+
+def test_evaluate_policy__an_episode_does_not_depend_on_the_episode_count(env_and_pid):
+    env_params, pid_params = env_and_pid
+    five = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, rollout.episode_keys(3, 5), CHUNK)
+    three = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, rollout.episode_keys(3, 3), CHUNK)
+    one = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, rollout.episode_keys(3, 1), CHUNK)
+    assert_records_equal(three, jax.tree.map(lambda x: x[:3], five))
+    assert_records_equal(one, jax.tree.map(lambda x: x[:1], five))  # a lone episode is padded to the chunk too
+
+
+def test_evaluate_policy__fields_not_kept_are_nan_placeholders_without_memory(env_and_pid):
+    env_params, pid_params = env_and_pid
+    keys = rollout.episode_keys(3, 3)
+    full = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, keys, CHUNK)
+    lean = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, keys, CHUNK, fields=evaluation.HOST_FIELDS)
+    for name in evaluation.HOST_FIELDS:
+        np.testing.assert_array_equal(getattr(lean, name), getattr(full, name), err_msg=name)
+    for name in ("euler", "reward"):
+        placeholder = getattr(lean, name)
+        assert placeholder.shape == getattr(full, name).shape and np.all(np.isnan(placeholder))
+        assert all(s == 0 for s in placeholder.strides)  # a broadcast view: no host memory
+    np.testing.assert_equal(metrics.summary(lean), metrics.summary(full))  # metrics never read dropped fields (NaN == NaN)
+
+
+def test_evaluate_policy__rejects_empty_keys_and_bad_chunk(env_and_pid):
+    env_params, pid_params = env_and_pid
+    with pytest.raises(ValueError):
+        evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, rollout.episode_keys(0, 2), 0)
+
+
+def test_run_evaluation__writes_every_file_of_the_run_folder(run):
+    config, result = run
+    names = sorted(os.path.basename(path) for path in result["files"])
+    figures = sorted(f"episode_1_{figure}.png" for figure in evaluation.plots.FIGURE_NAMES)
+    assert names == sorted(["config.json", "versions.json", "metrics.json", "metrics.csv", "episodes.csv"] + figures)
+    assert sorted(os.listdir(config.out_dir)) == names  # no temporary files left behind
+    assert load_yaml(EvalConfig, os.path.join(config.out_dir, "config.json")) == config  # reloadable as a preset
+    assert json.loads(Path(config.out_dir, "versions.json").read_text())["jax"] == jax.__version__
+
+
+def test_run_evaluation__metrics_json_and_csv_round_trip_to_the_summary(run):
+    config, result = run
+    summary = result["metrics"]["PID"]
+    assert summary["episodes"] == 5 and summary["timeout rate (%)"] == 100.0  # 50 steps cannot reach a waypoint
+    written = json.loads(Path(config.out_dir, "metrics.json").read_text())
+    assert list(written) == ["PID"] and list(written["PID"]) == list(summary)
+    for name, value in summary.items():
+        assert nan_equal(written["PID"][name], value), name  # exact float round trip; NaN <-> null
+    restored = {label: {k: math.nan if v is None else v for k, v in rows.items()} for label, rows in written.items()}
+    assert results.format_table(restored) == result["table"]  # the printed table is the written metrics
+    with open(Path(config.out_dir, "metrics.csv"), newline="") as f:
+        csv_rows = list(csv.DictReader(f))
+    assert [row["metric"] for row in csv_rows] == list(summary)
+    assert all(nan_equal(float(row["PID"]), summary[row["metric"]]) for row in csv_rows)
+
+
+def test_run_evaluation__episodes_csv_matches_the_metrics(run):
+    config, result = run
+    with open(Path(config.out_dir, "episodes.csv"), newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(row["episode"]) for row in rows] == list(range(5))
+    assert {row["outcome"] for row in rows} == {"timeout"} and {int(row["steps"]) for row in rows} == {MAX_STEPS}
+    mean_sum = np.mean([float(row["sum_command_norm_rad_s"]) for row in rows]) / 1e5
+    assert mean_sum == pytest.approx(result["metrics"]["PID"]["mean sum ||u|| (1e5 rad/s)"], rel=1e-5)
+    env_params = make_env_params(config.env)
+    pid_params = make_pid_params(config.pid, env_params.vehicle, env_params.control_dt)
+    record = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params,
+                                        rollout.episode_keys(config.seed, config.episodes), CHUNK)
+    waypoints = np.array([[float(row[f"waypoint_{axis}_m"]) for axis in "xyz"] for row in rows], np.float32)
+    np.testing.assert_array_equal(waypoints, record.waypoint)
+    final = [float(row["final_distance_m"]) for row in rows]
+    np.testing.assert_array_equal(np.asarray(final, np.float32), record.distance[:, -1])
+    assert min(final) > config.env.success_radius
+
+
+def test_run_evaluation__figures_are_valid_non_empty_pngs(run):
+    _, result = run
+    pngs = [path for path in result["files"] if path.endswith(".png")]
+    assert len(pngs) == 4
+    for path in pngs:
+        with open(path, "rb") as f:
+            assert f.read(8) == PNG_SIGNATURE
+        image = matplotlib.image.imread(path)
+        assert image.ndim == 3 and image.shape[0] > 200 and image.shape[1] > 200
+        assert np.std(image[..., :3]) > 0.01  # something was drawn, not a blank canvas
+
+
+def test_plots__reject_unpaired_records(env_and_pid, tmp_path):
+    env_params, pid_params = env_and_pid
+    record = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, rollout.episode_keys(0, 2), CHUNK)
+    first, second = evaluation.select_episode(record, 0), evaluation.select_episode(record, 1)
+    assert first.position.shape == (MAX_STEPS, 3) and first.waypoint.shape == (3,)
+    with pytest.raises(ValueError, match="paired"):
+        evaluation.plots.plot_command_norm({"A": first, "B": second}, tmp_path / "u.png", 0.1)
+    assert evaluation.plots.plot_command_norm({"A": first, "B": first}, tmp_path / "u.png", 0.1).endswith("u.png")
+
+
+def test_atomic_writer__failed_serialisation_keeps_the_run_metrics(run):
+    config, result = run
+    path = Path(config.out_dir, "metrics.json")
+    before = path.read_text()
+    with pytest.raises(TypeError):
+        results.write_json_atomic(path, {"PID": result["metrics"]["PID"], "SAC": object()})
+    assert path.read_text() == before
+    assert not [name for name in os.listdir(config.out_dir) if name.endswith(".tmp")]
+
+
+def test_config__unknown_yaml_key_is_a_config_error_naming_it(tmp_path):
+    preset = tmp_path / "bad.yaml"
+    preset.write_text("episodes: 3\nenv:\n  taks: hard\n")
+    with pytest.raises(ConfigError, match="taks"):
+        load_yaml(EvalConfig, str(preset))
+    with pytest.raises(ConfigError, match="epsiodes"):
+        from_dict(EvalConfig, {"epsiodes": 3})
+
+
+def test_configs__eval_yaml_is_the_defaults_and_eval_hard_the_hard_task():
+    assert load_yaml(EvalConfig, str(REPO / "configs" / "eval.yaml")) == EvalConfig()
+    hard = load_yaml(EvalConfig, str(REPO / "configs" / "eval_hard.yaml"))
+    assert hard.env.task == "hard" and dataclasses.replace(hard, out_dir="runs/eval",
+                                                           env=EnvConfig()) == EvalConfig()
+
+
+def test_cli__flags_without_prefixes_override_the_preset(tmp_path):
+    preset = tmp_path / "p.yaml"
+    preset.write_text("episodes: 7\nseed: 4\nenv:\n  task: hard\n  max_steps: 300\npid:\n  max_thrust: 1200\n")
+    config = parse_config(EvalConfig, ["--config", str(preset), "--episodes", "9", "--max-thrust", "1000",
+                                       "--observation", "no_euler", "--out-dir", "runs/eval_x", "--policy", "pid"])
+    assert (config.episodes, config.seed, config.out_dir) == (9, 4, "runs/eval_x")  # seed from the preset
+    assert (config.env.task, config.env.max_steps, config.env.observation) == ("hard", 300, "no_euler")
+    assert config.pid.max_thrust == 1000.0
+    plain = parse_config(EvalConfig, ["--task", "hard", "--episodes", "500", "--seed", "0"])
+    assert plain == EvalConfig(env=EnvConfig(task="hard"))
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["--episodes", "0"], "episodes"),
+    (["--example-episode", "5", "--episodes", "5"], "example_episode"),
+    (["--observation", "sonar"], "sonar"),
+    (["--max-thrust", "-1"], "max_thrust"),
+])
+def test_cli__bad_value_is_one_line_and_exit_code_2(argv, expected, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        load_evaluate_script().main(argv)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and expected in err and "\n" not in err and "Traceback" not in err
+
+
+def test_cli__unknown_preset_key_and_missing_preset_exit_2(tmp_path, capsys):
+    preset = tmp_path / "bad.yaml"
+    preset.write_text("pid:\n  max_thurst: 1000\n")
+    for argv, expected in ((["--config", str(preset)], "max_thurst"), (["--config", str(tmp_path / "no.yaml")], "no.yaml")):
+        with pytest.raises(SystemExit) as exit_:
+            load_evaluate_script().main(argv)
+        err = capsys.readouterr().err.strip()
+        assert exit_.value.code == 2 and expected in err and "\n" not in err
+
+
+def test_cli__main_prints_the_table_it_writes(tmp_path, capsys):
+    out_dir = tmp_path / "cli"
+    code = load_evaluate_script().main(["--config", str(REPO / "configs" / "eval.yaml"), "--episodes", "3",
+                                        "--chunk", str(CHUNK), "--max-steps", str(MAX_STEPS), "--out-dir", str(out_dir)])
+    assert code == 0
+    written = json.loads((out_dir / "metrics.json").read_text())
+    restored = {label: {k: math.nan if v is None else v for k, v in rows.items()} for label, rows in written.items()}
+    assert results.format_table(restored) in capsys.readouterr().out
+    assert json.loads((out_dir / "config.json").read_text())["env"]["max_steps"] == MAX_STEPS
+
+
+def test_cli__help_documents_every_option():
+    completed = subprocess.run([sys.executable, str(REPO / "evaluate.py"), "--help"], capture_output=True, text=True,
+                               cwd=REPO, env={**os.environ, "COLUMNS": "200"}, timeout=120)
+    assert completed.returncode == 0, completed.stderr
+    fields = [f.name for cls in (EvalConfig, EnvConfig, PidConfig) for f in dataclasses.fields(cls)
+              if f.name not in ("env", "pid")]
+    for name in fields + ["config"]:
+        assert re.search(rf"--{name.replace('_', '-')}(?![\w-])", completed.stdout), name
+    # Every field's docstring is shown (its first words), not only the flag.
+    assert "Thruster-manager per-thruster clip [N]" in completed.stdout
+    assert "Seed of the test episodes" in completed.stdout
