@@ -6,12 +6,15 @@ Actuator noise is added to them, then each propeller follows its command through
 
 All random numbers of one step are drawn by one `jax.random.uniform` call (cheap under vmap);
 noise scales and currents are redrawn every `noise_period` / `current_period` steps of the episode.
+`uniform` computes that call's exact numbers with an unrolled Threefry (jax's CPU lowering runs
+the rounds as a loop over memory, ~4x slower under vmap).
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 import jax
 import jax.numpy as jnp
 from flax import struct
@@ -27,6 +30,41 @@ NUM_ACTIONS = 6
 # Layout of the uniforms drawn per step / per reset.
 _STEP_DRAWS = NUM_SENSORS + NUM_ACTIONS + (NUM_SENSORS + NUM_ACTIONS) + 3
 _RESET_DRAWS = 3 + 1 + (NUM_SENSORS + NUM_ACTIONS) + 3 + NUM_SENSORS
+
+
+_THREEFRY_ROTATIONS = ((13, 15, 26, 6), (17, 29, 16, 24))
+
+
+def _rotate_left(x: Array, bits: int) -> Array:
+    return (x << np.uint32(bits)) | (x >> np.uint32(32 - bits))
+
+
+def uniform(key: Key, n: int) -> Array:
+    """`jax.random.uniform(key, (n,))`, bit for bit, with the Threefry-2x32 rounds unrolled.
+
+    jax lowers Threefry on CPU as a rolled loop whose (batch, n) state round-trips memory every
+    round; unrolled, XLA fuses the 20 rounds and the float conversion into one loop. Keys of
+    another PRNG implementation, or jax_threefry_partitionable off, use jax.random.uniform.
+    """
+    typed = jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
+    impl = str(jax.random.key_impl(key)) if typed else jax.config.jax_default_prng_impl
+    if "threefry2x32" not in impl or not jax.config.jax_threefry_partitionable:
+        return jax.random.uniform(key, (n,))
+    data = jax.random.key_data(key) if typed else key
+    k1, k2 = data[0], data[1]
+    ks = (k1, k2, k1 ^ k2 ^ np.uint32(0x1BD11BDA))
+    # Counter i of a flat (n,) draw is the 64-bit pair (0, i) (jax's partitionable layout).
+    x0 = jnp.zeros((n,), jnp.uint32) + ks[0]
+    x1 = jnp.arange(n, dtype=jnp.uint32) + ks[1]
+    for block in range(5):
+        for rotation in _THREEFRY_ROTATIONS[block % 2]:
+            x0 = x0 + x1
+            x1 = _rotate_left(x1, rotation) ^ x0
+        x0 = x0 + ks[(block + 1) % 3]
+        x1 = x1 + ks[(block + 2) % 3] + np.uint32(block + 1)
+    mantissa = ((x0 ^ x1) >> np.uint32(9)) | np.uint32(0x3F800000)  # 23 random bits in [1, 2)
+    # Many outputs read the draws: computed once, not inside each output's fused loop.
+    return kinematics.materialize((jax.lax.bitcast_convert_type(mantissa, jnp.float32) - 1.0,))[0]
 
 
 @struct.dataclass
@@ -230,7 +268,7 @@ def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation
 
 def reset(key: Key, params: EnvParams) -> tuple[Observation, EnvState]:
     """Start an episode: waypoint uniform in the task box, start yaw uniform, fresh noise and current."""
-    return reset_from_uniforms(jax.random.uniform(key, (_RESET_DRAWS,)), params)
+    return reset_from_uniforms(uniform(key, _RESET_DRAWS), params)
 
 
 def compute_reward(distance: Array, prev_distance: Array, angular_velocity: Array, is_success: Array,
@@ -309,7 +347,7 @@ def step(key: Key, state: EnvState, action: Array, params: EnvParams):
     `action` (6,) propeller-speed commands [rad/s]. A non-finite command is replaced by zero
     and ends the episode (terminated, info.is_invalid_action, reward -550).
     """
-    return step_from_uniforms(jax.random.uniform(key, (_STEP_DRAWS,)), state, action, params)
+    return step_from_uniforms(uniform(key, _STEP_DRAWS), state, action, params)
 
 
 def step_autoreset(key: Key, state: EnvState, action: Array, params: EnvParams):
@@ -319,11 +357,12 @@ def step_autoreset(key: Key, state: EnvState, action: Array, params: EnvParams):
     those of the new episode where one ended; `final_obs` is the true next observation
     (what the replay buffer stores as next_obs).
     """
-    uniforms = jax.random.uniform(key, (_STEP_DRAWS + _RESET_DRAWS,))
+    uniforms = uniform(key, _STEP_DRAWS + _RESET_DRAWS)
     obs, next_state, reward, terminated, truncated, info = step_from_uniforms(
         uniforms[:_STEP_DRAWS], state, action, params
     )
     reset_obs, reset_state = reset_from_uniforms(uniforms[_STEP_DRAWS:], params)
-    done = terminated | truncated
+    # Every state leaf selects on `done`: computed once rather than inside each leaf's loop.
+    (done,) = kinematics.materialize((terminated | truncated,))
     pick = lambda new, old: jax.tree.map(lambda a, b: jnp.where(done, a, b), new, old)
     return pick(reset_obs, obs), pick(reset_state, next_state), reward, terminated, truncated, info, obs

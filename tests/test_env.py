@@ -214,3 +214,13 @@ def test_env__same_key_same_result_different_key_different_result():
     _, c = _run(SIMPLE, jax.random.key(20), 30, jnp.full(6, 100.0))
     chex.assert_trees_all_equal(a, b)
     assert not np.allclose(np.asarray(a.vehicle.arrays()[0]), np.asarray(c.vehicle.arrays()[0]))
+
+
+def test_env__uniform_draws_match_jax_random_uniform_bit_for_bit():
+    keys = jax.random.split(jax.random.key(21), 8)
+    for n in (1, 7, env._STEP_DRAWS + env._RESET_DRAWS):
+        ours = jax.jit(jax.vmap(lambda k: env.uniform(k, n)))(keys)
+        reference = jax.vmap(lambda k: jax.random.uniform(k, (n,)))(keys)
+        np.testing.assert_array_equal(np.asarray(ours), np.asarray(reference))
+    raw = jax.random.PRNGKey(3)
+    np.testing.assert_array_equal(np.asarray(env.uniform(raw, 5)), np.asarray(jax.random.uniform(raw, (5,))))

@@ -10,12 +10,50 @@ from __future__ import annotations
 
 from typing import Sequence
 
+import jax
 import jax.numpy as jnp
 
 from auvjax.types import Array
 
 Vec = tuple  # tuple of scalar arrays, one per component
 Mat = tuple  # tuple of rows, each a Vec
+
+
+def _identity_conditional(values: tuple) -> tuple:
+    # Both branches return `values` exactly (x * 1 is an identity, also for NaN and -0.0), so
+    # the predicate, a runtime value XLA cannot fold, never changes the result.
+    # x == x is False only for NaN, so XLA may not fold it for a float (it does for integers).
+    first = jnp.ravel(values[0])[0].astype(jnp.float32)
+    return jax.lax.cond(first == first, lambda v: v, lambda v: tuple(x * jnp.ones((), x.dtype) for x in v), values)
+
+
+@jax.custom_batching.custom_vmap
+def _materialize_batched(values: tuple) -> tuple:
+    return _identity_conditional(values)
+
+
+@_materialize_batched.def_vmap
+def _materialize_vmap_rule(axis_size, in_batched, values):
+    # Stay a conditional on the whole batch (vmap would turn it into a fusible select).
+    values = tuple(x if batched else jnp.broadcast_to(x, (axis_size, *jnp.shape(x)))
+                   for x, batched in zip(values, in_batched))
+    return _materialize_batched(values), tuple(True for _ in values)
+
+
+@jax.custom_jvp
+def materialize(values: tuple) -> tuple:
+    """`values` unchanged, but computed once into memory (also under `vmap`).
+
+    XLA on CPU fuses every producer into each of its consumers and recomputes it there, and
+    drops `optimization_barrier`; the operands and results of a conditional, though, live in
+    memory. Use it on a value many outputs read whose recomputation costs more than a store.
+    """
+    return _materialize_batched(tuple(values))
+
+
+@materialize.defjvp
+def _materialize_jvp(primals, tangents):
+    return materialize(*primals), tuple(tangents[0])
 
 
 def components(x: Array) -> Vec:
@@ -55,9 +93,12 @@ def scale(s, a: Sequence) -> Vec:
 
 def rotation_rows(rpy: Sequence) -> Mat:
     """Rotation body -> world R = Rz(yaw) Ry(pitch) Rx(roll) as rows (Fossen 2021, eq. 2.18)."""
-    cr, sr = jnp.cos(rpy[0]), jnp.sin(rpy[0])
-    cp, sp = jnp.cos(rpy[1]), jnp.sin(rpy[1])
-    cy, sy = jnp.cos(rpy[2]), jnp.sin(rpy[2])
+    return rotation_rows_from_trig(jnp.cos(rpy[0]), jnp.sin(rpy[0]), jnp.cos(rpy[1]), jnp.sin(rpy[1]),
+                                   jnp.cos(rpy[2]), jnp.sin(rpy[2]))
+
+
+def rotation_rows_from_trig(cr, sr, cp, sp, cy, sy) -> Mat:
+    """`rotation_rows` from the cosines and sines of roll, pitch and yaw."""
     return (
         (cy * cp, -sy * cr + cy * sp * sr, sy * sr + cy * cr * sp),
         (sy * cp, cy * cr + sr * sp * sy, -cy * sr + sp * sy * cr),
@@ -67,8 +108,11 @@ def rotation_rows(rpy: Sequence) -> Mat:
 
 def euler_rates(rpy: Sequence, omega: Sequence) -> Vec:
     """Theta_dot = T(Theta) omega for ZYX angles (Fossen 2021, eq. 2.28; singular at pitch +-90 deg)."""
-    cr, sr = jnp.cos(rpy[0]), jnp.sin(rpy[0])
-    cp, sp = jnp.cos(rpy[1]), jnp.sin(rpy[1])
+    return euler_rates_from_trig(jnp.cos(rpy[0]), jnp.sin(rpy[0]), jnp.cos(rpy[1]), jnp.sin(rpy[1]), omega)
+
+
+def euler_rates_from_trig(cr, sr, cp, sp, omega: Sequence) -> Vec:
+    """`euler_rates` from the cosines and sines of roll and pitch."""
     p, q, r = omega
     yaw_rate = (sr * q + cr * r) / cp
     return (p + sp * yaw_rate, cr * q - sr * r, yaw_rate)

@@ -123,14 +123,24 @@ def mass_matrix(params: VehicleParams) -> Array:
     return m_rb + params.added_mass
 
 
-def hull_derivative(params: VehicleParams, eta: Vec, nu: Vec, propeller_speed: Vec, current_world: Vec) -> tuple[Vec, Vec]:
+def _unchanged(values: tuple) -> tuple:
+    return values
+
+
+def hull_derivative(params: VehicleParams, eta: Vec, nu: Vec, propeller_speed: Vec, current_world: Vec,
+                    materialize: Callable[[tuple], tuple] = _unchanged) -> tuple[Vec, Vec]:
     """(eta_dot, nu_dot) as component tuples; the propeller speeds [rad/s] set the thrust.
 
     Solves M nu_dot = tau - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g(eta)
     - M_A [S(w) R^T v_c; 0], where the last term is d(nu_r)/dt - d(nu)/dt for a current that is
     constant in the world frame (rexrov2.md §2.2). `current_world` is ENU [m/s].
+    `materialize` returns its tuple unchanged; the integrator passes one that makes XLA keep the
+    values shared by many outputs (angle sines/cosines, the right-hand side) in memory instead
+    of recomputing them inside every output's fused loop (see `integrate_step`).
     """
-    rotation = kinematics.rotation_rows(eta[3:])
+    cos_r, cos_p, cos_y, sin_r, sin_p, sin_y = materialize(
+        tuple(jnp.cos(a) for a in eta[3:]) + tuple(jnp.sin(a) for a in eta[3:]))
+    rotation = kinematics.rotation_rows_from_trig(cos_r, sin_r, cos_p, sin_p, cos_y, sin_y)
     current_body = kinematics.matvec(kinematics.transpose(rotation), current_world)
     v, omega = nu[:3], nu[3:]
     nu_r = kinematics.sub(v, current_body) + omega
@@ -143,9 +153,9 @@ def hull_derivative(params: VehicleParams, eta: Vec, nu: Vec, propeller_speed: V
     d = hydrodynamics.damping(params.linear_damping, params.quadratic_damping, nu_r)
     g = rigid_body.restoring_forces(params.weight, buoyancy, params.center_of_buoyancy, rotation)
     current_turning = kinematics.matvec(params.added_mass[:, :3], kinematics.cross(omega, current_body))
-    rhs = tuple(t - a - b - c - e - f for t, a, b, c, e, f in zip(tau, c_rb, c_a, d, g, current_turning))
+    rhs = materialize(tuple(t - a - b - c - e - f for t, a, b, c, e, f in zip(tau, c_rb, c_a, d, g, current_turning)))
     nu_dot = kinematics.matvec(params.mass_matrix_inv, rhs)
-    eta_dot = kinematics.matvec(rotation, v) + kinematics.euler_rates(eta[3:], omega)
+    eta_dot = kinematics.matvec(rotation, v) + kinematics.euler_rates_from_trig(cos_r, sin_r, cos_p, sin_p, omega)
     return eta_dot, nu_dot
 
 
@@ -176,6 +186,12 @@ def integrate_step(
     `derivative_fn` works on component tuples, see `hull_derivative`; `command` and
     `current_world` (ENU [m/s]) may be arrays or component tuples.
     """
+    return _integrate(derivative_fn, params, state, command, current_world, dt, substeps, scheme, False)
+
+
+def _integrate(derivative_fn, params, state, command, current_world, dt, substeps, scheme,
+               pass_materialize: bool) -> VehicleState:
+    """`integrate_step`; with `pass_materialize`, `derivative_fn` also gets a `materialize` hook."""
     if scheme not in _TABLEAUS:
         raise ValueError(f"unknown integrator {scheme!r}; choose one of {', '.join(_TABLEAUS)}")
     stage_shift, weights, stage_time = _TABLEAUS[scheme]
@@ -199,7 +215,15 @@ def integrate_step(
         k, j = i // num_stages, i % num_stages
         shift, weight, time = coefficients[0, j], coefficients[1, j], coefficients[2, j]
         y_stage = kinematics.add(y, kinematics.scale(shift * h, slope))
-        eta_dot, nu_dot = derivative_fn(params, y_stage[:6], y_stage[6:], prop_at((k + time) * h), current)
+        extra = {}
+        if pass_materialize:
+            # The same trick inside one stage: a conditional's operands and results live in
+            # memory, and XLA cannot fold a predicate on the loop index, which is always >= 0.
+            # Inside one stage this keeps the sines/cosines and the right-hand side from being
+            # recomputed per output (measured 3-5x faster on CPU). The zeros are never taken.
+            extra["materialize"] = lambda values: jax.lax.cond(
+                i >= 0, lambda v: v, lambda v: tuple(jnp.zeros_like(x) for x in v), tuple(values))
+        eta_dot, nu_dot = derivative_fn(params, y_stage[:6], y_stage[6:], prop_at((k + time) * h), current, **extra)
         slope = eta_dot + nu_dot
         total = kinematics.add(total, kinematics.scale(weight * h, slope))
         is_last = j == num_stages - 1
@@ -217,7 +241,7 @@ def integrate_step(
 def step_vehicle(params: VehicleParams, state: VehicleState, command, current_world,
                  dt: float, substeps: int, scheme: str) -> VehicleState:
     """`integrate_step` with the RexROV 2 hull derivative (the default physics of the env)."""
-    return integrate_step(hull_derivative, params, state, command, current_world, dt, substeps, scheme)
+    return _integrate(hull_derivative, params, state, command, current_world, dt, substeps, scheme, True)
 
 
 def kinetic_energy(params: VehicleParams, nu: Array) -> Array:
