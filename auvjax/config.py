@@ -159,6 +159,49 @@ class SacConfig:
             raise ConfigError("sac.tau must be in (0, 1] and sac.gamma in [0, 1)")
 
 
+# The study's schedule: models every 100 episodes up to 1500, then every 250 up to 5000.
+STUDY_CHECKPOINTS = tuple(range(100, 1501, 100)) + tuple(range(1750, 5001, 250))
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """`train.py`: batched SAC v1 training on CPU (task-spec §5-§6)."""
+
+    seed: int = 0
+    """Seed of the first training run; run i of --num-seeds uses seed + i."""
+    num_seeds: int = 1
+    """Independent seeds trained at once in one compiled program (vmap)."""
+    num_envs: int = 16
+    """Environments stepped in parallel per seed."""
+    updates_per_iteration: int = 4
+    """Gradient updates after each vector step (num_envs transitions)."""
+    learning_starts: int = 5000
+    """Transitions in the buffer before the first gradient update."""
+    random_steps: int = 5000
+    """Transitions collected with uniform random actions before the policy acts."""
+    total_episodes: int = 5000
+    """Stop after this many completed episodes (per seed)."""
+    iterations_per_chunk: int = 250
+    """Iterations per jitted chunk; the Python loop logs and checkpoints between chunks."""
+    checkpoint_episodes: tuple[int, ...] = STUDY_CHECKPOINTS
+    """Save "model N" at the first chunk boundary after N completed episodes."""
+    out_dir: str = "runs/train"
+    """Run folder: config, versions, metrics, figures, checkpoints."""
+    resume: bool = False
+    """Continue the run in out_dir from its latest checkpoint."""
+    env: EnvConfig = dataclasses.field(default_factory=EnvConfig)
+    sac: SacConfig = dataclasses.field(default_factory=SacConfig)
+
+    def __post_init__(self):
+        for name in ("num_seeds", "num_envs", "updates_per_iteration", "total_episodes", "iterations_per_chunk"):
+            if int(getattr(self, name)) < 1:
+                raise ConfigError(f"train.{name} must be >= 1, got {getattr(self, name)}")
+        if self.learning_starts < self.sac.batch_size:
+            raise ConfigError("train.learning_starts must be >= sac.batch_size")
+        if self.num_envs > self.sac.buffer_size:
+            raise ConfigError("train.num_envs must be <= sac.buffer_size")
+
+
 @dataclasses.dataclass(frozen=True)
 class EvalConfig:
     """`evaluate.py`: paired test episodes and their outputs."""

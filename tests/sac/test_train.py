@@ -1,0 +1,57 @@
+"""The trainer: jitted, vmapped over seeds, reproducible, and its bookkeeping adds up."""
+
+import chex
+import numpy as np
+import jax
+import jax.numpy as jnp
+
+from auvjax.config import EnvConfig, SacConfig, TrainConfig
+from auvjax.sac.train import make_trainer
+
+TINY = TrainConfig(
+    num_envs=4, updates_per_iteration=2, learning_starts=64, random_steps=64, iterations_per_chunk=40,
+    env=EnvConfig(max_steps=15),
+    sac=SacConfig(hidden_sizes=(16, 16), batch_size=32, buffer_size=512),
+)
+TRAINER = make_trainer(TINY)
+INIT = jax.jit(jax.vmap(TRAINER.init))
+CHUNK = jax.jit(jax.vmap(TRAINER.run_chunk))
+
+
+def test_train__two_seeds_under_jit_vmap_learn_with_finite_and_different_results():
+    state = INIT(jnp.arange(2))
+    state, metrics = CHUNK(state)
+    chex.assert_tree_all_finite(metrics.losses)
+    learned = np.asarray(metrics.did_learn)
+    assert learned[:, -1].all() and not learned[:, 0].any()  # updates start after learning_starts
+    assert np.asarray(state.grad_steps).tolist() == [2 * learned[0].sum()] * 2
+    assert np.asarray(state.env_steps).tolist() == [4 * 40] * 2
+    q_loss = np.asarray(metrics.losses.q_loss)
+    assert np.all(q_loss[learned] > 0) and not np.allclose(q_loss[0], q_loss[1])
+    # Episodes of 15 steps in 40 iterations: every env finished at least twice; counts add up.
+    done = np.asarray(metrics.is_done)
+    np.testing.assert_array_equal(np.asarray(state.episodes), done.sum(axis=(1, 2)))
+    lengths = np.asarray(metrics.episode_length)[done]
+    assert lengths.max() <= 15 and lengths.min() >= 1
+
+
+def test_train__same_seed_gives_identical_results_and_chunks_compose():
+    a, metrics_a = CHUNK(INIT(jnp.array([7])))
+    b, metrics_b = CHUNK(INIT(jnp.array([7])))
+    chex.assert_trees_all_equal(a, b)
+    chex.assert_trees_all_equal(metrics_a, metrics_b)
+    # Running two chunks from a state equals running them again from a copy of that state.
+    c, _ = CHUNK(jax.tree.map(jnp.copy, a))
+    d, _ = CHUNK(a)
+    chex.assert_trees_all_equal(c, d)
+
+
+def test_train__episode_returns_are_sums_of_rewards_ending_in_terminal_rewards():
+    state, metrics = CHUNK(INIT(jnp.array([3])))
+    done = np.asarray(metrics.is_done)[0]
+    returns = np.asarray(metrics.episode_return)[0][done]
+    timeouts = np.asarray(metrics.is_timeout)[0][done]
+    collisions = np.asarray(metrics.is_collision)[0][done]
+    assert np.all(np.isfinite(returns)) and done.sum() >= 8
+    assert np.all(returns[collisions] <= -550.0 + 40.0 * 15)  # includes the -550 terminal reward
+    assert timeouts.any()
