@@ -94,15 +94,11 @@ def make_trainer(config: TrainConfig) -> Trainer:
             episodes=zero,
         )
 
-    def learn(sac: SacState, buffer_state: BufferState, key: Array) -> tuple[SacState, SacMetrics]:
-        def one_update(sac, key):
-            key_sample, key_update = jax.random.split(key)
-            return update(sac, buffer.sample(buffer_state, key_sample), key_update)
-
-        sac, metrics = jax.lax.scan(one_update, sac, jax.random.split(key, config.updates_per_iteration))
+    def learn(sac: SacState, batches: Transition, keys: Array) -> tuple[SacState, SacMetrics]:
+        sac, metrics = jax.lax.scan(lambda s, xs: update(s, *xs), sac, (batches, keys))
         return sac, jax.tree.map(jnp.mean, metrics)
 
-    def skip(sac: SacState, buffer_state: BufferState, key: Array) -> tuple[SacState, SacMetrics]:
+    def skip(sac: SacState, batches: Transition, keys: Array) -> tuple[SacState, SacMetrics]:
         zero = jnp.zeros((), jnp.float32)
         return sac, SacMetrics(q_loss=zero, value_loss=zero, policy_loss=zero, mean_log_pi=zero, mean_q=zero)
 
@@ -119,7 +115,13 @@ def make_trainer(config: TrainConfig) -> Trainer:
         buffer_state = buffer.add(state.buffer, transition)
         env_steps = state.env_steps + num_envs
         can_learn = buffer.can_sample(buffer_state) & (env_steps >= config.learning_starts)
-        sac, losses = jax.lax.cond(can_learn, learn, skip, state.sac, buffer_state, key_learn)
+        # The minibatches are drawn outside the conditional so the (large) buffer is not one of
+        # its operands, which XLA would copy.
+        key_sample, key_update = jax.random.split(key_learn)
+        sample_keys = jax.random.split(key_sample, config.updates_per_iteration)
+        batches = jax.vmap(buffer.sample, in_axes=(None, 0))(buffer_state, sample_keys)
+        update_keys = jax.random.split(key_update, config.updates_per_iteration)
+        sac, losses = jax.lax.cond(can_learn, learn, skip, state.sac, batches, update_keys)
 
         is_done = terminated | truncated
         episode_return = state.episode_return + reward

@@ -1,0 +1,124 @@
+"""SAC v1 throughput: gradient updates/s at batch 256 and training iterations/s.
+
+    .venv/bin/python benchmarks/sac_throughput.py --seeds 1 4 --repeats 5
+
+Measures, each with compile time reported apart and the median of `--repeats` timed calls:
+- `update`: `--updates` jitted SAC v1 updates (value, Q, policy, Polyak) in one `lax.scan`
+  on a fixed replay batch of 256, for 1 seed and vmapped over `--seeds` seeds (aggregate
+  updates/s = seeds x updates / time);
+- `train`: full training iterations (env step of num_envs envs, buffer write, updates) of
+  the default TrainConfig via `run_chunk`, vmapped over seeds.
+Writes `benchmarks/results/sac_throughput.json`. Never asserts; never run by the tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+from auvjax.config import TrainConfig  # noqa: E402
+from auvjax.replay_buffer import example_transition  # noqa: E402
+from auvjax.sac.networks import make_networks  # noqa: E402
+from auvjax.sac.train import make_trainer  # noqa: E402
+from auvjax.sac.update import init_sac_state, make_update  # noqa: E402
+
+
+def _time(fn, args, repeats):
+    start = time.perf_counter()
+    compiled = fn.lower(*args).compile()
+    compile_s = time.perf_counter() - start
+    jax.block_until_ready(compiled(*args))  # warm-up
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(compiled(*args))
+        times.append(time.perf_counter() - start)
+    return compile_s, times
+
+
+def bench_update(config: TrainConfig, seeds: int, updates: int, repeats: int) -> dict:
+    obs_dim = 23
+    networks = make_networks(config.sac, obs_dim)
+    update = make_update(config.sac, networks)
+    key = jax.random.key(0)
+    batch = jax.tree.map(
+        lambda x: jax.random.uniform(key, (config.sac.batch_size, *x.shape), minval=-1, maxval=1).astype(x.dtype),
+        example_transition(obs_dim),
+    )
+    states = jax.vmap(lambda k: init_sac_state(k, config.sac, obs_dim))(jax.random.split(key, seeds))
+
+    def run(state, keys):
+        return jax.lax.scan(lambda s, k: update(s, batch, k), state, keys)[1].q_loss
+
+    fn = jax.jit(jax.vmap(run))
+    keys = jax.vmap(lambda k: jax.random.split(k, updates))(jax.random.split(jax.random.key(1), seeds))
+    compile_s, times = _time(fn, (states, keys), repeats)
+    median = statistics.median(times)
+    return {"seeds": seeds, "updates_per_call": updates, "compile_s": compile_s, "times_s": times,
+            "updates_per_s_aggregate": seeds * updates / median, "updates_per_s_per_seed": updates / median}
+
+
+def bench_train(config: TrainConfig, seeds: int, repeats: int) -> dict:
+    trainer = make_trainer(config)
+    states = jax.jit(jax.vmap(trainer.init))(jnp.arange(seeds))
+    # Past learning_starts, so every timed iteration runs its updates.
+    warm = jax.jit(jax.vmap(trainer.run_chunk))
+    while int(jnp.min(states.env_steps)) < config.learning_starts:
+        states, _ = warm(states)
+    # The whole (state, metrics) is returned so that XLA cannot drop any of the work.
+    compile_s, times = _time(jax.jit(jax.vmap(trainer.run_chunk)), (states,), repeats)
+    median = statistics.median(times)
+    iterations = config.iterations_per_chunk
+    return {"seeds": seeds, "num_envs": config.num_envs, "updates_per_iteration": config.updates_per_iteration,
+            "iterations_per_call": iterations, "compile_s": compile_s, "times_s": times,
+            "iterations_per_s_per_seed": iterations / median,
+            "env_steps_per_s_aggregate": seeds * iterations * config.num_envs / median,
+            "updates_per_s_aggregate": seeds * iterations * config.updates_per_iteration / median}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 4], help="seed counts to vmap over")
+    parser.add_argument("--updates", type=int, default=200, help="updates per timed call")
+    parser.add_argument("--repeats", type=int, default=5, help="timed calls per figure (median reported)")
+    parser.add_argument("--iterations", type=int, default=100, help="training iterations per timed call")
+    parser.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "sac_throughput.json"))
+    args = parser.parse_args()
+    base = TrainConfig()
+    train_config = dataclasses.replace(base, iterations_per_chunk=args.iterations,
+                                       sac=dataclasses.replace(base.sac, buffer_size=100_000))
+    results = {"jax": jax.__version__, "device": str(jax.devices()[0]), "platform": platform.platform(),
+               "cpu_count": os.cpu_count(), "dtype": "float32", "batch_size": base.sac.batch_size,
+               "update": [], "train": []}
+    for seeds in args.seeds:
+        row = bench_update(base, seeds, args.updates, args.repeats)
+        results["update"].append(row)
+        print(f"update  seeds={seeds}: {row['updates_per_s_aggregate']:8.1f} updates/s aggregate "
+              f"({row['updates_per_s_per_seed']:.1f} per seed), compile {row['compile_s']:.1f} s", flush=True)
+    for seeds in args.seeds:
+        row = bench_train(train_config, seeds, args.repeats)
+        results["train"].append(row)
+        print(f"train   seeds={seeds}: {row['iterations_per_s_per_seed']:8.1f} iterations/s per seed, "
+              f"{row['env_steps_per_s_aggregate']:.0f} env-steps/s and {row['updates_per_s_aggregate']:.0f} "
+              f"updates/s aggregate, compile {row['compile_s']:.1f} s", flush=True)
+    os.makedirs(os.path.dirname(args.out), exist_ok=True)
+    tmp = args.out + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(results, f, indent=1)
+    os.replace(tmp, args.out)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
