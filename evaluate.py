@@ -1,13 +1,16 @@
 """Evaluate controllers on paired test episodes of the RexROV 2 waypoint task (task-spec §6).
 
-Runs the PID (the SAC from a checkpoint will join as a second column) on `--episodes` episodes
-sharing waypoints, start yaws, currents and noise, prints the study's metric table and writes
-config.json, versions.json, metrics.json, metrics.csv, episodes.csv and the example episode's
-figures into `--out-dir`. Defaults come from `--config PRESET.yaml` when given; flags override it.
+Runs the PID and, with `--model RUN_DIR[:N]`, model N (default: the latest) of a train.py run
+(seed `--model-seed`, mean action unless `--stochastic`) on `--episodes` episodes sharing
+waypoints, start yaws, currents and noise, prints the study's metric table (PID | SAC) and
+writes config.json, versions.json, metrics.json, metrics.csv, episodes.csv and the example
+episode's figures (both controllers in each) into `--out-dir`. With --model the env defaults to
+the training run's env; `--config PRESET.yaml` (when given) and then flags override it.
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 from collections.abc import Sequence
 
@@ -17,17 +20,36 @@ from auvjax.config import ConfigError, EvalConfig
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Parse the command line, run the evaluation, print the table; returns the exit code."""
-    config = parse_config(EvalConfig, argv, prog="evaluate.py", description=__doc__)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    base = None
+    model = _model_flag(argv)
+    if model is not None and "-h" not in argv and "--help" not in argv:
+        from auvjax import checkpoints
+        from auvjax.config import to_dict
+        from auvjax.evaluation import parse_model_spec
+
+        try:  # the training env is the default env of the evaluation
+            base = {"env": to_dict(checkpoints.load_config(*parse_model_spec(model)).env)}
+        except (ConfigError, checkpoints.CheckpointError) as error:
+            fail(str(error))
+    config = parse_config(EvalConfig, argv, prog="evaluate.py", description=__doc__, base=base)
+    from auvjax.checkpoints import CheckpointError
     from auvjax.evaluation import run_evaluation  # after parsing, so --help does not wait for JAX
 
     try:
         result = run_evaluation(config)
-    except ConfigError as error:
+    except (ConfigError, CheckpointError) as error:
         fail(str(error))
     print(result["table"])
     timing = ", ".join(f"{label} {seconds:.1f} s" for label, seconds in result["seconds"].items())
     print(f"\n{config.episodes} paired episodes ({timing}); wrote {len(result['files'])} files to {config.out_dir}")
     return 0
+
+
+def _model_flag(argv: Sequence[str]) -> str | None:
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--model", default=None)
+    return pre.parse_known_args(list(argv))[0].model
 
 
 if __name__ == "__main__":

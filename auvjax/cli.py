@@ -14,13 +14,13 @@ import contextlib
 import dataclasses
 import io
 import sys
-from collections.abc import Sequence
-from typing import Generic, NoReturn, TypeVar
+from collections.abc import Mapping, Sequence
+from typing import Any, Generic, NoReturn, TypeVar
 
 import tyro
 import yaml
 
-from auvjax.config import ConfigError, load_yaml
+from auvjax.config import ConfigError, from_dict
 
 ConfigT = TypeVar("ConfigT")
 
@@ -55,17 +55,35 @@ def _config_error_in_chain(error: BaseException | None) -> ConfigError | None:
     return None
 
 
-def parse_config(cls: type[ConfigT], argv: Sequence[str] | None = None, prog: str | None = None,
-                 description: str | None = None) -> ConfigT:
-    """Parse `argv` (default sys.argv[1:]) into a `cls` instance: `--config` preset, then flags.
+def _merge(base: Mapping[str, Any], data: Mapping[str, Any]) -> dict[str, Any]:
+    """`data` over `base`, nested mappings merged key by key."""
+    merged = dict(base)
+    for key, value in data.items():
+        if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
+            merged[key] = _merge(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
 
+
+def parse_config(cls: type[ConfigT], argv: Sequence[str] | None = None, prog: str | None = None,
+                 description: str | None = None, base: Mapping[str, Any] | None = None) -> ConfigT:
+    """Parse `argv` (default sys.argv[1:]) into a `cls` instance: `base`, `--config` preset, then flags.
+
+    `base` (a partial config as a dict, e.g. a training run's env) gives defaults under the preset.
     A ConfigError (unknown preset key, invalid value) prints `error: <message>` and exits 2;
     malformed flags get tyro's own message, also with exit code 2.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     path = _preset_path(argv, prog)
     try:
-        preset = cls() if path is None else load_yaml(cls, path)
+        data = {}
+        if path is not None:
+            with open(path) as f:
+                data = yaml.safe_load(f) or {}
+            if not isinstance(data, dict):
+                raise ConfigError(f"{path} must be a mapping, got {type(data).__name__}")
+        preset = from_dict(cls, _merge(base or {}, data), where=path or "config")
     except ConfigError as error:
         fail(str(error))
     except (OSError, yaml.YAMLError) as error:

@@ -8,8 +8,9 @@ these classes; `load_yaml` rejects unknown keys with a message naming them.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
+import tyro
 import yaml
 
 OBSERVATION_NAMES = (
@@ -169,8 +170,8 @@ class TrainConfig:
 
     seed: int = 0
     """Seed of the first training run; run i of --num-seeds uses seed + i."""
-    num_seeds: int = 1
-    """Independent seeds trained at once in one compiled program (vmap)."""
+    num_seeds: Annotated[int, tyro.conf.arg(aliases=("--seeds",))] = 1
+    """Independent seeds trained at once in one compiled program (vmap); also --seeds."""
     num_envs: int = 16
     """Environments stepped in parallel per seed."""
     updates_per_iteration: int = 4
@@ -218,6 +219,12 @@ class EvalConfig:
     """Episodes simulated per jitted call (memory vs progress granularity)."""
     example_episode: int = 0
     """Index of the episode drawn in the figures."""
+    model: str | None = None
+    """SAC to compare with the PID: RUN_DIR[:N] loads model N (default: latest) of a train.py run."""
+    model_seed: int = 0
+    """Which seed of a multi-seed run --model loads (index into its seeds)."""
+    stochastic: bool = False
+    """The SAC samples its actions instead of acting with its mean action."""
     env: EnvConfig = dataclasses.field(default_factory=EnvConfig)
     pid: PidConfig = dataclasses.field(default_factory=PidConfig)
 
@@ -226,6 +233,8 @@ class EvalConfig:
             raise ConfigError("eval.episodes and eval.chunk must be >= 1")
         if not 0 <= self.example_episode < self.episodes:
             raise ConfigError("eval.example_episode must be in [0, episodes)")
+        if self.model_seed < 0:
+            raise ConfigError("eval.model_seed must be >= 0")
 
 
 def _check_choice(name: str, value: Any, choices: tuple) -> None:

@@ -19,11 +19,12 @@ import jax
 import numpy as np
 from tqdm import tqdm
 
-from auvjax import metrics, plots, results, rollout
+from auvjax import checkpoints, metrics, plots, results, rollout
 from auvjax.config import ConfigError, EvalConfig, to_dict
 from auvjax.env import EnvParams, make_env_params
 from auvjax.policies.base import Policy
 from auvjax.policies.pid import PID_POLICY, make_pid_params
+from auvjax.policies.sac_actor import make_sac_actor_params, make_sac_policy
 from auvjax.rollout import RolloutRecord
 from auvjax.types import Key
 
@@ -46,12 +47,52 @@ class Controller:
     params: Any
 
 
+def parse_model_spec(spec: str) -> tuple[str, int | None]:
+    """`RUN_DIR[:N]` -> (RUN_DIR, N or None for the latest model)."""
+    run_dir, sep, suffix = spec.rpartition(":")
+    if sep and suffix.isdigit() and run_dir:
+        return run_dir, int(suffix)
+    return spec, None
+
+
+def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Controller, dict[str, Any]]:
+    """The SAC column: model N of seed `config.model_seed` of a train.py run, and where it came from.
+
+    Raises CheckpointError (no run folder, no such model, corrupt checkpoint) or ConfigError (a
+    seed index out of range, or an observation variant other than the one the actor was trained on).
+    """
+    from auvjax.sac.train import make_trainer  # the trainer module is only needed to shape the checkpoint
+
+    run_dir, model = parse_model_spec(config.model)
+    number, meta = checkpoints.load_meta(run_dir, model)
+    train_config = checkpoints.load_config(run_dir, number)
+    seeds = meta["seeds"]
+    if not 0 <= config.model_seed < len(seeds):
+        raise ConfigError(f"--model-seed {config.model_seed} is out of range: {run_dir} trained {len(seeds)} seed(s)")
+    trainer = make_trainer(train_config)
+    if trainer.networks.obs_dim != env_params.obs_dim:
+        raise ConfigError(f"model {number} of {run_dir} was trained on observation {train_config.env.observation!r} "
+                          f"({trainer.networks.obs_dim} values); the evaluation env gives {env_params.obs_dim}")
+    template = jax.eval_shape(jax.vmap(trainer.init), jax.numpy.asarray(seeds))
+    state, _ = checkpoints.restore(run_dir, number, template)
+    sac = jax.tree.map(lambda leaf: leaf[config.model_seed], state.sac)
+    params = make_sac_actor_params(sac.params, sac.batch_stats, env_params.max_command_rad_s,
+                                   deterministic=not config.stochastic)
+    source = {"run_dir": run_dir, "model": number, "seed_index": config.model_seed,
+              "seed": seeds[config.model_seed], "episodes": meta["episodes"][config.model_seed],
+              "stochastic": config.stochastic}
+    return Controller("SAC", make_sac_policy(trainer.networks), params), source
+
+
 def make_controllers(config: EvalConfig, env_params: EnvParams) -> list[Controller]:
-    """The controllers `config.policy` names, in table-column order."""
-    if config.policy == "pid":
-        params = make_pid_params(config.pid, env_params.vehicle, env_params.control_dt)
-        return [Controller("PID", PID_POLICY, params)]
-    raise ConfigError(f"unknown policy {config.policy!r}; choose pid")
+    """The controllers `config.policy` names, in table-column order (PID, then the SAC of --model)."""
+    if config.policy != "pid":
+        raise ConfigError(f"unknown policy {config.policy!r}; choose pid")
+    params = make_pid_params(config.pid, env_params.vehicle, env_params.control_dt)
+    controllers = [Controller("PID", PID_POLICY, params)]
+    if config.model is not None:
+        controllers.append(load_sac_controller(config, env_params)[0])
+    return controllers
 
 
 def _placeholder(value: np.ndarray, num_episodes: int) -> np.ndarray:
@@ -161,17 +202,24 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
     """Evaluate the configured controllers on paired episodes and write the run folder.
 
     Writes config.json, versions.json, metrics.json ({label: summary}), metrics.csv,
-    episodes.csv and the example episode's four PNGs into `config.out_dir`. Returns
+    episodes.csv and the example episode's four PNGs into `config.out_dir`; with `config.model`
+    also sac_model.json (run folder, resolved model N, seed). Returns
     {"metrics": {label: summary}, "table": str, "files": [paths], "seconds": {label: wall s}}.
     """
     env_params = make_env_params(config.env)
-    controllers = make_controllers(config, env_params)
+    controllers = make_controllers(dataclasses.replace(config, model=None), env_params)
+    source = None
+    if config.model is not None:
+        sac, source = load_sac_controller(config, env_params)
+        controllers.append(sac)
     out_dir = config.out_dir
     os.makedirs(out_dir, exist_ok=True)
     files = [
         results.write_json_atomic(os.path.join(out_dir, "config.json"), to_dict(config)),
         results.write_json_atomic(os.path.join(out_dir, "versions.json"), results.package_versions()),
     ]
+    if source is not None:
+        files.append(results.write_json_atomic(os.path.join(out_dir, "sac_model.json"), source))
     keys = rollout.episode_keys(config.seed, config.episodes)
     records: dict[str, RolloutRecord] = {}
     seconds: dict[str, float] = {}

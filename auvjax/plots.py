@@ -160,3 +160,27 @@ def plot_episode(records: Mapping[str, RolloutRecord], out_dir: str | os.PathLik
         plot_cross_track_error(records, path("cross_track_error"), control_dt,
                                "Cross-track error d_delta" + caption),
     ]
+
+
+def plot_training_curve(curves: Mapping[str, tuple[np.ndarray, np.ndarray]], path: str | os.PathLike, xlabel: str,
+                        ylabel: str, title: str, smooth: int | None = None, marker: str | None = None) -> str:
+    """One training curve per label (a seed) from (x, y) arrays; `smooth` adds a trailing moving average [points]."""
+    fig = Figure(figsize=(9, 4.5))
+    ax = fig.subplots()
+    for i, (label, (x, y)) in enumerate(curves.items()):
+        x, y = np.asarray(x), np.asarray(y, float)
+        colour = f"C{i}"
+        if smooth and y.size >= 2:
+            window = min(smooth, y.size)
+            average = np.convolve(y, np.ones(window) / window, mode="valid")
+            ax.plot(x, y, color=colour, linewidth=0.5, alpha=0.35)
+            ax.plot(x[window - 1:], average, color=colour, linewidth=1.5, label=f"{label} ({window}-point mean)")
+        else:
+            ax.plot(x, y, color=colour, linewidth=1.2, marker=marker, label=label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    if curves:
+        ax.legend(fontsize=8)
+    ax.set_title(title)
+    return _save(fig, path)

@@ -1,0 +1,231 @@
+"""Checkpoints of a training run with orbax: `RUN_DIR/checkpoints/model_<N>/`, N = completed episodes.
+
+A checkpoint holds the full (seed-batched) `TrainerState` (parameters, optimiser states, replay
+buffer, env states, keys, counters) as orbax arrays in `state/`, the run's resolved config in
+`config.json` and the Python-side counters (chunk index, episodes per seed, wall time, metric
+file sizes) plus the state's leaf layout and a SHA-256 of its bytes in `meta.json`.
+
+Atomicity: everything is written into a hidden temporary folder beside the final one, fsynced
+and then renamed onto `model_<N>` in one `os.rename`, so a folder named `model_<N>` is only ever
+complete; a run killed mid-save leaves a hidden `.tmp-*` folder that listing ignores and the next
+save removes. On restore the leaf layout is checked against the template and the checksum against
+the restored bytes, so a truncated or edited checkpoint raises `CheckpointError`, never loads wrong.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import tempfile
+from typing import Any
+
+import jax
+import numpy as np
+import orbax.checkpoint as ocp
+
+from auvjax import results
+from auvjax.config import ConfigError, TrainConfig, from_dict, to_dict
+
+CHECKPOINT_FOLDER = "checkpoints"
+_MODEL_PATTERN = re.compile(r"^model_(\d+)$")
+_FORMAT_VERSION = 1
+
+
+class CheckpointError(RuntimeError):
+    """A run folder or checkpoint is missing, incomplete, corrupt or does not fit the config."""
+
+
+def model_dir(run_dir: str, episodes: int) -> str:
+    """Folder of `model <episodes>` in a run."""
+    return os.path.join(run_dir, CHECKPOINT_FOLDER, f"model_{int(episodes)}")
+
+
+def _check_run_dir(run_dir: str) -> None:
+    if not os.path.isdir(run_dir):
+        raise CheckpointError(f"run folder {run_dir!r} does not exist")
+
+
+def list_models(run_dir: str) -> list[int]:
+    """Sorted episode counts N of the complete checkpoints `model_<N>` of a run."""
+    _check_run_dir(run_dir)
+    folder = os.path.join(run_dir, CHECKPOINT_FOLDER)
+    if not os.path.isdir(folder):
+        return []
+    return sorted(int(m.group(1)) for name in os.listdir(folder) if (m := _MODEL_PATTERN.match(name)))
+
+
+def latest(run_dir: str) -> int | None:
+    """N of the newest checkpoint of a run, or None if it has none yet."""
+    models = list_models(run_dir)
+    return models[-1] if models else None
+
+
+def resolve(run_dir: str, model: int | None = None) -> int:
+    """The N to load: `model` itself, the checkpoint saved for schedule milestone `model`, or the latest."""
+    models = list_models(run_dir)
+    if not models:
+        raise CheckpointError(f"run folder {run_dir!r} has no checkpoints (no {CHECKPOINT_FOLDER}/model_<N>/)")
+    if model is None:
+        return models[-1]
+    if int(model) in models:
+        return int(model)
+    for n in models:  # "model 1300" may have been saved a few episodes after the milestone
+        meta_path = os.path.join(model_dir(run_dir, n), "meta.json")
+        try:
+            with open(meta_path) as f:
+                if int(model) in json.load(f).get("milestones", []):
+                    return n
+        except (OSError, ValueError):
+            continue
+    raise CheckpointError(f"run folder {run_dir!r} has no model {model}; available models: "
+                          f"{', '.join(map(str, models))}")
+
+
+def _leaf_layout(tree: Any) -> list[dict[str, Any]]:
+    leaves, _ = jax.tree_util.tree_flatten_with_path(tree)
+    return [{"path": jax.tree_util.keystr(path), "shape": list(np.shape(leaf)), "dtype": str(np.dtype(leaf.dtype))}
+            for path, leaf in leaves]
+
+
+def _checksum(leaves: list[np.ndarray]) -> str:
+    digest = hashlib.sha256()
+    for leaf in leaves:
+        digest.update(np.ascontiguousarray(leaf).tobytes())
+    return digest.hexdigest()
+
+
+def _leaf_name(index: int) -> str:
+    return f"leaf_{index:05d}"
+
+
+def _fsync_path(path: str) -> None:
+    # Best effort: not every platform can open (or fsync) a folder.
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _fsync_tree(folder: str) -> None:
+    for root, _, files in os.walk(folder):
+        for name in files + ["."]:
+            _fsync_path(os.path.join(root, name))
+
+
+def _remove_stale_temporaries(folder: str) -> None:
+    for name in os.listdir(folder):
+        if name.startswith(".tmp-") or name.startswith(".old-"):
+            shutil.rmtree(os.path.join(folder, name), ignore_errors=True)
+
+
+def save(run_dir: str, state: Any, meta: dict[str, Any], config: TrainConfig) -> str:
+    """Save `state` (any pytree of arrays) as model <meta['episodes_min']> atomically; returns its folder.
+
+    `meta` is JSON-able and must hold `episodes_min` [episodes]. An existing `model_<N>` (the same
+    N reached again by a later chunk) is replaced by the newer state; its milestones are kept.
+    """
+    episodes = int(meta["episodes_min"])
+    folder = os.path.join(run_dir, CHECKPOINT_FOLDER)
+    os.makedirs(folder, exist_ok=True)
+    _remove_stale_temporaries(folder)
+    final = model_dir(run_dir, episodes)
+    leaves = [np.asarray(leaf) for leaf in jax.tree.leaves(jax.device_get(state))]
+    meta = dict(meta)
+    if os.path.isdir(final):
+        try:
+            with open(os.path.join(final, "meta.json")) as f:
+                old = json.load(f).get("milestones", [])
+        except (OSError, ValueError):
+            old = []
+        meta["milestones"] = sorted(set(old) | set(meta.get("milestones", [])))
+    meta.update(format_version=_FORMAT_VERSION, leaves=_leaf_layout(state), sha256=_checksum(leaves))
+    tmp = tempfile.mkdtemp(dir=folder, prefix=f".tmp-model_{episodes}-")
+    try:
+        checkpointer = ocp.StandardCheckpointer()  # orbax writes into its own temporary folder, then renames
+        checkpointer.save(os.path.abspath(os.path.join(tmp, "state")), {_leaf_name(i): leaf for i, leaf in enumerate(leaves)})
+        checkpointer.wait_until_finished()
+        checkpointer.close()
+        results.write_json_atomic(os.path.join(tmp, "config.json"), to_dict(config))
+        results.write_json_atomic(os.path.join(tmp, "meta.json"), meta)  # written last: its presence marks completion
+        _fsync_tree(tmp)
+        if os.path.isdir(final):
+            old = tempfile.mkdtemp(dir=folder, prefix=f".old-model_{episodes}-")
+            os.rename(final, os.path.join(old, "model"))
+            os.rename(tmp, final)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.rename(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    _fsync_path(folder)
+    return final
+
+
+def load_meta(run_dir: str, model: int | None = None) -> tuple[int, dict[str, Any]]:
+    """(N, meta) of model `model` (None: the latest) of a run."""
+    n = resolve(run_dir, model)
+    path = os.path.join(model_dir(run_dir, n), "meta.json")
+    try:
+        with open(path) as f:
+            meta = json.load(f)
+    except (OSError, ValueError) as error:
+        raise CheckpointError(f"checkpoint {model_dir(run_dir, n)!r} is incomplete or corrupt: "
+                              f"cannot read meta.json ({error})") from error
+    if meta.get("format_version") != _FORMAT_VERSION or "sha256" not in meta:
+        raise CheckpointError(f"checkpoint {model_dir(run_dir, n)!r} is corrupt: meta.json lacks its format fields")
+    return n, meta
+
+
+def load_config(run_dir: str, model: int | None = None) -> TrainConfig:
+    """The resolved TrainConfig stored with model `model` (None: the latest)."""
+    n = resolve(run_dir, model)
+    path = os.path.join(model_dir(run_dir, n), "config.json")
+    try:
+        with open(path) as f:
+            data = json.load(f)
+        return from_dict(TrainConfig, data, where=path)
+    except (OSError, ValueError) as error:
+        if isinstance(error, ConfigError):
+            raise
+        raise CheckpointError(f"checkpoint {model_dir(run_dir, n)!r} is corrupt: cannot read config.json ({error})") \
+            from error
+
+
+def restore(run_dir: str, model: int | None, template_state: Any) -> tuple[Any, dict[str, Any]]:
+    """(state, meta) of model `model` (None: the latest), shaped like `template_state` (arrays or ShapeDtypeStructs).
+
+    Raises CheckpointError naming the problem: no run folder, no such model (listing the available
+    ones), a layout that does not fit the template, or missing/corrupt files (checksum mismatch).
+    """
+    n, meta = load_meta(run_dir, model)
+    folder = model_dir(run_dir, n)
+    layout = _leaf_layout(template_state)
+    if meta["leaves"] != layout:
+        mismatch = next((f"{b['path']}: stored {b['shape']} {b['dtype']}, expected {a['shape']} {a['dtype']}"
+                         for a, b in zip(layout, meta["leaves"]) if a != b),
+                        f"{len(meta['leaves'])} stored leaves, {len(layout)} expected")
+        raise CheckpointError(f"checkpoint {folder!r} does not fit this config's state ({mismatch})")
+    leaves, treedef = jax.tree.flatten(template_state)
+    abstract = {_leaf_name(i): jax.ShapeDtypeStruct(np.shape(leaf), leaf.dtype) for i, leaf in enumerate(leaves)}
+    checkpointer = ocp.StandardCheckpointer()
+    try:
+        restored = checkpointer.restore(os.path.abspath(os.path.join(folder, "state")), abstract)
+    except Exception as error:  # orbax/tensorstore raise many types for missing or truncated files
+        raise CheckpointError(f"checkpoint {folder!r} is incomplete or corrupt: {type(error).__name__}: "
+                              f"{str(error).splitlines()[0] if str(error) else ''}") from error
+    finally:
+        checkpointer.close()
+    arrays = [np.asarray(restored[_leaf_name(i)]) for i in range(len(leaves))]
+    if _checksum(arrays) != meta["sha256"]:
+        raise CheckpointError(f"checkpoint {folder!r} is corrupt: its arrays do not match the stored checksum")
+    return jax.tree.unflatten(treedef, [jax.numpy.asarray(a) for a in arrays]), meta

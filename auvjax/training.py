@@ -1,0 +1,375 @@
+"""The `train.py` run: jitted chunks of the pure trainer in a Python loop that logs, plots and checkpoints.
+
+The loop is the one place outside the library's pure functions (STYLE.md "Trainer"): it calls
+`jax.jit(jax.vmap(trainer.run_chunk))` over seeds, then on the host appends each finished episode
+to `episodes.csv` and each chunk's mean losses to `losses.csv`, prints every completed block of
+100 episodes' success count per seed (the study's training metric), updates a progress bar and
+saves checkpoints on the configured schedule, at the end and on Ctrl-C. A checkpoint stores the
+metric files' sizes, so `--resume` cuts them back to that point: a resumed run writes exactly the
+files, and ends in exactly the state, of the run that was never interrupted.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import functools
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from tqdm import tqdm
+
+from auvjax import checkpoints, plots, results
+from auvjax.cli import parse_config
+from auvjax.config import ConfigError, TrainConfig, to_dict
+from auvjax.replay_buffer import buffer_bytes
+from auvjax.sac.train import IterationMetrics, Trainer, TrainerState, make_trainer
+
+EPISODE_FIELDS = ("seed", "episode", "return", "length", "success", "cause", "chunk", "env_steps")
+LOSS_FIELDS = ("chunk", "seed", "env_steps", "grad_steps", "episodes", "q_loss", "value_loss", "policy_loss",
+               "mean_log_pi", "mean_q")
+LOSS_NAMES = ("q_loss", "value_loss", "policy_loss", "mean_log_pi", "mean_q")
+BLOCK = 100  # episodes per block of the study's training metric
+# Fields a resumed run may change; any other difference from the stored config is an error.
+RESUMABLE_FIELDS = ("total_episodes", "checkpoint_episodes", "out_dir", "resume")
+TRAINING_FIGURES = ("reward_per_episode", "q_loss", "value_loss", "policy_loss", "successes_per_100")
+
+
+def parse_train_config(argv: Sequence[str] | None = None, description: str | None = None) -> TrainConfig:
+    """TrainConfig of a command line; with --resume the run's stored config is the base the flags override."""
+    config = parse_config(TrainConfig, argv, prog="train.py", description=description)
+    if not config.resume or not os.path.isdir(config.out_dir) or not checkpoints.list_models(config.out_dir):
+        return config
+    stored = checkpoints.load_config(config.out_dir)
+    resumed = parse_config(TrainConfig, argv, prog="train.py", description=description, base=to_dict(stored))
+    check_resume_config(stored, resumed)
+    return resumed
+
+
+def check_resume_config(stored: TrainConfig, config: TrainConfig) -> None:
+    """Raise ConfigError naming every field (other than RESUMABLE_FIELDS) that differs from the stored run."""
+    def flat(data: dict, prefix: str = "") -> dict:
+        out = {}
+        for key, value in data.items():
+            out.update(flat(value, f"{prefix}{key}.") if isinstance(value, dict) else {f"{prefix}{key}": value})
+        return out
+
+    old, new = flat(to_dict(stored)), flat(to_dict(config))
+    changed = [f"{name} ({old[name]!r} -> {new[name]!r})" for name in old
+               if name not in RESUMABLE_FIELDS and old[name] != new[name]]
+    if changed:
+        raise ConfigError(f"--resume cannot change the run's config: {', '.join(changed)}; only "
+                          f"{', '.join(RESUMABLE_FIELDS[:2])} may change")
+
+
+class _MetricFile:
+    """An append-only CSV whose size a checkpoint records, so a resume can cut it back."""
+
+    def __init__(self, path: str, fields: Sequence[str]):
+        self.path, self.fields = path, tuple(fields)
+
+    def create(self) -> None:
+        with results.atomic_write(self.path) as f:
+            csv.DictWriter(f, fieldnames=self.fields, lineterminator="\n").writeheader()
+
+    def append(self, rows: list[dict[str, Any]]) -> None:
+        with open(self.path, "a", encoding="utf-8", newline="") as f:
+            csv.DictWriter(f, fieldnames=self.fields, lineterminator="\n").writerows(rows)
+            f.flush()
+            os.fsync(f.fileno())
+
+    def position(self) -> dict[str, int]:
+        with open(self.path, "rb") as f:
+            data = f.read()
+        return {"bytes": len(data), "lines": data.count(b"\n")}
+
+    def truncate(self, position: dict[str, int]) -> None:
+        if not os.path.isfile(self.path) or os.path.getsize(self.path) < position["bytes"]:
+            raise checkpoints.CheckpointError(f"{self.path} is missing or shorter than the checkpoint recorded "
+                                              f"({position['bytes']} bytes): cannot resume consistently")
+        with open(self.path, "r+b") as f:
+            f.truncate(position["bytes"])
+        if self.position() != position:
+            raise checkpoints.CheckpointError(f"{self.path} does not match the checkpoint's line count")
+
+    def read(self) -> list[dict[str, str]]:
+        with open(self.path, newline="", encoding="utf-8") as f:
+            return list(csv.DictReader(f))
+
+
+def _cause(success: bool, collision: bool, timeout: bool) -> str:
+    return "success" if success else "collision" if collision else "timeout" if timeout else "other"
+
+
+def chunk_rows(metrics: IterationMetrics, chunk: int, seeds: Sequence[int], counts: list[int],
+               env_steps_before: np.ndarray, num_envs: int) -> tuple[list[dict], list[dict]]:
+    """(episode rows, loss rows) of one chunk's host metrics (S, K, ...); advances `counts` per seed."""
+    episode_rows, loss_rows = [], []
+    for s, seed in enumerate(seeds):
+        iterations, envs = np.nonzero(metrics.is_done[s])  # row-major: in time order, then env order
+        for k, e in zip(iterations, envs):
+            episode_rows.append({
+                "seed": seed, "episode": counts[s], "return": float(metrics.episode_return[s, k, e]),
+                "length": int(metrics.episode_length[s, k, e]), "success": int(metrics.is_success[s, k, e]),
+                "cause": _cause(metrics.is_success[s, k, e], metrics.is_collision[s, k, e],
+                                metrics.is_timeout[s, k, e]),
+                "chunk": chunk, "env_steps": int(env_steps_before[s]) + (int(k) + 1) * num_envs,
+            })
+            counts[s] += 1
+        learned = np.asarray(metrics.did_learn[s], bool)
+        losses = {name: float(np.mean(getattr(metrics.losses, name)[s][learned])) if learned.any() else ""
+                  for name in LOSS_NAMES}
+        loss_rows.append({"chunk": chunk, "seed": seed, "episodes": counts[s],
+                          "env_steps": int(env_steps_before[s]) + metrics.is_done.shape[1] * num_envs,
+                          "grad_steps": "", **losses})
+    return episode_rows, loss_rows
+
+
+def successes_per_block(successes: Sequence[int]) -> list[int]:
+    """Successes in each complete block of 100 episodes, in episode order."""
+    complete = len(successes) // BLOCK * BLOCK
+    return np.asarray(successes[:complete], int).reshape(-1, BLOCK).sum(axis=1).tolist()
+
+
+@contextlib.contextmanager
+def _stop_on_interrupt() -> Iterator[Callable[[], bool]]:
+    """Turn the first Ctrl-C into a stop request honoured after the running chunk; a second one aborts."""
+    requested = []
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: False
+        return
+
+    def handler(signum, frame):
+        if requested:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            raise KeyboardInterrupt
+        requested.append(True)
+        tqdm.write("Ctrl-C: stopping after this chunk and saving a checkpoint (Ctrl-C again to abort)")
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield lambda: bool(requested)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Counters:
+    """Host copies of the trainer's counters, each (num_seeds,)."""
+
+    env_steps: np.ndarray
+    grad_steps: np.ndarray
+    episodes: np.ndarray
+
+
+@dataclasses.dataclass
+class _Run:
+    """Host-side bookkeeping of a run between chunks (not part of the pure trainer)."""
+
+    config: TrainConfig
+    trainer: Trainer
+    seeds: list[int]
+    episodes_file: _MetricFile
+    losses_file: _MetricFile
+    chunk: int = 0
+    counts: list[int] = dataclasses.field(default_factory=list)
+    successes: list[list[int]] = dataclasses.field(default_factory=list)
+    wall_time_before: float = 0.0
+    started: float = dataclasses.field(default_factory=time.perf_counter)
+    saved_chunk: int = -1
+    milestones: list[int] = dataclasses.field(default_factory=list)
+
+    def wall_time(self) -> float:
+        return self.wall_time_before + time.perf_counter() - self.started
+
+    def save(self, state: TrainerState, milestones: Sequence[int] = ()) -> str:
+        host = jax.device_get(state)
+        meta = {
+            "chunk": self.chunk, "seeds": self.seeds, "episodes": list(self.counts),
+            "episodes_min": min(self.counts), "env_steps": np.asarray(host.env_steps).tolist(),
+            "grad_steps": np.asarray(host.grad_steps).tolist(), "wall_time_s": self.wall_time(),
+            "milestones": list(milestones),
+            "files": {"episodes.csv": self.episodes_file.position(), "losses.csv": self.losses_file.position()},
+        }
+        path = checkpoints.save(self.config.out_dir, host, meta, self.config)
+        self.saved_chunk = self.chunk
+        return path
+
+
+@dataclasses.dataclass(frozen=True)
+class _Compiled:
+    """A trainer and its jitted, seed-vmapped init and chunk functions."""
+
+    trainer: Trainer
+    init: Callable[[jax.Array], TrainerState]
+    run_chunk: Callable[[TrainerState], tuple[TrainerState, IterationMetrics]]
+
+
+@functools.lru_cache(maxsize=4)
+def _compile_cached(config: TrainConfig) -> _Compiled:
+    trainer = make_trainer(config)
+    return _Compiled(trainer, jax.jit(jax.vmap(trainer.init)), jax.jit(jax.vmap(trainer.run_chunk)))
+
+
+def compiled_trainer(config: TrainConfig) -> _Compiled:
+    """The jitted trainer of a config, shared by runs that differ only in seeds, length, schedule or folder."""
+    # Compiling init and a chunk takes most of a short run on CPU; a process training the same
+    # config again (a resume, the tests) reuses the compiled programs instead.
+    return _compile_cached(dataclasses.replace(config, seed=0, num_seeds=1, total_episodes=1, checkpoint_episodes=(),
+                                               out_dir="", resume=False))
+
+
+def _start(config: TrainConfig, compiled: _Compiled, seeds: list[int],
+           log: Callable[[str], Any]) -> tuple[_Run, Any]:
+    """A fresh run folder and initial state, or the latest checkpoint's state and cut-back metric files."""
+    out = config.out_dir
+    trainer = compiled.trainer
+    run = _Run(config=config, trainer=trainer, seeds=seeds,
+               episodes_file=_MetricFile(os.path.join(out, "episodes.csv"), EPISODE_FIELDS),
+               losses_file=_MetricFile(os.path.join(out, "losses.csv"), LOSS_FIELDS))
+    seed_array = jnp.asarray(seeds, jnp.int32)
+    has_models = os.path.isdir(out) and bool(checkpoints.list_models(out))
+    if config.resume and not os.path.isdir(out):
+        raise checkpoints.CheckpointError(f"--resume: run folder {out!r} does not exist")
+    if config.resume and has_models:
+        template = jax.eval_shape(jax.vmap(trainer.init), seed_array)
+        state, meta = checkpoints.restore(out, None, template)
+        if meta["seeds"] != seeds:
+            raise ConfigError(f"--resume: the checkpoint trained seeds {meta['seeds']}, the config names {seeds}")
+        run.episodes_file.truncate(meta["files"]["episodes.csv"])
+        run.losses_file.truncate(meta["files"]["losses.csv"])
+        run.chunk, run.counts, run.wall_time_before = meta["chunk"], list(meta["episodes"]), meta["wall_time_s"]
+        run.saved_chunk = run.chunk
+        run.successes = [[] for _ in seeds]
+        for row in run.episodes_file.read():
+            run.successes[seeds.index(int(row["seed"]))].append(int(row["success"]))
+        log(f"resumed {out} from model {meta['episodes_min']} (chunk {run.chunk}, episodes per seed {run.counts})")
+        return run, state
+    if not config.resume and (has_models or os.path.exists(run.episodes_file.path)):
+        raise ConfigError(f"{out!r} already holds a training run; pass --resume to continue it or pick another --out-dir")
+    if config.resume:
+        log(f"--resume: {out} has no checkpoint yet, starting it from scratch")
+    os.makedirs(out, exist_ok=True)
+    results.write_json_atomic(os.path.join(out, "config.json"), to_dict(config))
+    results.write_json_atomic(os.path.join(out, "versions.json"), results.package_versions())
+    run.episodes_file.create()
+    run.losses_file.create()
+    run.counts, run.successes = [0] * len(seeds), [[] for _ in seeds]
+    return run, compiled.init(seed_array)
+
+
+def write_figures(out_dir: str) -> list[str]:
+    """The study's training figures from a run's episodes.csv and losses.csv, as PNGs in out_dir/figures."""
+    episodes = _MetricFile(os.path.join(out_dir, "episodes.csv"), EPISODE_FIELDS).read()
+    losses = _MetricFile(os.path.join(out_dir, "losses.csv"), LOSS_FIELDS).read()
+    seeds = sorted({int(row["seed"]) for row in episodes} | {int(row["seed"]) for row in losses})
+    folder = os.path.join(out_dir, "figures")
+    path = lambda name: os.path.join(folder, f"{name}.png")
+    by_seed = lambda rows, seed: [row for row in rows if int(row["seed"]) == seed]
+    returns = {f"seed {s}": np.array([float(r["return"]) for r in by_seed(episodes, s)]) for s in seeds}
+    blocks = {f"seed {s}": np.array(successes_per_block([int(r["success"]) for r in by_seed(episodes, s)]))
+              for s in seeds}
+    files = [plots.plot_training_curve({k: (np.arange(1, len(v) + 1), v) for k, v in returns.items()},
+                                       path("reward_per_episode"), "episode", "total reward",
+                                       "Total reward per episode", smooth=BLOCK)]
+    for name, label in (("q_loss", "Q loss J_Q"), ("value_loss", "V loss J_V"), ("policy_loss", "policy loss J_pi")):
+        curves = {}
+        for s in seeds:
+            rows = [r for r in by_seed(losses, s) if r[name] != ""]
+            curves[f"seed {s}"] = (np.array([int(r["env_steps"]) for r in rows]), np.array([float(r[name]) for r in rows]))
+        files.append(plots.plot_training_curve(curves, path(name), "environment steps", label,
+                                               f"{label} (mean per chunk)"))
+    files.append(plots.plot_training_curve({k: (BLOCK * np.arange(1, len(v) + 1), v) for k, v in blocks.items()},
+                                           path("successes_per_100"), "episodes", f"successes per {BLOCK} episodes",
+                                           f"Successes per {BLOCK} episodes", marker="o"))
+    return files
+
+
+def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: int | None = None,
+                 log: Callable[[str], Any] = tqdm.write) -> dict[str, Any]:
+    """Train (or resume) the run of `config` in config.out_dir; returns the summary written to summary.json.
+
+    stop_after_chunks: stop (as Ctrl-C does: checkpoint, figures, summary) after this many chunks of
+    this call, for tests of interruption and resume. Returns the summary plus "state", the final
+    (seed-batched) TrainerState.
+    """
+    compiled = compiled_trainer(config)
+    seeds = [config.seed + i for i in range(config.num_seeds)]
+    obs_dim = compiled.trainer.env_params.obs_dim
+    per_seed = buffer_bytes(config.sac.buffer_size, obs_dim)
+    log(f"replay buffer: {per_seed * len(seeds) / 2**20:.1f} MiB ({len(seeds)} seed(s) x {per_seed / 2**20:.1f} MiB: "
+        f"{config.sac.buffer_size} transitions, obs_dim {obs_dim})")
+    run, state = _start(config, compiled, seeds, log)
+    run_chunk = compiled.run_chunk
+    pending = sorted(n for n in config.checkpoint_episodes if n > min(run.counts))
+    printed_blocks = min(len(s) for s in run.successes) // BLOCK
+    if printed_blocks:
+        log(f"successes per {BLOCK} episodes so far, per seed: "
+            f"{[successes_per_block(s) for s in run.successes]}")
+    chunks_this_call, interrupted = 0, False
+    bar = tqdm(total=config.total_episodes, initial=min(min(run.counts), config.total_episodes), unit="episode",
+               desc="train", disable=not progress, dynamic_ncols=True)
+    with bar, _stop_on_interrupt() as stop_requested:
+        while min(run.counts) < config.total_episodes:
+            before = _Counters(*jax.device_get((state.env_steps, state.grad_steps, state.episodes)))
+            tic = time.perf_counter()
+            state, metrics = run_chunk(state)
+            metrics = jax.device_get(metrics)
+            seconds = time.perf_counter() - tic
+            host = _Counters(*jax.device_get((state.env_steps, state.grad_steps, state.episodes)))
+            run.chunk += 1
+            chunks_this_call += 1
+            episode_rows, loss_rows = chunk_rows(metrics, run.chunk, seeds, run.counts, np.asarray(before.env_steps),
+                                                 config.num_envs)
+            for row, grad_steps in zip(loss_rows, np.asarray(host.grad_steps).tolist()):
+                row["grad_steps"] = grad_steps
+            if run.counts != np.asarray(host.episodes).tolist():
+                raise RuntimeError(f"episode bookkeeping diverged: rows {run.counts}, state {host.episodes}")
+            run.episodes_file.append(episode_rows)
+            run.losses_file.append(loss_rows)
+            for row in episode_rows:
+                run.successes[seeds.index(row["seed"])].append(row["success"])
+            while min(len(s) for s in run.successes) >= (printed_blocks + 1) * BLOCK:
+                block = [int(sum(s[printed_blocks * BLOCK:(printed_blocks + 1) * BLOCK])) for s in run.successes]
+                log(f"episodes {printed_blocks * BLOCK + 1}-{(printed_blocks + 1) * BLOCK}: successes per seed {block}")
+                printed_blocks += 1
+            done_min = min(run.counts)
+            recent = [np.mean(s[-BLOCK:]) for s in run.successes if s]
+            env_steps = int(np.sum(host.env_steps - before.env_steps))
+            updates = int(np.sum(host.grad_steps - before.grad_steps))
+            bar.update(min(done_min, config.total_episodes) - bar.n)
+            bar.set_postfix(success=f"{100 * np.mean(recent):.0f}%" if recent else "n/a",
+                            env_steps_s=f"{env_steps / seconds:.0f}", updates_s=f"{updates / seconds:.0f}")
+            crossed = [n for n in pending if n <= done_min]
+            if crossed:
+                pending = [n for n in pending if n > done_min]
+                run.save(state, crossed)
+            if stop_requested() or (stop_after_chunks is not None and chunks_this_call >= stop_after_chunks):
+                interrupted = min(run.counts) < config.total_episodes
+                break
+    if run.saved_chunk != run.chunk:
+        run.save(state)
+    figures = write_figures(config.out_dir)
+    host = jax.device_get(state)
+    summary = {
+        "seeds": seeds,
+        "successes_per_100": [successes_per_block(s) for s in run.successes],
+        "episodes": list(run.counts),
+        "env_steps": np.asarray(host.env_steps).tolist(),
+        "grad_steps": np.asarray(host.grad_steps).tolist(),
+        "chunks": run.chunk,
+        "wall_time_s": run.wall_time(),
+        "finished": not interrupted,
+        "models": checkpoints.list_models(config.out_dir),
+        "figures": [os.path.relpath(path, config.out_dir) for path in figures],
+    }
+    results.write_json_atomic(os.path.join(config.out_dir, "summary.json"), summary)
+    return {**summary, "state": state}

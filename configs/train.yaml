@@ -1,0 +1,53 @@
+# train.py defaults written out (auvjax.config.TrainConfig, field for field; unknown keys are an error).
+# Use: python train.py --config configs/train.yaml [flags override any value]
+seed: 0                     # seed of the first run; run i of num_seeds uses seed + i
+num_seeds: 1                # seeds trained at once in one compiled program (also --seeds)
+num_envs: 16                # environments stepped in parallel per seed
+updates_per_iteration: 4    # gradient updates after each vector step
+learning_starts: 5000       # transitions before the first update
+random_steps: 5000          # transitions with uniform random actions first
+total_episodes: 5000        # completed episodes per seed (task-spec §6)
+iterations_per_chunk: 250   # iterations per jitted chunk (logging/checkpoint granularity)
+# The study's schedule: every 100 episodes up to 1500, then every 250 up to 5000.
+checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1200, 1300, 1400, 1500,
+                      1750, 2000, 2250, 2500, 2750, 3000, 3250, 3500, 3750, 4000, 4250, 4500, 4750, 5000]
+out_dir: runs/train         # run folder
+resume: false               # continue out_dir from its latest checkpoint
+env:
+  task: simple                  # simple: x,y in [-20, 20] m; hard: x,y in [-50, 50] m
+  observation: full             # observation variant (task-spec §4)
+  reward: v2                    # reward version (task-spec §3)
+  control_dt: 0.1               # one control step [s]
+  substeps: 1
+  integrator: rk4               # euler | rk2 | rk4
+  max_steps: 1000               # timeout [steps]
+  success_radius: 3.0           # [m]
+  sensor_noise_low: 0.05        # [channel unit]
+  sensor_noise_high: 0.1
+  action_noise_low: 0.01        # [fraction of max_command_rad_s]
+  action_noise_high: 0.05
+  noise_distribution: uniform   # uniform | gaussian
+  noise_period: 100             # [steps]
+  current_model: piecewise      # piecewise | gauss_markov | none
+  current_period: 100           # [steps]
+  current_speed_max: 1.0        # [m/s]
+  current_angle_max: 0.5        # [rad]
+  gm_speed_mu: 0.0              # [1/s]
+  gm_speed_noise: 0.1           # [m/s per step]
+  gm_angle_mu: 0.0              # [1/s]
+  gm_angle_noise: 0.02          # [rad per step]
+  max_command_rad_s: 240.0      # action scale [rad/s]
+  max_speed: 20.0               # divergence guard [m/s]
+sac:
+  hidden_sizes: [256, 256]      # two hidden layers of 256 (task-spec §5)
+  leaky_relu_slope: 0.01
+  init_scale: 0.003             # weights and biases uniform in [-3e-3, 3e-3]
+  learning_rate: 0.0003         # Adam, all three nets
+  gamma: 0.99
+  tau: 0.005                    # Polyak rate of the target V
+  alpha: 0.025                  # 1 / reward range
+  batch_size: 256
+  buffer_size: 1000000          # [transitions]
+  log_std_min: -20.0
+  log_std_max: 2.0
+  batch_norm: false             # study §6.4.3 variant

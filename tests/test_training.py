@@ -1,0 +1,284 @@
+"""train.py and auvjax.training/checkpoints: exact resume, atomic checkpoints, run folder, evaluate --model."""
+
+import csv
+import dataclasses
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import chex
+import jax
+import jax.numpy as jnp
+import matplotlib.image
+import numpy as np
+import pytest
+
+from auvjax import checkpoints, evaluation, rollout, training
+from auvjax.config import ConfigError, EnvConfig, EvalConfig, SacConfig, TrainConfig, load_yaml
+from auvjax.env import make_env_params
+
+REPO = Path(__file__).resolve().parents[1]
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+# Two seeds, two envs, 10-step episodes, 10 iterations per chunk: about two episodes per seed per chunk.
+TINY = TrainConfig(
+    num_seeds=2, num_envs=2, updates_per_iteration=1, learning_starts=32, random_steps=32, total_episodes=20,
+    iterations_per_chunk=10, checkpoint_episodes=(6, 12), resume=False,
+    env=EnvConfig(max_steps=10),
+    sac=SacConfig(hidden_sizes=(16, 16), batch_size=32, buffer_size=512),
+)
+
+
+def read_rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def load_script(name):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name.removesuffix(".py"), REPO / name)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    config = dataclasses.replace(TINY, out_dir=str(tmp_path_factory.mktemp("full") / "run"))
+    return config, training.run_training(config, progress=False, log=lambda message: None)
+
+
+def template_of(config):
+    compiled = training.compiled_trainer(config)
+    return jax.eval_shape(compiled.init, jnp.arange(config.num_seeds))
+
+
+def test_resume__a_run_stopped_and_resumed_equals_the_uninterrupted_run(full_run, tmp_path):
+    config, full = full_run
+    part = dataclasses.replace(config, out_dir=str(tmp_path / "part"))
+    stopped = training.run_training(part, progress=False, stop_after_chunks=3, log=lambda message: None)
+    assert not stopped["finished"] and stopped["chunks"] == 3 and min(stopped["episodes"]) < TINY.total_episodes
+    assert checkpoints.load_meta(part.out_dir)[1]["chunk"] == 3  # the stop saved its state
+    # A crash after a chunk's rows were appended but before its checkpoint: resume cuts them off.
+    for name in ("episodes.csv", "losses.csv"):
+        with open(Path(part.out_dir, name), "a") as f:
+            f.write("0,999,1.0,10,0,timeout,4,80\n")
+    resumed = training.run_training(dataclasses.replace(part, resume=True), progress=False, log=lambda message: None)
+    assert resumed["finished"] and resumed["chunks"] == full["chunks"]
+    chex.assert_trees_all_equal(resumed["state"], full["state"])  # params, optimisers, buffer, envs, keys, counters
+    for name in ("episodes.csv", "losses.csv"):
+        assert Path(part.out_dir, name).read_bytes() == Path(config.out_dir, name).read_bytes(), name
+    assert resumed["successes_per_100"] == full["successes_per_100"]
+    assert resumed["env_steps"] == full["env_steps"] and resumed["grad_steps"] == full["grad_steps"]
+
+
+def test_run__two_seeds_write_every_file_and_the_counts_add_up(full_run):
+    config, summary = full_run
+    out = Path(config.out_dir)
+    assert {"config.json", "versions.json", "episodes.csv", "losses.csv", "summary.json", "figures",
+            "checkpoints"} <= set(os.listdir(out))
+    assert load_yaml(TrainConfig, str(out / "config.json")) == config  # the resolved config, reloadable
+    assert json.loads((out / "versions.json").read_text())["orbax-checkpoint"] is not None
+    rows = read_rows(out / "episodes.csv")
+    for s, seed in enumerate(summary["seeds"]):
+        mine = [row for row in rows if int(row["seed"]) == seed]
+        assert [int(row["episode"]) for row in mine] == list(range(summary["episodes"][s]))
+        assert summary["episodes"][s] >= TINY.total_episodes
+        assert all(1 <= int(row["length"]) <= 10 for row in mine)
+        assert all(row["cause"] in ("success", "collision", "timeout") for row in mine)
+        assert all((row["cause"] == "timeout") == (int(row["length"]) == 10) for row in mine)
+    steps = summary["chunks"] * TINY.iterations_per_chunk * TINY.num_envs
+    assert summary["env_steps"] == [steps, steps]
+    losses = read_rows(out / "losses.csv")
+    assert len(losses) == 2 * summary["chunks"] and losses[-1]["grad_steps"] == str(summary["grad_steps"][1])
+    learned = [row for row in losses if row["q_loss"] != ""]
+    assert learned and all(np.isfinite(float(row["q_loss"])) and float(row["q_loss"]) > 0 for row in learned)
+    assert learned[0]["seed"] != learned[1]["seed"] and learned[0]["q_loss"] != learned[1]["q_loss"]
+    written = json.loads((out / "summary.json").read_text())
+    assert written["models"] == checkpoints.list_models(config.out_dir) == summary["models"]
+    assert written["successes_per_100"] == [[], []] and written["finished"]
+
+
+def test_run__figures_are_the_five_training_curves_as_pngs(full_run):
+    config, summary = full_run
+    figures = sorted(os.listdir(Path(config.out_dir, "figures")))
+    assert figures == sorted(f"{name}.png" for name in training.TRAINING_FIGURES)
+    for name in figures:
+        path = Path(config.out_dir, "figures", name)
+        assert path.read_bytes()[:8] == PNG_SIGNATURE
+        image = matplotlib.image.imread(path)
+        assert image.shape[0] > 200 and np.std(image[..., :3]) > 0.01
+
+
+def test_run__checkpoints_follow_the_schedule_and_the_end(full_run):
+    config, summary = full_run
+    models = checkpoints.list_models(config.out_dir)
+    metas = {n: checkpoints.load_meta(config.out_dir, n)[1] for n in models}
+    # One checkpoint at the first chunk boundary after 6 and after 12 episodes (min over seeds), one at the end.
+    assert len(models) == 3 and models[0] >= 6 and models[1] >= 12 and models[2] == min(summary["episodes"])
+    assert metas[models[0]]["milestones"] == [6] and metas[models[1]]["milestones"] == [12]
+    assert all(metas[n]["episodes_min"] == n == min(metas[n]["episodes"]) for n in models)
+    assert checkpoints.resolve(config.out_dir, 12) == models[1]  # "model 12" names the milestone's checkpoint
+    assert checkpoints.latest(config.out_dir) == models[-1]
+    assert checkpoints.load_config(config.out_dir, models[0]) == config
+
+
+def test_checkpoint__save_restore_round_trip_is_exact(full_run, tmp_path):
+    config, summary = full_run
+    state = jax.tree.map(lambda leaf: leaf + 1 if jnp.issubdtype(leaf.dtype, jnp.floating) else leaf, summary["state"])
+    path = checkpoints.save(str(tmp_path), state, {"episodes_min": 7, "seeds": [0, 1]}, config)
+    assert path.endswith("model_7") and not [name for name in os.listdir(tmp_path / "checkpoints") if name != "model_7"]
+    restored, meta = checkpoints.restore(str(tmp_path), 7, template_of(config))
+    chex.assert_trees_all_equal(restored, state)
+    assert jax.tree.structure(restored) == jax.tree.structure(state) and meta["seeds"] == [0, 1]
+    assert restored.key.dtype == jnp.uint32 and restored.buffer.is_full.dtype == jnp.bool_
+
+
+def test_checkpoint__missing_run_dir_and_missing_model_are_clear_errors(full_run, tmp_path):
+    config, _ = full_run
+    with pytest.raises(checkpoints.CheckpointError, match="does not exist"):
+        checkpoints.restore(str(tmp_path / "nowhere"), None, template_of(config))
+    with pytest.raises(checkpoints.CheckpointError, match="no checkpoints"):
+        checkpoints.latest(str(tmp_path)) or checkpoints.resolve(str(tmp_path))
+    models = ", ".join(map(str, checkpoints.list_models(config.out_dir)))
+    with pytest.raises(checkpoints.CheckpointError, match=re.escape(f"no model 7; available models: {models}")):
+        checkpoints.restore(config.out_dir, 7, template_of(config))
+
+
+def test_checkpoint__corrupt_partial_or_mismatched_checkpoints_never_load(full_run, tmp_path):
+    config, _ = full_run
+    n = checkpoints.latest(config.out_dir)
+    template = template_of(config)
+
+    def copy():
+        run = tmp_path / f"run{len(os.listdir(tmp_path))}"
+        shutil.copytree(checkpoints.model_dir(config.out_dir, n), checkpoints.model_dir(str(run), n))
+        return str(run), Path(checkpoints.model_dir(str(run), n))
+
+    run, folder = copy()  # a data file cut short
+    data = max((p for p in (folder / "state").rglob("*") if p.is_file()), key=lambda p: p.stat().st_size)
+    data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
+    with pytest.raises(checkpoints.CheckpointError, match="corrupt"):
+        checkpoints.restore(run, n, template)
+    run, folder = copy()  # a data file deleted
+    for path in (folder / "state").rglob("manifest.ocdbt"):
+        path.unlink()
+    with pytest.raises(checkpoints.CheckpointError, match="corrupt"):
+        checkpoints.restore(run, n, template)
+    run, folder = copy()  # bytes flipped in place (same size): only the checksum can tell
+    data = max((p for p in (folder / "state").rglob("*") if p.is_file()), key=lambda p: p.stat().st_size)
+    raw = bytearray(data.read_bytes())
+    raw[len(raw) // 2] ^= 0xFF
+    data.write_bytes(bytes(raw))
+    with pytest.raises(checkpoints.CheckpointError, match="corrupt"):
+        checkpoints.restore(run, n, template)
+    run, folder = copy()  # meta.json missing
+    (folder / "meta.json").unlink()
+    with pytest.raises(checkpoints.CheckpointError, match="incomplete or corrupt"):
+        checkpoints.restore(run, n, template)
+    other = template_of(dataclasses.replace(config, sac=dataclasses.replace(config.sac, hidden_sizes=(8, 8))))
+    with pytest.raises(checkpoints.CheckpointError, match="does not fit"):
+        checkpoints.restore(config.out_dir, n, other)
+    # A save killed before its rename leaves only a hidden temporary folder: never listed, removed by the next save.
+    stale = Path(config.out_dir, "checkpoints", f".tmp-model_{n + 5}-x")
+    stale.mkdir()
+    assert checkpoints.list_models(config.out_dir)[-1] == n
+
+
+def test_resume__changing_the_run_config_is_refused_and_a_used_folder_needs_resume(full_run):
+    config, _ = full_run
+    with pytest.raises(ConfigError, match=r"num_envs \(2 -> 4\)"):
+        training.check_resume_config(config, dataclasses.replace(config, num_envs=4))
+    with pytest.raises(ConfigError, match="learning_rate"):
+        training.check_resume_config(config, dataclasses.replace(config, sac=dataclasses.replace(config.sac, learning_rate=1.0)))
+    training.check_resume_config(config, dataclasses.replace(config, total_episodes=99, resume=True))
+    with pytest.raises(ConfigError, match="already holds a training run"):
+        training.run_training(config, progress=False, log=lambda message: None)
+    # --resume reads the stored config as defaults: only the flags given change it.
+    resumed = training.parse_train_config(["--resume", "--out-dir", config.out_dir, "--total-episodes", "30"])
+    assert resumed == dataclasses.replace(config, resume=True, total_episodes=30)
+
+
+def test_cli__flags_without_prefixes_seeds_alias_and_presets():
+    config = training.parse_train_config(["--config", str(REPO / "configs" / "train_smoke.yaml"), "--seeds", "3",
+                                          "--learning-rate", "0.001", "--observation", "no_euler", "--task", "hard"])
+    assert config.num_seeds == 3 and config.sac.learning_rate == 0.001 and config.env.task == "hard"
+    assert config.env.observation == "no_euler" and config.num_envs == 4  # the rest from the preset
+    assert load_yaml(TrainConfig, str(REPO / "configs" / "train.yaml")) == TrainConfig()
+    names = [f.name for cls in (TrainConfig, EnvConfig, SacConfig) for f in dataclasses.fields(cls)]
+    assert len(names) == len(set(names))  # no clashes, so no prefixes are needed
+    assert training.successes_per_block([1] * 150 + [0] * 50 + [1] * 99) == [100, 50]
+
+
+def test_cli__help_lists_the_options():
+    completed = subprocess.run([sys.executable, str(REPO / "train.py"), "--help"], capture_output=True, text=True,
+                               cwd=REPO, env={**os.environ, "COLUMNS": "200"}, timeout=120)
+    assert completed.returncode == 0, completed.stderr
+    for flag in ("--seeds", "--num-seeds", "--num-envs", "--total-episodes", "--out-dir", "--resume", "--config",
+                 "--observation", "--task", "--learning-rate", "--checkpoint-episodes", "--batch-norm"):
+        assert re.search(rf"{flag}(?![\w-])", completed.stdout), flag
+    assert "Stop after this many completed episodes" in completed.stdout
+
+
+def test_evaluate__model_runs_sac_against_pid_on_paired_episodes(full_run, tmp_path, capsys):
+    config, _ = full_run
+    n = checkpoints.list_models(config.out_dir)[1]
+    out = tmp_path / "eval"
+    code = load_script("evaluate.py").main(["--model", f"{config.out_dir}:{n}", "--model-seed", "1", "--episodes",
+                                            "3", "--chunk", "3", "--out-dir", str(out)])
+    assert code == 0
+    printed = capsys.readouterr().out
+    header = next(line for line in printed.splitlines() if line.startswith("metric"))
+    assert re.fullmatch(r"metric\s+\|\s+PID \|\s+SAC", header)  # the two-column table
+    written = json.loads((out / "metrics.json").read_text())
+    assert list(written) == ["PID", "SAC"] and written["SAC"]["episodes"] == 3
+    assert json.loads((out / "sac_model.json").read_text())["model"] == n
+    assert json.loads((out / "config.json").read_text())["env"]["max_steps"] == 10  # the training env by default
+    rows = read_rows(out / "episodes.csv")
+    by = {label: [[row[f"waypoint_{a}_m"] for a in "xyz"] for row in rows if row["controller"] == label]
+          for label in ("PID", "SAC")}
+    assert len(by["PID"]) == 3 and by["PID"] == by["SAC"]  # paired: identical waypoints
+    assert len([name for name in os.listdir(out) if name.endswith(".png")]) == 4
+
+
+def test_evaluate__sac_actor_is_deterministic_by_default_and_samples_with_stochastic(full_run):
+    config, _ = full_run
+    eval_config = EvalConfig(model=config.out_dir, episodes=2, env=config.env)
+    env_params = make_env_params(config.env)
+    keys = rollout.episode_keys(0, 2)
+    records = {}
+    for stochastic in (False, True):
+        sac, source = evaluation.load_sac_controller(dataclasses.replace(eval_config, stochastic=stochastic),
+                                                     env_params)
+        assert source["model"] == checkpoints.latest(config.out_dir) and source["stochastic"] == stochastic
+        records[stochastic] = evaluation.evaluate_policy(env_params, sac.policy, sac.params, keys, 3)
+        command = records[stochastic].command[records[stochastic].valid]
+        assert np.all(np.abs(command) <= config.env.max_command_rad_s)
+    again = evaluation.evaluate_policy(env_params, sac.policy, sac.params, keys, 3)
+    np.testing.assert_array_equal(again.command, records[True].command)  # same keys, same samples
+    assert not np.allclose(records[False].command[:, 0], records[True].command[:, 0])
+    np.testing.assert_array_equal(records[False].waypoint, records[True].waypoint)
+
+
+def test_evaluate__missing_model_is_one_line_exit_2(full_run, tmp_path, capsys):
+    config, _ = full_run
+    with pytest.raises(SystemExit) as exit_:
+        load_script("evaluate.py").main(["--model", f"{config.out_dir}:7", "--out-dir", str(tmp_path / "x")])
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2 and "no model 7; available models" in err and "\n" not in err
+
+
+def test_ctrl_c__first_press_requests_a_stop_second_press_aborts():
+    import signal
+
+    with training._stop_on_interrupt() as stop_requested:
+        assert not stop_requested()
+        signal.raise_signal(signal.SIGINT)
+        assert stop_requested()  # the loop finishes its chunk, saves a checkpoint and returns
+        with pytest.raises(KeyboardInterrupt):
+            signal.raise_signal(signal.SIGINT)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -1,0 +1,42 @@
+"""Train SAC v1 on the RexROV 2 waypoint task on CPU (task-spec §5-§6).
+
+Defaults: the simple task, the full observation, reward v2. Every 100 episodes the number of
+successes in that block (per seed) is printed; a progress bar shows episodes, the success rate
+of the last 100, env-steps/s, updates/s and elapsed time. `--seeds N` trains N seeds in one
+compiled program. The run folder (`--out-dir`) gets config.json, versions.json, episodes.csv,
+losses.csv, figures/*.png, summary.json and checkpoints/model_<N>/ (N = completed episodes),
+on the study's schedule; `--resume` continues the run from its latest checkpoint exactly.
+Ctrl-C saves a checkpoint after the running chunk and exits. Defaults come from `--config
+PRESET.yaml` when given (configs/train.yaml, configs/train_smoke.yaml); flags override it.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+
+from auvjax.cli import fail
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Parse the command line and train; returns the exit code (130 when stopped by Ctrl-C)."""
+    from auvjax.checkpoints import CheckpointError
+    from auvjax.config import ConfigError
+    from auvjax.training import parse_train_config, run_training
+
+    try:
+        config = parse_train_config(argv, description=__doc__)
+        summary = run_training(config)
+    except (ConfigError, CheckpointError) as error:
+        fail(str(error))
+    print(f"successes per 100 episodes, per seed: {summary['successes_per_100']}")
+    print(f"{summary['episodes']} episodes, {summary['env_steps']} env steps, {summary['grad_steps']} gradient "
+          f"steps in {summary['wall_time_s']:.1f} s; models {summary['models']} in {config.out_dir}")
+    if not summary["finished"]:
+        print(f"stopped early; continue with: python train.py --resume --out-dir {config.out_dir}")
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
