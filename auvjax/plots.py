@@ -110,42 +110,37 @@ def plot_projections(records: Mapping[str, RolloutRecord], path: str | os.PathLi
     return _save(fig, path)
 
 
-def plot_command_norm(records: Mapping[str, RolloutRecord], path: str | os.PathLike, control_dt: float,
-                      title: str = "Thruster command norm") -> str:
-    """||u|| [rad/s] of the six propeller commands against time [s]; the command of step k is issued at k dt."""
+def _plot_over_time(records: Mapping[str, RolloutRecord], path: str | os.PathLike, control_dt: float,
+                    values_of, first_step: int, ylabel: str, title: str, floor: float | None = None) -> str:
+    """One per-step quantity of each record against time [s]; sample k is drawn at (k + first_step) dt."""
     _check_records(records)
     fig = Figure(figsize=(9, 4.5))
     ax = fig.subplots()
     colours = _colours(records)
     for label, record in records.items():
-        u = np.asarray(metrics.command_norm(record))
-        ax.plot(control_dt * np.arange(u.shape[0]), u, color=colours[label], label=label, linewidth=1)
+        values = np.asarray(values_of(record))
+        ax.plot(control_dt * np.arange(first_step, values.shape[0] + first_step), values, color=colours[label],
+                label=label, linewidth=1)
     ax.set_xlabel("time [s]")
-    ax.set_ylabel("||u|| [rad/s]")
+    ax.set_ylabel(ylabel)
+    if floor is not None:
+        ax.set_ylim(bottom=floor)
     ax.grid(True, alpha=0.3)
     ax.legend()
     ax.set_title(title)
     return _save(fig, path)
+
+
+def plot_command_norm(records: Mapping[str, RolloutRecord], path: str | os.PathLike, control_dt: float,
+                      title: str = "Thruster command norm") -> str:
+    """||u|| [rad/s] of the six propeller commands against time [s]; the command of step k is issued at k dt."""
+    return _plot_over_time(records, path, control_dt, metrics.command_norm, 0, "||u|| [rad/s]", title)
 
 
 def plot_cross_track_error(records: Mapping[str, RolloutRecord], path: str | os.PathLike, control_dt: float,
                            title: str = "Cross-track error") -> str:
     """d_delta [m], distance to the straight start-waypoint line, against time [s] (after step k at (k+1) dt)."""
-    _check_records(records)
-    fig = Figure(figsize=(9, 4.5))
-    ax = fig.subplots()
-    colours = _colours(records)
-    for label, record in records.items():
-        d_delta = np.asarray(metrics.cross_track_error(record))
-        ax.plot(control_dt * np.arange(1, d_delta.shape[0] + 1), d_delta, color=colours[label], label=label,
-                linewidth=1)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("d_delta [m]")
-    ax.set_ylim(bottom=0)
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    ax.set_title(title)
-    return _save(fig, path)
+    return _plot_over_time(records, path, control_dt, metrics.cross_track_error, 1, "d_delta [m]", title, floor=0)
 
 
 def plot_episode(records: Mapping[str, RolloutRecord], out_dir: str | os.PathLike, control_dt: float,
