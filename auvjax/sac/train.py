@@ -114,7 +114,7 @@ def make_trainer(config: TrainConfig) -> Trainer:
                                 terminated=terminated, truncated=truncated)
         buffer_state = buffer.add(state.buffer, transition)
         env_steps = state.env_steps + num_envs
-        can_learn = buffer.can_sample(buffer_state) & (env_steps >= config.learning_starts)
+        can_learn = buffer.can_sample(buffer_state)  # min_size = learning_starts
         # The minibatches are drawn outside the conditional so the (large) buffer is not one of
         # its operands, which XLA would copy.
         key_sample, key_update = jax.random.split(key_learn)
