@@ -1,5 +1,8 @@
 """The three SAC v1 objectives and the Polyak average (Haarnoja et al., 2018, section 4.2).
 
+J_V and J_pi share one fresh policy action per replayed state (`policy_and_value_loss`),
+as the authors' implementation does; J_Q is `q_loss`.
+
 The paper scales rewards instead of weighting the entropy; here the temperature is explicit
 (alpha = 1 / reward scale), so every log pi term carries a factor alpha.
 
@@ -25,38 +28,57 @@ from auvjax.types import Array, Key, Transition
 
 
 @struct.dataclass
-class LossAux:
-    """What a loss returns beside its value: new running statistics and batch diagnostics."""
+class QAux:
+    """What `q_loss` returns beside its value."""
 
-    batch_stats: Any  # batch-norm statistics of the trained net ({} without batch norm)
-    mean_q: Array  # () mean Q over the batch as the loss saw it
-    mean_log_pi: Array  # () mean log pi of the loss's policy actions (0 for q_loss)
+    batch_stats: Any  # new batch-norm statistics of Q ({} without batch norm)
+    mean_q: Array  # () mean Q(s, a) over the replayed (s, a)
 
 
-def value_loss(
-    value_params: Any,
+@struct.dataclass
+class ActorValueAux:
+    """What `policy_and_value_loss` returns beside its value: both losses and diagnostics."""
+
+    value_loss: Array  # () J_V
+    policy_loss: Array  # () J_pi
+    policy_stats: Any  # new batch-norm statistics of the policy ({} without batch norm)
+    value_stats: Any  # new batch-norm statistics of V
+    mean_log_pi: Array  # () mean log pi of the fresh policy actions
+
+
+def policy_and_value_loss(
     policy_params: Any,
+    value_params: Any,
     q_params: Any,
     batch_stats: SacBatchStats,
     obs: Array,
     key: Key,
     networks: SacNetworks,
     config: SacConfig,
-) -> tuple[Array, LossAux]:
-    """J_V(psi) = E_s[1/2 (V(s) - (Q(s, a) - alpha log pi(a|s)))^2], a ~ pi(.|s) fresh (eq. 5).
+) -> tuple[Array, ActorValueAux]:
+    """J_pi(theta) + J_V(psi) on one shared fresh action per state (eqs. 5 and 11-12).
 
-    obs: (B, obs_dim); key draws the fresh actions. The regression target is held constant
-    (stop_gradient), so only psi receives gradients. Returns the scalar loss and `LossAux`.
+    a = tanh(mu + sigma eps) ~ pi(.|s) is drawn once, reparameterised, as in the reference
+    implementation of Haarnoja et al. (2018), and feeds both objectives:
+      J_V(psi)   = E_s[1/2 (V(s) - stop_grad(Q(s, a) - alpha log pi(a|s)))^2],
+      J_pi(theta) = E_s[alpha log pi(a|s) - Q(s, a)].
+    J_V does not depend on theta (its target is held constant) and J_pi not on psi, so the
+    gradient of the sum with respect to (theta, psi) is each net's own gradient. Q's params
+    are an input only (wrapped in stop_gradient): Q is trained by `q_loss`.
+    obs: (B, obs_dim); key draws eps. Returns the summed loss and `ActorValueAux`.
     """
-    (mean, log_std), _ = networks.policy_apply(policy_params, batch_stats.policy, obs, True)
+    (mean, log_std), policy_stats = networks.policy_apply(policy_params, batch_stats.policy, obs, True)
     action, log_pi = distributions.sample(
         mean, log_std, key, log_std_min=networks.log_std_min, log_std_max=networks.log_std_max
     )
-    q, _ = networks.q_apply(q_params, batch_stats.q, obs, action, True)
-    target = jax.lax.stop_gradient(q - config.alpha * log_pi)
-    value, new_stats = networks.value_apply(value_params, batch_stats.value, obs, True)
-    loss = 0.5 * jnp.mean((value - target) ** 2)
-    return loss, LossAux(batch_stats=new_stats, mean_q=jnp.mean(q), mean_log_pi=jnp.mean(log_pi))
+    q, _ = networks.q_apply(jax.lax.stop_gradient(q_params), batch_stats.q, obs, action, True)
+    soft_q = q - config.alpha * log_pi
+    value, value_stats = networks.value_apply(value_params, batch_stats.value, obs, True)
+    v_loss = 0.5 * jnp.mean((value - jax.lax.stop_gradient(soft_q)) ** 2)
+    pi_loss = -jnp.mean(soft_q)
+    aux = ActorValueAux(value_loss=v_loss, policy_loss=pi_loss, policy_stats=policy_stats,
+                        value_stats=value_stats, mean_log_pi=jnp.mean(log_pi))
+    return v_loss + pi_loss, aux
 
 
 def q_loss(
@@ -66,7 +88,7 @@ def q_loss(
     batch: Transition,
     networks: SacNetworks,
     config: SacConfig,
-) -> tuple[Array, LossAux]:
+) -> tuple[Array, QAux]:
     """J_Q(w) = E[1/2 (Q(s, a) - (r + gamma (1 - terminated) V_target(s')))^2] (eqs. 7-8).
 
     batch: Transition with leading axis B. Only `terminated` stops the bootstrap: a time-limit
@@ -77,30 +99,7 @@ def q_loss(
     target = jax.lax.stop_gradient(batch.reward + config.gamma * not_terminated * next_value)
     q, new_stats = networks.q_apply(q_params, batch_stats.q, batch.obs, batch.action, True)
     loss = 0.5 * jnp.mean((q - target) ** 2)
-    return loss, LossAux(batch_stats=new_stats, mean_q=jnp.mean(q), mean_log_pi=jnp.zeros(()))
-
-
-def policy_loss(
-    policy_params: Any,
-    q_params: Any,
-    batch_stats: SacBatchStats,
-    obs: Array,
-    key: Key,
-    networks: SacNetworks,
-    config: SacConfig,
-) -> tuple[Array, LossAux]:
-    """J_pi(theta) = E_s[alpha log pi(a|s) - Q(s, a)], a = tanh(mu + sigma eps) (eqs. 11-12).
-
-    The action is reparameterised, so the gradient flows through Q into the policy; Q's
-    params are an argument here only, never differentiated. key draws eps.
-    """
-    (mean, log_std), new_stats = networks.policy_apply(policy_params, batch_stats.policy, obs, True)
-    action, log_pi = distributions.sample(
-        mean, log_std, key, log_std_min=networks.log_std_min, log_std_max=networks.log_std_max
-    )
-    q, _ = networks.q_apply(q_params, batch_stats.q, obs, action, True)
-    loss = jnp.mean(config.alpha * log_pi - q)
-    return loss, LossAux(batch_stats=new_stats, mean_q=jnp.mean(q), mean_log_pi=jnp.mean(log_pi))
+    return loss, QAux(batch_stats=new_stats, mean_q=jnp.mean(q))
 
 
 def polyak_update(target: Any, online: Any, tau: float) -> Any:

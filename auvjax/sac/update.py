@@ -1,7 +1,7 @@
 """One SAC v1 gradient step of the value, Q and policy networks plus the target update.
 
 As in the reference implementation of Haarnoja et al. (2018), the three gradients are all
-taken at the same (pre-step) parameters; the target value net then follows the new V by
+taken at the same (pre-step) parameters, and V and the policy share one fresh action per state; the target value net then follows the new V by
 Polyak averaging (Algorithm 1).
 """
 
@@ -17,7 +17,7 @@ from flax import struct
 
 from auvjax.config import SacConfig
 from auvjax.sac import distributions
-from auvjax.sac.losses import policy_loss, polyak_update, q_loss, value_loss
+from auvjax.sac.losses import policy_and_value_loss, polyak_update, q_loss
 from auvjax.sac.networks import SacBatchStats, SacNetworks, SacParams, init_variables, make_networks
 from auvjax.types import Array, Key, Transition
 
@@ -68,24 +68,19 @@ def make_update(
 ) -> Callable[[SacState, Transition, Key], tuple[SacState, SacMetrics]]:
     """Return the pure `update(state, batch, key) -> (state, metrics)`; batch has leading axis B."""
     optimizer = make_optimizer(config)
-    value_grad = jax.value_and_grad(value_loss, has_aux=True)
+    actor_value_grad = jax.value_and_grad(policy_and_value_loss, argnums=(0, 1), has_aux=True)
     q_grad = jax.value_and_grad(q_loss, has_aux=True)
-    policy_grad = jax.value_and_grad(policy_loss, has_aux=True)
 
     def apply_gradient(params: Any, grads: Any, opt_state: optax.OptState) -> tuple[Any, optax.OptState]:
         updates, opt_state = optimizer.update(grads, opt_state, params)
         return optax.apply_updates(params, updates), opt_state
 
     def update(state: SacState, batch: Transition, key: Key) -> tuple[SacState, SacMetrics]:
-        key_value, key_policy = jax.random.split(key)
         params, stats = state.params, state.batch_stats
-        (v_loss, v_aux), v_grads = value_grad(
-            params.value, params.policy, params.q, stats, batch.obs, key_value, networks, config
+        (_, pv_aux), (pi_grads, v_grads) = actor_value_grad(
+            params.policy, params.value, params.q, stats, batch.obs, key, networks, config
         )
         (q_value_loss, q_aux), q_grads = q_grad(params.q, params.target_value, stats, batch, networks, config)
-        (pi_loss, pi_aux), pi_grads = policy_grad(
-            params.policy, params.q, stats, batch.obs, key_policy, networks, config
-        )
 
         value, value_opt_state = apply_gradient(params.value, v_grads, state.value_opt_state)
         q, q_opt_state = apply_gradient(params.q, q_grads, state.q_opt_state)
@@ -97,10 +92,10 @@ def make_update(
             target_value=polyak_update(params.target_value, value, config.tau),
         )
         new_stats = SacBatchStats(
-            policy=pi_aux.batch_stats,
+            policy=pv_aux.policy_stats,
             q=q_aux.batch_stats,
-            value=v_aux.batch_stats,
-            target_value=polyak_update(stats.target_value, v_aux.batch_stats, config.tau),
+            value=pv_aux.value_stats,
+            target_value=polyak_update(stats.target_value, pv_aux.value_stats, config.tau),
         )
         new_state = SacState(
             params=new_params,
@@ -111,9 +106,9 @@ def make_update(
         )
         metrics = SacMetrics(
             q_loss=q_value_loss,
-            value_loss=v_loss,
-            policy_loss=pi_loss,
-            mean_log_pi=pi_aux.mean_log_pi,
+            value_loss=pv_aux.value_loss,
+            policy_loss=pv_aux.policy_loss,
+            mean_log_pi=pv_aux.mean_log_pi,
             mean_q=q_aux.mean_q,
         )
         return new_state, metrics

@@ -91,16 +91,21 @@ def np_q(params, obs, action, config):
     return np_mlp(params.q, np.concatenate([obs, action], -1), config.leaky_relu_slope, config.batch_norm)[:, 0]
 
 
-def test_losses__value_loss_matches_hand_computation(setup):
+def test_losses__policy_and_value_loss_match_hand_computation_on_one_shared_action(setup):
     config, networks, params, stats = setup
     batch, key = make_batch(jax.random.key(1)), jax.random.key(2)
     obs = np.asarray(batch.obs, np.float64)
     action, log_pi = np_policy_sample(params, obs, key, config)
-    target = np_q(params, obs, action, config) - config.alpha * log_pi
+    soft_q = np_q(params, obs, action, config) - config.alpha * log_pi
     value = np_mlp(params.value, obs, config.leaky_relu_slope, config.batch_norm)[:, 0]
-    expected = 0.5 * np.mean((value - target) ** 2)
-    loss, aux = losses.value_loss(params.value, params.policy, params.q, stats, batch.obs, key, networks, config)
-    np.testing.assert_allclose(loss, expected, rtol=1e-4)
+    expected_value = 0.5 * np.mean((value - soft_q) ** 2)
+    expected_policy = np.mean(-soft_q)
+    total, aux = losses.policy_and_value_loss(
+        params.policy, params.value, params.q, stats, batch.obs, key, networks, config
+    )
+    np.testing.assert_allclose(aux.value_loss, expected_value, rtol=1e-4)
+    np.testing.assert_allclose(aux.policy_loss, expected_policy, rtol=1e-4)
+    np.testing.assert_allclose(total, expected_value + expected_policy, rtol=1e-4)
     np.testing.assert_allclose(aux.mean_log_pi, log_pi.mean(), rtol=1e-4)
 
 
@@ -116,16 +121,6 @@ def test_losses__q_loss_matches_hand_computation(setup):
     loss, aux = losses.q_loss(params.q, params.target_value, stats, batch, networks, config)
     np.testing.assert_allclose(loss, expected, rtol=1e-4)
     np.testing.assert_allclose(aux.mean_q, q.mean(), rtol=1e-4, atol=1e-6)
-
-
-def test_losses__policy_loss_matches_hand_computation(setup):
-    config, networks, params, stats = setup
-    batch, key = make_batch(jax.random.key(4)), jax.random.key(5)
-    obs = np.asarray(batch.obs, np.float64)
-    action, log_pi = np_policy_sample(params, obs, key, config)
-    expected = np.mean(config.alpha * log_pi - np_q(params, obs, action, config))
-    loss, _ = losses.policy_loss(params.policy, params.q, stats, batch.obs, key, networks, config)
-    np.testing.assert_allclose(loss, expected, rtol=1e-4)
 
 
 def test_losses__terminated_stops_bootstrap_truncated_does_not(setup):
@@ -146,15 +141,25 @@ def test_losses__terminated_stops_bootstrap_truncated_does_not(setup):
 def test_losses__targets_carry_no_gradient():
     config, networks, params, stats = build(False)
     batch, key = make_batch(jax.random.key(7)), jax.random.key(8)
-    value_grads = jax.grad(
-        lambda p, q: losses.value_loss(params.value, p, q, stats, batch.obs, key, networks, config)[0], (0, 1)
-    )
-    for grads in value_grads(params.policy, params.q):
-        assert all(float(jnp.max(jnp.abs(g))) == 0.0 for g in jax.tree.leaves(grads))
+
+    def actor_value(part, policy, value, q):
+        return getattr(losses.policy_and_value_loss(policy, value, q, stats, batch.obs, key, networks, config)[1],
+                       part)
+
+    def is_zero(grads):
+        return all(float(jnp.max(jnp.abs(g))) == 0.0 for g in jax.tree.leaves(grads))
+
+    # J_V's target is constant: no gradient to the policy or Q; J_pi reaches only the policy.
+    v_to_policy, v_to_q = jax.grad(functools.partial(actor_value, "value_loss"), (0, 2))(
+        params.policy, params.value, params.q)
+    pi_to_policy, pi_to_value, pi_to_q = jax.grad(functools.partial(actor_value, "policy_loss"), (0, 1, 2))(
+        params.policy, params.value, params.q)
+    assert is_zero(v_to_policy) and is_zero(v_to_q) and is_zero(pi_to_value) and is_zero(pi_to_q)
+    assert not is_zero(pi_to_policy)
     target_grads = jax.grad(lambda t: losses.q_loss(params.q, t, stats, batch, networks, config)[0])(
         params.target_value
     )
-    assert all(float(jnp.max(jnp.abs(g))) == 0.0 for g in jax.tree.leaves(target_grads))
+    assert is_zero(target_grads)
 
 
 def test_losses__polyak_update_matches_formula():
