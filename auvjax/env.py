@@ -5,13 +5,18 @@ thruster (the SAC's tanh output times `max_command_rad_s`; the PID's thruster-ma
 Actuator noise is added to them, then each propeller follows its command through the 0.05 s lag.
 
 All random numbers of one step are drawn by one `jax.random.uniform` call (cheap under vmap);
-noise scales and currents are redrawn every `noise_period` / `current_period` steps of the episode.
 `uniform` computes that call's exact numbers with an unrolled Threefry (jax's CPU lowering runs
-the rounds as a loop over memory, ~4x slower under vmap).
+the rounds as a loop over memory, ~4x slower under vmap). Noise scales and currents are redrawn every
+`noise_period` / `current_period` steps of the episode. Those redraws are made at the end of a
+step, for the steps that follow; so when the episode ends at that step they are unused, and
+`step_autoreset` gives the same uniforms to the fresh episode as its initial noise scales and
+current. Every number any one episode uses is then still a distinct draw, at 55 uniforms
+per auto-reset step instead of 76.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -27,9 +32,16 @@ from auvjax.types import Array, Key
 
 NUM_SENSORS = 12  # position (3), Euler angles (3), body linear (3) and angular (3) velocity
 NUM_ACTIONS = 6
-# Layout of the uniforms drawn per step / per reset.
-_STEP_DRAWS = NUM_SENSORS + NUM_ACTIONS + (NUM_SENSORS + NUM_ACTIONS) + 3
-_RESET_DRAWS = 3 + 1 + (NUM_SENSORS + NUM_ACTIONS) + 3 + NUM_SENSORS
+# Layout of the uniforms drawn per step / per reset:
+#   step:  [sensor noise 12 | action noise 6 | noise scales 18 | current 3]
+#   reset:                                   [noise scales 18 | current 3 | waypoint 3 | yaw 1 | sensor noise 12]
+# An auto-reset step draws _STEP_DRAWS + _RESET_OWN_DRAWS and the reset reads the tail from
+# _STEP_FRESH_START: the redraws for the following steps double as the fresh episode's first draws.
+_REDRAWS = NUM_SENSORS + NUM_ACTIONS + 3  # noise scales and current
+_STEP_DRAWS = NUM_SENSORS + NUM_ACTIONS + _REDRAWS
+_RESET_DRAWS = _REDRAWS + 3 + 1 + NUM_SENSORS
+_STEP_FRESH_START = NUM_SENSORS + NUM_ACTIONS
+_RESET_OWN_DRAWS = _RESET_DRAWS - _REDRAWS
 
 
 _THREEFRY_ROTATIONS = ((13, 15, 26, 6), (17, 29, 16, 24))
@@ -136,9 +148,9 @@ class EnvState:
     start_position: Array  # (3,) [m]
     distance: Array  # () true distance to the waypoint after the last step [m]
     prev_command: Array  # (6,) last commanded propeller speeds, before noise [rad/s]
-    current: Array  # (3,) speed [m/s], horizontal and vertical angle [rad] of the current
-    sensor_noise_scale: Array  # (12,)
-    action_noise_scale: Array  # (6,) fraction of max_command_rad_s
+    current: Array  # (3,) speed [m/s], horizontal and vertical angle [rad] of the current in the next step
+    sensor_noise_scale: Array  # (12,) for the next step's measurement
+    action_noise_scale: Array  # (6,) fraction of max_command_rad_s, for the next step's command
     sensors: Sensors  # measurements of the current state
     step: Array  # () int32, steps taken in this episode
 
@@ -225,13 +237,13 @@ def _gauss_markov_current(current: Array, uniforms: Array, params: EnvParams) ->
 
 def _measure(vehicle: VehicleState, scale: Array, uniforms: Array, params: EnvParams) -> Sensors:
     """Noisy sensors of the true state: additive noise on each of the 12 channels."""
-    eta, nu, _ = vehicle.arrays()
-    noisy = jnp.concatenate([eta, nu]) + _noise(uniforms, scale, params)
+    noise = _noise(uniforms, scale, params)
+    noisy = [x + noise[i] for i, x in enumerate((*vehicle.eta, *vehicle.nu))]
     return Sensors(
-        position=noisy[:3],
-        euler=kinematics.wrap_angle(noisy[3:6]),
-        linear_velocity=noisy[6:9],
-        angular_velocity=noisy[9:],
+        position=jnp.stack(noisy[:3]),
+        euler=jnp.stack([kinematics.wrap_angle(x) for x in noisy[3:6]]),
+        linear_velocity=jnp.stack(noisy[6:9]),
+        angular_velocity=jnp.stack(noisy[9:]),
     )
 
 
@@ -244,13 +256,17 @@ def _observe(state: EnvState, params: EnvParams) -> Observation:
 
 def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation, EnvState]:
     """`reset` with its random numbers given: (_RESET_DRAWS,) uniforms in [0, 1)."""
-    waypoint = params.waypoint_low + (params.waypoint_high - params.waypoint_low) * uniforms[:3]
-    yaw = kinematics.wrap_angle(2.0 * jnp.pi * uniforms[3])
-    sensor_scale, action_scale = _draw_noise_scales(uniforms[4:22], params)
-    current = _draw_current(uniforms[22:25], params)
+    draws_scales, draws_current, draws_waypoint, draws_yaw, draws_sensor = jnp.split(
+        uniforms, np.cumsum([NUM_SENSORS + NUM_ACTIONS, 3, 3, 1]))
+    waypoint = params.waypoint_low + (params.waypoint_high - params.waypoint_low) * draws_waypoint
+    yaw = kinematics.wrap_angle(2.0 * jnp.pi * draws_yaw[0])
+    sensor_scale, action_scale = _draw_noise_scales(draws_scales, params)
+    current = _draw_current(draws_current, params)
     zero = jnp.zeros(6, jnp.float32)
-    eta = jnp.concatenate([params.start_position, jnp.stack([0.0, 0.0, yaw])])
-    vehicle = VehicleState.from_arrays(eta, zero, zero)
+    at_rest = (jnp.zeros((), jnp.float32),) * 6
+    start = params.start_position
+    vehicle = VehicleState(eta=(start[0], start[1], start[2], at_rest[0], at_rest[0], yaw), nu=at_rest,
+                           propeller_speed=at_rest)
     state = EnvState(
         vehicle=vehicle,
         waypoint=waypoint,
@@ -260,7 +276,7 @@ def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation
         current=current,
         sensor_noise_scale=sensor_scale,
         action_noise_scale=action_scale,
-        sensors=_measure(vehicle, sensor_scale, uniforms[25:37], params),
+        sensors=_measure(vehicle, sensor_scale, draws_sensor, params),
         step=jnp.zeros((), jnp.int32),
     )
     return _observe(state, params), state
@@ -283,14 +299,14 @@ def compute_reward(distance: Array, prev_distance: Array, angular_velocity: Arra
     return jnp.where(is_success, 500.0, jnp.where(is_failure, -550.0, shaping))
 
 
-def check_termination(eta: Array, nu: Array, distance: Array, params: EnvParams) -> tuple[Array, Array, Array]:
-    """(is_success, is_collision, is_diverged) of a true state."""
+def check_termination(eta, nu, distance: Array, params: EnvParams) -> tuple[Array, Array, Array]:
+    """(is_success, is_collision, is_diverged) of a true state; eta, nu: (6,) arrays or 6 components."""
     is_success = distance < params.success_radius
     out_of_depth = (eta[2] < params.z_min) | (eta[2] > params.z_max)
     out_of_box = (jnp.abs(eta[0]) > params.xy_limit) | (jnp.abs(eta[1]) > params.xy_limit)
-    is_diverged = ~(jnp.all(jnp.isfinite(eta)) & jnp.all(jnp.isfinite(nu))) | (
-        jnp.linalg.norm(nu[:3]) > params.max_speed
-    )
+    is_finite = functools.reduce(jnp.logical_and, [jnp.isfinite(x) for x in (*eta, *nu)])
+    speed_squared = nu[0] ** 2 + nu[1] ** 2 + nu[2] ** 2
+    is_diverged = ~is_finite | (speed_squared > params.max_speed**2)
     return is_success & ~is_diverged, (out_of_depth | out_of_box) & ~is_diverged, is_diverged
 
 
@@ -303,27 +319,26 @@ def step_from_uniforms(uniforms: Array, state: EnvState, action: Array, params: 
     is_invalid = ~jnp.all(jnp.isfinite(action))
     command = jnp.where(is_invalid, 0.0, action).astype(jnp.float32)
 
-    is_new_noise_period = (state.step % params.noise_period == 0) & (state.step > 0)
+    applied = command + _noise(draws_action, state.action_noise_scale * params.max_command_rad_s, params)
+    current_world = hydrodynamics.current_vector(state.current[0], state.current[1], state.current[2])
+    vehicle = step_vehicle(params.vehicle, state.vehicle, applied, current_world,
+                           params.control_dt, params.substeps, params.integrator)
+    eta, nu = vehicle.eta, vehicle.nu
+    distance = jnp.sqrt(sum((state.waypoint[i] - eta[i]) ** 2 for i in range(3)))
+    is_success, is_collision, is_diverged = check_termination(eta, nu, distance, params)
+    step = state.step + 1
+    # Redraws for the steps from `step` on (the measurement below still uses the old scales).
+    is_new_noise_period = step % params.noise_period == 0
     new_sensor_scale, new_action_scale = _draw_noise_scales(draws_scales, params)
     sensor_scale = jnp.where(is_new_noise_period, new_sensor_scale, state.sensor_noise_scale)
     action_scale = jnp.where(is_new_noise_period, new_action_scale, state.action_noise_scale)
     if params.current_model == "gauss_markov":
         current = _gauss_markov_current(state.current, draws_current, params)
     else:
-        is_new_current = (state.step % params.current_period == 0) & (state.step > 0)
-        current = jnp.where(is_new_current, _draw_current(draws_current, params), state.current)
-
-    applied = command + _noise(draws_action, action_scale * params.max_command_rad_s, params)
-    current_world = hydrodynamics.current_vector(current[0], current[1], current[2])
-    vehicle = step_vehicle(params.vehicle, state.vehicle, applied, current_world,
-                           params.control_dt, params.substeps, params.integrator)
-    eta, nu, _ = vehicle.arrays()
-    distance = jnp.linalg.norm(state.waypoint - eta[:3])
-    is_success, is_collision, is_diverged = check_termination(eta, nu, distance, params)
-    step = state.step + 1
+        current = jnp.where(step % params.current_period == 0, _draw_current(draws_current, params), state.current)
     terminated = is_success | is_collision | is_diverged | is_invalid
     truncated = (step >= params.max_steps) & ~terminated
-    reward = compute_reward(distance, state.distance, nu[3:], is_success, is_collision | is_diverged | is_invalid, params)
+    reward = compute_reward(distance, state.distance, jnp.stack(nu[3:]), is_success, is_collision | is_diverged | is_invalid, params)
     next_state = EnvState(
         vehicle=vehicle,
         waypoint=state.waypoint,
@@ -333,7 +348,7 @@ def step_from_uniforms(uniforms: Array, state: EnvState, action: Array, params: 
         current=current,
         sensor_noise_scale=sensor_scale,
         action_noise_scale=action_scale,
-        sensors=_measure(vehicle, sensor_scale, draws_sensor, params),
+        sensors=_measure(vehicle, state.sensor_noise_scale, draws_sensor, params),
         step=step,
     )
     info = StepInfo(is_success=is_success, is_collision=is_collision, is_diverged=is_diverged,
@@ -357,12 +372,18 @@ def step_autoreset(key: Key, state: EnvState, action: Array, params: EnvParams):
     those of the new episode where one ended; `final_obs` is the true next observation
     (what the replay buffer stores as next_obs).
     """
-    uniforms = uniform(key, _STEP_DRAWS + _RESET_DRAWS)
+    uniforms = uniform(key, _STEP_DRAWS + _RESET_OWN_DRAWS)
     obs, next_state, reward, terminated, truncated, info = step_from_uniforms(
         uniforms[:_STEP_DRAWS], state, action, params
     )
-    reset_obs, reset_state = reset_from_uniforms(uniforms[_STEP_DRAWS:], params)
+    # The step's redraws (noise scales, current) serve only the steps after this one, so where
+    # the episode ends here they are unused by it and become the fresh episode's first draws.
+    reset_obs, reset_state = reset_from_uniforms(uniforms[_STEP_FRESH_START:], params)
     # Every state leaf selects on `done`: computed once rather than inside each leaf's loop.
     (done,) = kinematics.materialize((terminated | truncated,))
     pick = lambda new, old: jax.tree.map(lambda a, b: jnp.where(done, a, b), new, old)
-    return pick(reset_obs, obs), pick(reset_state, next_state), reward, terminated, truncated, info, obs
+    state = pick(reset_state, next_state)
+    # The observation's sources are state fields: only its vector needs a select of its own.
+    new_obs = Observation(vector=pick(reset_obs.vector, obs.vector), sensors=state.sensors, waypoint=state.waypoint,
+                          prev_command=state.prev_command)
+    return new_obs, state, reward, terminated, truncated, info, obs

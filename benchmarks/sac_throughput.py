@@ -5,7 +5,8 @@
 Measures, each with compile time reported apart and the median of `--repeats` timed calls:
 - `update`: `--updates` jitted SAC v1 updates (value, Q, policy, Polyak) in one `lax.scan`
   on a fixed replay batch of 256, for 1 seed and vmapped over `--seeds` seeds (aggregate
-  updates/s = seeds x updates / time);
+  updates/s = seeds x updates / time), for auvjax's update and for the minimal hand-written
+  one in `minimal_sac.py` (the in-process baseline), alternately;
 - `train`: full training iterations (env step of num_envs envs, buffer write, updates) of
   the default TrainConfig via `run_chunk`, vmapped over seeds.
 Writes `benchmarks/results/sac_throughput.json`. Never asserts; never run by the tests.
@@ -26,12 +27,15 @@ import jax
 import jax.numpy as jnp
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+sys.path.insert(0, os.path.dirname(__file__))
 
 from auvjax.config import TrainConfig  # noqa: E402
 from auvjax.replay_buffer import example_transition  # noqa: E402
 from auvjax.sac.networks import make_networks  # noqa: E402
 from auvjax.sac.train import make_trainer  # noqa: E402
 from auvjax.sac.update import init_sac_state, make_update  # noqa: E402
+
+import minimal_sac  # noqa: E402  (benchmarks/minimal_sac.py)
 
 
 def _time(fn, args, repeats):
@@ -47,25 +51,32 @@ def _time(fn, args, repeats):
     return compile_s, times
 
 
-def bench_update(config: TrainConfig, seeds: int, updates: int, repeats: int) -> dict:
+def bench_update(config: TrainConfig, seeds: int, updates: int, repeats: int, minimal: bool = False) -> dict:
+    """`updates` updates in one scan, vmapped over seeds; `minimal` times benchmarks/minimal_sac.py instead."""
     obs_dim = 23
-    networks = make_networks(config.sac, obs_dim)
-    update = make_update(config.sac, networks)
     key = jax.random.key(0)
     batch = jax.tree.map(
         lambda x: jax.random.uniform(key, (config.sac.batch_size, *x.shape), minval=-1, maxval=1).astype(x.dtype),
         example_transition(obs_dim),
     )
-    states = jax.vmap(lambda k: init_sac_state(k, config.sac, obs_dim))(jax.random.split(key, seeds))
+    if minimal:
+        init, step = (lambda k: minimal_sac.init(k, obs_dim)), minimal_sac.update
+    else:
+        networks = make_networks(config.sac, obs_dim)
+        update = make_update(config.sac, networks)
+        init = lambda k: init_sac_state(k, config.sac, obs_dim)  # noqa: E731
+        step = lambda s, b, k: (lambda out: (out[0], out[1].q_loss))(update(s, b, k))  # noqa: E731
+    states = jax.vmap(init)(jax.random.split(key, seeds))
 
     def run(state, keys):
-        return jax.lax.scan(lambda s, k: update(s, batch, k), state, keys)[1].q_loss
+        return jax.lax.scan(lambda s, k: step(s, batch, k), state, keys)[1]
 
     fn = jax.jit(jax.vmap(run))
     keys = jax.vmap(lambda k: jax.random.split(k, updates))(jax.random.split(jax.random.key(1), seeds))
     compile_s, times = _time(fn, (states, keys), repeats)
     median = statistics.median(times)
-    return {"seeds": seeds, "updates_per_call": updates, "compile_s": compile_s, "times_s": times,
+    return {"impl": "minimal" if minimal else "auvjax", "seeds": seeds, "updates_per_call": updates,
+            "compile_s": compile_s, "times_s": times,
             "updates_per_s_aggregate": seeds * updates / median, "updates_per_s_per_seed": updates / median}
 
 
@@ -100,18 +111,23 @@ def main() -> None:
                                        sac=dataclasses.replace(base.sac, buffer_size=100_000))
     results = {"jax": jax.__version__, "device": str(jax.devices()[0]), "platform": platform.platform(),
                "cpu_count": os.cpu_count(), "dtype": "float32", "batch_size": base.sac.batch_size,
-               "update": [], "train": []}
+               "command": "python " + " ".join([os.path.relpath(__file__)] + sys.argv[1:]),
+               "load_average_start": list(os.getloadavg()), "update": [], "train": []}
     for seeds in args.seeds:
-        row = bench_update(base, seeds, args.updates, args.repeats)
-        results["update"].append(row)
-        print(f"update  seeds={seeds}: {row['updates_per_s_aggregate']:8.1f} updates/s aggregate "
-              f"({row['updates_per_s_per_seed']:.1f} per seed), compile {row['compile_s']:.1f} s", flush=True)
+        # The two implementations alternate, so a change in machine load hits both alike.
+        for minimal in (True, False):
+            row = bench_update(base, seeds, args.updates, args.repeats, minimal)
+            results["update"].append(row)
+            print(f"update  {row['impl']:7s} seeds={seeds}: {row['updates_per_s_aggregate']:8.1f} updates/s "
+                  f"aggregate ({row['updates_per_s_per_seed']:.1f} per seed), compile {row['compile_s']:.1f} s",
+                  flush=True)
     for seeds in args.seeds:
         row = bench_train(train_config, seeds, args.repeats)
         results["train"].append(row)
         print(f"train   seeds={seeds}: {row['iterations_per_s_per_seed']:8.1f} iterations/s per seed, "
               f"{row['env_steps_per_s_aggregate']:.0f} env-steps/s and {row['updates_per_s_aggregate']:.0f} "
               f"updates/s aggregate, compile {row['compile_s']:.1f} s", flush=True)
+    results["load_average_end"] = list(os.getloadavg())
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     tmp = args.out + ".tmp"
     with open(tmp, "w") as f:

@@ -149,15 +149,16 @@ def _run(params, key, steps, action=None):
 def test_env__piecewise_current_is_redrawn_every_period_and_stays_in_range():
     params = env.make_env_params(EnvConfig(current_period=10, noise_period=7))
     first, states = _run(params, jax.random.key(11), 40)
-    # Row i is the state after i steps; it holds the current that acted during step i.
-    # Steps 1-10 share the first current, steps 11-20 the second, ...
+    # Row i is the state after i steps; it holds the current that acts during step i + 1.
+    # Steps 1-10 (rows 0-9) share the first current, steps 11-20 (rows 10-19) the second, ...
     current = np.concatenate([np.asarray(first.current)[None], np.asarray(states.current)])
     changes = np.flatnonzero(np.any(np.diff(current, axis=0) != 0, axis=1)) + 1
-    assert list(changes) == [11, 21, 31]
+    assert list(changes) == [10, 20, 30, 40]
     assert np.all((current[:, 0] >= 0) & (current[:, 0] <= 1.0))
     assert np.all(np.abs(current[:, 1:]) <= 0.5)
     scales = np.concatenate([np.asarray(first.sensor_noise_scale)[None], np.asarray(states.sensor_noise_scale)])
-    assert list(np.flatnonzero(np.any(np.diff(scales, axis=0) != 0, axis=1)) + 1) == [8, 15, 22, 29, 36]
+    # The scales of row i act on step i + 1's actuator noise and on the measurement after it.
+    assert list(np.flatnonzero(np.any(np.diff(scales, axis=0) != 0, axis=1)) + 1) == [7, 14, 21, 28, 35]
 
 
 def test_env__gauss_markov_current_moves_by_bounded_increments_and_stays_clamped():
@@ -216,11 +217,17 @@ def test_env__same_key_same_result_different_key_different_result():
     assert not np.allclose(np.asarray(a.vehicle.arrays()[0]), np.asarray(c.vehicle.arrays()[0]))
 
 
-def test_env__uniform_draws_match_jax_random_uniform_bit_for_bit():
+def test_env__uniform_draws_match_jax_random_uniform_bit_for_bit_and_look_uniform():
     keys = jax.random.split(jax.random.key(21), 8)
-    for n in (1, 7, env._STEP_DRAWS + env._RESET_DRAWS):
+    for n in (1, 7, env._STEP_DRAWS + env._RESET_OWN_DRAWS):
         ours = jax.jit(jax.vmap(lambda k: env.uniform(k, n)))(keys)
         reference = jax.vmap(lambda k: jax.random.uniform(k, (n,)))(keys)
         np.testing.assert_array_equal(np.asarray(ours), np.asarray(reference))
     raw = jax.random.PRNGKey(3)
     np.testing.assert_array_equal(np.asarray(env.uniform(raw, 5)), np.asarray(jax.random.uniform(raw, (5,))))
+    draws = np.asarray(jax.jit(jax.vmap(lambda k: env.uniform(k, 55)))(jax.random.split(jax.random.key(4), 4096)))
+    assert draws.min() >= 0.0 and draws.max() < 1.0
+    # 55 x 4096 draws: mean and variance of U[0, 1) within 5 standard errors, no two channels correlated.
+    assert abs(draws.mean() - 0.5) < 5 * np.sqrt(1 / 12 / draws.size)
+    assert abs(draws.var() - 1 / 12) < 5 * np.sqrt(1 / 180 / draws.size)
+    assert np.max(np.abs(np.corrcoef(draws.T) - np.eye(55))) < 5 / np.sqrt(4096)

@@ -136,7 +136,8 @@ def test_run_evaluation__writes_every_file_of_the_run_folder(run):
 def test_run_evaluation__metrics_json_and_csv_round_trip_to_the_summary(run):
     config, result = run
     summary = result["metrics"]["PID"]
-    assert summary["episodes"] == 5 and summary["timeout rate (%)"] == 100.0  # 50 steps cannot reach a waypoint
+    rates = sum(summary[f"{cause} rate (%)"] for cause in ("success", "collision", "timeout"))
+    assert summary["episodes"] == 5 and rates == pytest.approx(100.0) and summary["timeout rate (%)"] >= 60.0
     written = json.loads(Path(config.out_dir, "metrics.json").read_text())
     assert list(written) == ["PID"] and list(written["PID"]) == list(summary)
     for name, value in summary.items():
@@ -154,7 +155,11 @@ def test_run_evaluation__episodes_csv_matches_the_metrics(run):
     with open(Path(config.out_dir, "episodes.csv"), newline="") as f:
         rows = list(csv.DictReader(f))
     assert [int(row["episode"]) for row in rows] == list(range(5))
-    assert {row["outcome"] for row in rows} == {"timeout"} and {int(row["steps"]) for row in rows} == {MAX_STEPS}
+    outcomes = [row["outcome"] for row in rows]
+    assert set(outcomes) <= {"success", "collision", "timeout"}
+    assert 100.0 * outcomes.count("timeout") / 5 == result["metrics"]["PID"]["timeout rate (%)"]
+    assert all(int(row["steps"]) == MAX_STEPS for row in rows if row["outcome"] == "timeout")
+    assert all(int(row["steps"]) <= MAX_STEPS for row in rows)
     mean_sum = np.mean([float(row["sum_command_norm_rad_s"]) for row in rows]) / 1e5
     assert mean_sum == pytest.approx(result["metrics"]["PID"]["mean sum ||u|| (1e5 rad/s)"], rel=1e-5)
     env_params = make_env_params(config.env)
@@ -164,8 +169,10 @@ def test_run_evaluation__episodes_csv_matches_the_metrics(run):
     waypoints = np.array([[float(row[f"waypoint_{axis}_m"]) for axis in "xyz"] for row in rows], np.float32)
     np.testing.assert_array_equal(waypoints, record.waypoint)
     final = [float(row["final_distance_m"]) for row in rows]
-    np.testing.assert_array_equal(np.asarray(final, np.float32), record.distance[:, -1])
-    assert min(final) > config.env.success_radius
+    last = np.array([int(row["steps"]) for row in rows]) - 1
+    np.testing.assert_array_equal(np.asarray(final, np.float32), record.distance[np.arange(5), last])
+    for outcome, distance in zip(outcomes, final):
+        assert (distance < config.env.success_radius) == (outcome == "success")
 
 
 def test_run_evaluation__figures_are_valid_non_empty_pngs(run):

@@ -35,8 +35,10 @@ def _materialize_batched(values: tuple) -> tuple:
 @_materialize_batched.def_vmap
 def _materialize_vmap_rule(axis_size, in_batched, values):
     # Stay a conditional on the whole batch (vmap would turn it into a fusible select).
+    # in_batched mirrors the arguments: one tuple of flags, one per value.
+    (values_batched,) = in_batched
     values = tuple(x if batched else jnp.broadcast_to(x, (axis_size, *jnp.shape(x)))
-                   for x, batched in zip(values, in_batched))
+                   for x, batched in zip(values, values_batched))
     return _materialize_batched(values), tuple(True for _ in values)
 
 
