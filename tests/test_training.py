@@ -275,10 +275,11 @@ def test_evaluate__missing_model_is_one_line_exit_2(full_run, tmp_path, capsys):
 def test_ctrl_c__first_press_requests_a_stop_second_press_aborts():
     import signal
 
+    before = signal.getsignal(signal.SIGINT)  # SIG_IGN where the suite runs as a background job
     with training._stop_on_interrupt() as stop_requested:
         assert not stop_requested()
         signal.raise_signal(signal.SIGINT)
         assert stop_requested()  # the loop finishes its chunk, saves a checkpoint and returns
         with pytest.raises(KeyboardInterrupt):
             signal.raise_signal(signal.SIGINT)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
