@@ -39,7 +39,7 @@ class EnvConfig:
     observation: str = "full"
     """Observation variant by name (task-spec §4): one of auvjax.config.OBSERVATION_NAMES."""
     reward: Literal["v1", "v2"] = "v2"
-    """Reward version: v1 = 200 * progress - 10 * |omega|, v2 = 40 * exp(-d / 20) on approach."""
+    """Reward: v1 = 200 * progress - 10 * |omega|; v2 = 40 * exp(-d / 20) on approach (pays loitering: README)."""
     control_dt: float = 0.1
     """Duration of one environment step [s]; the controller acts once per step."""
     substeps: int = 1

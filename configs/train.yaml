@@ -16,7 +16,7 @@ resume: false               # continue out_dir from its latest checkpoint
 env:
   task: simple                  # simple: x,y in [-20, 20] m; hard: x,y in [-50, 50] m
   observation: full             # observation variant (task-spec §4)
-  reward: v2                    # reward version (task-spec §3)
+  reward: v2                    # reward version (task-spec §3); v2 pays the SAC to loiter near the waypoint, v1 does not (README)
   control_dt: 0.1               # one control step [s]
   substeps: 1
   integrator: rk4               # euler | rk2 | rk4
