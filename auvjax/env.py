@@ -262,17 +262,16 @@ def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation
     yaw = kinematics.wrap_angle(2.0 * jnp.pi * draws_yaw[0])
     sensor_scale, action_scale = _draw_noise_scales(draws_scales, params)
     current = _draw_current(draws_current, params)
-    zero = jnp.zeros(6, jnp.float32)
-    at_rest = (jnp.zeros((), jnp.float32),) * 6
+    zero = jnp.zeros((), jnp.float32)
     start = params.start_position
-    vehicle = VehicleState(eta=(start[0], start[1], start[2], at_rest[0], at_rest[0], yaw), nu=at_rest,
-                           propeller_speed=at_rest)
+    vehicle = VehicleState(eta=(start[0], start[1], start[2], zero, zero, yaw), nu=(zero,) * 6,
+                           propeller_speed=(zero,) * 6)
     state = EnvState(
         vehicle=vehicle,
         waypoint=waypoint,
         start_position=params.start_position,
         distance=jnp.linalg.norm(waypoint - params.start_position),
-        prev_command=zero,
+        prev_command=jnp.zeros(NUM_ACTIONS, jnp.float32),
         current=current,
         sensor_noise_scale=sensor_scale,
         action_noise_scale=action_scale,

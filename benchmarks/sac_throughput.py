@@ -65,7 +65,10 @@ def bench_update(config: TrainConfig, seeds: int, updates: int, repeats: int, mi
         networks = make_networks(config.sac, obs_dim)
         update = make_update(config.sac, networks)
         init = lambda k: init_sac_state(k, config.sac, obs_dim)  # noqa: E731
-        step = lambda s, b, k: (lambda out: (out[0], out[1].q_loss))(update(s, b, k))  # noqa: E731
+
+        def step(state, batch, key):  # same outputs as minimal_sac.update: (state, J_Q)
+            state, metrics = update(state, batch, key)
+            return state, metrics.q_loss
     states = jax.vmap(init)(jax.random.split(key, seeds))
 
     def run(state, keys):

@@ -1,8 +1,8 @@
 """One SAC v1 gradient step of the value, Q and policy networks plus the target update.
 
 As in the reference implementation of Haarnoja et al. (2018), the three gradients are all
-taken at the same (pre-step) parameters, and V and the policy share one fresh action per state; the target value net then follows the new V by
-Polyak averaging (Algorithm 1).
+taken at the same (pre-step) parameters, and V and the policy share one fresh action per
+state; the target value net then follows the new V by Polyak averaging (Algorithm 1).
 """
 
 from __future__ import annotations
