@@ -51,23 +51,24 @@ def _rotate_left(x: Array, bits: int) -> Array:
     return (x << np.uint32(bits)) | (x >> np.uint32(32 - bits))
 
 
-def uniform(key: Key, n: int) -> Array:
-    """`jax.random.uniform(key, (n,))`, bit for bit, with the Threefry-2x32 rounds unrolled.
+def uniform(key: Key, n: int, start: int = 0) -> Array:
+    """`jax.random.uniform(key, (start + n,))[start:]`, bit for bit, with the Threefry-2x32 rounds unrolled.
 
     jax lowers Threefry on CPU as a rolled loop whose (batch, n) state round-trips memory every
-    round; unrolled, XLA fuses the 20 rounds and the float conversion into one loop. Keys of
+    round; unrolled, XLA fuses the 20 rounds and the float conversion into one loop. `start`
+    computes only the tail of a longer draw (each output is its own counter). Keys of
     another PRNG implementation, or jax_threefry_partitionable off, use jax.random.uniform.
     """
     typed = jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
     impl = str(jax.random.key_impl(key)) if typed else jax.config.jax_default_prng_impl
     if "threefry2x32" not in impl or not jax.config.jax_threefry_partitionable:
-        return jax.random.uniform(key, (n,))
+        return jax.random.uniform(key, (start + n,))[start:]
     data = jax.random.key_data(key) if typed else key
     k1, k2 = data[0], data[1]
     ks = (k1, k2, k1 ^ k2 ^ np.uint32(0x1BD11BDA))
-    # Counter i of a flat (n,) draw is the 64-bit pair (0, i) (jax's partitionable layout).
+    # Counter i of a flat (m,) draw is the 64-bit pair (0, i) (jax's partitionable layout).
     x0 = jnp.zeros((n,), jnp.uint32) + ks[0]
-    x1 = jnp.arange(n, dtype=jnp.uint32) + ks[1]
+    x1 = jnp.arange(start, start + n, dtype=jnp.uint32) + ks[1]
     for block in range(5):
         for rotation in _THREEFRY_ROTATIONS[block % 2]:
             x0 = x0 + x1
@@ -386,3 +387,50 @@ def step_autoreset(key: Key, state: EnvState, action: Array, params: EnvParams):
     new_obs = Observation(vector=pick(reset_obs.vector, obs.vector), sensors=state.sensors, waypoint=state.waypoint,
                           prev_command=state.prev_command)
     return new_obs, state, reward, terminated, truncated, info, obs
+
+
+def default_max_resets(num_envs: int) -> int:
+    """Fresh episodes `step_autoreset_batch` builds per pass: all envs below 512, else 1/64 of them.
+
+    An episode lasts about 100 to 1000 steps, so fewer than 1 % of the envs end at a typical
+    step; a step where more end takes one more pass per `default_max_resets` of them. (At 4096
+    envs on the 2-core machine, 1/64 measured best of 1/128 to 1/16: benchmarks/README.md.)
+    """
+    return num_envs if num_envs < 512 else num_envs // 64
+
+
+def step_autoreset_batch(keys: Key, state: EnvState, action: Array, params: EnvParams, max_resets: int | None = None):
+    """`step_autoreset` over a batch of envs (leading axis B), building fresh episodes only where one ended.
+
+    Same inputs (keys (B,), state and action (B, ...)) and outputs as
+    `jax.vmap(step_autoreset, in_axes=(0, 0, 0, None))`, number for number. Instead of a reset
+    candidate for every env, the envs whose episode ended are gathered, `max_resets` at a time
+    (a `lax.while_loop`, one pass unless more ended), reset from the same uniforms (the tail of
+    each env's own draw, see `uniform(start=...)`) and scattered back. `max_resets` defaults to
+    `default_max_resets(B)`; with max_resets >= B this is the plain vmap.
+    """
+    num_envs = keys.shape[0]
+    chunk = default_max_resets(num_envs) if max_resets is None else int(max_resets)
+    if chunk < 1:
+        raise ValueError(f"max_resets must be >= 1, got {max_resets}")
+    if chunk >= num_envs:
+        return jax.vmap(step_autoreset, in_axes=(0, 0, 0, None))(keys, state, action, params)
+    step_uniforms = jax.vmap(uniform, in_axes=(0, None))(keys, _STEP_DRAWS)
+    obs, next_state, reward, terminated, truncated, info = jax.vmap(step_from_uniforms, in_axes=(0, 0, 0, None))(
+        step_uniforms, state, action, params)
+
+    def reset_some(carry):
+        env_state, vector, pending = carry
+        (index,) = jnp.nonzero(pending, size=chunk, fill_value=num_envs)  # num_envs: an unused slot
+        rows = jnp.minimum(index, num_envs - 1)
+        own = jax.vmap(uniform, in_axes=(0, None, None))(keys[rows], _RESET_OWN_DRAWS, _STEP_DRAWS)
+        uniforms = jnp.concatenate([step_uniforms[rows, _STEP_FRESH_START:], own], axis=1)
+        reset_obs, reset_state = jax.vmap(reset_from_uniforms, in_axes=(0, None))(uniforms, params)
+        put = lambda full, part: full.at[index].set(part, mode="drop")
+        return jax.tree.map(put, env_state, reset_state), put(vector, reset_obs.vector), put(pending, False)
+
+    env_state, vector, _ = jax.lax.while_loop(lambda carry: jnp.any(carry[2]), reset_some,
+                                              (next_state, obs.vector, terminated | truncated))
+    new_obs = Observation(vector=vector, sensors=env_state.sensors, waypoint=env_state.waypoint,
+                          prev_command=env_state.prev_command)
+    return new_obs, env_state, reward, terminated, truncated, info, obs

@@ -1,12 +1,14 @@
 """Env-steps/s of the full task step under jit + vmap, on 1 and 2 host CPU devices.
 
-What is timed: `--steps` control steps of `env.step_autoreset` (dynamics rk4 x 1 at 0.1 s,
-actuator and sensor noise, currents, reward, observation, auto-reset), vmapped over the env
-batch, inside one `lax.scan` in one jit. The scan carry holds everything a training loop
+What is timed: `--steps` control steps of `env.step_autoreset_batch` (dynamics rk4 x 1 at
+0.1 s, actuator and sensor noise, currents, reward, observation, auto-reset of the envs whose
+episode ended) over the env batch, inside one `lax.scan` in one jit. `--compare-vmap` also
+times `env.step_autoreset` vmapped over the envs (a reset candidate for every env, selected
+where one ended: same numbers, row "task_vmap") in the same process. The scan carry holds everything a training loop
 would use (state, obs, final_obs, reward, flags, info), so nothing is dead code. Per-step
 keys are split before the clock starts; actions are fixed per env (the policy is not timed).
-With 2 devices the env batch is sharded over a mesh of the host devices (jit + NamedSharding;
-every env is independent, so there is no communication). Compile time is reported apart;
+With 2 devices the env batch is split over a mesh of the host devices (`jax.shard_map`: each
+device steps and resets its own envs; there is no communication). Compile time is reported apart;
 throughput is the median over `--repeats` calls, each ending with block_until_ready.
 
 Also timed: the physics alone (vmapped `vehicle.step_vehicle`) and, as the in-process
@@ -32,6 +34,8 @@ def _parse_args(argv=None):
     parser.add_argument("--repeats", type=int, default=7, help="timed calls per configuration (median reported)")
     parser.add_argument("--devices", type=int, nargs="+", default=[1, 2], help="host CPU device counts to shard over")
     parser.add_argument("--no-physics", action="store_true", help="skip the physics-only JAX rows")
+    parser.add_argument("--compare-vmap", action="store_true",
+                        help="also time the vmapped per-env env.step_autoreset (row task_vmap)")
     parser.add_argument("--numpy-steps", type=int, default=300, help="steps of the NumPy baseline")
     parser.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "results"),
                         help="output folder for env_throughput.json / .png")
@@ -104,12 +108,13 @@ def _time_calls(compiled, make_args, repeats: int) -> list[float]:
     return times
 
 
-def bench_task(num_envs: int, num_devices: int, steps: int, repeats: int) -> dict:
-    """The full task step: vmapped env.step_autoreset scanned over `steps` steps."""
+def bench_task(num_envs: int, num_devices: int, steps: int, repeats: int, per_env_vmap: bool = False) -> dict:
+    """The full task step scanned over `steps` steps: env.step_autoreset_batch, or the vmapped per-env one."""
     params = env_lib.make_env_params(EnvConfig())
     sharded, replicated = _shardings(num_devices)
     put = (lambda x: jax.device_put(x, sharded)) if sharded else (lambda x: x)
-    step = jax.vmap(env_lib.step_autoreset, in_axes=(0, 0, 0, None))
+    vmapped = jax.vmap(env_lib.step_autoreset, in_axes=(0, 0, 0, None))
+    step = vmapped if per_env_vmap else env_lib.step_autoreset_batch
 
     def run(carry, keys, actions, params):
         def body(carry, step_keys):
@@ -123,7 +128,7 @@ def bench_task(num_envs: int, num_devices: int, steps: int, repeats: int) -> dic
     obs, state = jax.vmap(env_lib.reset, in_axes=(0, None))(reset_keys, params)
     actions = jax.random.uniform(jax.random.key(1), (num_envs, 6), minval=-240.0, maxval=240.0)
     # One step outside the timing gives the carry its structure.
-    first = step(jax.random.split(jax.random.key(2), num_envs), state, actions, params)
+    first = vmapped(jax.random.split(jax.random.key(2), num_envs), state, actions, params)
     carry = put((first[1], first[0], first[6], first[2], first[3], first[4], first[5]))
     actions = put(actions)
     step_keys = lambda i: put_keys(jax.random.split(jax.random.key(100 + i), (steps, num_envs)))
@@ -131,7 +136,9 @@ def bench_task(num_envs: int, num_devices: int, steps: int, repeats: int) -> dic
         keys_sharding = NamedSharding(sharded.mesh, PartitionSpec(None, "envs"))
         put_keys = lambda k: jax.device_put(k, keys_sharding)
         params = jax.device_put(params, replicated)
-        fn = jax.jit(run, out_shardings=sharded)
+        envs, keys_spec = PartitionSpec("envs"), PartitionSpec(None, "envs")
+        fn = jax.jit(jax.shard_map(run, mesh=sharded.mesh, in_specs=(envs, keys_spec, envs, PartitionSpec()),
+                                   out_specs=envs))
     else:
         put_keys = lambda k: k
         fn = jax.jit(run)
@@ -143,7 +150,7 @@ def bench_task(num_envs: int, num_devices: int, steps: int, repeats: int) -> dic
     jax.block_until_ready(carry)
     keys = [step_keys(i + 1) for i in range(repeats)]
     times = _time_calls(compiled, lambda i: (carry, keys[i], actions, params), repeats)
-    return _record("task", num_envs, num_devices, steps, compile_s, times)
+    return _record("task_vmap" if per_env_vmap else "task", num_envs, num_devices, steps, compile_s, times)
 
 
 def bench_physics(num_envs: int, num_devices: int, steps: int, repeats: int) -> dict:
@@ -208,12 +215,14 @@ def _plot(rows, numpy_row, path):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    styles = {("task", 1): "o-", ("task", 2): "s-", ("physics", 1): "o--", ("physics", 2): "s--"}
+    styles = {("task", 1): "o-", ("task", 2): "s-", ("task_vmap", 1): "o-.", ("task_vmap", 2): "s-.",
+              ("physics", 1): "o--", ("physics", 2): "s--"}
+    labels = {"task": "full task step", "task_vmap": "full task step, per-env vmap reset", "physics": "physics only"}
     for (what, devices), style in styles.items():
         sel = sorted((r for r in rows if r["what"] == what and r["devices"] == devices), key=lambda r: r["num_envs"])
         if sel:
             ax.plot([r["num_envs"] for r in sel], [r["env_steps_per_s"] for r in sel], style,
-                    label=f"{'full task step' if what == 'task' else 'physics only'}, {devices} device{'s' * (devices > 1)}")
+                    label=f"{labels[what]}, {devices} device{'s' * (devices > 1)}")
     ax.axhline(numpy_row["env_steps_per_s"], color="gray", ls=":", label="NumPy physics, 1 vehicle/iteration")
     ax.axhline(TARGET, color="red", ls=":", lw=1, label="target 2 M/s at 4096 envs")
     ax.set_xscale("log", base=2)
@@ -250,7 +259,8 @@ def main(args) -> None:
         for num_devices in args.devices:
             if num_envs % num_devices:
                 continue
-            kinds = [bench_task] + ([] if args.no_physics else [bench_physics])
+            kinds = [bench_task] + ([lambda *a: bench_task(*a, per_env_vmap=True)] if args.compare_vmap else [])
+            kinds += [] if args.no_physics else [bench_physics]
             for bench in kinds:
                 row = bench(num_envs, num_devices, args.steps, args.repeats)
                 rows.append(row)

@@ -183,6 +183,42 @@ def test_env__autoreset_starts_a_fresh_episode_and_keeps_the_final_observation()
     np.testing.assert_allclose(np.asarray(final_obs.vector[-6:]), 0.0)  # zero commands were applied
 
 
+def test_env__batch_autoreset_equals_the_vmapped_per_env_autoreset_number_for_number():
+    n = 48
+    _, states = jax.vmap(env.reset, (0, None))(jax.random.split(jax.random.key(30), n), SIMPLE)
+    # A third of the envs time out at this step and two collide: 18 fresh episodes.
+    steps = np.where(np.arange(n) % 3 == 0, SIMPLE.max_steps - 1, 5).astype(np.int32)
+    states = states.replace(step=jnp.asarray(steps))
+    eta = np.where(np.isin(np.arange(n), [4, 5])[:, None], [0, 0, -0.5, 0, 0, 0], [0, 0, -20, 0, 0, 0])
+    states = jax.vmap(_place)(states, eta)
+    actions = jax.random.uniform(jax.random.key(31), (n, 6), minval=-240, maxval=240)
+    keys = jax.random.split(jax.random.key(32), n)
+    reference = jax.jit(jax.vmap(env.step_autoreset, (0, 0, 0, None)))(keys, states, actions, SIMPLE)
+    done = np.asarray(reference[3] | reference[4])
+    assert done.sum() == 18 and np.all(np.asarray(reference[1].step)[done] == 0)
+    batch = jax.jit(env.step_autoreset_batch, static_argnums=4)
+    for max_resets in (1, 5, 18, 47):  # 18, 4, 1 and 1 passes of the reset loop
+        chex.assert_trees_all_equal(batch(keys, states, actions, SIMPLE, max_resets), reference)
+    # vmapped over seeds (train.py --seeds), the reset loop runs until every seed's envs are reset
+    # (the physics of the extra batch axis fuses differently: equal to float32 rounding).
+    seed_keys = jnp.stack([keys, jax.random.split(jax.random.key(34), n)])
+    pair = jax.tree.map(lambda x: jnp.stack([x, x]), (states, actions))
+    seeds = jax.jit(jax.vmap(lambda k, s, a: env.step_autoreset_batch(k, s, a, SIMPLE, 5)))(seed_keys, *pair)
+    chex.assert_trees_all_close(jax.tree.map(lambda x: x[0], seeds), reference, rtol=1e-6, atol=1e-6)
+    np.testing.assert_array_equal(np.asarray(seeds[1].step[0]), np.asarray(reference[1].step))
+    assert not np.array_equal(np.asarray(seeds[0].vector[1]), np.asarray(reference[0].vector))
+    with pytest.raises(ValueError, match="max_resets must be >= 1"):
+        env.step_autoreset_batch(keys, states, actions, SIMPLE, 0)
+    assert env.default_max_resets(16) == 16 and env.default_max_resets(4096) == 64
+
+
+def test_env__uniform_with_a_start_computes_the_tail_of_the_longer_draw():
+    keys = jax.random.split(jax.random.key(33), 4)
+    full = jax.vmap(lambda k: jax.random.uniform(k, (55,)))(keys)
+    tail = jax.jit(jax.vmap(lambda k: env.uniform(k, 16, 39)))(keys)
+    np.testing.assert_array_equal(np.asarray(tail), np.asarray(full[:, 39:]))
+
+
 def test_env__wrong_action_shape_is_an_error_and_nan_action_ends_the_episode():
     _, state = env.reset(jax.random.key(14), SIMPLE)
     with pytest.raises(ValueError, match=r"action must have shape \(6,\)"):

@@ -1,6 +1,6 @@
 """The SAC v1 trainer as pure functions: `make_trainer(config)` -> `init(seed)`, `run_chunk(state)`.
 
-One iteration steps `num_envs` envs once (`env.step_autoreset`), writes the transitions to
+One iteration steps `num_envs` envs once (`env.step_autoreset_batch`), writes the transitions to
 the replay buffer and then runs `updates_per_iteration` SAC v1 updates (once the buffer holds
 `learning_starts` transitions). `run_chunk` scans `iterations_per_chunk` iterations under jit;
 both functions are pure, so `jax.jit(jax.vmap(run_chunk))` trains many seeds in one program.
@@ -75,7 +75,6 @@ def make_trainer(config: TrainConfig) -> Trainer:
     num_envs = config.num_envs
     max_command = env_params.max_command_rad_s
     batched_reset = jax.vmap(env_lib.reset, in_axes=(0, None))
-    batched_step = jax.vmap(env_lib.step_autoreset, in_axes=(0, 0, 0, None))
 
     def init(seed: Array) -> TrainerState:
         key = jax.random.key(seed)
@@ -108,7 +107,7 @@ def make_trainer(config: TrainConfig) -> Trainer:
                                           key_act, False)
         random_action = jax.random.uniform(key_random, policy_action.shape, minval=-1.0, maxval=1.0)
         action = jnp.where(state.env_steps < config.random_steps, random_action, policy_action)
-        obs, env_state, reward, terminated, truncated, info, final_obs = batched_step(
+        obs, env_state, reward, terminated, truncated, info, final_obs = env_lib.step_autoreset_batch(
             jax.random.split(key_env, num_envs), state.env_state, action * max_command, env_params)
         transition = Transition(obs=state.obs.vector, action=action, reward=reward, next_obs=final_obs.vector,
                                 terminated=terminated, truncated=truncated)
