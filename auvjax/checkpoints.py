@@ -3,7 +3,8 @@
 A checkpoint holds the full (seed-batched) `TrainerState` (parameters, optimiser states, replay
 buffer, env states, keys, counters) as orbax arrays in `state/`, the run's resolved config in
 `config.json` and the Python-side counters (chunk index, episodes per seed, wall time, metric
-file sizes) plus the state's leaf layout and a SHA-256 of its bytes in `meta.json`.
+file sizes) plus the state's leaf layout and SHA-256s of its bytes (all, and per leaf) in `meta.json`.
+`restore_part` reads only some leaves (evaluate.py needs the actor, not the replay buffer).
 
 Atomicity: everything is written into a hidden temporary folder beside the final one, fsynced
 and then renamed onto `model_<N>` in one `os.rename`, so a folder named `model_<N>` is only ever
@@ -147,7 +148,8 @@ def save(run_dir: str, state: Any, meta: dict[str, Any], config: TrainConfig) ->
         except (OSError, ValueError):
             old = []
         meta["milestones"] = sorted(set(old) | set(meta.get("milestones", [])))
-    meta.update(format_version=_FORMAT_VERSION, leaves=_leaf_layout(state), sha256=_checksum(leaves))
+    meta.update(format_version=_FORMAT_VERSION, leaves=_leaf_layout(state), sha256=_checksum(leaves),
+                leaf_sha256=[_checksum([leaf]) for leaf in leaves])
     tmp = tempfile.mkdtemp(dir=folder, prefix=f".tmp-model_{episodes}-")
     try:
         checkpointer = ocp.StandardCheckpointer()  # orbax writes into its own temporary folder, then renames
@@ -201,12 +203,8 @@ def load_config(run_dir: str, model: int | None = None) -> TrainConfig:
             from error
 
 
-def restore(run_dir: str, model: int | None, template_state: Any) -> tuple[Any, dict[str, Any]]:
-    """(state, meta) of model `model` (None: the latest), shaped like `template_state` (arrays or ShapeDtypeStructs).
-
-    Raises CheckpointError naming the problem: no run folder, no such model (listing the available
-    ones), a layout that does not fit the template, or missing/corrupt files (checksum mismatch).
-    """
+def _checked_meta(run_dir: str, model: int | None, template_state: Any) -> tuple[str, dict[str, Any]]:
+    """(folder, meta) of model `model`, after checking that its leaf layout fits `template_state`."""
     n, meta = load_meta(run_dir, model)
     folder = model_dir(run_dir, n)
     layout = _leaf_layout(template_state)
@@ -215,17 +213,64 @@ def restore(run_dir: str, model: int | None, template_state: Any) -> tuple[Any, 
                          for a, b in zip(layout, meta["leaves"]) if a != b),
                         f"{len(meta['leaves'])} stored leaves, {len(layout)} expected")
         raise CheckpointError(f"checkpoint {folder!r} does not fit this config's state ({mismatch})")
-    leaves, treedef = jax.tree.flatten(template_state)
-    abstract = {_leaf_name(i): jax.ShapeDtypeStruct(np.shape(leaf), leaf.dtype) for i, leaf in enumerate(leaves)}
-    checkpointer = ocp.StandardCheckpointer()
+    return folder, meta
+
+
+def _read_leaves(folder: str, leaves: dict[int, Any], partial: bool) -> dict[int, np.ndarray]:
+    """The stored arrays of the leaf indices in `leaves` (index -> template leaf), as numpy."""
+    target = {_leaf_name(i): np.zeros(np.shape(leaf), leaf.dtype) for i, leaf in leaves.items()}
+    args = ocp.args.PyTreeRestore(item=target, partial_restore=partial,
+                                  restore_args=jax.tree.map(lambda _: ocp.RestoreArgs(restore_type=np.ndarray), target))
+    checkpointer = ocp.PyTreeCheckpointer()
     try:
-        restored = checkpointer.restore(os.path.abspath(os.path.join(folder, "state")), abstract)
+        restored = checkpointer.restore(os.path.abspath(os.path.join(folder, "state")), args=args)
     except Exception as error:  # orbax/tensorstore raise many types for missing or truncated files
         raise CheckpointError(f"checkpoint {folder!r} is incomplete or corrupt: {type(error).__name__}: "
                               f"{str(error).splitlines()[0] if str(error) else ''}") from error
     finally:
         checkpointer.close()
-    arrays = [np.asarray(restored[_leaf_name(i)]) for i in range(len(leaves))]
+    return {i: np.asarray(restored[_leaf_name(i)]) for i in leaves}
+
+
+def restore(run_dir: str, model: int | None, template_state: Any) -> tuple[Any, dict[str, Any]]:
+    """(state, meta) of model `model` (None: the latest), shaped like `template_state` (arrays or ShapeDtypeStructs).
+
+    Raises CheckpointError naming the problem: no run folder, no such model (listing the available
+    ones), a layout that does not fit the template, or missing/corrupt files (checksum mismatch).
+    """
+    folder, meta = _checked_meta(run_dir, model, template_state)
+    leaves, treedef = jax.tree.flatten(template_state)
+    read = _read_leaves(folder, dict(enumerate(leaves)), partial=False)
+    arrays = [read[i] for i in range(len(leaves))]
     if _checksum(arrays) != meta["sha256"]:
         raise CheckpointError(f"checkpoint {folder!r} is corrupt: its arrays do not match the stored checksum")
     return jax.tree.unflatten(treedef, [jax.numpy.asarray(a) for a in arrays]), meta
+
+
+def restore_part(run_dir: str, model: int | None, template_state: Any,
+                 prefixes: tuple[str, ...]) -> tuple[Any, dict[str, Any]]:
+    """`restore`, reading only the leaves whose path starts with one of `prefixes` (e.g. ".sac.params").
+
+    Returns the template's structure with those leaves restored and every other leaf None. Each
+    leaf read is checked against its own stored checksum. Checkpoints saved before per-leaf
+    checksums existed are read whole (and checked whole) instead.
+    """
+    folder, meta = _checked_meta(run_dir, model, template_state)
+    if "leaf_sha256" not in meta:
+        state, meta = restore(run_dir, model, template_state)
+        paths = [entry["path"] for entry in meta["leaves"]]
+        leaves, treedef = jax.tree.flatten(state)
+        return jax.tree.unflatten(treedef, [leaf if path.startswith(prefixes) else None
+                                            for path, leaf in zip(paths, leaves)]), meta
+    leaves, treedef = jax.tree.flatten(template_state)
+    wanted = {i: leaf for i, (entry, leaf) in enumerate(zip(meta["leaves"], leaves))
+              if entry["path"].startswith(prefixes)}
+    if not wanted:
+        raise ValueError(f"no leaf of the checkpointed state starts with any of {prefixes}")
+    read = _read_leaves(folder, wanted, partial=True)
+    for i, array in read.items():
+        if _checksum([array]) != meta["leaf_sha256"][i]:
+            raise CheckpointError(f"checkpoint {folder!r} is corrupt: {meta['leaves'][i]['path']} does not match "
+                                  f"its stored checksum")
+    return jax.tree.unflatten(treedef, [jax.numpy.asarray(read[i]) if i in read else None
+                                        for i in range(len(leaves))]), meta

@@ -74,7 +74,8 @@ def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Cont
         raise ConfigError(f"model {number} of {run_dir} was trained on observation {train_config.env.observation!r} "
                           f"({trainer.networks.obs_dim} values); the evaluation env gives {env_params.obs_dim}")
     template = jax.eval_shape(jax.vmap(trainer.init), jax.numpy.asarray(seeds))
-    state, _ = checkpoints.restore(run_dir, number, template)
+    # Only the policy network (parameters, batch statistics) is read, not the replay buffer.
+    state, _ = checkpoints.restore_part(run_dir, number, template, (".sac.params.policy", ".sac.batch_stats.policy"))
     sac = jax.tree.map(lambda leaf: leaf[config.model_seed], state.sac)
     params = make_sac_actor_params(sac.params, sac.batch_stats, env_params.max_command_rad_s,
                                    deterministic=not config.stochastic)

@@ -138,6 +138,30 @@ def test_checkpoint__save_restore_round_trip_is_exact(full_run, tmp_path):
     assert restored.key.dtype == jnp.uint32 and restored.buffer.is_full.dtype == jnp.bool_
 
 
+def test_checkpoint__restore_part_reads_only_the_named_leaves_and_checks_each(full_run, tmp_path):
+    config, summary = full_run
+    state = jax.tree.map(lambda leaf: leaf + 1 if jnp.issubdtype(leaf.dtype, jnp.floating) else leaf, summary["state"])
+    folder = Path(checkpoints.save(str(tmp_path), state, {"episodes_min": 7, "seeds": [0, 1]}, config))
+    prefixes = (".sac.params.policy", ".sac.batch_stats.policy")
+    part, _ = checkpoints.restore_part(str(tmp_path), 7, template_of(config), prefixes)
+    chex.assert_trees_all_equal(part.sac.params.policy, state.sac.params.policy)
+    assert part.buffer.storage.obs is None and part.sac.params.q["hidden_0"]["kernel"] is None
+    meta = json.loads((folder / "meta.json").read_text())
+    with pytest.raises(ValueError, match="no leaf"):
+        checkpoints.restore_part(str(tmp_path), 7, template_of(config), (".nothing",))
+    # A policy leaf whose bytes do not match its own checksum.
+    index = next(i for i, entry in enumerate(meta["leaves"]) if entry["path"].startswith(".sac.params.policy"))
+    edited = dict(meta, leaf_sha256=[("0" * 64 if i == index else h) for i, h in enumerate(meta["leaf_sha256"])])
+    (folder / "meta.json").write_text(json.dumps(edited))
+    with pytest.raises(checkpoints.CheckpointError, match=r"corrupt: \.sac\.params\.policy"):
+        checkpoints.restore_part(str(tmp_path), 7, template_of(config), prefixes)
+    # A checkpoint from before per-leaf checksums is read (and checked) whole.
+    (folder / "meta.json").write_text(json.dumps({k: v for k, v in meta.items() if k != "leaf_sha256"}))
+    old, _ = checkpoints.restore_part(str(tmp_path), 7, template_of(config), prefixes)
+    chex.assert_trees_all_equal(old.sac.params.policy, state.sac.params.policy)
+    assert old.buffer.storage.obs is None
+
+
 def test_checkpoint__missing_run_dir_and_missing_model_are_clear_errors(full_run, tmp_path):
     config, _ = full_run
     with pytest.raises(checkpoints.CheckpointError, match="does not exist"):
