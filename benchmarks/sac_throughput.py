@@ -1,14 +1,16 @@
 """SAC v1 throughput: gradient updates/s at batch 256 and training iterations/s.
 
-    .venv/bin/python benchmarks/sac_throughput.py --seeds 1 4 --repeats 5
+    .venv/bin/python benchmarks/sac_throughput.py --seeds 1 4 --updates 200 --repeats 7
 
 Measures, each with compile time reported apart and the median of `--repeats` timed calls:
 - `update`: `--updates` jitted SAC v1 updates (value, Q, policy, Polyak) in one `lax.scan`
   on a fixed replay batch of 256, for 1 seed and vmapped over `--seeds` seeds (aggregate
   updates/s = seeds x updates / time), for auvjax's update and for the minimal hand-written
-  one in `minimal_sac.py` (the in-process baseline), alternately;
+  one in `minimal_sac.py` (the in-process baseline);
 - `train`: full training iterations (env step of num_envs envs, buffer write, updates) of
   the default TrainConfig via `run_chunk`, vmapped over seeds.
+All configurations of a kind are compiled first, then their timed calls take turns (round
+robin), so the ratios between them are measured at the same moments of a noisy machine.
 Writes `benchmarks/results/sac_throughput.json`. Never asserts; never run by the tests.
 """
 
@@ -38,21 +40,28 @@ from auvjax.sac.update import init_sac_state, make_update  # noqa: E402
 import minimal_sac  # noqa: E402  (benchmarks/minimal_sac.py)
 
 
-def _time(fn, args, repeats):
+def _compile(fn, args):
+    """(compiled, compile seconds) of a jitted fn, run once as a warm-up."""
     start = time.perf_counter()
     compiled = fn.lower(*args).compile()
     compile_s = time.perf_counter() - start
-    jax.block_until_ready(compiled(*args))  # warm-up
-    times = []
+    jax.block_until_ready(compiled(*args))
+    return compiled, compile_s
+
+
+def _round_robin(prepared: list[tuple], repeats: int) -> list[list[float]]:
+    """Times `repeats` calls of each (compiled, args, row) in turn, so a change of machine load hits all alike."""
+    times = [[] for _ in prepared]
     for _ in range(repeats):
-        start = time.perf_counter()
-        jax.block_until_ready(compiled(*args))
-        times.append(time.perf_counter() - start)
-    return compile_s, times
+        for i, (compiled, args, _) in enumerate(prepared):
+            start = time.perf_counter()
+            jax.block_until_ready(compiled(*args))
+            times[i].append(time.perf_counter() - start)
+    return times
 
 
-def bench_update(config: TrainConfig, seeds: int, updates: int, repeats: int, minimal: bool = False) -> dict:
-    """`updates` updates in one scan, vmapped over seeds; `minimal` times benchmarks/minimal_sac.py instead."""
+def prepare_update(config: TrainConfig, seeds: int, updates: int, minimal: bool = False) -> tuple:
+    """`updates` updates in one scan, vmapped over seeds; `minimal` uses benchmarks/minimal_sac.py instead."""
     obs_dim = 23
     key = jax.random.key(0)
     batch = jax.tree.map(
@@ -74,16 +83,21 @@ def bench_update(config: TrainConfig, seeds: int, updates: int, repeats: int, mi
     def run(state, keys):
         return jax.lax.scan(lambda s, k: step(s, batch, k), state, keys)[1]
 
-    fn = jax.jit(jax.vmap(run))
     keys = jax.vmap(lambda k: jax.random.split(k, updates))(jax.random.split(jax.random.key(1), seeds))
-    compile_s, times = _time(fn, (states, keys), repeats)
+    compiled, compile_s = _compile(jax.jit(jax.vmap(run)), (states, keys))
+    row = {"impl": "minimal" if minimal else "auvjax", "seeds": seeds, "updates_per_call": updates,
+           "compile_s": compile_s}
+    return compiled, (states, keys), row
+
+
+def update_row(row: dict, times: list[float]) -> dict:
     median = statistics.median(times)
-    return {"impl": "minimal" if minimal else "auvjax", "seeds": seeds, "updates_per_call": updates,
-            "compile_s": compile_s, "times_s": times,
-            "updates_per_s_aggregate": seeds * updates / median, "updates_per_s_per_seed": updates / median}
+    return dict(row, times_s=times, updates_per_s_aggregate=row["seeds"] * row["updates_per_call"] / median,
+                updates_per_s_per_seed=row["updates_per_call"] / median)
 
 
-def bench_train(config: TrainConfig, seeds: int, repeats: int) -> dict:
+def prepare_train(config: TrainConfig, seeds: int) -> tuple:
+    """`run_chunk` of the trainer, vmapped over seeds, from a state past learning_starts."""
     trainer = make_trainer(config)
     states = jax.jit(jax.vmap(trainer.init))(jnp.arange(seeds))
     # Past learning_starts, so every timed iteration runs its updates.
@@ -91,14 +105,18 @@ def bench_train(config: TrainConfig, seeds: int, repeats: int) -> dict:
     while int(jnp.min(states.env_steps)) < config.learning_starts:
         states, _ = warm(states)
     # The whole (state, metrics) is returned so that XLA cannot drop any of the work.
-    compile_s, times = _time(jax.jit(jax.vmap(trainer.run_chunk)), (states,), repeats)
+    compiled, compile_s = _compile(jax.jit(jax.vmap(trainer.run_chunk)), (states,))
+    row = {"seeds": seeds, "num_envs": config.num_envs, "updates_per_iteration": config.updates_per_iteration,
+           "iterations_per_call": config.iterations_per_chunk, "compile_s": compile_s}
+    return compiled, (states,), row
+
+
+def train_row(row: dict, times: list[float]) -> dict:
     median = statistics.median(times)
-    iterations = config.iterations_per_chunk
-    return {"seeds": seeds, "num_envs": config.num_envs, "updates_per_iteration": config.updates_per_iteration,
-            "iterations_per_call": iterations, "compile_s": compile_s, "times_s": times,
-            "iterations_per_s_per_seed": iterations / median,
-            "env_steps_per_s_aggregate": seeds * iterations * config.num_envs / median,
-            "updates_per_s_aggregate": seeds * iterations * config.updates_per_iteration / median}
+    iterations, seeds = row["iterations_per_call"], row["seeds"]
+    return dict(row, times_s=times, iterations_per_s_per_seed=iterations / median,
+                env_steps_per_s_aggregate=seeds * iterations * row["num_envs"] / median,
+                updates_per_s_aggregate=seeds * iterations * row["updates_per_iteration"] / median)
 
 
 def main() -> None:
@@ -116,18 +134,20 @@ def main() -> None:
                "cpu_count": os.cpu_count(), "dtype": "float32", "batch_size": base.sac.batch_size,
                "command": "python " + " ".join([os.path.relpath(__file__)] + sys.argv[1:]),
                "load_average_start": list(os.getloadavg()), "update": [], "train": []}
-    for seeds in args.seeds:
-        # The two implementations alternate, so a change in machine load hits both alike.
-        for minimal in (True, False):
-            row = bench_update(base, seeds, args.updates, args.repeats, minimal)
-            results["update"].append(row)
-            print(f"update  {row['impl']:7s} seeds={seeds}: {row['updates_per_s_aggregate']:8.1f} updates/s "
-                  f"aggregate ({row['updates_per_s_per_seed']:.1f} per seed), compile {row['compile_s']:.1f} s",
-                  flush=True)
-    for seeds in args.seeds:
-        row = bench_train(train_config, seeds, args.repeats)
+    # All configurations of a kind are compiled first and then timed in turn (round robin), so
+    # the ratios (auvjax / minimal, 4 seeds / 1 seed) compare calls made at the same moments.
+    prepared = [prepare_update(base, seeds, args.updates, minimal) for seeds in args.seeds for minimal in (True, False)]
+    for (_, _, row), times in zip(prepared, _round_robin(prepared, args.repeats)):
+        row = update_row(row, times)
+        results["update"].append(row)
+        print(f"update  {row['impl']:7s} seeds={row['seeds']}: {row['updates_per_s_aggregate']:8.1f} updates/s "
+              f"aggregate ({row['updates_per_s_per_seed']:.1f} per seed), compile {row['compile_s']:.1f} s", flush=True)
+    del prepared
+    prepared = [prepare_train(train_config, seeds) for seeds in args.seeds]
+    for (_, _, row), times in zip(prepared, _round_robin(prepared, args.repeats)):
+        row = train_row(row, times)
         results["train"].append(row)
-        print(f"train   seeds={seeds}: {row['iterations_per_s_per_seed']:8.1f} iterations/s per seed, "
+        print(f"train   seeds={row['seeds']}: {row['iterations_per_s_per_seed']:8.1f} iterations/s per seed, "
               f"{row['env_steps_per_s_aggregate']:.0f} env-steps/s and {row['updates_per_s_aggregate']:.0f} "
               f"updates/s aggregate, compile {row['compile_s']:.1f} s", flush=True)
     results["load_average_end"] = list(os.getloadavg())

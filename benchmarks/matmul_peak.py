@@ -1,0 +1,58 @@
+"""What the SAC update can reach on this machine: its FLOP count and the matmul rate at its shapes.
+
+    .venv/bin/python benchmarks/matmul_peak.py
+
+Prints XLA's FLOP count of one SAC v1 update (batch 256, default networks) and the GFLOP/s of
+a chain of 200 float32 matmuls at the update's layer shape (256 x 256 @ 256 x 256), the same
+vmapped over 4 seeds (a batched matmul), and one large shape for reference. Median of 7 calls
+each. Never asserts.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import jax
+import jax.numpy as jnp
+
+from auvjax.config import TrainConfig
+from auvjax.replay_buffer import example_transition
+from auvjax.sac.networks import make_networks
+from auvjax.sac.update import init_sac_state, make_update
+
+
+def update_flops(obs_dim: int = 23) -> float:
+    config = TrainConfig().sac
+    update = make_update(config, make_networks(config, obs_dim))
+    state = init_sac_state(jax.random.key(0), config, obs_dim)
+    batch = jax.tree.map(lambda x: jnp.zeros((config.batch_size, *x.shape), x.dtype), example_transition(obs_dim))
+    cost = jax.jit(update).lower(state, batch, jax.random.key(1)).compile().cost_analysis()
+    return (cost[0] if isinstance(cost, list) else cost)["flops"]
+
+
+def matmul_gflops(rows: int, inner: int, cols: int, seeds: int | None = None, chain: int = 200) -> float:
+    """GFLOP/s of `chain` dependent (rows x inner) @ (inner x cols) matmuls (inner == cols), per seed if batched."""
+    shape = (rows, inner) if seeds is None else (seeds, rows, inner)
+    w = jnp.full(shape[:-2] + (inner, cols), 1e-3)
+    mm = (lambda x, w: x @ w) if seeds is None else (lambda x, w: jnp.einsum("sbi,sio->sbo", x, w))
+    fn = jax.jit(lambda a, w: jax.lax.fori_loop(0, chain, lambda i, x: mm(x, w), a))
+    a = jnp.ones(shape)
+    fn(a, w).block_until_ready()
+    times = []
+    for _ in range(7):
+        start = time.perf_counter()
+        fn(a, w).block_until_ready()
+        times.append(time.perf_counter() - start)
+    return chain * 2 * (seeds or 1) * rows * inner * cols / statistics.median(times) / 1e9
+
+
+def main() -> None:
+    print(f"SAC v1 update, batch 256: {update_flops() / 1e6:.0f} MFLOP (XLA cost analysis)")
+    print(f"256x256 @ 256x256:              {matmul_gflops(256, 256, 256):6.0f} GFLOP/s")
+    print(f"4 seeds x (256x256 @ 256x256):  {matmul_gflops(256, 256, 256, seeds=4):6.0f} GFLOP/s")
+    print(f"2048x1024 @ 1024x1024:          {matmul_gflops(2048, 1024, 1024, chain=20):6.0f} GFLOP/s")
+
+
+if __name__ == "__main__":
+    main()
