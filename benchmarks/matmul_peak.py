@@ -34,7 +34,8 @@ def update_flops(obs_dim: int = 23) -> float:
 def matmul_gflops(rows: int, inner: int, cols: int, seeds: int | None = None, chain: int = 200) -> float:
     """GFLOP/s of `chain` dependent (rows x inner) @ (inner x cols) matmuls (inner == cols), per seed if batched."""
     shape = (rows, inner) if seeds is None else (seeds, rows, inner)
-    w = jnp.full(shape[:-2] + (inner, cols), 1e-3)
+    # Entries 1 / inner keep every product at exactly 1.0 (no underflow to slow denormals).
+    w = jnp.full(shape[:-2] + (inner, cols), 1.0 / inner)
     mm = (lambda x, w: x @ w) if seeds is None else (lambda x, w: jnp.einsum("sbi,sio->sbo", x, w))
     fn = jax.jit(lambda a, w: jax.lax.fori_loop(0, chain, lambda i, x: mm(x, w), a))
     a = jnp.ones(shape)
