@@ -184,6 +184,10 @@ class TrainConfig:
     """Stop after this many completed episodes (per seed)."""
     iterations_per_chunk: int = 250
     """Iterations per jitted chunk; the Python loop logs and checkpoints between chunks."""
+    alpha_per_seed: tuple[float, ...] = ()
+    """Sweep: one entropy temperature per seed, all trained in the one vmapped program (empty: sac.alpha)."""
+    learning_rate_per_seed: tuple[float, ...] = ()
+    """Sweep: one Adam learning rate per seed for all three networks (empty: sac.learning_rate)."""
     checkpoint_episodes: tuple[int, ...] = STUDY_CHECKPOINTS
     """Save "model N" at the first chunk boundary after N completed episodes."""
     out_dir: str = "runs/train"
@@ -201,6 +205,13 @@ class TrainConfig:
             raise ConfigError("train.learning_starts must be >= sac.batch_size")
         if self.num_envs > self.sac.buffer_size:
             raise ConfigError("train.num_envs must be <= sac.buffer_size")
+        for name, low in (("alpha_per_seed", 0.0), ("learning_rate_per_seed", None)):
+            values = getattr(self, name)
+            if values and len(values) != self.num_seeds:
+                raise ConfigError(f"train.{name} has {len(values)} value(s) but there are {self.num_seeds} seed(s): "
+                                  f"give one per seed (--seeds {len(values)}) or none")
+            if any(not (v >= low if low is not None else v > 0) for v in values):
+                raise ConfigError(f"train.{name} values must be {'>= 0' if low is not None else '> 0'}, got {values}")
 
 
 @dataclasses.dataclass(frozen=True)

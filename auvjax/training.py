@@ -32,6 +32,7 @@ from auvjax.cli import parse_config
 from auvjax.config import ConfigError, TrainConfig, to_dict
 from auvjax.replay_buffer import buffer_bytes
 from auvjax.sac.train import IterationMetrics, Trainer, TrainerState, make_trainer
+from auvjax.sac.update import SacHyperparams
 
 EPISODE_FIELDS = ("seed", "episode", "return", "length", "success", "cause", "chunk", "env_steps")
 LOSS_FIELDS = ("chunk", "seed", "env_steps", "grad_steps", "episodes", "q_loss", "value_loss", "policy_loss",
@@ -210,7 +211,7 @@ class _Compiled:
 
     trainer: Trainer
     init: Callable[[jax.Array], TrainerState]
-    run_chunk: Callable[[TrainerState], tuple[TrainerState, IterationMetrics]]
+    run_chunk: Callable[[TrainerState, SacHyperparams], tuple[TrainerState, IterationMetrics]]
 
 
 @functools.lru_cache(maxsize=4)
@@ -224,7 +225,14 @@ def compiled_trainer(config: TrainConfig) -> _Compiled:
     # Compiling init and a chunk takes most of a short run on CPU; a process training the same
     # config again (a resume, the tests) reuses the compiled programs instead.
     return _compile_cached(dataclasses.replace(config, seed=0, num_seeds=1, total_episodes=1, checkpoint_episodes=(),
-                                               out_dir="", resume=False))
+                                               out_dir="", resume=False, alpha_per_seed=(), learning_rate_per_seed=()))
+
+
+def hyperparams_per_seed(config: TrainConfig) -> SacHyperparams:
+    """(num_seeds,) alpha and learning rate of each seed: the sweep's values, else config.sac's."""
+    alphas = config.alpha_per_seed or (config.sac.alpha,) * config.num_seeds
+    rates = config.learning_rate_per_seed or (config.sac.learning_rate,) * config.num_seeds
+    return SacHyperparams(alpha=jnp.asarray(alphas, jnp.float32), learning_rate=jnp.asarray(rates, jnp.float32))
 
 
 def _start(config: TrainConfig, compiled: _Compiled, seeds: list[int],
@@ -308,7 +316,11 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     log(f"replay buffer: {per_seed * len(seeds) / 2**20:.1f} MiB ({len(seeds)} seed(s) x {per_seed / 2**20:.1f} MiB: "
         f"{config.sac.buffer_size} transitions, obs_dim {obs_dim})")
     run, state = _start(config, compiled, seeds, log)
-    run_chunk = compiled.run_chunk
+    hyperparams = hyperparams_per_seed(config)
+    if config.alpha_per_seed or config.learning_rate_per_seed:
+        log("sweep, per seed: " + "; ".join(f"seed {seed}: alpha {a:g}, learning rate {lr:g}" for seed, a, lr in
+                                            zip(seeds, hyperparams.alpha.tolist(), hyperparams.learning_rate.tolist())))
+    run_chunk = functools.partial(compiled.run_chunk, hyperparams=hyperparams)
     pending = sorted(n for n in config.checkpoint_episodes if n > min(run.counts))
     printed_blocks = min(len(s) for s in run.successes) // BLOCK
     if printed_blocks:

@@ -8,6 +8,8 @@ learning_starts: 5000       # transitions before the first update
 random_steps: 5000          # transitions with uniform random actions first
 total_episodes: 5000        # completed episodes per seed (task-spec §6)
 iterations_per_chunk: 250   # iterations per jitted chunk (logging/checkpoint granularity)
+alpha_per_seed: []          # sweep: one entropy temperature per seed (empty: sac.alpha for all)
+learning_rate_per_seed: []  # sweep: one Adam learning rate per seed (empty: sac.learning_rate for all)
 # The study's schedule: every 100 episodes up to 1500, then every 250 up to 5000.
 checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1200, 1300, 1400, 1500,
                       1750, 2000, 2250, 2500, 2750, 3000, 3250, 3500, 3750, 4000, 4250, 4500, 4750, 5000]

@@ -238,6 +238,23 @@ def test_cli__flags_without_prefixes_seeds_alias_and_presets():
     assert training.successes_per_block([1] * 150 + [0] * 50 + [1] * 99) == [100, 50]
 
 
+def test_cli__a_sweep_gives_one_value_per_seed_or_a_clear_error():
+    config = training.parse_train_config(["--seeds", "2", "--alpha-per-seed", "0.01", "0.1",
+                                          "--learning-rate-per-seed", "1e-3", "3e-4"])
+    sweep = training.hyperparams_per_seed(config)
+    np.testing.assert_allclose(np.asarray(sweep.alpha), [0.01, 0.1])
+    np.testing.assert_allclose(np.asarray(sweep.learning_rate), [1e-3, 3e-4])
+    default = training.hyperparams_per_seed(TrainConfig(num_seeds=3))
+    np.testing.assert_allclose(np.asarray(default.alpha), [0.025] * 3)
+    np.testing.assert_allclose(np.asarray(default.learning_rate), [3e-4] * 3)
+    with pytest.raises(ConfigError, match=r"alpha_per_seed has 1 value\(s\) but there are 2 seed\(s\)"):
+        TrainConfig(num_seeds=2, alpha_per_seed=(0.1,))
+    with pytest.raises(ConfigError, match="learning_rate_per_seed values must be > 0"):
+        TrainConfig(num_seeds=2, learning_rate_per_seed=(1e-3, 0.0))
+    with pytest.raises(ConfigError, match="alpha_per_seed values must be >= 0"):
+        TrainConfig(num_seeds=1, alpha_per_seed=(-0.1,))
+
+
 def test_cli__help_lists_the_options():
     completed = subprocess.run([sys.executable, str(REPO / "train.py"), "--help"], capture_output=True, text=True,
                                cwd=REPO, env={**os.environ, "COLUMNS": "200"}, timeout=120)

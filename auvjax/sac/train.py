@@ -20,7 +20,8 @@ from auvjax import env as env_lib
 from auvjax.config import TrainConfig
 from auvjax.replay_buffer import BufferState, ReplayBuffer, example_transition, make_replay_buffer
 from auvjax.sac.networks import SacNetworks, make_networks
-from auvjax.sac.update import SacMetrics, SacState, init_sac_state, make_update, sac_policy_action
+from auvjax.sac.update import (SacHyperparams, SacMetrics, SacState, default_hyperparams, init_sac_state, make_update,
+                               sac_policy_action)
 from auvjax.types import Array, Transition
 
 
@@ -62,7 +63,7 @@ class Trainer:
     networks: SacNetworks
     buffer: ReplayBuffer
     init: callable  # (seed: int array) -> TrainerState
-    run_chunk: callable  # TrainerState -> (TrainerState, IterationMetrics stacked (K, ...))
+    run_chunk: callable  # (TrainerState, SacHyperparams | None) -> (TrainerState, IterationMetrics stacked (K, ...))
 
 
 def make_trainer(config: TrainConfig) -> Trainer:
@@ -93,15 +94,17 @@ def make_trainer(config: TrainConfig) -> Trainer:
             episodes=zero,
         )
 
-    def learn(sac: SacState, batches: Transition, keys: Array) -> tuple[SacState, SacMetrics]:
-        sac, metrics = jax.lax.scan(lambda s, xs: update(s, *xs), sac, (batches, keys))
+    def learn(sac: SacState, batches: Transition, keys: Array,
+              hyperparams: SacHyperparams) -> tuple[SacState, SacMetrics]:
+        sac, metrics = jax.lax.scan(lambda s, xs: update(s, *xs, hyperparams), sac, (batches, keys))
         return sac, jax.tree.map(jnp.mean, metrics)
 
-    def skip(sac: SacState, batches: Transition, keys: Array) -> tuple[SacState, SacMetrics]:
+    def skip(sac: SacState, batches: Transition, keys: Array,
+             hyperparams: SacHyperparams) -> tuple[SacState, SacMetrics]:
         zero = jnp.zeros((), jnp.float32)
         return sac, SacMetrics(q_loss=zero, value_loss=zero, policy_loss=zero, mean_log_pi=zero, mean_q=zero)
 
-    def iteration(state: TrainerState, _) -> tuple[TrainerState, IterationMetrics]:
+    def iteration(state: TrainerState, hyperparams: SacHyperparams) -> tuple[TrainerState, IterationMetrics]:
         key, key_act, key_random, key_env, key_learn = jax.random.split(jax.random.wrap_key_data(state.key), 5)
         policy_action = sac_policy_action(networks, state.sac.params, state.sac.batch_stats, state.obs.vector,
                                           key_act, False)
@@ -120,7 +123,7 @@ def make_trainer(config: TrainConfig) -> Trainer:
         sample_keys = jax.random.split(key_sample, config.updates_per_iteration)
         batches = jax.vmap(buffer.sample, in_axes=(None, 0))(buffer_state, sample_keys)
         update_keys = jax.random.split(key_update, config.updates_per_iteration)
-        sac, losses = jax.lax.cond(can_learn, learn, skip, state.sac, batches, update_keys)
+        sac, losses = jax.lax.cond(can_learn, learn, skip, state.sac, batches, update_keys, hyperparams)
 
         is_done = terminated | truncated
         episode_return = state.episode_return + reward
@@ -147,8 +150,11 @@ def make_trainer(config: TrainConfig) -> Trainer:
         )
         return next_state, metrics
 
-    def run_chunk(state: TrainerState) -> tuple[TrainerState, IterationMetrics]:
-        return jax.lax.scan(iteration, state, None, length=config.iterations_per_chunk)
+    def run_chunk(state: TrainerState,
+                  hyperparams: SacHyperparams | None = None) -> tuple[TrainerState, IterationMetrics]:
+        """`iterations_per_chunk` iterations; hyperparams (alpha, learning rate) default to config.sac's."""
+        hyperparams = default_hyperparams(config.sac) if hyperparams is None else hyperparams
+        return jax.lax.scan(lambda s, _: iteration(s, hyperparams), state, None, length=config.iterations_per_chunk)
 
     return Trainer(config=config, env_params=env_params, networks=networks, buffer=buffer,
                    init=init, run_chunk=run_chunk)

@@ -44,9 +44,26 @@ class SacMetrics:
     mean_q: Array  # mean Q(s, a) over the replayed (s, a)
 
 
-def make_optimizer(config: SacConfig) -> optax.GradientTransformation:
-    """Adam with the config's learning rate; each network gets its own state."""
-    return optax.adam(config.learning_rate)
+@struct.dataclass
+class SacHyperparams:
+    """The hyperparameters an update takes as arrays, so that one program can vmap over them."""
+
+    alpha: Array  # () entropy temperature
+    learning_rate: Array  # () Adam step size of all three networks
+
+
+def default_hyperparams(config: SacConfig) -> SacHyperparams:
+    """The config's alpha and learning rate as float32 scalars."""
+    return SacHyperparams(alpha=jnp.asarray(config.alpha, jnp.float32),
+                          learning_rate=jnp.asarray(config.learning_rate, jnp.float32))
+
+
+def make_optimizer(config: SacConfig, learning_rate: Array | float | None = None) -> optax.GradientTransformation:
+    """Adam with the config's learning rate (or `learning_rate`, which may be traced); each network gets its own state.
+
+    The learning rate is not part of Adam's state, so every learning rate gives the same state layout.
+    """
+    return optax.adam(config.learning_rate if learning_rate is None else learning_rate)
 
 
 def init_sac_state(key: Key, config: SacConfig, obs_dim: int, action_dim: int = 6) -> SacState:
@@ -65,20 +82,27 @@ def init_sac_state(key: Key, config: SacConfig, obs_dim: int, action_dim: int = 
 
 def make_update(
     config: SacConfig, networks: SacNetworks
-) -> Callable[[SacState, Transition, Key], tuple[SacState, SacMetrics]]:
-    """Return the pure `update(state, batch, key) -> (state, metrics)`; batch has leading axis B."""
-    optimizer = make_optimizer(config)
+) -> Callable[..., tuple[SacState, SacMetrics]]:
+    """Return the pure `update(state, batch, key, hyperparams=None) -> (state, metrics)`; batch has leading axis B.
+
+    hyperparams: a `SacHyperparams` (alpha, learning rate) used instead of the config's; its
+    leaves may be traced, so `vmap` over it trains several settings in one program.
+    """
     actor_value_grad = jax.value_and_grad(policy_and_value_loss, argnums=(0, 1), has_aux=True)
     q_grad = jax.value_and_grad(q_loss, has_aux=True)
 
-    def apply_gradient(params: Any, grads: Any, opt_state: optax.OptState) -> tuple[Any, optax.OptState]:
-        updates, opt_state = optimizer.update(grads, opt_state, params)
-        return optax.apply_updates(params, updates), opt_state
+    def update(state: SacState, batch: Transition, key: Key,
+               hyperparams: SacHyperparams | None = None) -> tuple[SacState, SacMetrics]:
+        alpha = None if hyperparams is None else hyperparams.alpha
+        optimizer = make_optimizer(config, None if hyperparams is None else hyperparams.learning_rate)
 
-    def update(state: SacState, batch: Transition, key: Key) -> tuple[SacState, SacMetrics]:
+        def apply_gradient(params: Any, grads: Any, opt_state: optax.OptState) -> tuple[Any, optax.OptState]:
+            updates, opt_state = optimizer.update(grads, opt_state, params)
+            return optax.apply_updates(params, updates), opt_state
+
         params, stats = state.params, state.batch_stats
         (_, pv_aux), (pi_grads, v_grads) = actor_value_grad(
-            params.policy, params.value, params.q, stats, batch.obs, key, networks, config
+            params.policy, params.value, params.q, stats, batch.obs, key, networks, config, alpha
         )
         (q_value_loss, q_aux), q_grads = q_grad(params.q, params.target_value, stats, batch, networks, config)
 

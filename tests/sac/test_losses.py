@@ -12,7 +12,7 @@ import pytest
 from auvjax.config import SacConfig
 from auvjax.sac import distributions, losses
 from auvjax.sac.networks import init_params, init_variables, make_networks
-from auvjax.sac.update import init_sac_state, make_update, sac_policy_action
+from auvjax.sac.update import SacHyperparams, default_hyperparams, init_sac_state, make_update, sac_policy_action
 from auvjax.types import Transition
 
 OBS_DIM, ACTION_DIM, BATCH = 3, 2, 5
@@ -216,6 +216,27 @@ def test_update__jits_once_with_finite_metrics(setup, jitted_update):
             losses.polyak_update(state.batch_stats.target_value, new_state.batch_stats.value, config.tau),
             rtol=1e-6,
         )
+
+
+def test_update__hyperparams_act_as_a_config_with_those_values_and_vmap_over_settings():
+    config, networks, *_ = build(False)
+    state = init_sac_state(jax.random.key(30), config, OBS_DIM, ACTION_DIM)
+    batch, key = make_batch(jax.random.key(31)), jax.random.key(32)
+    update = make_update(config, networks)
+    # The config's own values given as arrays: the same numbers as the config path.
+    chex.assert_trees_all_close(jax.jit(update)(state, batch, key, default_hyperparams(config)),
+                                jax.jit(update)(state, batch, key), rtol=1e-6, atol=1e-7)
+    # Other values: the same as a config holding them (alpha and the learning rate both matter).
+    settings = [(0.0, 1e-2), (1.0, 1e-4)]
+    expected = [jax.jit(make_update(dataclasses.replace(config, alpha=a, learning_rate=lr), networks))(state, batch, key)
+                for a, lr in settings]
+    sweep = SacHyperparams(alpha=jnp.array([a for a, _ in settings]), learning_rate=jnp.array([lr for _, lr in settings]))
+    swept = jax.jit(jax.vmap(update, in_axes=(None, None, None, 0)))(state, batch, key, sweep)
+    for i, reference in enumerate(expected):
+        chex.assert_trees_all_close(jax.tree.map(lambda x: x[i], swept), reference, rtol=1e-5, atol=1e-6)
+    assert not np.isclose(float(expected[0][1].policy_loss), float(expected[1][1].policy_loss))
+    assert not np.allclose(np.asarray(expected[0][0].params.q["output"]["kernel"]),
+                           np.asarray(expected[1][0].params.q["output"]["kernel"]))
 
 
 def test_init__default_config_is_uniform_six_dim_and_target_copies_value():

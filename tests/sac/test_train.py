@@ -55,3 +55,19 @@ def test_train__episode_returns_are_sums_of_rewards_ending_in_terminal_rewards()
     assert np.all(np.isfinite(returns)) and done.sum() >= 8
     assert np.all(returns[collisions] <= -550.0 + 40.0 * 15)  # includes the -550 terminal reward
     assert timeouts.any()
+
+
+def test_train__a_hyperparameter_sweep_is_one_vmapped_program_and_its_default_member_trains_as_the_config():
+    from auvjax.sac.update import SacHyperparams
+
+    # Two copies of seed 7, one at the config's own alpha / learning rate and one at other values.
+    sweep = SacHyperparams(alpha=jnp.array([TINY.sac.alpha, 0.5]), learning_rate=jnp.array([TINY.sac.learning_rate, 3e-3]))
+    swept, metrics = CHUNK(INIT(jnp.array([7, 7])), sweep)
+    default, _ = CHUNK(INIT(jnp.array([7])))
+    # To float32 rounding: the batch axis is 2 here, 1 there. (tests/sac/test_losses.py checks
+    # that other values act as a config with those values would.)
+    member = jax.tree.map(lambda x: x[:1], swept.sac.params)
+    chex.assert_trees_all_close(member, default.sac.params, rtol=1e-4, atol=1e-6)
+    kernel = np.asarray(swept.sac.params.policy["output"]["kernel"])
+    assert not np.allclose(kernel[0], kernel[1])  # the settings differ, the seed does not
+    chex.assert_tree_all_finite(metrics.losses)
