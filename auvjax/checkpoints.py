@@ -232,6 +232,14 @@ def _read_leaves(folder: str, leaves: dict[int, Any], partial: bool) -> dict[int
     return {i: np.asarray(restored[_leaf_name(i)]) for i in leaves}
 
 
+def _read_all_checked(folder: str, meta: dict[str, Any], leaves: list[Any]) -> dict[int, np.ndarray]:
+    """Every stored array, checked against the checksum of the whole state."""
+    read = _read_leaves(folder, dict(enumerate(leaves)), partial=False)
+    if _checksum([read[i] for i in range(len(leaves))]) != meta["sha256"]:
+        raise CheckpointError(f"checkpoint {folder!r} is corrupt: its arrays do not match the stored checksum")
+    return read
+
+
 def restore(run_dir: str, model: int | None, template_state: Any) -> tuple[Any, dict[str, Any]]:
     """(state, meta) of model `model` (None: the latest), shaped like `template_state` (arrays or ShapeDtypeStructs).
 
@@ -240,11 +248,8 @@ def restore(run_dir: str, model: int | None, template_state: Any) -> tuple[Any, 
     """
     folder, meta = _checked_meta(run_dir, model, template_state)
     leaves, treedef = jax.tree.flatten(template_state)
-    read = _read_leaves(folder, dict(enumerate(leaves)), partial=False)
-    arrays = [read[i] for i in range(len(leaves))]
-    if _checksum(arrays) != meta["sha256"]:
-        raise CheckpointError(f"checkpoint {folder!r} is corrupt: its arrays do not match the stored checksum")
-    return jax.tree.unflatten(treedef, [jax.numpy.asarray(a) for a in arrays]), meta
+    read = _read_all_checked(folder, meta, leaves)
+    return jax.tree.unflatten(treedef, [jax.numpy.asarray(read[i]) for i in range(len(leaves))]), meta
 
 
 def restore_part(run_dir: str, model: int | None, template_state: Any,
@@ -256,21 +261,18 @@ def restore_part(run_dir: str, model: int | None, template_state: Any,
     checksums existed are read whole (and checked whole) instead.
     """
     folder, meta = _checked_meta(run_dir, model, template_state)
-    if "leaf_sha256" not in meta:
-        state, meta = restore(run_dir, model, template_state)
-        paths = [entry["path"] for entry in meta["leaves"]]
-        leaves, treedef = jax.tree.flatten(state)
-        return jax.tree.unflatten(treedef, [leaf if path.startswith(prefixes) else None
-                                            for path, leaf in zip(paths, leaves)]), meta
     leaves, treedef = jax.tree.flatten(template_state)
     wanted = {i: leaf for i, (entry, leaf) in enumerate(zip(meta["leaves"], leaves))
               if entry["path"].startswith(prefixes)}
     if not wanted:
         raise ValueError(f"no leaf of the checkpointed state starts with any of {prefixes}")
-    read = _read_leaves(folder, wanted, partial=True)
-    for i, array in read.items():
-        if _checksum([array]) != meta["leaf_sha256"][i]:
-            raise CheckpointError(f"checkpoint {folder!r} is corrupt: {meta['leaves'][i]['path']} does not match "
-                                  f"its stored checksum")
-    return jax.tree.unflatten(treedef, [jax.numpy.asarray(read[i]) if i in read else None
+    if "leaf_sha256" in meta:
+        read = _read_leaves(folder, wanted, partial=True)
+        for i, array in read.items():
+            if _checksum([array]) != meta["leaf_sha256"][i]:
+                raise CheckpointError(f"checkpoint {folder!r} is corrupt: {meta['leaves'][i]['path']} does not "
+                                      f"match its stored checksum")
+    else:
+        read = _read_all_checked(folder, meta, leaves)
+    return jax.tree.unflatten(treedef, [jax.numpy.asarray(read[i]) if i in wanted else None
                                         for i in range(len(leaves))]), meta

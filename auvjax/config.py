@@ -205,13 +205,14 @@ class TrainConfig:
             raise ConfigError("train.learning_starts must be >= sac.batch_size")
         if self.num_envs > self.sac.buffer_size:
             raise ConfigError("train.num_envs must be <= sac.buffer_size")
-        for name, low in (("alpha_per_seed", 0.0), ("learning_rate_per_seed", None)):
+        sweeps = (("alpha_per_seed", lambda v: v >= 0, ">= 0"), ("learning_rate_per_seed", lambda v: v > 0, "> 0"))
+        for name, is_valid, rule in sweeps:
             values = getattr(self, name)
             if values and len(values) != self.num_seeds:
                 raise ConfigError(f"train.{name} has {len(values)} value(s) but there are {self.num_seeds} seed(s): "
                                   f"give one per seed (--seeds {len(values)}) or none")
-            if any(not (v >= low if low is not None else v > 0) for v in values):
-                raise ConfigError(f"train.{name} values must be {'>= 0' if low is not None else '> 0'}, got {values}")
+            if not all(is_valid(v) for v in values):
+                raise ConfigError(f"train.{name} values must be {rule}, got {values}")
 
 
 @dataclasses.dataclass(frozen=True)
