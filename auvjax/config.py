@@ -38,8 +38,14 @@ class EnvConfig:
     """Waypoint box: simple = x,y in [-20, 20] (plus |x|,|y| > 30 collision); hard = x,y in [-50, 50]."""
     observation: str = "full"
     """Observation variant by name (task-spec §4): one of auvjax.config.OBSERVATION_NAMES."""
-    reward: Literal["v1", "v2"] = "v2"
-    """Reward: v1 = 200 * progress - 10 * |omega|; v2 = 40 * exp(-d / 20) on approach (pays loitering: README)."""
+    reward: Literal["v1", "v2", "potential"] = "potential"
+    """Reward: potential = +500/-550 plus shaping by Phi = -c d (arrives; README); the study's v1, v2 (v2 pays loitering)."""
+    potential_scale: float = 10.0
+    """Potential reward: c of the potential Phi = -c d [reward per m of distance to the waypoint]."""
+    shaping_gamma: float = 0.99
+    """Potential reward: gamma of the shaping gamma Phi(s') - Phi(s); must equal the learner's discount."""
+    energy_weight: float = 0.0
+    """Potential reward: cost w ||u|| per step [reward per rad/s of commanded propeller speed]; 0 = none."""
     control_dt: float = 0.1
     """Duration of one environment step [s]; the controller acts once per step."""
     substeps: int = 1
@@ -89,7 +95,7 @@ class EnvConfig:
                 f"unknown observation variant {self.observation!r}; choose one of {', '.join(OBSERVATION_NAMES)}"
             )
         _check_choice("task", self.task, ("simple", "hard"))
-        _check_choice("reward", self.reward, ("v1", "v2"))
+        _check_choice("reward", self.reward, ("v1", "v2", "potential"))
         _check_choice("integrator", self.integrator, ("euler", "rk2", "rk4"))
         _check_choice("noise_distribution", self.noise_distribution, ("uniform", "gaussian"))
         _check_choice("current_model", self.current_model, ("piecewise", "gauss_markov", "none"))
@@ -99,6 +105,10 @@ class EnvConfig:
         for name in ("substeps", "max_steps", "noise_period", "current_period"):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"env.{name} must be >= 1, got {getattr(self, name)}")
+        if not self.potential_scale >= 0 or not self.energy_weight >= 0 or not 0 <= self.shaping_gamma < 1:
+            raise ConfigError("env.potential_scale and env.energy_weight must be >= 0 and env.shaping_gamma in [0, 1)")
+        if self.reward != "potential" and self.energy_weight != 0:
+            raise ConfigError(f"env.energy_weight is a term of the potential reward; reward {self.reward} has none")
         if not 0 <= self.sensor_noise_low <= self.sensor_noise_high:
             raise ConfigError("env.sensor_noise_low must satisfy 0 <= low <= high")
         if not 0 <= self.action_noise_low <= self.action_noise_high:
@@ -203,6 +213,9 @@ class TrainConfig:
                 raise ConfigError(f"train.{name} must be >= 1, got {getattr(self, name)}")
         if self.learning_starts < self.sac.batch_size:
             raise ConfigError("train.learning_starts must be >= sac.batch_size")
+        if self.env.reward == "potential" and self.env.shaping_gamma != self.sac.gamma:
+            raise ConfigError(f"env.shaping_gamma ({self.env.shaping_gamma}) must equal sac.gamma ({self.sac.gamma}): "
+                              "potential-based shaping keeps the optimal policy only at the learner's discount")
         if self.num_envs > self.sac.buffer_size:
             raise ConfigError("train.num_envs must be <= sac.buffer_size")
         sweeps = (("alpha_per_seed", lambda v: v >= 0, ">= 0"), ("learning_rate_per_seed", lambda v: v > 0, "> 0"))

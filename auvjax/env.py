@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from auvjax import observations
+from auvjax import observations, rewards
 from auvjax.config import EnvConfig
 from auvjax.dynamics import hydrodynamics, kinematics
 from auvjax.dynamics.vehicle import VehicleParams, VehicleState, rexrov2_params, step_vehicle
@@ -104,6 +104,9 @@ class EnvParams:
     gm_angle_noise: Array  # () per control step [rad]
     max_command_rad_s: Array  # () action scale [rad/s]
     max_speed: Array  # () divergence guard [m/s]
+    potential_scale: Array  # () c of the potential reward's Phi = -c d [reward per m]
+    shaping_gamma: Array  # () gamma of the potential reward's shaping (the learner's discount)
+    energy_weight: Array  # () potential reward's cost per unit of ||u|| [reward per rad/s]
     observation: str = struct.field(pytree_node=False, default="full")
     reward: str = struct.field(pytree_node=False, default="v2")
     control_dt: float = struct.field(pytree_node=False, default=0.1)
@@ -192,6 +195,9 @@ def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> 
         gm_angle_noise=f32(config.gm_angle_noise),
         max_command_rad_s=f32(config.max_command_rad_s),
         max_speed=f32(config.max_speed),
+        potential_scale=f32(config.potential_scale),
+        shaping_gamma=f32(config.shaping_gamma),
+        energy_weight=f32(config.energy_weight),
         observation=config.observation,
         reward=config.reward,
         control_dt=float(config.control_dt),
@@ -287,18 +293,6 @@ def reset(key: Key, params: EnvParams) -> tuple[Observation, EnvState]:
     return reset_from_uniforms(uniform(key, _RESET_DRAWS), params)
 
 
-def compute_reward(distance: Array, prev_distance: Array, angular_velocity: Array, is_success: Array,
-                   is_failure: Array, params: EnvParams) -> Array:
-    """Reward v1 or v2 (task-spec §3): +500 success, -550 collision, shaping otherwise."""
-    approached = distance < prev_distance
-    if params.reward == "v1":
-        omega_norm = jnp.linalg.norm(angular_velocity)
-        shaping = jnp.where(approached, 200.0 * (prev_distance - distance) - 10.0 * omega_norm, -10.0)
-    else:
-        shaping = jnp.where(approached, 40.0 * jnp.exp(-distance / 20.0), -10.0)
-    return jnp.where(is_success, 500.0, jnp.where(is_failure, -550.0, shaping))
-
-
 def check_termination(eta, nu, distance: Array, params: EnvParams) -> tuple[Array, Array, Array]:
     """(is_success, is_collision, is_diverged) of a true state; eta, nu: (6,) arrays or 6 components."""
     is_success = distance < params.success_radius
@@ -338,7 +332,8 @@ def step_from_uniforms(uniforms: Array, state: EnvState, action: Array, params: 
         current = jnp.where(step % params.current_period == 0, _draw_current(draws_current, params), state.current)
     terminated = is_success | is_collision | is_diverged | is_invalid
     truncated = (step >= params.max_steps) & ~terminated
-    reward = compute_reward(distance, state.distance, jnp.stack(nu[3:]), is_success, is_collision | is_diverged | is_invalid, params)
+    reward = rewards.compute_reward(distance, state.distance, jnp.stack(nu[3:]), command, is_success,
+                                    is_collision | is_diverged | is_invalid, params)
     next_state = EnvState(
         vehicle=vehicle,
         waypoint=state.waypoint,

@@ -18,7 +18,10 @@ resume: false               # continue out_dir from its latest checkpoint
 env:
   task: simple                  # simple: x,y in [-20, 20] m; hard: x,y in [-50, 50] m
   observation: full             # observation variant (task-spec §4)
-  reward: v2                    # reward version (task-spec §3); v2 pays the SAC to loiter near the waypoint, v1 does not (README)
+  reward: potential             # potential (+500 arrival, -550 failure, shaping by Phi = -c d; arrives) | v1 | v2 (task-spec §3; v2 pays loitering, README)
+  potential_scale: 10.0         # potential reward: c of Phi = -c d [reward per m]
+  shaping_gamma: 0.99           # potential reward: gamma of the shaping (= sac.gamma)
+  energy_weight: 0.0            # potential reward: cost per rad/s of ||u|| per step
   control_dt: 0.1               # one control step [s]
   substeps: 1
   integrator: rk4               # euler | rk2 | rk4

@@ -10,8 +10,8 @@ from auvjax import env, observations
 from auvjax.config import ConfigError, EnvConfig, OBSERVATION_NAMES
 from auvjax.dynamics.vehicle import VehicleState
 
-SIMPLE = env.make_env_params(EnvConfig())
-CALM = env.make_env_params(EnvConfig(sensor_noise_low=0.0, sensor_noise_high=0.0, action_noise_low=0.0,
+SIMPLE = env.make_env_params(EnvConfig(reward="v2"))  # the study's rewards: +500 / -550 exactly
+CALM = env.make_env_params(EnvConfig(reward="v2", sensor_noise_low=0.0, sensor_noise_high=0.0, action_noise_low=0.0,
                                      action_noise_high=0.0, current_model="none"))
 STEP = jax.jit(env.step)
 
@@ -47,7 +47,7 @@ def test_env__success_within_3m_gives_500_and_terminates():
     ((0, 0, -0.5), "simple", True), ((0, 0, -60.5), "simple", True), ((31, 0, -20), "simple", True),
     ((0, -31, -20), "simple", True), ((31, 0, -20), "hard", False), ((0, 0, -0.5), "hard", True)])
 def test_env__collision_bounds_depend_on_the_task(position, task, collides):
-    params = env.make_env_params(EnvConfig(task=task, current_model="none"))
+    params = env.make_env_params(EnvConfig(task=task, reward="v2", current_model="none"))
     _, state = env.reset(jax.random.key(3), params)
     state = _place(state, (*position, 0, 0, 0)).replace(waypoint=jnp.array([-40.0, 40.0, -30.0]))
     _, _, reward, terminated, _, info = STEP(jax.random.key(4), state, jnp.zeros(6), params)
@@ -65,19 +65,6 @@ def test_env__timeout_truncates_without_terminating():
         _, state, _, terminated, truncated, _ = STEP(jax.random.fold_in(jax.random.key(6), i), state, jnp.zeros(6), params)
         flags.append((bool(terminated), bool(truncated)))
     assert flags == [(False, False)] * 4 + [(False, True)]
-
-
-def test_env__rewards_v1_and_v2_follow_the_formulas():
-    v2 = lambda d, prev: float(env.compute_reward(jnp.array(d), jnp.array(prev), jnp.zeros(3), False, False, SIMPLE))
-    assert v2(10.0, 10.5) == pytest.approx(40 * np.exp(-10 / 20))
-    assert v2(10.5, 10.0) == -10.0
-    p1 = env.make_env_params(EnvConfig(reward="v1"))
-    omega = jnp.array([0.0, 0.3, 0.4])
-    v1 = lambda d, prev: float(env.compute_reward(jnp.array(d), jnp.array(prev), omega, False, False, p1))
-    assert v1(10.0, 10.5) == pytest.approx(200 * 0.5 - 10 * 0.5)
-    assert v1(10.5, 10.0) == -10.0
-    assert float(env.compute_reward(jnp.array(1.0), jnp.array(2.0), omega, True, False, p1)) == 500.0
-    assert float(env.compute_reward(jnp.array(1.0), jnp.array(2.0), omega, False, True, p1)) == -550.0
 
 
 def test_env__observation_variants_have_the_sizes_of_the_study():

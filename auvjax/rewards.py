@@ -1,0 +1,57 @@
+"""The rewards of the waypoint task: the study's v1 and v2 (task-spec §3) and the potential-shaped one.
+
+Every reward pays +500 on arrival (distance below the success radius) and -550 on a failure
+(collision, divergence, invalid action). Between them:
+
+- v1 (study): 200 (d_{t-1} - d_t) - 10 ||omega|| on a step that brings the vehicle closer, else -10.
+- v2 (study): 40 exp(-d_t / 20) on a step that brings the vehicle closer, else -10. Its
+  return-maximising policy never arrives (creeping in outside the sphere pays 34.4 per step; README).
+- potential (auvjax's default): the sparse task (+500 / -550, 0 otherwise) plus the potential-based
+  shaping F = gamma Phi(s') - Phi(s) with Phi(s) = -c d(s) (Ng, Harada & Russell 1999), minus an
+  optional energy cost w ||u||. A terminal next state has Phi = 0 (the shaping telescopes to
+  -Phi(s_0) on every episode, so without the energy cost the optimal policy is that of the sparse
+  task); a timeout is not terminal (the learner bootstraps through it), so there Phi(s') is the
+  real potential. README "Rewards" shows with numbers why it cannot be gamed by loitering or creeping.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from auvjax.types import Array
+
+REWARD_NAMES = ("v1", "v2", "potential")
+SUCCESS_REWARD = 500.0
+FAILURE_REWARD = -550.0
+
+
+def distance_potential(distance: Array, potential_scale: Array) -> Array:
+    """Phi(s) = -c d(s) of the potential reward; distance [m], c [reward per m]."""
+    return -potential_scale * distance
+
+
+def compute_reward(distance: Array, prev_distance: Array, angular_velocity: Array, command: Array,
+                   is_success: Array, is_failure: Array, params) -> Array:
+    """The reward `params.reward` names for one step.
+
+    distance, prev_distance: () true distance to the waypoint after and before the step [m];
+    angular_velocity: (3,) body angular velocity after the step [rad/s] (v1);
+    command: (6,) commanded propeller speeds of the step [rad/s] (the potential reward's energy cost);
+    is_success, is_failure: () bool, the step ended the episode that way;
+    params: EnvParams (reward, potential_scale, shaping_gamma, energy_weight).
+    """
+    sparse = jnp.where(is_success, SUCCESS_REWARD, jnp.where(is_failure, FAILURE_REWARD, 0.0))
+    if params.reward == "potential":
+        is_terminal = is_success | is_failure
+        next_potential = jnp.where(is_terminal, 0.0, distance_potential(distance, params.potential_scale))
+        shaping = params.shaping_gamma * next_potential - distance_potential(prev_distance, params.potential_scale)
+        return sparse + shaping - params.energy_weight * jnp.linalg.norm(command)
+    approached = distance < prev_distance
+    if params.reward == "v1":
+        progress = 200.0 * (prev_distance - distance) - 10.0 * jnp.linalg.norm(angular_velocity)
+    elif params.reward == "v2":
+        progress = 40.0 * jnp.exp(-distance / 20.0)
+    else:
+        raise ValueError(f"unknown reward {params.reward!r}; choose one of {', '.join(REWARD_NAMES)}")
+    shaping = jnp.where(approached, progress, -10.0)
+    return jnp.where(is_success | is_failure, sparse, shaping)

@@ -1,0 +1,106 @@
+"""Rewards: the study's v1 and v2 formulas, and the potential reward against hand-computed values."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from auvjax import env, rewards
+from auvjax.config import ConfigError, EnvConfig, SacConfig, TrainConfig
+
+V1 = env.make_env_params(EnvConfig(reward="v1"))
+V2 = env.make_env_params(EnvConfig(reward="v2"))
+POTENTIAL = env.make_env_params(EnvConfig(reward="potential", potential_scale=10.0, shaping_gamma=0.99))
+ENERGY = env.make_env_params(EnvConfig(reward="potential", potential_scale=10.0, shaping_gamma=0.99,
+                                       energy_weight=0.002))
+OMEGA = jnp.array([0.0, 0.3, 0.4])  # ||omega|| = 0.5 rad/s
+COMMAND = jnp.array([100.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # ||u|| = 100 rad/s
+
+
+def _reward(params, d, prev, success=False, failure=False, command=COMMAND):
+    return float(rewards.compute_reward(jnp.float32(d), jnp.float32(prev), OMEGA, command, jnp.asarray(success),
+                                        jnp.asarray(failure), params))
+
+
+def test_rewards__v1_and_v2_follow_the_study_formulas():
+    assert _reward(V2, 10.0, 10.5) == pytest.approx(40 * np.exp(-10 / 20))
+    assert _reward(V2, 10.5, 10.0) == -10.0
+    assert _reward(V1, 10.0, 10.5) == pytest.approx(200 * 0.5 - 10 * 0.5)
+    assert _reward(V1, 10.5, 10.0) == -10.0
+    for params in (V1, V2):
+        assert _reward(params, 1.0, 2.0, success=True) == 500.0
+        assert _reward(params, 1.0, 2.0, failure=True) == -550.0
+
+
+def test_rewards__potential_against_hand_computed_values():
+    # Approach 10.5 m -> 10.0 m: 0.99 * (-10 * 10) - (-10 * 10.5) = -99 + 105 = 6.
+    assert _reward(POTENTIAL, 10.0, 10.5) == pytest.approx(6.0, abs=1e-4)
+    # Retreat 10.0 m -> 10.5 m: 0.99 * (-105) + 100 = -3.95.
+    assert _reward(POTENTIAL, 10.5, 10.0) == pytest.approx(-3.95, abs=1e-4)
+    # Hovering at 3.1 m, just outside the 3 m sphere: (1 - 0.99) * 10 * 3.1 = +0.31 per step ...
+    assert _reward(POTENTIAL, 3.1, 3.1) == pytest.approx(0.31, abs=1e-4)
+    # ... while arriving from there pays 500 + 10 * 3.1 = 531 (the next state is terminal: Phi = 0).
+    assert _reward(POTENTIAL, 2.9, 3.1, success=True) == pytest.approx(531.0, abs=1e-3)
+    # A collision at 12 m: -550 + 10 * 12 = -430 (terminal, Phi = 0).
+    assert _reward(POTENTIAL, 12.5, 12.0, failure=True) == pytest.approx(-430.0, abs=1e-3)
+    # A timeout step is not terminal: the ordinary shaping (the learner bootstraps V(s')).
+    assert _reward(POTENTIAL, 8.0, 8.2) == pytest.approx(0.99 * -80.0 + 82.0, abs=1e-4)
+    # The energy cost: w ||u|| = 0.002 * 100 = 0.2 on every step, terminal or not.
+    assert _reward(ENERGY, 10.0, 10.5) == pytest.approx(6.0 - 0.2, abs=1e-4)
+    assert _reward(ENERGY, 2.9, 3.1, success=True) == pytest.approx(531.0 - 0.2, abs=1e-3)
+    assert _reward(ENERGY, 10.0, 10.5, command=jnp.zeros(6)) == pytest.approx(6.0, abs=1e-4)
+
+
+def test_rewards__potential_shaping_telescopes_on_a_trajectory():
+    """Sum_t gamma^t F_t = -Phi(s_0) (+ gamma^T Phi(s_T) if s_T is not terminal): Ng et al. 1999."""
+    gamma, scale = 0.99, 10.0
+    distances = jnp.asarray([25.0, 24.2, 24.9, 23.1, 20.0, 20.0, 14.3, 9.0, 5.5, 3.4, 2.7], jnp.float32)
+    steps = distances.shape[0] - 1
+    success = jnp.arange(1, steps + 1) == steps  # the last step arrives
+    zero = jnp.zeros(6)
+    step_rewards = jax.vmap(lambda d, prev, s: rewards.compute_reward(d, prev, OMEGA, zero, s, jnp.asarray(False),
+                                                                      POTENTIAL))(distances[1:], distances[:-1], success)
+    discounts = gamma ** np.arange(steps)
+    shaped_return = float(np.sum(discounts * np.asarray(step_rewards)))
+    sparse_return = 500.0 * gamma ** (steps - 1)
+    assert shaped_return == pytest.approx(sparse_return + scale * 25.0, rel=1e-5)
+    # Not terminal at the end (a timeout): the tail potential stays in the sum.
+    open_rewards = jax.vmap(lambda d, prev: rewards.compute_reward(d, prev, OMEGA, zero, jnp.asarray(False),
+                                                                   jnp.asarray(False), POTENTIAL))(distances[1:],
+                                                                                                   distances[:-1])
+    open_return = float(np.sum(discounts * np.asarray(open_rewards)))
+    assert open_return == pytest.approx(scale * 25.0 - gamma**steps * scale * 2.7, rel=1e-5)
+
+
+def _discounted_value(distances, gamma=0.99):
+    """Discounted potential-reward return of a distance sequence; it arrives if the last distance is < 3 m."""
+    distances = jnp.asarray(distances, jnp.float32)
+    steps = distances.shape[0] - 1
+    success = (jnp.arange(1, steps + 1) == steps) & (distances[-1] < 3.0)
+    step_rewards = jax.vmap(lambda d, prev, s: rewards.compute_reward(d, prev, OMEGA, jnp.zeros(6), s,
+                                                                      jnp.asarray(False), POTENTIAL))(
+        distances[1:], distances[:-1], success)
+    return float(np.sum(gamma ** np.arange(steps) * np.asarray(step_rewards)))
+
+
+def test_rewards__potential_never_pays_loitering_or_creeping_more_than_arriving():
+    """Discounted values from 6 m of the behaviours the README compares (no energy cost, 5000 steps ~ forever)."""
+    gamma, horizon = 0.99, 5000
+    arrive = _discounted_value(np.linspace(6.0, 2.9, 21))  # 20 steps straight in
+    loiter = _discounted_value(np.where(np.arange(horizon) % 2 == 0, 6.0, 5.5))  # closer on half the steps
+    creep = _discounted_value(3.0001 + 2.9999 * np.exp(-np.arange(horizon) / 50.0))  # in, never inside 3 m
+    assert arrive == pytest.approx(60.0 + 500.0 * gamma**19, rel=1e-4)
+    # Both never-arriving behaviours are worth -Phi(s_0) = 60 and no more: arriving beats them by 500 gamma^19.
+    assert loiter == pytest.approx(60.0, abs=0.1) and creep == pytest.approx(60.0, abs=0.1)
+    assert arrive - max(loiter, creep) > 400.0
+
+
+def test_rewards__potential_config_checks():
+    with pytest.raises(ConfigError, match="energy_weight"):
+        EnvConfig(reward="v1", energy_weight=0.01)
+    with pytest.raises(ConfigError, match="shaping_gamma"):
+        TrainConfig(env=EnvConfig(reward="potential", shaping_gamma=0.95), sac=SacConfig(gamma=0.99))
+    with pytest.raises(ConfigError, match="potential_scale"):
+        EnvConfig(potential_scale=-1.0)
+    with pytest.raises(ConfigError, match="reward"):
+        EnvConfig(reward="v3")
