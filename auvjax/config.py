@@ -40,7 +40,7 @@ class EnvConfig:
     """Observation variant by name (task-spec §4): one of auvjax.config.OBSERVATION_NAMES."""
     reward: Literal["v1", "v2", "potential"] = "potential"
     """Reward: potential = +500/-550 plus shaping by Phi = -c d (arrives; README); the study's v1, v2 (v2 pays loitering)."""
-    potential_scale: float = 10.0
+    potential_scale: float = 50.0
     """Potential reward: c of the potential Phi = -c d [reward per m of distance to the waypoint]."""
     shaping_gamma: float = 0.99
     """Potential reward: gamma of the shaping gamma Phi(s') - Phi(s); must equal the learner's discount."""
@@ -107,6 +107,9 @@ class EnvConfig:
                 raise ConfigError(f"env.{name} must be >= 1, got {getattr(self, name)}")
         if not self.potential_scale >= 0 or not self.energy_weight >= 0 or not 0 <= self.shaping_gamma < 1:
             raise ConfigError("env.potential_scale and env.energy_weight must be >= 0 and env.shaping_gamma in [0, 1)")
+        if self.potential_scale * self.success_radius >= 500.0:
+            raise ConfigError(f"env.potential_scale {self.potential_scale} x env.success_radius {self.success_radius} "
+                              "must be < 500: arriving must stay worth more than never arriving (auvjax.rewards)")
         if self.reward != "potential" and self.energy_weight != 0:
             raise ConfigError(f"env.energy_weight is a term of the potential reward; reward {self.reward} has none")
         if not 0 <= self.sensor_noise_low <= self.sensor_noise_high:

@@ -8,10 +8,15 @@ Every reward pays +500 on arrival (distance below the success radius) and -550 o
   return-maximising policy never arrives (creeping in outside the sphere pays 34.4 per step; README).
 - potential (auvjax's default): the sparse task (+500 / -550, 0 otherwise) plus the potential-based
   shaping F = gamma Phi(s') - Phi(s) with Phi(s) = -c d(s) (Ng, Harada & Russell 1999), minus an
-  optional energy cost w ||u||. A terminal next state has Phi = 0 (the shaping telescopes to
-  -Phi(s_0) on every episode, so without the energy cost the optimal policy is that of the sparse
-  task); a timeout is not terminal (the learner bootstraps through it), so there Phi(s') is the
-  real potential. README "Rewards" shows with numbers why it cannot be gamed by loitering or creeping.
+  optional energy cost w ||u||. The shaping is applied on every step, the last one included, so
+  over an episode it sums to -Phi(s_0) + gamma^T Phi(s_T): up to a constant the learner maximises
+  the sparse task with a terminal reward of 500 - c d_T on arrival (d_T < 3 m) and -550 - c d_T
+  on a failure. A behaviour that never ends (loitering, creeping, oscillating; timeouts are
+  bootstrapped) is worth nothing in that task, arriving at least 500 - 3c > 0 (c < 500/3, checked
+  by the config). Phi keeps its value at terminal states on purpose: with Phi = 0 there (the other
+  textbook choice, equally policy-invariant) every collision step pays +c d, which a critic that
+  starts near zero reads as a windfall (it trained to 17 % success where this form reached 45 %
+  in the same budget: README "Rewards").
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ FAILURE_REWARD = -550.0
 
 
 def distance_potential(distance: Array, potential_scale: Array) -> Array:
-    """Phi(s) = -c d(s) of the potential reward; distance [m], c [reward per m]."""
+    """Phi(s) = -c d(s) of the potential reward; distance [m], c [reward per m]; Phi <= 0."""
     return -potential_scale * distance
 
 
@@ -42,9 +47,8 @@ def compute_reward(distance: Array, prev_distance: Array, angular_velocity: Arra
     """
     sparse = jnp.where(is_success, SUCCESS_REWARD, jnp.where(is_failure, FAILURE_REWARD, 0.0))
     if params.reward == "potential":
-        is_terminal = is_success | is_failure
-        next_potential = jnp.where(is_terminal, 0.0, distance_potential(distance, params.potential_scale))
-        shaping = params.shaping_gamma * next_potential - distance_potential(prev_distance, params.potential_scale)
+        potential = lambda d: distance_potential(d, params.potential_scale)
+        shaping = params.shaping_gamma * potential(distance) - potential(prev_distance)
         return sparse + shaping - params.energy_weight * jnp.linalg.norm(command)
     approached = distance < prev_distance
     if params.reward == "v1":

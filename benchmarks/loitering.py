@@ -1,6 +1,16 @@
-"""What a trained SAC does in the episodes it times out: distance, approach fraction, reward per step.
+"""Can a reward be gamed by loitering or creeping? Analytic values of four behaviours, and a trained SAC's timeouts.
 
+    .venv/bin/python benchmarks/loitering.py --strategies --reward v1 v2 potential
     .venv/bin/python benchmarks/loitering.py --model runs/train_default:2252 --episodes 100 --seed 1
+
+`--strategies` evaluates the reward functions themselves (`auvjax.rewards.compute_reward`) on
+constructed distance sequences and prints each behaviour's discounted return at gamma (timeouts
+bootstrapped, so a behaviour that never ends is summed over 5000 steps, i.e. forever): arriving
+straight from 20 m at 1 m/s; and, after the same approach, loitering at 6 m (closer on half the
+steps, +-0.1 m), creeping in towards the 3 m sphere without entering it (from 3.5 m), and
+oscillating between 9 and 11 m at 1 m/s. A reward
+cannot be gamed this way when "arrive" is the largest. The energy cost of the potential reward is
+charged at the PID's mean ||u|| (543 rad/s) on every step of every behaviour.
 
 Rolls the model out (mean action) on `--episodes` test episodes of `--seed`, and over steps
 `--from-step`..999 of the episodes that time out, prints the mean distance to the waypoint,
@@ -24,13 +34,72 @@ from auvjax.config import EvalConfig  # noqa: E402
 from auvjax.env import make_env_params  # noqa: E402
 
 
+BEHAVIOURS = ("arrive", "loiter", "creep", "oscillate")
+
+
+def behaviour_distances(name: str, horizon: int = 5000, dt: float = 0.1, start: float = 20.0) -> np.ndarray:
+    """Distance to the waypoint [m] at steps 0..T of one constructed behaviour, from `start` at 1 m/s."""
+    approach = lambda to: np.arange(start, to, -1.0 * dt)
+    if name == "arrive":
+        return np.append(approach(3.0), 2.95)
+    if name == "loiter":
+        return np.append(approach(6.0), np.where(np.arange(horizon) % 2 == 0, 6.1, 5.9))
+    if name == "creep":
+        return np.append(approach(3.5), 3.0 + 3e-4 + 0.5 * np.exp(-np.arange(horizon) * dt / 20.0))
+    if name == "oscillate":
+        return np.append(approach(9.0), 10.0 - np.abs((np.arange(horizon) * dt) % 4.0 - 2.0) + 1.0)
+    raise ValueError(f"unknown behaviour {name!r}")
+
+
+def behaviour_return(env_params, distances: np.ndarray, gamma: float, command_norm: float = 543.0) -> float:
+    """Discounted return of the reward `env_params.reward` along `distances` (arrival where it ends below 3 m)."""
+    import jax
+    import jax.numpy as jnp
+
+    from auvjax import rewards
+
+    distances = jnp.asarray(distances, jnp.float32)
+    steps = distances.shape[0] - 1
+    success = (jnp.arange(1, steps + 1) == steps) & (distances[-1] < env_params.success_radius)
+    command = jnp.zeros(6).at[0].set(command_norm)
+    step_rewards = jax.vmap(lambda d, prev, s: rewards.compute_reward(
+        d, prev, jnp.zeros(3), command, s, jnp.asarray(False), env_params))(distances[1:], distances[:-1], success)
+    return float(np.sum(gamma ** np.arange(steps) * np.asarray(step_rewards)))
+
+
+def print_strategies(reward_names: list[str], gamma: float, overrides: dict) -> None:
+    from auvjax.config import EnvConfig
+
+    print(f"discounted return at gamma {gamma} (never-ending behaviours: 5000 steps)")
+    print(f"{'reward':<34}" + "".join(f"{name:>12}" for name in BEHAVIOURS))
+    for name in reward_names:
+        extra = {**overrides, "shaping_gamma": gamma} if name == "potential" else {}
+        params = make_env_params(EnvConfig(reward=name, **extra))
+        values = [behaviour_return(params, behaviour_distances(b), gamma) for b in BEHAVIOURS]
+        label = name + (" " + ", ".join(f"{k}={v}" for k, v in overrides.items()) if extra and overrides else "")
+        print(f"{label:<34}" + "".join(f"{v:12.1f}" for v in values)
+              + ("   arrives" if values[0] == max(values) else "   gamed"))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--model", required=True, help="RUN_DIR[:N] of a train.py run")
+    parser.add_argument("--strategies", action="store_true", help="print the analytic behaviour values and exit")
+    parser.add_argument("--reward", nargs="+", default=["v1", "v2", "potential"], help="rewards for --strategies")
+    parser.add_argument("--gamma", type=float, default=0.99, help="discount for --strategies")
+    parser.add_argument("--potential-scale", type=float, default=None)
+    parser.add_argument("--energy-weight", type=float, default=None)
+    parser.add_argument("--model", help="RUN_DIR[:N] of a train.py run")
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--from-step", type=int, default=500, help="first step of the window looked at")
     args = parser.parse_args()
+    if args.strategies:
+        overrides = {k: v for k, v in (("potential_scale", args.potential_scale),
+                                       ("energy_weight", args.energy_weight)) if v is not None}
+        print_strategies(args.reward, args.gamma, overrides)
+        return
+    if args.model is None:
+        parser.error("give --model RUN_DIR[:N] or --strategies")
     run_dir, number = evaluation.parse_model_spec(args.model)
     train_config = checkpoints.load_config(run_dir, checkpoints.resolve(run_dir, number))
     config = EvalConfig(model=args.model, episodes=args.episodes, seed=args.seed, env=train_config.env)

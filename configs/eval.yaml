@@ -10,7 +10,7 @@ env:
   task: simple                  # simple: x,y in [-20, 20] m, |x|,|y| > 30 m is a collision; hard: x,y in [-50, 50] m
   observation: full             # observation variant (task-spec §4)
   reward: potential             # potential (+500 arrival, -550 failure, shaping by Phi = -c d; arrives) | v1 | v2 (task-spec §3; v2 pays loitering, README)
-  potential_scale: 10.0         # potential reward: c of Phi = -c d [reward per m]
+  potential_scale: 50.0         # potential reward: c of Phi = -c d [reward per m] (c x success_radius < 500)
   shaping_gamma: 0.99           # potential reward: gamma of the shaping (= sac.gamma)
   energy_weight: 0.0            # potential reward: cost per rad/s of ||u|| per step
   control_dt: 0.1               # one control step [s]

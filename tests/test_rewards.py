@@ -39,20 +39,20 @@ def test_rewards__potential_against_hand_computed_values():
     assert _reward(POTENTIAL, 10.5, 10.0) == pytest.approx(-3.95, abs=1e-4)
     # Hovering at 3.1 m, just outside the 3 m sphere: (1 - 0.99) * 10 * 3.1 = +0.31 per step ...
     assert _reward(POTENTIAL, 3.1, 3.1) == pytest.approx(0.31, abs=1e-4)
-    # ... while arriving from there pays 500 + 10 * 3.1 = 531 (the next state is terminal: Phi = 0).
-    assert _reward(POTENTIAL, 2.9, 3.1, success=True) == pytest.approx(531.0, abs=1e-3)
-    # A collision at 12 m: -550 + 10 * 12 = -430 (terminal, Phi = 0).
-    assert _reward(POTENTIAL, 12.5, 12.0, failure=True) == pytest.approx(-430.0, abs=1e-3)
+    # ... while arriving from there pays 500 + 0.99 * (-29) + 31 = 502.29 (Phi keeps its value at the terminal state).
+    assert _reward(POTENTIAL, 2.9, 3.1, success=True) == pytest.approx(502.29, abs=1e-3)
+    # A collision moving out from 12 m to 12.5 m: -550 + 0.99 * (-125) + 120 = -553.75.
+    assert _reward(POTENTIAL, 12.5, 12.0, failure=True) == pytest.approx(-553.75, abs=1e-3)
     # A timeout step is not terminal: the ordinary shaping (the learner bootstraps V(s')).
     assert _reward(POTENTIAL, 8.0, 8.2) == pytest.approx(0.99 * -80.0 + 82.0, abs=1e-4)
     # The energy cost: w ||u|| = 0.002 * 100 = 0.2 on every step, terminal or not.
     assert _reward(ENERGY, 10.0, 10.5) == pytest.approx(6.0 - 0.2, abs=1e-4)
-    assert _reward(ENERGY, 2.9, 3.1, success=True) == pytest.approx(531.0 - 0.2, abs=1e-3)
+    assert _reward(ENERGY, 2.9, 3.1, success=True) == pytest.approx(502.29 - 0.2, abs=1e-3)
     assert _reward(ENERGY, 10.0, 10.5, command=jnp.zeros(6)) == pytest.approx(6.0, abs=1e-4)
 
 
 def test_rewards__potential_shaping_telescopes_on_a_trajectory():
-    """Sum_t gamma^t F_t = -Phi(s_0) (+ gamma^T Phi(s_T) if s_T is not terminal): Ng et al. 1999."""
+    """Sum_t gamma^t F_t = -Phi(s_0) + gamma^T Phi(s_T), terminal or not (Ng et al. 1999)."""
     gamma, scale = 0.99, 10.0
     distances = jnp.asarray([25.0, 24.2, 24.9, 23.1, 20.0, 20.0, 14.3, 9.0, 5.5, 3.4, 2.7], jnp.float32)
     steps = distances.shape[0] - 1
@@ -63,8 +63,8 @@ def test_rewards__potential_shaping_telescopes_on_a_trajectory():
     discounts = gamma ** np.arange(steps)
     shaped_return = float(np.sum(discounts * np.asarray(step_rewards)))
     sparse_return = 500.0 * gamma ** (steps - 1)
-    assert shaped_return == pytest.approx(sparse_return + scale * 25.0, rel=1e-5)
-    # Not terminal at the end (a timeout): the tail potential stays in the sum.
+    assert shaped_return == pytest.approx(sparse_return + scale * 25.0 - gamma**steps * scale * 2.7, rel=1e-5)
+    # Not terminal at the end (a timeout): the same telescoping sum, without the +500.
     open_rewards = jax.vmap(lambda d, prev: rewards.compute_reward(d, prev, OMEGA, zero, jnp.asarray(False),
                                                                    jnp.asarray(False), POTENTIAL))(distances[1:],
                                                                                                    distances[:-1])
@@ -89,10 +89,11 @@ def test_rewards__potential_never_pays_loitering_or_creeping_more_than_arriving(
     arrive = _discounted_value(np.linspace(6.0, 2.9, 21))  # 20 steps straight in
     loiter = _discounted_value(np.where(np.arange(horizon) % 2 == 0, 6.0, 5.5))  # closer on half the steps
     creep = _discounted_value(3.0001 + 2.9999 * np.exp(-np.arange(horizon) / 50.0))  # in, never inside 3 m
-    assert arrive == pytest.approx(60.0 + 500.0 * gamma**19, rel=1e-4)
-    # Both never-arriving behaviours are worth -Phi(s_0) = 60 and no more: arriving beats them by 500 gamma^19.
+    assert arrive == pytest.approx(60.0 + 500.0 * gamma**19 - 10.0 * 2.9 * gamma**20, rel=1e-4)
+    # Both never-arriving behaviours are worth -Phi(s_0) = 60 and no more: arriving beats them by
+    # gamma^19 (500 - 0.99 c d_T) > 0.
     assert loiter == pytest.approx(60.0, abs=0.1) and creep == pytest.approx(60.0, abs=0.1)
-    assert arrive - max(loiter, creep) > 400.0
+    assert arrive - max(loiter, creep) > 380.0
 
 
 def test_rewards__potential_config_checks():
@@ -102,5 +103,7 @@ def test_rewards__potential_config_checks():
         TrainConfig(env=EnvConfig(reward="potential", shaping_gamma=0.95), sac=SacConfig(gamma=0.99))
     with pytest.raises(ConfigError, match="potential_scale"):
         EnvConfig(potential_scale=-1.0)
+    with pytest.raises(ConfigError, match="must be < 500"):
+        EnvConfig(potential_scale=170.0)  # 170 x 3 m: arriving would be worth less than never arriving
     with pytest.raises(ConfigError, match="reward"):
         EnvConfig(reward="v3")
