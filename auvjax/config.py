@@ -190,15 +190,20 @@ class TrainConfig:
     """Sweep: one Adam learning rate per seed for all three networks (empty: sac.learning_rate)."""
     checkpoint_episodes: tuple[int, ...] = STUDY_CHECKPOINTS
     """Save "model N" at the first chunk boundary after N completed episodes."""
+    validation_episodes: int = 200
+    """Held-out episodes on which every checkpoint is validated (mean action, all seeds) for model selection."""
+    validation_seed: int = 0
+    """Seed of the validation episodes (auvjax.validation.validation_keys: disjoint from every test episode)."""
     out_dir: str = "runs/train"
-    """Run folder: config, versions, metrics, figures, checkpoints."""
+    """Run folder: config, versions, metrics, validation, figures, checkpoints."""
     resume: bool = False
     """Continue the run in out_dir from its latest checkpoint."""
     env: EnvConfig = dataclasses.field(default_factory=EnvConfig)
     sac: SacConfig = dataclasses.field(default_factory=SacConfig)
 
     def __post_init__(self):
-        for name in ("num_seeds", "num_envs", "updates_per_iteration", "total_episodes", "iterations_per_chunk"):
+        for name in ("num_seeds", "num_envs", "updates_per_iteration", "total_episodes", "iterations_per_chunk",
+                     "validation_episodes"):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"train.{name} must be >= 1, got {getattr(self, name)}")
         if self.learning_starts < self.sac.batch_size:
@@ -232,9 +237,11 @@ class EvalConfig:
     example_episode: int = 0
     """Index of the episode drawn in the figures."""
     model: str | None = None
-    """SAC to compare with the PID: RUN_DIR[:N] loads model N (default: latest) of a train.py run."""
+    """SAC to compare with the PID from a train.py run: RUN_DIR (its validation's best model), RUN_DIR:N, RUN_DIR:latest."""
     model_seed: int = 0
     """Which seed of a multi-seed run --model loads (index into its seeds)."""
+    all_seeds: bool = False
+    """With --model RUN_DIR: every seed's model, per-seed table and 95 % bootstrap intervals across seeds."""
     stochastic: bool = False
     """The SAC samples its actions instead of acting with its mean action."""
     env: EnvConfig = dataclasses.field(default_factory=EnvConfig)
@@ -247,6 +254,8 @@ class EvalConfig:
             raise ConfigError("eval.example_episode must be in [0, episodes)")
         if self.model_seed < 0:
             raise ConfigError("eval.model_seed must be >= 0")
+        if self.all_seeds and self.model is None:
+            raise ConfigError("eval.all_seeds needs --model RUN_DIR (the run whose seeds are evaluated)")
 
 
 def _check_choice(name: str, value: Any, choices: tuple) -> None:

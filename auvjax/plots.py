@@ -179,3 +179,25 @@ def plot_training_curve(curves: Mapping[str, tuple[np.ndarray, np.ndarray]], pat
         ax.legend(fontsize=8)
     ax.set_title(title)
     return _save(fig, path)
+
+
+def plot_validation(curves: Mapping[str, Mapping[str, np.ndarray]], reference: Mapping[str, float],
+                    path: str | os.PathLike, reference_label: str = "PID") -> str:
+    """Validation success [%] and mean sum ||u|| [rad/s] per model (x: episodes), one line per seed.
+
+    `curves` maps a label (a seed) to arrays "model", "success", "mean_sum_u"; `reference` (the
+    PID's row on the same episodes) is drawn as a horizontal line in each panel.
+    """
+    fig = Figure(figsize=(12, 4.5))
+    axes = fig.subplots(1, 2)
+    for ax, name, label in zip(axes, ("success", "mean_sum_u"), ("success [%]", "mean sum ||u|| [rad/s]")):
+        for i, (seed, curve) in enumerate(curves.items()):
+            ax.plot(curve["model"], curve[name], color=f"C{i}", marker="o", linewidth=1.2, label=seed)
+        ax.axhline(float(reference[name]), color="black", linestyle="--", linewidth=1, label=reference_label)
+        ax.set_xlabel("model [episodes]")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[0].set_title("Validation success (mean action)")
+    axes[1].set_title("Validation mean sum ||u||")
+    return _save(fig, path)

@@ -1,12 +1,17 @@
 """The `train.py` run: jitted chunks of the pure trainer in a Python loop that logs, plots and checkpoints.
 
 The loop is the one place outside the library's pure functions (STYLE.md "Trainer"): it calls
-`jax.jit(jax.vmap(trainer.run_chunk))` over seeds, then on the host appends each finished episode
-to `episodes.csv` and each chunk's mean losses to `losses.csv`, prints every completed block of
-100 episodes' success count per seed (the study's training metric), updates a progress bar and
-saves checkpoints on the configured schedule, at the end and on Ctrl-C. A checkpoint stores the
-metric files' sizes, so `--resume` cuts them back to that point: a resumed run writes exactly the
-files, and ends in exactly the state, of the run that was never interrupted.
+`jax.jit(jax.vmap(trainer.run_chunk))` over seeds (compiled ahead of time, so compile time is
+reported apart), then on the host appends each finished episode to `episodes.csv` and each chunk's
+mean losses to `losses.csv`, prints every completed block of 100 episodes' success count per seed
+(the study's training metric), updates a progress bar and saves checkpoints on the configured
+schedule, at the end and on Ctrl-C. Every checkpoint is first validated (`auvjax.validation`: all
+seeds at once, mean action, on `validation_episodes` held-out episodes) and its rows appended to
+`validation.csv`; the PID's row on the same episodes is `validation_pid.json`, computed once per run.
+A checkpoint stores the metric files' sizes, so `--resume` cuts them back to that point: a resumed
+run writes exactly the files (validation.csv up to its wall_time_s column), and ends in exactly the
+state, of the run that was never interrupted. The validation of a Ctrl-C (or stop) checkpoint is
+provisional: its rows stay in validation.csv until a resume, which cuts them off and continues.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import contextlib
 import csv
 import dataclasses
 import functools
+import json
 import os
 import signal
 import threading
@@ -27,12 +33,13 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
-from auvjax import checkpoints, plots, results
+from auvjax import checkpoints, plots, results, validation
 from auvjax.cli import parse_config
 from auvjax.config import ConfigError, TrainConfig, to_dict
 from auvjax.replay_buffer import buffer_bytes
 from auvjax.sac.train import IterationMetrics, Trainer, TrainerState, make_trainer
 from auvjax.sac.update import SacHyperparams
+from auvjax.validation import PID_VALIDATION_FILE, VALIDATION_FIELDS, VALIDATION_FILE
 
 EPISODE_FIELDS = ("seed", "episode", "return", "length", "success", "cause", "chunk", "env_steps")
 LOSS_FIELDS = ("chunk", "seed", "env_steps", "grad_steps", "episodes", "q_loss", "value_loss", "policy_loss",
@@ -41,7 +48,7 @@ LOSS_NAMES = ("q_loss", "value_loss", "policy_loss", "mean_log_pi", "mean_q")
 BLOCK = 100  # episodes per block of the study's training metric
 # Fields a resumed run may change; any other difference from the stored config is an error.
 RESUMABLE_FIELDS = ("total_episodes", "checkpoint_episodes", "out_dir", "resume")
-TRAINING_FIGURES = ("reward_per_episode", "q_loss", "value_loss", "policy_loss", "successes_per_100")
+TRAINING_FIGURES = ("reward_per_episode", "q_loss", "value_loss", "policy_loss", "successes_per_100", "validation")
 
 
 def parse_train_config(argv: Sequence[str] | None = None, description: str | None = None) -> TrainConfig:
@@ -180,32 +187,57 @@ class _Run:
     seeds: list[int]
     episodes_file: _MetricFile
     losses_file: _MetricFile
+    validation_file: _MetricFile
+    validate: Callable[[Any, Any], validation.ValidationStats]  # (seed-batched SAC params, batch stats)
+    log: Callable[[str], Any]
+    started: float  # perf_counter at the start of this command [s]
     chunk: int = 0
     counts: list[int] = dataclasses.field(default_factory=list)
     successes: list[list[int]] = dataclasses.field(default_factory=list)
-    wall_time_before: float = 0.0
-    started: float = dataclasses.field(default_factory=time.perf_counter)
+    wall_time_before: float = 0.0  # wall time of the run before this command (resumes) [s]
+    validation_s: float = 0.0  # wall time spent validating checkpoints, all commands of the run [s]
+    pid_row: dict[str, float] = dataclasses.field(default_factory=dict)
     saved_chunk: int = -1
-    milestones: list[int] = dataclasses.field(default_factory=list)
 
     def wall_time(self) -> float:
         return self.wall_time_before + time.perf_counter() - self.started
 
-    def save(self, state: TrainerState, milestones: Sequence[int] = ()) -> str:
+    def validate_checkpoint(self, state: TrainerState, host: TrainerState) -> list[dict[str, Any]]:
+        """Validate the state about to be saved as model min(counts) for every seed; append and log its rows."""
+        wall_time = self.wall_time()
+        tic = time.perf_counter()
+        stats = validation.stats_rows(self.validate(state.sac.params, state.sac.batch_stats))  # blocks
+        seconds = time.perf_counter() - tic
+        self.validation_s += seconds
+        model = min(self.counts)
+        rows = [{"model": model, "seed": seed, **row, "env_steps": int(np.asarray(host.env_steps)[s]),
+                 "grad_steps": int(np.asarray(host.grad_steps)[s]), "wall_time_s": round(wall_time, 3)}
+                for s, (seed, row) in enumerate(zip(self.seeds, stats))]
+        self.validation_file.append(rows)
+        self.log(f"validation of model {model} ({self.config.validation_episodes} episodes, {seconds:.1f} s): "
+                 + "; ".join(f"seed {row['seed']} {validation.format_row(row)}" for row in rows)
+                 + f"; PID {validation.format_row(self.pid_row)}")
+        return rows
+
+    def save(self, state: TrainerState, milestones: Sequence[int] = (), is_resume_point: bool = False) -> str:
+        """Validate, then checkpoint `state`; a resume point's validation rows are cut off by its resume."""
         host = jax.device_get(state)
+        before = self.validation_file.position()
+        self.validate_checkpoint(state, host)
         meta = {
             "chunk": self.chunk, "seeds": self.seeds, "episodes": list(self.counts),
             "episodes_min": min(self.counts), "env_steps": np.asarray(host.env_steps).tolist(),
             "grad_steps": np.asarray(host.grad_steps).tolist(), "wall_time_s": self.wall_time(),
-            "milestones": list(milestones),
-            "files": {"episodes.csv": self.episodes_file.position(), "losses.csv": self.losses_file.position()},
+            "validation_s": self.validation_s, "milestones": list(milestones),
+            "files": {"episodes.csv": self.episodes_file.position(), "losses.csv": self.losses_file.position(),
+                      VALIDATION_FILE: before if is_resume_point else self.validation_file.position()},
         }
         path = checkpoints.save(self.config.out_dir, host, meta, self.config)
         self.saved_chunk = self.chunk
         return path
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)  # hashed by identity: a key of the ahead-of-time caches
 class _Compiled:
     """A trainer and its jitted, seed-vmapped init and chunk functions."""
 
@@ -225,7 +257,48 @@ def compiled_trainer(config: TrainConfig) -> _Compiled:
     # Compiling init and a chunk takes most of a short run on CPU; a process training the same
     # config again (a resume, the tests) reuses the compiled programs instead.
     return _compile_cached(dataclasses.replace(config, seed=0, num_seeds=1, total_episodes=1, checkpoint_episodes=(),
-                                               out_dir="", resume=False, alpha_per_seed=(), learning_rate_per_seed=()))
+                                               out_dir="", resume=False, alpha_per_seed=(), learning_rate_per_seed=(),
+                                               validation_episodes=1, validation_seed=0))
+
+
+@dataclasses.dataclass(frozen=True)
+class _Executables:
+    """Ahead-of-time compiled programs of a run: seed-vmapped init, chunk and validation."""
+
+    init: Callable[[jax.Array], TrainerState]
+    run_chunk: Callable[[TrainerState, SacHyperparams], tuple[TrainerState, IterationMetrics]]
+    validate: Callable[[Any, Any], validation.ValidationStats]
+
+
+@functools.lru_cache(maxsize=4)
+def _compile_trainer(compiled: _Compiled, num_seeds: int) -> tuple[Callable, Callable]:
+    seeds = jax.ShapeDtypeStruct((num_seeds,), jnp.int32)
+    state = jax.eval_shape(compiled.init, seeds)
+    rates = jax.ShapeDtypeStruct((num_seeds,), jnp.float32)
+    run_chunk = compiled.run_chunk.lower(state, SacHyperparams(alpha=rates, learning_rate=rates)).compile()
+    return compiled.init.lower(seeds).compile(), run_chunk
+
+
+@functools.lru_cache(maxsize=4)
+def _compile_validation(compiled: _Compiled, num_seeds: int, num_episodes: int, seed: int) -> Callable:
+    trainer = compiled.trainer
+    state = jax.eval_shape(compiled.init, jax.ShapeDtypeStruct((num_seeds,), jnp.int32))
+    validate = validation.make_sac_validate(trainer.env_params, trainer.networks,
+                                            validation.validation_keys(num_episodes, seed))
+    return jax.jit(validate).lower(state.sac.params, state.sac.batch_stats).compile()
+
+
+def compile_run(config: TrainConfig, compiled: _Compiled) -> tuple[_Executables, dict[str, float]]:
+    """The run's programs compiled ahead of time and the seconds this call spent compiling each part.
+
+    A process that already compiled them for the same config and seed count reuses them (then ~0 s).
+    """
+    tic = time.perf_counter()
+    init, run_chunk = _compile_trainer(compiled, config.num_seeds)
+    trainer_s = time.perf_counter() - tic
+    tic = time.perf_counter()
+    validate = _compile_validation(compiled, config.num_seeds, config.validation_episodes, config.validation_seed)
+    return _Executables(init, run_chunk, validate), {"trainer": trainer_s, "validation": time.perf_counter() - tic}
 
 
 def hyperparams_per_seed(config: TrainConfig) -> SacHyperparams:
@@ -235,14 +308,16 @@ def hyperparams_per_seed(config: TrainConfig) -> SacHyperparams:
     return SacHyperparams(alpha=jnp.asarray(alphas, jnp.float32), learning_rate=jnp.asarray(rates, jnp.float32))
 
 
-def _start(config: TrainConfig, compiled: _Compiled, seeds: list[int],
-           log: Callable[[str], Any]) -> tuple[_Run, Any]:
+def _start(config: TrainConfig, compiled: _Compiled, executables: _Executables, seeds: list[int],
+           log: Callable[[str], Any], started: float) -> tuple[_Run, Any]:
     """A fresh run folder and initial state, or the latest checkpoint's state and cut-back metric files."""
     out = config.out_dir
     trainer = compiled.trainer
     run = _Run(config=config, trainer=trainer, seeds=seeds,
                episodes_file=_MetricFile(os.path.join(out, "episodes.csv"), EPISODE_FIELDS),
-               losses_file=_MetricFile(os.path.join(out, "losses.csv"), LOSS_FIELDS))
+               losses_file=_MetricFile(os.path.join(out, "losses.csv"), LOSS_FIELDS),
+               validation_file=_MetricFile(os.path.join(out, VALIDATION_FILE), VALIDATION_FIELDS),
+               validate=executables.validate, log=log, started=started)
     seed_array = jnp.asarray(seeds, jnp.int32)
     has_models = os.path.isdir(out) and bool(checkpoints.list_models(out))
     if config.resume and not os.path.isdir(out):
@@ -252,9 +327,15 @@ def _start(config: TrainConfig, compiled: _Compiled, seeds: list[int],
         state, meta = checkpoints.restore(out, None, template)
         if meta["seeds"] != seeds:
             raise ConfigError(f"--resume: the checkpoint trained seeds {meta['seeds']}, the config names {seeds}")
+        if VALIDATION_FILE not in meta["files"]:
+            raise checkpoints.CheckpointError(f"--resume: the checkpoint of {out!r} predates validation.csv "
+                                              f"and cannot be resumed exactly")
         run.episodes_file.truncate(meta["files"]["episodes.csv"])
         run.losses_file.truncate(meta["files"]["losses.csv"])
+        run.validation_file.truncate(meta["files"][VALIDATION_FILE])
         run.chunk, run.counts, run.wall_time_before = meta["chunk"], list(meta["episodes"]), meta["wall_time_s"]
+        run.validation_s = meta["validation_s"]
+        run.pid_row = _pid_row(config, trainer, log)
         run.saved_chunk = run.chunk
         run.successes = [[] for _ in seeds]
         for row in run.episodes_file.read():
@@ -270,12 +351,31 @@ def _start(config: TrainConfig, compiled: _Compiled, seeds: list[int],
     results.write_json_atomic(os.path.join(out, "versions.json"), results.package_versions())
     run.episodes_file.create()
     run.losses_file.create()
+    run.validation_file.create()
+    run.pid_row = _pid_row(config, trainer, log)
     run.counts, run.successes = [0] * len(seeds), [[] for _ in seeds]
-    return run, compiled.init(seed_array)
+    return run, executables.init(seed_array)
+
+
+def _pid_row(config: TrainConfig, trainer: Trainer, log: Callable[[str], Any]) -> dict[str, float]:
+    """The PID's validation row of the run: read from validation_pid.json, or computed once and written there."""
+    path = os.path.join(config.out_dir, PID_VALIDATION_FILE)
+    if os.path.isfile(path):
+        with open(path, encoding="utf-8") as f:
+            return json.load(f)["row"]
+    tic = time.perf_counter()
+    keys = validation.validation_keys(config.validation_episodes, config.validation_seed)
+    row = validation.pid_stats_row(trainer.env_params, keys)
+    seconds = time.perf_counter() - tic
+    results.write_json_atomic(path, {"controller": "PID (PidConfig defaults)", "episodes": config.validation_episodes,
+                                     "validation_seed": config.validation_seed, "seconds": seconds, "row": row})
+    log(f"validation of the PID ({config.validation_episodes} episodes, {seconds:.1f} s incl. compile): "
+        f"{validation.format_row(row)}")
+    return row
 
 
 def write_figures(out_dir: str) -> list[str]:
-    """The study's training figures from a run's episodes.csv and losses.csv, as PNGs in out_dir/figures."""
+    """The study's training figures from a run's episodes.csv and losses.csv, and the validation figure, as PNGs."""
     episodes = _MetricFile(os.path.join(out_dir, "episodes.csv"), EPISODE_FIELDS).read()
     losses = _MetricFile(os.path.join(out_dir, "losses.csv"), LOSS_FIELDS).read()
     seeds = sorted({int(row["seed"]) for row in episodes} | {int(row["seed"]) for row in losses})
@@ -298,6 +398,14 @@ def write_figures(out_dir: str) -> list[str]:
     files.append(plots.plot_training_curve({k: (BLOCK * np.arange(1, len(v) + 1), v) for k, v in blocks.items()},
                                            path("successes_per_100"), "episodes", f"successes per {BLOCK} episodes",
                                            f"Successes per {BLOCK} episodes", marker="o"))
+    rows = validation.read_rows(os.path.join(out_dir, VALIDATION_FILE))
+    with open(os.path.join(out_dir, PID_VALIDATION_FILE), encoding="utf-8") as f:
+        pid = json.load(f)["row"]
+    curves = {}
+    for s in seeds:
+        mine = sorted((row for row in rows if row["seed"] == s), key=lambda row: row["model"])
+        curves[f"seed {s}"] = {name: np.array([row[name] for row in mine]) for name in ("model", "success", "mean_sum_u")}
+    files.append(plots.plot_validation(curves, pid, path("validation")))
     return files
 
 
@@ -309,18 +417,21 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     this call, for tests of interruption and resume. Returns the summary plus "state", the final
     (seed-batched) TrainerState.
     """
+    started = time.perf_counter()
     compiled = compiled_trainer(config)
+    executables, compile_s = compile_run(config, compiled)
+    log(f"compiled init and chunk in {compile_s['trainer']:.1f} s, the validation in {compile_s['validation']:.1f} s")
     seeds = [config.seed + i for i in range(config.num_seeds)]
     obs_dim = compiled.trainer.env_params.obs_dim
     per_seed = buffer_bytes(config.sac.buffer_size, obs_dim)
     log(f"replay buffer: {per_seed * len(seeds) / 2**20:.1f} MiB ({len(seeds)} seed(s) x {per_seed / 2**20:.1f} MiB: "
         f"{config.sac.buffer_size} transitions, obs_dim {obs_dim})")
-    run, state = _start(config, compiled, seeds, log)
+    run, state = _start(config, compiled, executables, seeds, log, started)
     hyperparams = hyperparams_per_seed(config)
     if config.alpha_per_seed or config.learning_rate_per_seed:
         log("sweep, per seed: " + "; ".join(f"seed {seed}: alpha {a:g}, learning rate {lr:g}" for seed, a, lr in
                                             zip(seeds, hyperparams.alpha.tolist(), hyperparams.learning_rate.tolist())))
-    run_chunk = functools.partial(compiled.run_chunk, hyperparams=hyperparams)
+    run_chunk = lambda state: executables.run_chunk(state, hyperparams)
     pending = sorted(n for n in config.checkpoint_episodes if n > min(run.counts))
     printed_blocks = min(len(s) for s in run.successes) // BLOCK
     if printed_blocks:
@@ -368,9 +479,12 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
                 interrupted = min(run.counts) < config.total_episodes
                 break
     if run.saved_chunk != run.chunk:
-        run.save(state)
+        run.save(state, is_resume_point=interrupted)
     figures = write_figures(config.out_dir)
     host = jax.device_get(state)
+    rows = validation.read_rows(run.validation_file.path)
+    best = [validation.best_model([row for row in rows if row["seed"] == seed]) for seed in seeds]
+    wall_time = run.wall_time()
     summary = {
         "seeds": seeds,
         "successes_per_100": [successes_per_block(s) for s in run.successes],
@@ -378,7 +492,16 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
         "env_steps": np.asarray(host.env_steps).tolist(),
         "grad_steps": np.asarray(host.grad_steps).tolist(),
         "chunks": run.chunk,
-        "wall_time_s": run.wall_time(),
+        "wall_time_s": wall_time,
+        "compile_s": compile_s["trainer"],
+        "validation_compile_s": compile_s["validation"],
+        "validation_s": run.validation_s,
+        "validation_share": run.validation_s / wall_time,
+        "validation": {
+            "episodes": config.validation_episodes, "validation_seed": config.validation_seed,
+            "rule": validation.BEST_MODEL_RULE, "pid": run.pid_row,
+            "best": [{"seed": seed, "model": row["model"], "row": row} for seed, row in zip(seeds, best)],
+        },
         "finished": not interrupted,
         "models": checkpoints.list_models(config.out_dir),
         "figures": [os.path.relpath(path, config.out_dir) for path in figures],

@@ -13,6 +13,8 @@ learning_rate_per_seed: []  # sweep: one Adam learning rate per seed (empty: sac
 # The study's schedule: every 100 episodes up to 1500, then every 250 up to 5000.
 checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1200, 1300, 1400, 1500,
                       1750, 2000, 2250, 2500, 2750, 3000, 3250, 3500, 3750, 4000, 4250, 4500, 4750, 5000]
+validation_episodes: 200    # held-out episodes each checkpoint is validated on (model selection)
+validation_seed: 0          # seed of the validation episodes (disjoint from the test episodes)
 out_dir: runs/train         # run folder
 resume: false               # continue out_dir from its latest checkpoint
 env:

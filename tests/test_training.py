@@ -17,7 +17,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from auvjax import checkpoints, evaluation, rollout, training
+from auvjax import checkpoints, evaluation, rollout, training, validation
 from auvjax.config import ConfigError, EnvConfig, EvalConfig, SacConfig, TrainConfig, load_yaml
 from auvjax.env import make_env_params
 
@@ -26,7 +26,7 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 # Two seeds, two envs, 10-step episodes, 10 iterations per chunk: about two episodes per seed per chunk.
 TINY = TrainConfig(
     num_seeds=2, num_envs=2, updates_per_iteration=1, learning_starts=32, random_steps=32, total_episodes=20,
-    iterations_per_chunk=10, checkpoint_episodes=(6, 12), resume=False,
+    iterations_per_chunk=10, checkpoint_episodes=(6, 12), resume=False, validation_episodes=4,
     env=EnvConfig(max_steps=10),
     sac=SacConfig(hidden_sizes=(16, 16), batch_size=32, buffer_size=512),
 )
@@ -60,11 +60,17 @@ def template_of(config):
 def test_resume__a_run_stopped_and_resumed_equals_the_uninterrupted_run(full_run, tmp_path):
     config, full = full_run
     part = dataclasses.replace(config, out_dir=str(tmp_path / "part"))
-    stopped = training.run_training(part, progress=False, stop_after_chunks=3, log=lambda message: None)
-    assert not stopped["finished"] and stopped["chunks"] == 3 and min(stopped["episodes"]) < TINY.total_episodes
-    assert checkpoints.load_meta(part.out_dir)[1]["chunk"] == 3  # the stop saved its state
+    # Chunk 4 is no checkpoint of the schedule (chunk 3 is model 6): the stop makes an extra one.
+    stopped = training.run_training(part, progress=False, stop_after_chunks=4, log=lambda message: None)
+    assert not stopped["finished"] and stopped["chunks"] == 4 and min(stopped["episodes"]) < TINY.total_episodes
+    stop_model, meta = checkpoints.load_meta(part.out_dir)
+    assert meta["chunk"] == 4 and stop_model not in full["models"]  # the stop saved its state
+    # Its validation is provisional: its rows are in validation.csv but not in the size its meta records.
+    assert [int(row["model"]) for row in read_rows(Path(part.out_dir, "validation.csv"))][-2:] == [stop_model] * 2
+    assert Path(part.out_dir, "validation.csv").stat().st_size > meta["files"]["validation.csv"]["bytes"]
+    assert stopped["validation"]["best"][0]["model"] in stopped["models"]
     # A crash after a chunk's rows were appended but before its checkpoint: resume cuts them off.
-    for name in ("episodes.csv", "losses.csv"):
+    for name in ("episodes.csv", "losses.csv", "validation.csv"):
         with open(Path(part.out_dir, name), "a") as f:
             f.write("0,999,1.0,10,0,timeout,4,80\n")
     resumed = training.run_training(dataclasses.replace(part, resume=True), progress=False, log=lambda message: None)
@@ -72,6 +78,12 @@ def test_resume__a_run_stopped_and_resumed_equals_the_uninterrupted_run(full_run
     chex.assert_trees_all_equal(resumed["state"], full["state"])  # params, optimisers, buffer, envs, keys, counters
     for name in ("episodes.csv", "losses.csv"):
         assert Path(part.out_dir, name).read_bytes() == Path(config.out_dir, name).read_bytes(), name
+    # validation.csv too, but for the wall clock, which a resume cannot reproduce.
+    without_clock = lambda path: [{k: v for k, v in row.items() if k != "wall_time_s"} for row in read_rows(path)]
+    assert without_clock(Path(part.out_dir, "validation.csv")) == without_clock(Path(config.out_dir, "validation.csv"))
+    assert Path(part.out_dir, "validation_pid.json").read_text() != ""
+    assert resumed["validation"]["best"] == [{**b, "row": {**b["row"], "wall_time_s": r["row"]["wall_time_s"]}}
+                                             for b, r in zip(full["validation"]["best"], resumed["validation"]["best"])]
     assert resumed["successes_per_100"] == full["successes_per_100"]
     assert resumed["env_steps"] == full["env_steps"] and resumed["grad_steps"] == full["grad_steps"]
 
@@ -101,6 +113,37 @@ def test_run__two_seeds_write_every_file_and_the_counts_add_up(full_run):
     written = json.loads((out / "summary.json").read_text())
     assert written["models"] == checkpoints.list_models(config.out_dir) == summary["models"]
     assert written["successes_per_100"] == [[], []] and written["finished"]
+
+
+def test_run__every_checkpoint_is_validated_for_every_seed_and_the_summary_names_the_best(full_run):
+    config, summary = full_run
+    out = Path(config.out_dir)
+    rows = read_rows(out / "validation.csv")
+    assert list(rows[0]) == list(validation.VALIDATION_FIELDS)
+    models = checkpoints.list_models(config.out_dir)
+    assert [(int(row["model"]), int(row["seed"])) for row in rows] == [(n, seed) for n in models for seed in (0, 1)]
+    for row in rows:
+        meta = checkpoints.load_meta(config.out_dir, int(row["model"]))[1]
+        s = meta["seeds"].index(int(row["seed"]))
+        assert (int(row["env_steps"]), int(row["grad_steps"])) == (meta["env_steps"][s], meta["grad_steps"][s])
+        rates = [float(row[name]) for name in ("success", "collision", "diverged", "timeout")]
+        assert sum(rates) == pytest.approx(100.0) and all(r % 25 == 0 for r in rates)  # counts of 4 episodes
+        assert 1 <= float(row["mean_steps"]) <= 10 and float(row["mean_sum_u"]) > 0
+        assert 0 < float(row["wall_time_s"]) <= summary["wall_time_s"]
+    assert len({row["mean_sum_u"] for row in rows}) == len(rows)  # each model and seed its own policy
+    pid = json.loads((out / "validation_pid.json").read_text())
+    assert pid["episodes"] == 4 and sum(pid["row"][k] for k in ("success", "collision", "diverged", "timeout")) == 100
+    written = json.loads((out / "summary.json").read_text())
+    parsed = validation.read_rows(str(out / "validation.csv"))
+    for s, seed in enumerate((0, 1)):
+        mine = [row for row in parsed if row["seed"] == seed]
+        # The rule by hand: most successes, then the least sum ||u||, then the earliest model.
+        expected = sorted(mine, key=lambda row: (-row["success"], row["mean_sum_u"], row["model"]))[0]
+        assert written["validation"]["best"][s] == {"seed": seed, "model": expected["model"], "row": expected}
+    assert written["validation"]["pid"] == pid["row"] and "ties broken" in written["validation"]["rule"]
+    assert 0 < written["validation_s"] < written["wall_time_s"]
+    assert written["validation_share"] == pytest.approx(written["validation_s"] / written["wall_time_s"])
+    assert written["compile_s"] >= 0 and written["validation_compile_s"] >= 0
 
 
 def test_run__figures_are_the_five_training_curves_as_pngs(full_run):

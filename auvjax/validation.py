@@ -1,0 +1,185 @@
+"""Validation during training and model selection: held-out episodes, per-seed scores, the best-model rule.
+
+Validation episodes come from their own key stream (`validation_keys`), disjoint by construction
+from the test episodes of `evaluate.py`, so choosing a model never looks at the test set. The
+frozen policy (mean action) of every seed of a run is rolled out on them through the one rollout
+(`rollout.rollout_batch`) in one jitted program, vmapped over the seed axis of the parameters,
+and reduced on the device to per-seed counts and means (`ValidationStats`); `stats_rows` turns
+those into the rows of `validation.csv`. `best_model` is the one selection rule, used by
+training's summary and by `evaluate.py --model RUN_DIR`; `bootstrap_interval` gives the
+across-seed confidence intervals of `evaluate.py --all-seeds`.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from auvjax import metrics, rollout
+from auvjax.config import PidConfig
+from auvjax.env import EnvParams
+from auvjax.policies.base import Policy
+from auvjax.policies.pid import PID_POLICY, make_pid_params
+from auvjax.policies.sac_actor import make_sac_actor_params, make_sac_policy
+from auvjax.sac.networks import SacBatchStats, SacNetworks, SacParams
+from auvjax.types import Array, Key
+
+VALIDATION_FILE = "validation.csv"
+PID_VALIDATION_FILE = "validation_pid.json"
+# Columns of validation.csv. Rates are % of the validation episodes; "diverged" (non-finite state,
+# speed guard or invalid action) is its own outcome, as in the test table, so the four rates sum to 100.
+VALIDATION_FIELDS = ("model", "seed", "success", "collision", "diverged", "timeout", "mean_steps", "mean_sum_u",
+                     "env_steps", "grad_steps", "wall_time_s")
+BEST_MODEL_RULE = ("highest validation success rate; ties broken by the lower mean sum ||u|| over all validation "
+                   "episodes, then by the earlier model")
+_UINT32_TOP = 2**32 - 1
+
+
+def validation_keys(num_episodes: int, seed: int = 0) -> Key:
+    """Keys of validation episodes 0..N-1: episode i is `fold_in(key(seed), 2**32 - 1 - i)`.
+
+    Test episodes (`rollout.episode_keys`) are `fold_in(key(seed), i)` counting up from 0, these
+    count down from the top of the uint32 range, so for the same seed the fold-in data never meet
+    while tests plus validation use fewer than 2**32 episodes; threefry's fold-in is a bijection of
+    its data for a fixed key, so distinct data give distinct keys. Across different seeds the base
+    keys differ and a shared key would be a 64-bit collision. Episode i's key does not depend on N.
+    """
+    if not 1 <= num_episodes <= 2**31:
+        raise ValueError(f"num_episodes must be in [1, 2**31], got {num_episodes}")
+    base = jax.random.key(seed)
+    data = jnp.uint32(_UINT32_TOP) - jnp.arange(num_episodes, dtype=jnp.uint32)
+    return jax.vmap(lambda d: jax.random.fold_in(base, d))(data)
+
+
+@struct.dataclass
+class ValidationStats:
+    """Reductions of one policy's validation episodes; each field (S,) when batched over seeds."""
+
+    episodes: Array  # () int32 episodes validated
+    success: Array  # () int32 episodes that reached the waypoint
+    collision: Array  # () int32 episodes that hit the box's walls
+    diverged: Array  # () int32 episodes ended by divergence or an invalid action
+    timeout: Array  # () int32 episodes truncated at max_steps
+    steps: Array  # () int32 valid steps summed over the episodes [steps]
+    mean_sum_u: Array  # () float32 mean over episodes of sum_t ||u_t|| [rad/s]
+
+
+def episode_stats(record: rollout.RolloutRecord) -> ValidationStats:
+    """ValidationStats of a batch record [B, T, ...] with `metrics`' outcome, length and ||u|| definitions."""
+    outcomes = metrics.episode_outcomes(record)
+    count = lambda name: jnp.sum(outcomes[name], dtype=jnp.int32)
+    sum_u = jnp.sum(jnp.where(record.valid, metrics.command_norm(record), 0.0), axis=-1)
+    return ValidationStats(
+        episodes=jnp.asarray(record.valid.shape[0], jnp.int32), success=count("success"),
+        collision=count("collision"), diverged=count("diverged"), timeout=count("timeout"),
+        steps=jnp.sum(metrics.episode_length(record), dtype=jnp.int32), mean_sum_u=jnp.mean(sum_u),
+    )
+
+
+def validate_policy(env_params: EnvParams, policy: Policy, params_per_seed: Any, keys: Key) -> ValidationStats:
+    """Per-seed ValidationStats (S,): `policy` with each seed's params (leading axis S) on the episodes of `keys`."""
+    def one_seed(params: Any) -> ValidationStats:
+        return episode_stats(rollout.rollout_batch(env_params, policy, params, keys, env_params.max_steps))
+
+    return jax.vmap(one_seed)(params_per_seed)
+
+
+_validate_policy_jit = jax.jit(validate_policy, static_argnums=1)
+
+
+def pid_stats_row(env_params: EnvParams, keys: Key) -> dict[str, float]:
+    """The reference row of the PID (`PidConfig()` defaults) on the validation episodes of `keys`."""
+    params = make_pid_params(PidConfig(), env_params.vehicle, env_params.control_dt)
+    per_seed = jax.tree.map(lambda leaf: leaf[None], params)  # one "seed": the same reduction as the SAC's
+    return stats_rows(_validate_policy_jit(env_params, PID_POLICY, per_seed, keys))[0]
+
+
+def make_sac_validate(env_params: EnvParams, networks: SacNetworks,
+                      keys: Key) -> Callable[[SacParams, SacBatchStats], ValidationStats]:
+    """Pure `validate(params, batch_stats) -> ValidationStats (S,)` of seed-batched SAC params (mean action).
+
+    Jit it (or lower and compile it ahead of time) once per run; env params and keys are constants of it.
+    """
+    policy = make_sac_policy(networks)
+
+    def validate(params: SacParams, batch_stats: SacBatchStats) -> ValidationStats:
+        actors = jax.vmap(lambda p, b: make_sac_actor_params(p, b, env_params.max_command_rad_s,
+                                                             deterministic=True))(params, batch_stats)
+        return validate_policy(env_params, policy, actors, keys)
+
+    return validate
+
+
+def stats_rows(stats: ValidationStats) -> list[dict[str, float]]:
+    """Host rows (one per seed) of batched stats: rates [%], mean_steps [steps], mean_sum_u [rad/s, 3 decimals]."""
+    host = jax.device_get(stats)
+    rows = []
+    for s in range(np.shape(host.episodes)[0]):
+        n = int(host.episodes[s])
+        rate = lambda name: 100.0 * int(getattr(host, name)[s]) / n
+        rows.append({"success": rate("success"), "collision": rate("collision"), "diverged": rate("diverged"),
+                     "timeout": rate("timeout"), "mean_steps": int(host.steps[s]) / n,
+                     # Rounded so the value read back from validation.csv is the one ranked in memory.
+                     "mean_sum_u": round(float(host.mean_sum_u[s]), 3)})
+    return rows
+
+
+def read_rows(path: str) -> list[dict[str, Any]]:
+    """Rows of a validation.csv with numeric fields parsed; a model validated twice keeps its last row.
+
+    A checkpoint `model_<N>` saved again by a later chunk (same N) replaces the earlier state, so
+    the later row is the one that describes the model on disk.
+    """
+    with open(path, newline="", encoding="utf-8") as f:
+        raw = list(csv.DictReader(f))
+    latest: dict[tuple[int, int], dict[str, Any]] = {}
+    for row in raw:
+        parsed = {name: (int(row[name]) if name in ("model", "seed", "env_steps", "grad_steps") else float(row[name]))
+                  for name in VALIDATION_FIELDS}
+        latest.pop((parsed["model"], parsed["seed"]), None)
+        latest[(parsed["model"], parsed["seed"])] = parsed
+    return list(latest.values())
+
+
+def best_model(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
+    """The row of the best model by BEST_MODEL_RULE among one seed's validation rows.
+
+    Highest `success` [%]; among equal success the lower `mean_sum_u` [rad/s]; then the smaller
+    `model` (episodes). Raises ValueError for no rows or rows of more than one seed.
+    """
+    if not rows:
+        raise ValueError("best_model needs at least one validation row")
+    seeds = {int(row["seed"]) for row in rows}
+    if len(seeds) != 1:
+        raise ValueError(f"best_model ranks the models of one seed, got rows of seeds {sorted(seeds)}")
+    return min(rows, key=lambda row: (-float(row["success"]), float(row["mean_sum_u"]), int(row["model"])))
+
+
+def bootstrap_interval(values: Sequence[float], confidence: float = 0.95, num_resamples: int = 10_000,
+                       seed: int = 0) -> tuple[float, float, float]:
+    """(mean, low, high): the mean of `values` and its percentile-bootstrap interval.
+
+    Draws `num_resamples` resamples of len(values) with replacement (numpy generator of `seed`),
+    takes each one's mean, and returns the (1 - confidence) / 2 and (1 + confidence) / 2
+    percentiles (linear interpolation) of those means. Values are in their own unit.
+    """
+    data = np.asarray(values, np.float64)
+    if data.ndim != 1 or data.size < 1 or not np.all(np.isfinite(data)):
+        raise ValueError(f"bootstrap_interval needs a 1-D array of finite values, got {values!r}")
+    if not 0 < confidence < 1 or num_resamples < 1:
+        raise ValueError(f"need 0 < confidence < 1 and num_resamples >= 1, got {confidence}, {num_resamples}")
+    indices = np.random.default_rng(seed).integers(0, data.size, size=(num_resamples, data.size))
+    means = data[indices].mean(axis=1)
+    low, high = np.percentile(means, [50 * (1 - confidence), 50 * (1 + confidence)])
+    return float(data.mean()), float(low), float(high)
+
+
+def format_row(row: Mapping[str, Any]) -> str:
+    """Short log text of one validation row: success [%] and mean sum ||u|| [rad/s]."""
+    return f"{float(row['success']):.1f} % success, sum||u|| {float(row['mean_sum_u']):.3e}"

@@ -1,0 +1,91 @@
+"""auvjax.validation: held-out episode keys, per-seed scores, the best-model rule, bootstrap intervals."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from auvjax import evaluation, metrics, rollout, validation
+from auvjax.config import EnvConfig, PidConfig, SacConfig
+from auvjax.env import make_env_params
+from auvjax.policies.pid import PID_POLICY, make_pid_params
+from auvjax.sac.networks import init_variables, make_networks
+
+SHORT_ENV = EnvConfig(max_steps=30)
+
+
+def key_set(keys):
+    return {tuple(row) for row in np.asarray(jax.random.key_data(keys)).tolist()}
+
+
+def test_validation_keys__never_equal_a_test_key_and_do_not_depend_on_the_count():
+    held_out = key_set(validation.validation_keys(500))
+    assert len(held_out) == 500
+    for seed in (0, 1):
+        assert not held_out & key_set(rollout.episode_keys(seed, 10_000)), seed
+    assert key_set(validation.validation_keys(500, seed=1)) != held_out
+    first = jax.random.key_data(validation.validation_keys(3))
+    np.testing.assert_array_equal(first, jax.random.key_data(validation.validation_keys(500))[:3])
+    np.testing.assert_array_equal(first[0], jax.random.key_data(jax.random.fold_in(jax.random.key(0), 2**32 - 1)))
+
+
+def test_validation_keys__give_other_waypoints_than_the_test_episodes():
+    env_params = make_env_params(SHORT_ENV)
+    pid = make_pid_params(PidConfig(), env_params.vehicle, env_params.control_dt)
+    start = jax.jit(rollout.rollout_batch, static_argnums=(1, 4))
+    test = np.asarray(start(env_params, PID_POLICY, pid, rollout.episode_keys(0, 500), 1).waypoint)
+    held_out = np.asarray(start(env_params, PID_POLICY, pid, validation.validation_keys(200), 1).waypoint)
+    assert np.unique(held_out, axis=0).shape[0] == 200
+    distances = np.linalg.norm(held_out[:, None] - test[None], axis=-1)
+    assert distances.min() > 1e-3  # [m]: no validation waypoint is a test waypoint
+
+
+def test_validate_policy__per_seed_stats_equal_the_metrics_of_each_seed_alone():
+    env_params = make_env_params(SHORT_ENV)
+    networks = make_networks(SacConfig(hidden_sizes=(8, 8)), env_params.obs_dim)
+    params, stats = jax.vmap(lambda key: init_variables(key, networks))(jax.random.split(jax.random.key(3), 2))
+    keys = validation.validation_keys(4)
+    rows = validation.stats_rows(jax.jit(validation.make_sac_validate(env_params, networks, keys))(params, stats))
+    assert len(rows) == 2 and rows[0]["mean_sum_u"] != rows[1]["mean_sum_u"]
+    for s in range(2):
+        one = jax.tree.map(lambda leaf: leaf[s], (params, stats))
+        actor = evaluation.make_sac_actor_params(*one, env_params.max_command_rad_s, deterministic=True)
+        record = rollout.rollout_batch(env_params, evaluation.make_sac_policy(networks), actor, keys, 30)
+        table = metrics.summary(record)
+        for name in ("success", "collision", "diverged", "timeout"):
+            assert rows[s][name] == pytest.approx(table[f"{name} rate (%)"]), name
+        assert rows[s]["mean_steps"] == pytest.approx(table["mean steps"])
+        assert rows[s]["mean_sum_u"] == pytest.approx(1e5 * table["mean sum ||u|| (1e5 rad/s)"], abs=1e-3)
+
+
+def test_best_model__most_successes_then_least_sum_u_then_earliest():
+    row = lambda model, success, sum_u: {"model": model, "seed": 3, "success": success, "mean_sum_u": sum_u}
+    rows = [row(100, 90.0, 1.0e5), row(200, 97.5, 1.6e5), row(300, 97.5, 1.4e5), row(400, 95.0, 0.9e5),
+            row(500, 97.5, 1.4e5)]
+    assert validation.best_model(rows)["model"] == 300  # 200/300/500 tie on success; 300 and 500 on sum ||u||
+    assert validation.best_model(rows[:2])["model"] == 200
+    assert validation.best_model([rows[0], rows[3]])["model"] == 400
+    with pytest.raises(ValueError, match="one seed"):
+        validation.best_model(rows + [{**rows[0], "seed": 4}])
+    with pytest.raises(ValueError, match="at least one"):
+        validation.best_model([])
+
+
+def test_bootstrap_interval__constant_values_give_a_zero_width_interval():
+    assert validation.bootstrap_interval([2.5, 2.5, 2.5, 2.5]) == (2.5, 2.5, 2.5)
+    assert validation.bootstrap_interval([7.0]) == (7.0, 7.0, 7.0)
+
+
+def test_bootstrap_interval__matches_the_binomial_percentiles_of_a_known_sample():
+    # Resample means of [0, 0, 0, 0, 1] are k / 5 with k ~ Binomial(5, 0.2): P(k = 0) = 0.33 > 2.5 %, so the
+    # low bound is 0; P(k <= 2) = 0.942 < 97.5 % <= P(k <= 3) = 0.993, so the high bound is 3 / 5.
+    mean, low, high = validation.bootstrap_interval([0.0, 0.0, 0.0, 0.0, 1.0], num_resamples=10_000, seed=1)
+    assert (mean, low, high) == (pytest.approx(0.2), 0.0, pytest.approx(0.6))
+    values = np.array([3.0, 1.0, 4.0, 1.0, 5.0, 9.0])
+    mean, low, high = validation.bootstrap_interval(values, confidence=0.9, num_resamples=2000, seed=7)
+    draws = values[np.random.default_rng(7).integers(0, 6, size=(2000, 6))].mean(axis=1)
+    assert low < mean < high and mean == pytest.approx(values.mean())
+    assert (low, high) == pytest.approx(tuple(np.percentile(draws, [5, 95])))
+    assert validation.bootstrap_interval(values, seed=7) == validation.bootstrap_interval(values, seed=7)
+    with pytest.raises(ValueError, match="finite"):
+        validation.bootstrap_interval([1.0, float("nan")])
