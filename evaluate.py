@@ -1,11 +1,16 @@
 """Evaluate controllers on paired test episodes of the RexROV 2 waypoint task (task-spec §6).
 
-Runs the PID and, with `--model RUN_DIR[:N]`, model N (default: the latest) of a train.py run
-(seed `--model-seed`, mean action unless `--stochastic`) on `--episodes` episodes sharing
-waypoints, start yaws, currents and noise, prints the study's metric table (PID | SAC) and
-writes config.json, versions.json, metrics.json, metrics.csv, episodes.csv and the example
-episode's figures (both controllers in each) into `--out-dir`. With --model the env defaults to
-the training run's env; `--config PRESET.yaml` (when given) and then flags override it.
+Runs the PID and, with `--model`, a SAC of a train.py run (seed `--model-seed`, mean action unless
+`--stochastic`) on `--episodes` episodes sharing waypoints, start yaws, currents and noise, prints
+the study's metric table (PID | SAC) and writes config.json, versions.json, metrics.json,
+metrics.csv, episodes.csv and the example episode's figures (all controllers in each) into
+`--out-dir`. `--model RUN_DIR` loads the seed's best model on the run's validation (highest
+validation success, ties broken by the lower mean sum ||u||, then the earlier model; read from
+RUN_DIR/validation.csv), `RUN_DIR:N` model N and `RUN_DIR:latest` the newest checkpoint.
+`--all-seeds` evaluates every seed's model on the same episodes, prints one column per seed and
+each metric's mean across seeds with its 95 % bootstrap interval next to the PID, and writes them
+to seeds.json and seeds.csv. With --model the env defaults to the training run's env;
+`--config PRESET.yaml` (when given) and then flags override it.
 """
 
 from __future__ import annotations
@@ -28,19 +33,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         from auvjax.config import to_dict
         from auvjax.evaluation import parse_model_spec
 
-        try:  # the training env is the default env of the evaluation
-            base = {"env": to_dict(checkpoints.load_config(*parse_model_spec(model)).env)}
+        try:  # the training env (the same for every model of a run) is the default env of the evaluation
+            run_dir, selector = parse_model_spec(model)
+            stored = checkpoints.load_config(run_dir, selector if isinstance(selector, int) else None)
+            base = {"env": to_dict(stored.env)}
         except (ConfigError, checkpoints.CheckpointError) as error:
             fail(str(error))
     config = parse_config(EvalConfig, argv, prog="evaluate.py", description=__doc__, base=base)
     from auvjax.checkpoints import CheckpointError
-    from auvjax.evaluation import run_evaluation  # after parsing, so --help does not wait for JAX
+    from auvjax.evaluation import CONFIDENCE, run_evaluation  # after parsing, so --help does not wait for JAX
 
     try:
         result = run_evaluation(config)
     except (ConfigError, CheckpointError) as error:
         fail(str(error))
     print(result["table"])
+    if config.all_seeds:
+        seeds = len(result["metrics"]) - 1
+        print(f"\nSAC across {seeds} seeds: mean and {100 * CONFIDENCE:g} % percentile-bootstrap interval\n"
+              f"{result['seeds_table']}")
     timing = ", ".join(f"{label} {seconds:.1f} s" for label, seconds in result["seconds"].items())
     print(f"\n{config.episodes} paired episodes ({timing}); wrote {len(result['files'])} files to {config.out_dir}")
     return 0

@@ -5,6 +5,10 @@ the same waypoints, start yaws, currents and noise draws (task-spec §6). Episod
 in jitted chunks of a fixed size (the last chunk padded, so there is one compile) and brought
 to the host as numpy. A controller is a label, a Policy and its params: the SAC from a
 checkpoint becomes one more `Controller` in `make_controllers`, one more column everywhere.
+`--model RUN_DIR` picks, per seed, the best model of the run's validation (`validation.best_model`
+over RUN_DIR/validation.csv); `RUN_DIR:N` and `RUN_DIR:latest` name a checkpoint. `all_seeds`
+evaluates every seed's model on the same episodes and adds the mean of each metric across seeds
+with its percentile-bootstrap interval (`validation.bootstrap_interval`) next to the PID.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ import jax
 import numpy as np
 from tqdm import tqdm
 
-from auvjax import checkpoints, metrics, plots, results, rollout
+from auvjax import checkpoints, metrics, plots, results, rollout, validation
 from auvjax.config import ConfigError, EvalConfig, to_dict
 from auvjax.env import EnvParams, make_env_params
 from auvjax.policies.base import Policy
@@ -47,12 +51,43 @@ class Controller:
     params: Any
 
 
-def parse_model_spec(spec: str) -> tuple[str, int | None]:
-    """`RUN_DIR[:N]` -> (RUN_DIR, N or None for the latest model)."""
+CONFIDENCE = 0.95  # of the across-seed bootstrap intervals of --all-seeds
+BOOTSTRAP_RESAMPLES = 10_000
+BOOTSTRAP_SEED = 0
+
+
+def parse_model_spec(spec: str) -> tuple[str, int | str]:
+    """`RUN_DIR` -> (RUN_DIR, "best"); `RUN_DIR:N` -> (RUN_DIR, N); `RUN_DIR:latest` -> (RUN_DIR, "latest")."""
     run_dir, sep, suffix = spec.rpartition(":")
-    if sep and suffix.isdigit() and run_dir:
+    if sep and run_dir and suffix.isdigit():
         return run_dir, int(suffix)
-    return spec, None
+    if sep and run_dir and suffix == "latest":
+        return run_dir, "latest"
+    return spec, "best"
+
+
+def resolve_model(run_dir: str, selector: int | str, seed_index: int) -> int:
+    """The checkpoint N that `selector` names for seed `seed_index` (an index into the run's seeds).
+
+    "best": the best model of that seed by `validation.best_model` over the run's validation.csv;
+    "latest": the newest checkpoint; an int: that model (or the checkpoint of that milestone).
+    Raises CheckpointError (no run, no checkpoint, no validation rows) or ConfigError (seed index).
+    """
+    _, meta = checkpoints.load_meta(run_dir)
+    seeds = meta["seeds"]
+    if not 0 <= seed_index < len(seeds):
+        raise ConfigError(f"--model-seed {seed_index} is out of range: {run_dir} trained {len(seeds)} seed(s)")
+    if selector == "latest":
+        return checkpoints.resolve(run_dir, None)
+    if isinstance(selector, int):
+        return checkpoints.resolve(run_dir, selector)
+    path = os.path.join(run_dir, validation.VALIDATION_FILE)
+    rows = validation.read_rows(path) if os.path.isfile(path) else []
+    mine = [row for row in rows if row["seed"] == seeds[seed_index]]
+    if not mine:
+        raise checkpoints.CheckpointError(f"{run_dir!r} has no validation rows for seed {seeds[seed_index]} (in {path}), "
+                                          f"so it has no best model: name one with {run_dir}:N or {run_dir}:latest")
+    return checkpoints.resolve(run_dir, int(validation.best_model(mine)["model"]))
 
 
 def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Controller, dict[str, Any]]:
@@ -63,12 +98,10 @@ def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Cont
     """
     from auvjax.sac.train import make_trainer  # the trainer module is only needed to shape the checkpoint
 
-    run_dir, model = parse_model_spec(config.model)
-    number, meta = checkpoints.load_meta(run_dir, model)
+    run_dir, selector = parse_model_spec(config.model)
+    number, meta = checkpoints.load_meta(run_dir, resolve_model(run_dir, selector, config.model_seed))
     train_config = checkpoints.load_config(run_dir, number)
     seeds = meta["seeds"]
-    if not 0 <= config.model_seed < len(seeds):
-        raise ConfigError(f"--model-seed {config.model_seed} is out of range: {run_dir} trained {len(seeds)} seed(s)")
     trainer = make_trainer(train_config)
     if trainer.networks.obs_dim != env_params.obs_dim:
         raise ConfigError(f"model {number} of {run_dir} was trained on observation {train_config.env.observation!r} "
@@ -79,7 +112,8 @@ def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Cont
     sac = jax.tree.map(lambda leaf: leaf[config.model_seed], state.sac)
     params = make_sac_actor_params(sac.params, sac.batch_stats, env_params.max_command_rad_s,
                                    deterministic=not config.stochastic)
-    source = {"run_dir": run_dir, "model": number, "seed_index": config.model_seed,
+    source = {"run_dir": run_dir, "model": number, "selected_by": selector if selector != "best" else
+              f"best validation ({validation.BEST_MODEL_RULE})", "seed_index": config.model_seed,
               "seed": seeds[config.model_seed], "episodes": meta["episodes"][config.model_seed],
               "stochastic": config.stochastic}
     return Controller("SAC", make_sac_policy(trainer.networks), params), source
@@ -204,23 +238,33 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
 
     Writes config.json, versions.json, metrics.json ({label: summary}), metrics.csv,
     episodes.csv and the example episode's four PNGs into `config.out_dir`; with `config.model`
-    also sac_model.json (run folder, resolved model N, seed). Returns
-    {"metrics": {label: summary}, "table": str, "files": [paths], "seconds": {label: wall s}}.
+    also sac_model.json (run folder, resolved model N, seed). With `config.all_seeds` the columns
+    are PID and "SAC seed <s>" for every seed, and seeds.json / seeds.csv hold each metric's mean
+    across seeds with its bootstrap interval (instead of sac_model.json; seeds.json names the models).
+    Returns {"metrics": {label: summary}, "table": str, "files": [paths], "seconds": {label: wall s}},
+    plus "seeds" (the intervals) and "seeds_table" (str) with all_seeds.
     """
     env_params = make_env_params(config.env)
-    controllers = make_controllers(dataclasses.replace(config, model=None), env_params)
-    source = None
-    if config.model is not None:
+    controllers = make_controllers(dataclasses.replace(config, model=None, all_seeds=False), env_params)
+    sources = []
+    if config.all_seeds:
+        seeds = checkpoints.load_meta(parse_model_spec(config.model)[0])[1]["seeds"]
+        for index, seed in enumerate(seeds):
+            sac, source = load_sac_controller(dataclasses.replace(config, model_seed=index), env_params)
+            controllers.append(dataclasses.replace(sac, label=f"SAC seed {seed}"))
+            sources.append(source)
+    elif config.model is not None:
         sac, source = load_sac_controller(config, env_params)
         controllers.append(sac)
+        sources.append(source)
     out_dir = config.out_dir
     os.makedirs(out_dir, exist_ok=True)
     files = [
         results.write_json_atomic(os.path.join(out_dir, "config.json"), to_dict(config)),
         results.write_json_atomic(os.path.join(out_dir, "versions.json"), results.package_versions()),
     ]
-    if source is not None:
-        files.append(results.write_json_atomic(os.path.join(out_dir, "sac_model.json"), source))
+    if sources and not config.all_seeds:
+        files.append(results.write_json_atomic(os.path.join(out_dir, "sac_model.json"), sources[0]))
     keys = rollout.episode_keys(config.seed, config.episodes)
     records: dict[str, RolloutRecord] = {}
     seconds: dict[str, float] = {}
@@ -239,4 +283,49 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
     ]
     files += write_example_figures(records, config.example_episode, out_dir, env_params.control_dt,
                                    config.env.success_radius)
-    return {"metrics": columns, "table": results.format_table(columns), "files": files, "seconds": seconds}
+    result = {"metrics": columns, "table": results.format_table(columns), "files": files, "seconds": seconds}
+    if config.all_seeds:
+        intervals = seed_intervals(columns["PID"], [columns[c.label] for c in controllers[1:]])
+        files += [
+            results.write_json_atomic(os.path.join(out_dir, "seeds.json"), {
+                "confidence": CONFIDENCE, "num_resamples": BOOTSTRAP_RESAMPLES, "bootstrap_seed": BOOTSTRAP_SEED,
+                "models": sources, "metrics": intervals}),
+            results.write_csv_atomic(os.path.join(out_dir, "seeds.csv"), seed_rows(intervals, sources)),
+        ]
+        result.update(seeds=intervals, seeds_table=results.format_table(interval_columns(intervals)))
+    return result
+
+
+def seed_intervals(pid: Mapping[str, float], per_seed: list[Mapping[str, float]]) -> dict[str, dict[str, Any]]:
+    """{metric: PID value, the SAC's mean across seeds with its bootstrap interval, the per-seed values}.
+
+    A seed whose value of a metric is NaN (an "(S)" row of a seed without successes) is left out of
+    that metric's mean and interval; "seeds" counts the values used (mean, low, high NaN if none).
+    """
+    intervals = {}
+    for name in pid:
+        if name == "episodes":
+            continue
+        values = [summary[name] for summary in per_seed]
+        finite = [value for value in values if np.isfinite(value)]
+        mean, low, high = (validation.bootstrap_interval(finite, CONFIDENCE, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED)
+                           if finite else (np.nan, np.nan, np.nan))
+        intervals[name] = {"PID": pid[name], "mean": mean, "low": low, "high": high, "seeds": len(finite),
+                           "per_seed": values}
+    return intervals
+
+
+def interval_columns(intervals: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, float]]:
+    """Table columns PID | SAC mean | 95% low | 95% high of `seed_intervals` (for `results.format_table`)."""
+    percent = f"{100 * CONFIDENCE:g}%"
+    names = {"PID": "PID", "mean": "SAC mean", "low": f"{percent} low", "high": f"{percent} high"}
+    return {label: {metric: row[key] for metric, row in intervals.items()} for key, label in names.items()}
+
+
+def seed_rows(intervals: Mapping[str, Mapping[str, Any]], sources: list[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Rows of seeds.csv: metric, PID, mean, low, high, seeds used, then one column per seed (its model)."""
+    return [{"metric": metric, "PID": row["PID"], "mean": row["mean"], "low": row["low"], "high": row["high"],
+             "seeds": row["seeds"],
+             **{f"seed {source['seed']} (model {source['model']})": value
+                for source, value in zip(sources, row["per_seed"])}}
+            for metric, row in intervals.items()]

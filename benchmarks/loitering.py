@@ -26,13 +26,14 @@ from auvjax.env import make_env_params  # noqa: E402
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--model", required=True, help="RUN_DIR[:N] of a train.py run")
+    parser.add_argument("--model", required=True,
+                        help="RUN_DIR (its best validated model), RUN_DIR:N or RUN_DIR:latest of a train.py run")
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--from-step", type=int, default=500, help="first step of the window looked at")
     args = parser.parse_args()
-    run_dir, number = evaluation.parse_model_spec(args.model)
-    train_config = checkpoints.load_config(run_dir, checkpoints.resolve(run_dir, number))
+    run_dir, selector = evaluation.parse_model_spec(args.model)
+    train_config = checkpoints.load_config(run_dir, evaluation.resolve_model(run_dir, selector, 0))
     config = EvalConfig(model=args.model, episodes=args.episodes, seed=args.seed, env=train_config.env)
     env_params = make_env_params(config.env)
     controller, source = evaluation.load_sac_controller(config, env_params)

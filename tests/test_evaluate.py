@@ -240,6 +240,7 @@ def test_cli__flags_without_prefixes_override_the_preset(tmp_path):
     (["--example-episode", "5", "--episodes", "5"], "example_episode"),
     (["--observation", "sonar"], "sonar"),
     (["--max-thrust", "-1"], "max_thrust"),
+    (["--all-seeds"], "all_seeds needs --model"),
 ])
 def test_cli__bad_value_is_one_line_and_exit_code_2(argv, expected, capsys):
     with pytest.raises(SystemExit) as exit_:

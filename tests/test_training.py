@@ -331,7 +331,7 @@ def test_evaluate__model_runs_sac_against_pid_on_paired_episodes(full_run, tmp_p
 
 def test_evaluate__sac_actor_is_deterministic_by_default_and_samples_with_stochastic(full_run):
     config, _ = full_run
-    eval_config = EvalConfig(model=config.out_dir, episodes=2, env=config.env)
+    eval_config = EvalConfig(model=f"{config.out_dir}:latest", episodes=2, env=config.env)
     env_params = make_env_params(config.env)
     keys = rollout.episode_keys(0, 2)
     records = {}
@@ -346,6 +346,68 @@ def test_evaluate__sac_actor_is_deterministic_by_default_and_samples_with_stocha
     np.testing.assert_array_equal(again.command, records[True].command)  # same keys, same samples
     assert not np.allclose(records[False].command[:, 0], records[True].command[:, 0])
     np.testing.assert_array_equal(records[False].waypoint, records[True].waypoint)
+
+
+def test_evaluate__model_run_dir_loads_each_seeds_best_validated_model(full_run, tmp_path, capsys):
+    config, _ = full_run
+    rows = validation.read_rows(str(Path(config.out_dir, "validation.csv")))
+    for index, seed in enumerate((0, 1)):
+        mine = [row for row in rows if row["seed"] == seed]
+        best = sorted(mine, key=lambda row: (-row["success"], row["mean_sum_u"], row["model"]))[0]["model"]
+        assert evaluation.resolve_model(config.out_dir, "best", index) == best
+    assert evaluation.parse_model_spec(config.out_dir) == (config.out_dir, "best")
+    assert evaluation.parse_model_spec(f"{config.out_dir}:latest") == (config.out_dir, "latest")
+    assert evaluation.resolve_model(config.out_dir, "latest", 0) == checkpoints.latest(config.out_dir)
+    out = tmp_path / "eval"
+    code = load_script("evaluate.py").main(["--model", config.out_dir, "--model-seed", "1", "--episodes", "2",
+                                            "--chunk", "3", "--out-dir", str(out)])
+    assert code == 0
+    source = json.loads((out / "sac_model.json").read_text())
+    assert source["model"] == evaluation.resolve_model(config.out_dir, "best", 1) and source["seed"] == 1
+    assert source["selected_by"].startswith("best validation")
+    # A run without validation rows has no best model: a clear error, the explicit forms still work.
+    bare = tmp_path / "bare"
+    n = checkpoints.latest(config.out_dir)
+    shutil.copytree(checkpoints.model_dir(config.out_dir, n), checkpoints.model_dir(str(bare), n))
+    with pytest.raises(checkpoints.CheckpointError, match="no validation rows for seed 0"):
+        evaluation.resolve_model(str(bare), "best", 0)
+    assert evaluation.resolve_model(str(bare), "latest", 0) == n
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exit_:
+        load_script("evaluate.py").main(["--model", str(bare), "--out-dir", str(tmp_path / "x")])
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2 and "has no best model" in err and "\n" not in err
+    with pytest.raises(ConfigError, match="out of range"):
+        evaluation.resolve_model(config.out_dir, "best", 2)
+
+
+def test_evaluate__all_seeds_gives_per_seed_columns_and_bootstrap_intervals(full_run, tmp_path, capsys):
+    config, _ = full_run
+    out = tmp_path / "seeds"
+    code = load_script("evaluate.py").main(["--model", config.out_dir, "--all-seeds", "--episodes", "3",
+                                            "--chunk", "3", "--out-dir", str(out)])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert re.search(r"^metric\s+\|\s+PID \|\s+SAC seed 0 \|\s+SAC seed 1$", printed, re.M)
+    assert re.search(r"^metric\s+\|\s+PID \|\s+SAC mean \|\s+95% low \|\s+95% high$", printed, re.M)
+    columns = json.loads((out / "metrics.json").read_text())
+    assert list(columns) == ["PID", "SAC seed 0", "SAC seed 1"]
+    written = json.loads((out / "seeds.json").read_text())
+    assert [m["model"] for m in written["models"]] == [evaluation.resolve_model(config.out_dir, "best", i)
+                                                       for i in (0, 1)]
+    assert written["confidence"] == 0.95 and "episodes" not in written["metrics"]
+    for name, row in written["metrics"].items():
+        values = [columns[f"SAC seed {s}"][name] for s in (0, 1)]
+        assert row["per_seed"] == values and row["PID"] == columns["PID"][name], name
+        if None in values:
+            continue
+        assert row["mean"] == pytest.approx(np.mean(values)) and row["seeds"] == 2
+        assert row["low"] == pytest.approx(min(values)) and row["high"] == pytest.approx(max(values))  # 2 seeds
+    csv_rows = read_rows(out / "seeds.csv")
+    assert [row["metric"] for row in csv_rows] == list(written["metrics"])
+    success = next(row for row in csv_rows if row["metric"] == "success rate (%)")
+    assert float(success["mean"]) == pytest.approx(written["metrics"]["success rate (%)"]["mean"])
+    assert not (out / "sac_model.json").exists()
 
 
 def test_evaluate__missing_model_is_one_line_exit_2(full_run, tmp_path, capsys):
