@@ -237,7 +237,7 @@ class EvalConfig:
     example_episode: int = 0
     """Index of the episode drawn in the figures."""
     model: str | None = None
-    """SAC to compare with the PID from a train.py run: RUN_DIR (its validation's best model), RUN_DIR:N, RUN_DIR:latest."""
+    """SAC of a train.py run to compare with the PID: RUN_DIR (best validated model), RUN_DIR:N, RUN_DIR:latest."""
     model_seed: int = 0
     """Which seed of a multi-seed run --model loads (index into its seeds)."""
     all_seeds: bool = False

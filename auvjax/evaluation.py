@@ -85,8 +85,9 @@ def resolve_model(run_dir: str, selector: int | str, seed_index: int) -> int:
     rows = validation.read_rows(path) if os.path.isfile(path) else []
     mine = [row for row in rows if row["seed"] == seeds[seed_index]]
     if not mine:
-        raise checkpoints.CheckpointError(f"{run_dir!r} has no validation rows for seed {seeds[seed_index]} (in {path}), "
-                                          f"so it has no best model: name one with {run_dir}:N or {run_dir}:latest")
+        raise checkpoints.CheckpointError(f"{run_dir!r} has no validation rows for seed {seeds[seed_index]} "
+                                          f"(in {path}), so it has no best model: name one with {run_dir}:N or "
+                                          f"{run_dir}:latest")
     return checkpoints.resolve(run_dir, int(validation.best_model(mine)["model"]))
 
 

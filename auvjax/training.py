@@ -404,7 +404,8 @@ def write_figures(out_dir: str) -> list[str]:
     curves = {}
     for s in seeds:
         mine = sorted((row for row in rows if row["seed"] == s), key=lambda row: row["model"])
-        curves[f"seed {s}"] = {name: np.array([row[name] for row in mine]) for name in ("model", "success", "mean_sum_u")}
+        curves[f"seed {s}"] = {name: np.array([row[name] for row in mine])
+                               for name in ("model", "success", "mean_sum_u")}
     files.append(plots.plot_validation(curves, pid, path("validation")))
     return files
 
