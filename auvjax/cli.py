@@ -1,10 +1,11 @@
 """Command lines over the config dataclasses: a YAML preset, then flags without prefixes.
 
 `parse_config(EvalConfig, argv)` reads `--config PRESET.yaml` (if given) onto the dataclass
-with `config.load_yaml`, uses it as tyro's defaults, and lets every field, nested ones included,
-be overridden by a flag named after the field alone (`--task`, `--max-thrust`): the field names
-of the nested configs are unique, so no prefixes are needed. `--help` shows every field's
-docstring and the preset's values as defaults. Bad input exits with code 2 and a short message.
+with `config.read_yaml` (as `config.load_yaml` does), uses it as tyro's defaults, and lets every
+field, nested ones included, be overridden by a flag named after the field alone (`--task`,
+`--max-thrust`): the field names of the nested configs are unique, so no prefixes are needed.
+`--help` shows every field's docstring and the preset's values as defaults. Bad input exits with code 2
+and a short message.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from typing import Any, Generic, NoReturn, TypeVar
 import tyro
 import yaml
 
-from auvjax.config import ConfigError, from_dict
+from auvjax.config import ConfigError, from_dict, read_yaml
 
 ConfigT = TypeVar("ConfigT")
 
@@ -77,12 +78,7 @@ def parse_config(cls: type[ConfigT], argv: Sequence[str] | None = None, prog: st
     argv = list(sys.argv[1:] if argv is None else argv)
     path = _preset_path(argv, prog)
     try:
-        data = {}
-        if path is not None:
-            with open(path) as f:
-                data = yaml.safe_load(f) or {}
-            if not isinstance(data, dict):
-                raise ConfigError(f"{path} must be a mapping, got {type(data).__name__}")
+        data = read_yaml(path) if path is not None else {}
         preset = from_dict(cls, _merge(base or {}, data), where=path or "config")
     except ConfigError as error:
         fail(str(error))
@@ -97,10 +93,10 @@ def parse_config(cls: type[ConfigT], argv: Sequence[str] | None = None, prog: st
         # Quiet first pass: a ConfigError raised while tyro builds the config becomes one line
         # (tyro draws its own box for those even with console_outputs=False, hence the redirect).
         with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
-            return tyro.cli(WithPreset[cls], console_outputs=False, **options).settings
+            return tyro.cli(WithPreset[cls], console_outputs=False, **options).settings  # type: ignore
     except SystemExit as exit_:
-        error = _config_error_in_chain(exit_)
-        if error is not None:
-            fail(str(error))
+        config_error = _config_error_in_chain(exit_)
+        if config_error is not None:
+            fail(str(config_error))
     # Help, or a malformed flag: parse again with tyro's console output (it prints and exits).
-    return tyro.cli(WithPreset[cls], **options).settings
+    return tyro.cli(WithPreset[cls], **options).settings  # type: ignore

@@ -8,22 +8,15 @@ these classes; `load_yaml` rejects unknown keys with a message naming them.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import typing
+from collections.abc import Mapping
 from typing import Annotated, Any, Literal
 
 import tyro
 import yaml
 
-OBSERVATION_NAMES = (
-    "full",
-    "no_position",
-    "no_euler",
-    "no_angular_speed",
-    "distance_only",
-    "no_linear_speed",
-    "no_yaw_error",
-    "no_prev_action",
-    "pitch_instead_of_position",
-)
+from auvjax.observations import OBSERVATION_NAMES
 
 
 class ConfigError(ValueError):
@@ -37,9 +30,9 @@ class EnvConfig:
     task: Literal["simple", "hard"] = "simple"
     """Waypoint box: simple = x,y in [-20, 20] (plus |x|,|y| > 30 collision); hard = x,y in [-50, 50]."""
     observation: str = "full"
-    """Observation variant by name (task-spec §4): one of auvjax.config.OBSERVATION_NAMES."""
+    """Observation variant by name (task-spec §4): one of auvjax.observations.OBSERVATION_NAMES."""
     reward: Literal["v1", "v2", "potential"] = "potential"
-    """Reward: potential = +500/-550 plus shaping by Phi = -c d (arrives; README); the study's v1, v2 (v2 pays loitering)."""
+    """Reward: potential = +500/-550 plus shaping by Phi = -c d (arrives; README); the study's v1, v2 (v2 loiters)."""
     potential_scale: float = 10.0
     """Potential reward: c of the potential Phi = -c d [reward per m of distance to the waypoint]."""
     shaping_gamma: float = 0.99
@@ -94,11 +87,7 @@ class EnvConfig:
             raise ConfigError(
                 f"unknown observation variant {self.observation!r}; choose one of {', '.join(OBSERVATION_NAMES)}"
             )
-        _check_choice("task", self.task, ("simple", "hard"))
-        _check_choice("reward", self.reward, ("v1", "v2", "potential"))
-        _check_choice("integrator", self.integrator, ("euler", "rk2", "rk4"))
-        _check_choice("noise_distribution", self.noise_distribution, ("uniform", "gaussian"))
-        _check_choice("current_model", self.current_model, ("piecewise", "gauss_markov", "none"))
+        _check_choices(self)
         for name in ("control_dt", "success_radius", "max_command_rad_s", "max_speed"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"env.{name} must be > 0, got {getattr(self, name)}")
@@ -129,7 +118,7 @@ class PidConfig:
     """If true the pitch reference also points the vehicle at the waypoint; default 0 as in the planner."""
 
     def __post_init__(self):
-        _check_choice("pitch_error", self.pitch_error, ("faithful", "corrected"))
+        _check_choices(self)
         if not self.max_thrust > 0 or not self.wrench_saturation > 0:
             raise ConfigError("pid.max_thrust and pid.wrench_saturation must be > 0")
 
@@ -262,9 +251,19 @@ class EvalConfig:
             raise ConfigError("eval.model_seed must be >= 0")
 
 
-def _check_choice(name: str, value: Any, choices: tuple) -> None:
-    if value not in choices:
-        raise ConfigError(f"unknown {name} {value!r}; choose one of {', '.join(map(str, choices))}")
+@functools.cache
+def choice_fields(cls: Any) -> dict[str, tuple[Any, ...]]:
+    """{field name: allowed values} of a config class's `Literal` fields, read from the annotations."""
+    hints = typing.get_type_hints(cls)
+    return {f.name: typing.get_args(hints[f.name]) for f in dataclasses.fields(cls)
+            if typing.get_origin(hints[f.name]) is Literal}
+
+
+def _check_choices(config: Any) -> None:
+    for name, choices in choice_fields(type(config)).items():  # type: ignore[arg-type]
+        value = getattr(config, name)
+        if value not in choices:
+            raise ConfigError(f"unknown {name} {value!r}; choose one of {', '.join(map(str, choices))}")
 
 
 def from_dict(cls: type, data: dict[str, Any], where: str = "config"):
@@ -277,7 +276,8 @@ def from_dict(cls: type, data: dict[str, Any], where: str = "config"):
         raise ConfigError(f"unknown key(s) in {where}: {', '.join(unknown)}; valid keys: {', '.join(fields)}")
     kwargs = {}
     for name, value in data.items():
-        default = fields[name].default_factory() if fields[name].default_factory is not dataclasses.MISSING else None
+        factory = fields[name].default_factory
+        default = factory() if callable(factory) else None
         if dataclasses.is_dataclass(default):
             kwargs[name] = from_dict(type(default), value, f"{where}.{name}")
         elif isinstance(value, list):
@@ -287,11 +287,18 @@ def from_dict(cls: type, data: dict[str, Any], where: str = "config"):
     return cls(**kwargs)
 
 
-def load_yaml(cls: type, path: str):
-    """Load a YAML preset into `cls`; unknown keys are an error."""
+def read_yaml(path: str) -> dict[str, Any]:
+    """The mapping in a YAML preset file (empty file: {}); OSError / yaml.YAMLError if unreadable."""
     with open(path) as f:
         data = yaml.safe_load(f) or {}
-    return from_dict(cls, data, where=path)
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{path} must be a mapping, got {type(data).__name__}")
+    return dict(data)
+
+
+def load_yaml(cls: type, path: str):
+    """Load a YAML preset into `cls`; unknown keys are an error."""
+    return from_dict(cls, read_yaml(path), where=path)
 
 
 def to_dict(config) -> dict[str, Any]:

@@ -88,4 +88,4 @@ def summary(record: RolloutRecord) -> dict[str, float]:
         rows[f"mean ||u|| (rad/s){tag}"] = _step_mean_std(u, record, successful_only)[0]
         rows[f"mean steps{tag}"] = _episode_mean(length, record, successful_only)
         rows[f"mean sum ||u|| (1e5 rad/s){tag}"] = _episode_mean(u_sum, record, successful_only) / 1e5
-    return {name: float(value) for name, value in rows.items()}
+    return {name: float(value) for name, value in rows.items()}  # type: ignore[arg-type]

@@ -8,12 +8,33 @@ measurements a PID would read. The previous action enters normalised by the acti
 from __future__ import annotations
 
 import jax.numpy as jnp
+from flax import struct
 
-from auvjax.config import OBSERVATION_NAMES
 from auvjax.dynamics.kinematics import wrap_angle
 from auvjax.types import Array
 
-# name -> parts, in order (task-spec §4 table).
+
+@struct.dataclass
+class Sensors:
+    """Noisy measurements, the only view of the vehicle a controller gets."""
+
+    position: Array  # (3,) world ENU [m]
+    euler: Array  # (3,) roll, pitch, yaw [rad]
+    linear_velocity: Array  # (3,) body FLU [m/s]
+    angular_velocity: Array  # (3,) body FLU [rad/s]
+
+
+@struct.dataclass
+class Observation:
+    """What a policy sees: the observation vector of the chosen variant and its sources."""
+
+    vector: Array  # (obs_dim,) the variant of task-spec §4
+    sensors: Sensors
+    waypoint: Array  # (3,) world ENU [m]
+    prev_command: Array  # (6,) previous command [rad/s]
+
+
+# name -> parts, in order (task-spec §4 table). The one list of variant names (config reads it).
 VARIANTS: dict[str, tuple[str, ...]] = {
     "full": ("position", "euler", "linear_velocity", "angular_velocity", "pitch_error", "yaw_error",
              "position_error", "prev_action"),
@@ -29,7 +50,7 @@ VARIANTS: dict[str, tuple[str, ...]] = {
 }
 PART_SIZES = {"position": 3, "euler": 3, "linear_velocity": 3, "angular_velocity": 3, "pitch_error": 1,
               "yaw_error": 1, "position_error": 3, "distance": 1, "prev_action": 6}
-assert tuple(VARIANTS) == OBSERVATION_NAMES
+OBSERVATION_NAMES: tuple[str, ...] = tuple(VARIANTS)
 
 
 def _check_name(name: str) -> None:
@@ -43,19 +64,25 @@ def observation_size(name: str) -> int:
     return sum(PART_SIZES[part] for part in VARIANTS[name])
 
 
-def pointing_errors(position: Array, euler: Array, waypoint: Array) -> tuple[Array, Array]:
-    """(pitch_error, yaw_error) [rad]: the pitch and yaw the vehicle lacks to point at the waypoint.
+def pointing_angles(position: Array, waypoint: Array) -> tuple[Array, Array]:
+    """(pitch, yaw) [rad] that point the vehicle's nose from `position` at `waypoint` (3,) [m], world ENU.
 
-    World ENU, body FLU: a positive pitch turns the nose down, so pointing up at a waypoint
-    above needs pitch -atan2(dz, horizontal distance).
+    Body FLU: a positive pitch turns the nose down, so pointing up at a waypoint above needs
+    pitch -atan2(dz, horizontal distance).
     """
     delta = waypoint - position
-    yaw_ref = jnp.arctan2(delta[1], delta[0])
-    pitch_ref = -jnp.arctan2(delta[2], jnp.hypot(delta[0], delta[1]))
+    yaw = jnp.arctan2(delta[1], delta[0])
+    pitch = -jnp.arctan2(delta[2], jnp.hypot(delta[0], delta[1]))
+    return pitch, yaw
+
+
+def pointing_errors(position: Array, euler: Array, waypoint: Array) -> tuple[Array, Array]:
+    """(pitch_error, yaw_error) [rad]: the pitch and yaw the vehicle lacks to point at the waypoint."""
+    pitch_ref, yaw_ref = pointing_angles(position, waypoint)
     return wrap_angle(pitch_ref - euler[1]), wrap_angle(yaw_ref - euler[2])
 
 
-def observation_vector(name: str, sensors, waypoint: Array, prev_action: Array) -> Array:
+def observation_vector(name: str, sensors: Sensors, waypoint: Array, prev_action: Array) -> Array:
     """(observation_size(name),) vector of variant `name` from `Sensors`, waypoint (3,) and prev action (6,)."""
     _check_name(name)
     pitch_error, yaw_error = pointing_errors(sensors.position, sensors.euler, waypoint)

@@ -8,6 +8,8 @@ noise draws: every random number of a step comes from that step's key alone (pai
 
 from __future__ import annotations
 
+from typing import Any
+
 import jax
 import jax.numpy as jnp
 from flax import struct
@@ -44,7 +46,8 @@ class _Carry:
     is_alive: Array  # () bool
 
 
-def rollout(env_params: env_lib.EnvParams, policy: Policy, policy_params, key: Key, num_steps: int) -> RolloutRecord:
+def rollout(env_params: env_lib.EnvParams, policy: Policy, policy_params: Any, key: Key,
+            num_steps: int) -> RolloutRecord:
     """Run one episode of at most `num_steps` steps from `reset(key_reset)`."""
     key_reset, key_steps = jax.random.split(key)
     obs, state = env_lib.reset(key_reset, env_params)
@@ -53,19 +56,21 @@ def rollout(env_params: env_lib.EnvParams, policy: Policy, policy_params, key: K
     def one_step(carry: _Carry, keys: Array):
         key_policy, key_env = keys[0], keys[1]
         command, policy_carry = policy.act(policy_params, carry.policy_carry, carry.obs, key_policy)
-        obs, state, reward, terminated, truncated, info = env_lib.step(key_env, carry.env_state, command, env_params)
+        stepped = env_lib.step(key_env, carry.env_state, command, env_params)
         keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(carry.is_alive, a, b), new, old)
-        eta, _, _ = state.vehicle.arrays()
+        eta, _, _ = stepped.state.vehicle.arrays()
+        info = stepped.info
         record = dict(
-            position=eta[:3], euler=eta[3:], command=command, reward=reward, terminated=terminated,
-            truncated=truncated, is_success=info.is_success, is_collision=info.is_collision,
-            is_diverged=info.is_diverged | info.is_invalid_action, distance=state.distance, valid=carry.is_alive,
+            position=eta[:3], euler=eta[3:], command=command, reward=stepped.reward, terminated=stepped.terminated,
+            truncated=stepped.truncated, is_success=info.is_success, is_collision=info.is_collision,
+            is_diverged=info.is_diverged | info.is_invalid_action, distance=stepped.state.distance,
+            valid=carry.is_alive,
         )
         next_carry = _Carry(
-            env_state=keep(state, carry.env_state),
-            obs=keep(obs, carry.obs),
+            env_state=keep(stepped.state, carry.env_state),
+            obs=keep(stepped.obs, carry.obs),
             policy_carry=keep(policy_carry, carry.policy_carry),
-            is_alive=carry.is_alive & ~(terminated | truncated),
+            is_alive=carry.is_alive & ~(stepped.terminated | stepped.truncated),
         )
         return next_carry, record
 
@@ -75,7 +80,8 @@ def rollout(env_params: env_lib.EnvParams, policy: Policy, policy_params, key: K
     return RolloutRecord(waypoint=state.waypoint, start_position=state.start_position, **steps)
 
 
-def rollout_batch(env_params: env_lib.EnvParams, policy: Policy, policy_params, keys: Key, num_steps: int) -> RolloutRecord:
+def rollout_batch(env_params: env_lib.EnvParams, policy: Policy, policy_params: Any, keys: Key,
+                  num_steps: int) -> RolloutRecord:
     """`rollout` vmapped over a batch of episode keys -> record with leading axis B."""
     return jax.vmap(rollout, in_axes=(None, None, None, 0, None))(env_params, policy, policy_params, keys, num_steps)
 

@@ -3,9 +3,9 @@
     .venv/bin/python benchmarks/env_breakdown.py --envs 4096 --steps 100 --repeats 7
 
 Parts (1 device, default task config, fixed random actions):
-- full: `env.step_autoreset_batch` (what env_throughput.py times);
+- full: `autoreset.step_autoreset_batch` (what env_throughput.py times);
 - step from uniforms: the vmapped `env.step_from_uniforms` on precomputed uniforms (no draws, no reset);
-- draws: the step's uniforms alone (`env.uniform`, 39 per env);
+- draws: the step's uniforms alone (`draws.uniform`, 39 per env);
 - physics: the vmapped `vehicle.step_vehicle` alone (rk4 x 1, 0.1 s, fixed current).
 Prints the median ms per control step of each part. Never asserts.
 """
@@ -19,7 +19,7 @@ import time
 import jax
 import jax.numpy as jnp
 
-from auvjax import env
+from auvjax import autoreset, draws, env
 from auvjax.config import EnvConfig
 from auvjax.dynamics import vehicle
 
@@ -33,20 +33,20 @@ def main() -> None:
     n, params = args.envs, env.make_env_params(EnvConfig())
     obs, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(jax.random.key(0), n), params)
     actions = jax.random.uniform(jax.random.key(1), (n, 6), minval=-240.0, maxval=240.0)
-    uniforms = jax.random.uniform(jax.random.key(2), (n, env._STEP_DRAWS))
+    uniforms = jax.random.uniform(jax.random.key(2), (n, draws.STEP_DRAWS))
     current = jnp.array([0.3, 0.1, 0.0])
 
     # Each body returns a carry that depends on all of its work, so nothing is dead code.
     def full(carry, keys):
-        out = env.step_autoreset_batch(keys, carry[0], actions, params)
-        return (out[1], out[0].vector + out[6].vector, out[2]), None
+        out = autoreset.step_autoreset_batch(keys, carry[0], actions, params)
+        return (out.state, out.obs.vector + out.final_obs.vector, out.reward), None
 
     def step_from_uniforms(carry, keys):
         out = jax.vmap(env.step_from_uniforms, in_axes=(0, 0, 0, None))(uniforms, carry[0], actions, params)
-        return (out[1], out[0].vector, out[2]), None
+        return (out.state, out.obs.vector, out.reward), None
 
-    def draws(carry, keys):
-        u = jax.vmap(env.uniform, in_axes=(0, None))(keys, env._STEP_DRAWS)
+    def draws_only(carry, keys):
+        u = jax.vmap(draws.uniform, in_axes=(0, None))(keys, draws.STEP_DRAWS)
         return (carry[0], carry[1] + u[:, :carry[1].shape[1]], carry[2] + u[:, -1]), None
 
     def physics(carry, keys):
@@ -54,7 +54,7 @@ def main() -> None:
             params.vehicle, carry[0].vehicle, actions, current, params.control_dt, 1, "rk4")
         return (carry[0].replace(vehicle=moved), carry[1], carry[2]), None
 
-    parts = {"full": full, "step from uniforms": step_from_uniforms, "draws": draws, "physics": physics}
+    parts = {"full": full, "step from uniforms": step_from_uniforms, "draws": draws_only, "physics": physics}
     compiled = {name: jax.jit(lambda c, k, body=body: jax.lax.scan(body, c, k)[0]) for name, body in parts.items()}
     start = (state, obs.vector, jnp.zeros(n))
     carries = {name: jax.block_until_ready(fn(start, jax.random.split(jax.random.key(3), (args.steps, n))))
@@ -68,7 +68,8 @@ def main() -> None:
             times[name].append(time.perf_counter() - tic)
     for name, t in times.items():
         median = statistics.median(t)
-        print(f"{name:20s} {median / args.steps * 1e3:7.3f} ms/step  ({n * args.steps / median / 1e6:.2f} M env-steps/s)")
+        rate = n * args.steps / median / 1e6
+        print(f"{name:20s} {median / args.steps * 1e3:7.3f} ms/step  ({rate:.2f} M env-steps/s)")
 
 
 if __name__ == "__main__":

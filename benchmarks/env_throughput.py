@@ -1,9 +1,9 @@
 """Env-steps/s of the full task step under jit + vmap, on 1 and 2 host CPU devices.
 
-What is timed: `--steps` control steps of `env.step_autoreset_batch` (dynamics rk4 x 1 at
+What is timed: `--steps` control steps of `autoreset.step_autoreset_batch` (dynamics rk4 x 1 at
 0.1 s, actuator and sensor noise, currents, reward, observation, auto-reset of the envs whose
 episode ended) over the env batch, inside one `lax.scan` in one jit. `--compare-vmap` also
-times `env.step_autoreset` vmapped over the envs (a reset candidate for every env, selected
+times `autoreset.step_autoreset` vmapped over the envs (a reset candidate for every env, selected
 where one ended: same numbers, row "task_vmap") in the same process. The scan carry holds everything a training loop
 would use (state, obs, final_obs, reward, flags, info), so nothing is dead code. Per-step
 keys are split before the clock starts; actions are fixed per env (the policy is not timed).
@@ -35,7 +35,7 @@ def _parse_args(argv=None):
     parser.add_argument("--devices", type=int, nargs="+", default=[1, 2], help="host CPU device counts to shard over")
     parser.add_argument("--no-physics", action="store_true", help="skip the physics-only JAX rows")
     parser.add_argument("--compare-vmap", action="store_true",
-                        help="also time the vmapped per-env env.step_autoreset (row task_vmap)")
+                        help="also time the vmapped per-env autoreset.step_autoreset (row task_vmap)")
     parser.add_argument("--numpy-steps", type=int, default=300, help="steps of the NumPy baseline")
     parser.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "results"),
                         help="output folder for env_throughput.json / .png")
@@ -45,7 +45,8 @@ def _parse_args(argv=None):
 ARGS = _parse_args() if __name__ == "__main__" else None
 # Host devices must be requested before jax is imported (benchmark scripts only, never library code).
 _NUM_HOST_DEVICES = max(ARGS.devices) if ARGS else 2
-os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={_NUM_HOST_DEVICES}").strip()
+_DEVICE_FLAG = f" --xla_force_host_platform_device_count={_NUM_HOST_DEVICES}"
+os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + _DEVICE_FLAG).strip()
 
 import json  # noqa: E402
 import platform  # noqa: E402
@@ -53,18 +54,20 @@ import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import time  # noqa: E402
 
-import numpy as np  # noqa: E402
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
 from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
+import numpy_reference  # noqa: E402
+
+from auvjax import autoreset  # noqa: E402
 from auvjax import env as env_lib  # noqa: E402
 from auvjax.config import EnvConfig  # noqa: E402
 from auvjax.dynamics import vehicle  # noqa: E402
-import numpy_reference  # noqa: E402
 
 TARGET = 2e6  # env-steps/s at 4096 envs on this 2-core machine (issue); aim 1e7
 
@@ -109,19 +112,17 @@ def _time_calls(compiled, make_args, repeats: int) -> list[float]:
 
 
 def bench_task(num_envs: int, num_devices: int, steps: int, repeats: int, per_env_vmap: bool = False) -> dict:
-    """The full task step scanned over `steps` steps: env.step_autoreset_batch, or the vmapped per-env one."""
+    """The full task step scanned over `steps` steps: autoreset.step_autoreset_batch, or the vmapped per-env one."""
     params = env_lib.make_env_params(EnvConfig())
     sharded, replicated = _shardings(num_devices)
     put = (lambda x: jax.device_put(x, sharded)) if sharded else (lambda x: x)
-    vmapped = jax.vmap(env_lib.step_autoreset, in_axes=(0, 0, 0, None))
-    step = vmapped if per_env_vmap else env_lib.step_autoreset_batch
+    vmapped = jax.vmap(autoreset.step_autoreset, in_axes=(0, 0, 0, None))
+    step = vmapped if per_env_vmap else autoreset.step_autoreset_batch
 
     def run(carry, keys, actions, params):
+        # The carry is the whole AutoResetResult, so that XLA cannot drop any of the work.
         def body(carry, step_keys):
-            state = carry[0]
-            out = step(step_keys, state, actions, params)
-            obs, next_state, reward, terminated, truncated, info, final_obs = out
-            return (next_state, obs, final_obs, reward, terminated, truncated, info), None
+            return step(step_keys, carry.state, actions, params), None
         return jax.lax.scan(body, carry, keys)[0]
 
     reset_keys = jax.random.split(jax.random.key(0), num_envs)
@@ -129,7 +130,7 @@ def bench_task(num_envs: int, num_devices: int, steps: int, repeats: int, per_en
     actions = jax.random.uniform(jax.random.key(1), (num_envs, 6), minval=-240.0, maxval=240.0)
     # One step outside the timing gives the carry its structure.
     first = vmapped(jax.random.split(jax.random.key(2), num_envs), state, actions, params)
-    carry = put((first[1], first[0], first[6], first[2], first[3], first[4], first[5]))
+    carry = put(first)
     actions = put(actions)
     step_keys = lambda i: put_keys(jax.random.split(jax.random.key(100 + i), (steps, num_envs)))
     if sharded:

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 from auvjax.config import TrainConfig
 from auvjax.replay_buffer import example_transition
 from auvjax.sac.networks import make_networks
-from auvjax.sac.update import init_sac_state, make_update
+from auvjax.sac.update import default_hyperparams, init_sac_state, make_update
 
 
 def update_flops(obs_dim: int = 23) -> float:
@@ -27,7 +27,7 @@ def update_flops(obs_dim: int = 23) -> float:
     update = make_update(config, make_networks(config, obs_dim))
     state = init_sac_state(jax.random.key(0), config, obs_dim)
     batch = jax.tree.map(lambda x: jnp.zeros((config.batch_size, *x.shape), x.dtype), example_transition(obs_dim))
-    cost = jax.jit(update).lower(state, batch, jax.random.key(1)).compile().cost_analysis()
+    cost = jax.jit(update).lower(state, batch, jax.random.key(1), default_hyperparams(config)).compile().cost_analysis()
     return (cost[0] if isinstance(cost, list) else cost)["flops"]
 
 

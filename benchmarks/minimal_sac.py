@@ -25,7 +25,7 @@ _adam = optax.adam(LR)
 
 def _mlp_init(key, sizes):
     layers = []
-    for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
+    for fan_in, fan_out in zip(sizes[:-1], sizes[1:], strict=True):
         key, kw, kb = jax.random.split(key, 3)
         layers.append((jax.random.uniform(kw, (fan_in, fan_out), minval=-INIT, maxval=INIT),
                        jax.random.uniform(kb, (fan_out,), minval=-INIT, maxval=INIT)))

@@ -78,7 +78,8 @@ class NumpyVehicle:
         fraction = 0.0 if z >= 0.0 else np.clip((0.5 * self.box_height - z) / self.box_height, 0.0, 1.0)
         buoyancy = self.buoyancy * fraction
         up_body = r.T @ np.array([0.0, 0.0, 1.0])
-        g = np.concatenate([-(buoyancy - self.weight) * up_body, np.cross(self.center_of_buoyancy, -buoyancy * up_body)])
+        g = np.concatenate([-(buoyancy - self.weight) * up_body,
+                            np.cross(self.center_of_buoyancy, -buoyancy * up_body)])
         turning = self.added_mass[:, :3] @ (skew(w) @ current_body)
         nu_dot = self.mass_matrix_inv @ (tau - c_rb - c_a - d - g - turning)
         eta_dot = np.concatenate([r @ v, euler_rate_matrix(eta[3:]) @ w])

@@ -31,13 +31,13 @@ import jax.numpy as jnp
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 sys.path.insert(0, os.path.dirname(__file__))
 
+import minimal_sac  # noqa: E402  (benchmarks/minimal_sac.py)
+
 from auvjax.config import TrainConfig  # noqa: E402
 from auvjax.replay_buffer import example_transition  # noqa: E402
 from auvjax.sac.networks import make_networks  # noqa: E402
-from auvjax.sac.train import make_trainer  # noqa: E402
-from auvjax.sac.update import init_sac_state, make_update  # noqa: E402
-
-import minimal_sac  # noqa: E402  (benchmarks/minimal_sac.py)
+from auvjax.sac.trainer import make_trainer  # noqa: E402
+from auvjax.sac.update import default_hyperparams, init_sac_state, make_update  # noqa: E402
 
 
 def _compile(fn, args):
@@ -72,11 +72,11 @@ def prepare_update(config: TrainConfig, seeds: int, updates: int, minimal: bool 
         init, step = (lambda k: minimal_sac.init(k, obs_dim)), minimal_sac.update
     else:
         networks = make_networks(config.sac, obs_dim)
-        update = make_update(config.sac, networks)
+        update, hyperparams = make_update(config.sac, networks), default_hyperparams(config.sac)
         init = lambda k: init_sac_state(k, config.sac, obs_dim)  # noqa: E731
 
         def step(state, batch, key):  # same outputs as minimal_sac.update: (state, J_Q)
-            state, metrics = update(state, batch, key)
+            state, metrics = update(state, batch, key, hyperparams)
             return state, metrics.q_loss
     states = jax.vmap(init)(jax.random.split(key, seeds))
 
@@ -100,15 +100,17 @@ def prepare_train(config: TrainConfig, seeds: int) -> tuple:
     """`run_chunk` of the trainer, vmapped over seeds, from a state past learning_starts."""
     trainer = make_trainer(config)
     states = jax.jit(jax.vmap(trainer.init))(jnp.arange(seeds))
+    # One (alpha, learning rate) per seed, as train.py passes them.
+    hyperparams = jax.tree.map(lambda x: jnp.broadcast_to(x, (seeds,)), default_hyperparams(config.sac))
     # Past learning_starts, so every timed iteration runs its updates.
     warm = jax.jit(jax.vmap(trainer.run_chunk))
     while int(jnp.min(states.env_steps)) < config.learning_starts:
-        states, _ = warm(states)
+        states, _ = warm(states, hyperparams)
     # The whole (state, metrics) is returned so that XLA cannot drop any of the work.
-    compiled, compile_s = _compile(jax.jit(jax.vmap(trainer.run_chunk)), (states,))
+    compiled, compile_s = _compile(jax.jit(jax.vmap(trainer.run_chunk)), (states, hyperparams))
     row = {"seeds": seeds, "num_envs": config.num_envs, "updates_per_iteration": config.updates_per_iteration,
            "iterations_per_call": config.iterations_per_chunk, "compile_s": compile_s}
-    return compiled, (states,), row
+    return compiled, (states, hyperparams), row
 
 
 def train_row(row: dict, times: list[float]) -> dict:
@@ -137,14 +139,14 @@ def main() -> None:
     # All configurations of a kind are compiled first and then timed in turn (round robin), so
     # the ratios (auvjax / minimal, 4 seeds / 1 seed) compare calls made at the same moments.
     prepared = [prepare_update(base, seeds, args.updates, minimal) for seeds in args.seeds for minimal in (True, False)]
-    for (_, _, row), times in zip(prepared, _round_robin(prepared, args.repeats)):
+    for (_, _, row), times in zip(prepared, _round_robin(prepared, args.repeats), strict=True):
         row = update_row(row, times)
         results["update"].append(row)
         print(f"update  {row['impl']:7s} seeds={row['seeds']}: {row['updates_per_s_aggregate']:8.1f} updates/s "
               f"aggregate ({row['updates_per_s_per_seed']:.1f} per seed), compile {row['compile_s']:.1f} s", flush=True)
     del prepared
     prepared = [prepare_train(train_config, seeds) for seeds in args.seeds]
-    for (_, _, row), times in zip(prepared, _round_robin(prepared, args.repeats)):
+    for (_, _, row), times in zip(prepared, _round_robin(prepared, args.repeats), strict=True):
         row = train_row(row, times)
         results["train"].append(row)
         print(f"train   seeds={row['seeds']}: {row['iterations_per_s_per_seed']:8.1f} iterations/s per seed, "

@@ -1,24 +1,26 @@
 """The waypoint task: reset, termination, rewards, noise, currents, auto-reset, bad input."""
 
 import chex
-import numpy as np
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
-from auvjax import env, observations
-from auvjax.config import ConfigError, EnvConfig, OBSERVATION_NAMES
+from auvjax import autoreset, draws, env, observations
+from auvjax.config import ConfigError, EnvConfig
 from auvjax.dynamics.vehicle import VehicleState
+from auvjax.observations import OBSERVATION_NAMES
 
 SIMPLE = env.make_env_params(EnvConfig(reward="v2"))  # the study's rewards: +500 / -550 exactly
 CALM = env.make_env_params(EnvConfig(reward="v2", sensor_noise_low=0.0, sensor_noise_high=0.0, action_noise_low=0.0,
                                      action_noise_high=0.0, current_model="none"))
+PAIRED = env.make_env_params(EnvConfig(max_steps=40))
 STEP = jax.jit(env.step)
 
 
 def _place(state, eta, nu=None):
-    return state.replace(vehicle=VehicleState.from_arrays(jnp.asarray(eta, jnp.float32),
-                                                          jnp.zeros(6) if nu is None else jnp.asarray(nu), jnp.zeros(6)))
+    nu = jnp.zeros(6) if nu is None else jnp.asarray(nu)
+    return state.replace(vehicle=VehicleState.from_arrays(jnp.asarray(eta, jnp.float32), nu, jnp.zeros(6)))
 
 
 def test_env__reset_draws_waypoints_in_the_box_and_starts_level_at_20m():
@@ -38,9 +40,9 @@ def test_env__reset_draws_waypoints_in_the_box_and_starts_level_at_20m():
 def test_env__success_within_3m_gives_500_and_terminates():
     _, state = env.reset(jax.random.key(1), CALM)
     state = _place(state, jnp.concatenate([state.waypoint + jnp.array([1.0, 0.0, 0.0]), jnp.zeros(3)]))
-    _, _, reward, terminated, truncated, info = STEP(jax.random.key(2), state, jnp.zeros(6), CALM)
-    assert bool(info.is_success) and bool(terminated) and not bool(truncated)
-    assert float(reward) == 500.0
+    out = STEP(jax.random.key(2), state, jnp.zeros(6), CALM)
+    assert bool(out.info.is_success) and bool(out.terminated) and not bool(out.truncated)
+    assert float(out.reward) == 500.0
 
 
 @pytest.mark.parametrize("position, task, collides", [
@@ -50,10 +52,10 @@ def test_env__collision_bounds_depend_on_the_task(position, task, collides):
     params = env.make_env_params(EnvConfig(task=task, reward="v2", current_model="none"))
     _, state = env.reset(jax.random.key(3), params)
     state = _place(state, (*position, 0, 0, 0)).replace(waypoint=jnp.array([-40.0, 40.0, -30.0]))
-    _, _, reward, terminated, _, info = STEP(jax.random.key(4), state, jnp.zeros(6), params)
-    assert bool(info.is_collision) == collides and bool(terminated) == collides
+    out = STEP(jax.random.key(4), state, jnp.zeros(6), params)
+    assert bool(out.info.is_collision) == collides and bool(out.terminated) == collides
     if collides:
-        assert float(reward) == -550.0
+        assert float(out.reward) == -550.0
 
 
 def test_env__timeout_truncates_without_terminating():
@@ -62,8 +64,9 @@ def test_env__timeout_truncates_without_terminating():
     state = state.replace(waypoint=jnp.array([15.0, 15.0, -50.0]))
     flags = []
     for i in range(5):
-        _, state, _, terminated, truncated, _ = STEP(jax.random.fold_in(jax.random.key(6), i), state, jnp.zeros(6), params)
-        flags.append((bool(terminated), bool(truncated)))
+        out = STEP(jax.random.fold_in(jax.random.key(6), i), state, jnp.zeros(6), params)
+        state = out.state
+        flags.append((bool(out.terminated), bool(out.truncated)))
     assert flags == [(False, False)] * 4 + [(False, True)]
 
 
@@ -128,7 +131,7 @@ def test_env__gaussian_noise_option_has_the_requested_sigma():
 def _run(params, key, steps, action=None):
     _, state = env.reset(key, params)
     action = jnp.zeros(6) if action is None else action
-    body = lambda s, k: (lambda out: (out[1], out[1]))(env.step(k, s, action, params))
+    body = lambda s, k: (lambda out: (out.state, out.state))(env.step(k, s, action, params))
     _, states = jax.jit(lambda s: jax.lax.scan(body, s, jax.random.split(key, steps)))(state)
     return state, states
 
@@ -160,14 +163,15 @@ def test_env__gauss_markov_current_moves_by_bounded_increments_and_stays_clamped
 def test_env__autoreset_starts_a_fresh_episode_and_keeps_the_final_observation():
     params = env.make_env_params(EnvConfig(max_steps=3))
     _, state = env.reset(jax.random.key(13), params)
-    fn = jax.jit(env.step_autoreset)
+    fn = jax.jit(autoreset.step_autoreset)
     for i in range(3):
-        obs, state, _, terminated, truncated, info, final_obs = fn(jax.random.key(100 + i), state, jnp.zeros(6), params)
-    assert bool(truncated) and int(state.step) == 0
+        out = fn(jax.random.key(100 + i), state, jnp.zeros(6), params)
+        state = out.state
+    assert bool(out.truncated) and int(state.step) == 0
     eta = np.asarray(state.vehicle.arrays()[0])
     np.testing.assert_allclose(eta[:3], [0, 0, -20])
-    assert not np.allclose(np.asarray(obs.vector), np.asarray(final_obs.vector))
-    np.testing.assert_allclose(np.asarray(final_obs.vector[-6:]), 0.0)  # zero commands were applied
+    assert not np.allclose(np.asarray(out.obs.vector), np.asarray(out.final_obs.vector))
+    np.testing.assert_allclose(np.asarray(out.final_obs.vector[-6:]), 0.0)  # zero commands were applied
 
 
 def test_env__batch_autoreset_equals_the_vmapped_per_env_autoreset_number_for_number():
@@ -180,29 +184,29 @@ def test_env__batch_autoreset_equals_the_vmapped_per_env_autoreset_number_for_nu
     states = jax.vmap(_place)(states, eta)
     actions = jax.random.uniform(jax.random.key(31), (n, 6), minval=-240, maxval=240)
     keys = jax.random.split(jax.random.key(32), n)
-    reference = jax.jit(jax.vmap(env.step_autoreset, (0, 0, 0, None)))(keys, states, actions, SIMPLE)
-    done = np.asarray(reference[3] | reference[4])
-    assert done.sum() == 18 and np.all(np.asarray(reference[1].step)[done] == 0)
-    batch = jax.jit(env.step_autoreset_batch, static_argnums=4)
+    reference = jax.jit(jax.vmap(autoreset.step_autoreset, (0, 0, 0, None)))(keys, states, actions, SIMPLE)
+    done = np.asarray(reference.terminated | reference.truncated)
+    assert done.sum() == 18 and np.all(np.asarray(reference.state.step)[done] == 0)
+    batch = jax.jit(autoreset.step_autoreset_batch, static_argnums=4)
     for max_resets in (1, 5, 18, 47):  # 18, 4, 1 and 1 passes of the reset loop
         chex.assert_trees_all_equal(batch(keys, states, actions, SIMPLE, max_resets), reference)
     # vmapped over seeds (train.py --seeds), the reset loop runs until every seed's envs are reset
     # (the physics of the extra batch axis fuses differently: equal to float32 rounding).
     seed_keys = jnp.stack([keys, jax.random.split(jax.random.key(34), n)])
     pair = jax.tree.map(lambda x: jnp.stack([x, x]), (states, actions))
-    seeds = jax.jit(jax.vmap(lambda k, s, a: env.step_autoreset_batch(k, s, a, SIMPLE, 5)))(seed_keys, *pair)
+    seeds = jax.jit(jax.vmap(lambda k, s, a: autoreset.step_autoreset_batch(k, s, a, SIMPLE, 5)))(seed_keys, *pair)
     chex.assert_trees_all_close(jax.tree.map(lambda x: x[0], seeds), reference, rtol=1e-6, atol=1e-6)
-    np.testing.assert_array_equal(np.asarray(seeds[1].step[0]), np.asarray(reference[1].step))
-    assert not np.array_equal(np.asarray(seeds[0].vector[1]), np.asarray(reference[0].vector))
+    np.testing.assert_array_equal(np.asarray(seeds.state.step[0]), np.asarray(reference.state.step))
+    assert not np.array_equal(np.asarray(seeds.obs.vector[1]), np.asarray(reference.obs.vector))
     with pytest.raises(ValueError, match="max_resets must be >= 1"):
-        env.step_autoreset_batch(keys, states, actions, SIMPLE, 0)
-    assert env.default_max_resets(16) == 16 and env.default_max_resets(4096) == 64
+        autoreset.step_autoreset_batch(keys, states, actions, SIMPLE, 0)
+    assert autoreset.default_max_resets(16) == 16 and autoreset.default_max_resets(4096) == 64
 
 
 def test_env__uniform_with_a_start_computes_the_tail_of_the_longer_draw():
     keys = jax.random.split(jax.random.key(33), 4)
     full = jax.vmap(lambda k: jax.random.uniform(k, (55,)))(keys)
-    tail = jax.jit(jax.vmap(lambda k: env.uniform(k, 16, 39)))(keys)
+    tail = jax.jit(jax.vmap(lambda k: draws.uniform(k, 16, 39)))(keys)
     np.testing.assert_array_equal(np.asarray(tail), np.asarray(full[:, 39:]))
 
 
@@ -210,9 +214,9 @@ def test_env__wrong_action_shape_is_an_error_and_nan_action_ends_the_episode():
     _, state = env.reset(jax.random.key(14), SIMPLE)
     with pytest.raises(ValueError, match=r"action must have shape \(6,\)"):
         env.step(jax.random.key(15), state, jnp.zeros(5), SIMPLE)
-    _, next_state, reward, terminated, _, info = STEP(jax.random.key(15), state, jnp.full(6, jnp.nan), SIMPLE)
-    assert bool(info.is_invalid_action) and bool(terminated) and float(reward) == -550.0
-    chex.assert_tree_all_finite(next_state)
+    out = STEP(jax.random.key(15), state, jnp.full(6, jnp.nan), SIMPLE)
+    assert bool(out.info.is_invalid_action) and bool(out.terminated) and float(out.reward) == -550.0
+    chex.assert_tree_all_finite(out.state)
 
 
 def test_env__vmap_equals_a_python_loop_and_jit_traces_once():
@@ -228,8 +232,8 @@ def test_env__vmap_equals_a_python_loop_and_jit_traces_once():
     out = batched(keys, states, actions)
     batched(jax.random.split(jax.random.key(18), 4), states, actions)  # no retrace
     for i in range(4):
-        single = STEP(keys[i], jax.tree.map(lambda x: x[i], states), actions[i], SIMPLE)
-        chex.assert_trees_all_close(jax.tree.map(lambda x: x[i], out), single, rtol=1e-5, atol=1e-5)
+        single = STEP(keys[i], jax.tree.map(lambda x, i=i: x[i], states), actions[i], SIMPLE)
+        chex.assert_trees_all_close(jax.tree.map(lambda x, i=i: x[i], out), single, rtol=1e-5, atol=1e-5)
 
 
 def test_env__same_key_same_result_different_key_different_result():
@@ -242,15 +246,34 @@ def test_env__same_key_same_result_different_key_different_result():
 
 def test_env__uniform_draws_match_jax_random_uniform_bit_for_bit_and_look_uniform():
     keys = jax.random.split(jax.random.key(21), 8)
-    for n in (1, 7, env._STEP_DRAWS + env._RESET_OWN_DRAWS):
-        ours = jax.jit(jax.vmap(lambda k: env.uniform(k, n)))(keys)
-        reference = jax.vmap(lambda k: jax.random.uniform(k, (n,)))(keys)
+    for n in (1, 7, draws.AUTORESET_DRAWS):
+        ours = jax.jit(jax.vmap(lambda k, n=n: draws.uniform(k, n)))(keys)
+        reference = jax.vmap(lambda k, n=n: jax.random.uniform(k, (n,)))(keys)
         np.testing.assert_array_equal(np.asarray(ours), np.asarray(reference))
     raw = jax.random.PRNGKey(3)
-    np.testing.assert_array_equal(np.asarray(env.uniform(raw, 5)), np.asarray(jax.random.uniform(raw, (5,))))
-    draws = np.asarray(jax.jit(jax.vmap(lambda k: env.uniform(k, 55)))(jax.random.split(jax.random.key(4), 4096)))
-    assert draws.min() >= 0.0 and draws.max() < 1.0
+    np.testing.assert_array_equal(np.asarray(draws.uniform(raw, 5)), np.asarray(jax.random.uniform(raw, (5,))))
+    drawn = np.asarray(jax.jit(jax.vmap(lambda k: draws.uniform(k, 55)))(jax.random.split(jax.random.key(4), 4096)))
+    assert drawn.min() >= 0.0 and drawn.max() < 1.0
     # 55 x 4096 draws: mean and variance of U[0, 1) within 5 standard errors, no two channels correlated.
-    assert abs(draws.mean() - 0.5) < 5 * np.sqrt(1 / 12 / draws.size)
-    assert abs(draws.var() - 1 / 12) < 5 * np.sqrt(1 / 180 / draws.size)
-    assert np.max(np.abs(np.corrcoef(draws.T) - np.eye(55))) < 5 / np.sqrt(4096)
+    assert abs(drawn.mean() - 0.5) < 5 * np.sqrt(1 / 12 / drawn.size)
+    assert abs(drawn.var() - 1 / 12) < 5 * np.sqrt(1 / 180 / drawn.size)
+    assert np.max(np.abs(np.corrcoef(drawn.T) - np.eye(55))) < 5 / np.sqrt(4096)
+
+
+def test_env__steps_with_the_same_keys_draw_the_same_currents_and_noise_whatever_the_actions():
+    """Every draw of a step comes from its key alone, whatever the policy did before."""
+    key = jax.random.fold_in(jax.random.key(1), 0)
+    _, start = env.reset(key, PAIRED)
+
+    def run(action):
+        def body(state, k):
+            state = env.step(k, state, jnp.full(6, action), PAIRED).state
+            eta, nu, _ = state.vehicle.arrays()
+            noise = jnp.concatenate([state.sensors.position - eta[:3], state.sensors.linear_velocity - nu[:3]])
+            return state, (state.current, noise)
+        return jax.jit(lambda s: jax.lax.scan(body, s, jax.random.split(key, 150))[1])(start)
+
+    (current_a, noise_a), (current_b, noise_b) = run(0.0), run(200.0)
+    np.testing.assert_array_equal(np.asarray(current_a), np.asarray(current_b))
+    assert len(np.unique(np.asarray(current_a)[:, 0])) >= 2  # the current did change
+    np.testing.assert_allclose(np.asarray(noise_a), np.asarray(noise_b), atol=1e-4)

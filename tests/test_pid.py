@@ -2,14 +2,14 @@
 
 import dataclasses
 
-import numpy as np
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
 from auvjax import env, rollout
 from auvjax.config import EnvConfig, PidConfig
-from auvjax.dynamics import actuators, kinematics
+from auvjax.dynamics import actuators, hydrodynamics, kinematics
 from auvjax.dynamics.vehicle import VehicleState
 from auvjax.policies import pid
 
@@ -49,7 +49,8 @@ def test_pid__body_frame_errors_velocity_d_term_and_trapezoid_integral():
     assert float(wrench[0]) == pytest.approx(expected_x, rel=1e-5)
     assert float(wrench[1]) == -5000.0  # clipped: Kp * 10 m is far above 5000 N
     _, carry2 = pid.pid_wrench(PID, carry, obs)
-    np.testing.assert_allclose(np.asarray(carry2.integral), 2 * np.asarray(carry.integral) + 0.5 * 0.1 * np.asarray(carry.prev_error), rtol=1e-5)
+    expected_integral = 2 * np.asarray(carry.integral) + 0.5 * 0.1 * np.asarray(carry.prev_error)
+    np.testing.assert_allclose(np.asarray(carry2.integral), expected_integral, rtol=1e-5)
 
 
 def test_pid__allocation_reproduces_the_wrench_and_clips_each_thruster():
@@ -70,19 +71,21 @@ def _closed_loop(params, waypoint, steps, seed=0, start_yaw=None):
         state = state.replace(vehicle=VehicleState.from_arrays(eta, jnp.zeros(6), jnp.zeros(6)))
     state = state.replace(waypoint=jnp.asarray(waypoint, jnp.float32),
                           distance=jnp.linalg.norm(jnp.asarray(waypoint) - jnp.array([0.0, 0.0, -20.0])))
-    obs = env._observe(state, params)  # noiseless sensors of the placed waypoint
+    obs = env.observe(state, params)  # noiseless sensors of the placed waypoint
 
     def body(c, key):
         state, obs, carry = c
         command, carry = pid.PID_POLICY.act(PID, carry, obs, key)
-        obs, state, *_ = env.step(key, state, command, params)
-        return (state, obs, carry), state.distance
+        stepped = env.step(key, state, command, params)
+        return (stepped.state, stepped.obs, carry), stepped.state.distance
 
     init = (state, obs, pid.PID_POLICY.init_carry(PID, obs))
-    (state, _, _), distance = jax.jit(lambda c: jax.lax.scan(body, c, jax.random.split(jax.random.key(seed + 1), steps)))(init)
+    step_keys = jax.random.split(jax.random.key(seed + 1), steps)
+    (state, _, _), distance = jax.jit(lambda c: jax.lax.scan(body, c, step_keys))(init)
     return state, np.asarray(distance)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("start_yaw", [0.0, 1.6, 3.1, -1.6])
 def test_pid__reaches_and_holds_a_waypoint_in_calm_water(start_yaw):
     # Success would end the episode; a 0.1 m radius keeps it running so station keeping shows.
@@ -96,14 +99,29 @@ def test_pid__reaches_and_holds_a_waypoint_in_calm_water(start_yaw):
     assert distance[-200:].max() < 5.0
 
 
+def _drift(params, state, steps=100):
+    """Position [m] after `steps` steps with zero thrust."""
+    body = lambda s, k: (env.step(k, s, jnp.zeros(6), params).state, None)
+    end, _ = jax.jit(lambda s: jax.lax.scan(body, s, jax.random.split(jax.random.key(4), steps)))(state)
+    return np.asarray(end.vehicle.arrays()[0][:3])
+
+
+@pytest.mark.slow
 def test_pid__reaches_a_waypoint_against_a_current():
-    config = EnvConfig(sensor_noise_low=0.0, sensor_noise_high=0.0, action_noise_low=0.0, action_noise_high=0.0,
-                       current_model="piecewise", current_period=10_000)
+    config = dataclasses.replace(CALM_CONFIG, current_model="piecewise", current_period=10_000)
     params = env.make_env_params(config)
+    # The current acts: with zero thrust for 10 s the vehicle drifts along it, relative to calm water
+    # (measured 3.7 m of the 7.6 m the water moves, the vehicle still accelerating).
+    _, state = env.reset(jax.random.key(3), params)
+    flow = np.asarray(hydrodynamics.current_vector(*state.current))  # world ENU [m/s]
+    drift = _drift(params, state) - _drift(CALM, state.replace(current=jnp.zeros(3)))
+    along = float(np.dot(drift, flow / np.linalg.norm(flow)))
+    assert along > 0.3 * np.linalg.norm(flow) * 10.0 and along > 0.95 * np.linalg.norm(drift)
     _, distance = _closed_loop(params, (15.0, 10.0, -25.0), 600, seed=3)
     assert distance.min() < 3.0
 
 
+@pytest.mark.slow
 def test_pid__runs_through_the_rollout_with_noise_and_reaches_most_waypoints():
     params = env.make_env_params(EnvConfig(max_steps=600))
     pid_params = pid.make_pid_params(PidConfig(), params.vehicle, 0.1)

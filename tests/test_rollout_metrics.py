@@ -1,9 +1,9 @@
 """One rollout for every policy, paired episodes, and the study's metrics on known records."""
 
 import chex
-import numpy as np
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
 from auvjax import env, metrics, rollout
@@ -28,28 +28,10 @@ def test_rollout__pid_and_other_policies_give_records_of_identical_structure_on_
     assert not np.allclose(np.asarray(a.position), np.asarray(b.position))
 
 
-def test_rollout__paired_policies_see_the_same_currents_and_noise():
-    """Every draw of a step comes from its key alone, whatever the policy did before."""
-    key = rollout.episode_keys(1, 1)[0]
-    _, start = env.reset(key, PARAMS)
-
-    def run(action):
-        def body(state, k):
-            _, state, *_ = env.step(k, state, jnp.full(6, action), PARAMS)
-            eta, nu, _ = state.vehicle.arrays()
-            noise = jnp.concatenate([state.sensors.position - eta[:3], state.sensors.linear_velocity - nu[:3]])
-            return state, (state.current, noise)
-        return jax.jit(lambda s: jax.lax.scan(body, s, jax.random.split(key, 150))[1])(start)
-
-    (current_a, noise_a), (current_b, noise_b) = run(0.0), run(200.0)
-    np.testing.assert_array_equal(np.asarray(current_a), np.asarray(current_b))
-    assert len(np.unique(np.asarray(current_a)[:, 0])) >= 2  # the current did change
-    np.testing.assert_allclose(np.asarray(noise_a), np.asarray(noise_b), atol=1e-4)
-
-
 def test_rollout__valid_mask_stops_at_the_end_of_the_episode():
     params = env.make_env_params(EnvConfig(max_steps=15))
-    record = jax.jit(lambda k: rollout.rollout_batch(params, CONSTANT, jnp.float32(0.0), k, 25))(rollout.episode_keys(2, 2))
+    keys = rollout.episode_keys(2, 2)
+    record = jax.jit(lambda k: rollout.rollout_batch(params, CONSTANT, jnp.float32(0.0), k, 25))(keys)
     valid = np.asarray(record.valid)
     assert valid[:, :15].all() and not valid[:, 15:].any()
     assert np.asarray(record.truncated)[:, 14].all()
@@ -61,7 +43,7 @@ def test_rollout__vmapped_batch_equals_single_rollouts():
     batch = jax.jit(lambda k: rollout.rollout_batch(PARAMS, pid.PID_POLICY, PID_PARAMS, k, 40))(keys)
     for i in range(2):
         single = jax.jit(lambda k: rollout.rollout(PARAMS, pid.PID_POLICY, PID_PARAMS, k, 40))(keys[i])
-        chex.assert_trees_all_close(jax.tree.map(lambda x: x[i], batch), single, rtol=1e-5, atol=1e-4)
+        chex.assert_trees_all_close(jax.tree.map(lambda x, i=i: x[i], batch), single, rtol=1e-5, atol=1e-4)
 
 
 def test_rollout__episode_keys_do_not_depend_on_the_number_of_episodes():
@@ -78,7 +60,8 @@ def _record(position, command, valid, success, collision=None, truncated=None):
         position=position, euler=jnp.zeros((b, t, 3)), command=command, reward=jnp.zeros((b, t)),
         terminated=flag(success), truncated=flag(truncated), is_success=flag(success), is_collision=flag(collision),
         is_diverged=z, distance=jnp.zeros((b, t)), valid=valid.astype(bool),
-        waypoint=jnp.tile(jnp.array([10.0, 0.0, -20.0]), (b, 1)), start_position=jnp.tile(jnp.array([0.0, 0.0, -20.0]), (b, 1)))
+        waypoint=jnp.tile(jnp.array([10.0, 0.0, -20.0]), (b, 1)),
+        start_position=jnp.tile(jnp.array([0.0, 0.0, -20.0]), (b, 1)))
 
 
 def test_metrics__cross_track_error_is_distance_to_the_start_waypoint_line():

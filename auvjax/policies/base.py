@@ -8,7 +8,8 @@ propeller-speed commands [rad/s] the env expects. Deterministic policies ignore 
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 
 @dataclasses.dataclass(frozen=True)

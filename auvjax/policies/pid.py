@@ -18,8 +18,9 @@ from flax import struct
 from auvjax.config import PidConfig
 from auvjax.dynamics import actuators, kinematics
 from auvjax.dynamics.vehicle import VehicleParams, load_rexrov2_data
+from auvjax.observations import Observation, pointing_angles
 from auvjax.policies.base import Policy
-from auvjax.types import Array
+from auvjax.types import Array, Key
 
 
 @struct.dataclass
@@ -80,13 +81,13 @@ def orientation_error(rotation: Array, rotation_ref: Array, pitch_formula: str) 
     return jnp.stack([roll, pitch, yaw])
 
 
-def pid_wrench(params: PidParams, carry: PidCarry, obs) -> tuple[Array, PidCarry]:
+def pid_wrench(params: PidParams, carry: PidCarry, obs: Observation) -> tuple[Array, PidCarry]:
     """Body-frame wrench (6,) [N, N m] of the PID law, before allocation, and the new carry."""
     sensors = obs.sensors
     rotation = kinematics.rotation_matrix(sensors.euler)
     delta = obs.waypoint - sensors.position
-    yaw_ref = jnp.arctan2(delta[1], delta[0])
-    pitch_ref = -jnp.arctan2(delta[2], jnp.hypot(delta[0], delta[1])) if params.point_pitch else 0.0
+    pointing_pitch, yaw_ref = pointing_angles(sensors.position, obs.waypoint)
+    pitch_ref = pointing_pitch if params.point_pitch else 0.0
     rotation_ref = kinematics.rotation_matrix(jnp.stack([0.0, pitch_ref, yaw_ref]))
     error = jnp.concatenate([rotation.T @ delta, orientation_error(rotation, rotation_ref, params.pitch_error)])
     # Reference velocities are zero (a waypoint), so the velocity error is minus the body velocity.
@@ -103,12 +104,12 @@ def allocate(params: PidParams, wrench: Array) -> Array:
     return actuators.command_for_thrust(params.rotor_constant, thrusts)
 
 
-def _init_carry(params: PidParams, obs) -> PidCarry:
+def _init_carry(params: PidParams, obs: Observation) -> PidCarry:
     zeros = jnp.zeros(6, jnp.float32)
     return PidCarry(integral=zeros, prev_error=zeros)
 
 
-def _act(params: PidParams, carry: PidCarry, obs, key) -> tuple[Array, PidCarry]:
+def _act(params: PidParams, carry: PidCarry, obs: Observation, key: Key) -> tuple[Array, PidCarry]:
     del key  # deterministic
     wrench, carry = pid_wrench(params, carry, obs)
     return allocate(params, wrench), carry

@@ -14,6 +14,8 @@ from typing import Any
 import jax.numpy as jnp
 from flax import struct
 
+from auvjax.env import scale_action
+from auvjax.observations import Observation
 from auvjax.policies.base import Policy
 from auvjax.sac.networks import SacBatchStats, SacNetworks, SacParams
 from auvjax.sac.update import sac_policy_action
@@ -38,15 +40,16 @@ def make_sac_actor_params(params: SacParams, batch_stats: SacBatchStats, max_com
                           deterministic=jnp.asarray(deterministic))
 
 
-def _init_carry(params: SacActorParams, obs) -> Array:
+def _init_carry(params: SacActorParams, obs: Observation) -> Array:
     return jnp.zeros((0,), jnp.float32)
 
 
-def _act(networks: SacNetworks, params: SacActorParams, carry: Array, obs, key: Key) -> tuple[Array, Array]:
+def _act(networks: SacNetworks, params: SacActorParams, carry: Array, obs: Observation,
+         key: Key) -> tuple[Array, Array]:
     sac_params = SacParams(policy=params.policy, q=None, value=None, target_value=None)
     stats = SacBatchStats(policy=params.batch_stats, q=None, value=None, target_value=None)
     action = sac_policy_action(networks, sac_params, stats, obs.vector, key, params.deterministic)
-    return action * params.max_command_rad_s, carry
+    return scale_action(action, params.max_command_rad_s), carry
 
 
 @functools.lru_cache(maxsize=8)

@@ -6,8 +6,15 @@ step over `SacState`. Actions here are normalised to [-1, 1]; the environment sc
 """
 
 from auvjax.sac.networks import SacBatchStats, SacNetworks, SacParams, init_params, make_networks
-from auvjax.sac.update import (SacHyperparams, SacMetrics, SacState, default_hyperparams, init_sac_state, make_update,
-                               sac_policy_action)
+from auvjax.sac.update import (
+                               SacHyperparams,
+                               SacMetrics,
+                               SacState,
+                               default_hyperparams,
+                               init_sac_state,
+                               make_update,
+                               sac_policy_action,
+)
 
 __all__ = [
     "SacBatchStats",

@@ -54,8 +54,7 @@ def policy_and_value_loss(
     obs: Array,
     key: Key,
     networks: SacNetworks,
-    config: SacConfig,
-    alpha: Array | float | None = None,
+    alpha: Array | float,
 ) -> tuple[Array, ActorValueAux]:
     """J_pi(theta) + J_V(psi) on one shared fresh action per state (eqs. 5 and 11-12).
 
@@ -66,15 +65,15 @@ def policy_and_value_loss(
     J_V does not depend on theta (its target is held constant) and J_pi not on psi, so the
     gradient of the sum with respect to (theta, psi) is each net's own gradient. Q's params
     are an input only (wrapped in stop_gradient): Q is trained by `q_loss`.
-    obs: (B, obs_dim); key draws eps; alpha: the temperature (default config.alpha; may be
-    traced, to vmap over it). Returns the summed loss and `ActorValueAux`.
+    obs: (B, obs_dim); key draws eps; alpha: the temperature (may be traced, to vmap over it).
+    Returns the summed loss and `ActorValueAux`.
     """
     (mean, log_std), policy_stats = networks.policy_apply(policy_params, batch_stats.policy, obs, True)
     action, log_pi = distributions.sample(
         mean, log_std, key, log_std_min=networks.log_std_min, log_std_max=networks.log_std_max
     )
     q, _ = networks.q_apply(jax.lax.stop_gradient(q_params), batch_stats.q, obs, action, True)
-    soft_q = q - (config.alpha if alpha is None else alpha) * log_pi
+    soft_q = q - alpha * log_pi
     value, value_stats = networks.value_apply(value_params, batch_stats.value, obs, True)
     v_loss = 0.5 * jnp.mean((value - jax.lax.stop_gradient(soft_q)) ** 2)
     pi_loss = -jnp.mean(soft_q)

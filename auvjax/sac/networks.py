@@ -126,10 +126,10 @@ class SacNetworks:
 
     def _apply(self, module: Mlp, params: Any, batch_stats: Any, inputs: Array, is_training: bool) -> tuple[Array, Any]:
         if not self.batch_norm:
-            return module.apply({"params": params}, inputs, is_training), batch_stats
+            return module.apply({"params": params}, inputs, is_training), batch_stats  # type: ignore[return-value]
         variables = {"params": params, "batch_stats": batch_stats}
         if not is_training:
-            return module.apply(variables, inputs, False), batch_stats
+            return module.apply(variables, inputs, False), batch_stats  # type: ignore[return-value]
         out, updates = module.apply(variables, inputs, True, mutable=["batch_stats"])
         return out, updates["batch_stats"]
 

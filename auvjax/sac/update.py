@@ -58,19 +58,19 @@ def default_hyperparams(config: SacConfig) -> SacHyperparams:
                           learning_rate=jnp.asarray(config.learning_rate, jnp.float32))
 
 
-def make_optimizer(config: SacConfig, learning_rate: Array | float | None = None) -> optax.GradientTransformation:
-    """Adam with the config's learning rate (or `learning_rate`, which may be traced); each network gets its own state.
+def make_optimizer(learning_rate: Array | float) -> optax.GradientTransformation:
+    """Adam with this learning rate (may be traced); each network gets its own state.
 
     The learning rate is not part of Adam's state, so every learning rate gives the same state layout.
     """
-    return optax.adam(config.learning_rate if learning_rate is None else learning_rate)
+    return optax.adam(learning_rate)
 
 
 def init_sac_state(key: Key, config: SacConfig, obs_dim: int, action_dim: int = 6) -> SacState:
     """Fresh networks (target V = V) and zeroed optimiser states."""
     networks = make_networks(config, obs_dim, action_dim)
     params, batch_stats = init_variables(key, networks)
-    optimizer = make_optimizer(config)
+    optimizer = make_optimizer(config.learning_rate)
     return SacState(
         params=params,
         policy_opt_state=optimizer.init(params.policy),
@@ -82,19 +82,19 @@ def init_sac_state(key: Key, config: SacConfig, obs_dim: int, action_dim: int = 
 
 def make_update(
     config: SacConfig, networks: SacNetworks
-) -> Callable[..., tuple[SacState, SacMetrics]]:
-    """Return the pure `update(state, batch, key, hyperparams=None) -> (state, metrics)`; batch has leading axis B.
+) -> Callable[[SacState, Transition, Key, SacHyperparams], tuple[SacState, SacMetrics]]:
+    """Return the pure `update(state, batch, key, hyperparams) -> (state, metrics)`; batch has leading axis B.
 
-    hyperparams: a `SacHyperparams` (alpha, learning rate) used instead of the config's; its
-    leaves may be traced, so `vmap` over it trains several settings in one program.
+    hyperparams: a `SacHyperparams` (alpha, learning rate; `default_hyperparams(config)` for the
+    config's); its leaves may be traced, so `vmap` over it trains several settings in one program.
+    The config gives the rest (gamma, tau).
     """
     actor_value_grad = jax.value_and_grad(policy_and_value_loss, argnums=(0, 1), has_aux=True)
     q_grad = jax.value_and_grad(q_loss, has_aux=True)
 
     def update(state: SacState, batch: Transition, key: Key,
-               hyperparams: SacHyperparams | None = None) -> tuple[SacState, SacMetrics]:
-        alpha = None if hyperparams is None else hyperparams.alpha
-        optimizer = make_optimizer(config, None if hyperparams is None else hyperparams.learning_rate)
+               hyperparams: SacHyperparams) -> tuple[SacState, SacMetrics]:
+        optimizer = make_optimizer(hyperparams.learning_rate)
 
         def apply_gradient(params: Any, grads: Any, opt_state: optax.OptState) -> tuple[Any, optax.OptState]:
             updates, opt_state = optimizer.update(grads, opt_state, params)
@@ -102,7 +102,7 @@ def make_update(
 
         params, stats = state.params, state.batch_stats
         (_, pv_aux), (pi_grads, v_grads) = actor_value_grad(
-            params.policy, params.value, params.q, stats, batch.obs, key, networks, config, alpha
+            params.policy, params.value, params.q, stats, batch.obs, key, networks, hyperparams.alpha
         )
         (q_value_loss, q_aux), q_grads = q_grad(params.q, params.target_value, stats, batch, networks, config)
 

@@ -75,7 +75,12 @@ def jitted_update(setup):
     """One compiled update per config, shared by the tests below; it must trace only once."""
     config, networks, *_ = setup
     chex.clear_trace_counter()
-    return jax.jit(chex.assert_max_traces(make_update(config, networks), n=1))
+    update, hyperparams = make_update(config, networks), default_hyperparams(config)
+
+    def update_with_the_config_hyperparams(state, batch, key):
+        return update(state, batch, key, hyperparams)
+
+    return jax.jit(chex.assert_max_traces(update_with_the_config_hyperparams, n=1))
 
 
 def np_policy_sample(params, obs, key, config):
@@ -101,7 +106,7 @@ def test_losses__policy_and_value_loss_match_hand_computation_on_one_shared_acti
     expected_value = 0.5 * np.mean((value - soft_q) ** 2)
     expected_policy = np.mean(-soft_q)
     total, aux = losses.policy_and_value_loss(
-        params.policy, params.value, params.q, stats, batch.obs, key, networks, config
+        params.policy, params.value, params.q, stats, batch.obs, key, networks, config.alpha
     )
     np.testing.assert_allclose(aux.value_loss, expected_value, rtol=1e-4)
     np.testing.assert_allclose(aux.policy_loss, expected_policy, rtol=1e-4)
@@ -143,7 +148,7 @@ def test_losses__targets_carry_no_gradient():
     batch, key = make_batch(jax.random.key(7)), jax.random.key(8)
 
     def actor_value(part, policy, value, q):
-        return getattr(losses.policy_and_value_loss(policy, value, q, stats, batch.obs, key, networks, config)[1],
+        return getattr(losses.policy_and_value_loss(policy, value, q, stats, batch.obs, key, networks, config.alpha)[1],
                        part)
 
     def is_zero(grads):
@@ -223,17 +228,15 @@ def test_update__hyperparams_act_as_a_config_with_those_values_and_vmap_over_set
     state = init_sac_state(jax.random.key(30), config, OBS_DIM, ACTION_DIM)
     batch, key = make_batch(jax.random.key(31)), jax.random.key(32)
     update = make_update(config, networks)
-    # The config's own values given as arrays: the same numbers as the config path.
-    chex.assert_trees_all_close(jax.jit(update)(state, batch, key, default_hyperparams(config)),
-                                jax.jit(update)(state, batch, key), rtol=1e-6, atol=1e-7)
-    # Other values: the same as a config holding them (alpha and the learning rate both matter).
+    # Each setting: the same as a config holding it (alpha and the learning rate both matter).
     settings = [(0.0, 1e-2), (1.0, 1e-4)]
-    expected = [jax.jit(make_update(dataclasses.replace(config, alpha=a, learning_rate=lr), networks))(state, batch, key)
-                for a, lr in settings]
-    sweep = SacHyperparams(alpha=jnp.array([a for a, _ in settings]), learning_rate=jnp.array([lr for _, lr in settings]))
+    configs = [dataclasses.replace(config, alpha=a, learning_rate=lr) for a, lr in settings]
+    expected = [jax.jit(make_update(c, networks))(state, batch, key, default_hyperparams(c)) for c in configs]
+    sweep = SacHyperparams(alpha=jnp.array([a for a, _ in settings]),
+                           learning_rate=jnp.array([lr for _, lr in settings]))
     swept = jax.jit(jax.vmap(update, in_axes=(None, None, None, 0)))(state, batch, key, sweep)
     for i, reference in enumerate(expected):
-        chex.assert_trees_all_close(jax.tree.map(lambda x: x[i], swept), reference, rtol=1e-5, atol=1e-6)
+        chex.assert_trees_all_close(jax.tree.map(lambda x, i=i: x[i], swept), reference, rtol=1e-5, atol=1e-6)
     assert not np.isclose(float(expected[0][1].policy_loss), float(expected[1][1].policy_loss))
     assert not np.allclose(np.asarray(expected[0][0].params.q["output"]["kernel"]),
                            np.asarray(expected[1][0].params.q["output"]["kernel"]))

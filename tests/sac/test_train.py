@@ -1,12 +1,14 @@
 """The trainer: jitted, vmapped over seeds, reproducible, and its bookkeeping adds up."""
 
 import chex
-import numpy as np
 import jax
 import jax.numpy as jnp
+import numpy as np
+import pytest
 
 from auvjax.config import EnvConfig, SacConfig, TrainConfig
-from auvjax.sac.train import make_trainer
+from auvjax.sac.trainer import make_trainer
+from auvjax.sac.update import SacHyperparams, default_hyperparams
 
 TINY = TrainConfig(
     num_envs=4, updates_per_iteration=2, learning_starts=64, random_steps=64, iterations_per_chunk=40,
@@ -15,12 +17,16 @@ TINY = TrainConfig(
 )
 TRAINER = make_trainer(TINY)
 INIT = jax.jit(jax.vmap(TRAINER.init))
-CHUNK = jax.jit(jax.vmap(TRAINER.run_chunk))
+DEFAULTS = default_hyperparams(TINY.sac)
+# run_chunk(state, hyperparams): the config's alpha and learning rate for every seed, or one setting per seed.
+CHUNK = jax.jit(jax.vmap(TRAINER.run_chunk, in_axes=(0, None)))
+SWEEP_CHUNK = jax.jit(jax.vmap(TRAINER.run_chunk))
 
 
+@pytest.mark.slow
 def test_train__two_seeds_under_jit_vmap_learn_with_finite_and_different_results():
     state = INIT(jnp.arange(2))
-    state, metrics = CHUNK(state)
+    state, metrics = CHUNK(state, DEFAULTS)
     chex.assert_tree_all_finite(metrics.losses)
     learned = np.asarray(metrics.did_learn)
     assert learned[:, -1].all() and not learned[:, 0].any()  # updates start after learning_starts
@@ -35,19 +41,20 @@ def test_train__two_seeds_under_jit_vmap_learn_with_finite_and_different_results
     assert lengths.max() <= 15 and lengths.min() >= 1
 
 
+@pytest.mark.slow
 def test_train__same_seed_gives_identical_results_and_chunks_compose():
-    a, metrics_a = CHUNK(INIT(jnp.array([7])))
-    b, metrics_b = CHUNK(INIT(jnp.array([7])))
+    a, metrics_a = CHUNK(INIT(jnp.array([7])), DEFAULTS)
+    b, metrics_b = CHUNK(INIT(jnp.array([7])), DEFAULTS)
     chex.assert_trees_all_equal(a, b)
     chex.assert_trees_all_equal(metrics_a, metrics_b)
     # Running two chunks from a state equals running them again from a copy of that state.
-    c, _ = CHUNK(jax.tree.map(jnp.copy, a))
-    d, _ = CHUNK(a)
+    c, _ = CHUNK(jax.tree.map(jnp.copy, a), DEFAULTS)
+    d, _ = CHUNK(a, DEFAULTS)
     chex.assert_trees_all_equal(c, d)
 
 
 def test_train__episode_returns_are_sums_of_rewards_ending_in_terminal_rewards():
-    state, metrics = CHUNK(INIT(jnp.array([3])))
+    state, metrics = CHUNK(INIT(jnp.array([3])), DEFAULTS)
     done = np.asarray(metrics.is_done)[0]
     returns = np.asarray(metrics.episode_return)[0][done]
     timeouts = np.asarray(metrics.is_timeout)[0][done]
@@ -57,13 +64,13 @@ def test_train__episode_returns_are_sums_of_rewards_ending_in_terminal_rewards()
     assert timeouts.any()
 
 
+@pytest.mark.slow
 def test_train__a_hyperparameter_sweep_is_one_vmapped_program_and_its_default_member_trains_as_the_config():
-    from auvjax.sac.update import SacHyperparams
-
     # Two copies of seed 7, one at the config's own alpha / learning rate and one at other values.
-    sweep = SacHyperparams(alpha=jnp.array([TINY.sac.alpha, 0.5]), learning_rate=jnp.array([TINY.sac.learning_rate, 3e-3]))
-    swept, metrics = CHUNK(INIT(jnp.array([7, 7])), sweep)
-    default, _ = CHUNK(INIT(jnp.array([7])))
+    sweep = SacHyperparams(alpha=jnp.array([TINY.sac.alpha, 0.5]),
+                           learning_rate=jnp.array([TINY.sac.learning_rate, 3e-3]))
+    swept, metrics = SWEEP_CHUNK(INIT(jnp.array([7, 7])), sweep)
+    default, _ = CHUNK(INIT(jnp.array([7])), DEFAULTS)
     # To float32 rounding: the batch axis is 2 here, 1 there. (tests/sac/test_losses.py checks
     # that other values act as a config with those values would.)
     member = jax.tree.map(lambda x: x[:1], swept.sac.params)

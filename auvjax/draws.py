@@ -1,0 +1,117 @@
+"""The random numbers of the task: how many one step and one reset draw, their layout, `uniform`.
+
+All random numbers of one step are drawn by one `jax.random.uniform` call (cheap under vmap);
+`uniform` computes that call's exact numbers with an unrolled Threefry (jax's CPU lowering runs
+the rounds as a loop over memory, ~4x slower under vmap). Noise scales and currents are redrawn
+every `noise_period` / `current_period` steps of the episode. Those redraws are made at the end
+of a step, for the steps that follow; so when the episode ends at that step they are unused,
+and the auto-reset (`auvjax.autoreset`) gives the same uniforms to the fresh episode as its
+initial noise scales and current. Every number any one episode uses is then still a distinct
+draw, at 55 uniforms per auto-reset step instead of 76.
+
+Layout of the uniforms drawn per step / per reset:
+  step:  [sensor noise 12 | action noise 6 | noise scales 18 | current 3]
+  reset:                                   [noise scales 18 | current 3 | waypoint 3 | yaw 1 | sensor noise 12]
+An auto-reset step draws STEP_DRAWS + RESET_OWN_DRAWS and the reset reads the tail from
+STEP_FRESH_START: the redraws for the following steps double as the fresh episode's first draws.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from auvjax.fusion import materialize
+from auvjax.types import Array, Key
+
+NUM_SENSORS = 12  # position (3), Euler angles (3), body linear (3) and angular (3) velocity
+NUM_ACTIONS = 6
+NUM_NOISE_SCALES = NUM_SENSORS + NUM_ACTIONS  # one noise scale per sensor channel and per thruster
+REDRAWS = NUM_NOISE_SCALES + 3  # noise scales and current (speed, two angles)
+STEP_DRAWS = NUM_SENSORS + NUM_ACTIONS + REDRAWS
+RESET_DRAWS = REDRAWS + 3 + 1 + NUM_SENSORS
+STEP_FRESH_START = NUM_SENSORS + NUM_ACTIONS  # where a step's redraws start
+RESET_OWN_DRAWS = RESET_DRAWS - REDRAWS  # what a reset after a step draws beyond the step's redraws
+AUTORESET_DRAWS = STEP_DRAWS + RESET_OWN_DRAWS
+
+
+@struct.dataclass
+class StepDraws:
+    """The uniforms in [0, 1) of one step, by consumer."""
+
+    sensor: Array  # (12,) measurement noise after the step
+    action: Array  # (6,) actuator noise of the step
+    noise_scales: Array  # (18,) redrawn sensor and action noise scales
+    current: Array  # (3,) redrawn (or Gauss-Markov increments of the) current
+
+
+@struct.dataclass
+class ResetDraws:
+    """The uniforms in [0, 1) of one reset, by consumer."""
+
+    noise_scales: Array  # (18,) sensor and action noise scales
+    current: Array  # (3,) current speed and angles
+    waypoint: Array  # (3,) position in the waypoint box
+    yaw: Array  # (1,) start yaw
+    sensor: Array  # (12,) noise of the first measurement
+
+
+def split_step_draws(uniforms: Array) -> StepDraws:
+    """The (STEP_DRAWS,) uniforms of a step, by consumer."""
+    n = NUM_SENSORS + NUM_ACTIONS
+    sensor, action, scales, current = jnp.split(uniforms, [NUM_SENSORS, n, 2 * n])
+    return StepDraws(sensor=sensor, action=action, noise_scales=scales, current=current)
+
+
+def split_reset_draws(uniforms: Array) -> ResetDraws:
+    """The (RESET_DRAWS,) uniforms of a reset, by consumer."""
+    scales, current, waypoint, yaw, sensor = jnp.split(uniforms, np.cumsum([NUM_NOISE_SCALES, 3, 3, 1]))
+    return ResetDraws(noise_scales=scales, current=current, waypoint=waypoint, yaw=yaw, sensor=sensor)
+
+
+def autoreset_step_part(uniforms: Array) -> Array:
+    """The step's (STEP_DRAWS,) uniforms of an auto-reset step's (AUTORESET_DRAWS,) draw."""
+    return uniforms[..., :STEP_DRAWS]
+
+
+def autoreset_reset_part(uniforms: Array) -> Array:
+    """The fresh episode's (RESET_DRAWS,) uniforms of an auto-reset step's draw: the step's redraws, then its own."""
+    return uniforms[..., STEP_FRESH_START:]
+
+
+_THREEFRY_ROTATIONS = ((13, 15, 26, 6), (17, 29, 16, 24))
+
+
+def _rotate_left(x: Array, bits: int) -> Array:
+    return (x << np.uint32(bits)) | (x >> np.uint32(32 - bits))
+
+
+def uniform(key: Key, n: int, start: int = 0) -> Array:
+    """`jax.random.uniform(key, (start + n,))[start:]`, bit for bit, with the Threefry-2x32 rounds unrolled.
+
+    jax lowers Threefry on CPU as a rolled loop whose (batch, n) state round-trips memory every
+    round; unrolled, XLA fuses the 20 rounds and the float conversion into one loop. `start`
+    computes only the tail of a longer draw (each output is its own counter). Keys of
+    another PRNG implementation, or jax_threefry_partitionable off, use jax.random.uniform.
+    """
+    typed = jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
+    impl = str(jax.random.key_impl(key)) if typed else jax.config.jax_default_prng_impl  # type: ignore[attr-defined]
+    if "threefry2x32" not in impl or not jax.config.jax_threefry_partitionable:  # type: ignore[attr-defined]
+        return jax.random.uniform(key, (start + n,))[start:]
+    data = jax.random.key_data(key) if typed else key
+    k1, k2 = data[0], data[1]
+    ks = (k1, k2, k1 ^ k2 ^ np.uint32(0x1BD11BDA))
+    # Counter i of a flat (m,) draw is the 64-bit pair (0, i) (jax's partitionable layout).
+    x0 = jnp.zeros((n,), jnp.uint32) + ks[0]
+    x1 = jnp.arange(start, start + n, dtype=jnp.uint32) + ks[1]
+    for block in range(5):
+        for rotation in _THREEFRY_ROTATIONS[block % 2]:
+            x0 = x0 + x1
+            x1 = _rotate_left(x1, rotation) ^ x0
+        x0 = x0 + ks[(block + 1) % 3]
+        x1 = x1 + ks[(block + 2) % 3] + np.uint32(block + 1)
+    mantissa = ((x0 ^ x1) >> np.uint32(9)) | np.uint32(0x3F800000)  # 23 random bits in [1, 2)
+    # Many outputs read the draws: computed once, not inside each output's fused loop.
+    return materialize((jax.lax.bitcast_convert_type(mantissa, jnp.float32) - 1.0,))[0]

@@ -1,0 +1,161 @@
+"""The SAC v1 trainer as pure functions: `make_trainer(config)` -> `init(seed)`, `run_chunk(state)`.
+
+One iteration steps `num_envs` envs once (`autoreset.step_autoreset_batch`), writes the transitions to
+the replay buffer and then runs `updates_per_iteration` SAC v1 updates (once the buffer holds
+`learning_starts` transitions). `run_chunk` scans `iterations_per_chunk` iterations under jit;
+both functions are pure, so `jax.jit(jax.vmap(run_chunk))` trains many seeds in one program.
+The per-iteration outputs (episode ends, returns, outcomes, losses) are the training metrics;
+`train.py` only logs, checkpoints and shows progress between chunks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from auvjax import autoreset
+from auvjax import env as env_lib
+from auvjax.config import TrainConfig
+from auvjax.replay_buffer import BufferState, ReplayBuffer, example_transition, make_replay_buffer
+from auvjax.sac.networks import SacNetworks, make_networks
+from auvjax.sac.update import SacHyperparams, SacMetrics, SacState, init_sac_state, make_update, sac_policy_action
+from auvjax.types import Array, Transition
+
+
+@struct.dataclass
+class TrainerState:
+    """Everything a training run needs to continue exactly where it stopped."""
+
+    sac: SacState
+    buffer: BufferState
+    env_state: env_lib.EnvState  # batched over num_envs
+    obs: env_lib.Observation  # batched over num_envs
+    episode_return: Array  # (num_envs,) return of the running episodes
+    key: Array  # (2,) uint32 raw key data (checkpoint-friendly)
+    env_steps: Array  # () int32 transitions collected
+    grad_steps: Array  # () int32 gradient updates done
+    episodes: Array  # () int32 completed episodes
+
+
+@struct.dataclass
+class IterationMetrics:
+    """Outputs of one iteration; stacked over a chunk to (K, ...)."""
+
+    is_done: Array  # (num_envs,) an episode ended at this step
+    episode_return: Array  # (num_envs,) its return (valid where is_done)
+    episode_length: Array  # (num_envs,) its length [steps]
+    is_success: Array  # (num_envs,)
+    is_collision: Array  # (num_envs,) collision, divergence or invalid action
+    is_timeout: Array  # (num_envs,)
+    did_learn: Array  # () updates ran in this iteration
+    losses: SacMetrics  # means over this iteration's updates (zeros where did_learn is False)
+
+
+@dataclasses.dataclass(frozen=True)
+class Trainer:
+    """The pure pieces of a training run and the static objects they close over."""
+
+    config: TrainConfig
+    env_params: env_lib.EnvParams
+    networks: SacNetworks
+    buffer: ReplayBuffer
+    init: Callable[[Array], TrainerState]  # seed (int array) -> fresh state
+    # (state, hyperparams) -> (state, IterationMetrics stacked (K, ...)) after iterations_per_chunk iterations
+    run_chunk: Callable[[TrainerState, SacHyperparams], tuple[TrainerState, IterationMetrics]]
+
+
+def make_trainer(config: TrainConfig) -> Trainer:
+    """Build the trainer of a config; sizes are static, closed over."""
+    env_params = env_lib.make_env_params(config.env)
+    obs_dim = env_params.obs_dim
+    networks = make_networks(config.sac, obs_dim)
+    buffer = make_replay_buffer(config.sac.buffer_size, config.sac.batch_size, config.learning_starts)
+    update = make_update(config.sac, networks)
+    num_envs = config.num_envs
+    max_command = env_params.max_command_rad_s
+    batched_reset = jax.vmap(env_lib.reset, in_axes=(0, None))
+
+    def init(seed: Array) -> TrainerState:
+        key = jax.random.key(seed)
+        key_sac, key_reset, key_run = jax.random.split(key, 3)
+        obs, env_state = batched_reset(jax.random.split(key_reset, num_envs), env_params)
+        zero = jnp.zeros((), jnp.int32)
+        return TrainerState(
+            sac=init_sac_state(key_sac, config.sac, obs_dim),
+            buffer=buffer.init(example_transition(obs_dim)),
+            env_state=env_state,
+            obs=obs,
+            episode_return=jnp.zeros(num_envs),
+            key=jax.random.key_data(key_run),
+            env_steps=zero,
+            grad_steps=zero,
+            episodes=zero,
+        )
+
+    def learn(sac: SacState, batches: Transition, keys: Array,
+              hyperparams: SacHyperparams) -> tuple[SacState, SacMetrics]:
+        sac, metrics = jax.lax.scan(lambda s, xs: update(s, *xs, hyperparams), sac, (batches, keys))
+        return sac, jax.tree.map(jnp.mean, metrics)
+
+    def skip(sac: SacState, batches: Transition, keys: Array,
+             hyperparams: SacHyperparams) -> tuple[SacState, SacMetrics]:
+        zero = jnp.zeros((), jnp.float32)
+        return sac, SacMetrics(q_loss=zero, value_loss=zero, policy_loss=zero, mean_log_pi=zero, mean_q=zero)
+
+    def iteration(state: TrainerState, hyperparams: SacHyperparams) -> tuple[TrainerState, IterationMetrics]:
+        key, key_act, key_random, key_env, key_learn = jax.random.split(jax.random.wrap_key_data(state.key), 5)
+        policy_action = sac_policy_action(networks, state.sac.params, state.sac.batch_stats, state.obs.vector,
+                                          key_act, False)
+        random_action = jax.random.uniform(key_random, policy_action.shape, minval=-1.0, maxval=1.0)
+        action = jnp.where(state.env_steps < config.random_steps, random_action, policy_action)
+        stepped = autoreset.step_autoreset_batch(jax.random.split(key_env, num_envs), state.env_state,
+                                                 env_lib.scale_action(action, max_command), env_params)
+        reward, terminated, truncated, info = stepped.reward, stepped.terminated, stepped.truncated, stepped.info
+        transition = Transition(obs=state.obs.vector, action=action, reward=reward, next_obs=stepped.final_obs.vector,
+                                terminated=terminated, truncated=truncated)
+        buffer_state = buffer.add(state.buffer, transition)
+        env_steps = state.env_steps + num_envs
+        can_learn = buffer.can_sample(buffer_state)  # min_size = learning_starts
+        # The minibatches are drawn outside the conditional so the (large) buffer is not one of
+        # its operands, which XLA would copy.
+        key_sample, key_update = jax.random.split(key_learn)
+        sample_keys = jax.random.split(key_sample, config.updates_per_iteration)
+        batches = jax.vmap(buffer.sample, in_axes=(None, 0))(buffer_state, sample_keys)
+        update_keys = jax.random.split(key_update, config.updates_per_iteration)
+        sac, losses = jax.lax.cond(can_learn, learn, skip, state.sac, batches, update_keys, hyperparams)
+
+        is_done = terminated | truncated
+        episode_return = state.episode_return + reward
+        metrics = IterationMetrics(
+            is_done=is_done,
+            episode_return=episode_return,
+            episode_length=state.env_state.step + 1,
+            is_success=info.is_success,
+            is_collision=info.is_collision | info.is_diverged | info.is_invalid_action,
+            is_timeout=truncated,
+            did_learn=can_learn,
+            losses=losses,
+        )
+        next_state = TrainerState(
+            sac=sac,
+            buffer=buffer_state,
+            env_state=stepped.state,
+            obs=stepped.obs,
+            episode_return=jnp.where(is_done, 0.0, episode_return),
+            key=jax.random.key_data(key),
+            env_steps=env_steps,
+            grad_steps=state.grad_steps + jnp.where(can_learn, config.updates_per_iteration, 0),
+            episodes=state.episodes + jnp.sum(is_done),
+        )
+        return next_state, metrics
+
+    def run_chunk(state: TrainerState, hyperparams: SacHyperparams) -> tuple[TrainerState, IterationMetrics]:
+        """`iterations_per_chunk` iterations with these (alpha, learning rate); see `default_hyperparams`."""
+        return jax.lax.scan(lambda s, _: iteration(s, hyperparams), state, None, length=config.iterations_per_chunk)
+
+    return Trainer(config=config, env_params=env_params, networks=networks, buffer=buffer,
+                   init=init, run_chunk=run_chunk)
