@@ -7,8 +7,9 @@ along the thruster axis (UUV Simulator ThrusterPlugin.cc, Dynamics.cc, ThrusterC
 
 from __future__ import annotations
 
-import numpy as np
 import jax.numpy as jnp
+import numpy as np
+from numpy.typing import ArrayLike
 
 from auvjax.types import Array
 
@@ -19,10 +20,10 @@ def thruster_axis(rpy: np.ndarray) -> np.ndarray:
     return np.array([np.cos(yaw) * np.cos(pitch), np.sin(yaw) * np.cos(pitch), -np.sin(pitch)])
 
 
-def allocation_matrix(positions: np.ndarray, rpys: np.ndarray) -> np.ndarray:
+def allocation_matrix(positions: ArrayLike, rpys: ArrayLike) -> np.ndarray:
     """TAM (6, n): column i = [a_i ; p_i x a_i], the body wrench of 1 N of thruster i."""
     columns = []
-    for position, rpy in zip(np.asarray(positions, float), np.asarray(rpys, float)):
+    for position, rpy in zip(np.asarray(positions, float), np.asarray(rpys, float), strict=True):
         axis = thruster_axis(rpy)
         columns.append(np.concatenate([axis, np.cross(position, axis)]))
     return np.stack(columns, axis=1)

@@ -4,13 +4,13 @@ The physics is written over *components*: a vector is a tuple of scalars and a m
 of rows. Under `vmap` every component becomes one contiguous batch array and every formula an
 elementwise kernel, so XLA fuses a whole state derivative into a few loops; batched tiny
 matmuls, reductions and stacks would each be a kernel of their own (measured ~10x slower).
+Values that many components read are kept in memory with `auvjax.fusion.materialize`.
 """
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
-import jax
 import jax.numpy as jnp
 
 from auvjax.types import Array
@@ -19,51 +19,12 @@ Vec = tuple  # tuple of scalar arrays, one per component
 Mat = tuple  # tuple of rows, each a Vec
 
 
-def _identity_conditional(values: tuple) -> tuple:
-    # Both branches return `values` exactly (x * 1 is an identity, also for NaN and -0.0), so
-    # the predicate, a runtime value XLA cannot fold, never changes the result.
-    # x == x is False only for NaN, so XLA may not fold it for a float (it does for integers).
-    first = jnp.ravel(values[0])[0].astype(jnp.float32)
-    return jax.lax.cond(first == first, lambda v: v, lambda v: tuple(x * jnp.ones((), x.dtype) for x in v), values)
-
-
-@jax.custom_batching.custom_vmap
-def _materialize_batched(values: tuple) -> tuple:
-    return _identity_conditional(values)
-
-
-@_materialize_batched.def_vmap
-def _materialize_vmap_rule(axis_size, in_batched, values):
-    # Stay a conditional on the whole batch (vmap would turn it into a fusible select).
-    # in_batched mirrors the arguments: one tuple of flags, one per value.
-    (values_batched,) = in_batched
-    values = tuple(x if batched else jnp.broadcast_to(x, (axis_size, *jnp.shape(x)))
-                   for x, batched in zip(values, values_batched))
-    return _materialize_batched(values), tuple(True for _ in values)
-
-
-@jax.custom_jvp
-def materialize(values: tuple) -> tuple:
-    """`values` unchanged, but computed once into memory (also under `vmap`).
-
-    XLA on CPU fuses every producer into each of its consumers and recomputes it there, and
-    drops `optimization_barrier`; the operands and results of a conditional, though, live in
-    memory. Use it on a value many outputs read whose recomputation costs more than a store.
-    """
-    return _materialize_batched(tuple(values))
-
-
-@materialize.defjvp
-def _materialize_jvp(primals, tangents):
-    return materialize(*primals), tuple(tangents[0])
-
-
 def components(x: Array) -> Vec:
     """Split a (n,) array into a tuple of n scalars."""
     return tuple(x[i] for i in range(x.shape[0]))
 
 
-def cross(a: Sequence, b: Sequence) -> Vec:
+def cross(a: Sequence | Array, b: Sequence | Array) -> Vec:
     """Cross product a x b = S(a) b of two 3-vectors (Fossen 2021, eq. 2.9)."""
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
@@ -75,17 +36,17 @@ def matvec(m, x: Sequence) -> Vec:
 
 def transpose(m: Mat) -> Mat:
     """Transpose of a tuple-of-rows matrix."""
-    return tuple(zip(*m))
+    return tuple(zip(*m, strict=True))
 
 
 def add(*vectors: Sequence) -> Vec:
     """Componentwise sum of vectors."""
-    return tuple(sum(parts) for parts in zip(*vectors))
+    return tuple(sum(parts) for parts in zip(*vectors, strict=True))
 
 
 def sub(a: Sequence, b: Sequence) -> Vec:
     """Componentwise a - b."""
-    return tuple(x - y for x, y in zip(a, b))
+    return tuple(x - y for x, y in zip(a, b, strict=True))
 
 
 def scale(s, a: Sequence) -> Vec:

@@ -2,21 +2,26 @@
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
-import numpy as np
 import jax.numpy as jnp
+import numpy as np
 
 from auvjax.dynamics.kinematics import Mat, Vec, cross, matvec, scale
 from auvjax.types import Array
 
+# M_RB = m E_lin + S^T I S, with S (3, 6) selecting the angular components.
+_LINEAR_BLOCK = np.diag([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
+_ANGULAR_SELECTION = np.eye(6)[3:]
 
-def rigid_body_mass_matrix(mass: float, inertia: np.ndarray) -> np.ndarray:
-    """M_RB (6,6) about the CoG (r_g = 0) in the body frame (Fossen 2021, eq. 3.44)."""
-    m_rb = np.zeros((6, 6))
-    m_rb[:3, :3] = mass * np.eye(3)
-    m_rb[3:, 3:] = np.asarray(inertia)
-    return m_rb
+
+def rigid_body_mass_matrix(mass: Array | float, inertia: Array | np.ndarray) -> Array | np.ndarray:
+    """M_RB (6,6) about the CoG (r_g = 0) in the body frame (Fossen 2021, eq. 3.44).
+
+    NumPy in, NumPy (float64) out, as the preset needs for its inverse; JAX in, JAX out. The
+    products with the 0/1 constants are exact, so both give the block matrix bit for bit.
+    """
+    return mass * _LINEAR_BLOCK + _ANGULAR_SELECTION.T @ inertia @ _ANGULAR_SELECTION
 
 
 def rigid_body_coriolis(mass: Array, inertia: Array, v: Sequence, w: Sequence) -> Vec:

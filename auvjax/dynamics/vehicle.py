@@ -7,16 +7,17 @@ fields so `vmap` over `VehicleParams` randomises the vehicle without recompiling
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from importlib import resources
-from typing import Callable
 
-import numpy as np
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from auvjax.dynamics import actuators, hydrodynamics, kinematics, rigid_body
 from auvjax.dynamics.kinematics import Vec
+from auvjax.fusion import materialize
 from auvjax.types import Array
 
 # FRD (SNAME) <-> FLU conversion of a 6-vector: y and z axes flip (rexrov2.md §0).
@@ -63,14 +64,14 @@ class VehicleState:
     propeller_speed: Vec  # six actual propeller angular velocities [rad/s]
 
     @classmethod
-    def from_arrays(cls, eta: Array, nu: Array, propeller_speed: Array) -> "VehicleState":
+    def from_arrays(cls, eta: Array, nu: Array, propeller_speed: Array) -> VehicleState:
         """Build from (6,) arrays (or (..., 6) batches)."""
         split = lambda x: tuple(jnp.asarray(x, jnp.float32)[..., i] for i in range(6))
         return cls(eta=split(eta), nu=split(nu), propeller_speed=split(propeller_speed))
 
     def arrays(self) -> tuple[Array, Array, Array]:
         """(eta, nu, propeller_speed) stacked on a trailing axis of size 6."""
-        return tuple(jnp.stack(x, axis=-1) for x in (self.eta, self.nu, self.propeller_speed))
+        return (jnp.stack(self.eta, axis=-1), jnp.stack(self.nu, axis=-1), jnp.stack(self.propeller_speed, axis=-1))
 
 
 def load_rexrov2_data() -> dict:
@@ -119,24 +120,18 @@ def rexrov2_params(neutrally_buoyant: bool = False) -> VehicleParams:
 
 def mass_matrix(params: VehicleParams) -> Array:
     """M = M_RB + M_A (6,6) in the body frame."""
-    m_rb = jnp.zeros((6, 6)).at[:3, :3].set(params.mass * jnp.eye(3)).at[3:, 3:].set(params.inertia)
-    return m_rb + params.added_mass
+    return jnp.asarray(rigid_body.rigid_body_mass_matrix(params.mass, params.inertia)) + params.added_mass
 
 
-def _unchanged(values: tuple) -> tuple:
-    return values
-
-
-def hull_derivative(params: VehicleParams, eta: Vec, nu: Vec, propeller_speed: Vec, current_world: Vec,
-                    materialize: Callable[[tuple], tuple] = _unchanged) -> tuple[Vec, Vec]:
+def hull_derivative(params: VehicleParams, eta: Vec, nu: Vec, propeller_speed: Vec,
+                    current_world: Vec) -> tuple[Vec, Vec]:
     """(eta_dot, nu_dot) as component tuples; the propeller speeds [rad/s] set the thrust.
 
     Solves M nu_dot = tau - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g(eta)
     - M_A [S(w) R^T v_c; 0], where the last term is d(nu_r)/dt - d(nu)/dt for a current that is
     constant in the world frame (rexrov2.md §2.2). `current_world` is ENU [m/s].
-    `materialize` returns its tuple unchanged; the integrator passes one that makes XLA keep the
-    values shared by many outputs (angle sines/cosines, the right-hand side) in memory instead
-    of recomputing them inside every output's fused loop (see `integrate_step`).
+    The values many outputs read (angle sines/cosines, the right-hand side) are materialised:
+    XLA would otherwise recompute them inside every output's fused loop (see `auvjax.fusion`).
     """
     cos_r, cos_p, cos_y, sin_r, sin_p, sin_y = materialize(
         tuple(jnp.cos(a) for a in eta[3:]) + tuple(jnp.sin(a) for a in eta[3:]))
@@ -153,7 +148,8 @@ def hull_derivative(params: VehicleParams, eta: Vec, nu: Vec, propeller_speed: V
     d = hydrodynamics.damping(params.linear_damping, params.quadratic_damping, nu_r)
     g = rigid_body.restoring_forces(params.weight, buoyancy, params.center_of_buoyancy, rotation)
     current_turning = kinematics.matvec(params.added_mass[:, :3], kinematics.cross(omega, current_body))
-    rhs = materialize(tuple(t - a - b - c - e - f for t, a, b, c, e, f in zip(tau, c_rb, c_a, d, g, current_turning)))
+    terms = zip(tau, c_rb, c_a, d, g, current_turning, strict=True)
+    rhs = materialize(tuple(t - a - b - c - e - f for t, a, b, c, e, f in terms))
     nu_dot = kinematics.matvec(params.mass_matrix_inv, rhs)
     eta_dot = kinematics.matvec(rotation, v) + kinematics.euler_rates_from_trig(cos_r, sin_r, cos_p, sin_p, omega)
     return eta_dot, nu_dot
@@ -173,8 +169,8 @@ def integrate_step(
     derivative_fn: DerivativeFn,
     params: VehicleParams,
     state: VehicleState,
-    command: Array,
-    current_world: Vec,
+    command: Array | Vec,
+    current_world: Array | Vec,
     dt: float,
     substeps: int = 1,
     scheme: str = "rk4",
@@ -186,12 +182,6 @@ def integrate_step(
     `derivative_fn` works on component tuples, see `hull_derivative`; `command` and
     `current_world` (ENU [m/s]) may be arrays or component tuples.
     """
-    return _integrate(derivative_fn, params, state, command, current_world, dt, substeps, scheme, False)
-
-
-def _integrate(derivative_fn, params, state, command, current_world, dt, substeps, scheme,
-               pass_materialize: bool) -> VehicleState:
-    """`integrate_step`; with `pass_materialize`, `derivative_fn` also gets a `materialize` hook."""
     if scheme not in _TABLEAUS:
         raise ValueError(f"unknown integrator {scheme!r}; choose one of {', '.join(_TABLEAUS)}")
     stage_shift, weights, stage_time = _TABLEAUS[scheme]
@@ -200,8 +190,8 @@ def _integrate(derivative_fn, params, state, command, current_world, dt, substep
     prop0, cmd, current = state.propeller_speed, as_components(command), as_components(current_world)
 
     def prop_at(t):
-        decay = jnp.exp(-t / params.thruster_time_constant)
-        return tuple(c_i + (x_i - c_i) * decay for x_i, c_i in zip(prop0, cmd))
+        return tuple(actuators.propeller_speed_after(x_i, c_i, params.thruster_time_constant, t)
+                     for x_i, c_i in zip(prop0, cmd, strict=True))
 
     # Each stage of these tableaus needs only the previous slope, so a loop over stages with
     # carry (y, previous slope, weighted sum) integrates. The loop is deliberate: its carry is
@@ -215,19 +205,11 @@ def _integrate(derivative_fn, params, state, command, current_world, dt, substep
         k, j = i // num_stages, i % num_stages
         shift, weight, time = coefficients[0, j], coefficients[1, j], coefficients[2, j]
         y_stage = kinematics.add(y, kinematics.scale(shift * h, slope))
-        extra = {}
-        if pass_materialize:
-            # The same trick inside one stage: a conditional's operands and results live in
-            # memory, and XLA cannot fold a predicate on the loop index, which is always >= 0.
-            # Inside one stage this keeps the sines/cosines and the right-hand side from being
-            # recomputed per output (measured 3-5x faster on CPU). The zeros are never taken.
-            extra["materialize"] = lambda values: jax.lax.cond(
-                i >= 0, lambda v: v, lambda v: tuple(jnp.zeros_like(x) for x in v), tuple(values))
-        eta_dot, nu_dot = derivative_fn(params, y_stage[:6], y_stage[6:], prop_at((k + time) * h), current, **extra)
+        eta_dot, nu_dot = derivative_fn(params, y_stage[:6], y_stage[6:], prop_at((k + time) * h), current)
         slope = eta_dot + nu_dot
         total = kinematics.add(total, kinematics.scale(weight * h, slope))
         is_last = j == num_stages - 1
-        y_next = tuple(jnp.where(is_last, a + b, a) for a, b in zip(y, total))
+        y_next = tuple(jnp.where(is_last, a + b, a) for a, b in zip(y, total, strict=True))
         total = tuple(jnp.where(is_last, jnp.zeros_like(t), t) for t in total)
         return y_next, slope, total
 
@@ -238,10 +220,10 @@ def _integrate(derivative_fn, params, state, command, current_world, dt, substep
     return VehicleState(eta=eta, nu=y[6:], propeller_speed=prop_at(dt))
 
 
-def step_vehicle(params: VehicleParams, state: VehicleState, command, current_world,
+def step_vehicle(params: VehicleParams, state: VehicleState, command: Array | Vec, current_world: Array | Vec,
                  dt: float, substeps: int, scheme: str) -> VehicleState:
     """`integrate_step` with the RexROV 2 hull derivative (the default physics of the env)."""
-    return _integrate(hull_derivative, params, state, command, current_world, dt, substeps, scheme, True)
+    return integrate_step(hull_derivative, params, state, command, current_world, dt, substeps, scheme)
 
 
 def kinetic_energy(params: VehicleParams, nu: Array) -> Array:
