@@ -1,15 +1,16 @@
 """Physics of the RexROV 2 model: each test asserts a law, a limit or a reference value."""
 
+import hashlib
 import json
 from pathlib import Path
 
 import chex
-import numpy as np
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
-from auvjax.dynamics import actuators, hydrodynamics, kinematics, rigid_body, vehicle
+from auvjax.dynamics import actuators, hydrodynamics, rigid_body, vehicle
 
 PARAMS = vehicle.rexrov2_params()
 ZERO3 = jnp.zeros(3)
@@ -114,7 +115,8 @@ def test_vehicle__constant_wrench_gives_the_analytic_steady_speed(axis, wrench_v
     wrench = np.zeros(6)
     wrench[axis] = wrench_value
     # Deep start: a 60 s heave run must not reach the surface, where buoyancy fades.
-    final = _simulate(params, _state(eta=(0, 0, -500, 0, 0, 0)), _command_for_wrench(params, wrench), ZERO3, seconds=60.0)
+    command = _command_for_wrench(params, wrench)
+    final = _simulate(params, _state(eta=(0, 0, -500, 0, 0, 0)), command, ZERO3, seconds=60.0)
     speed = float(final.nu[axis])
     expected = (-linear + np.sqrt(linear**2 + 4 * quadratic * wrench_value)) / (2 * quadratic)
     assert speed == pytest.approx(expected, rel=2e-3)
@@ -149,7 +151,8 @@ def test_vehicle__rk4_at_default_step_is_within_1cm_of_a_100x_finer_reference():
 
     def run(fine):
         def body(s, c):
-            s = jax.lax.fori_loop(0, fine, lambda i, s: vehicle.step_vehicle(PARAMS, s, c, current, 0.1 / fine, 1, "rk4"), s)
+            fine_step = lambda i, s, c=c: vehicle.step_vehicle(PARAMS, s, c, current, 0.1 / fine, 1, "rk4")
+            s = jax.lax.fori_loop(0, fine, fine_step, s)
             return s, jnp.stack(s.eta)
         return np.asarray(jax.jit(lambda s: jax.lax.scan(body, s, commands)[1])(state0))
 
@@ -167,15 +170,31 @@ def test_vehicle__no_nan_over_1000_steps_at_full_thrust_in_1mps_current():
         chex.assert_tree_all_finite(final)
 
 
+# SHA-256 of the JSON (sorted keys) of `_sheet_values` of ../shared/reference/rexrov2.json
+# (the file's own SHA-256: ec9b90f0b72defcf02b7bdfc3c8522b5081eec32653295be630e3c431c2bbc23),
+# kept here so that the package's numbers are checked against the sheet in a fresh clone too.
+REFERENCE_SHEET_SHA256 = "caa6d5f783d530a0cac348008fd9ba0cf9d54e00f66bcadb9a88d5d335901aee"
+
+
+def _sheet_values(mass, volume, added_mass, quadratic_damping, tam, max_thrust, pid) -> str:
+    values = {"mass": mass, "volume": volume, "added_mass": added_mass, "quadratic_damping": quadratic_damping,
+              "tam": tam, "max_thrust": max_thrust, "pid_kp": pid["kp"], "pid_ki": pid["ki"], "pid_kd": pid["kd"]}
+    return hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
+
+
 def test_vehicle__reference_sheet_numbers_are_shipped_unchanged():
-    """The shipped data file carries the numbers of the shared reference sheet (test about shared data)."""
+    """The shipped data file carries the numbers of the reference sheet, exactly."""
+    ours = vehicle.load_rexrov2_data()
+    value = lambda name: ours[name]["value"]
+    assert _sheet_values(value("mass"), value("volume"), value("added_mass"), value("quadratic_damping"),
+                         value("tam_reference"), value("max_thrust"), ours["pid"]) == REFERENCE_SHEET_SHA256
+
+
+def test_vehicle__shared_reference_sheet_still_has_the_recorded_numbers():
+    """The shared sheet beside this checkout (if any) still hashes to the recorded numbers."""
     shared = Path(__file__).resolve().parents[3] / "shared" / "reference" / "rexrov2.json"
     if not shared.exists():
         pytest.skip("shared reference sheet not present beside this checkout")
     ref = json.loads(shared.read_text())
-    ours = vehicle.load_rexrov2_data()
-    assert ours["mass"]["value"] == ref["mass"]
-    assert ours["added_mass"]["value"] == ref["added_mass"]
-    assert ours["quadratic_damping"]["value"] == ref["quadratic_damping"]
-    assert ours["tam_reference"]["value"] == ref["tam"]
-    assert ours["pid"]["kp"] == ref["pid"]["kp"]
+    assert _sheet_values(ref["mass"], ref["volume"], ref["added_mass"], ref["quadratic_damping"], ref["tam"],
+                         ref["max_thrust"], ref["pid"]) == REFERENCE_SHEET_SHA256
