@@ -22,7 +22,7 @@ from auvjax.cli import fail
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Parse the command line and train; returns the exit code (130 when stopped by Ctrl-C)."""
+    """Parse the command line and train; returns the exit code (130 when stopped by Ctrl-C, 0 at the end or at --max-minutes)."""
     from auvjax.checkpoints import CheckpointError
     from auvjax.config import ConfigError
     from auvjax.training import parse_train_config, run_training
@@ -37,7 +37,7 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"steps in {summary['wall_time_s']:.1f} s; models {summary['models']} in {config.out_dir}")
     if not summary["finished"]:
         print(f"stopped early; continue with: python train.py --resume --out-dir {config.out_dir}")
-        return 130
+        return 0 if summary["stopped_by_time_limit"] else 130
     return 0
 
 

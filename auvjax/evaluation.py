@@ -97,7 +97,7 @@ def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Cont
     Raises CheckpointError (no run folder, no such model, corrupt checkpoint) or ConfigError (a
     seed index out of range, or an observation variant other than the one the actor was trained on).
     """
-    from auvjax.sac.train import make_trainer  # the trainer module is only needed to shape the checkpoint
+    from auvjax.sac.trainer import make_trainer  # the trainer module is only needed to shape the checkpoint
 
     run_dir, selector = parse_model_spec(config.model)
     number, meta = checkpoints.load_meta(run_dir, resolve_model(run_dir, selector, config.model_seed))

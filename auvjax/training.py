@@ -21,6 +21,7 @@ import csv
 import dataclasses
 import functools
 import json
+import math
 import os
 import signal
 import threading
@@ -37,7 +38,7 @@ from auvjax import checkpoints, plots, results, validation
 from auvjax.cli import parse_config
 from auvjax.config import ConfigError, TrainConfig, to_dict
 from auvjax.replay_buffer import buffer_bytes
-from auvjax.sac.train import IterationMetrics, Trainer, TrainerState, make_trainer
+from auvjax.sac.trainer import IterationMetrics, Trainer, TrainerState, make_trainer
 from auvjax.sac.update import SacHyperparams
 from auvjax.validation import PID_VALIDATION_FILE, VALIDATION_FIELDS, VALIDATION_FILE
 
@@ -47,7 +48,7 @@ LOSS_FIELDS = ("chunk", "seed", "env_steps", "grad_steps", "episodes", "q_loss",
 LOSS_NAMES = ("q_loss", "value_loss", "policy_loss", "mean_log_pi", "mean_q")
 BLOCK = 100  # episodes per block of the study's training metric
 # Fields a resumed run may change; any other difference from the stored config is an error.
-RESUMABLE_FIELDS = ("total_episodes", "checkpoint_episodes", "out_dir", "resume")
+RESUMABLE_FIELDS = ("total_episodes", "checkpoint_episodes", "max_minutes", "out_dir", "resume")
 TRAINING_FIGURES = ("reward_per_episode", "q_loss", "value_loss", "policy_loss", "successes_per_100", "validation")
 
 
@@ -258,7 +259,7 @@ def compiled_trainer(config: TrainConfig) -> _Compiled:
     # config again (a resume, the tests) reuses the compiled programs instead.
     return _compile_cached(dataclasses.replace(config, seed=0, num_seeds=1, total_episodes=1, checkpoint_episodes=(),
                                                out_dir="", resume=False, alpha_per_seed=(), learning_rate_per_seed=(),
-                                               validation_episodes=1, validation_seed=0))
+                                               validation_episodes=1, validation_seed=0, max_minutes=math.inf))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -438,7 +439,7 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     if printed_blocks:
         log(f"successes per {BLOCK} episodes so far, per seed: "
             f"{[successes_per_block(s) for s in run.successes]}")
-    chunks_this_call, interrupted = 0, False
+    chunks_this_call, interrupted, stopped_by_time_limit = 0, False, False
     bar = tqdm(total=config.total_episodes, initial=min(min(run.counts), config.total_episodes), unit="episode",
                desc="train", disable=not progress, dynamic_ncols=True)
     with bar, _stop_on_interrupt() as stop_requested:
@@ -476,8 +477,13 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
             if crossed:
                 pending = [n for n in pending if n > done_min]
                 run.save(state, crossed)
-            if stop_requested() or (stop_after_chunks is not None and chunks_this_call >= stop_after_chunks):
+            out_of_time = time.perf_counter() - started >= 60.0 * config.max_minutes
+            if stop_requested() or out_of_time or (stop_after_chunks is not None
+                                                  and chunks_this_call >= stop_after_chunks):
                 interrupted = min(run.counts) < config.total_episodes
+                stopped_by_time_limit = out_of_time and not stop_requested()
+                if stopped_by_time_limit and interrupted:
+                    log(f"time limit of {config.max_minutes:g} min reached; continue with --resume")
                 break
     if run.saved_chunk != run.chunk:
         run.save(state, is_resume_point=interrupted)
@@ -504,6 +510,7 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
             "best": [{"seed": seed, "model": row["model"], "row": row} for seed, row in zip(seeds, best)],
         },
         "finished": not interrupted,
+        "stopped_by_time_limit": stopped_by_time_limit,
         "models": checkpoints.list_models(config.out_dir),
         "figures": [os.path.relpath(path, config.out_dir) for path in figures],
     }

@@ -15,6 +15,7 @@ checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1
                       1750, 2000, 2250, 2500, 2750, 3000, 3250, 3500, 3750, 4000, 4250, 4500, 4750, 5000]
 validation_episodes: 200    # held-out episodes each checkpoint is validated on (model selection)
 validation_seed: 0          # seed of the validation episodes (disjoint from the test episodes)
+max_minutes: .inf           # stop (checkpoint, validate, summary) after this many minutes; --resume continues
 out_dir: runs/train         # run folder
 resume: false               # continue out_dir from its latest checkpoint
 env:

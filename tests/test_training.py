@@ -88,6 +88,19 @@ def test_resume__a_run_stopped_and_resumed_equals_the_uninterrupted_run(full_run
     assert resumed["env_steps"] == full["env_steps"] and resumed["grad_steps"] == full["grad_steps"]
 
 
+def test_run__max_minutes_stops_after_the_running_chunk_with_a_checkpoint_and_exit_0(full_run, tmp_path, capsys):
+    config, full = full_run
+    limited = dataclasses.replace(config, out_dir=str(tmp_path / "limited"), max_minutes=1e-6)
+    code = load_script("train.py").main(["--config", str(REPO / "configs" / "train_smoke.yaml"), "--seeds", "2",
+                                          "--max-minutes", "1e-6", "--out-dir", limited.out_dir])
+    summary = json.loads(Path(limited.out_dir, "summary.json").read_text())
+    assert code == 0 and not summary["finished"] and summary["stopped_by_time_limit"] and summary["chunks"] == 1
+    assert checkpoints.list_models(limited.out_dir) == summary["models"] and summary["models"]
+    assert "time limit of 1e-06 min reached" in capsys.readouterr().err  # logged through tqdm.write
+    with pytest.raises(ConfigError, match="max_minutes"):
+        dataclasses.replace(config, max_minutes=0.0)
+
+
 def test_run__two_seeds_write_every_file_and_the_counts_add_up(full_run):
     config, summary = full_run
     out = Path(config.out_dir)

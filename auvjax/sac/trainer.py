@@ -1,6 +1,6 @@
 """The SAC v1 trainer as pure functions: `make_trainer(config)` -> `init(seed)`, `run_chunk(state)`.
 
-One iteration steps `num_envs` envs once (`env.step_autoreset_batch`), writes the transitions to
+One iteration steps `num_envs` envs once (`autoreset.step_autoreset_batch`), writes the transitions to
 the replay buffer and then runs `updates_per_iteration` SAC v1 updates (once the buffer holds
 `learning_starts` transitions). `run_chunk` scans `iterations_per_chunk` iterations under jit;
 both functions are pure, so `jax.jit(jax.vmap(run_chunk))` trains many seeds in one program.
@@ -11,17 +11,18 @@ The per-iteration outputs (episode ends, returns, outcomes, losses) are the trai
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
 from flax import struct
 
+from auvjax import autoreset
 from auvjax import env as env_lib
 from auvjax.config import TrainConfig
 from auvjax.replay_buffer import BufferState, ReplayBuffer, example_transition, make_replay_buffer
 from auvjax.sac.networks import SacNetworks, make_networks
-from auvjax.sac.update import (SacHyperparams, SacMetrics, SacState, default_hyperparams, init_sac_state, make_update,
-                               sac_policy_action)
+from auvjax.sac.update import SacHyperparams, SacMetrics, SacState, init_sac_state, make_update, sac_policy_action
 from auvjax.types import Array, Transition
 
 
@@ -62,8 +63,9 @@ class Trainer:
     env_params: env_lib.EnvParams
     networks: SacNetworks
     buffer: ReplayBuffer
-    init: callable  # (seed: int array) -> TrainerState
-    run_chunk: callable  # (TrainerState, SacHyperparams | None) -> (TrainerState, IterationMetrics stacked (K, ...))
+    init: Callable[[Array], TrainerState]  # seed (int array) -> fresh state
+    # (state, hyperparams) -> (state, IterationMetrics stacked (K, ...)) after iterations_per_chunk iterations
+    run_chunk: Callable[[TrainerState, SacHyperparams], tuple[TrainerState, IterationMetrics]]
 
 
 def make_trainer(config: TrainConfig) -> Trainer:
@@ -110,9 +112,10 @@ def make_trainer(config: TrainConfig) -> Trainer:
                                           key_act, False)
         random_action = jax.random.uniform(key_random, policy_action.shape, minval=-1.0, maxval=1.0)
         action = jnp.where(state.env_steps < config.random_steps, random_action, policy_action)
-        obs, env_state, reward, terminated, truncated, info, final_obs = env_lib.step_autoreset_batch(
-            jax.random.split(key_env, num_envs), state.env_state, action * max_command, env_params)
-        transition = Transition(obs=state.obs.vector, action=action, reward=reward, next_obs=final_obs.vector,
+        stepped = autoreset.step_autoreset_batch(jax.random.split(key_env, num_envs), state.env_state,
+                                                 env_lib.scale_action(action, max_command), env_params)
+        reward, terminated, truncated, info = stepped.reward, stepped.terminated, stepped.truncated, stepped.info
+        transition = Transition(obs=state.obs.vector, action=action, reward=reward, next_obs=stepped.final_obs.vector,
                                 terminated=terminated, truncated=truncated)
         buffer_state = buffer.add(state.buffer, transition)
         env_steps = state.env_steps + num_envs
@@ -140,8 +143,8 @@ def make_trainer(config: TrainConfig) -> Trainer:
         next_state = TrainerState(
             sac=sac,
             buffer=buffer_state,
-            env_state=env_state,
-            obs=obs,
+            env_state=stepped.state,
+            obs=stepped.obs,
             episode_return=jnp.where(is_done, 0.0, episode_return),
             key=jax.random.key_data(key),
             env_steps=env_steps,
@@ -150,10 +153,8 @@ def make_trainer(config: TrainConfig) -> Trainer:
         )
         return next_state, metrics
 
-    def run_chunk(state: TrainerState,
-                  hyperparams: SacHyperparams | None = None) -> tuple[TrainerState, IterationMetrics]:
-        """`iterations_per_chunk` iterations; hyperparams (alpha, learning rate) default to config.sac's."""
-        hyperparams = default_hyperparams(config.sac) if hyperparams is None else hyperparams
+    def run_chunk(state: TrainerState, hyperparams: SacHyperparams) -> tuple[TrainerState, IterationMetrics]:
+        """`iterations_per_chunk` iterations with these (alpha, learning rate); see `default_hyperparams`."""
         return jax.lax.scan(lambda s, _: iteration(s, hyperparams), state, None, length=config.iterations_per_chunk)
 
     return Trainer(config=config, env_params=env_params, networks=networks, buffer=buffer,
