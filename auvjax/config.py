@@ -145,10 +145,10 @@ class SacConfig:
     """Polyak rate of the target value network."""
     alpha: float = 0.025
     """Entropy temperature (1 / reward range = 1/40)."""
-    batch_size: int = 256
-    """Minibatch size of one gradient update."""
-    buffer_size: int = 1_000_000
-    """Replay capacity [transitions] (the study allows up to 5e6)."""
+    batch_size: int = 512
+    """Minibatch size of one gradient update (the study's: 256, configs/study_sac_v1.yaml)."""
+    buffer_size: int = 500_000
+    """Replay capacity [transitions] (the study allows up to 5e6); every checkpoint stores it (~55 MB per seed)."""
     log_std_min: float = -20.0
     """Lower clamp of the policy log standard deviation."""
     log_std_max: float = 2.0
@@ -163,8 +163,8 @@ class SacConfig:
             raise ConfigError("sac.tau must be in (0, 1] and sac.gamma in [0, 1)")
 
 
-# The study's schedule: models every 100 episodes up to 1500, then every 250 up to 5000.
-STUDY_CHECKPOINTS = tuple(range(100, 1501, 100)) + tuple(range(1750, 5001, 250))
+# train.py's default: a validated model every 100 episodes.
+DEFAULT_CHECKPOINTS = tuple(range(100, 2001, 100))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -175,7 +175,7 @@ class TrainConfig:
     """Seed of the first training run; run i of --num-seeds uses seed + i."""
     num_seeds: Annotated[int, tyro.conf.arg(aliases=("--seeds",))] = 1
     """Independent seeds trained at once in one compiled program (vmap); also --seeds."""
-    num_envs: int = 16
+    num_envs: int = 64
     """Environments stepped in parallel per seed."""
     updates_per_iteration: int = 4
     """Gradient updates after each vector step (num_envs transitions)."""
@@ -183,7 +183,7 @@ class TrainConfig:
     """Transitions in the buffer before the first gradient update."""
     random_steps: int = 5000
     """Transitions collected with uniform random actions before the policy acts."""
-    total_episodes: int = 5000
+    total_episodes: int = 2000
     """Stop after this many completed episodes (per seed)."""
     iterations_per_chunk: int = 250
     """Iterations per jitted chunk; the Python loop logs and checkpoints between chunks."""
@@ -191,7 +191,7 @@ class TrainConfig:
     """Sweep: one entropy temperature per seed, all trained in the one vmapped program (empty: sac.alpha)."""
     learning_rate_per_seed: tuple[float, ...] = ()
     """Sweep: one Adam learning rate per seed for all three networks (empty: sac.learning_rate)."""
-    checkpoint_episodes: tuple[int, ...] = STUDY_CHECKPOINTS
+    checkpoint_episodes: tuple[int, ...] = DEFAULT_CHECKPOINTS
     """Save "model N" at the first chunk boundary after N completed episodes."""
     validation_episodes: int = 200
     """Held-out episodes on which every checkpoint is validated (mean action, all seeds) for model selection."""

@@ -2,17 +2,17 @@
 # Use: python train.py --config configs/train.yaml [flags override any value]
 seed: 0                     # seed of the first run; run i of num_seeds uses seed + i
 num_seeds: 1                # seeds trained at once in one compiled program (also --seeds)
-num_envs: 16                # environments stepped in parallel per seed
+num_envs: 64                # environments stepped in parallel per seed
 updates_per_iteration: 4    # gradient updates after each vector step
 learning_starts: 5000       # transitions before the first update
 random_steps: 5000          # transitions with uniform random actions first
-total_episodes: 5000        # completed episodes per seed (task-spec §6)
+total_episodes: 2000        # completed episodes per seed (the study: 5000, configs/study_sac_v1.yaml)
 iterations_per_chunk: 250   # iterations per jitted chunk (logging/checkpoint granularity)
 alpha_per_seed: []          # sweep: one entropy temperature per seed (empty: sac.alpha for all)
 learning_rate_per_seed: []  # sweep: one Adam learning rate per seed (empty: sac.learning_rate for all)
-# The study's schedule: every 100 episodes up to 1500, then every 250 up to 5000.
+# A validated model every 100 episodes (the study's schedule is in configs/study_sac_v1.yaml).
 checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1200, 1300, 1400, 1500,
-                      1750, 2000, 2250, 2500, 2750, 3000, 3250, 3500, 3750, 4000, 4250, 4500, 4750, 5000]
+                      1600, 1700, 1800, 1900, 2000]
 validation_episodes: 200    # held-out episodes each checkpoint is validated on (model selection)
 validation_seed: 0          # seed of the validation episodes (disjoint from the test episodes)
 max_minutes: .inf           # stop (checkpoint, validate, summary) after this many minutes; --resume continues
@@ -54,8 +54,8 @@ sac:
   gamma: 0.99
   tau: 0.005                    # Polyak rate of the target V
   alpha: 0.025                  # 1 / reward range
-  batch_size: 256
-  buffer_size: 1000000          # [transitions]
+  batch_size: 512               # the study: 256
+  buffer_size: 500000           # [transitions] (the study: up to 5e6)
   log_std_min: -20.0
   log_std_max: 2.0
   batch_norm: false             # study §6.4.3 variant
