@@ -1,0 +1,152 @@
+"""Time to PID parity: wall clock from the command to the first validated model that matches the PID.
+
+    .venv/bin/python benchmarks/time_to_parity.py --configs default previous study --seeds 4 --max-minutes 6
+
+For each configuration (a name below or a YAML preset of train.py) this trains K seeds in one
+program with `auvjax.training.run_training`, validating every `--every` episodes, and reads the run
+folder back. A seed reaches parity at the first model whose validation success is at least the
+PID's and whose mean sum ||u|| is lower than the PID's on the same validation episodes; "target" is
+the stronger condition the issue asks of the default (sum ||u|| at least 20 % lower). For each
+seed it reports the wall clock of that model since the command started (compile included) and
+without the compile, and the env steps and gradient updates spent. The configurations run one
+after another in this process, so their figures are comparable. Writes
+`benchmarks/results/time_to_parity.json` and `.png` (validation success against wall clock).
+
+Configurations: `default` = train.py's defaults; `previous` = the defaults before the
+"training that delivers" issue (reward v2, 16 envs, 4 updates per vector step, batch 256);
+`study` = configs/study_sac_v1.yaml (the study's protocol). All of them use the same validation
+schedule (`--every`) and time limit (`--max-minutes`), so a configuration that never gets there in
+the time given says "not reached".
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import shutil
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+from auvjax import results, validation  # noqa: E402
+from auvjax.config import TrainConfig, load_yaml  # noqa: E402
+from auvjax.training import run_training  # noqa: E402
+
+REPO = os.path.join(os.path.dirname(__file__), "..")
+RESULTS = os.path.join(os.path.dirname(__file__), "results")
+
+
+def named_config(name: str) -> TrainConfig:
+    """A named benchmark configuration, or a YAML preset of train.py."""
+    if name == "default":
+        return TrainConfig()
+    if name == "previous":
+        default = TrainConfig()
+        return dataclasses.replace(
+            default, num_envs=16, updates_per_iteration=4, learning_starts=5000, random_steps=5000,
+            env=dataclasses.replace(default.env, reward="v2"),
+            sac=dataclasses.replace(default.sac, batch_size=256, learning_rate=3e-4, alpha=0.025, buffer_size=1_000_000))
+    if name == "study":
+        return load_yaml(TrainConfig, os.path.join(REPO, "configs", "study_sac_v1.yaml"))
+    return load_yaml(TrainConfig, name)
+
+
+def first_row(rows: list[dict], pid: dict, energy_ratio: float) -> dict | None:
+    """The first validation row (by model) with success >= the PID's and sum ||u|| < energy_ratio x the PID's."""
+    for row in sorted(rows, key=lambda r: r["model"]):
+        if row["success"] >= pid["success"] and row["mean_sum_u"] < energy_ratio * pid["mean_sum_u"]:
+            return row
+    return None
+
+
+def reached(row: dict | None, compile_s: float) -> dict | None:
+    if row is None:
+        return None
+    return {"model": row["model"], "wall_s": row["wall_time_s"], "wall_s_without_compile": row["wall_time_s"] - compile_s,
+            "env_steps": row["env_steps"], "grad_steps": row["grad_steps"], "success": row["success"],
+            "mean_sum_u": row["mean_sum_u"]}
+
+
+def measure(name: str, config: TrainConfig, out_dir: str) -> dict:
+    """Train `config` in `out_dir` (replaced) and read its time to parity per seed."""
+    shutil.rmtree(out_dir, ignore_errors=True)
+    summary = run_training(config, progress=False, log=lambda line: print(f"  [{name}] {line}", flush=True))
+    rows = validation.read_rows(os.path.join(out_dir, validation.VALIDATION_FILE))
+    pid = summary["validation"]["pid"]
+    compile_s = summary["compile_s"] + summary["validation_compile_s"]
+    per_seed = []
+    for seed in summary["seeds"]:
+        mine = [row for row in rows if row["seed"] == seed]
+        per_seed.append({"seed": seed, "parity": reached(first_row(mine, pid, 1.0), compile_s),
+                         "target": reached(first_row(mine, pid, 0.8), compile_s),
+                         "curve": [{k: row[k] for k in ("model", "wall_time_s", "success", "mean_sum_u",
+                                                        "env_steps", "grad_steps")}
+                                   for row in sorted(mine, key=lambda r: r["model"])]})
+    return {"name": name, "config": dataclasses.asdict(config), "compile_s": compile_s,
+            "wall_time_s": summary["wall_time_s"], "validation_share": summary["validation_share"],
+            "env_steps": summary["env_steps"], "grad_steps": summary["grad_steps"], "pid": pid, "seeds": per_seed}
+
+
+def plot(measurements: list[dict], path: str) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 5))
+    for i, m in enumerate(measurements):
+        for j, seed in enumerate(m["seeds"]):
+            curve = seed["curve"]
+            ax.plot([c["wall_time_s"] / 60 for c in curve], [c["success"] for c in curve], color=f"C{i}",
+                    alpha=0.85, linewidth=1.2, marker=".", label=m["name"] if j == 0 else None)
+    ax.axhline(measurements[0]["pid"]["success"], color="black", linestyle="--", linewidth=1, label="PID")
+    ax.set_xlabel("wall clock since the command [min] (compile included)")
+    ax.set_ylabel("validation success [%] (mean action)")
+    ax.set_title("Validation success against wall clock, one line per seed")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path + ".tmp.png", dpi=110)
+    plt.close(fig)
+    os.replace(path + ".tmp.png", path)
+    return path
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--configs", nargs="+", default=["default", "previous", "study"],
+                        help="names (default, previous, study) or train.py YAML presets")
+    parser.add_argument("--seeds", type=int, default=4, help="seeds per configuration, in one program")
+    parser.add_argument("--max-minutes", type=float, default=6.0, help="wall-clock limit per configuration")
+    parser.add_argument("--every", type=int, default=50, help="validate (checkpoint) every this many episodes")
+    parser.add_argument("--max-episodes", type=int, default=5000, help="episodes per seed at most")
+    parser.add_argument("--out-dir", default="runs/time_to_parity", help="run folders (replaced)")
+    parser.add_argument("--json", default=os.path.join(RESULTS, "time_to_parity.json"))
+    args = parser.parse_args()
+    measurements = []
+    for name in args.configs:
+        config = named_config(name)
+        label = os.path.splitext(os.path.basename(name))[0]
+        out_dir = os.path.join(args.out_dir, label)
+        config = dataclasses.replace(config, num_seeds=args.seeds, out_dir=out_dir, resume=False,
+                                     total_episodes=args.max_episodes, max_minutes=args.max_minutes,
+                                     checkpoint_episodes=tuple(range(args.every, args.max_episodes + 1, args.every)))
+        print(f"{label}: {args.seeds} seed(s), at most {args.max_minutes} min", flush=True)
+        m = measure(label, config, out_dir)
+        measurements.append(m)
+        for seed in m["seeds"]:
+            show = lambda r: ("not reached" if r is None else
+                              f"{r['wall_s'] / 60:.2f} min ({r['wall_s_without_compile'] / 60:.2f} without compile), "
+                              f"model {r['model']}, {r['env_steps']} env steps, {r['grad_steps']} updates")
+            print(f"  seed {seed['seed']}: parity {show(seed['parity'])}; target {show(seed['target'])}", flush=True)
+        results.write_json_atomic(args.json, {"measurements": measurements, "versions": results.package_versions()})
+    plot(measurements, os.path.splitext(args.json)[0] + ".png")
+    print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
