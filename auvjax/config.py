@@ -197,8 +197,8 @@ class TrainConfig:
     """Held-out episodes on which every checkpoint is validated (mean action, all seeds) for model selection."""
     validation_seed: int = 0
     """Seed of the validation episodes (auvjax.validation.validation_keys: disjoint from every test episode)."""
-    max_minutes: float = math.inf
-    """Stop (checkpoint, validation, summary) after this many minutes of this command's wall clock; --resume continues."""
+    max_minutes: float | None = None
+    """Stop (checkpoint, validation, summary) after this many minutes of this command's wall clock (None: no limit)."""
     out_dir: str = "runs/train"
     """Run folder: config, versions, metrics, validation, figures, checkpoints."""
     resume: bool = False
@@ -207,8 +207,9 @@ class TrainConfig:
     sac: SacConfig = dataclasses.field(default_factory=SacConfig)
 
     def __post_init__(self):
-        if not self.max_minutes > 0:
-            raise ConfigError(f"train.max_minutes must be > 0 (inf: no limit), got {self.max_minutes}")
+        if self.max_minutes is not None and not 0 < self.max_minutes < math.inf:
+            raise ConfigError(f"train.max_minutes must be a finite number of minutes > 0 or null (no limit), "
+                              f"got {self.max_minutes}")
         for name in ("num_seeds", "num_envs", "updates_per_iteration", "total_episodes", "iterations_per_chunk",
                      "validation_episodes"):
             if int(getattr(self, name)) < 1:

@@ -259,7 +259,7 @@ def compiled_trainer(config: TrainConfig) -> _Compiled:
     # config again (a resume, the tests) reuses the compiled programs instead.
     return _compile_cached(dataclasses.replace(config, seed=0, num_seeds=1, total_episodes=1, checkpoint_episodes=(),
                                                out_dir="", resume=False, alpha_per_seed=(), learning_rate_per_seed=(),
-                                               validation_episodes=1, validation_seed=0, max_minutes=math.inf))
+                                               validation_episodes=1, validation_seed=0, max_minutes=None))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -477,7 +477,8 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
             if crossed:
                 pending = [n for n in pending if n > done_min]
                 run.save(state, crossed)
-            out_of_time = time.perf_counter() - started >= 60.0 * config.max_minutes
+            out_of_time = (config.max_minutes is not None
+                           and time.perf_counter() - started >= 60.0 * config.max_minutes)
             if stop_requested() or out_of_time or (stop_after_chunks is not None
                                                   and chunks_this_call >= stop_after_chunks):
                 interrupted = min(run.counts) < config.total_episodes

@@ -15,7 +15,7 @@ checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1
                       1600, 1700, 1800, 1900, 2000]
 validation_episodes: 200    # held-out episodes each checkpoint is validated on (model selection)
 validation_seed: 0          # seed of the validation episodes (disjoint from the test episodes)
-max_minutes: .inf           # stop (checkpoint, validate, summary) after this many minutes; --resume continues
+max_minutes: null           # stop (checkpoint, validate, summary) after this many minutes (null: no limit)
 out_dir: runs/train         # run folder
 resume: false               # continue out_dir from its latest checkpoint
 env:

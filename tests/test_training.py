@@ -96,7 +96,7 @@ def test_run__max_minutes_stops_after_the_running_chunk_with_a_checkpoint_and_ex
     summary = json.loads(Path(limited.out_dir, "summary.json").read_text())
     assert code == 0 and not summary["finished"] and summary["stopped_by_time_limit"] and summary["chunks"] == 1
     assert checkpoints.list_models(limited.out_dir) == summary["models"] and summary["models"]
-    assert "time limit of 1e-06 min reached" in capsys.readouterr().err  # logged through tqdm.write
+    assert "time limit of 1e-06 min reached" in capsys.readouterr().out  # logged through tqdm.write
     with pytest.raises(ConfigError, match="max_minutes"):
         dataclasses.replace(config, max_minutes=0.0)
 
