@@ -8,8 +8,8 @@ these classes; `load_yaml` rejects unknown keys with a message naming them.
 from __future__ import annotations
 
 import dataclasses
-import math
 import functools
+import math
 import typing
 from collections.abc import Mapping
 from typing import Annotated, Any, Literal

@@ -33,7 +33,6 @@ from auvjax import checkpoints, evaluation, rollout  # noqa: E402
 from auvjax.config import EvalConfig  # noqa: E402
 from auvjax.env import make_env_params  # noqa: E402
 
-
 BEHAVIOURS = ("arrive", "loiter", "creep", "oscillate")
 
 

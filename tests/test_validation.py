@@ -1,7 +1,6 @@
 """auvjax.validation: held-out episode keys, per-seed scores, the best-model rule, bootstrap intervals."""
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
