@@ -22,7 +22,7 @@ from auvjax.cli import fail
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Parse the command line and train; returns the exit code (130 when stopped by Ctrl-C, 0 at the end or at --max-minutes)."""
+    """Parse the command line and train; exit code 130 when stopped by Ctrl-C, 0 at the end or at --max-minutes."""
     from auvjax.checkpoints import CheckpointError
     from auvjax.config import ConfigError
     from auvjax.training import parse_train_config, run_training

@@ -153,7 +153,8 @@ def save(run_dir: str, state: Any, meta: dict[str, Any], config: TrainConfig) ->
     tmp = tempfile.mkdtemp(dir=folder, prefix=f".tmp-model_{episodes}-")
     try:
         checkpointer = ocp.StandardCheckpointer()  # orbax writes into its own temporary folder, then renames
-        checkpointer.save(os.path.abspath(os.path.join(tmp, "state")), {_leaf_name(i): leaf for i, leaf in enumerate(leaves)})
+        checkpointer.save(os.path.abspath(os.path.join(tmp, "state")),
+                          {_leaf_name(i): leaf for i, leaf in enumerate(leaves)})
         checkpointer.wait_until_finished()
         checkpointer.close()
         results.write_json_atomic(os.path.join(tmp, "config.json"), to_dict(config))
@@ -210,7 +211,7 @@ def _checked_meta(run_dir: str, model: int | None, template_state: Any) -> tuple
     layout = _leaf_layout(template_state)
     if meta["leaves"] != layout:
         mismatch = next((f"{b['path']}: stored {b['shape']} {b['dtype']}, expected {a['shape']} {a['dtype']}"
-                         for a, b in zip(layout, meta["leaves"]) if a != b),
+                         for a, b in zip(layout, meta["leaves"], strict=False) if a != b),  # lengths may differ
                         f"{len(meta['leaves'])} stored leaves, {len(layout)} expected")
         raise CheckpointError(f"checkpoint {folder!r} does not fit this config's state ({mismatch})")
     return folder, meta
@@ -262,7 +263,7 @@ def restore_part(run_dir: str, model: int | None, template_state: Any,
     """
     folder, meta = _checked_meta(run_dir, model, template_state)
     leaves, treedef = jax.tree.flatten(template_state)
-    wanted = {i: leaf for i, (entry, leaf) in enumerate(zip(meta["leaves"], leaves))
+    wanted = {i: leaf for i, (entry, leaf) in enumerate(zip(meta["leaves"], leaves, strict=True))
               if entry["path"].startswith(prefixes)}
     if not wanted:
         raise ValueError(f"no leaf of the checkpointed state starts with any of {prefixes}")

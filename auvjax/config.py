@@ -33,7 +33,7 @@ class EnvConfig:
     observation: str = "full"
     """Observation variant by name (task-spec §4): one of auvjax.observations.OBSERVATION_NAMES."""
     reward: Literal["v1", "v2", "potential"] = "potential"
-    """Reward: potential = +500/-550 plus shaping by Phi = -c d (arrives; README); the study's v1, v2 (v2 pays loitering)."""
+    """Reward: potential = +500/-550 plus shaping by Phi = -c d (arrives; README); the study's v1, v2 (v2 pays loitering)."""  # noqa: E501 (one-line --help text)
     potential_scale: float = 50.0
     """Potential reward: c of the potential Phi = -c d [reward per m of distance to the waypoint]."""
     shaping_gamma: float = 0.99
@@ -198,7 +198,7 @@ class TrainConfig:
     validation_seed: int = 0
     """Seed of the validation episodes (auvjax.validation.validation_keys: disjoint from every test episode)."""
     max_minutes: float = math.inf
-    """Stop (checkpoint, validation, summary) after this many minutes of this command's wall clock; --resume continues."""
+    """Stop (checkpoint, validation, summary) after this many minutes of this command's wall clock; --resume continues."""  # noqa: E501 (one-line --help text)
     out_dir: str = "runs/train"
     """Run folder: config, versions, metrics, validation, figures, checkpoints."""
     resume: bool = False

@@ -16,7 +16,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
-from collections.abc import Callable, Collection, Mapping
+from collections.abc import Callable, Collection, Mapping, Sequence
 from typing import Any
 
 import jax
@@ -99,6 +99,8 @@ def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Cont
     """
     from auvjax.sac.trainer import make_trainer  # the trainer module is only needed to shape the checkpoint
 
+    if config.model is None:
+        raise ConfigError("load_sac_controller needs config.model (--model RUN_DIR)")
     run_dir, selector = parse_model_spec(config.model)
     number, meta = checkpoints.load_meta(run_dir, resolve_model(run_dir, selector, config.model_seed))
     train_config = checkpoints.load_config(run_dir, number)
@@ -158,7 +160,7 @@ def evaluate_policy(env_params: EnvParams, policy: Policy, policy_params: Any, k
         raise ValueError(f"need at least one key and chunk >= 1, got {num_episodes} keys and chunk {chunk}")
     names = [f.name for f in dataclasses.fields(RolloutRecord)]
     kept = names if fields is None else [name for name in names if name in fields or name in _PER_EPISODE_FIELDS]
-    host: dict[str, np.ndarray] = {}
+    host: dict[str, Any] = {}  # host numpy arrays in place of the record's Array fields
     for start in range(0, num_episodes, chunk):
         real = min(chunk, num_episodes - start)
         chunk_keys = keys[np.minimum(np.arange(start, start + chunk), num_episodes - 1)]
@@ -178,11 +180,12 @@ def evaluate_policy(env_params: EnvParams, policy: Policy, policy_params: Any, k
 def select_episode(record: RolloutRecord, index: int) -> RolloutRecord:
     """Episode `index` of a host batch record, per-step fields cut to its valid steps (a prefix)."""
     steps = int(np.sum(record.valid[index]))
-    return RolloutRecord(**{
+    episode: dict[str, Any] = {  # host numpy arrays in place of the record's Array fields
         f.name: np.asarray(getattr(record, f.name)[index])
         if f.name in _PER_EPISODE_FIELDS else np.asarray(getattr(record, f.name)[index, :steps])
         for f in dataclasses.fields(RolloutRecord)
-    })
+    }
+    return RolloutRecord(**episode)
 
 
 def outcome_names(record: RolloutRecord) -> np.ndarray:
@@ -249,6 +252,7 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
     controllers = make_controllers(dataclasses.replace(config, model=None, all_seeds=False), env_params)
     sources = []
     if config.all_seeds:
+        assert config.model is not None  # EvalConfig requires --model with all_seeds
         seeds = checkpoints.load_meta(parse_model_spec(config.model)[0])[1]["seeds"]
         for index, seed in enumerate(seeds):
             sac, source = load_sac_controller(dataclasses.replace(config, model_seed=index), env_params)
@@ -323,10 +327,10 @@ def interval_columns(intervals: Mapping[str, Mapping[str, Any]]) -> dict[str, di
     return {label: {metric: row[key] for metric, row in intervals.items()} for key, label in names.items()}
 
 
-def seed_rows(intervals: Mapping[str, Mapping[str, Any]], sources: list[Mapping[str, Any]]) -> list[dict[str, Any]]:
+def seed_rows(intervals: Mapping[str, Mapping[str, Any]], sources: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """Rows of seeds.csv: metric, PID, mean, low, high, seeds used, then one column per seed (its model)."""
     return [{"metric": metric, "PID": row["PID"], "mean": row["mean"], "low": row["low"], "high": row["high"],
              "seeds": row["seeds"],
              **{f"seed {source['seed']} (model {source['model']})": value
-                for source, value in zip(sources, row["per_seed"])}}
+                for source, value in zip(sources, row["per_seed"], strict=True)}}
             for metric, row in intervals.items()]

@@ -31,7 +31,8 @@ def _check_records(records: Mapping[str, RolloutRecord]) -> tuple[np.ndarray, np
     start, waypoint = np.asarray(first.start_position), np.asarray(first.waypoint)
     for label, record in records.items():
         if np.asarray(record.position).ndim != 2:
-            raise ValueError(f"record {label!r} must be one episode with position (T, 3), got {np.shape(record.position)}")
+            raise ValueError(f"record {label!r} must be one episode with position (T, 3), "
+                             f"got {np.shape(record.position)}")
         if not (np.allclose(record.waypoint, waypoint) and np.allclose(record.start_position, start)):
             raise ValueError(f"record {label!r} has another start or waypoint: figures compare paired episodes")
     return start, waypoint
@@ -63,7 +64,8 @@ def plot_trajectory_3d(records: Mapping[str, RolloutRecord], path: str | os.Path
         xyz = _path_with_start(record)
         ax.plot(xyz[:, 0], xyz[:, 1], xyz[:, 2], color=colours[label], label=label, linewidth=1.5)
         ax.scatter(*xyz[-1], color=colours[label], marker="x", s=40)
-    ax.plot(*np.stack([start, waypoint], axis=1), color="grey", linestyle="--", linewidth=1, label="start-waypoint line")
+    ax.plot(*np.stack([start, waypoint], axis=1), color="grey", linestyle="--", linewidth=1,
+            label="start-waypoint line")
     azimuth, polar = np.meshgrid(np.linspace(0, 2 * np.pi, 25), np.linspace(0, np.pi, 13))
     ax.plot_wireframe(waypoint[0] + success_radius * np.cos(azimuth) * np.sin(polar),
                       waypoint[1] + success_radius * np.sin(azimuth) * np.sin(polar),
@@ -88,14 +90,15 @@ def plot_projections(records: Mapping[str, RolloutRecord], path: str | os.PathLi
     axes = fig.subplots(1, 2)
     colours = _colours(records)
     circle_angle = np.linspace(0, 2 * np.pi, 100)
-    for ax, (i, j), plane in zip(axes, ((0, 1), (0, 2)), ("XY (top view)", "XZ (side view)")):
+    for ax, (i, j), plane in zip(axes, ((0, 1), (0, 2)), ("XY (top view)", "XZ (side view)"), strict=True):
         for label, record in records.items():
             xyz = _path_with_start(record)
             ax.plot(xyz[:, i], xyz[:, j], color=colours[label], label=label, linewidth=1.5)
             ax.plot(xyz[-1, i], xyz[-1, j], color=colours[label], marker="x")
         ax.plot([start[i], waypoint[i]], [start[j], waypoint[j]], color="grey", linestyle="--", linewidth=1,
                 label="start-waypoint line")
-        ax.plot(waypoint[i] + success_radius * np.cos(circle_angle), waypoint[j] + success_radius * np.sin(circle_angle),
+        ax.plot(waypoint[i] + success_radius * np.cos(circle_angle),
+                waypoint[j] + success_radius * np.sin(circle_angle),
                 color="tab:green", linewidth=1, label=f"success radius ({success_radius:g} m)")
         ax.plot(start[i], start[j], "ko", label="start")
         ax.plot(waypoint[i], waypoint[j], marker="*", color="tab:green", markersize=12, linestyle="none",
@@ -190,7 +193,7 @@ def plot_validation(curves: Mapping[str, Mapping[str, np.ndarray]], reference: M
     """
     fig = Figure(figsize=(12, 4.5))
     axes = fig.subplots(1, 2)
-    for ax, name, label in zip(axes, ("success", "mean_sum_u"), ("success [%]", "mean sum ||u|| [rad/s]")):
+    for ax, name, label in zip(axes, ("success", "mean_sum_u"), ("success [%]", "mean sum ||u|| [rad/s]"), strict=True):
         for i, (seed, curve) in enumerate(curves.items()):
             ax.plot(curve["model"], curve[name], color=f"C{i}", marker="o", linewidth=1.2, label=seed)
         ax.axhline(float(reference[name]), color="black", linestyle="--", linewidth=1, label=reference_label)

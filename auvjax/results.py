@@ -32,7 +32,8 @@ def atomic_write(path: str | os.PathLike, binary: bool = False) -> Iterator[IO]:
     try:
         # mkstemp makes the file owner-only; give it the mode a plain open() would have.
         os.chmod(tmp_path, _new_file_mode(path))
-        with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8", "newline": ""})) as f:
+        stream: IO[Any] = os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", encoding="utf-8", newline="")
+        with stream as f:
             yield f
             f.flush()
             os.fsync(f.fileno())
@@ -147,10 +148,10 @@ def format_table(columns: Mapping[str, Mapping[str, float]]) -> str:
     cells = [[format_value(row, columns[label].get(row)) for label in labels] for row in rows]
     row_width = max([len("metric")] + [len(row) for row in rows])
     widths = [max([len(label)] + [len(line[i]) for line in cells]) for i, label in enumerate(labels)]
-    header = " | ".join(["metric".ljust(row_width)] + [label.rjust(w) for label, w in zip(labels, widths)])
+    header = " | ".join(["metric".ljust(row_width)] + [label.rjust(w) for label, w in zip(labels, widths, strict=True)])
     rule = "-+-".join(["-" * row_width] + ["-" * w for w in widths])
     body = [
-        " | ".join([row.ljust(row_width)] + [cell.rjust(w) for cell, w in zip(line, widths)])
-        for row, line in zip(rows, cells)
+        " | ".join([row.ljust(row_width)] + [cell.rjust(w) for cell, w in zip(line, widths, strict=True)])
+        for row, line in zip(rows, cells, strict=True)
     ]
     return "\n".join([header, rule, *body])

@@ -65,8 +65,8 @@ def parse_train_config(argv: Sequence[str] | None = None, description: str | Non
 
 def check_resume_config(stored: TrainConfig, config: TrainConfig) -> None:
     """Raise ConfigError naming every field (other than RESUMABLE_FIELDS) that differs from the stored run."""
-    def flat(data: dict, prefix: str = "") -> dict:
-        out = {}
+    def flat(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+        out: dict[str, Any] = {}
         for key, value in data.items():
             out.update(flat(value, f"{prefix}{key}.") if isinstance(value, dict) else {f"{prefix}{key}": value})
         return out
@@ -124,12 +124,12 @@ def chunk_rows(metrics: IterationMetrics, chunk: int, seeds: Sequence[int], coun
     episode_rows, loss_rows = [], []
     for s, seed in enumerate(seeds):
         iterations, envs = np.nonzero(metrics.is_done[s])  # row-major: in time order, then env order
-        for k, e in zip(iterations, envs):
+        for k, e in zip(iterations, envs, strict=True):
             episode_rows.append({
                 "seed": seed, "episode": counts[s], "return": float(metrics.episode_return[s, k, e]),
                 "length": int(metrics.episode_length[s, k, e]), "success": int(metrics.is_success[s, k, e]),
-                "cause": _cause(metrics.is_success[s, k, e], metrics.is_collision[s, k, e],
-                                metrics.is_timeout[s, k, e]),
+                "cause": _cause(bool(metrics.is_success[s, k, e]), bool(metrics.is_collision[s, k, e]),
+                                bool(metrics.is_timeout[s, k, e])),
                 "chunk": chunk, "env_steps": int(env_steps_before[s]) + (int(k) + 1) * num_envs,
             })
             counts[s] += 1
@@ -151,7 +151,7 @@ def successes_per_block(successes: Sequence[int]) -> list[int]:
 @contextlib.contextmanager
 def _stop_on_interrupt() -> Iterator[Callable[[], bool]]:
     """Turn the first Ctrl-C into a stop request honoured after the running chunk; a second one aborts."""
-    requested = []
+    requested: list[bool] = []
     if threading.current_thread() is not threading.main_thread():
         yield lambda: False
         return
@@ -213,7 +213,7 @@ class _Run:
         model = min(self.counts)
         rows = [{"model": model, "seed": seed, **row, "env_steps": int(np.asarray(host.env_steps)[s]),
                  "grad_steps": int(np.asarray(host.grad_steps)[s]), "wall_time_s": round(wall_time, 3)}
-                for s, (seed, row) in enumerate(zip(self.seeds, stats))]
+                for s, (seed, row) in enumerate(zip(self.seeds, stats, strict=True))]
         self.validation_file.append(rows)
         self.log(f"validation of model {model} ({self.config.validation_episodes} episodes, {seconds:.1f} s): "
                  + "; ".join(f"seed {row['seed']} {validation.format_row(row)}" for row in rows)
@@ -240,11 +240,11 @@ class _Run:
 
 @dataclasses.dataclass(frozen=True, eq=False)  # hashed by identity: a key of the ahead-of-time caches
 class _Compiled:
-    """A trainer and its jitted, seed-vmapped init and chunk functions."""
+    """A trainer and its jitted, seed-vmapped init and chunk functions (lowered ahead of time by compile_run)."""
 
     trainer: Trainer
-    init: Callable[[jax.Array], TrainerState]
-    run_chunk: Callable[[TrainerState, SacHyperparams], tuple[TrainerState, IterationMetrics]]
+    init: jax.stages.Wrapped  # (num_seeds,) int32 seeds -> seed-batched TrainerState
+    run_chunk: jax.stages.Wrapped  # (TrainerState, SacHyperparams) -> (TrainerState, IterationMetrics), seed-batched
 
 
 @functools.lru_cache(maxsize=4)
@@ -276,7 +276,9 @@ def _compile_trainer(compiled: _Compiled, num_seeds: int) -> tuple[Callable, Cal
     seeds = jax.ShapeDtypeStruct((num_seeds,), jnp.int32)
     state = jax.eval_shape(compiled.init, seeds)
     rates = jax.ShapeDtypeStruct((num_seeds,), jnp.float32)
-    run_chunk = compiled.run_chunk.lower(state, SacHyperparams(alpha=rates, learning_rate=rates)).compile()
+    # The abstract (shape, dtype) leaves stand in for the per-seed rates only to lower the program.
+    abstract_hyperparams = SacHyperparams(alpha=rates, learning_rate=rates)  # type: ignore[arg-type]
+    run_chunk = compiled.run_chunk.lower(state, abstract_hyperparams).compile()
     return compiled.init.lower(seeds).compile(), run_chunk
 
 
@@ -344,7 +346,8 @@ def _start(config: TrainConfig, compiled: _Compiled, executables: _Executables, 
         log(f"resumed {out} from model {meta['episodes_min']} (chunk {run.chunk}, episodes per seed {run.counts})")
         return run, state
     if not config.resume and (has_models or os.path.exists(run.episodes_file.path)):
-        raise ConfigError(f"{out!r} already holds a training run; pass --resume to continue it or pick another --out-dir")
+        raise ConfigError(f"{out!r} already holds a training run; pass --resume to continue it "
+                          "or pick another --out-dir")
     if config.resume:
         log(f"--resume: {out} has no checkpoint yet, starting it from scratch")
     os.makedirs(out, exist_ok=True)
@@ -390,10 +393,11 @@ def write_figures(out_dir: str) -> list[str]:
                                        path("reward_per_episode"), "episode", "total reward",
                                        "Total reward per episode", smooth=BLOCK)]
     for name, label in (("q_loss", "Q loss J_Q"), ("value_loss", "V loss J_V"), ("policy_loss", "policy loss J_pi")):
-        curves = {}
+        curves: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         for s in seeds:
             rows = [r for r in by_seed(losses, s) if r[name] != ""]
-            curves[f"seed {s}"] = (np.array([int(r["env_steps"]) for r in rows]), np.array([float(r[name]) for r in rows]))
+            curves[f"seed {s}"] = (np.array([int(r["env_steps"]) for r in rows]),
+                                   np.array([float(r[name]) for r in rows]))
         files.append(plots.plot_training_curve(curves, path(name), "environment steps", label,
                                                f"{label} (mean per chunk)"))
     files.append(plots.plot_training_curve({k: (BLOCK * np.arange(1, len(v) + 1), v) for k, v in blocks.items()},
@@ -402,12 +406,12 @@ def write_figures(out_dir: str) -> list[str]:
     rows = validation.read_rows(os.path.join(out_dir, VALIDATION_FILE))
     with open(os.path.join(out_dir, PID_VALIDATION_FILE), encoding="utf-8") as f:
         pid = json.load(f)["row"]
-    curves = {}
+    validation_curves: dict[str, dict[str, np.ndarray]] = {}
     for s in seeds:
         mine = sorted((row for row in rows if row["seed"] == s), key=lambda row: row["model"])
-        curves[f"seed {s}"] = {name: np.array([row[name] for row in mine])
-                               for name in ("model", "success", "mean_sum_u")}
-    files.append(plots.plot_validation(curves, pid, path("validation")))
+        validation_curves[f"seed {s}"] = {name: np.array([row[name] for row in mine])
+                                          for name in ("model", "success", "mean_sum_u")}
+    files.append(plots.plot_validation(validation_curves, pid, path("validation")))
     return files
 
 
@@ -431,8 +435,9 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     run, state = _start(config, compiled, executables, seeds, log, started)
     hyperparams = hyperparams_per_seed(config)
     if config.alpha_per_seed or config.learning_rate_per_seed:
-        log("sweep, per seed: " + "; ".join(f"seed {seed}: alpha {a:g}, learning rate {lr:g}" for seed, a, lr in
-                                            zip(seeds, hyperparams.alpha.tolist(), hyperparams.learning_rate.tolist())))
+        per_seed_rates = zip(seeds, hyperparams.alpha.tolist(), hyperparams.learning_rate.tolist(), strict=True)
+        log("sweep, per seed: " + "; ".join(f"seed {seed}: alpha {a:g}, learning rate {lr:g}"
+                                            for seed, a, lr in per_seed_rates))
     run_chunk = lambda state: executables.run_chunk(state, hyperparams)
     pending = sorted(n for n in config.checkpoint_episodes if n > min(run.counts))
     printed_blocks = min(len(s) for s in run.successes) // BLOCK
@@ -454,7 +459,7 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
             chunks_this_call += 1
             episode_rows, loss_rows = chunk_rows(metrics, run.chunk, seeds, run.counts, np.asarray(before.env_steps),
                                                  config.num_envs)
-            for row, grad_steps in zip(loss_rows, np.asarray(host.grad_steps).tolist()):
+            for row, grad_steps in zip(loss_rows, np.asarray(host.grad_steps).tolist(), strict=True):
                 row["grad_steps"] = grad_steps
             if run.counts != np.asarray(host.episodes).tolist():
                 raise RuntimeError(f"episode bookkeeping diverged: rows {run.counts}, state {host.episodes}")
@@ -507,7 +512,7 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
         "validation": {
             "episodes": config.validation_episodes, "validation_seed": config.validation_seed,
             "rule": validation.BEST_MODEL_RULE, "pid": run.pid_row,
-            "best": [{"seed": seed, "model": row["model"], "row": row} for seed, row in zip(seeds, best)],
+            "best": [{"seed": seed, "model": row["model"], "row": row} for seed, row in zip(seeds, best, strict=True)],
         },
         "finished": not interrupted,
         "stopped_by_time_limit": stopped_by_time_limit,

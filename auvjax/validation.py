@@ -122,9 +122,9 @@ def stats_rows(stats: ValidationStats) -> list[dict[str, float]]:
     rows = []
     for s in range(np.shape(host.episodes)[0]):
         n = int(host.episodes[s])
-        rate = lambda name: 100.0 * int(getattr(host, name)[s]) / n
-        rows.append({"success": rate("success"), "collision": rate("collision"), "diverged": rate("diverged"),
-                     "timeout": rate("timeout"), "mean_steps": int(host.steps[s]) / n,
+        rates = {name: 100.0 * int(getattr(host, name)[s]) / n
+                 for name in ("success", "collision", "diverged", "timeout")}
+        rows.append({**rates, "mean_steps": int(host.steps[s]) / n,
                      # Rounded so the value read back from validation.csv is the one ranked in memory.
                      "mean_sum_u": round(float(host.mean_sum_u[s]), 3)})
     return rows
@@ -140,8 +140,9 @@ def read_rows(path: str) -> list[dict[str, Any]]:
         raw = list(csv.DictReader(f))
     latest: dict[tuple[int, int], dict[str, Any]] = {}
     for row in raw:
-        parsed = {name: (int(row[name]) if name in ("model", "seed", "env_steps", "grad_steps") else float(row[name]))
-                  for name in VALIDATION_FIELDS}
+        parsed: dict[str, Any] = {
+            name: int(row[name]) if name in ("model", "seed", "env_steps", "grad_steps") else float(row[name])
+            for name in VALIDATION_FIELDS}
         latest.pop((parsed["model"], parsed["seed"]), None)
         latest[(parsed["model"], parsed["seed"])] = parsed
     return list(latest.values())

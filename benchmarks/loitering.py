@@ -87,7 +87,8 @@ def main() -> None:
     parser.add_argument("--gamma", type=float, default=0.99, help="discount for --strategies")
     parser.add_argument("--potential-scale", type=float, default=None)
     parser.add_argument("--energy-weight", type=float, default=None)
-    parser.add_argument("--model", help="RUN_DIR (its best validated model), RUN_DIR:N or RUN_DIR:latest of a train.py run")
+    parser.add_argument("--model",
+                        help="RUN_DIR (its best validated model), RUN_DIR:N or RUN_DIR:latest of a train.py run")
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--from-step", type=int, default=500, help="first step of the window looked at")

@@ -114,7 +114,8 @@ def test_evaluate_policy__fields_not_kept_are_nan_placeholders_without_memory(en
         placeholder = getattr(lean, name)
         assert placeholder.shape == getattr(full, name).shape and np.all(np.isnan(placeholder))
         assert all(s == 0 for s in placeholder.strides)  # a broadcast view: no host memory
-    np.testing.assert_equal(metrics.summary(lean), metrics.summary(full))  # metrics never read dropped fields (NaN == NaN)
+    # Metrics never read the dropped fields (NaN == NaN).
+    np.testing.assert_equal(metrics.summary(lean), metrics.summary(full))
 
 
 def test_evaluate_policy__rejects_empty_keys_and_bad_chunk(env_and_pid):
@@ -171,7 +172,7 @@ def test_run_evaluation__episodes_csv_matches_the_metrics(run):
     final = [float(row["final_distance_m"]) for row in rows]
     last = np.array([int(row["steps"]) for row in rows]) - 1
     np.testing.assert_array_equal(np.asarray(final, np.float32), record.distance[np.arange(5), last])
-    for outcome, distance in zip(outcomes, final):
+    for outcome, distance in zip(outcomes, final, strict=True):
         assert (distance < config.env.success_radius) == (outcome == "success")
 
 
@@ -253,7 +254,8 @@ def test_cli__bad_value_is_one_line_and_exit_code_2(argv, expected, capsys):
 def test_cli__unknown_preset_key_and_missing_preset_exit_2(tmp_path, capsys):
     preset = tmp_path / "bad.yaml"
     preset.write_text("pid:\n  max_thurst: 1000\n")
-    for argv, expected in ((["--config", str(preset)], "max_thurst"), (["--config", str(tmp_path / "no.yaml")], "no.yaml")):
+    for argv, expected in ((["--config", str(preset)], "max_thurst"),
+                           (["--config", str(tmp_path / "no.yaml")], "no.yaml")):
         with pytest.raises(SystemExit) as exit_:
             load_evaluate_script().main(argv)
         err = capsys.readouterr().err.strip()
@@ -263,7 +265,8 @@ def test_cli__unknown_preset_key_and_missing_preset_exit_2(tmp_path, capsys):
 def test_cli__main_prints_the_table_it_writes(tmp_path, capsys):
     out_dir = tmp_path / "cli"
     code = load_evaluate_script().main(["--config", str(REPO / "configs" / "eval.yaml"), "--episodes", "3",
-                                        "--chunk", str(CHUNK), "--max-steps", str(MAX_STEPS), "--out-dir", str(out_dir)])
+                                        "--chunk", str(CHUNK), "--max-steps", str(MAX_STEPS),
+                                        "--out-dir", str(out_dir)])
     assert code == 0
     written = json.loads((out_dir / "metrics.json").read_text())
     restored = {label: {k: math.nan if v is None else v for k, v in rows.items()} for label, rows in written.items()}

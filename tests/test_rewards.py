@@ -58,8 +58,8 @@ def test_rewards__potential_shaping_telescopes_on_a_trajectory():
     steps = distances.shape[0] - 1
     success = jnp.arange(1, steps + 1) == steps  # the last step arrives
     zero = jnp.zeros(6)
-    step_rewards = jax.vmap(lambda d, prev, s: rewards.compute_reward(d, prev, OMEGA, zero, s, jnp.asarray(False),
-                                                                      POTENTIAL))(distances[1:], distances[:-1], success)
+    reward = lambda d, prev, s: rewards.compute_reward(d, prev, OMEGA, zero, s, jnp.asarray(False), POTENTIAL)
+    step_rewards = jax.vmap(reward)(distances[1:], distances[:-1], success)
     discounts = gamma ** np.arange(steps)
     shaped_return = float(np.sum(discounts * np.asarray(step_rewards)))
     sparse_return = 500.0 * gamma ** (steps - 1)

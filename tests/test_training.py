@@ -82,8 +82,9 @@ def test_resume__a_run_stopped_and_resumed_equals_the_uninterrupted_run(full_run
     without_clock = lambda path: [{k: v for k, v in row.items() if k != "wall_time_s"} for row in read_rows(path)]
     assert without_clock(Path(part.out_dir, "validation.csv")) == without_clock(Path(config.out_dir, "validation.csv"))
     assert Path(part.out_dir, "validation_pid.json").read_text() != ""
+    best_pairs = zip(full["validation"]["best"], resumed["validation"]["best"], strict=True)
     assert resumed["validation"]["best"] == [{**b, "row": {**b["row"], "wall_time_s": r["row"]["wall_time_s"]}}
-                                             for b, r in zip(full["validation"]["best"], resumed["validation"]["best"])]
+                                             for b, r in best_pairs]
     assert resumed["successes_per_100"] == full["successes_per_100"]
     assert resumed["env_steps"] == full["env_steps"] and resumed["grad_steps"] == full["grad_steps"]
 
@@ -274,7 +275,8 @@ def test_resume__changing_the_run_config_is_refused_and_a_used_folder_needs_resu
     with pytest.raises(ConfigError, match=r"num_envs \(2 -> 4\)"):
         training.check_resume_config(config, dataclasses.replace(config, num_envs=4))
     with pytest.raises(ConfigError, match="learning_rate"):
-        training.check_resume_config(config, dataclasses.replace(config, sac=dataclasses.replace(config.sac, learning_rate=1.0)))
+        training.check_resume_config(config, dataclasses.replace(config, sac=dataclasses.replace(config.sac,
+                                                                                                 learning_rate=1.0)))
     training.check_resume_config(config, dataclasses.replace(config, total_episodes=99, resume=True))
     with pytest.raises(ConfigError, match="already holds a training run"):
         training.run_training(config, progress=False, log=lambda message: None)

@@ -47,7 +47,7 @@ def test_validate_policy__per_seed_stats_equal_the_metrics_of_each_seed_alone():
     rows = validation.stats_rows(jax.jit(validation.make_sac_validate(env_params, networks, keys))(params, stats))
     assert len(rows) == 2 and rows[0]["mean_sum_u"] != rows[1]["mean_sum_u"]
     for s in range(2):
-        one = jax.tree.map(lambda leaf: leaf[s], (params, stats))
+        one = jax.tree.map(lambda leaf, s=s: leaf[s], (params, stats))
         actor = evaluation.make_sac_actor_params(*one, env_params.max_command_rad_s, deterministic=True)
         record = rollout.rollout_batch(env_params, evaluation.make_sac_policy(networks), actor, keys, 30)
         table = metrics.summary(record)

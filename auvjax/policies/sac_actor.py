@@ -32,7 +32,7 @@ class SacActorParams:
     deterministic: Array  # () bool: tanh(mean) instead of a sample
 
 
-def make_sac_actor_params(params: SacParams, batch_stats: SacBatchStats, max_command_rad_s: float,
+def make_sac_actor_params(params: SacParams, batch_stats: SacBatchStats, max_command_rad_s: float | Array,
                           deterministic: bool = True) -> SacActorParams:
     """SacActorParams from a trained SAC state's params and batch statistics (unbatched, one seed)."""
     return SacActorParams(policy=params.policy, batch_stats=batch_stats.policy,
