@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import types
 import typing
 from collections.abc import Mapping
 from typing import Annotated, Any, Literal
@@ -167,44 +168,55 @@ class SacConfig:
 STUDY_CHECKPOINTS = tuple(range(100, 1501, 100)) + tuple(range(1750, 5001, 250))
 
 
+# Role of each TrainConfig field, declared on the field (metadata "role"); `program_key` and
+# `resumable_fields` are derived from it.
+PROGRAM = types.MappingProxyType({"role": "program"})
+"""Shapes the compiled trainer: part of the compile-cache key (`program_key`); a resume keeps it."""
+RUN = types.MappingProxyType({"role": "run"})
+"""A value of this run only (seeds, sweeps, validation episodes): not in the compile-cache key; a resume keeps it."""
+RESUMABLE = types.MappingProxyType({"role": "resumable"})
+"""Like RUN, and a resumed run may change it (length, schedule, time limit, folder)."""
+FIELD_ROLES = ("program", "run", "resumable")
+
+
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     """`train.py`: batched SAC v1 training on CPU (task-spec §5-§6)."""
 
-    seed: int = 0
+    seed: int = dataclasses.field(default=0, metadata=RUN)
     """Seed of the first training run; run i of --num-seeds uses seed + i."""
-    num_seeds: Annotated[int, tyro.conf.arg(aliases=("--seeds",))] = 1
+    num_seeds: Annotated[int, tyro.conf.arg(aliases=("--seeds",))] = dataclasses.field(default=1, metadata=RUN)
     """Independent seeds trained at once in one compiled program (vmap); also --seeds."""
-    num_envs: int = 16
+    num_envs: int = dataclasses.field(default=16, metadata=PROGRAM)
     """Environments stepped in parallel per seed."""
-    updates_per_iteration: int = 4
+    updates_per_iteration: int = dataclasses.field(default=4, metadata=PROGRAM)
     """Gradient updates after each vector step (num_envs transitions)."""
-    learning_starts: int = 5000
+    learning_starts: int = dataclasses.field(default=5000, metadata=PROGRAM)
     """Transitions in the buffer before the first gradient update."""
-    random_steps: int = 5000
+    random_steps: int = dataclasses.field(default=5000, metadata=PROGRAM)
     """Transitions collected with uniform random actions before the policy acts."""
-    total_episodes: int = 5000
+    total_episodes: int = dataclasses.field(default=5000, metadata=RESUMABLE)
     """Stop after this many completed episodes (per seed)."""
-    iterations_per_chunk: int = 250
+    iterations_per_chunk: int = dataclasses.field(default=250, metadata=PROGRAM)
     """Iterations per jitted chunk; the Python loop logs and checkpoints between chunks."""
-    alpha_per_seed: tuple[float, ...] = ()
+    alpha_per_seed: tuple[float, ...] = dataclasses.field(default=(), metadata=RUN)
     """Sweep: one entropy temperature per seed, all trained in the one vmapped program (empty: sac.alpha)."""
-    learning_rate_per_seed: tuple[float, ...] = ()
+    learning_rate_per_seed: tuple[float, ...] = dataclasses.field(default=(), metadata=RUN)
     """Sweep: one Adam learning rate per seed for all three networks (empty: sac.learning_rate)."""
-    checkpoint_episodes: tuple[int, ...] = STUDY_CHECKPOINTS
+    checkpoint_episodes: tuple[int, ...] = dataclasses.field(default=STUDY_CHECKPOINTS, metadata=RESUMABLE)
     """Save "model N" at the first chunk boundary after N completed episodes."""
-    validation_episodes: int = 200
+    validation_episodes: int = dataclasses.field(default=200, metadata=RUN)
     """Held-out episodes on which every checkpoint is validated (mean action, all seeds) for model selection."""
-    validation_seed: int = 0
+    validation_seed: int = dataclasses.field(default=0, metadata=RUN)
     """Seed of the validation episodes (auvjax.validation.validation_keys: disjoint from every test episode)."""
-    max_minutes: float = math.inf
+    max_minutes: float = dataclasses.field(default=math.inf, metadata=RESUMABLE)
     """Stop (checkpoint, validation, summary) after this many minutes of this command's wall clock; --resume continues."""  # noqa: E501 (one-line --help text)
-    out_dir: str = "runs/train"
+    out_dir: str = dataclasses.field(default="runs/train", metadata=RESUMABLE)
     """Run folder: config, versions, metrics, validation, figures, checkpoints."""
-    resume: bool = False
+    resume: bool = dataclasses.field(default=False, metadata=RESUMABLE)
     """Continue the run in out_dir from its latest checkpoint."""
-    env: EnvConfig = dataclasses.field(default_factory=EnvConfig)
-    sac: SacConfig = dataclasses.field(default_factory=SacConfig)
+    env: EnvConfig = dataclasses.field(default_factory=EnvConfig, metadata=PROGRAM)
+    sac: SacConfig = dataclasses.field(default_factory=SacConfig, metadata=PROGRAM)
 
     def __post_init__(self):
         if not self.max_minutes > 0:
@@ -228,6 +240,21 @@ class TrainConfig:
                                   f"give one per seed (--seeds {len(values)}) or none")
             if not all(is_valid(v) for v in values):
                 raise ConfigError(f"train.{name} values must be {rule}, got {values}")
+
+
+def resumable_fields() -> tuple[str, ...]:
+    """Names of the TrainConfig fields a resumed run may change (role "resumable"), in declaration order."""
+    return tuple(f.name for f in dataclasses.fields(TrainConfig) if f.metadata["role"] == "resumable")
+
+
+def program_key(config: TrainConfig) -> TrainConfig:
+    """`config` with every field that does not shape the compiled trainer (role "run" or "resumable") at its default.
+
+    Two configs with the same key compile to the same programs: the key of the compile cache.
+    """
+    defaults = TrainConfig()
+    return dataclasses.replace(config, **{f.name: getattr(defaults, f.name) for f in dataclasses.fields(TrainConfig)
+                                          if f.metadata["role"] != "program"})
 
 
 @dataclasses.dataclass(frozen=True)

@@ -21,7 +21,6 @@ import csv
 import dataclasses
 import functools
 import json
-import math
 import os
 import signal
 import threading
@@ -36,7 +35,7 @@ from tqdm import tqdm
 
 from auvjax import checkpoints, plots, results, validation
 from auvjax.cli import parse_config
-from auvjax.config import ConfigError, TrainConfig, to_dict
+from auvjax.config import ConfigError, TrainConfig, program_key, resumable_fields, to_dict
 from auvjax.replay_buffer import buffer_bytes
 from auvjax.sac.trainer import IterationMetrics, Trainer, TrainerState, make_trainer
 from auvjax.sac.update import SacHyperparams
@@ -47,8 +46,6 @@ LOSS_FIELDS = ("chunk", "seed", "env_steps", "grad_steps", "episodes", "q_loss",
                "mean_log_pi", "mean_q")
 LOSS_NAMES = ("q_loss", "value_loss", "policy_loss", "mean_log_pi", "mean_q")
 BLOCK = 100  # episodes per block of the study's training metric
-# Fields a resumed run may change; any other difference from the stored config is an error.
-RESUMABLE_FIELDS = ("total_episodes", "checkpoint_episodes", "max_minutes", "out_dir", "resume")
 TRAINING_FIGURES = ("reward_per_episode", "q_loss", "value_loss", "policy_loss", "successes_per_100", "validation")
 
 
@@ -64,19 +61,20 @@ def parse_train_config(argv: Sequence[str] | None = None, description: str | Non
 
 
 def check_resume_config(stored: TrainConfig, config: TrainConfig) -> None:
-    """Raise ConfigError naming every field (other than RESUMABLE_FIELDS) that differs from the stored run."""
+    """Raise ConfigError naming every field (other than `resumable_fields()`) that differs from the stored run."""
     def flat(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
         out: dict[str, Any] = {}
         for key, value in data.items():
             out.update(flat(value, f"{prefix}{key}.") if isinstance(value, dict) else {f"{prefix}{key}": value})
         return out
 
+    resumable = resumable_fields()
     old, new = flat(to_dict(stored)), flat(to_dict(config))
     changed = [f"{name} ({old[name]!r} -> {new[name]!r})" for name in old
-               if name not in RESUMABLE_FIELDS and old[name] != new[name]]
+               if name not in resumable and old[name] != new[name]]
     if changed:
         raise ConfigError(f"--resume cannot change the run's config: {', '.join(changed)}; only "
-                          f"{', '.join(RESUMABLE_FIELDS[:2])} may change")
+                          f"{', '.join(resumable[:2])} may change")
 
 
 class _MetricFile:
@@ -254,12 +252,10 @@ def _compile_cached(config: TrainConfig) -> _Compiled:
 
 
 def compiled_trainer(config: TrainConfig) -> _Compiled:
-    """The jitted trainer of a config, shared by runs that differ only in seeds, length, schedule or folder."""
+    """The jitted trainer of a config, shared by runs that differ only in fields of role "run" or "resumable"."""
     # Compiling init and a chunk takes most of a short run on CPU; a process training the same
     # config again (a resume, the tests) reuses the compiled programs instead.
-    return _compile_cached(dataclasses.replace(config, seed=0, num_seeds=1, total_episodes=1, checkpoint_episodes=(),
-                                               out_dir="", resume=False, alpha_per_seed=(), learning_rate_per_seed=(),
-                                               validation_episodes=1, validation_seed=0, max_minutes=math.inf))
+    return _compile_cached(program_key(config))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -18,7 +18,17 @@ import numpy as np
 import pytest
 
 from auvjax import checkpoints, evaluation, rollout, training, validation
-from auvjax.config import ConfigError, EnvConfig, EvalConfig, SacConfig, TrainConfig, load_yaml
+from auvjax.config import (
+    FIELD_ROLES,
+    ConfigError,
+    EnvConfig,
+    EvalConfig,
+    SacConfig,
+    TrainConfig,
+    load_yaml,
+    program_key,
+    resumable_fields,
+)
 from auvjax.env import make_env_params
 
 REPO = Path(__file__).resolve().parents[1]
@@ -283,6 +293,23 @@ def test_resume__changing_the_run_config_is_refused_and_a_used_folder_needs_resu
     # --resume reads the stored config as defaults: only the flags given change it.
     resumed = training.parse_train_config(["--resume", "--out-dir", config.out_dir, "--total-episodes", "30"])
     assert resumed == dataclasses.replace(config, resume=True, total_episodes=30)
+
+
+def test_config__every_train_field_has_a_role_and_run_fields_share_the_compiled_program():
+    roles = {f.name: f.metadata.get("role") for f in dataclasses.fields(TrainConfig)}
+    assert all(role in FIELD_ROLES for role in roles.values()), roles
+    assert resumable_fields() == ("total_episodes", "checkpoint_episodes", "max_minutes", "out_dir", "resume")
+    # Every field that is not of role "program" changed at once: the same compiled programs.
+    run_only = dataclasses.replace(TINY, seed=7, num_seeds=3, alpha_per_seed=(0.1, 0.2, 0.3),
+                                   learning_rate_per_seed=(1e-3,) * 3, validation_episodes=9, validation_seed=5,
+                                   total_episodes=99, checkpoint_episodes=(), max_minutes=1.5, out_dir="elsewhere",
+                                   resume=True)
+    assert {name for name in roles if getattr(run_only, name) != getattr(TINY, name)} == {
+        name for name, role in roles.items() if role != "program"}
+    assert program_key(run_only) == program_key(TINY)
+    assert training.compiled_trainer(run_only) is training.compiled_trainer(TINY)
+    for changed in (dataclasses.replace(TINY, num_envs=3), dataclasses.replace(TINY, env=EnvConfig(max_steps=11))):
+        assert program_key(changed) != program_key(TINY)
 
 
 def test_cli__flags_without_prefixes_seeds_alias_and_presets():
