@@ -23,12 +23,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import shutil
 import sys
-
-import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
@@ -49,7 +46,8 @@ def named_config(name: str) -> TrainConfig:
         return dataclasses.replace(
             default, num_envs=16, updates_per_iteration=4, learning_starts=5000, random_steps=5000,
             env=dataclasses.replace(default.env, reward="v2"),
-            sac=dataclasses.replace(default.sac, batch_size=256, learning_rate=3e-4, alpha=0.025, buffer_size=1_000_000))
+            sac=dataclasses.replace(default.sac, batch_size=256, learning_rate=3e-4, alpha=0.025,
+                                    buffer_size=1_000_000))
     if name == "study":
         return load_yaml(TrainConfig, os.path.join(REPO, "configs", "study_sac_v1.yaml"))
     return load_yaml(TrainConfig, name)
@@ -66,8 +64,9 @@ def first_row(rows: list[dict], pid: dict, energy_ratio: float) -> dict | None:
 def reached(row: dict | None, compile_s: float) -> dict | None:
     if row is None:
         return None
-    return {"model": row["model"], "wall_s": row["wall_time_s"], "wall_s_without_compile": row["wall_time_s"] - compile_s,
-            "env_steps": row["env_steps"], "grad_steps": row["grad_steps"], "success": row["success"],
+    return {"model": row["model"], "wall_s": row["wall_time_s"],
+            "wall_s_without_compile": row["wall_time_s"] - compile_s, "env_steps": row["env_steps"],
+            "grad_steps": row["grad_steps"], "success": row["success"],
             "mean_sum_u": row["mean_sum_u"]}
 
 

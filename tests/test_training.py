@@ -18,7 +18,17 @@ import numpy as np
 import pytest
 
 from auvjax import checkpoints, evaluation, rollout, training, validation
-from auvjax.config import ConfigError, EnvConfig, EvalConfig, SacConfig, TrainConfig, load_yaml
+from auvjax.config import (
+    FIELD_ROLES,
+    ConfigError,
+    EnvConfig,
+    EvalConfig,
+    SacConfig,
+    TrainConfig,
+    load_yaml,
+    program_key,
+    resumable_fields,
+)
 from auvjax.env import make_env_params
 
 REPO = Path(__file__).resolve().parents[1]
@@ -82,8 +92,9 @@ def test_resume__a_run_stopped_and_resumed_equals_the_uninterrupted_run(full_run
     without_clock = lambda path: [{k: v for k, v in row.items() if k != "wall_time_s"} for row in read_rows(path)]
     assert without_clock(Path(part.out_dir, "validation.csv")) == without_clock(Path(config.out_dir, "validation.csv"))
     assert Path(part.out_dir, "validation_pid.json").read_text() != ""
+    best_pairs = zip(full["validation"]["best"], resumed["validation"]["best"], strict=True)
     assert resumed["validation"]["best"] == [{**b, "row": {**b["row"], "wall_time_s": r["row"]["wall_time_s"]}}
-                                             for b, r in zip(full["validation"]["best"], resumed["validation"]["best"])]
+                                             for b, r in best_pairs]
     assert resumed["successes_per_100"] == full["successes_per_100"]
     assert resumed["env_steps"] == full["env_steps"] and resumed["grad_steps"] == full["grad_steps"]
 
@@ -274,13 +285,31 @@ def test_resume__changing_the_run_config_is_refused_and_a_used_folder_needs_resu
     with pytest.raises(ConfigError, match=r"num_envs \(2 -> 4\)"):
         training.check_resume_config(config, dataclasses.replace(config, num_envs=4))
     with pytest.raises(ConfigError, match="learning_rate"):
-        training.check_resume_config(config, dataclasses.replace(config, sac=dataclasses.replace(config.sac, learning_rate=1.0)))
+        training.check_resume_config(config, dataclasses.replace(config, sac=dataclasses.replace(config.sac,
+                                                                                                 learning_rate=1.0)))
     training.check_resume_config(config, dataclasses.replace(config, total_episodes=99, resume=True))
     with pytest.raises(ConfigError, match="already holds a training run"):
         training.run_training(config, progress=False, log=lambda message: None)
     # --resume reads the stored config as defaults: only the flags given change it.
     resumed = training.parse_train_config(["--resume", "--out-dir", config.out_dir, "--total-episodes", "30"])
     assert resumed == dataclasses.replace(config, resume=True, total_episodes=30)
+
+
+def test_config__every_train_field_has_a_role_and_run_fields_share_the_compiled_program():
+    roles = {f.name: f.metadata.get("role") for f in dataclasses.fields(TrainConfig)}
+    assert all(role in FIELD_ROLES for role in roles.values()), roles
+    assert resumable_fields() == ("total_episodes", "checkpoint_episodes", "max_minutes", "out_dir", "resume")
+    # Every field that is not of role "program" changed at once: the same compiled programs.
+    run_only = dataclasses.replace(TINY, seed=7, num_seeds=3, alpha_per_seed=(0.1, 0.2, 0.3),
+                                   learning_rate_per_seed=(1e-3,) * 3, validation_episodes=9, validation_seed=5,
+                                   total_episodes=99, checkpoint_episodes=(), max_minutes=1.5, out_dir="elsewhere",
+                                   resume=True)
+    assert {name for name in roles if getattr(run_only, name) != getattr(TINY, name)} == {
+        name for name, role in roles.items() if role != "program"}
+    assert program_key(run_only) == program_key(TINY)
+    assert training.compiled_trainer(run_only) is training.compiled_trainer(TINY)
+    for changed in (dataclasses.replace(TINY, num_envs=3), dataclasses.replace(TINY, env=EnvConfig(max_steps=11))):
+        assert program_key(changed) != program_key(TINY)
 
 
 def test_cli__flags_without_prefixes_seeds_alias_and_presets():
