@@ -98,6 +98,11 @@ class StepInfo:
     is_invalid_action: Array  # () bool: a non-finite command (treated as zero, episode ends)
     applied_command: Array  # (6,) command after actuator noise [rad/s]
 
+    @property
+    def is_failed(self) -> Array:
+        """() bool: the outcome "diverged" of every report: a diverged state or an invalid action."""
+        return self.is_diverged | self.is_invalid_action
+
 
 @struct.dataclass
 class StepResult:

@@ -36,7 +36,6 @@ from auvjax.types import Key
 # are not copied to the host (see `evaluate_policy`).
 HOST_FIELDS = ("position", "command", "terminated", "truncated", "is_success", "is_collision", "is_diverged",
                "distance", "valid", "waypoint", "start_position")
-OUTCOMES = ("success", "collision", "diverged", "timeout")  # priority when naming an episode's outcome
 _PER_EPISODE_FIELDS = ("waypoint", "start_position")
 
 _rollout_chunk = jax.jit(rollout.rollout_batch, static_argnums=(1, 4))
@@ -191,10 +190,8 @@ def select_episode(record: RolloutRecord, index: int) -> RolloutRecord:
 def outcome_names(record: RolloutRecord) -> np.ndarray:
     """(B,) outcome of each episode: success, collision, diverged or timeout ('unfinished' if none)."""
     outcomes = {name: np.asarray(flag) for name, flag in metrics.episode_outcomes(record).items()}
-    names = np.full(record.valid.shape[0], "unfinished", dtype=object)
-    for name in reversed(OUTCOMES):
-        names[outcomes[name]] = name
-    return names
+    flags = zip(*(outcomes[name] for name in metrics.OUTCOMES), strict=True)
+    return np.array([metrics.outcome_name(*map(bool, episode)) for episode in flags], dtype=object)
 
 
 def episode_rows(label: str, record: RolloutRecord) -> list[dict[str, Any]]:

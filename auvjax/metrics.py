@@ -12,6 +12,16 @@ import jax.numpy as jnp
 from auvjax.rollout import RolloutRecord
 from auvjax.types import Array
 
+# How an episode can end, in the priority that names it when several flags are set (success first).
+# A record's is_diverged holds env.StepInfo.is_failed (divergence or an invalid action).
+OUTCOMES = ("success", "collision", "diverged", "timeout")
+
+
+def outcome_name(is_success: bool, is_collision: bool, is_diverged: bool, is_timeout: bool) -> str:
+    """The one name of an ended episode's outcome (OUTCOMES order), "unfinished" if no flag is set."""
+    flags = (is_success, is_collision, is_diverged, is_timeout)
+    return next((name for name, flag in zip(OUTCOMES, flags, strict=True) if flag), "unfinished")
+
 
 def episode_outcomes(record: RolloutRecord) -> dict[str, Array]:
     """Per-episode bool arrays (B,): success, collision (incl. divergence flagged apart), timeout."""

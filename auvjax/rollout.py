@@ -63,7 +63,7 @@ def rollout(env_params: env_lib.EnvParams, policy: Policy, policy_params: Any, k
         record = dict(
             position=eta[:3], euler=eta[3:], command=command, reward=stepped.reward, terminated=stepped.terminated,
             truncated=stepped.truncated, is_success=info.is_success, is_collision=info.is_collision,
-            is_diverged=info.is_diverged | info.is_invalid_action, distance=stepped.state.distance,
+            is_diverged=info.is_failed, distance=stepped.state.distance,
             valid=carry.is_alive,
         )
         next_carry = _Carry(

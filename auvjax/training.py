@@ -36,6 +36,7 @@ from tqdm import tqdm
 from auvjax import checkpoints, plots, results, validation
 from auvjax.cli import parse_config
 from auvjax.config import ConfigError, TrainConfig, program_key, resumable_fields, to_dict
+from auvjax.metrics import outcome_name
 from auvjax.replay_buffer import buffer_bytes
 from auvjax.sac.trainer import IterationMetrics, Trainer, TrainerState, make_trainer
 from auvjax.sac.update import SacHyperparams
@@ -112,10 +113,6 @@ class _MetricFile:
             return list(csv.DictReader(f))
 
 
-def _cause(success: bool, collision: bool, timeout: bool) -> str:
-    return "success" if success else "collision" if collision else "timeout" if timeout else "other"
-
-
 def chunk_rows(metrics: IterationMetrics, chunk: int, seeds: Sequence[int], counts: list[int],
                env_steps_before: np.ndarray, num_envs: int) -> tuple[list[dict], list[dict]]:
     """(episode rows, loss rows) of one chunk's host metrics (S, K, ...); advances `counts` per seed."""
@@ -126,8 +123,8 @@ def chunk_rows(metrics: IterationMetrics, chunk: int, seeds: Sequence[int], coun
             episode_rows.append({
                 "seed": seed, "episode": counts[s], "return": float(metrics.episode_return[s, k, e]),
                 "length": int(metrics.episode_length[s, k, e]), "success": int(metrics.is_success[s, k, e]),
-                "cause": _cause(bool(metrics.is_success[s, k, e]), bool(metrics.is_collision[s, k, e]),
-                                bool(metrics.is_timeout[s, k, e])),
+                "cause": outcome_name(bool(metrics.is_success[s, k, e]), bool(metrics.is_collision[s, k, e]),
+                                      bool(metrics.is_diverged[s, k, e]), bool(metrics.is_timeout[s, k, e])),
                 "chunk": chunk, "env_steps": int(env_steps_before[s]) + (int(k) + 1) * num_envs,
             })
             counts[s] += 1

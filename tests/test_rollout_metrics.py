@@ -96,3 +96,12 @@ def test_metrics__successful_only_rows_are_nan_without_successes():
     record = _record(np.zeros((1, 2, 3)), np.zeros((1, 2, 6)), [[1, 1]], success=[False], collision=[True])
     table = metrics.summary(record)
     assert table["collision rate (%)"] == 100.0 and np.isnan(table["mean steps (S)"])
+
+
+def test_metrics__outcome_name_is_one_priority_for_every_report():
+    assert metrics.OUTCOMES == ("success", "collision", "diverged", "timeout")
+    assert metrics.outcome_name(True, True, False, True) == "success"
+    assert metrics.outcome_name(False, True, True, False) == "collision"
+    assert metrics.outcome_name(False, False, True, True) == "diverged"
+    assert metrics.outcome_name(False, False, False, True) == "timeout"
+    assert metrics.outcome_name(False, False, False, False) == "unfinished"

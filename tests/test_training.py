@@ -125,7 +125,7 @@ def test_run__two_seeds_write_every_file_and_the_counts_add_up(full_run):
         assert [int(row["episode"]) for row in mine] == list(range(summary["episodes"][s]))
         assert summary["episodes"][s] >= TINY.total_episodes
         assert all(1 <= int(row["length"]) <= 10 for row in mine)
-        assert all(row["cause"] in ("success", "collision", "timeout") for row in mine)
+        assert all(row["cause"] in ("success", "collision", "diverged", "timeout") for row in mine)
         assert all((row["cause"] == "timeout") == (int(row["length"]) == 10) for row in mine)
     steps = summary["chunks"] * TINY.iterations_per_chunk * TINY.num_envs
     assert summary["env_steps"] == [steps, steps]

@@ -49,7 +49,8 @@ class IterationMetrics:
     episode_return: Array  # (num_envs,) its return (valid where is_done)
     episode_length: Array  # (num_envs,) its length [steps]
     is_success: Array  # (num_envs,)
-    is_collision: Array  # (num_envs,) collision, divergence or invalid action
+    is_collision: Array  # (num_envs,) left the depth (or x/y) envelope
+    is_diverged: Array  # (num_envs,) env.StepInfo.is_failed: diverged or an invalid action
     is_timeout: Array  # (num_envs,)
     did_learn: Array  # () updates ran in this iteration
     losses: SacMetrics  # means over this iteration's updates (zeros where did_learn is False)
@@ -135,7 +136,8 @@ def make_trainer(config: TrainConfig) -> Trainer:
             episode_return=episode_return,
             episode_length=state.env_state.step + 1,
             is_success=info.is_success,
-            is_collision=info.is_collision | info.is_diverged | info.is_invalid_action,
+            is_collision=info.is_collision,
+            is_diverged=info.is_failed,
             is_timeout=truncated,
             did_learn=can_learn,
             losses=losses,
