@@ -408,6 +408,76 @@ def write_figures(out_dir: str) -> list[str]:
     return files
 
 
+def _counters(state: TrainerState) -> _Counters:
+    return _Counters(*jax.device_get((state.env_steps, state.grad_steps, state.episodes)))
+
+
+def _record_chunk(run: _Run, metrics: IterationMetrics, before: _Counters, host: _Counters) -> None:
+    """Append one chunk's episodes and losses to the metric files and the success lists."""
+    run.chunk += 1
+    episode_rows, loss_rows = chunk_rows(metrics, run.chunk, run.seeds, run.counts, np.asarray(before.env_steps),
+                                         run.config.num_envs)
+    for row, grad_steps in zip(loss_rows, np.asarray(host.grad_steps).tolist(), strict=True):
+        row["grad_steps"] = grad_steps
+    if run.counts != np.asarray(host.episodes).tolist():
+        raise RuntimeError(f"episode bookkeeping diverged: rows {run.counts}, state {host.episodes}")
+    run.episodes_file.append(episode_rows)
+    run.losses_file.append(loss_rows)
+    for row in episode_rows:
+        run.successes[run.seeds.index(row["seed"])].append(row["success"])
+
+
+def _log_blocks(run: _Run, printed_blocks: int, log: Callable[[str], Any]) -> int:
+    """Log each newly completed block of 100 episodes (successes per seed); returns the blocks printed."""
+    while min(len(s) for s in run.successes) >= (printed_blocks + 1) * BLOCK:
+        block = [int(sum(s[printed_blocks * BLOCK:(printed_blocks + 1) * BLOCK])) for s in run.successes]
+        log(f"episodes {printed_blocks * BLOCK + 1}-{(printed_blocks + 1) * BLOCK}: successes per seed {block}")
+        printed_blocks += 1
+    return printed_blocks
+
+
+def _show_progress(bar: tqdm, run: _Run, before: _Counters, host: _Counters, seconds: float) -> None:
+    recent = [np.mean(s[-BLOCK:]) for s in run.successes if s]
+    env_steps = int(np.sum(host.env_steps - before.env_steps))
+    updates = int(np.sum(host.grad_steps - before.grad_steps))
+    bar.update(min(min(run.counts), run.config.total_episodes) - bar.n)
+    bar.set_postfix(success=f"{100 * np.mean(recent):.0f}%" if recent else "n/a",
+                    env_steps_s=f"{env_steps / seconds:.0f}", updates_s=f"{updates / seconds:.0f}")
+
+
+def _summary(run: _Run, state: TrainerState, compile_s: dict[str, float], finished: bool,
+             stopped_by_time_limit: bool) -> dict[str, Any]:
+    """summary.json of a run after this command: counts, times, the best model of each seed, figures."""
+    config, seeds = run.config, run.seeds
+    figures = write_figures(config.out_dir)
+    host = jax.device_get(state)
+    rows = validation.read_rows(run.validation_file.path)
+    best = [validation.best_model([row for row in rows if row["seed"] == seed]) for seed in seeds]
+    wall_time = run.wall_time()
+    return {
+        "seeds": seeds,
+        "successes_per_100": [successes_per_block(s) for s in run.successes],
+        "episodes": list(run.counts),
+        "env_steps": np.asarray(host.env_steps).tolist(),
+        "grad_steps": np.asarray(host.grad_steps).tolist(),
+        "chunks": run.chunk,
+        "wall_time_s": wall_time,
+        "compile_s": compile_s["trainer"],
+        "validation_compile_s": compile_s["validation"],
+        "validation_s": run.validation_s,
+        "validation_share": run.validation_s / wall_time,
+        "validation": {
+            "episodes": config.validation_episodes, "validation_seed": config.validation_seed,
+            "rule": validation.BEST_MODEL_RULE, "pid": run.pid_row,
+            "best": [{"seed": seed, "model": row["model"], "row": row} for seed, row in zip(seeds, best, strict=True)],
+        },
+        "finished": finished,
+        "stopped_by_time_limit": stopped_by_time_limit,
+        "models": checkpoints.list_models(config.out_dir),
+        "figures": [os.path.relpath(path, config.out_dir) for path in figures],
+    }
+
+
 def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: int | None = None,
                  log: Callable[[str], Any] = tqdm.write) -> dict[str, Any]:
     """Train (or resume) the run of `config` in config.out_dir; returns the summary written to summary.json.
@@ -442,38 +512,19 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
                desc="train", disable=not progress, dynamic_ncols=True)
     with bar, _stop_on_interrupt() as stop_requested:
         while min(run.counts) < config.total_episodes:
-            before = _Counters(*jax.device_get((state.env_steps, state.grad_steps, state.episodes)))
+            before = _counters(state)
             tic = time.perf_counter()
             state, metrics = run_chunk(state)
             metrics = jax.device_get(metrics)
             seconds = time.perf_counter() - tic
-            host = _Counters(*jax.device_get((state.env_steps, state.grad_steps, state.episodes)))
-            run.chunk += 1
+            host = _counters(state)
             chunks_this_call += 1
-            episode_rows, loss_rows = chunk_rows(metrics, run.chunk, seeds, run.counts, np.asarray(before.env_steps),
-                                                 config.num_envs)
-            for row, grad_steps in zip(loss_rows, np.asarray(host.grad_steps).tolist(), strict=True):
-                row["grad_steps"] = grad_steps
-            if run.counts != np.asarray(host.episodes).tolist():
-                raise RuntimeError(f"episode bookkeeping diverged: rows {run.counts}, state {host.episodes}")
-            run.episodes_file.append(episode_rows)
-            run.losses_file.append(loss_rows)
-            for row in episode_rows:
-                run.successes[seeds.index(row["seed"])].append(row["success"])
-            while min(len(s) for s in run.successes) >= (printed_blocks + 1) * BLOCK:
-                block = [int(sum(s[printed_blocks * BLOCK:(printed_blocks + 1) * BLOCK])) for s in run.successes]
-                log(f"episodes {printed_blocks * BLOCK + 1}-{(printed_blocks + 1) * BLOCK}: successes per seed {block}")
-                printed_blocks += 1
-            done_min = min(run.counts)
-            recent = [np.mean(s[-BLOCK:]) for s in run.successes if s]
-            env_steps = int(np.sum(host.env_steps - before.env_steps))
-            updates = int(np.sum(host.grad_steps - before.grad_steps))
-            bar.update(min(done_min, config.total_episodes) - bar.n)
-            bar.set_postfix(success=f"{100 * np.mean(recent):.0f}%" if recent else "n/a",
-                            env_steps_s=f"{env_steps / seconds:.0f}", updates_s=f"{updates / seconds:.0f}")
-            crossed = [n for n in pending if n <= done_min]
+            _record_chunk(run, metrics, before, host)
+            printed_blocks = _log_blocks(run, printed_blocks, log)
+            _show_progress(bar, run, before, host, seconds)
+            crossed = [n for n in pending if n <= min(run.counts)]
             if crossed:
-                pending = [n for n in pending if n > done_min]
+                pending = [n for n in pending if n > min(run.counts)]
                 run.save(state, crossed)
             out_of_time = (config.max_minutes is not None
                            and time.perf_counter() - started >= 60.0 * config.max_minutes)
@@ -486,32 +537,6 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
                 break
     if run.saved_chunk != run.chunk:
         run.save(state, is_resume_point=interrupted)
-    figures = write_figures(config.out_dir)
-    host = jax.device_get(state)
-    rows = validation.read_rows(run.validation_file.path)
-    best = [validation.best_model([row for row in rows if row["seed"] == seed]) for seed in seeds]
-    wall_time = run.wall_time()
-    summary = {
-        "seeds": seeds,
-        "successes_per_100": [successes_per_block(s) for s in run.successes],
-        "episodes": list(run.counts),
-        "env_steps": np.asarray(host.env_steps).tolist(),
-        "grad_steps": np.asarray(host.grad_steps).tolist(),
-        "chunks": run.chunk,
-        "wall_time_s": wall_time,
-        "compile_s": compile_s["trainer"],
-        "validation_compile_s": compile_s["validation"],
-        "validation_s": run.validation_s,
-        "validation_share": run.validation_s / wall_time,
-        "validation": {
-            "episodes": config.validation_episodes, "validation_seed": config.validation_seed,
-            "rule": validation.BEST_MODEL_RULE, "pid": run.pid_row,
-            "best": [{"seed": seed, "model": row["model"], "row": row} for seed, row in zip(seeds, best, strict=True)],
-        },
-        "finished": not interrupted,
-        "stopped_by_time_limit": stopped_by_time_limit,
-        "models": checkpoints.list_models(config.out_dir),
-        "figures": [os.path.relpath(path, config.out_dir) for path in figures],
-    }
+    summary = _summary(run, state, compile_s, finished=not interrupted, stopped_by_time_limit=stopped_by_time_limit)
     results.write_json_atomic(os.path.join(config.out_dir, "summary.json"), summary)
     return {**summary, "state": state}
