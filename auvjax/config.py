@@ -149,7 +149,7 @@ class SacConfig:
     batch_size: int = 512
     """Minibatch size of one gradient update (the study's: 256, configs/study_sac_v1.yaml)."""
     buffer_size: int = 500_000
-    """Replay capacity [transitions] (the study allows up to 5e6); every checkpoint stores it (~55 MB per seed)."""
+    """Replay capacity [transitions] (the study: up to 5e6); each checkpoint stores it (102 MiB/seed at obs_dim 23)."""
     log_std_min: float = -20.0
     """Lower clamp of the policy log standard deviation."""
     log_std_max: float = 2.0

@@ -23,9 +23,9 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from auvjax import config
 from auvjax.types import Array
 
-REWARD_NAMES = ("v1", "v2", "potential")
 SUCCESS_REWARD = 500.0
 FAILURE_REWARD = -550.0
 
@@ -56,6 +56,7 @@ def compute_reward(distance: Array, prev_distance: Array, angular_velocity: Arra
     elif params.reward == "v2":
         progress = 40.0 * jnp.exp(-distance / 20.0)
     else:
-        raise ValueError(f"unknown reward {params.reward!r}; choose one of {', '.join(REWARD_NAMES)}")
+        choices = config.choice_fields(config.EnvConfig)["reward"]  # the one list: EnvConfig.reward's Literal
+        raise ValueError(f"unknown reward {params.reward!r}; choose one of {', '.join(choices)}")
     shaping = jnp.where(approached, progress, -10.0)
     return jnp.where(is_success | is_failure, sparse, shaping)
