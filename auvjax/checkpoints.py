@@ -9,8 +9,11 @@ file sizes) plus the state's leaf layout and SHA-256s of its bytes (all, and per
 Atomicity: everything is written into a hidden temporary folder beside the final one, fsynced
 and then renamed onto `model_<N>` in one `os.rename`, so a folder named `model_<N>` is only ever
 complete; a run killed mid-save leaves a hidden `.tmp-*` folder that listing ignores and the next
-save removes. On restore the leaf layout is checked against the template and the checksum against
-the restored bytes, so a truncated or edited checkpoint raises `CheckpointError`, never loads wrong.
+save removes. On restore the leaf layout is checked against the template, then every file of
+`state/` against the size and SHA-256 that `meta.json` lists for it (before orbax opens any of
+them: a missing or damaged file is reported here, not as failing background reads inside orbax),
+then the checksum against the restored bytes, so a truncated or edited checkpoint raises
+`CheckpointError`, never loads wrong.
 """
 
 from __future__ import annotations
@@ -98,6 +101,45 @@ def _checksum(leaves: list[np.ndarray]) -> str:
     return digest.hexdigest()
 
 
+def _file_sha256(path: str) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _file_manifest(folder: str) -> dict[str, dict[str, Any]]:
+    """{path relative to `folder`: {size [bytes], sha256}} of every file under `folder`."""
+    manifest = {}
+    for root, _, files in os.walk(folder):
+        for name in files:
+            path = os.path.join(root, name)
+            manifest[os.path.relpath(path, folder)] = {"size": os.path.getsize(path), "sha256": _file_sha256(path)}
+    return dict(sorted(manifest.items()))
+
+
+def _check_files(folder: str, meta: dict[str, Any]) -> None:
+    """Raise CheckpointError if a file of `folder/state` is missing or differs from meta's manifest."""
+    if "files" not in meta:  # saved before file manifests existed: orbax and the array checksums check it
+        return
+    state = os.path.join(folder, "state")
+    found = {os.path.relpath(os.path.join(root, name), state)
+             for root, _, files in os.walk(state) for name in files}
+    missing = sorted(set(meta["files"]) - found)
+    if missing:
+        raise CheckpointError(f"checkpoint {folder!r} is incomplete or corrupt: state/{missing[0]} is missing"
+                              + (f" (and {len(missing) - 1} more files)" if len(missing) > 1 else ""))
+    for name, entry in meta["files"].items():
+        path = os.path.join(state, name)
+        size = os.path.getsize(path)
+        if size != entry["size"]:
+            raise CheckpointError(f"checkpoint {folder!r} is corrupt: state/{name} has {size} bytes, "
+                                  f"{entry['size']} were written")
+        if _file_sha256(path) != entry["sha256"]:
+            raise CheckpointError(f"checkpoint {folder!r} is corrupt: state/{name} does not match its stored SHA-256")
+
+
 def _leaf_name(index: int) -> str:
     return f"leaf_{index:05d}"
 
@@ -157,6 +199,7 @@ def save(run_dir: str, state: Any, meta: dict[str, Any], config: TrainConfig) ->
                           {_leaf_name(i): leaf for i, leaf in enumerate(leaves)})
         checkpointer.wait_until_finished()
         checkpointer.close()
+        meta["files"] = _file_manifest(os.path.join(tmp, "state"))
         results.write_json_atomic(os.path.join(tmp, "config.json"), to_dict(config))
         results.write_json_atomic(os.path.join(tmp, "meta.json"), meta)  # written last: its presence marks completion
         _fsync_tree(tmp)
@@ -217,8 +260,10 @@ def _checked_meta(run_dir: str, model: int | None, template_state: Any) -> tuple
     return folder, meta
 
 
-def _read_leaves(folder: str, leaves: dict[int, Any], partial: bool) -> dict[int, np.ndarray]:
+def _read_leaves(folder: str, meta: dict[str, Any], leaves: dict[int, Any],
+                 partial: bool) -> dict[int, np.ndarray]:
     """The stored arrays of the leaf indices in `leaves` (index -> template leaf), as numpy."""
+    _check_files(folder, meta)
     target = {_leaf_name(i): np.zeros(np.shape(leaf), leaf.dtype) for i, leaf in leaves.items()}
     args = ocp.args.PyTreeRestore(item=target, partial_restore=partial,
                                   restore_args=jax.tree.map(lambda _: ocp.RestoreArgs(restore_type=np.ndarray), target))
@@ -235,7 +280,7 @@ def _read_leaves(folder: str, leaves: dict[int, Any], partial: bool) -> dict[int
 
 def _read_all_checked(folder: str, meta: dict[str, Any], leaves: list[Any]) -> dict[int, np.ndarray]:
     """Every stored array, checked against the checksum of the whole state."""
-    read = _read_leaves(folder, dict(enumerate(leaves)), partial=False)
+    read = _read_leaves(folder, meta, dict(enumerate(leaves)), partial=False)
     if _checksum([read[i] for i in range(len(leaves))]) != meta["sha256"]:
         raise CheckpointError(f"checkpoint {folder!r} is corrupt: its arrays do not match the stored checksum")
     return read
@@ -268,7 +313,7 @@ def restore_part(run_dir: str, model: int | None, template_state: Any,
     if not wanted:
         raise ValueError(f"no leaf of the checkpointed state starts with any of {prefixes}")
     if "leaf_sha256" in meta:
-        read = _read_leaves(folder, wanted, partial=True)
+        read = _read_leaves(folder, meta, wanted, partial=True)
         for i, array in read.items():
             if _checksum([array]) != meta["leaf_sha256"][i]:
                 raise CheckpointError(f"checkpoint {folder!r} is corrupt: {meta['leaves'][i]['path']} does not "

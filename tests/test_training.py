@@ -253,20 +253,22 @@ def test_checkpoint__corrupt_partial_or_mismatched_checkpoints_never_load(full_r
     run, folder = copy()  # a data file cut short
     data = max((p for p in (folder / "state").rglob("*") if p.is_file()), key=lambda p: p.stat().st_size)
     data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
-    with pytest.raises(checkpoints.CheckpointError, match="corrupt"):
+    with pytest.raises(checkpoints.CheckpointError, match=r"corrupt: state/.* has \d+ bytes, \d+ were written"):
         checkpoints.restore(run, n, template)
     run, folder = copy()  # a data file deleted
     for path in (folder / "state").rglob("manifest.ocdbt"):
         path.unlink()
-    with pytest.raises(checkpoints.CheckpointError, match="corrupt"):
+    with pytest.raises(checkpoints.CheckpointError, match=r"incomplete or corrupt: state/.*manifest.ocdbt is missing"):
         checkpoints.restore(run, n, template)
     run, folder = copy()  # bytes flipped in place (same size): only the checksum can tell
     data = max((p for p in (folder / "state").rglob("*") if p.is_file()), key=lambda p: p.stat().st_size)
     raw = bytearray(data.read_bytes())
     raw[len(raw) // 2] ^= 0xFF
     data.write_bytes(bytes(raw))
-    with pytest.raises(checkpoints.CheckpointError, match="corrupt"):
+    with pytest.raises(checkpoints.CheckpointError, match=r"corrupt: state/.* does not match its stored SHA-256"):
         checkpoints.restore(run, n, template)
+    with pytest.raises(checkpoints.CheckpointError, match="does not match its stored SHA-256"):  # the actor alone too
+        checkpoints.restore_part(run, n, template, (".sac.params.policy",))
     run, folder = copy()  # meta.json missing
     (folder / "meta.json").unlink()
     with pytest.raises(checkpoints.CheckpointError, match="incomplete or corrupt"):
