@@ -1,16 +1,20 @@
 """Checkpoints of a training run with orbax: `RUN_DIR/checkpoints/model_<N>/`, N = completed episodes.
 
 A checkpoint holds the full (seed-batched) `TrainerState` (parameters, optimiser states, replay
-buffer, env states, keys, counters) as orbax arrays in `state/`, the run's resolved config in
+buffer, env states, keys, counters) as orbax arrays in `state/` and, for the replay buffer,
+`prunable/`; the run's resolved config in
 `config.json` and the Python-side counters (chunk index, episodes per seed, wall time, metric
 file sizes) plus the state's leaf layout and SHA-256s of its bytes (all, and per leaf) in `meta.json`.
 `restore_part` reads only some leaves (evaluate.py needs the actor, not the replay buffer).
+The trainer `prune`s the replay buffer (102 MiB per seed at the defaults) from every checkpoint
+but the latest after each save: resume needs it only there, and the older models stay
+validatable and loadable by evaluate.py, so a 20-checkpoint run does not hold 20 buffers.
 
 Atomicity: everything is written into a hidden temporary folder beside the final one, fsynced
 and then renamed onto `model_<N>` in one `os.rename`, so a folder named `model_<N>` is only ever
 complete; a run killed mid-save leaves a hidden `.tmp-*` folder that listing ignores and the next
 save removes. On restore the leaf layout is checked against the template, then every file of
-`state/` against the size and SHA-256 that `meta.json` lists for it (before orbax opens any of
+a part against the size and SHA-256 that `meta.json` lists for it (before orbax opens any of
 them: a missing or damaged file is reported here, not as failing background reads inside orbax),
 then the checksum against the restored bytes, so a truncated or edited checkpoint raises
 `CheckpointError`, never loads wrong.
@@ -36,6 +40,8 @@ from auvjax.config import ConfigError, TrainConfig, from_dict, to_dict
 CHECKPOINT_FOLDER = "checkpoints"
 _MODEL_PATTERN = re.compile(r"^model_(\d+)$")
 _FORMAT_VERSION = 1
+STATE_PART = "state"  # a checkpoint's folder of every leaf that is not prunable
+PRUNABLE_PART = "prunable"  # its folder of the leaves `prune` may delete once a newer checkpoint exists
 
 
 class CheckpointError(RuntimeError):
@@ -119,25 +125,29 @@ def _file_manifest(folder: str) -> dict[str, dict[str, Any]]:
     return dict(sorted(manifest.items()))
 
 
-def _check_files(folder: str, meta: dict[str, Any]) -> None:
-    """Raise CheckpointError if a file of `folder/state` is missing or differs from meta's manifest."""
-    if "files" not in meta:  # saved before file manifests existed: orbax and the array checksums check it
+def _check_files(folder: str, meta: dict[str, Any], part: str) -> None:
+    """Raise CheckpointError if a file of `folder/part` is missing or differs from meta's manifest."""
+    if "stored_files" not in meta:  # saved before file manifests existed: orbax and the array checksums check it
         return
-    state = os.path.join(folder, "state")
-    found = {os.path.relpath(os.path.join(root, name), state)
-             for root, _, files in os.walk(state) for name in files}
-    missing = sorted(set(meta["files"]) - found)
+    if part not in meta["stored_files"]:
+        raise CheckpointError(f"checkpoint {folder!r} no longer holds its {part}/ part (its replay buffer): "
+                              "only the latest checkpoint of a run keeps it (resume continues from the latest)")
+    manifest = meta["stored_files"][part]
+    root = os.path.join(folder, part)
+    found = {os.path.relpath(os.path.join(dirpath, name), root)
+             for dirpath, _, files in os.walk(root) for name in files}
+    missing = sorted(set(manifest) - found)
     if missing:
-        raise CheckpointError(f"checkpoint {folder!r} is incomplete or corrupt: state/{missing[0]} is missing"
+        raise CheckpointError(f"checkpoint {folder!r} is incomplete or corrupt: {part}/{missing[0]} is missing"
                               + (f" (and {len(missing) - 1} more files)" if len(missing) > 1 else ""))
-    for name, entry in meta["files"].items():
-        path = os.path.join(state, name)
+    for name, entry in manifest.items():
+        path = os.path.join(root, name)
         size = os.path.getsize(path)
         if size != entry["size"]:
-            raise CheckpointError(f"checkpoint {folder!r} is corrupt: state/{name} has {size} bytes, "
+            raise CheckpointError(f"checkpoint {folder!r} is corrupt: {part}/{name} has {size} bytes, "
                                   f"{entry['size']} were written")
         if _file_sha256(path) != entry["sha256"]:
-            raise CheckpointError(f"checkpoint {folder!r} is corrupt: state/{name} does not match its stored SHA-256")
+            raise CheckpointError(f"checkpoint {folder!r} is corrupt: {part}/{name} does not match its stored SHA-256")
 
 
 def _leaf_name(index: int) -> str:
@@ -170,11 +180,13 @@ def _remove_stale_temporaries(folder: str) -> None:
             shutil.rmtree(os.path.join(folder, name), ignore_errors=True)
 
 
-def save(run_dir: str, state: Any, meta: dict[str, Any], config: TrainConfig) -> str:
+def save(run_dir: str, state: Any, meta: dict[str, Any], config: TrainConfig, prunable: tuple[str, ...] = ()) -> str:
     """Save `state` (any pytree of arrays) as model <meta['episodes_min']> atomically; returns its folder.
 
     `meta` is JSON-able and must hold `episodes_min` [episodes]. An existing `model_<N>` (the same
     N reached again by a later chunk) is replaced by the newer state; its milestones are kept.
+    Leaves whose path starts with one of `prunable` (the trainer: its replay buffer) are stored in
+    their own part, `prunable/`, which `prune` can later delete without touching the rest.
     """
     episodes = int(meta["episodes_min"])
     folder = os.path.join(run_dir, CHECKPOINT_FOLDER)
@@ -182,6 +194,7 @@ def save(run_dir: str, state: Any, meta: dict[str, Any], config: TrainConfig) ->
     _remove_stale_temporaries(folder)
     final = model_dir(run_dir, episodes)
     leaves = [np.asarray(leaf) for leaf in jax.tree.leaves(jax.device_get(state))]
+    layout = _leaf_layout(state)
     meta = dict(meta)
     if os.path.isdir(final):
         try:
@@ -190,16 +203,18 @@ def save(run_dir: str, state: Any, meta: dict[str, Any], config: TrainConfig) ->
         except (OSError, ValueError):
             old = []
         meta["milestones"] = sorted(set(old) | set(meta.get("milestones", [])))
-    meta.update(format_version=_FORMAT_VERSION, leaves=_leaf_layout(state), sha256=_checksum(leaves),
-                leaf_sha256=[_checksum([leaf]) for leaf in leaves])
+    parts = [PRUNABLE_PART if prunable and entry["path"].startswith(prunable) else STATE_PART for entry in layout]
+    meta.update(format_version=_FORMAT_VERSION, leaves=layout, sha256=_checksum(leaves),
+                leaf_sha256=[_checksum([leaf]) for leaf in leaves], leaf_parts=parts)
     tmp = tempfile.mkdtemp(dir=folder, prefix=f".tmp-model_{episodes}-")
     try:
-        checkpointer = ocp.StandardCheckpointer()  # orbax writes into its own temporary folder, then renames
-        checkpointer.save(os.path.abspath(os.path.join(tmp, "state")),
-                          {_leaf_name(i): leaf for i, leaf in enumerate(leaves)})
-        checkpointer.wait_until_finished()
-        checkpointer.close()
-        meta["files"] = _file_manifest(os.path.join(tmp, "state"))
+        for part in sorted(set(parts)):
+            checkpointer = ocp.StandardCheckpointer()  # orbax writes into its own temporary folder, then renames
+            checkpointer.save(os.path.abspath(os.path.join(tmp, part)),
+                              {_leaf_name(i): leaf for i, leaf in enumerate(leaves) if parts[i] == part})
+            checkpointer.wait_until_finished()
+            checkpointer.close()
+        meta["stored_files"] = {part: _file_manifest(os.path.join(tmp, part)) for part in sorted(set(parts))}
         results.write_json_atomic(os.path.join(tmp, "config.json"), to_dict(config))
         results.write_json_atomic(os.path.join(tmp, "meta.json"), meta)  # written last: its presence marks completion
         _fsync_tree(tmp)
@@ -215,6 +230,26 @@ def save(run_dir: str, state: Any, meta: dict[str, Any], config: TrainConfig) ->
         raise
     _fsync_path(folder)
     return final
+
+
+def prune(run_dir: str, keep: int) -> list[int]:
+    """Delete the `prunable/` part of every checkpoint older than model `keep`; returns the models pruned.
+
+    meta.json is rewritten (atomically) before the part is deleted, so a kill in between leaves
+    a checkpoint whose meta no longer lists the part: still loadable, never half-listed.
+    """
+    pruned = []
+    for n in list_models(run_dir):
+        part = os.path.join(model_dir(run_dir, n), PRUNABLE_PART)
+        if n >= keep or not os.path.isdir(part):
+            continue
+        _, meta = load_meta(run_dir, n)
+        meta["stored_files"] = {k: v for k, v in meta.get("stored_files", {}).items() if k != PRUNABLE_PART}
+        meta["pruned"] = True
+        results.write_json_atomic(os.path.join(model_dir(run_dir, n), "meta.json"), meta)
+        shutil.rmtree(part)
+        pruned.append(n)
+    return pruned
 
 
 def load_meta(run_dir: str, model: int | None = None) -> tuple[int, dict[str, Any]]:
@@ -260,27 +295,32 @@ def _checked_meta(run_dir: str, model: int | None, template_state: Any) -> tuple
     return folder, meta
 
 
-def _read_leaves(folder: str, meta: dict[str, Any], leaves: dict[int, Any],
-                 partial: bool) -> dict[int, np.ndarray]:
+def _read_leaves(folder: str, meta: dict[str, Any], leaves: dict[int, Any]) -> dict[int, np.ndarray]:
     """The stored arrays of the leaf indices in `leaves` (index -> template leaf), as numpy."""
-    _check_files(folder, meta)
-    target = {_leaf_name(i): np.zeros(np.shape(leaf), leaf.dtype) for i, leaf in leaves.items()}
-    args = ocp.args.PyTreeRestore(item=target, partial_restore=partial,
-                                  restore_args=jax.tree.map(lambda _: ocp.RestoreArgs(restore_type=np.ndarray), target))
-    checkpointer = ocp.PyTreeCheckpointer()
-    try:
-        restored = checkpointer.restore(os.path.abspath(os.path.join(folder, "state")), args=args)
-    except Exception as error:  # orbax/tensorstore raise many types for missing or truncated files
-        raise CheckpointError(f"checkpoint {folder!r} is incomplete or corrupt: {type(error).__name__}: "
-                              f"{str(error).splitlines()[0] if str(error) else ''}") from error
-    finally:
-        checkpointer.close()
-    return {i: np.asarray(restored[_leaf_name(i)]) for i in leaves}
+    parts = meta.get("leaf_parts", [STATE_PART] * len(meta["leaves"]))
+    read: dict[int, np.ndarray] = {}
+    for part in sorted({parts[i] for i in leaves}):
+        _check_files(folder, meta, part)
+        wanted = {i: leaf for i, leaf in leaves.items() if parts[i] == part}
+        target = {_leaf_name(i): np.zeros(np.shape(leaf), leaf.dtype) for i, leaf in wanted.items()}
+        restore_args = jax.tree.map(lambda _: ocp.RestoreArgs(restore_type=np.ndarray), target)
+        args = ocp.args.PyTreeRestore(item=target, restore_args=restore_args,
+                                      partial_restore=len(wanted) < parts.count(part))
+        checkpointer = ocp.PyTreeCheckpointer()
+        try:
+            restored = checkpointer.restore(os.path.abspath(os.path.join(folder, part)), args=args)
+        except Exception as error:  # orbax/tensorstore raise many types for missing or truncated files
+            raise CheckpointError(f"checkpoint {folder!r} is incomplete or corrupt: {type(error).__name__}: "
+                                  f"{str(error).splitlines()[0] if str(error) else ''}") from error
+        finally:
+            checkpointer.close()
+        read.update({i: np.asarray(restored[_leaf_name(i)]) for i in wanted})
+    return read
 
 
 def _read_all_checked(folder: str, meta: dict[str, Any], leaves: list[Any]) -> dict[int, np.ndarray]:
     """Every stored array, checked against the checksum of the whole state."""
-    read = _read_leaves(folder, meta, dict(enumerate(leaves)), partial=False)
+    read = _read_leaves(folder, meta, dict(enumerate(leaves)))
     if _checksum([read[i] for i in range(len(leaves))]) != meta["sha256"]:
         raise CheckpointError(f"checkpoint {folder!r} is corrupt: its arrays do not match the stored checksum")
     return read
@@ -313,7 +353,7 @@ def restore_part(run_dir: str, model: int | None, template_state: Any,
     if not wanted:
         raise ValueError(f"no leaf of the checkpointed state starts with any of {prefixes}")
     if "leaf_sha256" in meta:
-        read = _read_leaves(folder, meta, wanted, partial=True)
+        read = _read_leaves(folder, meta, wanted)
         for i, array in read.items():
             if _checksum([array]) != meta["leaf_sha256"][i]:
                 raise CheckpointError(f"checkpoint {folder!r} is corrupt: {meta['leaves'][i]['path']} does not "

@@ -38,7 +38,7 @@ class EnvConfig:
     potential_scale: float = 50.0
     """Potential reward: c of the potential Phi = -c d [reward per m of distance to the waypoint]."""
     shaping_gamma: float = 0.99
-    """Potential reward: gamma of the shaping gamma Phi(s') - Phi(s); must equal the learner's discount."""
+    """Potential reward: g of the shaping g Phi(s') - Phi(s), in [sac.gamma, 1]; sac.gamma: exact Ng shaping; 1: plus a cost (1 - gamma) c d per step."""  # noqa: E501 (one-line --help text)
     energy_weight: float = 0.0
     """Potential reward: cost w ||u|| per step [reward per rad/s of commanded propeller speed]; 0 = none."""
     control_dt: float = 0.1
@@ -96,8 +96,8 @@ class EnvConfig:
         for name in ("substeps", "max_steps", "noise_period", "current_period"):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"env.{name} must be >= 1, got {getattr(self, name)}")
-        if not self.potential_scale >= 0 or not self.energy_weight >= 0 or not 0 <= self.shaping_gamma < 1:
-            raise ConfigError("env.potential_scale and env.energy_weight must be >= 0 and env.shaping_gamma in [0, 1)")
+        if not self.potential_scale >= 0 or not self.energy_weight >= 0 or not 0 <= self.shaping_gamma <= 1:
+            raise ConfigError("env.potential_scale and env.energy_weight must be >= 0 and env.shaping_gamma in [0, 1]")
         if self.potential_scale * self.success_radius >= 500.0:
             raise ConfigError(f"env.potential_scale {self.potential_scale} x env.success_radius {self.success_radius} "
                               "must be < 500: arriving must stay worth more than never arriving (auvjax.rewards)")
@@ -228,9 +228,11 @@ class TrainConfig:
                 raise ConfigError(f"train.{name} must be >= 1, got {getattr(self, name)}")
         if self.learning_starts < self.sac.batch_size:
             raise ConfigError("train.learning_starts must be >= sac.batch_size")
-        if self.env.reward == "potential" and self.env.shaping_gamma != self.sac.gamma:
-            raise ConfigError(f"env.shaping_gamma ({self.env.shaping_gamma}) must equal sac.gamma ({self.sac.gamma}): "
-                              "potential-based shaping keeps the optimal policy only at the learner's discount")
+        if self.env.reward == "potential" and not self.sac.gamma <= self.env.shaping_gamma <= 1:
+            raise ConfigError(f"env.shaping_gamma ({self.env.shaping_gamma}) must lie in [sac.gamma, 1] = "
+                              f"[{self.sac.gamma}, 1]: sac.gamma is exact potential-based shaping; a larger value "
+                              "adds a cost per step for the distance left (it can only make arriving pay more); "
+                              "a smaller one would pay the learner for staying away")
         if self.num_envs > self.sac.buffer_size:
             raise ConfigError("train.num_envs must be <= sac.buffer_size")
         sweeps = (("alpha_per_seed", lambda v: v >= 0, ">= 0"), ("learning_rate_per_seed", lambda v: v > 0, "> 0"))

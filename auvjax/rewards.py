@@ -17,6 +17,11 @@ Every reward pays +500 on arrival (distance below the success radius) and -550 o
   textbook choice, equally policy-invariant) every collision step pays +c d, which a critic that
   starts near zero reads as a windfall (it trained to 17 % success where this form reached 45 %
   in the same budget: README "Rewards").
+  The shaping's own discount g (`shaping_gamma`) may lie in [gamma, 1]: g = gamma is the exact
+  shaping above; g > gamma adds -(g - gamma) c d' per step, a cost for the distance still to go,
+  which only makes arriving pay more. The default g = 1 (F = c (d - d'), progress in metres)
+  trains much faster: at g = gamma staying at distance d forever is worth c d, within a few per
+  cent of arriving, so the critic must resolve a small difference of large values (README).
 """
 
 from __future__ import annotations

@@ -228,7 +228,8 @@ class _Run:
             "files": {"episodes.csv": self.episodes_file.position(), "losses.csv": self.losses_file.position(),
                       VALIDATION_FILE: before if is_resume_point else self.validation_file.position()},
         }
-        path = checkpoints.save(self.config.out_dir, host, meta, self.config)
+        path = checkpoints.save(self.config.out_dir, host, meta, self.config, prunable=(".buffer",))
+        checkpoints.prune(self.config.out_dir, keep=int(meta["episodes_min"]))  # older models keep their networks
         self.saved_chunk = self.chunk
         return path
 

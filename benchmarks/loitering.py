@@ -72,7 +72,7 @@ def print_strategies(reward_names: list[str], gamma: float, overrides: dict) -> 
     print(f"discounted return at gamma {gamma} (never-ending behaviours: 5000 steps)")
     print(f"{'reward':<34}" + "".join(f"{name:>12}" for name in BEHAVIOURS))
     for name in reward_names:
-        extra = {**overrides, "shaping_gamma": gamma} if name == "potential" else {}
+        extra = {"shaping_gamma": gamma, **overrides} if name == "potential" else {}
         params = make_env_params(EnvConfig(reward=name, **extra))
         values = [behaviour_return(params, behaviour_distances(b), gamma) for b in BEHAVIOURS]
         label = name + (" " + ", ".join(f"{k}={v}" for k, v in overrides.items()) if extra and overrides else "")
@@ -87,6 +87,7 @@ def main() -> None:
     parser.add_argument("--gamma", type=float, default=0.99, help="discount for --strategies")
     parser.add_argument("--potential-scale", type=float, default=None)
     parser.add_argument("--energy-weight", type=float, default=None)
+    parser.add_argument("--shaping-gamma", type=float, default=None, help="potential reward (default: --gamma)")
     parser.add_argument("--model",
                         help="RUN_DIR (its best validated model), RUN_DIR:N or RUN_DIR:latest of a train.py run")
     parser.add_argument("--episodes", type=int, default=100)
@@ -95,7 +96,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.strategies:
         overrides = {k: v for k, v in (("potential_scale", args.potential_scale),
-                                       ("energy_weight", args.energy_weight)) if v is not None}
+                                       ("energy_weight", args.energy_weight),
+                                       ("shaping_gamma", args.shaping_gamma)) if v is not None}
         print_strategies(args.reward, args.gamma, overrides)
         return
     if args.model is None:

@@ -13,6 +13,7 @@ V2 = env.make_env_params(EnvConfig(reward="v2"))
 POTENTIAL = env.make_env_params(EnvConfig(reward="potential", potential_scale=10.0, shaping_gamma=0.99))
 ENERGY = env.make_env_params(EnvConfig(reward="potential", potential_scale=10.0, shaping_gamma=0.99,
                                        energy_weight=0.002))
+PROGRESS = env.make_env_params(EnvConfig(reward="potential", potential_scale=10.0, shaping_gamma=1.0))
 OMEGA = jnp.array([0.0, 0.3, 0.4])  # ||omega|| = 0.5 rad/s
 COMMAND = jnp.array([100.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # ||u|| = 100 rad/s
 
@@ -49,6 +50,18 @@ def test_rewards__potential_against_hand_computed_values():
     assert _reward(ENERGY, 10.0, 10.5) == pytest.approx(6.0 - 0.2, abs=1e-4)
     assert _reward(ENERGY, 2.9, 3.1, success=True) == pytest.approx(502.29 - 0.2, abs=1e-3)
     assert _reward(ENERGY, 10.0, 10.5, command=jnp.zeros(6)) == pytest.approx(6.0, abs=1e-4)
+
+
+def test_rewards__potential_with_shaping_gamma_1_pays_progress_and_charges_the_distance_left():
+    # F = Phi(s') - Phi(s) = c (d - d'): approach 10.5 -> 10.0 m pays 10 * 0.5 = 5, the retreat costs 5 ...
+    assert _reward(PROGRESS, 10.0, 10.5) == pytest.approx(5.0, abs=1e-4)
+    assert _reward(PROGRESS, 10.5, 10.0) == pytest.approx(-5.0, abs=1e-4)
+    # ... hovering at 3.1 m pays nothing (at shaping_gamma = gamma it paid +0.31 per step) ...
+    assert _reward(PROGRESS, 3.1, 3.1) == 0.0
+    # ... and that is the exact shaping minus (1 - gamma) c d' per step: a cost for the distance still to go.
+    for d, prev in ((10.0, 10.5), (10.5, 10.0), (3.1, 3.1), (17.2, 17.0)):
+        assert _reward(PROGRESS, d, prev) == pytest.approx(_reward(POTENTIAL, d, prev) - 0.01 * 10.0 * d, abs=1e-4)
+    assert _reward(PROGRESS, 2.9, 3.1, success=True) == pytest.approx(502.0, abs=1e-3)
 
 
 def test_rewards__potential_shaping_telescopes_on_a_trajectory():
@@ -99,8 +112,12 @@ def test_rewards__potential_never_pays_loitering_or_creeping_more_than_arriving(
 def test_rewards__potential_config_checks():
     with pytest.raises(ConfigError, match="energy_weight"):
         EnvConfig(reward="v1", energy_weight=0.01)
-    with pytest.raises(ConfigError, match="shaping_gamma"):
+    with pytest.raises(ConfigError, match=r"shaping_gamma \(0.95\) must lie in \[sac.gamma, 1\]"):
         TrainConfig(env=EnvConfig(reward="potential", shaping_gamma=0.95), sac=SacConfig(gamma=0.99))
+    with pytest.raises(ConfigError, match="shaping_gamma"):
+        EnvConfig(reward="potential", shaping_gamma=1.01)
+    for shaping_gamma in (0.99, 0.995, 1.0):  # exact shaping, and shaping plus a distance cost
+        TrainConfig(env=EnvConfig(reward="potential", shaping_gamma=shaping_gamma), sac=SacConfig(gamma=0.99))
     with pytest.raises(ConfigError, match="potential_scale"):
         EnvConfig(potential_scale=-1.0)
     with pytest.raises(ConfigError, match="must be < 500"):

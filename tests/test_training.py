@@ -229,6 +229,28 @@ def test_checkpoint__restore_part_reads_only_the_named_leaves_and_checks_each(fu
     assert old.buffer.storage.obs is None
 
 
+def test_checkpoint__only_the_latest_keeps_the_replay_buffer_older_models_keep_their_networks(full_run):
+    config, summary = full_run
+    models = summary["models"]
+    assert len(models) >= 2
+    template = template_of(config)
+    for n in models[:-1]:
+        folder = Path(checkpoints.model_dir(config.out_dir, n))
+        assert (folder / "state").is_dir() and not (folder / "prunable").exists()
+        assert json.loads((folder / "meta.json").read_text())["pruned"] is True
+        with pytest.raises(checkpoints.CheckpointError, match="no longer holds its prunable/ part"):
+            checkpoints.restore(config.out_dir, n, template)
+        part, _ = checkpoints.restore_part(config.out_dir, n, template, (".sac.params.policy",))
+        assert part.sac.params.policy["hidden_0"]["kernel"].shape[0] == config.num_seeds
+    latest = Path(checkpoints.model_dir(config.out_dir, models[-1]))
+    assert (latest / "prunable").is_dir()
+    restored, _ = checkpoints.restore(config.out_dir, models[-1], template)
+    chex.assert_trees_all_equal(restored.buffer, summary["state"].buffer)
+    meta = json.loads((latest / "meta.json").read_text())  # the prunable part is the replay buffer, all of it
+    assert [entry["path"].startswith(".buffer") for entry in meta["leaves"]] == \
+        [part == "prunable" for part in meta["leaf_parts"]]
+
+
 def test_checkpoint__missing_run_dir_and_missing_model_are_clear_errors(full_run, tmp_path):
     config, _ = full_run
     with pytest.raises(checkpoints.CheckpointError, match="does not exist"):
