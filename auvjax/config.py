@@ -85,6 +85,7 @@ class EnvConfig:
     """A body speed above this (or a non-finite state) ends the episode as diverged [m/s]."""
 
     def __post_init__(self):
+        _check_types(self, "env")
         if self.observation not in OBSERVATION_NAMES:
             raise ConfigError(
                 f"unknown observation variant {self.observation!r}; choose one of {', '.join(OBSERVATION_NAMES)}"
@@ -123,6 +124,7 @@ class PidConfig:
     """If true the pitch reference also points the vehicle at the waypoint; default 0 as in the planner."""
 
     def __post_init__(self):
+        _check_types(self, "pid")
         _check_choices(self)
         if not self.max_thrust > 0 or not self.wrench_saturation > 0:
             raise ConfigError("pid.max_thrust and pid.wrench_saturation must be > 0")
@@ -158,6 +160,7 @@ class SacConfig:
     """Batch normalisation in all three networks (study §6.4.3: eps 1e-5, scale 1, offset 0)."""
 
     def __post_init__(self):
+        _check_types(self, "sac")
         if self.batch_size < 1 or self.buffer_size < self.batch_size:
             raise ConfigError("sac.buffer_size must be >= sac.batch_size >= 1")
         if not 0 < self.tau <= 1 or not 0 <= self.gamma < 1:
@@ -219,6 +222,7 @@ class TrainConfig:
     sac: SacConfig = dataclasses.field(default_factory=SacConfig, metadata=PROGRAM)
 
     def __post_init__(self):
+        _check_types(self, "train")
         if self.max_minutes is not None and not 0 < self.max_minutes < math.inf:
             raise ConfigError(f"train.max_minutes must be a finite number of minutes > 0 or null (no limit), "
                               f"got {self.max_minutes}")
@@ -288,6 +292,7 @@ class EvalConfig:
     pid: PidConfig = dataclasses.field(default_factory=PidConfig)
 
     def __post_init__(self):
+        _check_types(self, "eval")
         if self.episodes < 1 or self.chunk < 1:
             raise ConfigError("eval.episodes and eval.chunk must be >= 1")
         if not 0 <= self.example_episode < self.episodes:
@@ -296,6 +301,51 @@ class EvalConfig:
             raise ConfigError("eval.model_seed must be >= 0")
         if self.all_seeds and self.model is None:
             raise ConfigError("eval.all_seeds needs --model RUN_DIR (the run whose seeds are evaluated)")
+
+
+def _describe(hint: Any) -> str:
+    """What a value of type `hint` must be, in words (for error messages)."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is tuple:
+        return f"a list of {_describe(args[0]).removeprefix('a ').removeprefix('an ')}s"
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_describe(arg) if arg is not type(None) else "null" for arg in args)
+    if origin is Literal:
+        return "one of " + ", ".join(map(str, args))
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+        return f"a mapping of {hint.__name__} fields"
+    return {bool: "true or false", int: "an integer", float: "a finite number", str: "a string"}[hint]
+
+
+def _fits(value: Any, hint: Any) -> bool:
+    """Whether `value` is of the config type `hint` (bool is not an int; floats must be finite)."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is tuple:  # tuple[X, ...]
+        return isinstance(value, tuple) and all(_fits(item, args[0]) for item in value)
+    if origin in (typing.Union, types.UnionType):
+        return any(value is None if arg is type(None) else _fits(value, arg) for arg in args)
+    if origin is Literal:
+        return True  # the value itself is checked by _check_choices, which lists the choices
+    if hint is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, hint)
+
+
+def _check_types(config: Any, prefix: str) -> None:
+    """Raise ConfigError naming the first field of `config` whose value is not of its declared type."""
+    hints = _type_hints(type(config))  # type: ignore[arg-type]  # a class is hashable
+    for field in dataclasses.fields(config):
+        value = getattr(config, field.name)
+        if not _fits(value, hints[field.name]):
+            raise ConfigError(f"{prefix}.{field.name} must be {_describe(hints[field.name])}, "
+                              f"got {value!r} ({type(value).__name__})")
+
+
+@functools.cache
+def _type_hints(cls: Any) -> dict[str, Any]:  # cached: every config built checks its types
+    return typing.get_type_hints(cls)
 
 
 @functools.cache
@@ -322,6 +372,7 @@ def from_dict(cls: type, data: dict[str, Any], where: str = "config"):
     if unknown:
         raise ConfigError(f"unknown key(s) in {where}: {', '.join(unknown)}; valid keys: {', '.join(fields)}")
     kwargs = {}
+    hints = _type_hints(cls)
     for name, value in data.items():
         factory = fields[name].default_factory
         default = factory() if callable(factory) else None
@@ -329,9 +380,19 @@ def from_dict(cls: type, data: dict[str, Any], where: str = "config"):
             kwargs[name] = from_dict(type(default), value, f"{where}.{name}")
         elif isinstance(value, list):
             kwargs[name] = tuple(value)
+        elif isinstance(value, str) and float in (hints[name], *typing.get_args(hints[name])):
+            kwargs[name] = _number(value)  # YAML 1.1 reads 3e-4 (no dot) as a string
         else:
             kwargs[name] = value
     return cls(**kwargs)
+
+
+def _number(text: str) -> float | str:
+    """float(text) where it is one, else text unchanged (the type check then names the field)."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def read_yaml(path: str) -> dict[str, Any]:

@@ -18,7 +18,7 @@ import pytest
 
 from auvjax import evaluation, metrics, results, rollout
 from auvjax.cli import parse_config
-from auvjax.config import ConfigError, EnvConfig, EvalConfig, PidConfig, from_dict, load_yaml
+from auvjax.config import ConfigError, EnvConfig, EvalConfig, PidConfig, TrainConfig, from_dict, load_yaml
 from auvjax.env import make_env_params
 from auvjax.policies.pid import PID_POLICY, make_pid_params
 
@@ -217,6 +217,31 @@ def test_config__unknown_yaml_key_is_a_config_error_naming_it(tmp_path):
         from_dict(EvalConfig, {"epsiodes": 3})
 
 
+@pytest.mark.parametrize("text, message", [
+    ("num_envs: 2.5\n", "train.num_envs must be an integer, got 2.5 (float)"),
+    ("num_envs: four\n", "train.num_envs must be an integer, got 'four' (str)"),
+    ("resume: 1\n", "train.resume must be true or false, got 1 (int)"),
+    ("checkpoint_episodes: [100, 2.5e2]\n", "train.checkpoint_episodes must be a list of integers"),
+    ("sac:\n  hidden_sizes: 16\n", "sac.hidden_sizes must be a list of integers, got 16 (int)"),
+    ("env:\n  control_dt: fast\n", "env.control_dt must be a finite number, got 'fast' (str)"),
+    ("env:\n  success_radius: .inf\n", "env.success_radius must be a finite number, got inf (float)"),
+    ("env:\n  max_speed: .nan\n", "env.max_speed must be a finite number, got nan (float)"),
+    ("max_minutes: soon\n", "train.max_minutes must be a finite number or null, got 'soon' (str)"),
+    ("sac: 5\n", "sac must be a mapping, got int"),
+])
+def test_config__a_wrongly_typed_or_infinite_yaml_value_is_an_error_naming_the_field(tmp_path, text, message):
+    preset = tmp_path / "bad.yaml"
+    preset.write_text(text)
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        load_yaml(TrainConfig, str(preset))
+
+
+def test_config__yaml_numbers_without_a_dot_are_numbers():
+    # YAML 1.1 (PyYAML) reads 3e-4 as a string; a float field takes it as the number it spells.
+    assert from_dict(TrainConfig, {"sac": {"learning_rate": "3e-4"}}).sac.learning_rate == 3e-4
+    assert from_dict(TrainConfig, {"max_minutes": "2.5"}).max_minutes == 2.5
+
+
 def test_configs__eval_yaml_is_the_defaults_and_eval_hard_the_hard_task():
     assert load_yaml(EvalConfig, str(REPO / "configs" / "eval.yaml")) == EvalConfig()
     hard = load_yaml(EvalConfig, str(REPO / "configs" / "eval_hard.yaml"))
@@ -242,6 +267,9 @@ def test_cli__flags_without_prefixes_override_the_preset(tmp_path):
     (["--observation", "sonar"], "sonar"),
     (["--max-thrust", "-1"], "max_thrust"),
     (["--all-seeds"], "all_seeds needs --model"),
+    (["--success-radius", "inf"], "env.success_radius must be a finite number, got inf"),
+    (["--control-dt", "inf"], "env.control_dt must be a finite number, got inf"),
+    (["--max-thrust", "inf"], "pid.max_thrust must be a finite number, got inf"),
 ])
 def test_cli__bad_value_is_one_line_and_exit_code_2(argv, expected, capsys):
     with pytest.raises(SystemExit) as exit_:
