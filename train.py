@@ -1,12 +1,13 @@
 """Train SAC v1 on the RexROV 2 waypoint task on CPU (task-spec §5-§6).
 
-Defaults: the simple task, the full observation, reward v2. Every 100 episodes the number of
+Defaults: the simple task, the full observation, the potential reward (README "Rewards"), 128
+envs x 4 updates per vector step, 2000 episodes. Every 100 episodes the number of
 successes in that block (per seed) is printed; a progress bar shows episodes, the success rate
 of the last 100, env-steps/s, updates/s and elapsed time. `--seeds N` trains N seeds in one
 compiled program. The run folder (`--out-dir`) gets config.json, versions.json, episodes.csv,
-losses.csv, figures/*.png, summary.json and checkpoints/model_<N>/ (N = completed episodes),
-on the study's schedule; every checkpoint is validated on `--validation-episodes` held-out
-episodes for all seeds (validation.csv; the PID's row in validation_pid.json), and summary.json
+losses.csv, figures/*.png, summary.json and checkpoints/model_<N>/ (N = completed episodes)
+every 100 episodes (the study's schedule: configs/study_sac_v1.yaml); every checkpoint is
+validated on `--validation-episodes` held-out episodes for all seeds (validation.csv; the PID's row in validation_pid.json), and summary.json
 names each seed's best model (`evaluate.py --model RUN_DIR` loads it). `--resume` continues the
 run from its latest checkpoint exactly.
 Ctrl-C saves a checkpoint after the running chunk and exits. Defaults come from `--config

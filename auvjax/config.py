@@ -37,9 +37,9 @@ class EnvConfig:
     """Reward: potential = +500/-550 plus shaping by Phi = -c d (arrives; README); the study's v1, v2 (v2 pays loitering)."""  # noqa: E501 (one-line --help text)
     potential_scale: float = 50.0
     """Potential reward: c of the potential Phi = -c d [reward per m of distance to the waypoint]."""
-    shaping_gamma: float = 0.99
+    shaping_gamma: float = 1.0
     """Potential reward: g of the shaping g Phi(s') - Phi(s), in [sac.gamma, 1]; sac.gamma: exact Ng shaping; 1: plus a cost (1 - gamma) c d per step."""  # noqa: E501 (one-line --help text)
-    energy_weight: float = 0.0
+    energy_weight: float = 0.003
     """Potential reward: cost w ||u|| per step [reward per rad/s of commanded propeller speed]; 0 = none."""
     control_dt: float = 0.1
     """Duration of one environment step [s]; the controller acts once per step."""
@@ -102,8 +102,6 @@ class EnvConfig:
         if self.potential_scale * self.success_radius >= 500.0:
             raise ConfigError(f"env.potential_scale {self.potential_scale} x env.success_radius {self.success_radius} "
                               "must be < 500: arriving must stay worth more than never arriving (auvjax.rewards)")
-        if self.reward != "potential" and self.energy_weight != 0:
-            raise ConfigError(f"env.energy_weight is a term of the potential reward; reward {self.reward} has none")
         if not 0 <= self.sensor_noise_low <= self.sensor_noise_high:
             raise ConfigError("env.sensor_noise_low must satisfy 0 <= low <= high")
         if not 0 <= self.action_noise_low <= self.action_noise_high:
@@ -190,7 +188,7 @@ class TrainConfig:
     """Seed of the first training run; run i of --num-seeds uses seed + i."""
     num_seeds: Annotated[int, tyro.conf.arg(aliases=("--seeds",))] = dataclasses.field(default=1, metadata=RUN)
     """Independent seeds trained at once in one compiled program (vmap); also --seeds."""
-    num_envs: int = dataclasses.field(default=64, metadata=PROGRAM)
+    num_envs: int = dataclasses.field(default=128, metadata=PROGRAM)
     """Environments stepped in parallel per seed."""
     updates_per_iteration: int = dataclasses.field(default=4, metadata=PROGRAM)
     """Gradient updates after each vector step (num_envs transitions)."""

@@ -244,7 +244,10 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
     across seeds with its bootstrap interval (instead of sac_model.json; seeds.json names the models).
     Returns {"metrics": {label: summary}, "table": str, "files": [paths], "seconds": {label: wall s}},
     plus "seeds" (the intervals) and "seeds_table" (str) with all_seeds.
+    Raises results.RunDirError before anything is read or written if `config.out_dir` is a file,
+    cannot be created, or holds another kind of run (a training run folder).
     """
+    results.claim_run_dir(config.out_dir, "evaluation")
     env_params = make_env_params(config.env)
     controllers = make_controllers(dataclasses.replace(config, model=None, all_seeds=False), env_params)
     sources = []
@@ -260,7 +263,6 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
         controllers.append(sac)
         sources.append(source)
     out_dir = config.out_dir
-    os.makedirs(out_dir, exist_ok=True)
     files = [
         results.write_json_atomic(os.path.join(out_dir, "config.json"), to_dict(config)),
         results.write_json_atomic(os.path.join(out_dir, "versions.json"), results.package_versions()),

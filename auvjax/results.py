@@ -19,6 +19,46 @@ import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from typing import IO, Any
 
+from auvjax.config import ConfigError
+
+RUN_KIND_FILE = ".auvjax-run"  # the kind of run a folder holds ("training", "evaluation"), written when it is claimed
+
+
+class RunDirError(ConfigError):
+    """An --out-dir that is not a folder, cannot be created, or holds another kind of run."""
+
+
+def run_kind(path: str) -> str | None:
+    """The kind of run folder `path` holds: its RUN_KIND_FILE, "training" for a folder with checkpoints, else None."""
+    try:
+        with open(os.path.join(path, RUN_KIND_FILE)) as f:
+            return f.read().strip()
+    except OSError:
+        return "training" if os.path.isdir(os.path.join(path, "checkpoints")) else None
+
+
+def claim_run_dir(path: str, kind: str) -> None:
+    """Make `path` a run folder of `kind` (creating it), or raise RunDirError naming the problem.
+
+    A folder holds one kind of run: another command pointed at it is refused before it writes
+    anything (an evaluation never overwrites a training run's config.json or episodes.csv).
+    """
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise RunDirError(f"--out-dir {path!r} is a file, not a folder")
+    held = run_kind(path) if os.path.isdir(path) else None
+    if held is not None and held != kind:
+        article = lambda word: "an" if word[0] in "aeiou" else "a"
+        raise RunDirError(f"--out-dir {path!r} holds {article(held)} {held} run; {article(kind)} {kind} run "
+                          "writes only into its own folder: pick another --out-dir")
+    try:
+        os.makedirs(path, exist_ok=True)
+        if held is None:
+            with atomic_write(os.path.join(path, RUN_KIND_FILE)) as f:
+                f.write(kind + "\n")
+    except OSError as error:
+        raise RunDirError(f"cannot create the run folder {path!r}: {error.strerror or error}") from error
+
+
 VERSIONED_PACKAGES = ("jax", "jaxlib", "flax", "optax", "chex", "orbax-checkpoint", "numpy", "matplotlib", "tyro")
 
 

@@ -319,6 +319,7 @@ def _start(config: TrainConfig, compiled: _Compiled, executables: _Executables, 
     has_models = os.path.isdir(out) and bool(checkpoints.list_models(out))
     if config.resume and not os.path.isdir(out):
         raise checkpoints.CheckpointError(f"--resume: run folder {out!r} does not exist")
+    results.claim_run_dir(out, "training")  # before anything is read or written: not a file, not another kind
     if config.resume and has_models:
         template = jax.eval_shape(jax.vmap(trainer.init), seed_array)
         state, meta = checkpoints.restore(out, None, template)
@@ -344,7 +345,6 @@ def _start(config: TrainConfig, compiled: _Compiled, executables: _Executables, 
                           "or pick another --out-dir")
     if config.resume:
         log(f"--resume: {out} has no checkpoint yet, starting it from scratch")
-    os.makedirs(out, exist_ok=True)
     results.write_json_atomic(os.path.join(out, "config.json"), to_dict(config))
     results.write_json_atomic(os.path.join(out, "versions.json"), results.package_versions())
     run.episodes_file.create()

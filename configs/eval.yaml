@@ -11,8 +11,8 @@ env:
   observation: full             # observation variant (task-spec §4)
   reward: potential             # potential (+500 arrival, -550 failure, shaping by Phi = -c d; arrives) | v1 | v2 (task-spec §3; v2 pays loitering, README)
   potential_scale: 50.0         # potential reward: c of Phi = -c d [reward per m] (c x success_radius < 500)
-  shaping_gamma: 0.99           # potential reward: gamma of the shaping (= sac.gamma)
-  energy_weight: 0.0            # potential reward: cost per rad/s of ||u|| per step
+  shaping_gamma: 1.0            # potential reward: g of g Phi(s') - Phi(s), in [sac.gamma, 1] (1: plus a distance cost)
+  energy_weight: 0.003          # potential reward: cost per rad/s of ||u|| per step (v1, v2: none)
   control_dt: 0.1               # one control step [s]
   substeps: 1                   # integrator substeps per control step
   integrator: rk4               # euler | rk2 | rk4

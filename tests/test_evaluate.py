@@ -279,6 +279,17 @@ def test_cli__bad_value_is_one_line_and_exit_code_2(argv, expected, capsys):
     assert err.startswith("error: ") and expected in err and "\n" not in err and "Traceback" not in err
 
 
+def test_cli__an_out_dir_that_is_a_file_or_cannot_be_created_exits_2_and_writes_nothing(tmp_path, capsys):
+    afile = tmp_path / "afile"
+    afile.write_text("keep")
+    for out_dir, expected in ((afile, "is a file, not a folder"), (afile / "sub", "cannot create the run folder")):
+        with pytest.raises(SystemExit) as exit_:
+            load_evaluate_script().main(["--episodes", "2", "--out-dir", str(out_dir)])
+        err = capsys.readouterr().err.strip()
+        assert exit_.value.code == 2 and expected in err and "\n" not in err
+    assert afile.read_text() == "keep" and os.listdir(tmp_path) == ["afile"]
+
+
 def test_cli__unknown_preset_key_and_missing_preset_exit_2(tmp_path, capsys):
     preset = tmp_path / "bad.yaml"
     preset.write_text("pid:\n  max_thurst: 1000\n")

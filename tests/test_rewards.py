@@ -10,10 +10,12 @@ from auvjax.config import ConfigError, EnvConfig, SacConfig, TrainConfig
 
 V1 = env.make_env_params(EnvConfig(reward="v1"))
 V2 = env.make_env_params(EnvConfig(reward="v2"))
-POTENTIAL = env.make_env_params(EnvConfig(reward="potential", potential_scale=10.0, shaping_gamma=0.99))
+POTENTIAL = env.make_env_params(EnvConfig(reward="potential", potential_scale=10.0, shaping_gamma=0.99,
+                                          energy_weight=0.0))
 ENERGY = env.make_env_params(EnvConfig(reward="potential", potential_scale=10.0, shaping_gamma=0.99,
                                        energy_weight=0.002))
-PROGRESS = env.make_env_params(EnvConfig(reward="potential", potential_scale=10.0, shaping_gamma=1.0))
+PROGRESS = env.make_env_params(EnvConfig(reward="potential", potential_scale=10.0, shaping_gamma=1.0,
+                                         energy_weight=0.0))
 OMEGA = jnp.array([0.0, 0.3, 0.4])  # ||omega|| = 0.5 rad/s
 COMMAND = jnp.array([100.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # ||u|| = 100 rad/s
 
@@ -110,8 +112,11 @@ def test_rewards__potential_never_pays_loitering_or_creeping_more_than_arriving(
 
 
 def test_rewards__potential_config_checks():
-    with pytest.raises(ConfigError, match="energy_weight"):
-        EnvConfig(reward="v1", energy_weight=0.01)
+    # The potential reward's own fields (c, g, w) leave the study's rewards exactly as written.
+    for name, study in (("v1", V1), ("v2", V2)):
+        other = env.make_env_params(EnvConfig(reward=name, energy_weight=0.01, potential_scale=20.0))
+        for d, prev in ((10.0, 10.5), (10.5, 10.0)):
+            assert _reward(other, d, prev) == _reward(study, d, prev)
     with pytest.raises(ConfigError, match=r"shaping_gamma \(0.95\) must lie in \[sac.gamma, 1\]"):
         TrainConfig(env=EnvConfig(reward="potential", shaping_gamma=0.95), sac=SacConfig(gamma=0.99))
     with pytest.raises(ConfigError, match="shaping_gamma"):

@@ -251,6 +251,24 @@ def test_checkpoint__only_the_latest_keeps_the_replay_buffer_older_models_keep_t
         [part == "prunable" for part in meta["leaf_parts"]]
 
 
+def test_run_dir__evaluate_into_a_training_run_and_train_into_an_evaluation_are_refused_unchanged(full_run,
+                                                                                                    tmp_path, capsys):
+    config, _ = full_run
+    before = {p: p.read_bytes() for p in Path(config.out_dir).rglob("*") if p.is_file()}
+    with pytest.raises(SystemExit) as exit_:
+        load_script("evaluate.py").main(["--model", config.out_dir, "--episodes", "2", "--out-dir", config.out_dir])
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2 and "holds a training run" in err and "\n" not in err
+    assert {p: p.read_bytes() for p in Path(config.out_dir).rglob("*") if p.is_file()} == before
+    evaluation_dir = tmp_path / "eval"
+    evaluation_dir.mkdir()
+    (evaluation_dir / ".auvjax-run").write_text("evaluation\n")
+    with pytest.raises(ConfigError, match="holds an evaluation run; a training run writes only into its own folder"):
+        training.run_training(dataclasses.replace(config, out_dir=str(evaluation_dir)), progress=False,
+                              log=lambda message: None)
+    assert os.listdir(evaluation_dir) == [".auvjax-run"]
+
+
 def test_checkpoint__missing_run_dir_and_missing_model_are_clear_errors(full_run, tmp_path):
     config, _ = full_run
     with pytest.raises(checkpoints.CheckpointError, match="does not exist"):
