@@ -1,0 +1,10 @@
+# Probe e3b (e3a at 128 envs: the new defaults): one seed, benchmarks/time_to_parity.py (benchmarks/README.md "Probes").
+num_envs: 128
+updates_per_iteration: 4
+env:
+  reward: potential
+  potential_scale: 50.0
+  shaping_gamma: 1.0
+  energy_weight: 0.003
+sac:
+  batch_size: 512
