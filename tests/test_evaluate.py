@@ -129,7 +129,9 @@ def test_run_evaluation__writes_every_file_of_the_run_folder(run):
     names = sorted(os.path.basename(path) for path in result["files"])
     figures = sorted(f"episode_1_{figure}.png" for figure in evaluation.plots.FIGURE_NAMES)
     assert names == sorted(["config.json", "versions.json", "metrics.json", "metrics.csv", "episodes.csv"] + figures)
-    assert sorted(os.listdir(config.out_dir)) == names  # no temporary files left behind
+    # No temporary files left behind; the folder says what it holds.
+    assert sorted(os.listdir(config.out_dir)) == sorted(names + [results.RUN_KIND_FILE])
+    assert results.run_kind(config.out_dir) == "evaluation"
     assert load_yaml(EvalConfig, os.path.join(config.out_dir, "config.json")) == config  # reloadable as a preset
     assert json.loads(Path(config.out_dir, "versions.json").read_text())["jax"] == jax.__version__
 
