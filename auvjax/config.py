@@ -90,7 +90,6 @@ class EnvConfig:
             raise ConfigError(
                 f"unknown observation variant {self.observation!r}; choose one of {', '.join(OBSERVATION_NAMES)}"
             )
-        _check_choices(self)
         for name in ("control_dt", "success_radius", "max_command_rad_s", "max_speed"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"env.{name} must be > 0, got {getattr(self, name)}")
@@ -123,7 +122,6 @@ class PidConfig:
 
     def __post_init__(self):
         _check_types(self, "pid")
-        _check_choices(self)
         if not self.max_thrust > 0 or not self.wrench_saturation > 0:
             raise ConfigError("pid.max_thrust and pid.wrench_saturation must be > 0")
 
@@ -308,8 +306,6 @@ def _describe(hint: Any) -> str:
         return f"a list of {_describe(args[0]).removeprefix('a ').removeprefix('an ')}s"
     if origin in (typing.Union, types.UnionType):
         return " or ".join(_describe(arg) if arg is not type(None) else "null" for arg in args)
-    if origin is Literal:
-        return "one of " + ", ".join(map(str, args))
     if isinstance(hint, type) and dataclasses.is_dataclass(hint):
         return f"a mapping of {hint.__name__} fields"
     return {bool: "true or false", int: "an integer", float: "a finite number", str: "a string"}[hint]
@@ -323,7 +319,7 @@ def _fits(value: Any, hint: Any) -> bool:
     if origin in (typing.Union, types.UnionType):
         return any(value is None if arg is type(None) else _fits(value, arg) for arg in args)
     if origin is Literal:
-        return True  # the value itself is checked by _check_choices, which lists the choices
+        return True  # the value itself is checked by _check_choices (from _check_types), which lists the choices
     if hint is float:
         return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
     if hint is int:
@@ -332,13 +328,14 @@ def _fits(value: Any, hint: Any) -> bool:
 
 
 def _check_types(config: Any, prefix: str) -> None:
-    """Raise ConfigError naming the first field of `config` whose value is not of its declared type."""
+    """Raise ConfigError naming the first field of `config` whose value is not of its declared type or choices."""
     hints = _type_hints(type(config))  # type: ignore[arg-type]  # a class is hashable
     for field in dataclasses.fields(config):
         value = getattr(config, field.name)
         if not _fits(value, hints[field.name]):
             raise ConfigError(f"{prefix}.{field.name} must be {_describe(hints[field.name])}, "
                               f"got {value!r} ({type(value).__name__})")
+    _check_choices(config)
 
 
 @functools.cache
@@ -349,7 +346,7 @@ def _type_hints(cls: Any) -> dict[str, Any]:  # cached: every config built check
 @functools.cache
 def choice_fields(cls: Any) -> dict[str, tuple[Any, ...]]:
     """{field name: allowed values} of a config class's `Literal` fields, read from the annotations."""
-    hints = typing.get_type_hints(cls)
+    hints = _type_hints(cls)
     return {f.name: typing.get_args(hints[f.name]) for f in dataclasses.fields(cls)
             if typing.get_origin(hints[f.name]) is Literal}
 

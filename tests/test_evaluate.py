@@ -238,6 +238,13 @@ def test_config__a_wrongly_typed_or_infinite_yaml_value_is_an_error_naming_the_f
         load_yaml(TrainConfig, str(preset))
 
 
+def test_config__every_choice_field_is_checked_whatever_its_class():
+    with pytest.raises(ConfigError, match="unknown policy 'sac'; choose one of pid"):
+        from_dict(EvalConfig, {"policy": "sac"})
+    with pytest.raises(ConfigError, match="unknown pitch_error 'right'; choose one of faithful, corrected"):
+        from_dict(EvalConfig, {"pid": {"pitch_error": "right"}})
+
+
 def test_config__yaml_numbers_without_a_dot_are_numbers():
     # YAML 1.1 (PyYAML) reads 3e-4 as a string; a float field takes it as the number it spells.
     assert from_dict(TrainConfig, {"sac": {"learning_rate": "3e-4"}}).sac.learning_rate == 3e-4
