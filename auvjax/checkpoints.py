@@ -115,14 +115,16 @@ def _file_sha256(path: str) -> str:
     return digest.hexdigest()
 
 
+def _files_under(folder: str) -> list[str]:
+    """Sorted paths, relative to `folder`, of every file under it."""
+    return sorted(os.path.relpath(os.path.join(root, name), folder)
+                  for root, _, files in os.walk(folder) for name in files)
+
+
 def _file_manifest(folder: str) -> dict[str, dict[str, Any]]:
     """{path relative to `folder`: {size [bytes], sha256}} of every file under `folder`."""
-    manifest = {}
-    for root, _, files in os.walk(folder):
-        for name in files:
-            path = os.path.join(root, name)
-            manifest[os.path.relpath(path, folder)] = {"size": os.path.getsize(path), "sha256": _file_sha256(path)}
-    return dict(sorted(manifest.items()))
+    return {name: {"size": os.path.getsize(os.path.join(folder, name)),
+                   "sha256": _file_sha256(os.path.join(folder, name))} for name in _files_under(folder)}
 
 
 def _check_files(folder: str, meta: dict[str, Any], part: str) -> None:
@@ -134,9 +136,7 @@ def _check_files(folder: str, meta: dict[str, Any], part: str) -> None:
                               "only the latest checkpoint of a run keeps it (resume continues from the latest)")
     manifest = meta["stored_files"][part]
     root = os.path.join(folder, part)
-    found = {os.path.relpath(os.path.join(dirpath, name), root)
-             for dirpath, _, files in os.walk(root) for name in files}
-    missing = sorted(set(manifest) - found)
+    missing = sorted(set(manifest) - set(_files_under(root)))
     if missing:
         raise CheckpointError(f"checkpoint {folder!r} is incomplete or corrupt: {part}/{missing[0]} is missing"
                               + (f" (and {len(missing) - 1} more files)" if len(missing) > 1 else ""))
