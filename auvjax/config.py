@@ -18,6 +18,7 @@ from typing import Annotated, Any, Literal
 import tyro
 import yaml
 
+from auvjax.dynamics.vehicle import max_propeller_command
 from auvjax.observations import OBSERVATION_NAMES
 
 
@@ -80,7 +81,9 @@ class EnvConfig:
     gm_angle_noise: float = 0.02
     """Gauss-Markov horizontal/vertical angle noise amplitude per control step [rad]."""
     max_command_rad_s: float = 240.0
-    """Action scale: actions are propeller-speed commands clipped to +-this [rad/s]."""
+    """SAC action scale: its tanh actions times this are its propeller-speed commands [rad/s]; at most
+    the thrusters' limit (about 240.85 rad/s, the 1540 N of the thruster manager), to which the env
+    clips every command, whoever sends it."""
     max_speed: float = 20.0
     """A body speed above this (or a non-finite state) ends the episode as diverged [m/s]."""
 
@@ -93,6 +96,10 @@ class EnvConfig:
         for name in ("control_dt", "success_radius", "max_command_rad_s", "max_speed"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"env.{name} must be > 0, got {getattr(self, name)}")
+        limit = max_propeller_command()
+        if self.max_command_rad_s > limit:
+            raise ConfigError(f"env.max_command_rad_s must be at most the thrusters' limit {limit:.2f} rad/s "
+                              f"(1540 N), got {self.max_command_rad_s}")
         for name in ("substeps", "max_steps", "noise_period", "current_period"):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"env.{name} must be >= 1, got {getattr(self, name)}")

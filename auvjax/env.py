@@ -2,8 +2,10 @@
 
 Action at the env boundary: six propeller angular-velocity commands [rad/s], one per
 thruster (the SAC's tanh output times `max_command_rad_s`, see `scale_action`; the PID's
-thruster-manager output). Actuator noise is added to them, then each propeller follows its
-command through the 0.05 s lag. `step` never resets: `auvjax.autoreset` does, and
+thruster-manager output; any policy's). The env clips each to the thrusters' limit
+(`VehicleParams.max_propeller_command`, about 240.85 rad/s: the thruster manager's 1540 N),
+whoever sends it; actuator noise is added to the clipped commands, then each propeller follows
+its command through the 0.05 s lag. `step` never resets: `auvjax.autoreset` does, and
 `auvjax.draws` says which random numbers a step and a reset draw.
 """
 
@@ -96,7 +98,8 @@ class StepInfo:
     is_collision: Array  # () bool: left the depth (or x/y) envelope
     is_diverged: Array  # () bool: non-finite state or body speed above max_speed
     is_invalid_action: Array  # () bool: a non-finite command (treated as zero, episode ends)
-    applied_command: Array  # (6,) command after actuator noise [rad/s]
+    command: Array  # (6,) the command as the thrusters took it: clipped to their limit, zero if invalid [rad/s]
+    applied_command: Array  # (6,) that command after actuator noise [rad/s]
 
     @property
     def is_failed(self) -> Array:
@@ -262,7 +265,8 @@ def step_from_uniforms(uniforms: Array, state: EnvState, action: Array, params: 
         raise ValueError(f"action must have shape ({NUM_ACTIONS},) per env [rad/s], got {action.shape}")
     drawn = draws.split_step_draws(uniforms)
     is_invalid = ~jnp.all(jnp.isfinite(action))
-    command = jnp.where(is_invalid, 0.0, action).astype(jnp.float32)
+    limit = params.vehicle.max_propeller_command
+    command = jnp.clip(jnp.where(is_invalid, 0.0, action).astype(jnp.float32), -limit, limit)
 
     applied = command + _noise(drawn.action, state.action_noise_scale * params.max_command_rad_s, params)
     current_world = hydrodynamics.current_vector(state.current[0], state.current[1], state.current[2])
@@ -298,7 +302,7 @@ def step_from_uniforms(uniforms: Array, state: EnvState, action: Array, params: 
         step=step,
     )
     info = StepInfo(is_success=is_success, is_collision=is_collision, is_diverged=is_diverged,
-                    is_invalid_action=is_invalid, applied_command=applied)
+                    is_invalid_action=is_invalid, command=command, applied_command=applied)
     return StepResult(obs=observe(next_state, params), state=next_state, reward=reward, terminated=terminated,
                       truncated=truncated, info=info)
 
@@ -306,7 +310,7 @@ def step_from_uniforms(uniforms: Array, state: EnvState, action: Array, params: 
 def step(key: Key, state: EnvState, action: Array, params: EnvParams) -> StepResult:
     """One control step; never resets.
 
-    `action` (6,) propeller-speed commands [rad/s]. A non-finite command is replaced by zero
-    and ends the episode (terminated, info.is_invalid_action, reward -550).
+    `action` (6,) propeller-speed commands [rad/s], clipped to the thrusters' limit. A non-finite
+    command is replaced by zero and ends the episode (terminated, info.is_invalid_action, reward -550).
     """
     return step_from_uniforms(draws.uniform(key, draws.STEP_DRAWS), state, action, params)

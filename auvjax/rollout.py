@@ -25,7 +25,7 @@ class RolloutRecord:
 
     position: Array  # (T, 3) true world position after each step [m]
     euler: Array  # (T, 3) true roll, pitch, yaw after each step [rad]
-    command: Array  # (T, 6) controller's command [rad/s]
+    command: Array  # (T, 6) the controller's command as the thrusters took it (env-clipped) [rad/s]
     reward: Array  # (T,)
     terminated: Array  # (T,) bool
     truncated: Array  # (T,) bool
@@ -61,7 +61,7 @@ def rollout(env_params: env_lib.EnvParams, policy: Policy, policy_params: Any, k
         eta, _, _ = stepped.state.vehicle.arrays()
         info = stepped.info
         record = dict(
-            position=eta[:3], euler=eta[3:], command=command, reward=stepped.reward, terminated=stepped.terminated,
+            position=eta[:3], euler=eta[3:], command=info.command, reward=stepped.reward, terminated=stepped.terminated,
             truncated=stepped.truncated, is_success=info.is_success, is_collision=info.is_collision,
             is_diverged=info.is_failed, distance=stepped.state.distance,
             valid=carry.is_alive,

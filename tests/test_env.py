@@ -219,6 +219,22 @@ def test_env__wrong_action_shape_is_an_error_and_nan_action_ends_the_episode():
     chex.assert_tree_all_finite(out.state)
 
 
+def test_env__commands_beyond_the_thrusters_limit_act_as_the_limit_whoever_sends_them():
+    limit = float(SIMPLE.vehicle.max_propeller_command)
+    assert limit == pytest.approx(np.sqrt(1540.0 / 0.026546960744430276), rel=1e-6)  # 240.85 rad/s (1540 N)
+    _, state = env.reset(jax.random.key(16), SIMPLE)
+    key = jax.random.key(17)
+    huge = jnp.array([1e4, -1e4, 300.0, -241.0, 120.0, -60.0])
+    clipped = jnp.array([limit, -limit, limit, -limit, 120.0, -60.0])
+    over, at = STEP(key, state, huge, SIMPLE), STEP(key, state, clipped, SIMPLE)
+    chex.assert_trees_all_equal(over.state, at.state)  # same propellers, same vehicle, same observation
+    assert float(over.reward) == float(at.reward)
+    np.testing.assert_array_equal(np.asarray(over.info.command), np.asarray(clipped))
+    np.testing.assert_array_equal(np.asarray(over.info.applied_command), np.asarray(at.info.applied_command))
+    with pytest.raises(ConfigError, match=r"max_command_rad_s must be at most the thrusters' limit 240\.85"):
+        EnvConfig(max_command_rad_s=300.0)
+
+
 def test_env__vmap_equals_a_python_loop_and_jit_traces_once():
     keys = jax.random.split(jax.random.key(16), 4)
     actions = jax.random.uniform(jax.random.key(17), (4, 6), minval=-240, maxval=240)

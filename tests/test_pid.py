@@ -64,6 +64,18 @@ def test_pid__allocation_reproduces_the_wrench_and_clips_each_thruster():
     assert np.abs(np.asarray(pid.allocate(soft, jnp.full(6, 5000.0)))).max() < 240.0  # inside the SAC's range
 
 
+def test_pid__without_its_thrust_clip_the_env_still_holds_every_command_to_the_thrusters_limit():
+    params = env.make_env_params(EnvConfig(max_steps=60))
+    unclipped = pid.make_pid_params(PidConfig(max_thrust=1e7), params.vehicle, params.control_dt)
+    assert np.abs(np.asarray(pid.allocate(unclipped, jnp.full(6, 5000.0)))).max() > 300.0  # what it asks for
+    record = rollout.rollout_batch(params, pid.PID_POLICY, unclipped, rollout.episode_keys(3, 4), 60)
+    limit = float(params.vehicle.max_propeller_command)
+    command = np.asarray(record.command)[np.asarray(record.valid)]
+    assert np.abs(command).max() == pytest.approx(limit, rel=1e-6)  # saturated, and never beyond
+    norms = np.linalg.norm(command, axis=-1)
+    assert norms.max() <= np.sqrt(6) * limit * (1 + 1e-6)
+
+
 def _closed_loop(params, waypoint, steps, seed=0, start_yaw=None):
     _, state = env.reset(jax.random.key(seed), params)
     if start_yaw is not None:

@@ -49,6 +49,7 @@ class VehicleParams:
     tam: Array  # (6,6) thruster allocation matrix, per newton
     rotor_constant: Array  # () k_r, thrust = k_r |x| x [N/(rad/s)^2]
     thruster_time_constant: Array  # () first-order propeller lag [s]
+    max_propeller_command: Array  # () thrusters' limit on a propeller-speed command [rad/s]
 
 
 @struct.dataclass
@@ -115,7 +116,19 @@ def rexrov2_params(neutrally_buoyant: bool = False) -> VehicleParams:
         tam=f32(tam),
         rotor_constant=f32(value("rotor_constant")),
         thruster_time_constant=f32(value("thruster_time_constant")),
+        max_propeller_command=f32(max_propeller_command()),
     )
+
+
+def max_propeller_command() -> float:
+    """The thrusters' limit on a propeller-speed command, sqrt(max_thrust / k_r) [rad/s] (about 240.85).
+
+    The UUV Simulator's only limit on the RexROV 2's thrusters is its thruster manager's per-thruster
+    max_thrust of 1540 N (rexrov2.md §3-4: Gazebo's thruster plugin clamps nothing); as a command
+    that is the propeller speed whose steady thrust k_r x|x| is 1540 N.
+    """
+    data = load_rexrov2_data()
+    return float(np.sqrt(data["max_thrust"]["value"] / data["rotor_constant"]["value"]))
 
 
 def mass_matrix(params: VehicleParams) -> Array:
