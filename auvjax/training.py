@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import dataclasses
+import fcntl
 import functools
 import json
 import os
@@ -47,6 +48,7 @@ LOSS_FIELDS = ("chunk", "seed", "env_steps", "grad_steps", "episodes", "q_loss",
                "mean_log_pi", "mean_q")
 LOSS_NAMES = ("q_loss", "value_loss", "policy_loss", "mean_log_pi", "mean_q")
 BLOCK = 100  # episodes per block of the study's training metric
+LOCK_FILE = ".auvjax-run.lock"  # held (flock) by the train.py writing a run folder
 TRAINING_FIGURES = ("reward_per_episode", "q_loss", "value_loss", "policy_loss", "successes_per_100", "validation")
 
 
@@ -172,6 +174,39 @@ class _Counters:
     env_steps: np.ndarray
     grad_steps: np.ndarray
     episodes: np.ndarray
+
+
+class TrainingDivergedError(RuntimeError):
+    """A chunk gave non-finite losses or parameters; the run folder is as the last good chunk left it."""
+
+
+def non_finite_report(metrics: IterationMetrics, params: Any, seeds: Sequence[int]) -> str | None:
+    """'<what> of seed <s>' for the first seed whose chunk losses (where it learned) or parameters are not finite."""
+    for s, seed in enumerate(seeds):
+        learned = np.asarray(metrics.did_learn[s], bool)
+        bad = [name for name in LOSS_NAMES if not np.all(np.isfinite(getattr(metrics.losses, name)[s][learned]))]
+        nets = [net for net in ("policy", "q", "value", "target_value")
+                if not all(np.all(np.isfinite(np.asarray(leaf)[s])) for leaf in jax.tree.leaves(getattr(params, net)))]
+        if nets:
+            bad.append(f"{'/'.join(nets)} parameters")
+        if bad:
+            return f"{', '.join(bad)} of seed {seed}"
+    return None
+
+
+@contextlib.contextmanager
+def _run_lock(out_dir: str) -> Iterator[None]:
+    """Hold the run folder's lock for the duration of a train.py; a second writer is a clear error.
+
+    The kernel drops the lock when the process dies (kill -9 included), so it never blocks a resume.
+    """
+    with open(os.path.join(out_dir, LOCK_FILE), "a") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise results.RunDirError(f"another train.py is writing {out_dir!r}; wait for it or pick another "
+                                      "--out-dir") from None
+        yield
 
 
 @dataclasses.dataclass
@@ -316,10 +351,7 @@ def _start(config: TrainConfig, compiled: _Compiled, executables: _Executables, 
                validation_file=_MetricFile(os.path.join(out, VALIDATION_FILE), VALIDATION_FIELDS),
                validate=executables.validate, log=log, started=started)
     seed_array = jnp.asarray(seeds, jnp.int32)
-    has_models = os.path.isdir(out) and bool(checkpoints.list_models(out))
-    if config.resume and not os.path.isdir(out):
-        raise checkpoints.CheckpointError(f"--resume: run folder {out!r} does not exist")
-    results.claim_run_dir(out, "training")  # before anything is read or written: not a file, not another kind
+    has_models = bool(checkpoints.list_models(out))
     if config.resume and has_models:
         template = jax.eval_shape(jax.vmap(trainer.init), seed_array)
         state, meta = checkpoints.restore(out, None, template)
@@ -340,11 +372,11 @@ def _start(config: TrainConfig, compiled: _Compiled, executables: _Executables, 
             run.successes[seeds.index(int(row["seed"]))].append(int(row["success"]))
         log(f"resumed {out} from model {meta['episodes_min']} (chunk {run.chunk}, episodes per seed {run.counts})")
         return run, state
-    if not config.resume and (has_models or os.path.exists(run.episodes_file.path)):
+    if not config.resume and has_models:
         raise ConfigError(f"{out!r} already holds a training run; pass --resume to continue it "
                           "or pick another --out-dir")
-    if config.resume:
-        log(f"--resume: {out} has no checkpoint yet, starting it from scratch")
+    if os.path.exists(run.episodes_file.path):  # a run that stopped before its first checkpoint: nothing to keep
+        log(f"{out} has no checkpoint yet (a run stopped before its first one): starting it from scratch")
     results.write_json_atomic(os.path.join(out, "config.json"), to_dict(config))
     results.write_json_atomic(os.path.join(out, "versions.json"), results.package_versions())
     run.episodes_file.create()
@@ -496,18 +528,36 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     per_seed = buffer_bytes(config.sac.buffer_size, obs_dim)
     log(f"replay buffer: {per_seed * len(seeds) / 2**20:.1f} MiB ({len(seeds)} seed(s) x {per_seed / 2**20:.1f} MiB: "
         f"{config.sac.buffer_size} transitions, obs_dim {obs_dim})")
-    run, state = _start(config, compiled, executables, seeds, log, started)
+    if config.resume and not os.path.isdir(config.out_dir):
+        raise checkpoints.CheckpointError(f"--resume: run folder {config.out_dir!r} does not exist")
+    results.claim_run_dir(config.out_dir, "training")  # before anything is read or written: not a file or another kind
+    with _run_lock(config.out_dir):
+        run, state = _start(config, compiled, executables, seeds, log, started)
+        state, interrupted, stopped_by_time_limit = _train_chunks(run, state, executables, stop_after_chunks, progress)
+        if run.saved_chunk != run.chunk:
+            run.save(state, is_resume_point=interrupted)
+        summary = _summary(run, state, compile_s, finished=not interrupted, stopped_by_time_limit=stopped_by_time_limit)
+        results.write_json_atomic(os.path.join(config.out_dir, "summary.json"), summary)
+    return {**summary, "state": state}
+
+
+def _train_chunks(run: _Run, state: TrainerState, executables: _Executables, stop_after_chunks: int | None,
+                  progress: bool) -> tuple[TrainerState, bool, bool]:
+    """Run chunks until the episode budget, a stop request, the time limit or `stop_after_chunks`.
+
+    Returns (state, interrupted, stopped_by_time_limit). Raises TrainingDivergedError, before the
+    chunk is recorded or saved, when a chunk ends with non-finite losses or parameters.
+    """
+    config, log = run.config, run.log
     hyperparams = hyperparams_per_seed(config)
     if config.alpha_per_seed or config.learning_rate_per_seed:
-        per_seed_rates = zip(seeds, hyperparams.alpha.tolist(), hyperparams.learning_rate.tolist(), strict=True)
+        per_seed_rates = zip(run.seeds, hyperparams.alpha.tolist(), hyperparams.learning_rate.tolist(), strict=True)
         log("sweep, per seed: " + "; ".join(f"seed {seed}: alpha {a:g}, learning rate {lr:g}"
                                             for seed, a, lr in per_seed_rates))
-    run_chunk = lambda state: executables.run_chunk(state, hyperparams)
     pending = sorted(n for n in config.checkpoint_episodes if n > min(run.counts))
     printed_blocks = min(len(s) for s in run.successes) // BLOCK
     if printed_blocks:
-        log(f"successes per {BLOCK} episodes so far, per seed: "
-            f"{[successes_per_block(s) for s in run.successes]}")
+        log(f"successes per {BLOCK} episodes so far, per seed: {[successes_per_block(s) for s in run.successes]}")
     chunks_this_call, interrupted, stopped_by_time_limit = 0, False, False
     bar = tqdm(total=config.total_episodes, initial=min(min(run.counts), config.total_episodes), unit="episode",
                desc="train", disable=not progress, dynamic_ncols=True)
@@ -515,9 +565,10 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
         while min(run.counts) < config.total_episodes:
             before = _counters(state)
             tic = time.perf_counter()
-            state, metrics = run_chunk(state)
+            state, metrics = executables.run_chunk(state, hyperparams)
             metrics = jax.device_get(metrics)
             seconds = time.perf_counter() - tic
+            _check_finite(run, metrics, state)
             host = _counters(state)
             chunks_this_call += 1
             _record_chunk(run, metrics, before, host)
@@ -527,8 +578,8 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
             if crossed:
                 pending = [n for n in pending if n > min(run.counts)]
                 run.save(state, crossed)
-            out_of_time = (config.max_minutes is not None
-                           and time.perf_counter() - started >= 60.0 * config.max_minutes)
+            elapsed = time.perf_counter() - run.started
+            out_of_time = config.max_minutes is not None and elapsed >= 60.0 * config.max_minutes
             if stop_requested() or out_of_time or (stop_after_chunks is not None
                                                   and chunks_this_call >= stop_after_chunks):
                 interrupted = min(run.counts) < config.total_episodes
@@ -536,8 +587,18 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
                 if stopped_by_time_limit and interrupted:
                     log(f"time limit of {config.max_minutes:g} min reached; continue with --resume")
                 break
-    if run.saved_chunk != run.chunk:
-        run.save(state, is_resume_point=interrupted)
-    summary = _summary(run, state, compile_s, finished=not interrupted, stopped_by_time_limit=stopped_by_time_limit)
-    results.write_json_atomic(os.path.join(config.out_dir, "summary.json"), summary)
-    return {**summary, "state": state}
+    return state, interrupted, stopped_by_time_limit
+
+
+def _check_finite(run: _Run, metrics: IterationMetrics, state: TrainerState) -> None:
+    """Raise TrainingDivergedError naming the chunk, the episodes and the last good checkpoint."""
+    report = non_finite_report(metrics, jax.device_get(state.sac.params), run.seeds)
+    if report is None:
+        return
+    last = checkpoints.latest(run.config.out_dir)
+    kept = (f"the last checkpoint, model {last}, is intact (evaluate.py --model {run.config.out_dir}:{last})"
+            if last is not None else "no checkpoint was written yet, so a plain rerun may reuse the folder")
+    raise TrainingDivergedError(
+        f"training stopped: non-finite {report} in chunk {run.chunk + 1} (episodes per seed before it "
+        f"{run.counts}); nothing of that chunk was written and {kept}; lower the learning rate or change "
+        "the run's settings in a new --out-dir")

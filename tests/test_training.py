@@ -269,6 +269,57 @@ def test_run_dir__evaluate_into_a_training_run_and_train_into_an_evaluation_are_
     assert os.listdir(evaluation_dir) == [".auvjax-run"]
 
 
+def test_run__non_finite_training_stops_naming_the_chunk_and_seed_and_keeps_the_last_checkpoint(tmp_path, capsys):
+    # Seed 1's Adam steps of 1e30 overflow its networks in its first learning chunk (after model 6).
+    out = tmp_path / "nan"
+    code = None
+    with pytest.raises(SystemExit) as exit_:
+        load_script("train.py").main(["--config", str(REPO / "configs" / "train_smoke.yaml"), "--seeds", "2",
+                                      "--num-envs", "2", "--learning-starts", "160", "--iterations-per-chunk", "10",
+                                      "--checkpoint-episodes", "6", "--learning-rate-per-seed", "3e-4", "1e30",
+                                      "--out-dir", str(out)])
+        code = 0
+    err = capsys.readouterr().err.strip().splitlines()[-1]  # after the progress bar: the one-line error
+    assert code is None and exit_.value.code == 1 and err.startswith("error: training stopped: non-finite")
+    failed = int(re.search(r"in chunk (\d+)", err).group(1))
+    assert re.search(r"non-finite .*q_loss.* of seed 1 in chunk \d+ .*the last checkpoint, model 6, is intact", err)
+    assert checkpoints.list_models(str(out)) == [6]
+    model, meta = checkpoints.load_meta(str(out))
+    assert model == 6 and meta["chunk"] < failed
+    assert max(int(row["chunk"]) for row in read_rows(out / "episodes.csv")) == failed - 1  # nothing of that chunk
+    assert max(int(row["chunk"]) for row in read_rows(out / "losses.csv")) == failed - 1
+    evaluated = evaluation.load_sac_controller(EvalConfig(model=f"{out}:6", model_seed=1), make_env_params(EnvConfig()))
+    chex.assert_tree_all_finite(evaluated[0].params)  # the last good checkpoint loads, finite
+
+
+def test_run__a_run_that_failed_before_its_first_checkpoint_does_not_block_a_plain_rerun(full_run, tmp_path):
+    config, _ = full_run
+    out = str(tmp_path / "early")
+    diverging = dataclasses.replace(config, out_dir=out, learning_rate_per_seed=(1e30, 1e30))
+    with pytest.raises(training.TrainingDivergedError, match="no checkpoint was written yet"):
+        training.run_training(diverging, progress=False, log=lambda message: None)
+    assert checkpoints.list_models(out) == [] and Path(out, "episodes.csv").exists()
+    messages = []
+    rerun = training.run_training(dataclasses.replace(config, out_dir=out), progress=False, stop_after_chunks=1,
+                                  log=messages.append)
+    assert rerun["chunks"] == 1 and any("starting it from scratch" in m for m in messages)
+    assert {int(row["chunk"]) for row in read_rows(Path(out, "episodes.csv"))} == {1}  # the failed run's rows are gone
+
+
+def test_run__a_second_train_py_on_a_folder_being_written_is_refused(full_run, tmp_path):
+    import fcntl
+
+    config, _ = full_run
+    out = tmp_path / "busy"
+    out.mkdir()
+    with open(out / training.LOCK_FILE, "a") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as a running train.py holds it
+        with pytest.raises(ConfigError, match="another train.py is writing"):
+            training.run_training(dataclasses.replace(config, out_dir=str(out)), progress=False,
+                                  log=lambda message: None)
+    assert sorted(os.listdir(out)) == [".auvjax-run", training.LOCK_FILE]  # nothing else was written
+
+
 def test_checkpoint__missing_run_dir_and_missing_model_are_clear_errors(full_run, tmp_path):
     config, _ = full_run
     with pytest.raises(checkpoints.CheckpointError, match="does not exist"):
