@@ -235,19 +235,21 @@ def write_example_figures(records: Mapping[str, RolloutRecord], index: int, out_
 
 
 def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
-    """Evaluate the configured controllers on paired episodes and write the run folder.
+    """Evaluate the configured controllers on paired episodes and publish the run folder.
 
     Writes config.json, versions.json, metrics.json ({label: summary}), metrics.csv,
     episodes.csv and the example episode's four PNGs into `config.out_dir`; with `config.model`
     also sac_model.json (run folder, resolved model N, seed). With `config.all_seeds` the columns
     are PID and "SAC seed <s>" for every seed, and seeds.json / seeds.csv hold each metric's mean
     across seeds with its bootstrap interval (instead of sac_model.json; seeds.json names the models).
+    The files are written into a staging folder that then replaces `config.out_dir` as a whole
+    (`results.published_folder`): a reader never sees a mix of two evaluations' files.
     Returns {"metrics": {label: summary}, "table": str, "files": [paths], "seconds": {label: wall s}},
     plus "seeds" (the intervals) and "seeds_table" (str) with all_seeds.
     Raises results.RunDirError before anything is read or written if `config.out_dir` is a file,
     cannot be created, or holds another kind of run (a training run folder).
     """
-    results.claim_run_dir(config.out_dir, "evaluation")
+    results.check_run_dir(config.out_dir, "evaluation")
     env_params = make_env_params(config.env)
     controllers = make_controllers(dataclasses.replace(config, model=None, all_seeds=False), env_params)
     sources = []
@@ -262,13 +264,6 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
         sac, source = load_sac_controller(config, env_params)
         controllers.append(sac)
         sources.append(source)
-    out_dir = config.out_dir
-    files = [
-        results.write_json_atomic(os.path.join(out_dir, "config.json"), to_dict(config)),
-        results.write_json_atomic(os.path.join(out_dir, "versions.json"), results.package_versions()),
-    ]
-    if sources and not config.all_seeds:
-        files.append(results.write_json_atomic(os.path.join(out_dir, "sac_model.json"), sources[0]))
     keys = rollout.episode_keys(config.seed, config.episodes)
     records: dict[str, RolloutRecord] = {}
     seconds: dict[str, float] = {}
@@ -279,24 +274,32 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
                                                         config.chunk, fields=HOST_FIELDS, progress=bar.update)
         seconds[controller.label] = time.perf_counter() - started
     columns = {label: metrics.summary(record) for label, record in records.items()}
-    files += [
-        results.write_json_atomic(os.path.join(out_dir, "metrics.json"), columns),
-        results.write_csv_atomic(os.path.join(out_dir, "metrics.csv"), metric_rows(columns)),
-        results.write_csv_atomic(os.path.join(out_dir, "episodes.csv"),
-                                 [row for label, record in records.items() for row in episode_rows(label, record)]),
-    ]
-    files += write_example_figures(records, config.example_episode, out_dir, env_params.control_dt,
-                                   config.env.success_radius)
-    result = {"metrics": columns, "table": results.format_table(columns), "files": files, "seconds": seconds}
+    result: dict[str, Any] = {"metrics": columns, "table": results.format_table(columns), "seconds": seconds}
     if config.all_seeds:
         intervals = seed_intervals(columns["PID"], [columns[c.label] for c in controllers[1:]])
-        files += [
-            results.write_json_atomic(os.path.join(out_dir, "seeds.json"), {
-                "confidence": CONFIDENCE, "num_resamples": BOOTSTRAP_RESAMPLES, "bootstrap_seed": BOOTSTRAP_SEED,
-                "models": sources, "metrics": intervals}),
-            results.write_csv_atomic(os.path.join(out_dir, "seeds.csv"), seed_rows(intervals, sources)),
-        ]
         result.update(seeds=intervals, seeds_table=results.format_table(interval_columns(intervals)))
+    with results.published_folder(config.out_dir, "evaluation") as folder:
+        path = lambda name: os.path.join(folder, name)
+        files = [
+            results.write_json_atomic(path("config.json"), to_dict(config)),
+            results.write_json_atomic(path("versions.json"), results.package_versions()),
+            results.write_json_atomic(path("metrics.json"), columns),
+            results.write_csv_atomic(path("metrics.csv"), metric_rows(columns)),
+            results.write_csv_atomic(path("episodes.csv"),
+                                     [row for label, record in records.items() for row in episode_rows(label, record)]),
+        ]
+        if sources and not config.all_seeds:
+            files.append(results.write_json_atomic(path("sac_model.json"), sources[0]))
+        if config.all_seeds:
+            files += [
+                results.write_json_atomic(path("seeds.json"), {
+                    "confidence": CONFIDENCE, "num_resamples": BOOTSTRAP_RESAMPLES, "bootstrap_seed": BOOTSTRAP_SEED,
+                    "models": sources, "metrics": result["seeds"]}),
+                results.write_csv_atomic(path("seeds.csv"), seed_rows(result["seeds"], sources)),
+            ]
+        files += write_example_figures(records, config.example_episode, folder, env_params.control_dt,
+                                       config.env.success_radius)
+    result["files"] = [os.path.join(config.out_dir, os.path.relpath(f, folder)) for f in files]
     return result
 
 

@@ -15,6 +15,7 @@ import json
 import math
 import os
 import platform
+import shutil
 import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from typing import IO, Any
@@ -37,8 +38,8 @@ def run_kind(path: str) -> str | None:
         return "training" if os.path.isdir(os.path.join(path, "checkpoints")) else None
 
 
-def claim_run_dir(path: str, kind: str) -> None:
-    """Make `path` a run folder of `kind` (creating it), or raise RunDirError naming the problem.
+def check_run_dir(path: str, kind: str) -> None:
+    """Raise RunDirError unless `path` can be (or already is) a run folder of `kind`; changes nothing.
 
     A folder holds one kind of run: another command pointed at it is refused before it writes
     anything (an evaluation never overwrites a training run's config.json or episodes.csv).
@@ -50,13 +51,96 @@ def claim_run_dir(path: str, kind: str) -> None:
         article = lambda word: "an" if word[0] in "aeiou" else "a"
         raise RunDirError(f"--out-dir {path!r} holds {article(held)} {held} run; {article(kind)} {kind} run "
                           "writes only into its own folder: pick another --out-dir")
+    ancestor = os.path.abspath(path)
+    while not os.path.exists(ancestor):
+        ancestor = os.path.dirname(ancestor)
+    if not os.path.isdir(ancestor):
+        raise RunDirError(f"cannot create the run folder {path!r}: {ancestor!r} is a file")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise RunDirError(f"cannot create the run folder {path!r}: {ancestor!r} is not writable")
+
+
+def claim_run_dir(path: str, kind: str) -> None:
+    """Make `path` a run folder of `kind` (creating it), or raise RunDirError naming the problem (`check_run_dir`)."""
+    check_run_dir(path, kind)
     try:
         os.makedirs(path, exist_ok=True)
-        if held is None:
+        if run_kind(path) is None:
             with atomic_write(os.path.join(path, RUN_KIND_FILE)) as f:
                 f.write(kind + "\n")
     except OSError as error:
         raise RunDirError(f"cannot create the run folder {path!r}: {error.strerror or error}") from error
+
+
+@contextlib.contextmanager
+def published_folder(path: str, kind: str) -> Iterator[str]:
+    """Yield a new hidden staging folder beside `path`; on a clean exit it replaces `path` as a whole.
+
+    The set of result files of one command is published together: a reader (or a crash) sees the
+    old folder complete or the new one complete, never a mix, and no stray temporary file. Swap:
+    `path` -> `.NAME.old-PID-*`, staging -> `path`, then the old one is deleted. Leftovers of a
+    command that died (its PID gone) are cleaned up first; if it died between the two renames,
+    its old folder is put back. Raises RunDirError (before anything is written) as `check_run_dir`.
+    """
+    check_run_dir(path, kind)
+    parent, name = os.path.split(os.path.abspath(path))
+    try:
+        os.makedirs(parent, exist_ok=True)
+        _recover_leftovers(parent, name)
+        staging = tempfile.mkdtemp(dir=parent, prefix=f".{name}.partial-{os.getpid()}-")
+    except OSError as error:
+        raise RunDirError(f"cannot create the run folder {path!r}: {error.strerror or error}") from error
+    try:
+        os.chmod(staging, 0o777 & ~_umask())
+        with atomic_write(os.path.join(staging, RUN_KIND_FILE)) as f:
+            f.write(kind + "\n")
+        yield staging
+        old = None
+        if os.path.isdir(path):
+            old = tempfile.mkdtemp(dir=parent, prefix=f".{name}.old-{os.getpid()}-")
+            os.rename(path, os.path.join(old, name))
+        os.rename(staging, path)
+        _fsync_folder(parent)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+
+
+def _recover_leftovers(parent: str, name: str) -> None:
+    """Remove the staging folders of dead commands; put back an old folder a dead swap left."""
+    for entry in sorted(os.listdir(parent)):
+        for stage in ("partial", "old"):
+            prefix = f".{name}.{stage}-"
+            if not entry.startswith(prefix) or _alive(entry[len(prefix):].split("-")[0]):
+                continue
+            leftover = os.path.join(parent, entry)
+            kept = os.path.join(leftover, name)
+            target = os.path.join(parent, name)
+            if stage == "old" and os.path.isdir(kept) and not os.path.exists(target):
+                os.rename(kept, target)
+            shutil.rmtree(leftover, ignore_errors=True)
+
+
+def _alive(pid: str) -> bool:
+    if not pid.isdigit():
+        return False
+    if int(pid) == os.getpid():
+        return False  # a leftover of this process is an earlier, finished or failed, publish
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _umask() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return umask
 
 
 VERSIONED_PACKAGES = ("jax", "jaxlib", "flax", "optax", "chex", "orbax-checkpoint", "numpy", "matplotlib", "tyro")
@@ -89,9 +173,7 @@ def _new_file_mode(path: str) -> int:
     try:
         return os.stat(path).st_mode & 0o777
     except FileNotFoundError:
-        umask = os.umask(0)
-        os.umask(umask)
-        return 0o666 & ~umask
+        return 0o666 & ~_umask()
 
 
 def _fsync_folder(folder: str) -> None:

@@ -333,3 +333,20 @@ def test_cli__help_documents_every_option():
     # Every field's docstring is shown (its first words), not only the flag.
     assert "Thruster-manager per-thruster clip [N]" in completed.stdout
     assert "Seed of the test episodes" in completed.stdout
+
+
+def test_run_evaluation__a_run_that_dies_while_writing_leaves_the_previous_set_whole(run, tmp_path, monkeypatch):
+    config, _ = run
+    out = tmp_path / "eval"
+    first = evaluation.run_evaluation(dataclasses.replace(config, out_dir=str(out), episodes=2), progress=False)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert len(before) == len(first["files"]) + 1
+
+    def die(*args, **kwargs):
+        raise KeyboardInterrupt  # after config.json, metrics.json and episodes.csv of the new run were written
+
+    monkeypatch.setattr(evaluation, "write_example_figures", die)
+    with pytest.raises(KeyboardInterrupt):
+        evaluation.run_evaluation(dataclasses.replace(config, out_dir=str(out), episodes=3), progress=False)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # not one file of the new run
+    assert os.listdir(tmp_path) == ["eval"]  # and no staging folder or temporary file

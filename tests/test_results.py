@@ -96,3 +96,55 @@ def test_format_value__counts_rates_and_missing():
     assert results.format_value("timeout rate (%)", 12.345) == "12.3"
     assert results.format_value("mean ||u|| (rad/s)", math.nan) == "n/a"
     assert results.format_value("mean ||u|| (rad/s)", None) == "n/a"
+
+
+def _snapshot(folder):
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+def test_published_folder__replaces_the_old_set_whole_or_leaves_it_untouched(tmp_path):
+    out = tmp_path / "eval"
+    with results.published_folder(str(out), "evaluation") as folder:
+        results.write_json_atomic(os.path.join(folder, "metrics.json"), {"run": 1})
+        results.write_json_atomic(os.path.join(folder, "config.json"), {"run": 1})
+        assert not out.exists()  # nothing is visible before the set is complete
+    first = _snapshot(out)
+    assert set(first) == {".auvjax-run", "metrics.json", "config.json"}
+    with pytest.raises(KeyboardInterrupt), results.published_folder(str(out), "evaluation") as folder:
+        results.write_json_atomic(os.path.join(folder, "config.json"), {"run": 2})
+        raise KeyboardInterrupt  # killed between the files of run 2
+    assert _snapshot(out) == first and os.listdir(tmp_path) == ["eval"]  # run 1 whole, no stray folder or file
+    with results.published_folder(str(out), "evaluation") as folder:
+        results.write_json_atomic(os.path.join(folder, "episodes.csv"), [])
+    assert set(_snapshot(out)) == {".auvjax-run", "episodes.csv"} and os.listdir(tmp_path) == ["eval"]
+
+
+def test_published_folder__leftovers_of_a_dead_command_are_cleaned_and_a_half_swap_is_undone(tmp_path):
+    import subprocess
+    import sys
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    pid = int(dead.stdout)
+    partial = tmp_path / f".eval.partial-{pid}-abc"
+    partial.mkdir()
+    (partial / "config.json").write_text("{}")  # a staging folder of an evaluation killed mid-write
+    old = tmp_path / f".eval.old-{pid}-def" / "eval"
+    old.mkdir(parents=True)
+    (old / ".auvjax-run").write_text("evaluation\n")
+    (old / "metrics.json").write_text('{"run": 1}')  # killed between its two renames: eval/ is missing
+    with pytest.raises(RuntimeError), results.published_folder(str(tmp_path / "eval"), "evaluation"):
+        raise RuntimeError("the new evaluation fails")
+    assert os.listdir(tmp_path) == ["eval"] and (tmp_path / "eval" / "metrics.json").read_text() == '{"run": 1}'
+
+
+def test_published_folder__a_file_or_another_kind_is_refused_before_anything_is_written(tmp_path):
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(results.RunDirError, match="is a file"), results.published_folder(str(tmp_path / "file"),
+                                                                                         "evaluation"):
+        pass
+    (tmp_path / "train").mkdir()
+    (tmp_path / "train" / ".auvjax-run").write_text("training\n")
+    with pytest.raises(results.RunDirError, match="holds a training run"), results.published_folder(
+            str(tmp_path / "train"), "evaluation"):
+        pass
+    assert sorted(os.listdir(tmp_path)) == ["file", "train"]
