@@ -1,0 +1,51 @@
+"""Faults as a routine: the short form of benchmarks/faults.py (SIGKILLs at random moments and inside writes)."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def load_faults():
+    spec = importlib.util.spec_from_file_location("faults", REPO / "benchmarks" / "faults.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.slow
+def test_faults__killed_training_and_evaluation_end_identical_to_uninterrupted_runs(tmp_path):
+    # One kill from outside at a random moment and one inside a rename, for each command.
+    report_path = tmp_path / "faults.json"
+    code = load_faults().main(["--kills", "2", "--eval-kills", "2", "--seed", "3",
+                               "--work-dir", str(tmp_path / "work"), "--json", str(report_path)])
+    report = json.loads(report_path.read_text())
+    for part in ("training", "evaluation"):
+        assert report[part]["problems"] == [] and report[part]["identical"], part
+        assert [kill["mode"] for kill in report[part]["kills"]] == ["time", "write"]
+        assert report[part]["killed"] >= 1  # a kill landed (a time kill may come after a short launch ended)
+    assert code == 0
+
+
+def test_faults__the_comparison_sees_a_changed_file_or_state(tmp_path):
+    faults = load_faults()
+    for name in ("a", "b"):
+        folder = tmp_path / name / "checkpoints" / "model_10"
+        folder.mkdir(parents=True)
+        (folder / "meta.json").write_text(json.dumps({"sha256": "x", "leaf_sha256": ["x"]}))
+        for csv_name, header in (("episodes.csv", "seed,episode\n0,1\n"), ("losses.csv", "chunk\n1\n"),
+                                 ("validation.csv", "model,wall_time_s\n10,1.5\n")):
+            (tmp_path / name / csv_name).write_text(header)
+        (tmp_path / name / "summary.json").write_text(json.dumps(
+            {key: 1 for key in ("successes_per_100", "episodes", "env_steps", "grad_steps", "chunks", "models",
+                                "finished")}))
+    (tmp_path / "b" / "validation.csv").write_text("model,wall_time_s\n10,9.9\n")  # only the wall clock differs
+    assert faults.compare_training(str(tmp_path / "a"), str(tmp_path / "b")) == []
+    (tmp_path / "b" / "episodes.csv").write_text("seed,episode\n0,2\n")
+    (tmp_path / "b" / "checkpoints" / "model_10" / "meta.json").write_text(
+        json.dumps({"sha256": "y", "leaf_sha256": ["y"]}))
+    assert faults.compare_training(str(tmp_path / "a"), str(tmp_path / "b")) == [
+        "checkpoint states differ (or their models do)", "episodes.csv differs"]
