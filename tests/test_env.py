@@ -23,6 +23,7 @@ def _place(state, eta, nu=None):
     return state.replace(vehicle=VehicleState.from_arrays(jnp.asarray(eta, jnp.float32), nu, jnp.zeros(6)))
 
 
+@pytest.mark.slow
 def test_env__reset_draws_waypoints_in_the_box_and_starts_level_at_20m():
     keys = jax.random.split(jax.random.key(0), 2000)
     for params, half in ((SIMPLE, 20.0), (env.make_env_params(EnvConfig(task="hard")), 50.0)):
@@ -107,6 +108,7 @@ def test_env__unknown_observation_or_task_or_config_key_is_a_clear_error():
         from_dict(EnvConfig, {"taks": "hard"})
 
 
+@pytest.mark.slow
 def test_env__sensor_noise_is_bounded_by_its_scale_and_scales_lie_in_range():
     keys = jax.random.split(jax.random.key(9), 500)
     obs, states = jax.vmap(env.reset, (0, None))(keys, SIMPLE)
@@ -121,6 +123,7 @@ def test_env__sensor_noise_is_bounded_by_its_scale_and_scales_lie_in_range():
     np.testing.assert_allclose(np.asarray(calm_obs.sensors.position), np.tile([0, 0, -20.0], (5, 1)))
 
 
+@pytest.mark.slow
 def test_env__gaussian_noise_option_has_the_requested_sigma():
     params = env.make_env_params(EnvConfig(noise_distribution="gaussian", sensor_noise_low=0.1, sensor_noise_high=0.1))
     obs, states = jax.vmap(env.reset, (0, None))(jax.random.split(jax.random.key(10), 4000), params)
@@ -174,6 +177,7 @@ def test_env__autoreset_starts_a_fresh_episode_and_keeps_the_final_observation()
     np.testing.assert_allclose(np.asarray(out.final_obs.vector[-6:]), 0.0)  # zero commands were applied
 
 
+@pytest.mark.slow
 def test_env__batch_autoreset_equals_the_vmapped_per_env_autoreset_number_for_number():
     n = 48
     _, states = jax.vmap(env.reset, (0, None))(jax.random.split(jax.random.key(30), n), SIMPLE)
@@ -235,6 +239,7 @@ def test_env__commands_beyond_the_thrusters_limit_act_as_the_limit_whoever_sends
         EnvConfig(max_command_rad_s=300.0)
 
 
+@pytest.mark.slow
 def test_env__vmap_equals_a_python_loop_and_jit_traces_once():
     keys = jax.random.split(jax.random.key(16), 4)
     actions = jax.random.uniform(jax.random.key(17), (4, 6), minval=-240, maxval=240)
@@ -252,6 +257,7 @@ def test_env__vmap_equals_a_python_loop_and_jit_traces_once():
         chex.assert_trees_all_close(jax.tree.map(lambda x, i=i: x[i], out), single, rtol=1e-5, atol=1e-5)
 
 
+@pytest.mark.slow
 def test_env__same_key_same_result_different_key_different_result():
     _, a = _run(SIMPLE, jax.random.key(19), 30, jnp.full(6, 100.0))
     _, b = _run(SIMPLE, jax.random.key(19), 30, jnp.full(6, 100.0))

@@ -66,6 +66,7 @@ def assert_records_equal(ours, reference):
         np.testing.assert_array_equal(mine, theirs, err_msg=field.name)  # exact, not approximate
 
 
+@pytest.mark.slow
 def test_evaluate_policy__chunked_with_padding_equals_rollout_batch_of_each_chunk(env_and_pid):
     env_params, pid_params = env_and_pid
     keys = rollout.episode_keys(3, 5)  # 5 = 2 + 2 + 1: the last chunk is padded with one copy

@@ -64,6 +64,7 @@ def test_pid__allocation_reproduces_the_wrench_and_clips_each_thruster():
     assert np.abs(np.asarray(pid.allocate(soft, jnp.full(6, 5000.0)))).max() < 240.0  # inside the SAC's range
 
 
+@pytest.mark.slow
 def test_pid__without_its_thrust_clip_the_env_still_holds_every_command_to_the_thrusters_limit():
     params = env.make_env_params(EnvConfig(max_steps=60))
     unclipped = pid.make_pid_params(PidConfig(max_thrust=1e7), params.vehicle, params.control_dt)

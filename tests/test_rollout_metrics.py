@@ -21,6 +21,7 @@ def _batch(policy, policy_params, n=3, steps=40):
     return jax.jit(lambda k: rollout.rollout_batch(PARAMS, policy, policy_params, k, steps))(rollout.episode_keys(5, n))
 
 
+@pytest.mark.slow
 def test_rollout__pid_and_other_policies_give_records_of_identical_structure_on_paired_episodes():
     a, b = _batch(pid.PID_POLICY, PID_PARAMS), _batch(CONSTANT, jnp.float32(50.0))
     chex.assert_trees_all_equal_shapes_and_dtypes(a, b)
@@ -38,6 +39,7 @@ def test_rollout__valid_mask_stops_at_the_end_of_the_episode():
     np.testing.assert_array_equal(np.asarray(metrics.episode_length(record)), [15, 15])
 
 
+@pytest.mark.slow
 def test_rollout__vmapped_batch_equals_single_rollouts():
     keys = rollout.episode_keys(3, 2)
     batch = jax.jit(lambda k: rollout.rollout_batch(PARAMS, pid.PID_POLICY, PID_PARAMS, k, 40))(keys)

@@ -31,6 +31,8 @@ from auvjax.config import (
 )
 from auvjax.env import make_env_params
 
+# Whole train.py runs (the module fixture trains one): the slow path, which CI runs (--runslow).
+pytestmark = pytest.mark.slow
 REPO = Path(__file__).resolve().parents[1]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 # Two seeds, two envs, 10-step episodes, 10 iterations per chunk: about two episodes per seed per chunk.

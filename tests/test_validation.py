@@ -28,6 +28,7 @@ def test_validation_keys__never_equal_a_test_key_and_do_not_depend_on_the_count(
     np.testing.assert_array_equal(first[0], jax.random.key_data(jax.random.fold_in(jax.random.key(0), 2**32 - 1)))
 
 
+@pytest.mark.slow
 def test_validation_keys__give_other_waypoints_than_the_test_episodes():
     env_params = make_env_params(SHORT_ENV)
     pid = make_pid_params(PidConfig(), env_params.vehicle, env_params.control_dt)
@@ -39,6 +40,7 @@ def test_validation_keys__give_other_waypoints_than_the_test_episodes():
     assert distances.min() > 1e-3  # [m]: no validation waypoint is a test waypoint
 
 
+@pytest.mark.slow
 def test_validate_policy__per_seed_stats_equal_the_metrics_of_each_seed_alone():
     env_params = make_env_params(SHORT_ENV)
     networks = make_networks(SacConfig(hidden_sizes=(8, 8)), env_params.obs_dim)

@@ -143,6 +143,7 @@ def test_losses__terminated_stops_bootstrap_truncated_does_not(setup):
     assert abs(float(loss(terminated=all_true)) - float(loss())) > 1e-4, "bootstrap term too small to tell"
 
 
+@pytest.mark.slow
 def test_losses__targets_carry_no_gradient():
     config, networks, params, stats = build(False)
     batch, key = make_batch(jax.random.key(7)), jax.random.key(8)
@@ -223,6 +224,7 @@ def test_update__jits_once_with_finite_metrics(setup, jitted_update):
         )
 
 
+@pytest.mark.slow
 def test_update__hyperparams_act_as_a_config_with_those_values_and_vmap_over_settings():
     config, networks, *_ = build(False)
     state = init_sac_state(jax.random.key(30), config, OBS_DIM, ACTION_DIM)

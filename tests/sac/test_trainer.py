@@ -53,6 +53,7 @@ def test_train__same_seed_gives_identical_results_and_chunks_compose():
     chex.assert_trees_all_equal(c, d)
 
 
+@pytest.mark.slow
 def test_train__episode_returns_are_sums_of_rewards_ending_in_terminal_rewards():
     state, metrics = CHUNK(INIT(jnp.array([3])), DEFAULTS)
     done = np.asarray(metrics.is_done)[0]
