@@ -98,5 +98,28 @@ def parse_config(cls: type[ConfigT], argv: Sequence[str] | None = None, prog: st
         config_error = _config_error_in_chain(exit_)
         if config_error is not None:
             fail(str(config_error))
-    # Help, or a malformed flag: parse again with tyro's console output (it prints and exits).
-    return tyro.cli(WithPreset[cls], **options).settings  # type: ignore
+    if "-h" in argv or "--help" in argv:  # help: parse again with tyro's console output (it prints and exits)
+        return tyro.cli(WithPreset[cls], **options).settings  # type: ignore
+    # A malformed flag: tyro's message, drawn in a box, as one line.
+    box = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(box), contextlib.redirect_stdout(box):
+            return tyro.cli(WithPreset[cls], **options).settings  # type: ignore
+    except SystemExit:
+        fail(_one_line(box.getvalue()))
+
+
+_BOX_CHARACTERS = str.maketrans("", "", "│╭╮╰╯─┃━┏┓┗┛")
+
+
+def _one_line(box: str) -> str:
+    """tyro's boxed error message as one line: the first section of its body, the help pointer dropped."""
+    lines = [line.translate(_BOX_CHARACTERS).strip() for line in box.splitlines()]
+    sections: list[list[str]] = [[]]
+    for line in lines[1:]:
+        if line and set(line) <= {"-", "="}:  # a rule between sections (plain-text rendering)
+            sections.append([])
+        elif line and not line.startswith("For full helptext"):
+            sections[-1].append(line)
+    body = next((section for section in sections if section), [])
+    return " ".join(body) or (lines[0] if lines else "invalid command line")

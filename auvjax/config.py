@@ -242,6 +242,9 @@ class TrainConfig:
                               "a smaller one would pay the learner for staying away")
         if self.num_envs > self.sac.buffer_size:
             raise ConfigError("train.num_envs must be <= sac.buffer_size")
+        if any(n < 1 for n in self.checkpoint_episodes):
+            raise ConfigError(f"train.checkpoint_episodes must all be >= 1 (episodes completed), "
+                              f"got {list(self.checkpoint_episodes)}")
         sweeps = (("alpha_per_seed", lambda v: v >= 0, ">= 0"), ("learning_rate_per_seed", lambda v: v > 0, "> 0"))
         for name, is_valid, rule in sweeps:
             values = getattr(self, name)

@@ -101,14 +101,22 @@ class _MetricFile:
             data = f.read()
         return {"bytes": len(data), "lines": data.count(b"\n")}
 
-    def truncate(self, position: dict[str, int]) -> None:
+    def check(self, position: dict[str, int]) -> None:
+        """Raise CheckpointError unless the file begins with the `position` a checkpoint recorded; changes nothing."""
         if not os.path.isfile(self.path) or os.path.getsize(self.path) < position["bytes"]:
             raise checkpoints.CheckpointError(f"{self.path} is missing or shorter than the checkpoint recorded "
                                               f"({position['bytes']} bytes): cannot resume consistently")
+        with open(self.path, "rb") as f:
+            lines = f.read(position["bytes"]).count(b"\n")
+        if lines != position["lines"]:
+            raise checkpoints.CheckpointError(f"{self.path} does not match the checkpoint's line count "
+                                              f"({lines} lines where it recorded {position['lines']})")
+
+    def truncate(self, position: dict[str, int]) -> None:
+        """Cut the file back to a checked `position` (`check` first)."""
+        self.check(position)
         with open(self.path, "r+b") as f:
             f.truncate(position["bytes"])
-        if self.position() != position:
-            raise checkpoints.CheckpointError(f"{self.path} does not match the checkpoint's line count")
 
     def read(self) -> list[dict[str, str]]:
         with open(self.path, newline="", encoding="utf-8") as f:
@@ -360,9 +368,12 @@ def _start(config: TrainConfig, compiled: _Compiled, executables: _Executables, 
         if VALIDATION_FILE not in meta["files"]:
             raise checkpoints.CheckpointError(f"--resume: the checkpoint of {out!r} predates validation.csv "
                                               f"and cannot be resumed exactly")
-        run.episodes_file.truncate(meta["files"]["episodes.csv"])
-        run.losses_file.truncate(meta["files"]["losses.csv"])
-        run.validation_file.truncate(meta["files"][VALIDATION_FILE])
+        metric_files = ((run.episodes_file, "episodes.csv"), (run.losses_file, "losses.csv"),
+                        (run.validation_file, VALIDATION_FILE))
+        for metric_file, name in metric_files:  # every file checked before any is cut back
+            metric_file.check(meta["files"][name])
+        for metric_file, name in metric_files:
+            metric_file.truncate(meta["files"][name])
         run.chunk, run.counts, run.wall_time_before = meta["chunk"], list(meta["episodes"]), meta["wall_time_s"]
         run.validation_s = meta["validation_s"]
         run.pid_row = _pid_row(config, trainer, log)
@@ -372,9 +383,6 @@ def _start(config: TrainConfig, compiled: _Compiled, executables: _Executables, 
             run.successes[seeds.index(int(row["seed"]))].append(int(row["success"]))
         log(f"resumed {out} from model {meta['episodes_min']} (chunk {run.chunk}, episodes per seed {run.counts})")
         return run, state
-    if not config.resume and has_models:
-        raise ConfigError(f"{out!r} already holds a training run; pass --resume to continue it "
-                          "or pick another --out-dir")
     if os.path.exists(run.episodes_file.path):  # a run that stopped before its first checkpoint: nothing to keep
         log(f"{out} has no checkpoint yet (a run stopped before its first one): starting it from scratch")
     results.write_json_atomic(os.path.join(out, "config.json"), to_dict(config))
@@ -520,6 +528,12 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     (seed-batched) TrainerState.
     """
     started = time.perf_counter()
+    if config.resume and not os.path.isdir(config.out_dir):  # before the compile: a typo fails at once
+        raise checkpoints.CheckpointError(f"--resume: run folder {config.out_dir!r} does not exist")
+    results.check_run_dir(config.out_dir, "training")
+    if not config.resume and os.path.isdir(config.out_dir) and checkpoints.list_models(config.out_dir):
+        raise ConfigError(f"{config.out_dir!r} already holds a training run; pass --resume to continue it "
+                          "or pick another --out-dir")
     compiled = compiled_trainer(config)
     executables, compile_s = compile_run(config, compiled)
     log(f"compiled init and chunk in {compile_s['trainer']:.1f} s, the validation in {compile_s['validation']:.1f} s")
@@ -528,8 +542,6 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     per_seed = buffer_bytes(config.sac.buffer_size, obs_dim)
     log(f"replay buffer: {per_seed * len(seeds) / 2**20:.1f} MiB ({len(seeds)} seed(s) x {per_seed / 2**20:.1f} MiB: "
         f"{config.sac.buffer_size} transitions, obs_dim {obs_dim})")
-    if config.resume and not os.path.isdir(config.out_dir):
-        raise checkpoints.CheckpointError(f"--resume: run folder {config.out_dir!r} does not exist")
     results.claim_run_dir(config.out_dir, "training")  # before anything is read or written: not a file or another kind
     with _run_lock(config.out_dir):
         run, state = _start(config, compiled, executables, seeds, log, started)

@@ -1,7 +1,8 @@
 """Fault injection: SIGKILL train.py and evaluate.py at random moments, rerun, compare bit for bit.
 
-Training: one uninterrupted reference run, then the same run killed `--kills` times in a row and
-continued each time with `--resume` (the first launch without it). Half the kills come from
+Training: one uninterrupted reference run, then the same run killed again and again, continued
+each time with `--resume` (the first launch without it), until `--kills` kills have landed (a
+launch that outlives its kill finishes its copy, which is compared, and a fresh copy goes on). Half the kills come from
 outside at a random moment of the launch (start-up and compile, a chunk, a metric-file append,
 a validation, a checkpoint); the other half inside a file write: the launch kills itself just
 before its k-th `os.rename`/`os.replace` (orbax's and auvjax's checkpoint renames, the atomic
@@ -143,27 +144,43 @@ def _eval_files(folder: str) -> dict[str, bytes]:
 
 
 def run_training_faults(work: str, kills: int, rng: random.Random) -> dict[str, Any]:
-    reference, run = os.path.join(work, "train_reference"), os.path.join(work, "train_faulted")
+    """Kill faulted copies of the reference run until `kills` kills have landed; compare every finished copy.
+
+    A launch that is not killed (a time kill drawn after the launch's end, or a k beyond its
+    renames) finishes its run: that copy is compared with the reference and the next kills go to
+    a fresh copy; after the last kill the copy in progress is resumed to its end and compared.
+    """
+    reference = os.path.join(work, "train_reference")
     ref_seconds, writes = _reference("train.py", [*TRAIN_ARGS, "--out-dir", reference],
                                      os.path.join(work, "train_writes"))
     models = len(_checkpoint_sums(reference))
     per_checkpoint = max(1, round(1.5 * writes / max(1, models)))
-    log = []
+    log, copies, problems = [], [], []
+    run = os.path.join(work, "train_faulted_0")
     tic = time.perf_counter()
-    for i in range(kills):
+
+    def finish(copy: str) -> None:
+        copies.append(copy)
+        problems.extend(f"{os.path.basename(copy)}: {p}" for p in compare_training(reference, copy))
+
+    while sum(k["killed"] for k in log) < kills:
         resume = ["--resume"] if os.path.isdir(run) else []
-        log.append(_kill_once("train.py", [*TRAIN_ARGS, "--out-dir", run, *resume], "time" if i % 2 == 0 else "write",
-                              rng, ref_seconds, per_checkpoint))
-        print(f"train kill {i + 1}/{kills}: {log[-1]}", flush=True)
-    resume = ["--resume"] if os.path.isdir(run) else []
-    final = _launch("train.py", [*TRAIN_ARGS, "--out-dir", run, *resume])
-    _, err = final.communicate()
-    if final.returncode != 0:
-        raise SystemExit(f"the final resume failed ({final.returncode}): {err.strip()[-2000:]}")
-    problems = compare_training(reference, run)
+        mode = "time" if sum(k["killed"] for k in log) % 2 == 0 else "write"
+        log.append({"copy": len(copies), **_kill_once("train.py", [*TRAIN_ARGS, "--out-dir", run, *resume], mode,
+                                                      rng, ref_seconds, per_checkpoint)})
+        print(f"train launch {len(log)}: {log[-1]}", flush=True)
+        if not log[-1]["killed"]:  # the launch ran the copy to its end
+            finish(run)
+            run = os.path.join(work, f"train_faulted_{len(copies)}")
+    if os.path.isdir(run):
+        final = _launch("train.py", [*TRAIN_ARGS, "--out-dir", run, "--resume"])
+        _, err = final.communicate()
+        if final.returncode != 0:
+            raise SystemExit(f"the final resume failed ({final.returncode}): {err.strip()[-2000:]}")
+        finish(run)
     return {"reference_s": ref_seconds, "reference_renames": writes, "checkpoints": models,
-            "kills": log, "killed": sum(k["killed"] for k in log), "faulted_s": time.perf_counter() - tic,
-            "identical": not problems, "problems": problems}
+            "kills": log, "killed": sum(k["killed"] for k in log), "copies_compared": len(copies),
+            "faulted_s": time.perf_counter() - tic, "identical": not problems, "problems": problems}
 
 
 def run_evaluation_faults(work: str, kills: int, rng: random.Random) -> dict[str, Any]:
@@ -173,13 +190,13 @@ def run_evaluation_faults(work: str, kills: int, rng: random.Random) -> dict[str
     expected = _eval_files(reference)
     log, problems = [], []
     tic = time.perf_counter()
-    for i in range(kills):
-        log.append(_kill_once("evaluate.py", [*EVAL_ARGS, "--out-dir", run], "time" if i % 2 == 0 else "write",
-                              rng, ref_seconds, writes))
+    while sum(k["killed"] for k in log) < kills:
+        mode = "time" if sum(k["killed"] for k in log) % 2 == 0 else "write"
+        log.append(_kill_once("evaluate.py", [*EVAL_ARGS, "--out-dir", run], mode, rng, ref_seconds, writes))
         seen = _eval_files(run) if os.path.isdir(run) else None
         if seen is not None and seen != expected:
-            problems.append(f"after kill {i + 1} the folder held a mixed or partial set: {sorted(seen)}")
-        print(f"eval kill {i + 1}/{kills}: {log[-1]}", flush=True)
+            problems.append(f"after launch {len(log)} the folder held a mixed or partial set: {sorted(seen)}")
+        print(f"eval launch {len(log)}: {log[-1]}", flush=True)
     final = _launch("evaluate.py", [*EVAL_ARGS, "--out-dir", run])
     _, err = final.communicate()
     if final.returncode != 0:

@@ -25,9 +25,9 @@ def test_faults__killed_training_and_evaluation_end_identical_to_uninterrupted_r
     report = json.loads(report_path.read_text())
     for part in ("training", "evaluation"):
         assert report[part]["problems"] == [] and report[part]["identical"], part
-        assert [kill["mode"] for kill in report[part]["kills"]] == ["time", "write"]
-        assert report[part]["killed"] >= 1  # a kill landed (a time kill may come after a short launch ended)
-    assert code == 0
+        assert report[part]["killed"] == 2  # launches that outlived their kill finished a copy (compared too)
+        assert [kill["mode"] for kill in report[part]["kills"] if kill["killed"]] == ["time", "write"]
+    assert report["training"]["copies_compared"] >= 1 and code == 0
 
 
 def test_faults__the_comparison_sees_a_changed_file_or_state(tmp_path):

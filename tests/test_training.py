@@ -390,6 +390,19 @@ def test_resume__changing_the_run_config_is_refused_and_a_used_folder_needs_resu
     assert resumed == dataclasses.replace(config, resume=True, total_episodes=30)
 
 
+def test_resume__checks_every_metric_file_before_it_cuts_any_back(full_run, tmp_path):
+    config, _ = full_run
+    copy = tmp_path / "copy"
+    shutil.copytree(config.out_dir, copy)
+    losses = copy / "losses.csv"
+    losses.write_bytes(losses.read_bytes()[:40])  # shorter than the latest checkpoint recorded
+    before = {p: p.read_bytes() for p in copy.rglob("*") if p.is_file()}
+    resumed = dataclasses.replace(config, out_dir=str(copy), resume=True)
+    with pytest.raises(checkpoints.CheckpointError, match="losses.csv is missing or shorter than the checkpoint"):
+        training.run_training(resumed, progress=False, log=lambda message: None)
+    assert {p: p.read_bytes() for p in copy.rglob("*") if p.is_file()} == before  # episodes.csv not cut either
+
+
 def test_config__every_train_field_has_a_role_and_run_fields_share_the_compiled_program():
     roles = {f.name: f.metadata.get("role") for f in dataclasses.fields(TrainConfig)}
     assert all(role in FIELD_ROLES for role in roles.values()), roles

@@ -1,0 +1,84 @@
+"""Bad input to train.py and evaluate.py: exit code 2, one line naming the problem, no file written or changed."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def run_script(name, argv):
+    spec = importlib.util.spec_from_file_location(name.removesuffix(".py") + "_script", REPO / name)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.main(argv)
+
+
+def snapshot(folder):
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+PRESETS = {
+    "four_envs.yaml": "num_envs: four\n",
+    "hidden.yaml": "sac:\n  hidden_sizes: 16\n",
+    "typo.yaml": "sac:\n  learning_rat: 1e-3\n",
+    "pid_typo.yaml": "pid:\n  max_thurst: 1000\n",
+}
+
+TRAIN_CASES = [
+    (["--num-envs", "2.5"], "Error parsing --num-envs"),
+    (["--reward", "v9"], "invalid choice 'v9' for argument '--reward'"),
+    (["--nosuch", "3"], "Unrecognized options: --nosuch"),
+    (["--num-envs", "0"], "train.num_envs must be >= 1, got 0"),
+    (["--observation", "sonar"], "unknown observation variant 'sonar'"),
+    (["--max-command-rad-s", "300"], "must be at most the thrusters' limit 240.85 rad/s"),
+    (["--seeds", "2", "--learning-rate-per-seed", "1e-3"], "has 1 value(s) but there are 2 seed(s)"),
+    (["--max-minutes", "0"], "train.max_minutes must be a finite number of minutes > 0"),
+    (["--success-radius", "inf"], "env.success_radius must be a finite number, got inf"),
+    (["--control-dt", "nan"], "env.control_dt must be a finite number, got nan"),
+    (["--checkpoint-episodes", "0", "100"], "train.checkpoint_episodes must all be >= 1"),
+    (["--shaping-gamma", "0.5"], "env.shaping_gamma (0.5) must lie in [sac.gamma, 1]"),
+    (["--validation-episodes", "0"], "train.validation_episodes must be >= 1"),
+    (["--config", "nope.yaml"], "cannot read preset nope.yaml"),
+    (["--config", "four_envs.yaml"], "train.num_envs must be an integer, got 'four' (str)"),
+    (["--config", "hidden.yaml"], "sac.hidden_sizes must be a list of integers, got 16 (int)"),
+    (["--config", "typo.yaml"], "learning_rat"),
+    (["--resume"], "--resume: run folder"),
+]
+
+EVAL_CASES = [
+    (["--episodes", "x"], "Error parsing --episodes"),
+    (["--episodes", "0"], "episodes"),
+    (["--max-thrust", "inf"], "pid.max_thrust must be a finite number, got inf"),
+    (["--model", "no_such_run"], "no_such_run"),
+    (["--all-seeds"], "all_seeds needs --model"),
+    (["--config", "pid_typo.yaml"], "max_thurst"),
+    (["--config", "typo.yaml"], "unknown key(s) in typo.yaml: sac"),
+]
+
+
+@pytest.mark.parametrize("argv, expected", TRAIN_CASES + [(["--out-dir", "afile"], "is a file, not a folder")])
+def test_train_py__bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, monkeypatch, capsys, argv, expected):
+    _bad_input("train.py", tmp_path, monkeypatch, capsys, argv, expected)
+
+
+@pytest.mark.parametrize("argv, expected", EVAL_CASES + [(["--out-dir", "afile"], "is a file, not a folder")])
+def test_evaluate_py__bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, monkeypatch, capsys, argv,
+                                                                         expected):
+    _bad_input("evaluate.py", tmp_path, monkeypatch, capsys, argv, expected)
+
+
+def _bad_input(script, tmp_path, monkeypatch, capsys, argv, expected):
+    monkeypatch.chdir(tmp_path)
+    for name, text in PRESETS.items():
+        (tmp_path / name).write_text(text)
+    (tmp_path / "afile").write_text("keep")
+    before = snapshot(tmp_path)
+    out = [] if "--out-dir" in argv else ["--out-dir", "run"]
+    with pytest.raises(SystemExit) as exit_:
+        run_script(script, [*argv, *out])
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2, err
+    assert err.startswith("error: ") and "\n" not in err and expected in err, err
+    assert snapshot(tmp_path) == before and not (tmp_path / "run").exists()
