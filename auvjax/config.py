@@ -42,6 +42,8 @@ class EnvConfig:
     """Potential reward: g of the shaping g Phi(s') - Phi(s), in [sac.gamma, 1]; sac.gamma: exact Ng shaping; 1: plus a cost (1 - gamma) c d per step."""  # noqa: E501 (one-line --help text)
     energy_weight: float = 0.003
     """Potential reward: cost w ||u|| per step [reward per rad/s of commanded propeller speed]; 0 = none."""
+    failure_penalty: float = 550.0
+    """Potential reward: what a collision, divergence or invalid action costs (the study's 550; v1, v2 keep 550)."""
     control_dt: float = 0.1
     """Duration of one environment step [s]; the controller acts once per step."""
     substeps: int = 1
@@ -105,6 +107,8 @@ class EnvConfig:
                 raise ConfigError(f"env.{name} must be >= 1, got {getattr(self, name)}")
         if not self.potential_scale >= 0 or not self.energy_weight >= 0 or not 0 <= self.shaping_gamma <= 1:
             raise ConfigError("env.potential_scale and env.energy_weight must be >= 0 and env.shaping_gamma in [0, 1]")
+        if not self.failure_penalty >= 0:
+            raise ConfigError(f"env.failure_penalty must be >= 0 (a cost), got {self.failure_penalty}")
         if self.potential_scale * self.success_radius >= 500.0:
             raise ConfigError(f"env.potential_scale {self.potential_scale} x env.success_radius {self.success_radius} "
                               "must be < 500: arriving must stay worth more than never arriving (auvjax.rewards)")

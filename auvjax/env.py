@@ -58,6 +58,7 @@ class EnvParams:
     potential_scale: Array  # () c of the potential reward's Phi = -c d [reward per m]
     shaping_gamma: Array  # () gamma of the potential reward's shaping (the learner's discount)
     energy_weight: Array  # () potential reward's cost per unit of ||u|| [reward per rad/s]
+    failure_penalty: Array  # () potential reward's cost of a collision, divergence or invalid action
     observation: str = struct.field(pytree_node=False)
     reward: str = struct.field(pytree_node=False)
     control_dt: float = struct.field(pytree_node=False)
@@ -152,6 +153,7 @@ def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> 
         potential_scale=f32(config.potential_scale),
         shaping_gamma=f32(config.shaping_gamma),
         energy_weight=f32(config.energy_weight),
+        failure_penalty=f32(config.failure_penalty),
         observation=config.observation,
         reward=config.reward,
         control_dt=float(config.control_dt),

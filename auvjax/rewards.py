@@ -1,7 +1,8 @@
 """The rewards of the waypoint task: the study's v1 and v2 (task-spec §3) and the potential-shaped one.
 
 Every reward pays +500 on arrival (distance below the success radius) and -550 on a failure
-(collision, divergence, invalid action). Between them:
+(collision, divergence, invalid action; the potential reward's `failure_penalty`, 550 by default,
+may set another cost). Between them:
 
 - v1 (study): 200 (d_{t-1} - d_t) - 10 ||omega|| on a step that brings the vehicle closer, else -10.
 - v2 (study): 40 exp(-d_t / 20) on a step that brings the vehicle closer, else -10. Its
@@ -48,13 +49,14 @@ def compute_reward(distance: Array, prev_distance: Array, angular_velocity: Arra
     angular_velocity: (3,) body angular velocity after the step [rad/s] (v1);
     command: (6,) commanded propeller speeds of the step [rad/s] (the potential reward's energy cost);
     is_success, is_failure: () bool, the step ended the episode that way;
-    params: EnvParams (reward, potential_scale, shaping_gamma, energy_weight).
+    params: EnvParams (reward, potential_scale, shaping_gamma, energy_weight, failure_penalty).
     """
-    sparse = jnp.where(is_success, SUCCESS_REWARD, jnp.where(is_failure, FAILURE_REWARD, 0.0))
     if params.reward == "potential":
+        sparse = jnp.where(is_success, SUCCESS_REWARD, jnp.where(is_failure, -params.failure_penalty, 0.0))
         potential = lambda d: distance_potential(d, params.potential_scale)
         shaping = params.shaping_gamma * potential(distance) - potential(prev_distance)
         return sparse + shaping - params.energy_weight * jnp.linalg.norm(command)
+    sparse = jnp.where(is_success, SUCCESS_REWARD, jnp.where(is_failure, FAILURE_REWARD, 0.0))
     approached = distance < prev_distance
     if params.reward == "v1":
         progress = 200.0 * (prev_distance - distance) - 10.0 * jnp.linalg.norm(angular_velocity)

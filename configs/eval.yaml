@@ -13,6 +13,7 @@ env:
   potential_scale: 50.0         # potential reward: c of Phi = -c d [reward per m] (c x success_radius < 500)
   shaping_gamma: 1.0            # potential reward: g of g Phi(s') - Phi(s), in [sac.gamma, 1] (1: plus a distance cost)
   energy_weight: 0.003          # potential reward: cost per rad/s of ||u|| per step (v1, v2: none)
+  failure_penalty: 550.0        # potential reward: cost of a collision or divergence (v1, v2: the study's 550)
   control_dt: 0.1               # one control step [s]
   substeps: 1                   # integrator substeps per control step
   integrator: rk4               # euler | rk2 | rk4

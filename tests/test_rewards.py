@@ -111,6 +111,20 @@ def test_rewards__potential_never_pays_loitering_or_creeping_more_than_arriving(
     assert arrive - max(loiter, creep) > 380.0
 
 
+def test_rewards__failure_penalty_sets_the_potential_rewards_cost_of_failing_and_leaves_v1_v2_alone():
+    harsh = env.make_env_params(EnvConfig(reward="potential", potential_scale=10.0, shaping_gamma=0.99,
+                                          energy_weight=0.0, failure_penalty=1100.0))
+    # The collision of the hand-computed case above, at 1100: -1100 + 0.99 * (-125) + 120 = -1103.75 ...
+    assert _reward(harsh, 12.5, 12.0, failure=True) == pytest.approx(-1103.75, abs=1e-3)
+    # ... while arrival, ordinary steps and the study's rewards are unchanged.
+    assert _reward(harsh, 2.9, 3.1, success=True) == _reward(POTENTIAL, 2.9, 3.1, success=True)
+    assert _reward(harsh, 10.0, 10.5) == _reward(POTENTIAL, 10.0, 10.5)
+    study = env.make_env_params(EnvConfig(reward="v2", failure_penalty=1100.0))
+    assert _reward(study, 1.0, 2.0, failure=True) == -550.0
+    with pytest.raises(ConfigError, match="failure_penalty must be >= 0"):
+        EnvConfig(failure_penalty=-1.0)
+
+
 def test_rewards__potential_config_checks():
     # The potential reward's own fields (c, g, w) leave the study's rewards exactly as written.
     for name, study in (("v1", V1), ("v2", V2)):
