@@ -1,4 +1,15 @@
+import os
+
+import jax
 import pytest
+
+# XLA's compiles are most of the suite's time: keep them in a persistent cache, so a rerun of the
+# tests compiles only what changed (the cache key is the compiled program itself). Tests only;
+# the library never sets JAX flags. AUVJAX_TEST_JAX_CACHE="" turns it off.
+_CACHE = os.environ.get("AUVJAX_TEST_JAX_CACHE", os.path.join(os.path.dirname(__file__), "..", ".jax_cache"))
+if _CACHE:
+    jax.config.update("jax_compilation_cache_dir", os.path.abspath(_CACHE))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 
 def pytest_addoption(parser):
