@@ -51,12 +51,12 @@ def compute_reward(distance: Array, prev_distance: Array, angular_velocity: Arra
     is_success, is_failure: () bool, the step ended the episode that way;
     params: EnvParams (reward, potential_scale, shaping_gamma, energy_weight, failure_penalty).
     """
+    failure = -params.failure_penalty if params.reward == "potential" else FAILURE_REWARD
+    sparse = jnp.where(is_success, SUCCESS_REWARD, jnp.where(is_failure, failure, 0.0))
     if params.reward == "potential":
-        sparse = jnp.where(is_success, SUCCESS_REWARD, jnp.where(is_failure, -params.failure_penalty, 0.0))
         potential = lambda d: distance_potential(d, params.potential_scale)
         shaping = params.shaping_gamma * potential(distance) - potential(prev_distance)
         return sparse + shaping - params.energy_weight * jnp.linalg.norm(command)
-    sparse = jnp.where(is_success, SUCCESS_REWARD, jnp.where(is_failure, FAILURE_REWARD, 0.0))
     approached = distance < prev_distance
     if params.reward == "v1":
         progress = 200.0 * (prev_distance - distance) - 10.0 * jnp.linalg.norm(angular_velocity)

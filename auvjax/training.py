@@ -113,8 +113,7 @@ class _MetricFile:
                                               f"({lines} lines where it recorded {position['lines']})")
 
     def truncate(self, position: dict[str, int]) -> None:
-        """Cut the file back to a checked `position` (`check` first)."""
-        self.check(position)
+        """Cut the file back to `position`; `check` it first (a resume checks every file before it cuts any)."""
         with open(self.path, "r+b") as f:
             f.truncate(position["bytes"])
 

@@ -58,18 +58,13 @@ EVAL_CASES = [
 ]
 
 
-@pytest.mark.parametrize("argv, expected", TRAIN_CASES + [(["--out-dir", "afile"], "is a file, not a folder")])
-def test_train_py__bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, monkeypatch, capsys, argv, expected):
-    _bad_input("train.py", tmp_path, monkeypatch, capsys, argv, expected)
+OUT_DIR_A_FILE = (["--out-dir", "afile"], "is a file, not a folder")
 
 
-@pytest.mark.parametrize("argv, expected", EVAL_CASES + [(["--out-dir", "afile"], "is a file, not a folder")])
-def test_evaluate_py__bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, monkeypatch, capsys, argv,
-                                                                         expected):
-    _bad_input("evaluate.py", tmp_path, monkeypatch, capsys, argv, expected)
-
-
-def _bad_input(script, tmp_path, monkeypatch, capsys, argv, expected):
+@pytest.mark.parametrize("script, argv, expected",
+                         [("train.py", *case) for case in [*TRAIN_CASES, OUT_DIR_A_FILE]]
+                         + [("evaluate.py", *case) for case in [*EVAL_CASES, OUT_DIR_A_FILE]])
+def test_bad_input__exits_2_with_one_line_and_writes_nothing(tmp_path, monkeypatch, capsys, script, argv, expected):
     monkeypatch.chdir(tmp_path)
     for name, text in PRESETS.items():
         (tmp_path / name).write_text(text)

@@ -6,6 +6,7 @@ fields so `vmap` over `VehicleParams` randomises the vehicle without recompiling
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Callable
 from importlib import resources
@@ -120,6 +121,7 @@ def rexrov2_params(neutrally_buoyant: bool = False) -> VehicleParams:
     )
 
 
+@functools.cache  # package data: read once, not at every EnvConfig built
 def max_propeller_command() -> float:
     """The thrusters' limit on a propeller-speed command, sqrt(max_thrust / k_r) [rad/s] (about 240.85).
 
