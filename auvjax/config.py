@@ -44,6 +44,10 @@ class EnvConfig:
     """Potential reward: cost w ||u|| per step [reward per rad/s of commanded propeller speed]; 0 = none."""
     failure_penalty: float = 550.0
     """Potential reward: what a collision, divergence or invalid action costs (the study's 550; v1, v2 keep 550)."""
+    boundary_scale: float = 0.0
+    """Potential reward: k of a depth potential -k max(0, m - h), h the distance to the surface or bottom plane [reward per m]; 0 = none."""  # noqa: E501 (one-line --help text)
+    boundary_margin: float = 5.0
+    """Potential reward: m, the clearance from the surface and bottom planes below which the depth potential acts [m]."""  # noqa: E501 (one-line --help text)
     control_dt: float = 0.1
     """Duration of one environment step [s]; the controller acts once per step."""
     substeps: int = 1
@@ -109,8 +113,13 @@ class EnvConfig:
             raise ConfigError("env.potential_scale and env.energy_weight must be >= 0 and env.shaping_gamma in [0, 1]")
         if not self.failure_penalty >= 0:
             raise ConfigError(f"env.failure_penalty must be >= 0 (a cost), got {self.failure_penalty}")
-        if self.potential_scale * self.success_radius >= 500.0:
+        if not self.boundary_scale >= 0 or not self.boundary_margin >= 0:
+            raise ConfigError("env.boundary_scale and env.boundary_margin must be >= 0")
+        worst_arrival = self.potential_scale * self.success_radius + self.boundary_scale * self.boundary_margin
+        if worst_arrival >= 500.0:
             raise ConfigError(f"env.potential_scale {self.potential_scale} x env.success_radius {self.success_radius} "
+                              f"+ env.boundary_scale {self.boundary_scale} x env.boundary_margin "
+                              f"{self.boundary_margin} "
                               "must be < 500: arriving must stay worth more than never arriving (auvjax.rewards)")
         if not 0 <= self.sensor_noise_low <= self.sensor_noise_high:
             raise ConfigError("env.sensor_noise_low must satisfy 0 <= low <= high")

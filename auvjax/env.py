@@ -59,6 +59,8 @@ class EnvParams:
     shaping_gamma: Array  # () gamma of the potential reward's shaping (the learner's discount)
     energy_weight: Array  # () potential reward's cost per unit of ||u|| [reward per rad/s]
     failure_penalty: Array  # () potential reward's cost of a collision, divergence or invalid action
+    boundary_scale: Array  # () k of the potential reward's depth potential -k max(0, m - h) [reward per m]
+    boundary_margin: Array  # () m of the depth potential [m]
     observation: str = struct.field(pytree_node=False)
     reward: str = struct.field(pytree_node=False)
     control_dt: float = struct.field(pytree_node=False)
@@ -154,6 +156,8 @@ def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> 
         shaping_gamma=f32(config.shaping_gamma),
         energy_weight=f32(config.energy_weight),
         failure_penalty=f32(config.failure_penalty),
+        boundary_scale=f32(config.boundary_scale),
+        boundary_margin=f32(config.boundary_margin),
         observation=config.observation,
         reward=config.reward,
         control_dt=float(config.control_dt),
@@ -290,7 +294,8 @@ def step_from_uniforms(uniforms: Array, state: EnvState, action: Array, params: 
     terminated = is_success | is_collision | is_diverged | is_invalid
     truncated = (step >= params.max_steps) & ~terminated
     reward = rewards.compute_reward(distance, state.distance, jnp.stack(nu[3:]), command, is_success,
-                                    is_collision | is_diverged | is_invalid, params)
+                                    is_collision | is_diverged | is_invalid, params,
+                                    depth=eta[2], prev_depth=state.vehicle.eta[2])
     next_state = EnvState(
         vehicle=vehicle,
         waypoint=state.waypoint,

@@ -23,6 +23,12 @@ may set another cost). Between them:
   which only makes arriving pay more. The default g = 1 (F = c (d - d'), progress in metres)
   trains much faster: at g = gamma staying at distance d forever is worth c d, within a few per
   cent of arriving, so the critic must resolve a small difference of large values (README).
+  An optional depth potential adds -k max(0, m - h) to Phi, h the vehicle's clearance from the
+  nearer of the two depth collision planes (surface z_max, bottom z_min): entering the band of
+  width m next to a plane costs k per metre, leaving it refunds that, so the learner feels the
+  plane before it hits it (most of the SAC's failures are overshoots there; README). Phi keeps
+  its value at a terminal state here too, so an arrival inside the band pays at least
+  500 - c r - k m (the config keeps that > 0).
 """
 
 from __future__ import annotations
@@ -41,21 +47,29 @@ def distance_potential(distance: Array, potential_scale: Array) -> Array:
     return -potential_scale * distance
 
 
+def depth_potential(depth: Array, params) -> Array:
+    """-k max(0, m - h) of the potential reward, h = the clearance of `depth` z [m] from the nearer depth plane."""
+    clearance = jnp.minimum(depth - params.z_min, params.z_max - depth)
+    return -params.boundary_scale * jnp.maximum(0.0, params.boundary_margin - clearance)
+
+
 def compute_reward(distance: Array, prev_distance: Array, angular_velocity: Array, command: Array,
-                   is_success: Array, is_failure: Array, params) -> Array:
+                   is_success: Array, is_failure: Array, params, *, depth: Array, prev_depth: Array) -> Array:
     """The reward `params.reward` names for one step.
 
     distance, prev_distance: () true distance to the waypoint after and before the step [m];
+    depth, prev_depth: () true z after and before the step [m, up positive] (the depth potential);
     angular_velocity: (3,) body angular velocity after the step [rad/s] (v1);
     command: (6,) commanded propeller speeds of the step [rad/s] (the potential reward's energy cost);
     is_success, is_failure: () bool, the step ended the episode that way;
-    params: EnvParams (reward, potential_scale, shaping_gamma, energy_weight, failure_penalty).
+    params: EnvParams (reward, potential_scale, shaping_gamma, energy_weight, failure_penalty,
+    boundary_scale, boundary_margin, z_min, z_max).
     """
     failure = -params.failure_penalty if params.reward == "potential" else FAILURE_REWARD
     sparse = jnp.where(is_success, SUCCESS_REWARD, jnp.where(is_failure, failure, 0.0))
     if params.reward == "potential":
-        potential = lambda d: distance_potential(d, params.potential_scale)
-        shaping = params.shaping_gamma * potential(distance) - potential(prev_distance)
+        potential = lambda d, z: distance_potential(d, params.potential_scale) + depth_potential(z, params)
+        shaping = params.shaping_gamma * potential(distance, depth) - potential(prev_distance, prev_depth)
         return sparse + shaping - params.energy_weight * jnp.linalg.norm(command)
     approached = distance < prev_distance
     if params.reward == "v1":

@@ -61,8 +61,10 @@ def behaviour_return(env_params, distances: np.ndarray, gamma: float, command_no
     steps = distances.shape[0] - 1
     success = (jnp.arange(1, steps + 1) == steps) & (distances[-1] < env_params.success_radius)
     command = jnp.zeros(6).at[0].set(command_norm)
+    depth = jnp.float32(-30.0)  # mid-box, clear of the depth potential's bands
     step_rewards = jax.vmap(lambda d, prev, s: rewards.compute_reward(
-        d, prev, jnp.zeros(3), command, s, jnp.asarray(False), env_params))(distances[1:], distances[:-1], success)
+        d, prev, jnp.zeros(3), command, s, jnp.asarray(False), env_params, depth=depth, prev_depth=depth))(
+        distances[1:], distances[:-1], success)
     return float(np.sum(gamma ** np.arange(steps) * np.asarray(step_rewards)))
 
 

@@ -14,6 +14,8 @@ env:
   shaping_gamma: 1.0            # potential reward: g of g Phi(s') - Phi(s), in [sac.gamma, 1] (1: plus a distance cost)
   energy_weight: 0.003          # potential reward: cost per rad/s of ||u|| per step (v1, v2: none)
   failure_penalty: 550.0        # potential reward: cost of a collision or divergence (v1, v2: the study's 550)
+  boundary_scale: 0.0           # potential reward: k of the depth potential -k max(0, m - h), h = clearance from surface/bottom [reward per m]
+  boundary_margin: 5.0          # potential reward: m, the band next to the surface and bottom planes [m]
   control_dt: 0.1               # one control step [s]
   substeps: 1                   # integrator substeps per control step
   integrator: rk4               # euler | rk2 | rk4

@@ -18,11 +18,12 @@ PROGRESS = env.make_env_params(EnvConfig(reward="potential", potential_scale=10.
                                          energy_weight=0.0))
 OMEGA = jnp.array([0.0, 0.3, 0.4])  # ||omega|| = 0.5 rad/s
 COMMAND = jnp.array([100.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # ||u|| = 100 rad/s
+MID_DEPTH = jnp.float32(-30.0)  # 29 m from both depth planes (-1 and -60 m): no depth potential
 
 
 def _reward(params, d, prev, success=False, failure=False, command=COMMAND):
     return float(rewards.compute_reward(jnp.float32(d), jnp.float32(prev), OMEGA, command, jnp.asarray(success),
-                                        jnp.asarray(failure), params))
+                                        jnp.asarray(failure), params, depth=MID_DEPTH, prev_depth=MID_DEPTH))
 
 
 def test_rewards__v1_and_v2_follow_the_study_formulas():
@@ -66,6 +67,47 @@ def test_rewards__potential_with_shaping_gamma_1_pays_progress_and_charges_the_d
     assert _reward(PROGRESS, 2.9, 3.1, success=True) == pytest.approx(502.0, abs=1e-3)
 
 
+DEPTH = env.make_env_params(EnvConfig(reward="potential", potential_scale=10.0, shaping_gamma=1.0,
+                                      energy_weight=0.0, boundary_scale=20.0, boundary_margin=5.0))
+
+
+def _depth_reward(z, prev_z, d=10.0, prev=10.0, success=False, failure=False, params=DEPTH):
+    return float(rewards.compute_reward(jnp.float32(d), jnp.float32(prev), OMEGA, jnp.zeros(6), jnp.asarray(success),
+                                        jnp.asarray(failure), params, depth=jnp.float32(z),
+                                        prev_depth=jnp.float32(prev_z)))
+
+
+def test_rewards__depth_potential_charges_the_band_next_to_the_surface_and_the_bottom():
+    # Planes at z = -1 (surface) and -60 m (bottom); band m = 5 m; k = 20 per m; c = 10 per m, g = 1.
+    assert _depth_reward(-30.0, -30.2) == 0.0  # mid-box: nothing
+    assert _depth_reward(-6.0, -7.0) == 0.0  # rising to the band's edge (clearance 6 -> 5 m): still nothing
+    # Rising from -7 (clearance 6 m, outside) to -4 m (clearance 3 m): Phi_z goes 0 -> -20 * 2 = -40.
+    assert _depth_reward(-4.0, -7.0) == pytest.approx(-40.0, abs=1e-4)
+    # Deeper into the band (-4 -> -2 m, clearance 3 -> 1 m) costs 20 per m: -40; backing out refunds it.
+    assert _depth_reward(-2.0, -4.0) == pytest.approx(-40.0, abs=1e-4)
+    assert _depth_reward(-4.0, -2.0) == pytest.approx(40.0, abs=1e-4)
+    # The bottom's band alike: -57 -> -59 m (clearance 3 -> 1 m).
+    assert _depth_reward(-59.0, -57.0) == pytest.approx(-40.0, abs=1e-4)
+    # With the distance shaping: approaching 10.5 -> 10 m inside the band (3 -> 2 m clearance): 5 - 20.
+    assert _depth_reward(-3.0, -4.0, d=10.0, prev=10.5) == pytest.approx(5.0 - 20.0, abs=1e-4)
+    # A collision through the surface from -1.5 m (clearance 0.5 m) to -0.8 m (-0.2 m): Phi keeps its value,
+    # -550 - 20 * (5.2 - 4.5) = -564.
+    assert _depth_reward(-0.8, -1.5, failure=True) == pytest.approx(-564.0, abs=1e-3)
+    # Arriving at a waypoint next to the surface while rising -4 -> -3 m (clearance 3 -> 2 m): the band's
+    # cost stays paid at the terminal state, 500 + 10 * (3.5 - 2.9) - 20 * 1 = 486.
+    assert _depth_reward(-3.0, -4.0, d=2.9, prev=3.5, success=True) == pytest.approx(486.0, abs=1e-3)
+    # k = 0 (the default) is the plain potential reward, wherever the vehicle is.
+    assert _depth_reward(-2.0, -4.0, params=PROGRESS) == 0.0
+
+
+def test_rewards__depth_potential_keeps_arriving_worth_more_than_never_arriving():
+    EnvConfig(reward="potential", potential_scale=50.0, boundary_scale=60.0, boundary_margin=5.0)  # 150 + 300 < 500
+    with pytest.raises(ConfigError, match="boundary_scale"):
+        EnvConfig(reward="potential", potential_scale=50.0, boundary_scale=80.0, boundary_margin=5.0)  # 150 + 400
+    with pytest.raises(ConfigError, match="boundary_scale"):
+        EnvConfig(boundary_scale=-1.0)
+
+
 def test_rewards__potential_shaping_telescopes_on_a_trajectory():
     """Sum_t gamma^t F_t = -Phi(s_0) + gamma^T Phi(s_T), terminal or not (Ng et al. 1999)."""
     gamma, scale = 0.99, 10.0
@@ -73,16 +115,17 @@ def test_rewards__potential_shaping_telescopes_on_a_trajectory():
     steps = distances.shape[0] - 1
     success = jnp.arange(1, steps + 1) == steps  # the last step arrives
     zero = jnp.zeros(6)
-    reward = lambda d, prev, s: rewards.compute_reward(d, prev, OMEGA, zero, s, jnp.asarray(False), POTENTIAL)
+    reward = lambda d, prev, s: rewards.compute_reward(d, prev, OMEGA, zero, s, jnp.asarray(False), POTENTIAL,
+                                                       depth=MID_DEPTH, prev_depth=MID_DEPTH)
     step_rewards = jax.vmap(reward)(distances[1:], distances[:-1], success)
     discounts = gamma ** np.arange(steps)
     shaped_return = float(np.sum(discounts * np.asarray(step_rewards)))
     sparse_return = 500.0 * gamma ** (steps - 1)
     assert shaped_return == pytest.approx(sparse_return + scale * 25.0 - gamma**steps * scale * 2.7, rel=1e-5)
     # Not terminal at the end (a timeout): the same telescoping sum, without the +500.
-    open_rewards = jax.vmap(lambda d, prev: rewards.compute_reward(d, prev, OMEGA, zero, jnp.asarray(False),
-                                                                   jnp.asarray(False), POTENTIAL))(distances[1:],
-                                                                                                   distances[:-1])
+    open_reward = lambda d, prev: rewards.compute_reward(d, prev, OMEGA, zero, jnp.asarray(False), jnp.asarray(False),
+                                                         POTENTIAL, depth=MID_DEPTH, prev_depth=MID_DEPTH)
+    open_rewards = jax.vmap(open_reward)(distances[1:], distances[:-1])
     open_return = float(np.sum(discounts * np.asarray(open_rewards)))
     assert open_return == pytest.approx(scale * 25.0 - gamma**steps * scale * 2.7, rel=1e-5)
 
@@ -93,7 +136,8 @@ def _discounted_value(distances, gamma=0.99):
     steps = distances.shape[0] - 1
     success = (jnp.arange(1, steps + 1) == steps) & (distances[-1] < 3.0)
     step_rewards = jax.vmap(lambda d, prev, s: rewards.compute_reward(d, prev, OMEGA, jnp.zeros(6), s,
-                                                                      jnp.asarray(False), POTENTIAL))(
+                                                                      jnp.asarray(False), POTENTIAL,
+                                                                      depth=MID_DEPTH, prev_depth=MID_DEPTH))(
         distances[1:], distances[:-1], success)
     return float(np.sum(gamma ** np.arange(steps) * np.asarray(step_rewards)))
 
