@@ -88,6 +88,28 @@ def _rotate_left(x: Array, bits: int) -> Array:
     return (x << np.uint32(bits)) | (x >> np.uint32(32 - bits))
 
 
+def _is_partitionable_threefry(key: Key) -> bool:
+    typed = jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
+    impl = str(jax.random.key_impl(key)) if typed else jax.config.jax_default_prng_impl  # type: ignore[attr-defined]
+    return "threefry2x32" in impl and bool(jax.config.jax_threefry_partitionable)  # type: ignore[attr-defined]
+
+
+def _threefry_2x32(key: Key, counter: Array) -> tuple[Array, Array]:
+    """Threefry-2x32 (20 rounds, unrolled) of the 64-bit counters (0, counter) under `key`: the two output words."""
+    data = jax.random.key_data(key) if jnp.issubdtype(key.dtype, jax.dtypes.prng_key) else key
+    k1, k2 = data[0], data[1]
+    ks = (k1, k2, k1 ^ k2 ^ np.uint32(0x1BD11BDA))
+    x0 = jnp.zeros(counter.shape, jnp.uint32) + ks[0]
+    x1 = counter.astype(jnp.uint32) + ks[1]
+    for block in range(5):
+        for rotation in _THREEFRY_ROTATIONS[block % 2]:
+            x0 = x0 + x1
+            x1 = _rotate_left(x1, rotation) ^ x0
+        x0 = x0 + ks[(block + 1) % 3]
+        x1 = x1 + ks[(block + 2) % 3] + np.uint32(block + 1)
+    return x0, x1
+
+
 def uniform(key: Key, n: int, start: int = 0) -> Array:
     """`jax.random.uniform(key, (start + n,))[start:]`, bit for bit, with the Threefry-2x32 rounds unrolled.
 
@@ -96,22 +118,24 @@ def uniform(key: Key, n: int, start: int = 0) -> Array:
     computes only the tail of a longer draw (each output is its own counter). Keys of
     another PRNG implementation, or jax_threefry_partitionable off, use jax.random.uniform.
     """
-    typed = jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
-    impl = str(jax.random.key_impl(key)) if typed else jax.config.jax_default_prng_impl  # type: ignore[attr-defined]
-    if "threefry2x32" not in impl or not jax.config.jax_threefry_partitionable:  # type: ignore[attr-defined]
+    if not _is_partitionable_threefry(key):
         return jax.random.uniform(key, (start + n,))[start:]
-    data = jax.random.key_data(key) if typed else key
-    k1, k2 = data[0], data[1]
-    ks = (k1, k2, k1 ^ k2 ^ np.uint32(0x1BD11BDA))
     # Counter i of a flat (m,) draw is the 64-bit pair (0, i) (jax's partitionable layout).
-    x0 = jnp.zeros((n,), jnp.uint32) + ks[0]
-    x1 = jnp.arange(start, start + n, dtype=jnp.uint32) + ks[1]
-    for block in range(5):
-        for rotation in _THREEFRY_ROTATIONS[block % 2]:
-            x0 = x0 + x1
-            x1 = _rotate_left(x1, rotation) ^ x0
-        x0 = x0 + ks[(block + 1) % 3]
-        x1 = x1 + ks[(block + 2) % 3] + np.uint32(block + 1)
+    x0, x1 = _threefry_2x32(key, jnp.arange(start, start + n, dtype=jnp.uint32))
     mantissa = ((x0 ^ x1) >> np.uint32(9)) | np.uint32(0x3F800000)  # 23 random bits in [1, 2)
     # Many outputs read the draws: computed once, not inside each output's fused loop.
     return materialize((jax.lax.bitcast_convert_type(mantissa, jnp.float32) - 1.0,))[0]
+
+
+def split_element(key: Key, index: Array | int, num: int) -> Key:
+    """`jax.random.split(key, num)[index]` (flat index of a split of any shape), without the other keys.
+
+    Under jax's partitionable Threefry the i-th key of a split is the Threefry of counter (0, i),
+    so a stepper that needs the t-th step key of `auvjax.rollout`'s split computes only that one
+    (auvjax.gym). Other PRNG implementations compute the whole split of `num` keys.
+    """
+    if not _is_partitionable_threefry(key):
+        return jax.random.split(key, num)[index]
+    x0, x1 = _threefry_2x32(key, jnp.asarray(index, jnp.uint32))
+    data = jnp.stack([x0, x1])
+    return jax.random.wrap_key_data(data) if jnp.issubdtype(key.dtype, jax.dtypes.prng_key) else data

@@ -299,3 +299,14 @@ def test_env__steps_with_the_same_keys_draw_the_same_currents_and_noise_whatever
     np.testing.assert_array_equal(np.asarray(current_a), np.asarray(current_b))
     assert len(np.unique(np.asarray(current_a)[:, 0])) >= 2  # the current did change
     np.testing.assert_allclose(np.asarray(noise_a), np.asarray(noise_b), atol=1e-4)
+
+
+def test_env__split_element_is_one_key_of_jax_random_split_bit_for_bit():
+    key = jax.random.key(7)
+    steps = jax.random.split(key, (1000, 2))  # rollout's per-step keys; the env's key of step t is [t, 1]
+    index = jnp.asarray([0, 1, 2, 999, 1001, 1999])
+    ours = jax.jit(jax.vmap(lambda i: draws.split_element(key, i, 2000)))(index)
+    np.testing.assert_array_equal(np.asarray(jax.random.key_data(ours)),
+                                  np.asarray(jax.random.key_data(steps.reshape(-1)[index])))
+    raw = jax.random.PRNGKey(3)  # raw uint32 keys too
+    np.testing.assert_array_equal(np.asarray(draws.split_element(raw, 1, 2)), np.asarray(jax.random.split(raw)[1]))
