@@ -141,17 +141,18 @@ def _check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
     return array
 
 
-def _check_seed(seed: Any) -> None:
+def _begin_reset(env: Any, base: type, seed: Any, options: dict[str, Any] | None) -> int | None:
+    """Checks and Gymnasium's seeding of a reset; the seed it starts from (a first unseeded reset draws one),
+    or None: continue the episode numbering of the current seed."""
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
                              or not 0 <= int(seed) < 2**31):
         raise ValueError(f"seed must be None or an int in [0, 2**31) (jax.random.key), got {seed!r}")
-
-
-def _seed_from(seed: int | None, np_random: np.random.Generator, has_seed: bool) -> int | None:
-    """The seed a reset starts from: the given int, a draw for a first unseeded reset, else None (continue)."""
+    if options:
+        raise ValueError(f"reset options are not supported, got {sorted(options)}")
+    base.reset(env, seed=seed)  # type: ignore[attr-defined]  # Gymnasium's reset: seeds np_random
     if seed is not None:
         return int(seed)
-    return None if has_seed else int(np_random.integers(0, 2**31 - 1))
+    return None if env._seed is not None else int(env.np_random.integers(0, 2**31 - 1))
 
 
 class WaypointEnv(gymnasium.Env):
@@ -173,11 +174,7 @@ class WaypointEnv(gymnasium.Env):
         self._done = True
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        _check_seed(seed)
-        super().reset(seed=seed)
-        if options:
-            raise ValueError(f"reset options are not supported, got {sorted(options)}")
-        new_seed = _seed_from(seed, self.np_random, self._seed is not None)
+        new_seed = _begin_reset(self, gymnasium.Env, seed, options)
         if new_seed is not None:
             self._seed, self._episode = new_seed, 0
         else:
@@ -220,11 +217,7 @@ class WaypointVectorEnv(VectorEnv):
         self._seed: int | None = None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        _check_seed(seed)
-        super().reset(seed=seed)
-        if options:
-            raise ValueError(f"reset options are not supported, got {sorted(options)}")
-        new_seed = _seed_from(seed, self.np_random, self._seed is not None)
+        new_seed = _begin_reset(self, VectorEnv, seed, options)
         if new_seed is not None:
             self._seed, first = new_seed, 0
         else:  # continue the numbering after the highest episode in flight

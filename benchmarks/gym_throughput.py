@@ -50,25 +50,9 @@ def _row(what: str, num_envs: int, steps: int, compile_s: float, seconds: list[f
     return row
 
 
-def bench_vector(num_envs: int, steps: int, repeats: int) -> dict:
-    vec = auvjax_gym.WaypointVectorEnv(num_envs)
-    actions = np.random.default_rng(0).uniform(-0.3, 0.3, (num_envs, 6)).astype(np.float32)
-    start = time.perf_counter()
-    vec.reset(seed=0)
-    vec.step(actions)
-    compile_s = time.perf_counter() - start
-    seconds = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(steps):
-            vec.step(actions)
-        seconds.append(time.perf_counter() - start)
-    return _row("gym_vector", num_envs, steps, compile_s, seconds)
-
-
-def bench_single(steps: int, repeats: int) -> dict:
-    env = auvjax_gym.WaypointEnv()
-    action = np.full(6, 0.2, np.float32)
+def _time_python(what: str, env, action, steps: int, repeats: int) -> dict:
+    """Compile (first reset and step) apart, then `repeats` blocks of `steps` Python calls of env.step."""
+    is_single = isinstance(env, auvjax_gym.WaypointEnv)
     start = time.perf_counter()
     env.reset(seed=0)
     env.step(action)
@@ -78,10 +62,19 @@ def bench_single(steps: int, repeats: int) -> dict:
         start = time.perf_counter()
         for _ in range(steps):
             _, _, terminated, truncated, _ = env.step(action)
-            if terminated or truncated:
+            if is_single and (terminated or truncated):  # the vector env resets itself
                 env.reset()
         seconds.append(time.perf_counter() - start)
-    return _row("gym_single", 1, steps, compile_s, seconds)
+    return _row(what, 1 if is_single else env.num_envs, steps, compile_s, seconds)
+
+
+def bench_vector(num_envs: int, steps: int, repeats: int) -> dict:
+    actions = np.random.default_rng(0).uniform(-0.3, 0.3, (num_envs, 6)).astype(np.float32)
+    return _time_python("gym_vector", auvjax_gym.WaypointVectorEnv(num_envs), actions, steps, repeats)
+
+
+def bench_single(steps: int, repeats: int) -> dict:
+    return _time_python("gym_single", auvjax_gym.WaypointEnv(), np.full(6, 0.2, np.float32), steps, repeats)
 
 
 def bench_native(num_envs: int, steps: int, repeats: int) -> dict:
