@@ -234,6 +234,8 @@ class TrainConfig:
     """Run folder: config, versions, metrics, validation, figures, checkpoints."""
     resume: bool = dataclasses.field(default=False, metadata=RESUMABLE)
     """Continue the run in out_dir from its latest checkpoint."""
+    tensorboard: bool = dataclasses.field(default=False, metadata=RESUMABLE)
+    """Also write TensorBoard event files to out_dir/tensorboard, one run per seed (extra [tensorboard])."""
     env: EnvConfig = dataclasses.field(default_factory=EnvConfig, metadata=PROGRAM)
     sac: SacConfig = dataclasses.field(default_factory=SacConfig, metadata=PROGRAM)
 

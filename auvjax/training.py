@@ -41,6 +41,7 @@ from auvjax.metrics import outcome_name
 from auvjax.replay_buffer import buffer_bytes
 from auvjax.sac.trainer import IterationMetrics, Trainer, TrainerState, make_trainer
 from auvjax.sac.update import SacHyperparams
+from auvjax.tensorboard import TensorBoardLog
 from auvjax.validation import PID_VALIDATION_FILE, VALIDATION_FIELDS, VALIDATION_FILE
 
 EPISODE_FIELDS = ("seed", "episode", "return", "length", "success", "cause", "chunk", "env_steps")
@@ -236,12 +237,17 @@ class _Run:
     validation_s: float = 0.0  # wall time spent validating checkpoints, all commands of the run [s]
     pid_row: dict[str, float] = dataclasses.field(default_factory=dict)
     saved_chunk: int = -1
+    tensorboard: TensorBoardLog = dataclasses.field(default_factory=lambda: TensorBoardLog(None, []))
 
     def wall_time(self) -> float:
         return self.wall_time_before + time.perf_counter() - self.started
 
-    def validate_checkpoint(self, state: TrainerState, host: TrainerState) -> list[dict[str, Any]]:
-        """Validate the state about to be saved as model min(counts) for every seed; append and log its rows."""
+    def validate_checkpoint(self, state: TrainerState, host: TrainerState,
+                            is_resume_point: bool = False) -> list[dict[str, Any]]:
+        """Validate the state about to be saved as model min(counts) for every seed; append and log its rows.
+
+        A resume point's rows are provisional (its resume cuts them off): they are not sent to TensorBoard.
+        """
         wall_time = self.wall_time()
         tic = time.perf_counter()
         stats = validation.stats_rows(self.validate(state.sac.params, state.sac.batch_stats))  # blocks
@@ -252,6 +258,8 @@ class _Run:
                  "grad_steps": int(np.asarray(host.grad_steps)[s]), "wall_time_s": round(wall_time, 3)}
                 for s, (seed, row) in enumerate(zip(self.seeds, stats, strict=True))]
         self.validation_file.append(rows)
+        if not is_resume_point:
+            self.tensorboard.validation(rows, self.pid_row)
         self.log(f"validation of model {model} ({self.config.validation_episodes} episodes, {seconds:.1f} s): "
                  + "; ".join(f"seed {row['seed']} {validation.format_row(row)}" for row in rows)
                  + f"; PID {validation.format_row(self.pid_row)}")
@@ -261,7 +269,7 @@ class _Run:
         """Validate, then checkpoint `state`; a resume point's validation rows are cut off by its resume."""
         host = jax.device_get(state)
         before = self.validation_file.position()
-        self.validate_checkpoint(state, host)
+        self.validate_checkpoint(state, host, is_resume_point)
         meta = {
             "chunk": self.chunk, "seeds": self.seeds, "episodes": list(self.counts),
             "episodes_min": min(self.counts), "env_steps": np.asarray(host.env_steps).tolist(),
@@ -380,6 +388,8 @@ def _start(config: TrainConfig, compiled: _Compiled, executables: _Executables, 
         run.successes = [[] for _ in seeds]
         for row in run.episodes_file.read():
             run.successes[seeds.index(int(row["seed"]))].append(int(row["success"]))
+        if config.tensorboard:  # drop what was logged after the checkpoint, as the CSVs were cut back
+            run.tensorboard = TensorBoardLog(out, seeds, purge_steps=[n + 1 for n in meta["env_steps"]])
         log(f"resumed {out} from model {meta['episodes_min']} (chunk {run.chunk}, episodes per seed {run.counts})")
         return run, state
     if os.path.exists(run.episodes_file.path):  # a run that stopped before its first checkpoint: nothing to keep
@@ -389,6 +399,9 @@ def _start(config: TrainConfig, compiled: _Compiled, executables: _Executables, 
     run.episodes_file.create()
     run.losses_file.create()
     run.validation_file.create()
+    if config.tensorboard:
+        run.tensorboard = TensorBoardLog(out, seeds)
+        run.tensorboard.config(to_dict(config))
     run.pid_row = _pid_row(config, trainer, log)
     run.counts, run.successes = [0] * len(seeds), [[] for _ in seeds]
     return run, executables.init(seed_array)
@@ -452,8 +465,8 @@ def _counters(state: TrainerState) -> _Counters:
     return _Counters(*jax.device_get((state.env_steps, state.grad_steps, state.episodes)))
 
 
-def _record_chunk(run: _Run, metrics: IterationMetrics, before: _Counters, host: _Counters) -> None:
-    """Append one chunk's episodes and losses to the metric files and the success lists."""
+def _record_chunk(run: _Run, metrics: IterationMetrics, before: _Counters, host: _Counters, seconds: float) -> None:
+    """Append one chunk's episodes and losses to the metric files (and TensorBoard) and the success lists."""
     run.chunk += 1
     episode_rows, loss_rows = chunk_rows(metrics, run.chunk, run.seeds, run.counts, np.asarray(before.env_steps),
                                          run.config.num_envs)
@@ -463,6 +476,11 @@ def _record_chunk(run: _Run, metrics: IterationMetrics, before: _Counters, host:
         raise RuntimeError(f"episode bookkeeping diverged: rows {run.counts}, state {host.episodes}")
     run.episodes_file.append(episode_rows)
     run.losses_file.append(loss_rows)
+    env_rates = (np.asarray(host.env_steps) - np.asarray(before.env_steps)) / seconds
+    update_rates = (np.asarray(host.grad_steps) - np.asarray(before.grad_steps)) / seconds
+    run.tensorboard.episodes(episode_rows)
+    run.tensorboard.chunk(loss_rows, LOSS_NAMES, {seed: (float(env_rates[s]), float(update_rates[s]))
+                                                  for s, seed in enumerate(run.seeds)})
     for row in episode_rows:
         run.successes[run.seeds.index(row["seed"])].append(row["success"])
 
@@ -544,9 +562,13 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     results.claim_run_dir(config.out_dir, "training")  # before anything is read or written: not a file or another kind
     with _run_lock(config.out_dir):
         run, state = _start(config, compiled, executables, seeds, log, started)
-        state, interrupted, stopped_by_time_limit = _train_chunks(run, state, executables, stop_after_chunks, progress)
-        if run.saved_chunk != run.chunk:
-            run.save(state, is_resume_point=interrupted)
+        try:
+            state, interrupted, stopped_by_time_limit = _train_chunks(run, state, executables, stop_after_chunks,
+                                                                      progress)
+            if run.saved_chunk != run.chunk:
+                run.save(state, is_resume_point=interrupted)
+        finally:
+            run.tensorboard.close()
         summary = _summary(run, state, compile_s, finished=not interrupted, stopped_by_time_limit=stopped_by_time_limit)
         results.write_json_atomic(os.path.join(config.out_dir, "summary.json"), summary)
     return {**summary, "state": state}
@@ -582,7 +604,7 @@ def _train_chunks(run: _Run, state: TrainerState, executables: _Executables, sto
             _check_finite(run, metrics, state)
             host = _counters(state)
             chunks_this_call += 1
-            _record_chunk(run, metrics, before, host)
+            _record_chunk(run, metrics, before, host, seconds)
             printed_blocks = _log_blocks(run, printed_blocks, log)
             _show_progress(bar, run, before, host, seconds)
             crossed = [n for n in pending if n <= min(run.counts)]

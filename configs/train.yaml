@@ -20,6 +20,7 @@ validation_seed: 0          # seed of the validation episodes (disjoint from the
 max_minutes: null           # stop (checkpoint, validate, summary) after this many minutes (null: no limit)
 out_dir: runs/train         # run folder
 resume: false               # continue out_dir from its latest checkpoint
+tensorboard: false          # also write TensorBoard event files to out_dir/tensorboard (extra [tensorboard])
 env:
   task: simple                  # simple: x,y in [-20, 20] m; hard: x,y in [-50, 50] m
   observation: full             # observation variant (task-spec §4)

@@ -114,6 +114,51 @@ def test_run__max_minutes_stops_after_the_running_chunk_with_a_checkpoint_and_ex
         dataclasses.replace(config, max_minutes=0.0)
 
 
+def _tensorboard_scalars(run_dir, seed):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    accumulator = EventAccumulator(str(Path(run_dir, "tensorboard", f"seed_{seed}")))
+    accumulator.Reload()
+    return accumulator
+
+
+def test_tensorboard__event_files_hold_the_csv_numbers_and_a_resume_drops_what_came_after_its_checkpoint(
+        full_run, tmp_path):
+    from auvjax.tensorboard import TensorBoardLog
+
+    config, full = full_run
+    run = dataclasses.replace(config, out_dir=str(tmp_path / "tb"), tensorboard=True)
+    training.run_training(run, progress=False, stop_after_chunks=4, log=lambda message: None)
+    _, meta = checkpoints.load_meta(run.out_dir)
+    # What a command killed after its checkpoint would have logged: purged by the resume.
+    stray = TensorBoardLog(run.out_dir, [0, 1])  # TINY: seeds 0 and 1
+    stray.episodes([{"seed": 0, "return": 12345.0, "length": 3, "cause": "success",
+                     "env_steps": meta["env_steps"][0] + 2}])
+    stray.close()
+    training.run_training(dataclasses.replace(run, resume=True), progress=False, log=lambda message: None)
+    episodes = [row for row in read_rows(Path(run.out_dir, "episodes.csv")) if row["seed"] == "0"]
+    assert Path(run.out_dir, "episodes.csv").read_bytes() == Path(config.out_dir, "episodes.csv").read_bytes()
+    events = _tensorboard_scalars(run.out_dir, 0)
+    returns = events.Scalars("episode/return")
+    assert [e.step for e in returns] == [int(row["env_steps"]) for row in episodes]
+    np.testing.assert_allclose([e.value for e in returns], [float(row["return"]) for row in episodes], rtol=1e-6)
+    assert 12345.0 not in [e.value for e in returns]
+    successes = [e.value for e in events.Scalars("episode/success")]
+    assert successes == [float(row["cause"] == "success") for row in episodes]
+    # Validation: every kept row of validation.csv (the stop's provisional one is not logged), and the PID's line.
+    validation_rows = [row for row in read_rows(Path(run.out_dir, "validation.csv")) if row["seed"] == "0"]
+    logged = events.Scalars("validation/success")
+    assert [e.step for e in logged] == [int(row["env_steps"]) for row in validation_rows]
+    assert [e.value for e in logged] == pytest.approx([float(row["success"]) for row in validation_rows])
+    pid = json.loads(Path(run.out_dir, "validation_pid.json").read_text())["row"]
+    assert [e.value for e in events.Scalars("validation/pid_success")] == pytest.approx([pid["success"]] * len(logged))
+    losses = [row for row in read_rows(Path(run.out_dir, "losses.csv")) if row["seed"] == "0" and row["q_loss"]]
+    assert [e.value for e in events.Scalars("loss/q_loss")] == pytest.approx([float(r["q_loss"]) for r in losses])
+    assert len(events.Scalars("rate/updates_per_s")) == full["chunks"]
+    assert "config" in events.Tags()["tensors"] or "config/text_summary" in events.Tags()["tensors"]
+    assert set(os.listdir(Path(run.out_dir, "tensorboard"))) == {"seed_0", "seed_1"}
+
+
 def test_run__two_seeds_write_every_file_and_the_counts_add_up(full_run):
     config, summary = full_run
     out = Path(config.out_dir)

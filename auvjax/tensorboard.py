@@ -1,0 +1,102 @@
+"""TensorBoard event files of a training run (`train.py --tensorboard`), next to its CSVs.
+
+One TensorBoard run per seed, `OUT_DIR/tensorboard/seed_N`, every scalar on one step axis: the
+seed's env steps. Logged: each finished episode (`episode/return`, `episode/length`, and
+`episode/success`, `episode/collision`, `episode/timeout`, `episode/diverged` as 0/1), each
+chunk's mean losses (`loss/...`) and rates (`rate/env_steps_per_s`, `rate/updates_per_s`),
+each validation (`validation/success`, `validation/collision`, `validation/timeout`,
+`validation/mean_steps`, `validation/mean_sum_u`, `validation/model`, and the PID's success and
+sum ||u|| on the same episodes as `validation/pid_success`, `validation/pid_mean_sum_u`), and the
+run's config as text. A resume opens the writers with `purge_step` just after the checkpoint's env
+steps, so TensorBoard drops what the interrupted command logged after the checkpoint (the CSVs
+are cut back the same way); the provisional validation of a Ctrl-C checkpoint is not logged.
+Open with `tensorboard --logdir OUT_DIR/tensorboard`.
+The writer is tensorboardX; the extra `[tensorboard]` installs it and TensorBoard itself.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from auvjax.config import ConfigError
+
+TENSORBOARD_DIR = "tensorboard"
+OUTCOMES = ("success", "collision", "timeout", "diverged")
+VALIDATION_SCALARS = ("success", "collision", "timeout", "mean_steps", "mean_sum_u")
+
+
+def _summary_writer():
+    try:
+        from tensorboardX import SummaryWriter
+    except ImportError as error:
+        raise ConfigError("--tensorboard needs tensorboardX: pip install -e '.[tensorboard]'") from error
+    return SummaryWriter
+
+
+class TensorBoardLog:
+    """One tensorboardX writer per seed; a log with no writers (tensorboard off) does nothing."""
+
+    def __init__(self, out_dir: str | None, seeds: Sequence[int], purge_steps: Sequence[int] | None = None):
+        self.seeds = list(seeds)
+        self.writers: dict[int, Any] = {}
+        if out_dir is None:
+            return
+        writer_class = _summary_writer()
+        for i, seed in enumerate(self.seeds):
+            purge = None if purge_steps is None else int(purge_steps[i])
+            self.writers[seed] = writer_class(os.path.join(out_dir, TENSORBOARD_DIR, f"seed_{seed}"), purge_step=purge)
+
+    def config(self, config: Mapping[str, Any]) -> None:
+        text = "```\n" + json.dumps(config, indent=2, default=str) + "\n```"
+        for writer in self.writers.values():
+            writer.add_text("config", text, 0)
+
+    def episodes(self, rows: Sequence[Mapping[str, Any]]) -> None:
+        """Rows of episodes.csv: seed, return, length, cause, env_steps."""
+        for row in rows:
+            writer = self.writers.get(int(row["seed"]))
+            if writer is None:
+                continue
+            step = int(row["env_steps"])
+            writer.add_scalar("episode/return", float(row["return"]), step)
+            writer.add_scalar("episode/length", int(row["length"]), step)
+            for outcome in OUTCOMES:
+                writer.add_scalar(f"episode/{outcome}", float(row["cause"] == outcome), step)
+
+    def chunk(self, loss_rows: Sequence[Mapping[str, Any]], loss_names: Sequence[str],
+              rates: Mapping[int, tuple[float, float]]) -> None:
+        """Rows of losses.csv (an empty loss: no update yet), their loss columns, (env steps/s, updates/s) per seed."""
+        for row in loss_rows:
+            seed = int(row["seed"])
+            writer = self.writers.get(seed)
+            if writer is None:
+                continue
+            step = int(row["env_steps"])
+            for name in loss_names:
+                if row[name] != "":
+                    writer.add_scalar(f"loss/{name}", float(row[name]), step)
+            env_rate, update_rate = rates[seed]
+            writer.add_scalar("rate/env_steps_per_s", env_rate, step)
+            writer.add_scalar("rate/updates_per_s", update_rate, step)
+            writer.flush()
+
+    def validation(self, rows: Sequence[Mapping[str, Any]], pid: Mapping[str, float]) -> None:
+        """Rows of validation.csv (model, seed, metrics, env_steps) and the PID's row."""
+        for row in rows:
+            writer = self.writers.get(int(row["seed"]))
+            if writer is None:
+                continue
+            step = int(row["env_steps"])
+            for name in VALIDATION_SCALARS:
+                writer.add_scalar(f"validation/{name}", float(row[name]), step)
+            writer.add_scalar("validation/model", int(row["model"]), step)
+            writer.add_scalar("validation/pid_success", float(pid["success"]), step)
+            writer.add_scalar("validation/pid_mean_sum_u", float(pid["mean_sum_u"]), step)
+            writer.flush()
+
+    def close(self) -> None:
+        for writer in self.writers.values():
+            writer.close()
