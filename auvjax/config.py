@@ -26,6 +26,11 @@ class ConfigError(ValueError):
     """A configuration value or key is invalid."""
 
 
+# EnvConfig's domain-randomisation ranges, in auvjax.randomization.GROUPS order.
+RANDOMIZE_FIELDS = ("randomize_mass", "randomize_added_mass", "randomize_damping", "randomize_buoyancy",
+                    "randomize_center_of_buoyancy", "randomize_thruster_gain", "randomize_thruster_lag")
+
+
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
     """The waypoint task of the study (task-spec §2-§4)."""
@@ -92,6 +97,20 @@ class EnvConfig:
     clips every command, whoever sends it."""
     max_speed: float = 20.0
     """A body speed above this (or a non-finite state) ends the episode as diverged [m/s]."""
+    randomize_mass: float = 0.0
+    """Domain randomisation: rigid-body mass and inertia x U[1 - r, 1 + r] per episode (weight nominal) [-]; 0 = nominal."""  # noqa: E501 (one-line --help text)
+    randomize_added_mass: float = 0.0
+    """Domain randomisation: added mass M_A x U[1 - r, 1 + r] per episode [-]."""
+    randomize_damping: float = 0.0
+    """Domain randomisation: linear and quadratic damping x U[1 - r, 1 + r] per episode [-]."""
+    randomize_buoyancy: float = 0.0
+    """Domain randomisation: buoyancy B x U[1 - r, 1 + r] per episode (0.01 of B is about 180 N) [-]."""
+    randomize_center_of_buoyancy: float = 0.0
+    """Domain randomisation: centre of buoyancy r_b x U[1 - r, 1 + r] per episode [-]."""
+    randomize_thruster_gain: float = 0.0
+    """Domain randomisation: rotor constant k_r x U[1 - r, 1 + r] per episode [-]."""
+    randomize_thruster_lag: float = 0.0
+    """Domain randomisation: propeller time constant x U[1 - r, 1 + r] per episode [-]."""
 
     def __post_init__(self):
         _check_types(self, "env")
@@ -121,6 +140,10 @@ class EnvConfig:
                               f"+ env.boundary_scale {self.boundary_scale} x env.boundary_margin "
                               f"{self.boundary_margin} "
                               "must be < 500: arriving must stay worth more than never arriving (auvjax.rewards)")
+        for name in RANDOMIZE_FIELDS:
+            if not 0 <= getattr(self, name) < 1:
+                raise ConfigError(f"env.{name} is a relative range r (factors in [1 - r, 1 + r]): it must lie in "
+                                  f"[0, 1), got {getattr(self, name)}")
         if not 0 <= self.sensor_noise_low <= self.sensor_noise_high:
             raise ConfigError("env.sensor_noise_low must satisfy 0 <= low <= high")
         if not 0 <= self.action_noise_low <= self.action_noise_high:

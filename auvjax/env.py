@@ -18,8 +18,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from auvjax import draws, observations, rewards
-from auvjax.config import EnvConfig
+from auvjax import draws, observations, randomization, rewards
+from auvjax.config import RANDOMIZE_FIELDS, EnvConfig
 from auvjax.draws import NUM_ACTIONS, NUM_SENSORS
 from auvjax.dynamics import hydrodynamics, kinematics
 from auvjax.dynamics.vehicle import VehicleParams, VehicleState, rexrov2_params, step_vehicle
@@ -61,6 +61,7 @@ class EnvParams:
     failure_penalty: Array  # () potential reward's cost of a collision, divergence or invalid action
     boundary_scale: Array  # () k of the potential reward's depth potential -k max(0, m - h) [reward per m]
     boundary_margin: Array  # () m of the depth potential [m]
+    vehicle_ranges: Array  # (7,) relative ranges of the domain randomisation (auvjax.randomization.GROUPS)
     observation: str = struct.field(pytree_node=False)
     reward: str = struct.field(pytree_node=False)
     control_dt: float = struct.field(pytree_node=False)
@@ -71,6 +72,7 @@ class EnvParams:
     noise_period: int = struct.field(pytree_node=False)
     current_model: str = struct.field(pytree_node=False)
     current_period: int = struct.field(pytree_node=False)
+    randomize_vehicle: bool = struct.field(pytree_node=False)  # any range > 0: every episode draws its vehicle
 
     @property
     def obs_dim(self) -> int:
@@ -91,6 +93,7 @@ class EnvState:
     action_noise_scale: Array  # (6,) fraction of max_command_rad_s, for the next step's command
     sensors: Sensors  # measurements of the current state
     step: Array  # () int32, steps taken in this episode
+    vehicle_params: VehicleParams | None = None  # this episode's vehicle (domain randomisation), else None: nominal
 
 
 @struct.dataclass
@@ -158,6 +161,7 @@ def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> 
         failure_penalty=f32(config.failure_penalty),
         boundary_scale=f32(config.boundary_scale),
         boundary_margin=f32(config.boundary_margin),
+        vehicle_ranges=f32([getattr(config, name) for name in RANDOMIZE_FIELDS]),
         observation=config.observation,
         reward=config.reward,
         control_dt=float(config.control_dt),
@@ -168,6 +172,7 @@ def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> 
         noise_period=int(config.noise_period),
         current_model=config.current_model,
         current_period=int(config.current_period),
+        randomize_vehicle=any(getattr(config, name) > 0 for name in RANDOMIZE_FIELDS),
     )
 
 
@@ -244,6 +249,8 @@ def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation
         action_noise_scale=action_scale,
         sensors=_measure(vehicle, sensor_scale, drawn.sensor, params),
         step=jnp.zeros((), jnp.int32),
+        vehicle_params=(randomization.perturbed_vehicle(params.vehicle, randomization.draw_factors(
+            drawn.waypoint[:2], params.vehicle_ranges)) if params.randomize_vehicle else None),
     )
     return observe(state, params), state
 
@@ -276,7 +283,8 @@ def step_from_uniforms(uniforms: Array, state: EnvState, action: Array, params: 
 
     applied = command + _noise(drawn.action, state.action_noise_scale * params.max_command_rad_s, params)
     current_world = hydrodynamics.current_vector(state.current[0], state.current[1], state.current[2])
-    vehicle = step_vehicle(params.vehicle, state.vehicle, applied, current_world,
+    vehicle_params = params.vehicle if state.vehicle_params is None else state.vehicle_params
+    vehicle = step_vehicle(vehicle_params, state.vehicle, applied, current_world,
                            params.control_dt, params.substeps, params.integrator)
     eta, nu = vehicle.eta, vehicle.nu
     distance = jnp.sqrt(sum((state.waypoint[i] - eta[i]) ** 2 for i in range(3)))
@@ -307,6 +315,7 @@ def step_from_uniforms(uniforms: Array, state: EnvState, action: Array, params: 
         action_noise_scale=action_scale,
         sensors=_measure(vehicle, state.sensor_noise_scale, drawn.sensor, params),
         step=step,
+        vehicle_params=state.vehicle_params,
     )
     info = StepInfo(is_success=is_success, is_collision=is_collision, is_diverged=is_diverged,
                     is_invalid_action=is_invalid, command=command, applied_command=applied)

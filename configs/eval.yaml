@@ -37,6 +37,13 @@ env:
   gm_angle_noise: 0.02          # [rad per step]
   max_command_rad_s: 240.0      # action scale [rad/s]
   max_speed: 20.0               # divergence guard [m/s]
+  randomize_mass: 0.0           # domain randomisation: mass and inertia x U[1-r, 1+r] per episode (weight nominal) [-]
+  randomize_added_mass: 0.0     # domain randomisation: added mass [-]
+  randomize_damping: 0.0        # domain randomisation: linear and quadratic damping [-]
+  randomize_buoyancy: 0.0       # domain randomisation: buoyancy (0.01 of B is about 180 N) [-]
+  randomize_center_of_buoyancy: 0.0  # domain randomisation: centre of buoyancy vector [-]
+  randomize_thruster_gain: 0.0  # domain randomisation: rotor constant k_r [-]
+  randomize_thruster_lag: 0.0   # domain randomisation: propeller time constant [-]
 pid:
   max_thrust: 1540.0            # thruster-manager clip [N]; the softer PID uses 1000
   wrench_saturation: 5000.0     # [N, N m]
