@@ -171,8 +171,12 @@ class PidConfig:
 
 @dataclasses.dataclass(frozen=True)
 class SacConfig:
-    """SAC v1 with a value network (Haarnoja et al. 2018; task-spec §5)."""
+    """SAC v1 with a value network (Haarnoja et al. 2018; task-spec §5), or v2 / v3 (Haarnoja et al. 2018b)."""
 
+    algorithm: Literal["v1", "v2", "v3"] = "v1"
+    """v1: Q, V and target V (the study's); v2: twin Q and target Qs, no V; v3: v2 with a learned temperature."""
+    target_entropy: float = -6.0
+    """v3: the entropy the learned temperature steers the policy to [nats] (-action dim, the paper's choice)."""
     hidden_sizes: tuple[int, ...] = (256, 256)
     """Hidden layer widths of every network."""
     leaky_relu_slope: float = 0.01
@@ -186,7 +190,7 @@ class SacConfig:
     tau: float = 0.005
     """Polyak rate of the target value network."""
     alpha: float = 0.025
-    """Entropy temperature (1 / reward range = 1/40)."""
+    """Entropy temperature (1 / reward range = 1/40); v3: its initial value."""
     batch_size: int = 512
     """Minibatch size of one gradient update (the study's: 256, configs/study_sac_v1.yaml)."""
     buffer_size: int = 500_000

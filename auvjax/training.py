@@ -193,7 +193,7 @@ def non_finite_report(metrics: IterationMetrics, params: Any, seeds: Sequence[in
     for s, seed in enumerate(seeds):
         learned = np.asarray(metrics.did_learn[s], bool)
         bad = [name for name in LOSS_NAMES if not np.all(np.isfinite(getattr(metrics.losses, name)[s][learned]))]
-        nets = [net for net in ("policy", "q", "value", "target_value")
+        nets = [net for net in ("policy", "q", "value", "target_value", "target_q", "log_alpha")
                 if not all(np.all(np.isfinite(np.asarray(leaf)[s])) for leaf in jax.tree.leaves(getattr(params, net)))]
         if nets:
             bad.append(f"{'/'.join(nets)} parameters")

@@ -1,12 +1,14 @@
-"""SAC v1 throughput: gradient updates/s at batch 256 and training iterations/s.
+"""SAC throughput: gradient updates/s of v1, v2 and v3 at the default batch and training iterations/s.
 
     .venv/bin/python benchmarks/sac_throughput.py --seeds 1 4 --updates 200 --repeats 7
+    .venv/bin/python benchmarks/sac_throughput.py --seeds 1 --algorithms v1 v2 v3 --no-train
 
 Measures, each with compile time reported apart and the median of `--repeats` timed calls:
 - `update`: `--updates` jitted SAC v1 updates (value, Q, policy, Polyak) in one `lax.scan`
   on a fixed replay batch of 256, for 1 seed and vmapped over `--seeds` seeds (aggregate
-  updates/s = seeds x updates / time), for auvjax's update and for the minimal hand-written
-  one in `minimal_sac.py` (the in-process baseline);
+  updates/s = seeds x updates / time), for auvjax's update of each of `--algorithms` (v1: Q, V,
+  policy; v2: twin Q, policy; v3: v2 plus the temperature) and for the minimal hand-written v1
+  in `minimal_sac.py` (the in-process baseline);
 - `train`: full training iterations (env step of num_envs envs, buffer write, updates) of
   the default TrainConfig via `run_chunk`, vmapped over seeds.
 All configurations of a kind are compiled first, then their timed calls take turns (round
@@ -60,9 +62,11 @@ def _round_robin(prepared: list[tuple], repeats: int) -> list[list[float]]:
     return times
 
 
-def prepare_update(config: TrainConfig, seeds: int, updates: int, minimal: bool = False) -> tuple:
+def prepare_update(config: TrainConfig, seeds: int, updates: int, minimal: bool = False,
+                   algorithm: str = "v1") -> tuple:
     """`updates` updates in one scan, vmapped over seeds; `minimal` uses benchmarks/minimal_sac.py instead."""
     obs_dim = 23
+    config = dataclasses.replace(config, sac=dataclasses.replace(config.sac, algorithm=algorithm))
     key = jax.random.key(0)
     batch = jax.tree.map(
         lambda x: jax.random.uniform(key, (config.sac.batch_size, *x.shape), minval=-1, maxval=1).astype(x.dtype),
@@ -85,8 +89,8 @@ def prepare_update(config: TrainConfig, seeds: int, updates: int, minimal: bool 
 
     keys = jax.vmap(lambda k: jax.random.split(k, updates))(jax.random.split(jax.random.key(1), seeds))
     compiled, compile_s = _compile(jax.jit(jax.vmap(run)), (states, keys))
-    row = {"impl": "minimal" if minimal else "auvjax", "seeds": seeds, "updates_per_call": updates,
-           "compile_s": compile_s}
+    row = {"impl": "minimal" if minimal else f"auvjax {algorithm}", "algorithm": algorithm, "seeds": seeds,
+           "updates_per_call": updates, "compile_s": compile_s}
     return compiled, (states, keys), row
 
 
@@ -127,6 +131,9 @@ def main() -> None:
     parser.add_argument("--updates", type=int, default=200, help="updates per timed call")
     parser.add_argument("--repeats", type=int, default=5, help="timed calls per figure (median reported)")
     parser.add_argument("--iterations", type=int, default=100, help="training iterations per timed call")
+    parser.add_argument("--algorithms", nargs="+", default=["v1"], choices=["v1", "v2", "v3"],
+                        help="auvjax SAC variants whose updates are timed (sac.algorithm)")
+    parser.add_argument("--no-train", action="store_true", help="skip the training-iteration rows")
     parser.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "sac_throughput.json"))
     args = parser.parse_args()
     base = TrainConfig()
@@ -138,14 +145,16 @@ def main() -> None:
                "load_average_start": list(os.getloadavg()), "update": [], "train": []}
     # All configurations of a kind are compiled first and then timed in turn (round robin), so
     # the ratios (auvjax / minimal, 4 seeds / 1 seed) compare calls made at the same moments.
-    prepared = [prepare_update(base, seeds, args.updates, minimal) for seeds in args.seeds for minimal in (True, False)]
+    variants = [(True, "v1")] + [(False, algorithm) for algorithm in args.algorithms]
+    prepared = [prepare_update(base, seeds, args.updates, minimal, algorithm)
+                for seeds in args.seeds for minimal, algorithm in variants]
     for (_, _, row), times in zip(prepared, _round_robin(prepared, args.repeats), strict=True):
         row = update_row(row, times)
         results["update"].append(row)
-        print(f"update  {row['impl']:7s} seeds={row['seeds']}: {row['updates_per_s_aggregate']:8.1f} updates/s "
+        print(f"update  {row['impl']:10s} seeds={row['seeds']}: {row['updates_per_s_aggregate']:8.1f} updates/s "
               f"aggregate ({row['updates_per_s_per_seed']:.1f} per seed), compile {row['compile_s']:.1f} s", flush=True)
     del prepared
-    prepared = [prepare_train(train_config, seeds) for seeds in args.seeds]
+    prepared = [] if args.no_train else [prepare_train(train_config, seeds) for seeds in args.seeds]
     for (_, _, row), times in zip(prepared, _round_robin(prepared, args.repeats), strict=True):
         row = train_row(row, times)
         results["train"].append(row)

@@ -60,6 +60,8 @@ env:
   randomize_thruster_gain: 0.0  # domain randomisation: rotor constant k_r [-]
   randomize_thruster_lag: 0.0   # domain randomisation: propeller time constant [-]
 sac:
+  algorithm: v1                 # v1: Q, V, target V (the study's) | v2: twin Q, no V | v3: v2 + learned temperature
+  target_entropy: -6.0          # v3: the entropy the temperature steers to [nats]
   hidden_sizes: [256, 256]      # two hidden layers of 256 (task-spec §5)
   leaky_relu_slope: 0.01
   init_scale: 0.003             # weights and biases uniform in [-3e-3, 3e-3]

@@ -1,7 +1,11 @@
-"""The three SAC v1 objectives and the Polyak average (Haarnoja et al., 2018, section 4.2).
+"""The SAC objectives and the Polyak average.
 
-J_V and J_pi share one fresh policy action per replayed state (`policy_and_value_loss`),
-as the authors' implementation does; J_Q is `q_loss`.
+v1 (Haarnoja et al., 2018, section 4.2): J_V and J_pi share one fresh policy action per
+replayed state (`policy_and_value_loss`), as the authors' implementation does; J_Q is `q_loss`.
+v2 and v3 (Haarnoja et al., 2018b, "Soft Actor-Critic Algorithms and Applications", section 5):
+twin soft Qs trained towards the minimum of the two target Qs at a fresh next action
+(`twin_q_loss`), a policy against the minimum of the two Qs (`twin_policy_loss`), and for v3
+the temperature loss of eq. 18 on log alpha (`temperature_loss`).
 
 The paper scales rewards instead of weighting the entropy; here the temperature is explicit
 (alpha = 1 / reward scale), so every log pi term carries a factor alpha.
@@ -101,6 +105,73 @@ def q_loss(
     q, new_stats = networks.q_apply(q_params, batch_stats.q, batch.obs, batch.action, True)
     loss = 0.5 * jnp.mean((q - target) ** 2)
     return loss, QAux(batch_stats=new_stats, mean_q=jnp.mean(q))
+
+
+@struct.dataclass
+class PolicyAux:
+    """What `twin_policy_loss` returns beside its value."""
+
+    policy_stats: Any  # new batch-norm statistics of the policy ({} without batch norm)
+    mean_log_pi: Array  # () mean log pi of the fresh policy actions
+
+
+def twin_q_loss(
+    q_params: Any,
+    target_q_params: Any,
+    policy_params: Any,
+    batch_stats: SacBatchStats,
+    batch: Transition,
+    key: Key,
+    networks: SacNetworks,
+    gamma: float,
+    alpha: Array | float,
+) -> tuple[Array, QAux]:
+    """J_Q = sum_i E[1/2 (Q_i(s, a) - y)^2] with one target for both (eqs. 5-6 of the 2018b paper),
+
+    y = r + gamma (1 - terminated) (min_j Qbar_j(s', a') - alpha log pi(a'|s')); a' ~ pi(.|s') is
+    drawn fresh (key); the target is held constant. Truncations bootstrap, as in v1.
+    q_params, target_q_params: the twin nets stacked on a leading axis of 2. mean_q is Q_1's mean.
+    """
+    (mean, log_std), _ = networks.policy_apply(jax.lax.stop_gradient(policy_params), batch_stats.policy,
+                                               batch.next_obs, True)
+    next_action, next_log_pi = distributions.sample(
+        mean, log_std, key, log_std_min=networks.log_std_min, log_std_max=networks.log_std_max
+    )
+    next_q, _ = networks.twin_q_apply(target_q_params, batch_stats.target_q, batch.next_obs, next_action, True)
+    not_terminated = 1.0 - batch.terminated.astype(jnp.float32)
+    soft_next = jnp.min(next_q, axis=0) - alpha * next_log_pi
+    target = jax.lax.stop_gradient(batch.reward + gamma * not_terminated * soft_next)
+    q, new_stats = networks.twin_q_apply(q_params, batch_stats.q, batch.obs, batch.action, True)
+    loss = jnp.sum(0.5 * jnp.mean((q - target) ** 2, axis=-1))
+    return loss, QAux(batch_stats=new_stats, mean_q=jnp.mean(q[0]))
+
+
+def twin_policy_loss(
+    policy_params: Any,
+    q_params: Any,
+    batch_stats: SacBatchStats,
+    obs: Array,
+    key: Key,
+    networks: SacNetworks,
+    alpha: Array | float,
+) -> tuple[Array, PolicyAux]:
+    """J_pi(theta) = E_s[alpha log pi(a|s) - min_i Q_i(s, a)], a = tanh(mu + sigma eps) reparameterised (eq. 7)."""
+    (mean, log_std), policy_stats = networks.policy_apply(policy_params, batch_stats.policy, obs, True)
+    action, log_pi = distributions.sample(
+        mean, log_std, key, log_std_min=networks.log_std_min, log_std_max=networks.log_std_max
+    )
+    q, _ = networks.twin_q_apply(jax.lax.stop_gradient(q_params), batch_stats.q, obs, action, True)
+    loss = jnp.mean(alpha * log_pi - jnp.min(q, axis=0))
+    return loss, PolicyAux(policy_stats=policy_stats, mean_log_pi=jnp.mean(log_pi))
+
+
+def temperature_loss(log_alpha: Array, mean_log_pi: Array, target_entropy: float) -> Array:
+    """J(alpha) = -log alpha (E[log pi] + target entropy) (eq. 18 on log alpha, as the authors' code).
+
+    Its gradient -(E[log pi] + H_target) raises alpha while the policy's entropy -E[log pi] is
+    below the target and lowers it above; it vanishes where the entropy equals the target.
+    """
+    return -log_alpha * jax.lax.stop_gradient(mean_log_pi + target_entropy)
 
 
 def polyak_update(target: Any, online: Any, tau: float) -> Any:

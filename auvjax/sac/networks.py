@@ -27,12 +27,19 @@ BATCH_NORM_MOMENTUM = 0.99  # running average update rate; flax's default
 
 @struct.dataclass
 class SacParams:
-    """Trainable parameters of the four SAC v1 networks (flax `params` collections)."""
+    """Trainable parameters of the SAC networks (flax `params` collections).
+
+    v1: policy, q, value, target_value. v2 and v3: policy, q (the twin Q nets, stacked on a
+    leading axis of 2), target_q (their Polyak averages); v3 also log_alpha. A field a variant
+    does not use is an empty dict (no leaves).
+    """
 
     policy: Any  # pi_theta: obs -> (mean, log_std) of the pre-tanh Gaussian
-    q: Any  # Q_w: (obs, action) -> soft Q
-    value: Any  # V_psi: obs -> soft state value
-    target_value: Any  # V_psi': Polyak average of `value`
+    q: Any  # Q_w: (obs, action) -> soft Q (v2, v3: two nets, leading axis 2)
+    value: Any  # V_psi: obs -> soft state value (v1)
+    target_value: Any  # V_psi': Polyak average of `value` (v1)
+    target_q: Any = dataclasses.field(default_factory=dict)  # Polyak average of the twin `q` (v2, v3)
+    log_alpha: Any = dataclasses.field(default_factory=dict)  # () learned log temperature (v3)
 
 
 @struct.dataclass
@@ -40,9 +47,10 @@ class SacBatchStats:
     """Batch-norm running statistics per network; empty dicts when batch norm is off."""
 
     policy: Any
-    q: Any
+    q: Any  # v2, v3: the twin nets' statistics, leading axis 2
     value: Any
     target_value: Any  # Polyak average of `value`'s statistics, like its params
+    target_q: Any = dataclasses.field(default_factory=dict)  # v2, v3: Polyak average of `q`'s statistics
 
 
 def symmetric_uniform(scale: float) -> Callable:
@@ -99,6 +107,7 @@ class SacNetworks:
     obs_dim: int
     action_dim: int
     batch_norm: bool
+    num_q: int  # 1 (v1) or 2 (v2, v3: twin Q nets, params stacked on a leading axis)
     log_std_min: float  # clamp of the policy's log std, applied when sampling
     log_std_max: float
     policy_module: Mlp
@@ -119,6 +128,12 @@ class SacNetworks:
         out, batch_stats = self._apply(self.q_module, params, batch_stats, inputs, is_training)
         return out[..., 0], batch_stats
 
+    def twin_q_apply(self, params: Any, batch_stats: Any, obs: Array, action: Array,
+                     is_training: bool) -> tuple[Array, Any]:
+        """Both soft Qs of v2/v3, (2, ...): params and statistics stacked on a leading axis of 2."""
+        apply = lambda p, b: self.q_apply(p, b, obs, action, is_training)
+        return jax.vmap(apply)(params, batch_stats)
+
     def value_apply(self, params: Any, batch_stats: Any, obs: Array, is_training: bool) -> tuple[Array, Any]:
         """Soft state value V(s): obs (..., obs_dim) -> (...)."""
         out, batch_stats = self._apply(self.value_module, params, batch_stats, obs, is_training)
@@ -135,7 +150,7 @@ class SacNetworks:
 
 
 def make_networks(config: SacConfig, obs_dim: int, action_dim: int = 6) -> SacNetworks:
-    """Build the policy (2 * action_dim outputs), Q and V networks described by `config`."""
+    """Build the policy (2 * action_dim outputs), Q and V networks described by `config` (v2, v3: twin Q, no V)."""
     if obs_dim < 1 or action_dim < 1:
         raise ValueError(f"obs_dim and action_dim must be >= 1, got {obs_dim} and {action_dim}")
 
@@ -152,6 +167,7 @@ def make_networks(config: SacConfig, obs_dim: int, action_dim: int = 6) -> SacNe
         obs_dim=obs_dim,
         action_dim=action_dim,
         batch_norm=config.batch_norm,
+        num_q=1 if config.algorithm == "v1" else 2,
         log_std_min=config.log_std_min,
         log_std_max=config.log_std_max,
         policy_module=mlp(2 * action_dim),
@@ -161,12 +177,22 @@ def make_networks(config: SacConfig, obs_dim: int, action_dim: int = 6) -> SacNe
 
 
 def init_variables(key: Key, networks: SacNetworks) -> tuple[SacParams, SacBatchStats]:
-    """Initial params and batch-norm statistics; the target value net is an exact copy of V."""
+    """Initial params and batch-norm statistics; every target net is an exact copy of its net.
+
+    v1 draws its keys as it always has (policy, Q, V); v2/v3 split Q's key in two for the twins.
+    """
     key_policy, key_q, key_value = jax.random.split(key, 3)
     obs = jnp.zeros((1, networks.obs_dim), jnp.float32)
     action = jnp.zeros((1, networks.action_dim), jnp.float32)
     policy = networks.policy_module.init(key_policy, obs, False)
-    q = networks.q_module.init(key_q, jnp.concatenate([obs, action], axis=-1), False)
+    q_init = lambda k: networks.q_module.init(k, jnp.concatenate([obs, action], axis=-1), False)
+    if networks.num_q == 2:
+        q = jax.vmap(q_init)(jax.random.split(key_q))
+        params = SacParams(policy=policy["params"], q=q["params"], value={}, target_value={}, target_q=q["params"])
+        stats = SacBatchStats(policy=policy.get("batch_stats", {}), q=q.get("batch_stats", {}), value={},
+                              target_value={}, target_q=q.get("batch_stats", {}))
+        return params, stats
+    q = q_init(key_q)
     value = networks.value_module.init(key_value, obs, False)
     params = SacParams(policy=policy["params"], q=q["params"], value=value["params"], target_value=value["params"])
     stats = SacBatchStats(

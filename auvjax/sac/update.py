@@ -1,12 +1,18 @@
-"""One SAC v1 gradient step of the value, Q and policy networks plus the target update.
+"""One SAC gradient step: v1's value, Q and policy networks, or v2/v3's twin Qs, policy (and temperature).
 
-As in the reference implementation of Haarnoja et al. (2018), the three gradients are all
+v1: as in the reference implementation of Haarnoja et al. (2018), the three gradients are all
 taken at the same (pre-step) parameters, and V and the policy share one fresh action per
 state; the target value net then follows the new V by Polyak averaging (Algorithm 1).
+v2 / v3 (Haarnoja et al. 2018b, Algorithm 1): the twin Qs, the policy and (v3) log alpha are
+stepped from the same pre-step parameters too, then both target Qs follow by Polyak averaging.
+v3's temperature exp(log alpha) starts at `alpha` and is learned with the same Adam settings;
+v1 and v2 use `hyperparams.alpha` throughout. v2/v3 have no value network: their `value_loss`
+metric is 0.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -17,7 +23,14 @@ from flax import struct
 
 from auvjax.config import SacConfig
 from auvjax.sac import distributions
-from auvjax.sac.losses import policy_and_value_loss, polyak_update, q_loss
+from auvjax.sac.losses import (
+    policy_and_value_loss,
+    polyak_update,
+    q_loss,
+    temperature_loss,
+    twin_policy_loss,
+    twin_q_loss,
+)
 from auvjax.sac.networks import SacBatchStats, SacNetworks, SacParams, init_variables, make_networks
 from auvjax.types import Array, Key, Transition
 
@@ -29,8 +42,9 @@ class SacState:
     params: SacParams
     policy_opt_state: optax.OptState  # Adam moments of the policy
     q_opt_state: optax.OptState  # Adam moments of Q
-    value_opt_state: optax.OptState  # Adam moments of V (the target net is not optimised)
+    value_opt_state: optax.OptState  # Adam moments of V (the target net is not optimised); v2, v3: ()
     batch_stats: SacBatchStats  # batch-norm running statistics; empty dicts when disabled
+    alpha_opt_state: optax.OptState = ()  # v3: Adam moments of log alpha; v1, v2: () (no leaves)
 
 
 @struct.dataclass
@@ -67,10 +81,18 @@ def make_optimizer(learning_rate: Array | float) -> optax.GradientTransformation
 
 
 def init_sac_state(key: Key, config: SacConfig, obs_dim: int, action_dim: int = 6) -> SacState:
-    """Fresh networks (target V = V) and zeroed optimiser states."""
+    """Fresh networks (targets = their nets), zeroed optimiser states; v3: log alpha = log(config.alpha)."""
     networks = make_networks(config, obs_dim, action_dim)
     params, batch_stats = init_variables(key, networks)
     optimizer = make_optimizer(config.learning_rate)
+    if config.algorithm != "v1":
+        alpha_opt_state: optax.OptState = ()
+        if config.algorithm == "v3":
+            params = dataclasses.replace(params, log_alpha=jnp.log(jnp.asarray(config.alpha, jnp.float32)))
+            alpha_opt_state = optimizer.init(params.log_alpha)
+        return SacState(params=params, policy_opt_state=optimizer.init(params.policy),
+                        q_opt_state=optimizer.init(params.q), value_opt_state=(), batch_stats=batch_stats,
+                        alpha_opt_state=alpha_opt_state)
     return SacState(
         params=params,
         policy_opt_state=optimizer.init(params.policy),
@@ -80,6 +102,17 @@ def init_sac_state(key: Key, config: SacConfig, obs_dim: int, action_dim: int = 
     )
 
 
+def _gradient_step(learning_rate: Array) -> Callable[[Any, Any, optax.OptState], tuple[Any, optax.OptState]]:
+    """`(params, grads, opt_state) -> (params, opt_state)`: one Adam step at this (maybe traced) learning rate."""
+    optimizer = make_optimizer(learning_rate)
+
+    def apply_gradient(params: Any, grads: Any, opt_state: optax.OptState) -> tuple[Any, optax.OptState]:
+        updates, opt_state = optimizer.update(grads, opt_state, params)
+        return optax.apply_updates(params, updates), opt_state
+
+    return apply_gradient
+
+
 def make_update(
     config: SacConfig, networks: SacNetworks
 ) -> Callable[[SacState, Transition, Key, SacHyperparams], tuple[SacState, SacMetrics]]:
@@ -87,19 +120,16 @@ def make_update(
 
     hyperparams: a `SacHyperparams` (alpha, learning rate; `default_hyperparams(config)` for the
     config's); its leaves may be traced, so `vmap` over it trains several settings in one program.
-    The config gives the rest (gamma, tau).
+    The config gives the rest (gamma, tau; algorithm, target entropy).
     """
+    if config.algorithm != "v1":
+        return _make_twin_update(config, networks)
     actor_value_grad = jax.value_and_grad(policy_and_value_loss, argnums=(0, 1), has_aux=True)
     q_grad = jax.value_and_grad(q_loss, has_aux=True)
 
     def update(state: SacState, batch: Transition, key: Key,
                hyperparams: SacHyperparams) -> tuple[SacState, SacMetrics]:
-        optimizer = make_optimizer(hyperparams.learning_rate)
-
-        def apply_gradient(params: Any, grads: Any, opt_state: optax.OptState) -> tuple[Any, optax.OptState]:
-            updates, opt_state = optimizer.update(grads, opt_state, params)
-            return optax.apply_updates(params, updates), opt_state
-
+        apply_gradient = _gradient_step(hyperparams.learning_rate)
         params, stats = state.params, state.batch_stats
         (_, pv_aux), (pi_grads, v_grads) = actor_value_grad(
             params.policy, params.value, params.q, stats, batch.obs, key, networks, hyperparams.alpha
@@ -135,6 +165,44 @@ def make_update(
             mean_log_pi=pv_aux.mean_log_pi,
             mean_q=q_aux.mean_q,
         )
+        return new_state, metrics
+
+    return update
+
+
+def _make_twin_update(
+    config: SacConfig, networks: SacNetworks
+) -> Callable[[SacState, Transition, Key, SacHyperparams], tuple[SacState, SacMetrics]]:
+    """`make_update` of v2 and v3 (module docstring)."""
+    q_grad = jax.value_and_grad(twin_q_loss, has_aux=True)
+    policy_grad = jax.value_and_grad(twin_policy_loss, has_aux=True)
+    alpha_grad = jax.grad(temperature_loss)
+    learns_alpha = config.algorithm == "v3"
+
+    def update(state: SacState, batch: Transition, key: Key,
+               hyperparams: SacHyperparams) -> tuple[SacState, SacMetrics]:
+        apply_gradient = _gradient_step(hyperparams.learning_rate)
+        params, stats = state.params, state.batch_stats
+        alpha = jnp.exp(params.log_alpha) if learns_alpha else hyperparams.alpha
+        key_next, key_policy = jax.random.split(key)
+        (q_value_loss, q_aux), q_grads = q_grad(params.q, params.target_q, params.policy, stats, batch, key_next,
+                                                networks, config.gamma, alpha)
+        (pi_loss, pi_aux), pi_grads = policy_grad(params.policy, params.q, stats, batch.obs, key_policy, networks,
+                                                  alpha)
+        q, q_opt_state = apply_gradient(params.q, q_grads, state.q_opt_state)
+        policy, policy_opt_state = apply_gradient(params.policy, pi_grads, state.policy_opt_state)
+        log_alpha, alpha_opt_state = params.log_alpha, state.alpha_opt_state
+        if learns_alpha:
+            grads = alpha_grad(params.log_alpha, pi_aux.mean_log_pi, config.target_entropy)
+            log_alpha, alpha_opt_state = apply_gradient(params.log_alpha, grads, state.alpha_opt_state)
+        new_params = dataclasses.replace(params, policy=policy, q=q, log_alpha=log_alpha,
+                                         target_q=polyak_update(params.target_q, q, config.tau))
+        new_stats = dataclasses.replace(stats, policy=pi_aux.policy_stats, q=q_aux.batch_stats,
+                                        target_q=polyak_update(stats.target_q, q_aux.batch_stats, config.tau))
+        new_state = dataclasses.replace(state, params=new_params, policy_opt_state=policy_opt_state,
+                                        q_opt_state=q_opt_state, batch_stats=new_stats, alpha_opt_state=alpha_opt_state)
+        metrics = SacMetrics(q_loss=q_value_loss, value_loss=jnp.zeros((), jnp.float32), policy_loss=pi_loss,
+                             mean_log_pi=pi_aux.mean_log_pi, mean_q=q_aux.mean_q)
         return new_state, metrics
 
     return update
