@@ -245,6 +245,12 @@ class TrainConfig:
     """Stop after this many completed episodes (per seed)."""
     iterations_per_chunk: int = dataclasses.field(default=250, metadata=PROGRAM)
     """Iterations per jitted chunk; the Python loop logs and checkpoints between chunks."""
+    demonstrations: Literal["none", "pid_only", "bootstrap"] = dataclasses.field(default="none", metadata=PROGRAM)
+    """Learning from the PID (study §6.4.2/§6.4.4): pid_only = the PID drives every training episode; bootstrap = the first demonstration_episodes."""  # noqa: E501 (one-line --help text)
+    demonstration_episodes: int = dataclasses.field(default=600, metadata=PROGRAM)
+    """bootstrap: PID episodes (per seed) before the buffer is emptied and the SAC drives, keeping its parameters."""
+    demonstration_max_thrust: float = dataclasses.field(default=1540.0, metadata=PROGRAM)
+    """The demonstrating PID's per-thruster clip [N]; the study's softer PID trains at 1000 (tests at 1540)."""
     alpha_per_seed: tuple[float, ...] = dataclasses.field(default=(), metadata=RUN)
     """Sweep: one entropy temperature per seed, all trained in the one vmapped program (empty: sac.alpha)."""
     learning_rate_per_seed: tuple[float, ...] = dataclasses.field(default=(), metadata=RUN)
@@ -272,9 +278,11 @@ class TrainConfig:
             raise ConfigError(f"train.max_minutes must be a finite number of minutes > 0 or null (no limit), "
                               f"got {self.max_minutes}")
         for name in ("num_seeds", "num_envs", "updates_per_iteration", "total_episodes", "iterations_per_chunk",
-                     "validation_episodes"):
+                     "validation_episodes", "demonstration_episodes"):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"train.{name} must be >= 1, got {getattr(self, name)}")
+        if not self.demonstration_max_thrust > 0:
+            raise ConfigError(f"train.demonstration_max_thrust must be > 0 [N], got {self.demonstration_max_thrust}")
         if self.learning_starts < self.sac.batch_size:
             raise ConfigError("train.learning_starts must be >= sac.batch_size")
         if self.env.reward == "potential" and not self.sac.gamma <= self.env.shaping_gamma <= 1:

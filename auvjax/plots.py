@@ -161,10 +161,16 @@ def plot_episode(records: Mapping[str, RolloutRecord], out_dir: str | os.PathLik
 
 
 def plot_training_curve(curves: Mapping[str, tuple[np.ndarray, np.ndarray]], path: str | os.PathLike, xlabel: str,
-                        ylabel: str, title: str, smooth: int | None = None, marker: str | None = None) -> str:
-    """One training curve per label (a seed) from (x, y) arrays; `smooth` adds a trailing moving average [points]."""
+                        ylabel: str, title: str, smooth: int | None = None, marker: str | None = None,
+                        shade: tuple[float, float, str] | None = None) -> str:
+    """One training curve per label (a seed) from (x, y) arrays; `smooth` adds a trailing moving average [points].
+
+    shade: (x from, x to, label) of a span to mark, such as the episodes the PID drove.
+    """
     fig = Figure(figsize=(9, 4.5))
     ax = fig.subplots()
+    if shade is not None:
+        ax.axvspan(shade[0], shade[1], color="0.85", label=shade[2])
     for i, (label, (x, y)) in enumerate(curves.items()):
         x, y = np.asarray(x), np.asarray(y, float)
         colour = f"C{i}"
@@ -178,7 +184,7 @@ def plot_training_curve(curves: Mapping[str, tuple[np.ndarray, np.ndarray]], pat
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
-    if curves:
+    if curves or shade is not None:
         ax.legend(fontsize=8)
     ax.set_title(title)
     return _save(fig, path)

@@ -424,6 +424,18 @@ def _pid_row(config: TrainConfig, trainer: Trainer, log: Callable[[str], Any]) -
     return row
 
 
+def _demonstration_span(out_dir: str, num_episodes: int) -> tuple[float, float, str] | None:
+    """The episodes the PID drove (config.json's demonstrations), as a span for the episode-axis figures."""
+    with open(os.path.join(out_dir, "config.json"), encoding="utf-8") as f:
+        stored = json.load(f)
+    mode = stored.get("demonstrations", "none")  # runs made before learning from the PID have none
+    if mode == "pid_only":
+        return (0.0, float(max(num_episodes, 1)), "the PID drove every episode")
+    if mode == "bootstrap":
+        return (0.0, float(stored["demonstration_episodes"]), "the PID drove (bootstrap)")
+    return None
+
+
 def write_figures(out_dir: str) -> list[str]:
     """The study's training figures from a run's episodes.csv and losses.csv, and the validation figure, as PNGs."""
     episodes = _MetricFile(os.path.join(out_dir, "episodes.csv"), EPISODE_FIELDS).read()
@@ -435,9 +447,10 @@ def write_figures(out_dir: str) -> list[str]:
     returns = {f"seed {s}": np.array([float(r["return"]) for r in by_seed(episodes, s)]) for s in seeds}
     blocks = {f"seed {s}": np.array(successes_per_block([int(r["success"]) for r in by_seed(episodes, s)]))
               for s in seeds}
+    shade = _demonstration_span(out_dir, max((len(v) for v in returns.values()), default=0))
     files = [plots.plot_training_curve({k: (np.arange(1, len(v) + 1), v) for k, v in returns.items()},
                                        path("reward_per_episode"), "episode", "total reward",
-                                       "Total reward per episode", smooth=BLOCK)]
+                                       "Total reward per episode", smooth=BLOCK, shade=shade)]
     for name, label in (("q_loss", "Q loss J_Q"), ("value_loss", "V loss J_V"), ("policy_loss", "policy loss J_pi")):
         curves: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         for s in seeds:
@@ -448,7 +461,7 @@ def write_figures(out_dir: str) -> list[str]:
                                                f"{label} (mean per chunk)"))
     files.append(plots.plot_training_curve({k: (BLOCK * np.arange(1, len(v) + 1), v) for k, v in blocks.items()},
                                            path("successes_per_100"), "episodes", f"successes per {BLOCK} episodes",
-                                           f"Successes per {BLOCK} episodes", marker="o"))
+                                           f"Successes per {BLOCK} episodes", marker="o", shade=shade))
     rows = validation.read_rows(os.path.join(out_dir, VALIDATION_FILE))
     with open(os.path.join(out_dir, PID_VALIDATION_FILE), encoding="utf-8") as f:
         pid = json.load(f)["row"]

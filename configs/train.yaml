@@ -8,6 +8,9 @@ learning_starts: 5000       # transitions before the first update
 random_steps: 5000          # transitions with uniform random actions first
 total_episodes: 5000        # completed episodes per seed (as the study's 5000, configs/study_sac_v1.yaml)
 iterations_per_chunk: 250   # iterations per jitted chunk (logging/checkpoint granularity)
+demonstrations: none        # learning from the PID: none | pid_only | bootstrap (study §6.4.2, §6.4.4)
+demonstration_episodes: 600 # bootstrap: PID episodes before the buffer is emptied and the SAC drives
+demonstration_max_thrust: 1540.0  # the demonstrating PID's thrust clip [N] (the study's softer PID: 1000)
 alpha_per_seed: []          # sweep: one entropy temperature per seed (empty: sac.alpha for all)
 learning_rate_per_seed: []  # sweep: one Adam learning rate per seed (empty: sac.learning_rate for all)
 # A validated model every 100 episodes (the study's schedule is in configs/study_sac_v1.yaml).

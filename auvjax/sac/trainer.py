@@ -6,6 +6,16 @@ the replay buffer and then runs `updates_per_iteration` SAC v1 updates (once the
 both functions are pure, so `jax.jit(jax.vmap(run_chunk))` trains many seeds in one program.
 The per-iteration outputs (episode ends, returns, outcomes, losses) are the training metrics;
 `train.py` only logs, checkpoints and shows progress between chunks.
+
+Learning from the PID (`config.demonstrations`, study §6.4.2 and §6.4.4): the PID, a jittable
+policy with a carry, runs batched over the training envs (its carry reset wherever an episode
+ends) and drives them: in every episode (pid_only) or until `demonstration_episodes` episodes
+have ended (bootstrap; the buffer is then emptied at that iteration and the SAC drives from the
+next one on, keeping its parameters and optimiser). Its command enters the buffer mapped to the
+SAC's action space, command / max_command_rad_s clipped to [-1, 1], and that clipped action is
+what the env executes: a PID command beyond +-max_command_rad_s (240 rad/s; the thrusters' own
+limit is 240.85) is cut to it, so every stored action is exactly the one that moved the vehicle.
+The SAC learns from the PID's transitions as from its own while the PID drives.
 """
 
 from __future__ import annotations
@@ -19,7 +29,8 @@ from flax import struct
 
 from auvjax import autoreset
 from auvjax import env as env_lib
-from auvjax.config import TrainConfig
+from auvjax.config import PidConfig, TrainConfig
+from auvjax.policies.pid import PID_POLICY, PidCarry, make_pid_params
 from auvjax.replay_buffer import BufferState, ReplayBuffer, example_transition, make_replay_buffer
 from auvjax.sac.networks import SacNetworks, make_networks
 from auvjax.sac.update import SacHyperparams, SacMetrics, SacState, init_sac_state, make_update, sac_policy_action
@@ -39,6 +50,7 @@ class TrainerState:
     env_steps: Array  # () int32 transitions collected
     grad_steps: Array  # () int32 gradient updates done
     episodes: Array  # () int32 completed episodes
+    pid_carry: PidCarry | None = None  # (num_envs, ...) the demonstrating PID's carry; None without demonstrations
 
 
 @struct.dataclass
@@ -79,6 +91,17 @@ def make_trainer(config: TrainConfig) -> Trainer:
     num_envs = config.num_envs
     max_command = env_params.max_command_rad_s
     batched_reset = jax.vmap(env_lib.reset, in_axes=(0, None))
+    demonstrates = config.demonstrations != "none"
+    pid_params = make_pid_params(PidConfig(max_thrust=config.demonstration_max_thrust), env_params.vehicle,
+                                 env_params.control_dt)
+    pid_init = jax.vmap(PID_POLICY.init_carry, in_axes=(None, 0))
+    pid_act = jax.vmap(PID_POLICY.act, in_axes=(None, 0, 0, None))
+
+    def pid_drives(episodes: Array) -> Array:
+        """() bool: the PID drives this iteration (every one for pid_only; bootstrap: before its N episodes)."""
+        if config.demonstrations == "pid_only":
+            return jnp.asarray(True)
+        return episodes < config.demonstration_episodes
 
     def init(seed: Array) -> TrainerState:
         key = jax.random.key(seed)
@@ -95,6 +118,7 @@ def make_trainer(config: TrainConfig) -> Trainer:
             env_steps=zero,
             grad_steps=zero,
             episodes=zero,
+            pid_carry=pid_init(pid_params, obs) if demonstrates else None,
         )
 
     def learn(sac: SacState, batches: Transition, keys: Array,
@@ -113,12 +137,22 @@ def make_trainer(config: TrainConfig) -> Trainer:
                                           key_act, False)
         random_action = jax.random.uniform(key_random, policy_action.shape, minval=-1.0, maxval=1.0)
         action = jnp.where(state.env_steps < config.random_steps, random_action, policy_action)
+        pid_carry = state.pid_carry
+        if demonstrates:
+            command, pid_carry = pid_act(pid_params, state.pid_carry, state.obs, key_act)
+            pid_action = jnp.clip(command / max_command, -1.0, 1.0)
+            action = jnp.where(pid_drives(state.episodes), pid_action, action)
         stepped = autoreset.step_autoreset_batch(jax.random.split(key_env, num_envs), state.env_state,
                                                  env_lib.scale_action(action, max_command), env_params)
         reward, terminated, truncated, info = stepped.reward, stepped.terminated, stepped.truncated, stepped.info
         transition = Transition(obs=state.obs.vector, action=action, reward=reward, next_obs=stepped.final_obs.vector,
                                 terminated=terminated, truncated=truncated)
         buffer_state = buffer.add(state.buffer, transition)
+        is_done = terminated | truncated
+        episodes = state.episodes + jnp.sum(is_done)
+        if demonstrates:  # a fresh carry for each fresh episode
+            fresh = pid_init(pid_params, stepped.obs)
+            pid_carry = jax.tree.map(lambda new, old: jnp.where(is_done[:, None], new, old), fresh, pid_carry)
         env_steps = state.env_steps + num_envs
         can_learn = buffer.can_sample(buffer_state)  # min_size = learning_starts
         # The minibatches are drawn outside the conditional so the (large) buffer is not one of
@@ -128,8 +162,12 @@ def make_trainer(config: TrainConfig) -> Trainer:
         batches = jax.vmap(buffer.sample, in_axes=(None, 0))(buffer_state, sample_keys)
         update_keys = jax.random.split(key_update, config.updates_per_iteration)
         sac, losses = jax.lax.cond(can_learn, learn, skip, state.sac, batches, update_keys, hyperparams)
+        if config.demonstrations == "bootstrap":  # the demonstrations end here: the SAC starts from an empty buffer
+            switch = pid_drives(state.episodes) & ~pid_drives(episodes)
+            buffer_state = dataclasses.replace(
+                buffer_state, write_index=jnp.where(switch, 0, buffer_state.write_index),
+                size=jnp.where(switch, 0, buffer_state.size), is_full=buffer_state.is_full & ~switch)
 
-        is_done = terminated | truncated
         episode_return = state.episode_return + reward
         metrics = IterationMetrics(
             is_done=is_done,
@@ -151,7 +189,8 @@ def make_trainer(config: TrainConfig) -> Trainer:
             key=jax.random.key_data(key),
             env_steps=env_steps,
             grad_steps=state.grad_steps + jnp.where(can_learn, config.updates_per_iteration, 0),
-            episodes=state.episodes + jnp.sum(is_done),
+            episodes=episodes,
+            pid_carry=pid_carry,
         )
         return next_state, metrics
 
