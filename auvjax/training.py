@@ -238,6 +238,9 @@ class _Run:
     pid_row: dict[str, float] = dataclasses.field(default_factory=dict)
     saved_chunk: int = -1
     tensorboard: TensorBoardLog = dataclasses.field(default_factory=lambda: TensorBoardLog(None, []))
+    # Called with each kept validation's rows (one per seed); True stops the run there (a sweep's pruner).
+    on_validation: Callable[[list[dict[str, Any]]], bool] | None = None
+    stop_after_validation: bool = False
 
     def wall_time(self) -> float:
         return self.wall_time_before + time.perf_counter() - self.started
@@ -260,6 +263,8 @@ class _Run:
         self.validation_file.append(rows)
         if not is_resume_point:
             self.tensorboard.validation(rows, self.pid_row)
+            if self.on_validation is not None and self.on_validation(rows):
+                self.stop_after_validation = True
         self.log(f"validation of model {model} ({self.config.validation_episodes} episodes, {seconds:.1f} s): "
                  + "; ".join(f"seed {row['seed']} {validation.format_row(row)}" for row in rows)
                  + f"; PID {validation.format_row(self.pid_row)}")
@@ -544,18 +549,21 @@ def _summary(run: _Run, state: TrainerState, compile_s: dict[str, float], finish
         },
         "finished": finished,
         "stopped_by_time_limit": stopped_by_time_limit,
+        "stopped_by_callback": run.stop_after_validation,
         "models": checkpoints.list_models(config.out_dir),
         "figures": [os.path.relpath(path, config.out_dir) for path in figures],
     }
 
 
 def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: int | None = None,
-                 log: Callable[[str], Any] = tqdm.write) -> dict[str, Any]:
+                 log: Callable[[str], Any] = tqdm.write,
+                 on_validation: Callable[[list[dict[str, Any]]], bool] | None = None) -> dict[str, Any]:
     """Train (or resume) the run of `config` in config.out_dir; returns the summary written to summary.json.
 
     stop_after_chunks: stop (as Ctrl-C does: checkpoint, figures, summary) after this many chunks of
-    this call, for tests of interruption and resume. Returns the summary plus "state", the final
-    (seed-batched) TrainerState.
+    this call, for tests of interruption and resume. on_validation: called with the rows of every
+    scheduled checkpoint's validation; returning True stops the run after that checkpoint (summary
+    "stopped_by_callback"). Returns the summary plus "state", the final (seed-batched) TrainerState.
     """
     started = time.perf_counter()
     if config.resume and not os.path.isdir(config.out_dir):  # before the compile: a typo fails at once
@@ -575,6 +583,7 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     results.claim_run_dir(config.out_dir, "training")  # before anything is read or written: not a file or another kind
     with _run_lock(config.out_dir):
         run, state = _start(config, compiled, executables, seeds, log, started)
+        run.on_validation = on_validation
         try:
             state, interrupted, stopped_by_time_limit = _train_chunks(run, state, executables, stop_after_chunks,
                                                                       progress)
@@ -626,8 +635,8 @@ def _train_chunks(run: _Run, state: TrainerState, executables: _Executables, sto
                 run.save(state, crossed)
             elapsed = time.perf_counter() - run.started
             out_of_time = config.max_minutes is not None and elapsed >= 60.0 * config.max_minutes
-            if stop_requested() or out_of_time or (stop_after_chunks is not None
-                                                  and chunks_this_call >= stop_after_chunks):
+            if stop_requested() or out_of_time or run.stop_after_validation or (
+                    stop_after_chunks is not None and chunks_this_call >= stop_after_chunks):
                 interrupted = min(run.counts) < config.total_episodes
                 stopped_by_time_limit = out_of_time and not stop_requested()
                 if stopped_by_time_limit and interrupted:

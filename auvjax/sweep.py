@@ -1,0 +1,293 @@
+"""Hyperparameter sweeps on Optuna (`sweep.py`): each trial one `train.py` run of K seeds in one program.
+
+Search space (`--space SPACE.yaml`): one entry per TrainConfig field, nested names dotted as in
+the YAML presets, each `{type: float, low, high, log}`, `{type: int, low, high, log}` or
+`{type: categorical, choices: [...]}`. A trial is the base config (`--config`, default
+TrainConfig()) with the sampled values, trained in `OUT_DIR/trials/trial_<number>`.
+
+Objective (maximised): the mean over seeds of each seed's best validated model's score,
+success [%] - 0.1 x (its mean sum ||u|| / the PID's on the same episodes), the model chosen by
+train.py's own rule (highest validation success, then lower sum ||u||). The energy term is
+below 0.5 points for any controller within 5x the PID's energy, less than one validation episode
+in 200, so it only breaks ties of success: success first, then energy. Every validation reports
+the same score of that checkpoint (mean over seeds) to Optuna, so its pruner (median by
+default) stops poor trials early; a pruned trial keeps its run folder.
+
+Storage: `sqlite:///OUT_DIR/optuna.db` by default; `--storage postgresql://...` lets any number
+of machines run `sweep.py` against one study at once, each pulling the next trial (Optuna's
+documented way to distribute). `--trials N` is the number of finished trials the study should
+reach (complete, pruned or failed); each worker stops when it sees them, so with W workers the
+study can end with up to W - 1 more. Failures: a trial whose training diverges (non-finite losses
+or parameters) is recorded FAIL with the reason (user attr `fail_reason`) and not retried. A
+worker killed mid-trial leaves it RUNNING until its heartbeat is stale (`HEARTBEAT_S`, then
+`GRACE_S`); the next worker marks it FAIL and re-runs it once, resuming its run folder. Ctrl-C
+stops the trial at its next chunk (a checkpoint), marks it FAIL with `interrupted`, and the
+next `sweep.py` on the study re-runs it first, resuming that folder; interrupted trials do not
+count towards N.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import math
+import os
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from auvjax import checkpoints, results
+from auvjax.config import ConfigError, TrainConfig, from_dict, read_yaml, to_dict
+
+
+@contextlib.contextmanager
+def _quiet_experimental():
+    """Optuna marks the heartbeat retry and its matplotlib figures experimental: say it once, in the docs."""
+    from optuna.exceptions import ExperimentalWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExperimentalWarning)
+        yield
+
+
+HEARTBEAT_S = 30
+GRACE_S = 90
+ENERGY_WEIGHT = 0.1  # points of success per PID's sum ||u|| (module docstring)
+TYPES = ("float", "int", "categorical")
+
+
+def load_space(path: str) -> dict[str, dict[str, Any]]:
+    """The search space of a YAML file, checked entry by entry (ConfigError naming the entry)."""
+    space = read_yaml(path)
+    if not space:
+        raise ConfigError(f"{path}: the search space is empty")
+    for name, spec in space.items():
+        where = f"{path}: {name}"
+        if not isinstance(spec, Mapping) or spec.get("type") not in TYPES:
+            raise ConfigError(f"{where}: give a mapping with type one of {', '.join(TYPES)}, got {spec!r}")
+        keys = {"float": {"type", "low", "high", "log"}, "int": {"type", "low", "high", "log"},
+                "categorical": {"type", "choices"}}[spec["type"]]
+        unknown = sorted(set(spec) - keys)
+        if unknown:
+            raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}; valid: {', '.join(sorted(keys))}")
+        if spec["type"] == "categorical":
+            if not isinstance(spec.get("choices"), list) or not spec["choices"]:
+                raise ConfigError(f"{where}: categorical needs a non-empty list of choices")
+        elif not (isinstance(spec.get("low"), (int, float)) and isinstance(spec.get("high"), (int, float))
+                  and spec["low"] < spec["high"]) or (spec.get("log") and spec["low"] <= 0):
+            raise ConfigError(f"{where}: needs numbers low < high (and low > 0 with log: true), got {spec!r}")
+        trial_config({}, {name: spec["low"] if "low" in spec else spec["choices"][0]})  # the name is a field
+    return space
+
+
+def trial_config(base: Mapping[str, Any], values: Mapping[str, Any]) -> TrainConfig:
+    """TrainConfig of `base` (a nested dict, possibly empty) with each dotted name of `values` set."""
+    data: dict[str, Any] = json.loads(json.dumps(dict(base)))  # a deep copy
+    for name, value in values.items():
+        *parents, leaf = name.split(".")
+        node = data
+        for part in parents:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"search space: {name!r} names no nested config field")
+        node[leaf] = value
+    return from_dict(TrainConfig, data, where="search space / base config")
+
+
+def suggest(trial: Any, space: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+    """The trial's values for every entry of the space (Optuna's suggest_* by type)."""
+    values = {}
+    for name, spec in space.items():
+        if spec["type"] == "float":
+            values[name] = trial.suggest_float(name, spec["low"], spec["high"], log=bool(spec.get("log")))
+        elif spec["type"] == "int":
+            values[name] = trial.suggest_int(name, int(spec["low"]), int(spec["high"]), log=bool(spec.get("log")))
+        else:
+            values[name] = trial.suggest_categorical(name, spec["choices"])
+    return values
+
+
+def score(rows: Sequence[Mapping[str, Any]], pid_sum_u: float) -> float:
+    """Mean over the rows (one per seed) of success - ENERGY_WEIGHT x mean_sum_u / the PID's."""
+    return sum(float(r["success"]) - ENERGY_WEIGHT * float(r["mean_sum_u"]) / pid_sum_u for r in rows) / len(rows)
+
+
+def storage_url(out_dir: str, storage: str | None) -> str:
+    return storage if storage else f"sqlite:///{os.path.abspath(os.path.join(out_dir, 'optuna.db'))}"
+
+
+def make_study(out_dir: str, storage: str | None, study_name: str, pruner: str):
+    import optuna
+    from optuna.storages import RDBStorage, RetryFailedTrialCallback
+
+    with _quiet_experimental():
+        rdb = RDBStorage(storage_url(out_dir, storage), heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S,
+                         failed_trial_callback=RetryFailedTrialCallback(max_retry=1))
+    pruners = {"median": lambda: optuna.pruners.MedianPruner(n_startup_trials=2), "none": optuna.pruners.NopPruner}
+    if pruner not in pruners:
+        raise ConfigError(f"unknown pruner {pruner!r}; choose one of {', '.join(pruners)}")
+    return optuna.create_study(study_name=study_name, storage=rdb, direction="maximize", load_if_exists=True,
+                               pruner=pruners[pruner]())
+
+
+def finished_count(study) -> int:
+    """Trials that count towards --trials: complete, pruned, or failed for a reason other than an interruption."""
+    from optuna.trial import TrialState
+
+    done = (TrialState.COMPLETE, TrialState.PRUNED)
+    return sum(t.state in done or (t.state == TrialState.FAIL and not t.user_attrs.get("interrupted"))
+               for t in study.get_trials(deepcopy=False))
+
+
+def requeue_interrupted(study) -> list[int]:
+    """Enqueue once each trial a Ctrl-C interrupted, to resume its run folder; the numbers requeued."""
+    from optuna.trial import TrialState
+
+    trials = study.get_trials(deepcopy=False)
+    resumed = {t.user_attrs.get("resume_of") for t in trials}
+    todo = [t for t in trials if t.state == TrialState.FAIL and t.user_attrs.get("interrupted")
+            and t.number not in resumed]
+    for t in todo:
+        study.enqueue_trial(t.params, user_attrs={"resume_of": t.number})
+    return [t.number for t in todo]
+
+
+def make_objective(out_dir: str, space: Mapping[str, Mapping[str, Any]], base: Mapping[str, Any], seeds: int,
+                   log: Callable[[str], Any], progress: bool = False) -> Callable[[Any], float]:
+    """Optuna's objective: one training of `seeds` seeds per trial (module docstring)."""
+    import optuna
+    from optuna.storages import RetryFailedTrialCallback
+
+    from auvjax.training import TrainingDivergedError, run_training
+    from auvjax.validation import PID_VALIDATION_FILE
+
+    def objective(trial) -> float:
+        values = suggest(trial, space)
+        frozen = next(t for t in trial.study.get_trials(deepcopy=False) if t.number == trial.number)
+        with _quiet_experimental():
+            origin = trial.user_attrs.get("resume_of", RetryFailedTrialCallback.retried_trial_number(frozen))
+        folder = os.path.join(out_dir, "trials", f"trial_{trial.number if origin is None else origin}")
+        resume = origin is not None and bool(checkpoints.list_models(folder) if os.path.isdir(folder) else [])
+        config = dataclasses.replace(trial_config(base, values), num_seeds=seeds, out_dir=folder, resume=resume)
+        trial.set_user_attr("run_dir", folder)
+        log(f"trial {trial.number}: {values} -> {folder}{' (resumed)' if resume else ''}")
+
+        def report(rows: list[dict[str, Any]]) -> bool:
+            with open(os.path.join(folder, PID_VALIDATION_FILE), encoding="utf-8") as f:
+                pid = json.load(f)["row"]
+            trial.report(score(rows, float(pid["mean_sum_u"])), step=int(rows[0]["model"]))
+            return trial.should_prune()
+
+        try:
+            summary = run_training(config, progress=progress, log=log, on_validation=report)
+        except TrainingDivergedError as error:
+            trial.set_user_attr("fail_reason", str(error))
+            raise
+        if summary["stopped_by_callback"]:
+            raise optuna.TrialPruned(f"pruned after model {min(summary['episodes'])}")
+        if not summary["finished"]:  # Ctrl-C (or a time limit): resumable, not a result
+            trial.set_user_attr("interrupted", True)
+            raise KeyboardInterrupt
+        pid_sum_u = float(summary["validation"]["pid"]["mean_sum_u"])
+        best = [b["row"] for b in summary["validation"]["best"]]
+        trial.set_user_attr("best_models", [b["model"] for b in summary["validation"]["best"]])
+        trial.set_user_attr("success", sum(float(r["success"]) for r in best) / len(best))
+        trial.set_user_attr("mean_sum_u", sum(float(r["mean_sum_u"]) for r in best) / len(best))
+        trial.set_user_attr("pid_mean_sum_u", pid_sum_u)
+        trial.set_user_attr("wall_time_s", summary["wall_time_s"])
+        return score(best, pid_sum_u)
+
+    return objective
+
+
+def run_sweep(space_path: str, trials: int, seeds: int, out_dir: str, storage: str | None = None,
+              study_name: str = "auvjax", base_config: str | None = None, pruner: str = "median",
+              log: Callable[[str], Any] = print, progress: bool = False) -> dict[str, Any]:
+    """Run trials until the study holds `trials` finished ones; write trials.csv, best.json, figures."""
+    from auvjax.training import TrainingDivergedError
+
+    space = load_space(space_path)
+    base = to_dict(TrainConfig()) if base_config is None else to_dict(trial_config(read_yaml(base_config), {}))
+    if trials < 1 or seeds < 1:
+        raise ConfigError(f"--trials and --seeds must be >= 1, got {trials} and {seeds}")
+    os.makedirs(out_dir, exist_ok=True)
+    study = make_study(out_dir, storage, study_name, pruner)
+    requeued = requeue_interrupted(study)
+    if requeued:
+        log(f"re-running interrupted trial(s) {requeued} from their run folders")
+    objective = make_objective(out_dir, space, base, seeds, log, progress)
+    while finished_count(study) < trials:
+        study.optimize(objective, n_trials=1, catch=(TrainingDivergedError,))
+    return write_report(study, out_dir)
+
+
+def write_report(study, out_dir: str) -> dict[str, Any]:
+    """trials.csv (every trial), best.json (the best five), and Optuna's figures, written atomically."""
+    from optuna.trial import TrialState
+
+    rows = []
+    for t in study.get_trials(deepcopy=False):
+        rows.append({"number": t.number, "state": t.state.name, "value": "" if t.value is None else t.value,
+                     **{f"param {k}": v for k, v in t.params.items()},
+                     **{k: json.dumps(v) if isinstance(v, list) else v for k, v in t.user_attrs.items()}})
+    fields = sorted({k for row in rows for k in row}, key=lambda k: (k not in ("number", "state", "value"), k))
+    results.write_csv_atomic(os.path.join(out_dir, "trials.csv"), [{k: r.get(k, "") for k in fields} for r in rows])
+    complete = sorted((t for t in study.get_trials(deepcopy=False) if t.state == TrialState.COMPLETE),
+                      key=lambda t: -float(t.value if t.value is not None else -math.inf))
+    best = [{"number": t.number, "value": t.value, "params": t.params, **t.user_attrs} for t in complete[:5]]
+    counts = {state.name: sum(t.state == state for t in study.get_trials(deepcopy=False)) for state in TrialState}
+    report = {"study": study.study_name, "counts": counts, "best": best, "figures": write_figures(study, out_dir)}
+    results.write_json_atomic(os.path.join(out_dir, "best.json"), report)
+    return report
+
+
+def write_figures(study, out_dir: str) -> dict[str, str]:
+    """Optimisation history, parameter importances and success against energy; a figure that cannot be
+    drawn yet (too few complete trials) is named with the reason instead."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from optuna.visualization import matplotlib as optuna_plots
+
+    folder = os.path.join(out_dir, "figures")
+    os.makedirs(folder, exist_ok=True)
+    figures: dict[str, str] = {}
+    for name, draw in (("optimization_history", optuna_plots.plot_optimization_history),
+                       ("param_importances", optuna_plots.plot_param_importances),
+                       ("success_vs_energy", _success_vs_energy)):
+        path = os.path.join(folder, f"{name}.png")
+        try:
+            with _quiet_experimental():
+                axes: Any = draw(study)
+            figure: Any = axes.figure if hasattr(axes, "figure") else axes.flat[0].figure
+            tmp = path + ".tmp.png"
+            figure.savefig(tmp, dpi=110, bbox_inches="tight")
+            os.replace(tmp, path)
+            figures[name] = os.path.relpath(path, out_dir)
+        except (ValueError, RuntimeError, ZeroDivisionError) as error:
+            figures[name] = f"not drawn: {error}"
+    return figures
+
+
+def _success_vs_energy(study):
+    """Each complete trial's mean best-model validation success against its sum ||u|| / the PID's."""
+    from matplotlib.figure import Figure
+    from optuna.trial import TrialState
+
+    trials = [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.COMPLETE]
+    if not trials:
+        raise ValueError("no complete trial yet")
+    fig = Figure(figsize=(6, 4.5))
+    ax = fig.subplots()
+    x = [t.user_attrs["mean_sum_u"] / t.user_attrs["pid_mean_sum_u"] for t in trials]
+    y = [t.user_attrs["success"] for t in trials]
+    ax.scatter(x, y)
+    for t, xi, yi in zip(trials, x, y, strict=True):
+        ax.annotate(str(t.number), (xi, yi), fontsize=8)
+    ax.axvline(1.0, color="k", linestyle="--", linewidth=1, label="PID energy")
+    ax.set_xlabel("mean sum ||u|| / PID's (best models)")
+    ax.set_ylabel("validation success (%)")
+    ax.set_title("Trials: success against energy")
+    ax.legend(fontsize=8)
+    return ax

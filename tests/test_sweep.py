@@ -1,0 +1,161 @@
+"""sweep.py on Optuna: the search space, trials that are trainings, resuming a study from a second
+process (SQLite), two workers sharing one PostgreSQL study, and a diverging trial recorded as failed."""
+
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import optuna  # the sweep extra; the test extra installs it
+import pytest
+
+from auvjax import sweep
+from auvjax.config import ConfigError
+
+REPO = Path(__file__).resolve().parents[1]
+# A tiny training per trial: 2 envs, 10-step episodes, 12 episodes, 3 validated checkpoints.
+TINY_BASE = """
+num_envs: 2
+updates_per_iteration: 1
+learning_starts: 32
+random_steps: 32
+total_episodes: 12
+iterations_per_chunk: 10
+checkpoint_episodes: [4, 8, 12]
+validation_episodes: 4
+env: {max_steps: 10}
+sac: {hidden_sizes: [16, 16], batch_size: 32, buffer_size: 512}
+"""
+# The seed shapes no program, so every trial reuses one compile.
+SEED_SPACE = "seed: {type: int, low: 0, high: 100000}\n"
+
+
+def _write(folder, name, text):
+    path = Path(folder, name)
+    path.write_text(text)
+    return str(path)
+
+
+def _sweep_command(space, base, out_dir, trials, *extra):
+    return [sys.executable, str(REPO / "sweep.py"), "--space", space, "--config", base, "--trials", str(trials),
+            "--out-dir", str(out_dir), "--pruner", "none", *extra]
+
+
+def test_sweep__search_space_errors_name_the_entry(tmp_path):
+    bad = {
+        "lr: {type: float, low: 1.0e-4, high: 1.0e-3}\n": "lr",  # no such field
+        "sac.alpha: {type: normal, low: 0.1, high: 1}\n": "type",
+        "sac.alpha: {type: float, low: 0.1, high: 0.01}\n": "low < high",
+        "sac.alpha: {type: float, low: 0.0, high: 0.1, log: true}\n": "low > 0",
+        "num_envs: {type: categorical, choices: []}\n": "choices",
+        "sac.alpha: {type: float, low: 0.1, high: 1, step: 2}\n": "step",
+        "env.nope: {type: int, low: 1, high: 2}\n": "nope",
+    }
+    for text, match in bad.items():
+        with pytest.raises(ConfigError, match=match):
+            sweep.load_space(_write(tmp_path, "space.yaml", text))
+    space = sweep.load_space(_write(tmp_path, "ok.yaml", "sac.alpha: {type: float, low: 0.01, high: 0.1, log: true}\n"
+                                                         "num_envs: {type: categorical, choices: [2, 4]}\n"))
+    config = sweep.trial_config({}, {"sac.alpha": 0.05, "num_envs": 4})
+    assert set(space) == {"sac.alpha", "num_envs"} and config.sac.alpha == 0.05 and config.num_envs == 4
+    # The score: success first, energy (relative to the PID's) only as a tie-break of < 0.5 points.
+    rows = [{"success": 100.0, "mean_sum_u": 1.2e5}, {"success": 99.5, "mean_sum_u": 1.0e5}]
+    assert sweep.score(rows, 1.0e5) == pytest.approx((100.0 - 0.12 + 99.5 - 0.1) / 2)
+
+
+@pytest.mark.slow
+def test_sweep__three_trials_then_a_second_process_continues_the_study_to_six(tmp_path):
+    space, base = _write(tmp_path, "space.yaml", SEED_SPACE), _write(tmp_path, "base.yaml", TINY_BASE)
+    out = tmp_path / "sweep"
+    report = sweep.run_sweep(space, 3, 1, str(out), base_config=base, pruner="none", log=lambda message: None)
+    assert report["counts"]["COMPLETE"] == 3
+    done = subprocess.run(_sweep_command(space, base, out, 6), capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    study = optuna.load_study(study_name="auvjax", storage=sweep.storage_url(str(out), None))
+    trials = study.get_trials()
+    assert [t.state.name for t in trials] == ["COMPLETE"] * 6 and len({t.params["seed"] for t in trials}) == 6
+    rows = list(csv.DictReader(open(out / "trials.csv")))
+    assert [int(r["number"]) for r in rows] == list(range(6))
+    # Each trial's value is what its run folder says: the score of each seed's best validated model.
+    for t in trials:
+        summary = json.loads(Path(t.user_attrs["run_dir"], "summary.json").read_text())
+        best = [b["row"] for b in summary["validation"]["best"]]
+        assert t.value == pytest.approx(sweep.score(best, summary["validation"]["pid"]["mean_sum_u"]))
+        assert summary["finished"] and summary["seeds"] == [t.params["seed"]]
+    assert json.loads((out / "best.json").read_text())["best"][0]["value"] == max(t.value for t in trials)
+    assert (out / "figures" / "optimization_history.png").stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_sweep__a_diverging_trial_is_failed_with_its_reason_and_not_retried(tmp_path):
+    space = _write(tmp_path, "space.yaml", "sac.learning_rate: {type: float, low: 1.0e+29, high: 1.0e+30}\n")
+    base = _write(tmp_path, "base.yaml", TINY_BASE)
+    report = sweep.run_sweep(space, 1, 1, str(tmp_path / "sweep"), base_config=base, pruner="none",
+                             log=lambda message: None)
+    assert report["counts"]["FAIL"] == 1 and report["counts"]["COMPLETE"] == 0
+    study = optuna.load_study(study_name="auvjax", storage=sweep.storage_url(str(tmp_path / "sweep"), None))
+    (trial,) = study.get_trials()
+    assert "non-finite" in trial.user_attrs["fail_reason"]
+    # An interrupted trial (Ctrl-C) is requeued once to resume its folder; a diverged one never is.
+    assert sweep.requeue_interrupted(study) == []
+    interrupted = study.ask()  # what a Ctrl-C leaves: a failed trial marked interrupted
+    interrupted.set_user_attr("interrupted", True)
+    study.tell(interrupted, state=optuna.trial.TrialState.FAIL)
+    assert sweep.requeue_interrupted(study) == [interrupted.number]
+    assert sweep.requeue_interrupted(study) == []  # once
+    assert sweep.finished_count(study) == 1  # the interrupted trial does not count
+
+
+def _postgres_bin():
+    for version in ("15", "16", "14"):
+        folder = Path(f"/usr/lib/postgresql/{version}/bin")
+        if (folder / "initdb").exists():
+            return folder
+    return None
+
+
+@pytest.mark.slow
+def test_sweep__two_workers_share_one_postgresql_study_and_no_trial_runs_twice(tmp_path):
+    binaries = _postgres_bin()
+    if binaries is None:
+        pytest.skip("PostgreSQL is not installed (the project's machines have PostgreSQL 15)")
+    # A throwaway cluster, run as a non-root user where the test runs as root (postgres refuses root).
+    as_user = ["runuser", "-u", "nobody", "--"] if os.geteuid() == 0 else []
+    cluster = Path(tempfile.mkdtemp(prefix="auvjax-pg-"))  # outside pytest's root-only tmp folder
+    data, sockets = cluster / "data", cluster / "sock"
+    for folder in (data, sockets):
+        folder.mkdir()
+    if as_user:
+        for folder in (cluster, data, sockets):
+            shutil.chown(folder, "nobody")
+    port = str(20000 + os.getpid() % 10000)
+    run = lambda *cmd: subprocess.run([*as_user, *cmd], check=True, capture_output=True, text=True, timeout=120,
+                                      cwd=cluster)
+    run(str(binaries / "initdb"), "-D", str(data), "-A", "trust", "-U", "postgres")
+    run(str(binaries / "pg_ctl"), "-D", str(data), "-w", "-l", str(cluster / "pg.log"), "-o",
+        f"-p {port} -k {sockets} -c listen_addresses=''", "start")
+    try:
+        run(str(binaries / "createdb"), "-h", str(sockets), "-p", port, "-U", "postgres", "optuna")
+        url = f"postgresql://postgres@/optuna?host={sockets}&port={port}"
+        space, base = _write(tmp_path, "space.yaml", SEED_SPACE), _write(tmp_path, "base.yaml", TINY_BASE)
+        out = tmp_path / "sweep"
+        workers = [subprocess.Popen(_sweep_command(space, base, out, 4, "--storage", url), stdout=subprocess.PIPE,
+                                    stderr=subprocess.STDOUT, text=True) for _ in range(2)]
+        outputs = [w.communicate(timeout=900)[0] for w in workers]
+        assert [w.returncode for w in workers] == [0, 0], [o[-2000:] for o in outputs]
+        trials = optuna.load_study(study_name="auvjax", storage=url).get_trials()
+        complete = [t for t in trials if t.state.name == "COMPLETE"]
+        # Both workers pulled trials (each ran at least one), no trial ran twice, no folder was shared.
+        assert 4 <= len(complete) <= 5 and len(trials) == len(complete)
+        ran = [line for o in outputs for line in o.splitlines() if line.startswith("trial ") and " -> " in line]
+        assert all(any(line.startswith("trial ") and " -> " in line for line in o.splitlines()) for o in outputs)
+        numbers = [int(line.split(":")[0].split()[1]) for line in ran]
+        assert sorted(numbers) == sorted(t.number for t in trials) and len(set(numbers)) == len(numbers)
+        assert len({t.user_attrs["run_dir"] for t in complete}) == len(complete)
+    finally:
+        run(str(binaries / "pg_ctl"), "-D", str(data), "-w", "-m", "fast", "stop")
+        shutil.rmtree(cluster, ignore_errors=True)
