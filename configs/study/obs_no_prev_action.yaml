@@ -1,0 +1,5 @@
+# Study §6.3.2: which observations does the SAC need? The simpler task with the 'no_prev_action' observation (task-spec §4).
+# Over train.py's defaults; python train.py --config configs/study/obs_no_prev_action.yaml --seeds 4
+env:
+  observation: no_prev_action
+out_dir: runs/study/obs_no_prev_action

@@ -1,0 +1,4 @@
+# Study §5 (variants): SAC v2, twin soft Q and no value network (Haarnoja et al. 2018b), on the simpler task.
+sac:
+  algorithm: v2
+out_dir: runs/study/sac_v2
