@@ -1,0 +1,186 @@
+"""The study as configs (`study.py`): train K seeds of each preset, test each seed's best model, one report.
+
+A preset is a train.py YAML in `configs/study/` (only its differences from train.py's defaults),
+opening with a comment line that says what the study asked with it. For each preset the runner
+trains `seeds` seeds in one vmapped program in `OUT_DIR/<preset>/train`, then evaluates every
+seed's best validated model against the PID on the paired test episodes (`evaluate.py --model
+RUN --all-seeds`, on the preset's own task, observation and reward) in `OUT_DIR/<preset>/test`.
+The run folders are the cache: a finished training or a finished evaluation with the same
+episodes is skipped, a training with a checkpoint resumes (`--resume`), so an interrupted study
+continues where it stopped. Then `OUT_DIR/report.md`, `report.csv` and `report.json` hold one row
+per experiment with the mean and 95 % bootstrap interval over seeds of every metric of the
+study's table, next to the PID's value on the same episodes, and `report.png` compares the
+experiments' success and sum ||u||.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auvjax import checkpoints, results
+from auvjax.config import ConfigError, EvalConfig, TrainConfig, load_yaml
+
+REPORT_METRICS = ("success rate (%)", "collision rate (%)", "timeout rate (%)", "mean d_delta (m)",
+                  "mean sum ||u|| (1e5 rad/s)", "mean steps")
+
+
+@dataclasses.dataclass(frozen=True)
+class Preset:
+    name: str
+    path: str
+    question: str  # the preset's first comment line
+
+
+def find_presets(names: Sequence[str], folder: str, all_presets: bool = False) -> list[Preset]:
+    """Presets by name (a stem in `folder`) or path; all of `folder` with `all_presets`."""
+    paths = sorted(Path(folder).glob("*.yaml")) if all_presets else []
+    for name in names:
+        path = Path(name) if name.endswith(".yaml") else Path(folder, f"{name}.yaml")
+        if not path.is_file():
+            known = ", ".join(sorted(p.stem for p in Path(folder).glob("*.yaml")))
+            raise ConfigError(f"unknown preset {name!r}: no {path}; presets in {folder}: {known}")
+        paths.append(path)
+    if not paths:
+        raise ConfigError("name one or more presets, or pass --all")
+    presets = []
+    for path in dict.fromkeys(paths):
+        first = path.read_text(encoding="utf-8").splitlines()[:1]
+        question = first[0].lstrip("# ").strip() if first and first[0].startswith("#") else ""
+        presets.append(Preset(name=path.stem, path=str(path), question=question))
+    return presets
+
+
+def train_config(preset: Preset, seeds: int, out_dir: str) -> TrainConfig:
+    config = load_yaml(TrainConfig, preset.path)
+    return dataclasses.replace(config, num_seeds=seeds, out_dir=os.path.join(out_dir, preset.name, "train"))
+
+
+def eval_config(preset: Preset, config: TrainConfig, episodes: int, seed: int, out_dir: str) -> EvalConfig:
+    return EvalConfig(episodes=episodes, seed=seed, out_dir=os.path.join(out_dir, preset.name, "test"),
+                      model=config.out_dir, all_seeds=True, env=config.env)
+
+
+def training_status(config: TrainConfig) -> str:
+    """'done' (a finished run of these episodes), 'resume' (a checkpoint to continue from), or 'new'."""
+    summary = os.path.join(config.out_dir, "summary.json")
+    if os.path.isfile(summary):
+        with open(summary, encoding="utf-8") as f:
+            data = json.load(f)
+        if data["finished"] and min(data["episodes"]) >= config.total_episodes:
+            return "done"
+    has_models = os.path.isdir(config.out_dir) and bool(checkpoints.list_models(config.out_dir))
+    return "resume" if has_models else "new"
+
+
+def evaluation_done(config: EvalConfig) -> bool:
+    """The test folder holds an all-seeds evaluation of these episodes (seeds.json and the same config)."""
+    try:
+        with open(os.path.join(config.out_dir, "config.json"), encoding="utf-8") as f:
+            stored = json.load(f)
+    except (OSError, json.JSONDecodeError):
+        return False
+    same = all(stored.get(k) == getattr(config, k) for k in ("episodes", "seed", "model", "all_seeds"))
+    return same and os.path.isfile(os.path.join(config.out_dir, "seeds.json"))
+
+
+def plan(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, out_dir: str) -> list[dict[str, Any]]:
+    """What a run would do for each preset: train (new / resume / done) and evaluate (run / done)."""
+    rows = []
+    for preset in presets:
+        config = train_config(preset, seeds, out_dir)
+        evaluation = eval_config(preset, config, episodes, seed, out_dir)
+        status = training_status(config)
+        rows.append({"preset": preset.name, "question": preset.question, "train": status,
+                     "evaluate": "done" if status == "done" and evaluation_done(evaluation) else "run",
+                     "episodes": config.total_episodes, "seeds": seeds})
+    return rows
+
+
+def run_study(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, out_dir: str,
+              log: Callable[[str], Any] = print, progress: bool = True) -> dict[str, Any]:
+    """Train and test every preset (skipping what the run folders hold), then write the report."""
+    from auvjax.evaluation import run_evaluation
+    from auvjax.training import run_training
+
+    for preset in presets:
+        config = train_config(preset, seeds, out_dir)
+        status = training_status(config)
+        if status == "done":
+            log(f"{preset.name}: training done ({config.out_dir}), skipped")
+        else:
+            verb = "resuming" if status == "resume" else "training"
+            log(f"{preset.name}: {verb} {seeds} seed(s) in {config.out_dir}")
+            summary = run_training(dataclasses.replace(config, resume=status == "resume"), progress=progress)
+            if not summary["finished"]:
+                raise KeyboardInterrupt  # Ctrl-C inside the training: the rerun resumes it
+        evaluation = eval_config(preset, config, episodes, seed, out_dir)
+        if evaluation_done(evaluation):
+            log(f"{preset.name}: evaluation done ({evaluation.out_dir}), skipped")
+        else:
+            log(f"{preset.name}: testing each seed's best model on {episodes} paired episodes")
+            run_evaluation(evaluation, progress=progress)
+    return write_report(presets, seeds, episodes, seed, out_dir)
+
+
+def write_report(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, out_dir: str) -> dict[str, Any]:
+    """report.json/.csv/.md and report.png from each preset's test/seeds.json."""
+    rows = []
+    for preset in presets:
+        with open(os.path.join(out_dir, preset.name, "test", "seeds.json"), encoding="utf-8") as f:
+            data = json.load(f)
+        row: dict[str, Any] = {"preset": preset.name, "question": preset.question, "seeds": len(data["models"]),
+                               "models": [m["model"] for m in data["models"]]}
+        for metric in REPORT_METRICS:
+            values = data["metrics"][metric]
+            row.update({f"{metric} mean": values["mean"], f"{metric} low": values["low"],
+                        f"{metric} high": values["high"], f"{metric} PID": values["PID"]})
+        rows.append(row)
+    report = {"episodes": episodes, "test_seed": seed, "seeds": seeds, "rows": rows}
+    os.makedirs(out_dir, exist_ok=True)
+    results.write_json_atomic(os.path.join(out_dir, "report.json"), report)
+    results.write_csv_atomic(os.path.join(out_dir, "report.csv"),
+                             [{k: json.dumps(v) if isinstance(v, list) else v for k, v in r.items()} for r in rows])
+    results.write_text_atomic(os.path.join(out_dir, "report.md"), _markdown(rows, episodes, seed))
+    _figure(rows, os.path.join(out_dir, "report.png"))
+    return report
+
+
+def _markdown(rows: Sequence[dict[str, Any]], episodes: int, seed: int) -> str:
+    cell = lambda r, m: f"{r[f'{m} mean']:.3g} [{r[f'{m} low']:.3g}, {r[f'{m} high']:.3g}] (PID {r[f'{m} PID']:.3g})"
+    lines = [f"# The study: each experiment's SAC (mean over seeds [95 % bootstrap]) against the PID, "
+             f"{episodes} paired test episodes of seed {seed}", "",
+             "| experiment | seeds | " + " | ".join(REPORT_METRICS) + " |",
+             "|---|---:|" + "---:|" * len(REPORT_METRICS)]
+    for r in rows:
+        lines.append(f"| {r['preset']} | {r['seeds']} | " + " | ".join(cell(r, m) for m in REPORT_METRICS) + " |")
+    lines += ["", "What each experiment asks:", ""] + [f"- `{r['preset']}`: {r['question']}" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _figure(rows: Sequence[dict[str, Any]], path: str) -> str:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(max(6.0, 0.8 * len(rows) + 3), 6))
+    axes = fig.subplots(2, 1, sharex=True)
+    x = np.arange(len(rows))
+    for ax, metric in zip(axes, ("success rate (%)", "mean sum ||u|| (1e5 rad/s)"), strict=True):
+        mean = np.array([r[f"{metric} mean"] for r in rows])
+        err = np.array([[m - r[f"{metric} low"], r[f"{metric} high"] - m] for r, m in zip(rows, mean, strict=True)]).T
+        ax.errorbar(x, mean, yerr=err, fmt="o", capsize=4, label="SAC (mean, 95 % interval over seeds)")
+        ax.plot(x, [r[f"{metric} PID"] for r in rows], "k_", markersize=18, label="PID")
+        ax.set_ylabel(metric)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[1].set_xticks(x, [r["preset"] for r in rows], rotation=45, ha="right")
+    fig.tight_layout()
+    tmp = path + ".tmp.png"
+    fig.savefig(tmp, dpi=110)
+    os.replace(tmp, path)
+    return path

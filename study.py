@@ -1,0 +1,65 @@
+"""The study from configs: `python study.py PRESET [PRESET ...] | --all [--seeds 4]`.
+
+Trains K seeds of each preset of configs/study/ (one vmapped program per preset), tests each
+seed's best validated model against the PID on the paired test episodes, and writes
+OUT_DIR/report.md (+ .csv, .json, .png): one row per experiment, mean and 95 % bootstrap
+interval over seeds of every metric, the PID's value beside it. The run folders are the cache:
+a rerun skips finished trainings and evaluations and resumes an interrupted training.
+`--list` shows the presets and what each asks; `--dry-run` what a run would do.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from auvjax.cli import fail
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Exit 0 when every preset is trained, tested and reported; 130 on Ctrl-C; 2 on bad input (one line)."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog=__doc__.split("\n\n", 1)[1])
+    parser.add_argument("presets", nargs="*", help="preset names in --presets-dir (or paths to YAML files)")
+    parser.add_argument("--all", action="store_true", help="every preset in --presets-dir")
+    parser.add_argument("--presets-dir", default="configs/study", help="folder of the presets")
+    parser.add_argument("--seeds", type=int, default=4, help="seeds per preset, trained in one program")
+    parser.add_argument("--episodes", type=int, default=500, help="paired test episodes per evaluation")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the test episodes")
+    parser.add_argument("--out-dir", default="runs/study", help="study folder (run folders and the report)")
+    parser.add_argument("--list", action="store_true", help="list the presets and what each asks, then exit")
+    parser.add_argument("--dry-run", action="store_true", help="print what a run would do, then exit")
+    args = parser.parse_args(argv)
+
+    from auvjax.checkpoints import CheckpointError
+    from auvjax.config import ConfigError
+    from auvjax.study import find_presets, plan, run_study
+    from auvjax.training import TrainingDivergedError
+
+    try:
+        presets = find_presets(args.presets, args.presets_dir, all_presets=args.all or args.list)
+        if args.seeds < 1 or args.episodes < 1:
+            raise ConfigError(f"--seeds and --episodes must be >= 1, got {args.seeds} and {args.episodes}")
+        if args.list:
+            for preset in presets:
+                print(f"{preset.name:<28} {preset.question}")
+            return 0
+        if args.dry_run:
+            for row in plan(presets, args.seeds, args.episodes, args.seed, args.out_dir):
+                print(f"{row['preset']:<28} train {row['train']:<7} ({row['seeds']} seeds x {row['episodes']} "
+                      f"episodes), evaluate {row['evaluate']}")
+            return 0
+        report = run_study(presets, args.seeds, args.episodes, args.seed, args.out_dir)
+    except (ConfigError, CheckpointError) as error:
+        fail(str(error))
+    except TrainingDivergedError as error:
+        fail(str(error), code=1)
+    except KeyboardInterrupt:
+        print(f"stopped; the same command resumes the study in {args.out_dir}")
+        return 130
+    print(f"{len(report['rows'])} experiment(s); wrote {args.out_dir}/report.md, report.csv, report.json, report.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,61 @@
+"""study.py: two tiny presets trained, tested and reported; the report's numbers are the run folders';
+a rerun skips finished work and an interrupted training resumes."""
+
+import json
+
+import pytest
+
+from auvjax import study, training
+from auvjax.config import ConfigError
+
+pytestmark = pytest.mark.slow  # two tiny trainings and evaluations
+
+TINY = """# Study §test: {question}
+num_envs: 2
+updates_per_iteration: 1
+learning_starts: 32
+random_steps: 32
+total_episodes: 12
+iterations_per_chunk: 10
+checkpoint_episodes: [4, 8, 12]
+validation_episodes: 4
+env: {{max_steps: 10, observation: {observation}}}
+sac: {{hidden_sizes: [16, 16], batch_size: 32, buffer_size: 512}}
+"""
+
+
+def test_study__report_equals_the_run_folders_a_rerun_skips_and_an_interrupted_training_resumes(tmp_path):
+    presets_dir = tmp_path / "presets"
+    presets_dir.mkdir()
+    for name, observation in (("tiny_full", "full"), ("tiny_no_euler", "no_euler")):
+        (presets_dir / f"{name}.yaml").write_text(TINY.format(question=f"{observation}?", observation=observation))
+    presets = study.find_presets(["tiny_full", "tiny_no_euler"], str(presets_dir))
+    out = tmp_path / "study"
+    # An interrupted study: the first preset's training stopped after two chunks (one checkpoint).
+    first = study.train_config(presets[0], 2, str(out))
+    training.run_training(first, progress=False, stop_after_chunks=2, log=lambda message: None)
+    assert [row["train"] for row in study.plan(presets, 2, 4, 0, str(out))] == ["resume", "new"]
+    messages = []
+    report = study.run_study(presets, 2, 4, 0, str(out), log=messages.append, progress=False)
+    assert any("tiny_full: resuming" in m for m in messages) and any("tiny_no_euler: training" in m for m in messages)
+    for preset, row in zip(presets, report["rows"], strict=True):
+        seeds = json.loads((out / preset.name / "test" / "seeds.json").read_text())
+        summary = json.loads((out / preset.name / "train" / "summary.json").read_text())
+        assert summary["finished"] and row["models"] == [b["model"] for b in summary["validation"]["best"]]
+        for metric in study.REPORT_METRICS:
+            assert row[f"{metric} mean"] == seeds["metrics"][metric]["mean"]
+            assert row[f"{metric} PID"] == seeds["metrics"][metric]["PID"]
+        assert row["question"] == f"Study §test: {preset.name.removeprefix('tiny_')}?"
+    assert json.loads((out / "tiny_no_euler" / "test" / "config.json").read_text())["env"]["observation"] == "no_euler"
+    markdown = (out / "report.md").read_text()
+    assert "| tiny_full | 2 |" in markdown and "| tiny_no_euler | 2 |" in markdown
+    assert (out / "report.png").stat().st_size > 0
+    # A rerun does nothing but the report.
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and "report" not in p.name}
+    messages.clear()
+    again = study.run_study(presets, 2, 4, 0, str(out), log=messages.append, progress=False)
+    assert sum("skipped" in m for m in messages) == 4 and again["rows"] == report["rows"]
+    assert {p: p.stat().st_mtime_ns for p in before} == before
+    assert [row["train"] for row in study.plan(presets, 2, 4, 0, str(out))] == ["done", "done"]
+    with pytest.raises(ConfigError, match="unknown preset 'nope'"):
+        study.find_presets(["nope"], str(presets_dir))
