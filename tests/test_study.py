@@ -2,6 +2,7 @@
 a rerun skips finished work and an interrupted training resumes."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -10,25 +11,16 @@ from auvjax.config import ConfigError
 
 pytestmark = pytest.mark.slow  # two tiny trainings and evaluations
 
-TINY = """# Study §test: {question}
-num_envs: 2
-updates_per_iteration: 1
-learning_starts: 32
-random_steps: 32
-total_episodes: 12
-iterations_per_chunk: 10
-checkpoint_episodes: [4, 8, 12]
-validation_episodes: 4
-env: {{max_steps: 10, observation: {observation}}}
-sac: {{hidden_sizes: [16, 16], batch_size: 32, buffer_size: 512}}
-"""
+TINY = ("# Study §test: QUESTION\n" + Path(__file__).with_name("tiny_train.yaml").read_text()
+        + "env: {max_steps: 10, observation: OBSERVATION}\n")
 
 
 def test_study__report_equals_the_run_folders_a_rerun_skips_and_an_interrupted_training_resumes(tmp_path):
     presets_dir = tmp_path / "presets"
     presets_dir.mkdir()
     for name, observation in (("tiny_full", "full"), ("tiny_no_euler", "no_euler")):
-        (presets_dir / f"{name}.yaml").write_text(TINY.format(question=f"{observation}?", observation=observation))
+        (presets_dir / f"{name}.yaml").write_text(TINY.replace("QUESTION", f"{observation}?")
+                                                  .replace("OBSERVATION", observation))
     presets = study.find_presets(["tiny_full", "tiny_no_euler"], str(presets_dir))
     out = tmp_path / "study"
     # An interrupted study: the first preset's training stopped after two chunks (one checkpoint).

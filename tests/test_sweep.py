@@ -17,19 +17,8 @@ from auvjax import sweep
 from auvjax.config import ConfigError
 
 REPO = Path(__file__).resolve().parents[1]
-# A tiny training per trial: 2 envs, 10-step episodes, 12 episodes, 3 validated checkpoints.
-TINY_BASE = """
-num_envs: 2
-updates_per_iteration: 1
-learning_starts: 32
-random_steps: 32
-total_episodes: 12
-iterations_per_chunk: 10
-checkpoint_episodes: [4, 8, 12]
-validation_episodes: 4
-env: {max_steps: 10}
-sac: {hidden_sizes: [16, 16], batch_size: 32, buffer_size: 512}
-"""
+# A tiny training per trial (tests/tiny_train.yaml, 10-step episodes).
+TINY_BASE = (REPO / "tests" / "tiny_train.yaml").read_text() + "env: {max_steps: 10}\n"
 # The seed shapes no program, so every trial reuses one compile.
 SEED_SPACE = "seed: {type: int, low: 0, high: 100000}\n"
 
