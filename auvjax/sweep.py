@@ -117,18 +117,30 @@ def storage_url(out_dir: str, storage: str | None) -> str:
     return storage if storage else f"sqlite:///{os.path.abspath(os.path.join(out_dir, 'optuna.db'))}"
 
 
-def make_study(out_dir: str, storage: str | None, study_name: str, pruner: str):
-    import optuna
-    from optuna.storages import RDBStorage, RetryFailedTrialCallback
+def make_study(out_dir: str, storage: str | None, study_name: str, pruner: str, attempts: int = 6):
+    """Create or load the study. Workers started at once on a fresh database race to create its tables
+    (PostgreSQL: 'type studydirection already exists'); the loser retries after a pause."""
+    import time
 
-    with _quiet_experimental():
-        rdb = RDBStorage(storage_url(out_dir, storage), heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S,
-                         failed_trial_callback=RetryFailedTrialCallback(max_retry=1))
+    import optuna
+    import sqlalchemy.exc
+    from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
+
     pruners = {"median": lambda: optuna.pruners.MedianPruner(n_startup_trials=2), "none": optuna.pruners.NopPruner}
     if pruner not in pruners:
         raise ConfigError(f"unknown pruner {pruner!r}; choose one of {', '.join(pruners)}")
-    return optuna.create_study(study_name=study_name, storage=rdb, direction="maximize", load_if_exists=True,
-                               pruner=pruners[pruner]())
+    for attempt in range(attempts):
+        try:
+            with _quiet_experimental():
+                rdb = RDBStorage(storage_url(out_dir, storage), heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S,
+                                 heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1))
+            return optuna.create_study(study_name=study_name, storage=rdb, direction="maximize",
+                                       load_if_exists=True, pruner=pruners[pruner]())
+        except (sqlalchemy.exc.IntegrityError, sqlalchemy.exc.ProgrammingError, optuna.exceptions.DuplicatedStudyError):
+            if attempt == attempts - 1:
+                raise
+            time.sleep(0.5 * (attempt + 1))
+    raise AssertionError("unreachable")
 
 
 def finished_count(study) -> int:
@@ -157,7 +169,7 @@ def make_objective(out_dir: str, space: Mapping[str, Mapping[str, Any]], base: M
                    log: Callable[[str], Any], progress: bool = False) -> Callable[[Any], float]:
     """Optuna's objective: one training of `seeds` seeds per trial (module docstring)."""
     import optuna
-    from optuna.storages import RetryFailedTrialCallback
+    from optuna.storages import RetryHeartbeatStaleTrialCallback
 
     from auvjax.training import TrainingDivergedError, run_training
     from auvjax.validation import PID_VALIDATION_FILE
@@ -166,7 +178,7 @@ def make_objective(out_dir: str, space: Mapping[str, Mapping[str, Any]], base: M
         values = suggest(trial, space)
         frozen = next(t for t in trial.study.get_trials(deepcopy=False) if t.number == trial.number)
         with _quiet_experimental():
-            origin = trial.user_attrs.get("resume_of", RetryFailedTrialCallback.retried_trial_number(frozen))
+            origin = trial.user_attrs.get("resume_of", RetryHeartbeatStaleTrialCallback.retried_trial_number(frozen))
         folder = os.path.join(out_dir, "trials", f"trial_{trial.number if origin is None else origin}")
         resume = origin is not None and bool(checkpoints.list_models(folder) if os.path.isdir(folder) else [])
         config = dataclasses.replace(trial_config(base, values), num_seeds=seeds, out_dir=folder, resume=resume)
