@@ -41,6 +41,7 @@ from gymnasium.vector.utils import batch_space
 from auvjax import draws
 from auvjax import env as env_lib
 from auvjax.config import ConfigError, EnvConfig, from_dict
+from auvjax.dynamics.vehicle import max_propeller_command
 from auvjax.observations import PART_SIZES, VARIANTS
 from auvjax.types import Array, Key
 
@@ -50,14 +51,14 @@ INFO_KEYS = ("is_success", "is_collision", "is_diverged", "distance", "command_n
 
 def make_env_config(config: EnvConfig | None, fields: dict[str, Any]) -> EnvConfig:
     """The EnvConfig of an adapter: `config` (default EnvConfig()) with `fields` (EnvConfig field names) replaced."""
-    base = {} if config is None else {k: v for k, v in vars(config).items()}
+    base = {} if config is None else dict(vars(config))
     return from_dict(EnvConfig, {**base, **fields}, where="auvjax.gym keyword arguments")
 
 
 def observation_space(config: EnvConfig) -> spaces.Box:
     """The Box of the observation vector of `config.observation`, part by part (module docstring)."""
     pi = np.float32(np.pi)
-    limit = env_lib.make_env_params(config).vehicle.max_propeller_command / config.max_command_rad_s
+    limit = max_propeller_command() / config.max_command_rad_s
     bounds = {"euler": pi, "pitch_error": pi, "yaw_error": pi, "prev_action": np.float32(limit)}
     low, high = [], []
     for part in VARIANTS[config.observation]:

@@ -50,6 +50,13 @@ def _check_positive_int(name: str, value: Any) -> None:
         raise ValueError(f"{name} must be >= 1, got {value}")
 
 
+def emptied(state: BufferState, when: Array) -> BufferState:
+    """The buffer with no valid items where `when` (() bool) holds, else unchanged; the storage is kept
+    (unreachable: sampling and writing restart from slot 0)."""
+    return dataclasses.replace(state, write_index=jnp.where(when, 0, state.write_index),
+                               size=jnp.where(when, 0, state.size), is_full=state.is_full & ~when)
+
+
 def make_replay_buffer(capacity: int, batch_size: int, min_size: int | None = None) -> ReplayBuffer:
     """Build a buffer of `capacity` items that samples `batch_size` at a time.
 

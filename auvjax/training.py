@@ -36,7 +36,7 @@ from tqdm import tqdm
 
 from auvjax import checkpoints, plots, results, validation
 from auvjax.cli import parse_config
-from auvjax.config import ConfigError, TrainConfig, program_key, resumable_fields, to_dict
+from auvjax.config import ConfigError, TrainConfig, from_dict, program_key, resumable_fields, to_dict
 from auvjax.metrics import outcome_name
 from auvjax.replay_buffer import buffer_bytes
 from auvjax.sac.trainer import IterationMetrics, Trainer, TrainerState, make_trainer
@@ -432,12 +432,11 @@ def _pid_row(config: TrainConfig, trainer: Trainer, log: Callable[[str], Any]) -
 def _demonstration_span(out_dir: str, num_episodes: int) -> tuple[float, float, str] | None:
     """The episodes the PID drove (config.json's demonstrations), as a span for the episode-axis figures."""
     with open(os.path.join(out_dir, "config.json"), encoding="utf-8") as f:
-        stored = json.load(f)
-    mode = stored.get("demonstrations", "none")  # runs made before learning from the PID have none
-    if mode == "pid_only":
+        config = from_dict(TrainConfig, json.load(f), where="config.json")  # older runs: the defaults
+    if config.demonstrations == "pid_only":
         return (0.0, float(max(num_episodes, 1)), "the PID drove every episode")
-    if mode == "bootstrap":
-        return (0.0, float(stored["demonstration_episodes"]), "the PID drove (bootstrap)")
+    if config.demonstrations == "bootstrap":
+        return (0.0, float(config.demonstration_episodes), "the PID drove (bootstrap)")
     return None
 
 

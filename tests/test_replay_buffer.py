@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from auvjax.replay_buffer import buffer_bytes, example_transition, make_replay_buffer
+from auvjax.replay_buffer import buffer_bytes, emptied, example_transition, make_replay_buffer
 from auvjax.types import Transition
 
 OBS_DIM = 3
@@ -135,3 +135,18 @@ def test_replay_buffer__buffer_bytes_matches_allocated_storage():
     assert buffer_bytes(7, OBS_DIM) == allocated
     # 4 * (2 * obs_dim + action_dim + 1) float32 bytes + 2 bool bytes per transition.
     assert buffer_bytes(1_000_000, 20) == 1_000_000 * (4 * (2 * 20 + 6 + 1) + 2)
+
+
+def test_replay_buffer__emptied_forgets_every_item_only_when_told():
+    buffer = make_replay_buffer(capacity=8, batch_size=2, min_size=4)
+    init, add, sample = jitted(buffer)
+    state = add(add(init(example_transition(OBS_DIM)), numbered_transitions(0, 6)), numbered_transitions(6, 4))
+    assert int(state.size) == 8 and bool(state.is_full)
+    chex.assert_trees_all_equal(emptied(state, jnp.asarray(False)), state)
+    empty = emptied(state, jnp.asarray(True))
+    assert int(empty.size) == 0 and int(empty.write_index) == 0 and not bool(empty.is_full)
+    assert not bool(buffer.can_sample(empty))
+    # New items go to slot 0 on, and only they are sampled.
+    refilled = add(empty, numbered_transitions(100, 4))
+    drawn = np.asarray(sample(refilled, jax.random.key(0)).reward)
+    assert set(drawn.tolist()) <= {100.0, 101.0, 102.0, 103.0} and int(refilled.size) == 4

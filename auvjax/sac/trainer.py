@@ -31,7 +31,7 @@ from auvjax import autoreset
 from auvjax import env as env_lib
 from auvjax.config import PidConfig, TrainConfig
 from auvjax.policies.pid import PID_POLICY, PidCarry, make_pid_params
-from auvjax.replay_buffer import BufferState, ReplayBuffer, example_transition, make_replay_buffer
+from auvjax.replay_buffer import BufferState, ReplayBuffer, emptied, example_transition, make_replay_buffer
 from auvjax.sac.networks import SacNetworks, make_networks
 from auvjax.sac.update import SacHyperparams, SacMetrics, SacState, init_sac_state, make_update, sac_policy_action
 from auvjax.types import Array, Transition
@@ -163,10 +163,7 @@ def make_trainer(config: TrainConfig) -> Trainer:
         update_keys = jax.random.split(key_update, config.updates_per_iteration)
         sac, losses = jax.lax.cond(can_learn, learn, skip, state.sac, batches, update_keys, hyperparams)
         if config.demonstrations == "bootstrap":  # the demonstrations end here: the SAC starts from an empty buffer
-            switch = pid_drives(state.episodes) & ~pid_drives(episodes)
-            buffer_state = dataclasses.replace(
-                buffer_state, write_index=jnp.where(switch, 0, buffer_state.write_index),
-                size=jnp.where(switch, 0, buffer_state.size), is_full=buffer_state.is_full & ~switch)
+            buffer_state = emptied(buffer_state, pid_drives(state.episodes) & ~pid_drives(episodes))
 
         episode_return = state.episode_return + reward
         metrics = IterationMetrics(
