@@ -9,8 +9,11 @@ validation success, ties broken by the lower mean sum ||u||, then the earlier mo
 RUN_DIR/validation.csv), `RUN_DIR:N` model N and `RUN_DIR:latest` the newest checkpoint.
 `--all-seeds` evaluates every seed's model on the same episodes, prints one column per seed and
 each metric's mean across seeds with its 95 % bootstrap interval next to the PID, and writes them
-to seeds.json and seeds.csv. With --model the env defaults to the training run's env;
-`--config PRESET.yaml` (when given) and then flags override it.
+to seeds.json and seeds.csv. `--mission fixed|random|decompose` flies every episode as a mission
+of several waypoints (a list, random legs, or the episode's waypoint split every --leg-length m,
+study §6.5): the table is then per mission (success = last waypoint reached), a per-leg table
+follows, legs.csv holds it, and the figures draw every waypoint's sphere. With --model the env
+defaults to the training run's env; `--config PRESET.yaml` (when given) and then flags override it.
 """
 
 from __future__ import annotations
@@ -48,6 +51,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, CheckpointError) as error:
         fail(str(error))
     print(result["table"])
+    if "legs_table" in result:
+        print(f"\nPer leg ({config.mission} missions)\n{result['legs_table']}")
     if config.all_seeds:
         seeds = len(result["metrics"]) - 1
         print(f"\nSAC across {seeds} seeds: mean and {100 * CONFIDENCE:g} % percentile-bootstrap interval\n"

@@ -344,6 +344,18 @@ class EvalConfig:
     """With --model RUN_DIR: every seed's model, per-seed table and 95 % bootstrap intervals across seeds."""
     stochastic: bool = False
     """The SAC samples its actions instead of acting with its mean action."""
+    mission: Literal["none", "fixed", "random", "decompose"] = "none"
+    """Episodes as waypoint missions (auvjax.missions): none = the direct task; fixed = --mission-waypoints
+    or --mission-file in every episode; random = --mission-legs waypoints drawn in the task box;
+    decompose = each episode's own waypoint through intermediate ones every --leg-length m (study §6.5)."""
+    mission_waypoints: tuple[float, ...] = ()
+    """fixed: x y z of each waypoint in order, world ENU [m] (z up, negative below the surface)."""
+    mission_file: str | None = None
+    """fixed: a YAML file `waypoints: [[x, y, z], ...]` [m] (instead of --mission-waypoints)."""
+    mission_legs: int = 3
+    """random: waypoints per mission."""
+    leg_length: float = 25.0
+    """decompose: spacing of the intermediate waypoints along the straight line [m]."""
     env: EnvConfig = dataclasses.field(default_factory=EnvConfig)
     pid: PidConfig = dataclasses.field(default_factory=PidConfig)
 
@@ -357,6 +369,17 @@ class EvalConfig:
             raise ConfigError("eval.model_seed must be >= 0")
         if self.all_seeds and self.model is None:
             raise ConfigError("eval.all_seeds needs --model RUN_DIR (the run whose seeds are evaluated)")
+        given = (self.mission_waypoints != (), self.mission_file is not None)
+        if self.mission == "fixed" and sum(given) != 1:
+            raise ConfigError("eval.mission fixed needs exactly one of --mission-waypoints X Y Z ... "
+                              "and --mission-file FILE.yaml")
+        if self.mission != "fixed" and any(given):
+            raise ConfigError("--mission-waypoints and --mission-file need --mission fixed")
+        if len(self.mission_waypoints) % 3:
+            raise ConfigError(f"eval.mission_waypoints must be x y z triples, got {len(self.mission_waypoints)} "
+                              "numbers")
+        if self.mission_legs < 1 or not self.leg_length > 0:
+            raise ConfigError("eval.mission_legs must be >= 1 and eval.leg_length > 0")
 
 
 def _describe(hint: Any) -> str:

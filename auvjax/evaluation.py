@@ -14,6 +14,7 @@ with its percentile-bootstrap interval (`validation.bootstrap_interval`) next to
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import time
 from collections.abc import Callable, Collection, Mapping, Sequence
@@ -21,10 +22,11 @@ from typing import Any
 
 import jax
 import numpy as np
+import yaml
 from tqdm import tqdm
 
-from auvjax import checkpoints, metrics, plots, results, rollout, validation
-from auvjax.config import ConfigError, EvalConfig, to_dict
+from auvjax import checkpoints, metrics, missions, plots, results, rollout, validation
+from auvjax.config import ConfigError, EvalConfig, read_yaml, to_dict
 from auvjax.env import EnvParams, make_env_params
 from auvjax.policies.base import Policy
 from auvjax.policies.pid import PID_POLICY, make_pid_params
@@ -35,10 +37,10 @@ from auvjax.types import Key
 # What the metrics, episodes.csv and the figures read; the other per-step fields (euler, reward)
 # are not copied to the host (see `evaluate_policy`).
 HOST_FIELDS = ("position", "command", "terminated", "truncated", "is_success", "is_collision", "is_diverged",
-               "distance", "valid", "waypoint", "start_position")
-_PER_EPISODE_FIELDS = ("waypoint", "start_position")
+               "distance", "valid", "leg", "waypoint", "start_position", "waypoints", "num_legs")
+_PER_EPISODE_FIELDS = ("waypoint", "start_position", "waypoints", "num_legs")
 
-_rollout_chunk = jax.jit(rollout.rollout_batch, static_argnums=(1, 4))
+_rollout_chunk = jax.jit(rollout.rollout_batch, static_argnums=(1, 4, 5))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,6 +134,33 @@ def make_controllers(config: EvalConfig, env_params: EnvParams) -> list[Controll
     return controllers
 
 
+def mission_spec(config: EvalConfig, env_params: EnvParams) -> missions.MissionSpec | None:
+    """The evaluation's MissionSpec (None for the direct task); ConfigError for unusable waypoints."""
+    if config.mission == "none":
+        return None
+    if config.mission == "random":
+        return missions.MissionSpec("random", max_legs=config.mission_legs)
+    if config.mission == "decompose":
+        legs = math.ceil(missions.max_distance_from_start(env_params) / config.leg_length)
+        return missions.MissionSpec("decompose", max_legs=legs, leg_length=config.leg_length)
+    if config.mission_file is not None:
+        try:
+            data = read_yaml(config.mission_file)
+            if set(data) != {"waypoints"}:
+                raise ValueError(f"it must hold the one key `waypoints: [[x, y, z], ...]`, got keys {sorted(data)}")
+            waypoints = np.asarray(data["waypoints"], dtype=np.float64)
+        except (OSError, yaml.YAMLError, TypeError, ValueError) as error:
+            raise ConfigError(f"cannot read mission waypoints from {config.mission_file}: {error}") from error
+    else:
+        waypoints = np.asarray(config.mission_waypoints, dtype=np.float64).reshape(-1, 3)
+    try:
+        missions.check_waypoints(waypoints, env_params)
+    except ValueError as error:
+        raise ConfigError(f"{config.mission_file or '--mission-waypoints'}: {error}") from error
+    listed = tuple((float(x), float(y), float(z)) for x, y, z in waypoints)
+    return missions.MissionSpec("fixed", max_legs=len(listed), waypoints=listed)
+
+
 def _placeholder(value: np.ndarray, num_episodes: int) -> np.ndarray:
     """Zero-stride (B, ...) stand-in for a field not copied to the host: NaN (or False), no memory."""
     fill = np.array(np.nan if np.issubdtype(value.dtype, np.floating) else False, value.dtype)
@@ -139,11 +168,12 @@ def _placeholder(value: np.ndarray, num_episodes: int) -> np.ndarray:
 
 
 def evaluate_policy(env_params: EnvParams, policy: Policy, policy_params: Any, keys: Key, chunk: int,
-                    fields: Collection[str] | None = None,
-                    progress: Callable[[int], Any] | None = None) -> RolloutRecord:
+                    fields: Collection[str] | None = None, progress: Callable[[int], Any] | None = None,
+                    mission: missions.MissionSpec | None = None) -> RolloutRecord:
     """Roll out one episode per key in jitted chunks of `chunk` episodes -> host (numpy) record [B, T, ...].
 
-    Each chunk is `rollout_batch(env_params, policy, policy_params, chunk_keys, env_params.max_steps)`.
+    Each chunk is `rollout_batch(env_params, policy, policy_params, chunk_keys, steps, mission)`, with
+    steps = env_params.max_steps per leg (one leg without a mission).
     Every call has `chunk` episodes (one compile): the last chunk, or a single chunk larger than
     the key count, is padded with copies of the last key and the padding is dropped. So episode
     i's record depends only on its key, `chunk` and i mod chunk, never on the number of episodes.
@@ -160,10 +190,11 @@ def evaluate_policy(env_params: EnvParams, policy: Policy, policy_params: Any, k
     names = [f.name for f in dataclasses.fields(RolloutRecord)]
     kept = names if fields is None else [name for name in names if name in fields or name in _PER_EPISODE_FIELDS]
     host: dict[str, Any] = {}  # host numpy arrays in place of the record's Array fields
+    steps = env_params.max_steps * (1 if mission is None else mission.max_legs)
     for start in range(0, num_episodes, chunk):
         real = min(chunk, num_episodes - start)
         chunk_keys = keys[np.minimum(np.arange(start, start + chunk), num_episodes - 1)]
-        record = _rollout_chunk(env_params, policy, policy_params, chunk_keys, env_params.max_steps)
+        record = _rollout_chunk(env_params, policy, policy_params, chunk_keys, steps, mission)
         values = jax.device_get({name: getattr(record, name) for name in kept})
         if not host:
             host = {name: np.empty((num_episodes,) + value.shape[1:], value.dtype) for name, value in values.items()}
@@ -174,6 +205,13 @@ def evaluate_policy(env_params: EnvParams, policy: Policy, policy_params: Any, k
         if progress is not None:
             progress(real)
     return RolloutRecord(**host)
+
+
+def leg_text(legs: Mapping[str, Sequence[Mapping[str, float]]]) -> str:
+    """The per-leg table of a mission evaluation: one column per controller and leg, rows as leg_table's."""
+    columns = {f"{label} leg {int(row['leg'])}": {name: value for name, value in row.items() if name != "leg"}
+               for label, rows in legs.items() for row in rows}
+    return results.format_table(columns)
 
 
 def select_episode(record: RolloutRecord, index: int) -> RolloutRecord:
@@ -199,6 +237,7 @@ def episode_rows(label: str, record: RolloutRecord) -> list[dict[str, Any]]:
     steps = np.asarray(metrics.episode_length(record))
     command_sum = np.sum(np.where(record.valid, np.asarray(metrics.command_norm(record)), 0.0), axis=-1)
     final_distance = record.distance[np.arange(steps.shape[0]), np.maximum(steps - 1, 0)]
+    reached = np.asarray(metrics.legs_reached(record))
     return [
         {
             "controller": label,
@@ -210,6 +249,8 @@ def episode_rows(label: str, record: RolloutRecord) -> list[dict[str, Any]]:
             "waypoint_x_m": float(record.waypoint[i, 0]),
             "waypoint_y_m": float(record.waypoint[i, 1]),
             "waypoint_z_m": float(record.waypoint[i, 2]),
+            "legs": int(record.num_legs[i]),
+            "legs_reached": int(reached[i]),
         }
         for i, outcome in enumerate(outcome_names(record))
     ]
@@ -264,6 +305,7 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
         sac, source = load_sac_controller(config, env_params)
         controllers.append(sac)
         sources.append(source)
+    mission = mission_spec(config, env_params)
     keys = rollout.episode_keys(config.seed, config.episodes)
     records: dict[str, RolloutRecord] = {}
     seconds: dict[str, float] = {}
@@ -271,13 +313,21 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
         started = time.perf_counter()
         with tqdm(total=config.episodes, desc=controller.label, unit="episode", disable=not progress) as bar:
             records[controller.label] = evaluate_policy(env_params, controller.policy, controller.params, keys,
-                                                        config.chunk, fields=HOST_FIELDS, progress=bar.update)
+                                                        config.chunk, fields=HOST_FIELDS, progress=bar.update,
+                                                        mission=mission)
         seconds[controller.label] = time.perf_counter() - started
     columns = {label: metrics.summary(record) for label, record in records.items()}
     result: dict[str, Any] = {"metrics": columns, "table": results.format_table(columns), "seconds": seconds}
     if config.all_seeds:
         intervals = seed_intervals(columns["PID"], [columns[c.label] for c in controllers[1:]])
         result.update(seeds=intervals, seeds_table=results.format_table(interval_columns(intervals)))
+    if mission is not None:
+        for label, record in records.items():
+            columns[label]["mean legs reached"] = float(np.mean(metrics.legs_reached(record)))
+            columns[label]["mean legs"] = float(np.mean(record.num_legs))
+        result["table"] = results.format_table(columns)
+        legs = {label: metrics.leg_table(record) for label, record in records.items()}
+        result.update(legs=legs, legs_table=leg_text(legs))
     with results.published_folder(config.out_dir, "evaluation") as folder:
         path = lambda name: os.path.join(folder, name)
         files = [
@@ -290,6 +340,9 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
         ]
         if sources and not config.all_seeds:
             files.append(results.write_json_atomic(path("sac_model.json"), sources[0]))
+        if mission is not None:
+            files.append(results.write_csv_atomic(path("legs.csv"), [
+                {"controller": label, **row} for label, rows in result["legs"].items() for row in rows]))
         if config.all_seeds:
             files += [
                 results.write_json_atomic(path("seeds.json"), {

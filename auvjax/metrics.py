@@ -23,11 +23,19 @@ def outcome_name(is_success: bool, is_collision: bool, is_diverged: bool, is_tim
     return next((name for name, flag in zip(OUTCOMES, flags, strict=True) if flag), "unfinished")
 
 
+def last_leg_reached(record: RolloutRecord) -> Array:
+    """(B, T) bool: the step reached the episode's last waypoint (its only one without a mission)."""
+    return record.is_success & (record.leg == record.num_legs[..., None] - 1)
+
+
 def episode_outcomes(record: RolloutRecord) -> dict[str, Array]:
-    """Per-episode bool arrays (B,): success, collision (incl. divergence flagged apart), timeout."""
+    """Per-episode bool arrays (B,): success, collision (incl. divergence flagged apart), timeout.
+
+    Of a mission: success = its last waypoint reached; a leg's timeout or collision ends it.
+    """
     ended = lambda flag: jnp.any(flag & record.valid, axis=-1)
     return {
-        "success": ended(record.is_success),
+        "success": ended(last_leg_reached(record)),
         "collision": ended(record.is_collision),
         "diverged": ended(record.is_diverged),
         "timeout": ended(record.truncated),
@@ -40,12 +48,19 @@ def episode_length(record: RolloutRecord) -> Array:
 
 
 def cross_track_error(record: RolloutRecord) -> Array:
-    """d_delta (B, T) [m]: distance from the vehicle to the straight line start -> waypoint."""
-    direction = record.waypoint - record.start_position
+    """d_delta (B, T) [m]: distance from the vehicle to the straight line start -> waypoint.
+
+    Of a mission: to the line of the step's leg, from the previous waypoint (the start for the
+    first leg) to the active one.
+    """
+    legs = record.leg[..., None]  # (B, T, 1)
+    begins = jnp.concatenate([record.start_position[..., None, :], record.waypoints[..., :-1, :]], axis=-2)
+    begin = jnp.take_along_axis(begins, legs, axis=-2)  # (B, T, 3)
+    direction = jnp.take_along_axis(record.waypoints, legs, axis=-2) - begin
     direction = direction / jnp.maximum(jnp.linalg.norm(direction, axis=-1, keepdims=True), 1e-9)
-    offset = record.position - record.start_position[..., None, :]
-    along = jnp.sum(offset * direction[..., None, :], axis=-1, keepdims=True)
-    return jnp.linalg.norm(offset - along * direction[..., None, :], axis=-1)
+    offset = record.position - begin
+    along = jnp.sum(offset * direction, axis=-1, keepdims=True)
+    return jnp.linalg.norm(offset - along * direction, axis=-1)
 
 
 def command_norm(record: RolloutRecord) -> Array:
@@ -99,3 +114,47 @@ def summary(record: RolloutRecord) -> dict[str, float]:
         rows[f"mean steps{tag}"] = _episode_mean(length, record, successful_only)
         rows[f"mean sum ||u|| (1e5 rad/s){tag}"] = _episode_mean(u_sum, record, successful_only) / 1e5
     return {name: float(value) for name, value in rows.items()}  # type: ignore[arg-type]
+
+
+def _percent_of(mask: Array, among: Array) -> Array:
+    """Percentage of the episodes `among` (B,) for which `mask` (B,) holds."""
+    return 100.0 * jnp.sum(mask & among) / jnp.maximum(jnp.sum(among), 1)
+
+
+def _mean_where(values: Array, mask: Array) -> Array:
+    """Mean of `values` (B,) over the episodes where `mask` (B,) holds; NaN if none."""
+    count = jnp.sum(mask)
+    return jnp.where(count > 0, jnp.sum(jnp.where(mask, values, 0.0)) / jnp.maximum(count, 1), jnp.nan)
+
+
+def leg_table(record: RolloutRecord) -> list[dict[str, float]]:
+    """One row per leg i of a batch of missions (B episodes of M padded legs).
+
+    missions: episodes whose mission has leg i; reached (%): of those, how many reached its
+    waypoint; collision or divergence / timeout (%): of those, how many ended during leg i that
+    way; mean steps and mean sum ||u|| of the leg over the missions that reached it (NaN if none).
+    """
+    u = command_norm(record)
+    outcomes = episode_outcomes(record)
+    crashed = outcomes["collision"] | outcomes["diverged"]
+    rows = []
+    for i in range(record.waypoints.shape[-2]):
+        in_leg = record.valid & (record.leg == i)  # (B, T)
+        has_leg = record.num_legs > i  # (B,)
+        reached = jnp.any(in_leg & record.is_success, axis=-1)
+        ended_here = jnp.any(in_leg, axis=-1) & ~reached
+        rows.append({
+            "leg": i + 1,
+            "missions": jnp.sum(has_leg),
+            "reached (%)": _percent_of(reached, has_leg),
+            "collision or divergence (%)": _percent_of(ended_here & crashed, has_leg),
+            "timeout (%)": _percent_of(ended_here & outcomes["timeout"], has_leg),
+            "mean steps": _mean_where(jnp.sum(in_leg, axis=-1), reached),
+            "mean sum ||u|| (1e5 rad/s)": _mean_where(jnp.sum(jnp.where(in_leg, u, 0.0), axis=-1), reached) / 1e5,
+        })
+    return [{name: float(value) for name, value in row.items()} for row in rows]  # type: ignore[arg-type]
+
+
+def legs_reached(record: RolloutRecord) -> Array:
+    """(B,) number of waypoints each mission reached (0 or 1 without a mission)."""
+    return jnp.sum(record.is_success & record.valid, axis=-1)

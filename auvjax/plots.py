@@ -24,18 +24,26 @@ FIGURE_NAMES = ("trajectory_3d", "trajectory_xy_xz", "command_norm", "cross_trac
 
 
 def _check_records(records: Mapping[str, RolloutRecord]) -> tuple[np.ndarray, np.ndarray]:
-    """(start, waypoint) (3,) [m] shared by all records; raises if none given or not paired."""
+    """(start (3,), waypoints (L, 3)) [m] shared by all records (L legs, 1 without a mission);
+    raises if none given or not paired."""
     if not records:
         raise ValueError("plots need at least one record")
     first = next(iter(records.values()))
-    start, waypoint = np.asarray(first.start_position), np.asarray(first.waypoint)
+    start = np.asarray(first.start_position)
+    waypoints = np.asarray(first.waypoints)[:int(first.num_legs)]
     for label, record in records.items():
         if np.asarray(record.position).ndim != 2:
             raise ValueError(f"record {label!r} must be one episode with position (T, 3), "
                              f"got {np.shape(record.position)}")
-        if not (np.allclose(record.waypoint, waypoint) and np.allclose(record.start_position, start)):
+        other = np.asarray(record.waypoints)[:int(record.num_legs)]
+        if not (other.shape == waypoints.shape and np.allclose(other, waypoints)
+                and np.allclose(record.start_position, start)):
             raise ValueError(f"record {label!r} has another start or waypoint: figures compare paired episodes")
-    return start, waypoint
+    return start, waypoints
+
+
+def _path_label(waypoints: np.ndarray) -> str:
+    return "start-waypoint line" if len(waypoints) == 1 else f"straight legs ({len(waypoints)})"
 
 
 def _path_with_start(record: RolloutRecord) -> np.ndarray:
@@ -55,8 +63,8 @@ def _colours(records: Mapping[str, RolloutRecord]) -> dict[str, str]:
 
 def plot_trajectory_3d(records: Mapping[str, RolloutRecord], path: str | os.PathLike, success_radius: float = 3.0,
                        title: str = "Trajectory") -> str:
-    """3D world-frame path of each controller, the start, the waypoint and its success sphere [m]."""
-    start, waypoint = _check_records(records)
+    """3D world-frame path of each controller, the start, each waypoint and its success sphere [m]."""
+    start, waypoints = _check_records(records)
     fig = Figure(figsize=(7.5, 6.5))
     ax = fig.add_subplot(projection="3d")
     colours = _colours(records)
@@ -64,15 +72,17 @@ def plot_trajectory_3d(records: Mapping[str, RolloutRecord], path: str | os.Path
         xyz = _path_with_start(record)
         ax.plot(xyz[:, 0], xyz[:, 1], xyz[:, 2], color=colours[label], label=label, linewidth=1.5)
         ax.scatter(*xyz[-1], color=colours[label], marker="x", s=40)
-    ax.plot(*np.stack([start, waypoint], axis=1), color="grey", linestyle="--", linewidth=1,
-            label="start-waypoint line")
+    ax.plot(*np.concatenate([start[None], waypoints]).T, color="grey", linestyle="--", linewidth=1,
+            label=_path_label(waypoints))
     azimuth, polar = np.meshgrid(np.linspace(0, 2 * np.pi, 25), np.linspace(0, np.pi, 13))
-    ax.plot_wireframe(waypoint[0] + success_radius * np.cos(azimuth) * np.sin(polar),
-                      waypoint[1] + success_radius * np.sin(azimuth) * np.sin(polar),
-                      waypoint[2] + success_radius * np.cos(polar),
-                      color="tab:green", linewidth=0.4, alpha=0.6, label=f"success sphere ({success_radius:g} m)")
+    for i, waypoint in enumerate(waypoints):
+        ax.plot_wireframe(waypoint[0] + success_radius * np.cos(azimuth) * np.sin(polar),
+                          waypoint[1] + success_radius * np.sin(azimuth) * np.sin(polar),
+                          waypoint[2] + success_radius * np.cos(polar), color="tab:green", linewidth=0.4, alpha=0.6,
+                          label=f"success sphere ({success_radius:g} m)" if i == 0 else None)
     ax.scatter(*start, color="black", marker="o", s=40, label="start")
-    ax.scatter(*waypoint, color="tab:green", marker="*", s=120, label="waypoint")
+    ax.scatter(*waypoints.T, color="tab:green", marker="*", s=120, label="waypoint" if len(waypoints) == 1 else
+               "waypoints")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m] (up)", labelpad=12)
@@ -84,8 +94,9 @@ def plot_trajectory_3d(records: Mapping[str, RolloutRecord], path: str | os.Path
 
 def plot_projections(records: Mapping[str, RolloutRecord], path: str | os.PathLike, success_radius: float = 3.0,
                      title: str = "Trajectory projections") -> str:
-    """XY (top view) and XZ (side view) panels with the 3 m circle and the straight start-waypoint line [m]."""
-    start, waypoint = _check_records(records)
+    """XY (top view) and XZ (side view) panels with the 3 m circles and the straight start-waypoint line [m]."""
+    start, waypoints = _check_records(records)
+    line = np.concatenate([start[None], waypoints])
     fig = Figure(figsize=(12, 5.5))
     axes = fig.subplots(1, 2)
     colours = _colours(records)
@@ -95,14 +106,14 @@ def plot_projections(records: Mapping[str, RolloutRecord], path: str | os.PathLi
             xyz = _path_with_start(record)
             ax.plot(xyz[:, i], xyz[:, j], color=colours[label], label=label, linewidth=1.5)
             ax.plot(xyz[-1, i], xyz[-1, j], color=colours[label], marker="x")
-        ax.plot([start[i], waypoint[i]], [start[j], waypoint[j]], color="grey", linestyle="--", linewidth=1,
-                label="start-waypoint line")
-        ax.plot(waypoint[i] + success_radius * np.cos(circle_angle),
-                waypoint[j] + success_radius * np.sin(circle_angle),
-                color="tab:green", linewidth=1, label=f"success radius ({success_radius:g} m)")
+        ax.plot(line[:, i], line[:, j], color="grey", linestyle="--", linewidth=1, label=_path_label(waypoints))
+        for k, waypoint in enumerate(waypoints):
+            ax.plot(waypoint[i] + success_radius * np.cos(circle_angle),
+                    waypoint[j] + success_radius * np.sin(circle_angle),
+                    color="tab:green", linewidth=1, label=f"success radius ({success_radius:g} m)" if k == 0 else None)
         ax.plot(start[i], start[j], "ko", label="start")
-        ax.plot(waypoint[i], waypoint[j], marker="*", color="tab:green", markersize=12, linestyle="none",
-                label="waypoint")
+        ax.plot(waypoints[:, i], waypoints[:, j], marker="*", color="tab:green", markersize=12, linestyle="none",
+                label="waypoint" if len(waypoints) == 1 else "waypoints")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]" if j == 1 else "z [m] (up)")
         ax.set_aspect("equal", adjustable="datalim")

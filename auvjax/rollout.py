@@ -4,6 +4,8 @@ SAC, the PID, `evaluate.py` and the benchmarks all use it. Steps after an episod
 still computed (fixed shapes) but the env state is frozen there and `valid` is False.
 Two policies rolled out with the same key see the same waypoints, start yaws, currents and
 noise draws: every random number of a step comes from that step's key alone (paired episodes).
+With a `missions.MissionSpec` an episode is a mission of several waypoints (`auvjax.missions`);
+without one it is the direct task, a mission of one leg.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from auvjax import env as env_lib
+from auvjax import missions
 from auvjax.policies.base import Policy
 from auvjax.types import Array, Key
 
@@ -29,13 +32,16 @@ class RolloutRecord:
     reward: Array  # (T,)
     terminated: Array  # (T,) bool
     truncated: Array  # (T,) bool
-    is_success: Array  # (T,) bool
+    is_success: Array  # (T,) bool: the active waypoint was reached (the mission's last: the episode succeeded)
     is_collision: Array  # (T,) bool
     is_diverged: Array  # (T,) bool
     distance: Array  # (T,) true distance to the waypoint after each step [m]
     valid: Array  # (T,) bool: the step belongs to the episode (not after its end)
-    waypoint: Array  # (3,) [m]
+    leg: Array  # (T,) int32: index of the waypoint the step flew to (0 without a mission)
+    waypoint: Array  # (3,) the last (the episode's) waypoint [m]
     start_position: Array  # (3,) [m]
+    waypoints: Array  # (M, 3) the mission's waypoints, padded with the last ((1, 3) without a mission) [m]
+    num_legs: Array  # () int32: legs of the mission (1 without one)
 
 
 @struct.dataclass
@@ -44,19 +50,29 @@ class _Carry:
     obs: env_lib.Observation
     policy_carry: object
     is_alive: Array  # () bool
+    leg: Array  # () int32: the active waypoint's index
 
 
 def rollout(env_params: env_lib.EnvParams, policy: Policy, policy_params: Any, key: Key,
-            num_steps: int) -> RolloutRecord:
-    """Run one episode of at most `num_steps` steps from `reset(key_reset)`."""
+            num_steps: int, mission: missions.MissionSpec | None = None) -> RolloutRecord:
+    """Run one episode of at most `num_steps` steps from `reset(key_reset)`; a mission if one is given."""
     key_reset, key_steps = jax.random.split(key)
     obs, state = env_lib.reset(key_reset, env_params)
+    if mission is None:
+        plan = missions.single(state.waypoint)
+    else:
+        plan = missions.build(mission, key_reset, state, env_params)
+        state = missions.start(state, plan)
+        obs = env_lib.observe(state, env_params)
     step_keys = jax.random.split(key_steps, (num_steps, 2))
 
     def one_step(carry: _Carry, keys: Array):
         key_policy, key_env = keys[0], keys[1]
         command, policy_carry = policy.act(policy_params, carry.policy_carry, carry.obs, key_policy)
         stepped = env_lib.step(key_env, carry.env_state, command, env_params)
+        leg = carry.leg
+        if mission is not None:
+            stepped, leg = missions.advance(stepped, carry.leg, plan, env_params)
         keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(carry.is_alive, a, b), new, old)
         eta, _, _ = stepped.state.vehicle.arrays()
         info = stepped.info
@@ -64,26 +80,29 @@ def rollout(env_params: env_lib.EnvParams, policy: Policy, policy_params: Any, k
             position=eta[:3], euler=eta[3:], command=info.command, reward=stepped.reward, terminated=stepped.terminated,
             truncated=stepped.truncated, is_success=info.is_success, is_collision=info.is_collision,
             is_diverged=info.is_failed, distance=stepped.state.distance,
-            valid=carry.is_alive,
+            valid=carry.is_alive, leg=carry.leg,
         )
         next_carry = _Carry(
             env_state=keep(stepped.state, carry.env_state),
             obs=keep(stepped.obs, carry.obs),
             policy_carry=keep(policy_carry, carry.policy_carry),
             is_alive=carry.is_alive & ~(stepped.terminated | stepped.truncated),
+            leg=jnp.where(carry.is_alive, leg, carry.leg),
         )
         return next_carry, record
 
     carry = _Carry(env_state=state, obs=obs, policy_carry=policy.init_carry(policy_params, obs),
-                   is_alive=jnp.asarray(True))
+                   is_alive=jnp.asarray(True), leg=jnp.zeros((), jnp.int32))
     _, steps = jax.lax.scan(one_step, carry, step_keys)
-    return RolloutRecord(waypoint=state.waypoint, start_position=state.start_position, **steps)
+    return RolloutRecord(waypoint=plan.waypoints[plan.num_legs - 1], start_position=state.start_position,
+                         waypoints=plan.waypoints, num_legs=plan.num_legs, **steps)
 
 
 def rollout_batch(env_params: env_lib.EnvParams, policy: Policy, policy_params: Any, keys: Key,
-                  num_steps: int) -> RolloutRecord:
+                  num_steps: int, mission: missions.MissionSpec | None = None) -> RolloutRecord:
     """`rollout` vmapped over a batch of episode keys -> record with leading axis B."""
-    return jax.vmap(rollout, in_axes=(None, None, None, 0, None))(env_params, policy, policy_params, keys, num_steps)
+    return jax.vmap(rollout, in_axes=(None, None, None, 0, None, None))(env_params, policy, policy_params, keys,
+                                                                        num_steps, mission)
 
 
 def episode_keys(seed: int, num_episodes: int) -> Key:

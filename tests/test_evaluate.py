@@ -56,7 +56,7 @@ def run(tmp_path_factory):
     return config, evaluation.run_evaluation(config, progress=False)
 
 
-ROLLOUT_BATCH = jax.jit(rollout.rollout_batch, static_argnums=(1, 4))  # shares the compile cache of evaluation's
+ROLLOUT_BATCH = jax.jit(rollout.rollout_batch, static_argnums=(1, 4, 5))  # shares the compile cache of evaluation's
 
 
 def assert_records_equal(ours, reference):
@@ -74,7 +74,7 @@ def test_evaluate_policy__chunked_with_padding_equals_rollout_batch_of_each_chun
     chunked = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, keys, CHUNK, progress=done.append)
     assert done == [2, 2, 1]  # progress counts real episodes only, padding excluded
     chunks = [keys[0:2], keys[2:4], keys[np.array([4, 4])]]
-    parts = [ROLLOUT_BATCH(env_params, PID_POLICY, pid_params, part, MAX_STEPS) for part in chunks]
+    parts = [ROLLOUT_BATCH(env_params, PID_POLICY, pid_params, part, MAX_STEPS, None) for part in chunks]
     reference = jax.tree.map(lambda *x: np.concatenate(x)[:5], *parts)
     assert_records_equal(chunked, reference)
     assert chunked.position.dtype == np.float32 and chunked.command.dtype == np.float32
@@ -84,7 +84,7 @@ def test_evaluate_policy__chunked_with_padding_equals_rollout_batch_of_each_chun
 def test_evaluate_policy__one_chunk_equals_one_unchunked_rollout_batch(env_and_pid):
     env_params, pid_params = env_and_pid
     keys = rollout.episode_keys(3, 5)
-    whole = ROLLOUT_BATCH(env_params, PID_POLICY, pid_params, keys, MAX_STEPS)
+    whole = ROLLOUT_BATCH(env_params, PID_POLICY, pid_params, keys, MAX_STEPS, None)
     assert_records_equal(evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, keys, 5), whole)
     # Another chunk size pairs the very same episodes: identical waypoints, starts and outcomes. XLA
     # vectorises each batch size its own way, so the float32 paths may differ in the last bits only.

@@ -61,9 +61,10 @@ def _record(position, command, valid, success, collision=None, truncated=None):
     return rollout.RolloutRecord(
         position=position, euler=jnp.zeros((b, t, 3)), command=command, reward=jnp.zeros((b, t)),
         terminated=flag(success), truncated=flag(truncated), is_success=flag(success), is_collision=flag(collision),
-        is_diverged=z, distance=jnp.zeros((b, t)), valid=valid.astype(bool),
+        is_diverged=z, distance=jnp.zeros((b, t)), valid=valid.astype(bool), leg=jnp.zeros((b, t), jnp.int32),
         waypoint=jnp.tile(jnp.array([10.0, 0.0, -20.0]), (b, 1)),
-        start_position=jnp.tile(jnp.array([0.0, 0.0, -20.0]), (b, 1)))
+        start_position=jnp.tile(jnp.array([0.0, 0.0, -20.0]), (b, 1)),
+        waypoints=jnp.tile(jnp.array([[10.0, 0.0, -20.0]]), (b, 1, 1)), num_legs=jnp.ones((b,), jnp.int32))
 
 
 def test_metrics__cross_track_error_is_distance_to_the_start_waypoint_line():
