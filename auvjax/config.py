@@ -251,6 +251,8 @@ class TrainConfig:
     """bootstrap: PID episodes (per seed) before the buffer is emptied and the SAC drives, keeping its parameters."""
     demonstration_max_thrust: float = dataclasses.field(default=1540.0, metadata=PROGRAM)
     """The demonstrating PID's per-thruster clip [N]; the study's softer PID trains at 1000 (tests at 1540)."""
+    edge_waypoint_fraction: float = dataclasses.field(default=0.0, metadata=PROGRAM)
+    """Share of training episodes whose waypoint lies within success_radius of the box's top or bottom (half each), where the sphere crosses a collision plane; validation and tests keep the uniform box."""  # noqa: E501 (one-line --help text)
     alpha_per_seed: tuple[float, ...] = dataclasses.field(default=(), metadata=RUN)
     """Sweep: one entropy temperature per seed, all trained in the one vmapped program (empty: sac.alpha)."""
     learning_rate_per_seed: tuple[float, ...] = dataclasses.field(default=(), metadata=RUN)
@@ -281,6 +283,8 @@ class TrainConfig:
                      "validation_episodes", "demonstration_episodes"):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"train.{name} must be >= 1, got {getattr(self, name)}")
+        if not 0 <= self.edge_waypoint_fraction < 1:
+            raise ConfigError(f"train.edge_waypoint_fraction must be in [0, 1), got {self.edge_waypoint_fraction}")
         if not self.demonstration_max_thrust > 0:
             raise ConfigError(f"train.demonstration_max_thrust must be > 0 [N], got {self.demonstration_max_thrust}")
         if self.learning_starts < self.sac.batch_size:

@@ -62,6 +62,8 @@ class EnvParams:
     boundary_scale: Array  # () k of the potential reward's depth potential -k max(0, m - h) [reward per m]
     boundary_margin: Array  # () m of the depth potential [m]
     vehicle_ranges: Array  # (7,) relative ranges of the domain randomisation (auvjax.randomization.GROUPS)
+    edge_waypoint_fraction: Array  # () share of resets with the waypoint's z within success_radius of the box's top
+    # or bottom (a training distribution, TrainConfig.edge_waypoint_fraction; 0: uniform in the box, the task's)
     observation: str = struct.field(pytree_node=False)
     reward: str = struct.field(pytree_node=False)
     control_dt: float = struct.field(pytree_node=False)
@@ -162,6 +164,7 @@ def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> 
         boundary_scale=f32(config.boundary_scale),
         boundary_margin=f32(config.boundary_margin),
         vehicle_ranges=f32([getattr(config, name) for name in RANDOMIZE_FIELDS]),
+        edge_waypoint_fraction=f32(0.0),
         observation=config.observation,
         reward=config.reward,
         control_dt=float(config.control_dt),
@@ -227,10 +230,27 @@ def observe(state: EnvState, params: EnvParams) -> Observation:
     return Observation(vector=vector, sensors=state.sensors, waypoint=state.waypoint, prev_command=state.prev_command)
 
 
+def _edge_weighted(u: Array, params: EnvParams) -> Array:
+    """The waypoint's z as a fraction of the box's height, from its uniform draw u in [0, 1).
+
+    A share p = edge_waypoint_fraction of the draws lands within success_radius of the bottom
+    (u < p/2) or the top (u >= 1 - p/2), uniformly there; the rest spreads uniformly over the
+    whole height. u itself (bit for bit) when p = 0.
+    """
+    half = params.edge_waypoint_fraction / 2.0
+    band = params.success_radius / (params.waypoint_high[2] - params.waypoint_low[2])
+    safe_half = jnp.maximum(half, 1e-12)
+    bottom = u / safe_half * band
+    top = 1.0 - (1.0 - u) / safe_half * band
+    middle = (u - half) / (1.0 - params.edge_waypoint_fraction)
+    return jnp.where(u < half, bottom, jnp.where(u >= 1.0 - half, top, middle))
+
+
 def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation, EnvState]:
     """`reset` with its random numbers given: (draws.RESET_DRAWS,) uniforms in [0, 1)."""
     drawn = draws.split_reset_draws(uniforms)
-    waypoint = params.waypoint_low + (params.waypoint_high - params.waypoint_low) * drawn.waypoint
+    unit = drawn.waypoint.at[2].set(_edge_weighted(drawn.waypoint[2], params))
+    waypoint = params.waypoint_low + (params.waypoint_high - params.waypoint_low) * unit
     yaw = kinematics.wrap_angle(2.0 * jnp.pi * drawn.yaw[0])
     sensor_scale, action_scale = _draw_noise_scales(drawn.noise_scales, params)
     current = _draw_current(drawn.current, params)

@@ -23,6 +23,30 @@ def _place(state, eta, nu=None):
     return state.replace(vehicle=VehicleState.from_arrays(jnp.asarray(eta, jnp.float32), nu, jnp.zeros(6)))
 
 
+def test_env__edge_waypoint_fraction_puts_that_share_of_waypoints_next_to_the_planes_and_zero_is_the_task():
+    keys = jax.random.split(jax.random.key(1), 4000)
+    uniforms = jax.vmap(draws.uniform, (0, None))(keys, draws.RESET_DRAWS)
+    reset = jax.jit(jax.vmap(env.reset_from_uniforms, (0, None)))
+    _, nominal = reset(uniforms, PAIRED)
+    low, high = np.asarray(PAIRED.waypoint_low), np.asarray(PAIRED.waypoint_high)
+    unit = np.asarray(draws.split_reset_draws(uniforms[0]).waypoint)  # one episode by hand: low + (high - low) u
+    np.testing.assert_array_equal(np.asarray(nominal.waypoint[0]), (low + (high - low) * unit).astype(np.float32))
+    edged = PAIRED.replace(edge_waypoint_fraction=jnp.float32(0.5))
+    _, weighted = reset(uniforms, edged)
+    a, b = np.asarray(nominal.waypoint), np.asarray(weighted.waypoint)
+    np.testing.assert_array_equal(a[:, :2], b[:, :2])  # x, y and every other draw unchanged
+    near = lambda z: (z < -60.0 + 3.0) | (z > -1.0 - 3.0)  # within success_radius of the bottom or the top plane
+    band = 6.0 / 59.0  # the uniform box's own share next to the planes
+    assert abs(near(a[:, 2]).mean() - band) < 0.02
+    assert abs(near(b[:, 2]).mean() - (0.5 + 0.5 * band)) < 0.03
+    assert abs((b[:, 2] > -4.0).mean() - (b[:, 2] < -57.0).mean()) < 0.04  # half each
+    assert np.all((b[:, 2] >= -60.0) & (b[:, 2] <= -1.0))
+    # The other half spreads uniformly over the whole height: its mean depth is the box's middle.
+    u = np.asarray(uniforms)[:, draws.NUM_NOISE_SCALES + 3 + 2]  # the z draw
+    middle = (u >= 0.25) & (u < 0.75)
+    assert abs(b[middle, 2].mean() - (-30.5)) < 1.5 and b[middle, 2].min() < -58 and b[middle, 2].max() > -3
+
+
 @pytest.mark.slow
 def test_env__reset_draws_waypoints_in_the_box_and_starts_level_at_20m():
     keys = jax.random.split(jax.random.key(0), 2000)

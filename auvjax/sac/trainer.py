@@ -82,8 +82,14 @@ class Trainer:
 
 
 def make_trainer(config: TrainConfig) -> Trainer:
-    """Build the trainer of a config; sizes are static, closed over."""
+    """Build the trainer of a config; sizes are static, closed over.
+
+    The training envs draw their waypoints with config.edge_waypoint_fraction; `Trainer.env_params`
+    (validation, the PID's row) keeps the task's own distribution.
+    """
     env_params = env_lib.make_env_params(config.env)
+    train_env_params = dataclasses.replace(
+        env_params, edge_waypoint_fraction=jnp.asarray(config.edge_waypoint_fraction, jnp.float32))
     obs_dim = env_params.obs_dim
     networks = make_networks(config.sac, obs_dim)
     buffer = make_replay_buffer(config.sac.buffer_size, config.sac.batch_size, config.learning_starts)
@@ -106,7 +112,7 @@ def make_trainer(config: TrainConfig) -> Trainer:
     def init(seed: Array) -> TrainerState:
         key = jax.random.key(seed)
         key_sac, key_reset, key_run = jax.random.split(key, 3)
-        obs, env_state = batched_reset(jax.random.split(key_reset, num_envs), env_params)
+        obs, env_state = batched_reset(jax.random.split(key_reset, num_envs), train_env_params)
         zero = jnp.zeros((), jnp.int32)
         return TrainerState(
             sac=init_sac_state(key_sac, config.sac, obs_dim),
@@ -143,7 +149,7 @@ def make_trainer(config: TrainConfig) -> Trainer:
             pid_action = jnp.clip(command / max_command, -1.0, 1.0)
             action = jnp.where(pid_drives(state.episodes), pid_action, action)
         stepped = autoreset.step_autoreset_batch(jax.random.split(key_env, num_envs), state.env_state,
-                                                 env_lib.scale_action(action, max_command), env_params)
+                                                 env_lib.scale_action(action, max_command), train_env_params)
         reward, terminated, truncated, info = stepped.reward, stepped.terminated, stepped.truncated, stepped.info
         transition = Transition(obs=state.obs.vector, action=action, reward=reward, next_obs=stepped.final_obs.vector,
                                 terminated=terminated, truncated=truncated)

@@ -1,5 +1,7 @@
 """The trainer: jitted, vmapped over seeds, reproducible, and its bookkeeping adds up."""
 
+import dataclasses
+
 import chex
 import jax
 import jax.numpy as jnp
@@ -79,3 +81,17 @@ def test_train__a_hyperparameter_sweep_is_one_vmapped_program_and_its_default_me
     kernel = np.asarray(swept.sac.params.policy["output"]["kernel"])
     assert not np.allclose(kernel[0], kernel[1])  # the settings differ, the seed does not
     chex.assert_tree_all_finite(metrics.losses)
+
+
+def test_train__edge_waypoints_change_the_training_envs_only_not_the_validation_env():
+    config = TrainConfig(num_envs=400, edge_waypoint_fraction=0.6, learning_starts=TINY.learning_starts,
+                         env=TINY.env, sac=TINY.sac)
+    trainer = make_trainer(config)
+    assert float(trainer.env_params.edge_waypoint_fraction) == 0.0  # validation and the PID's row: the task's box
+    z = np.asarray(jax.jit(trainer.init)(jnp.int32(0)).env_state.waypoint[:, 2])
+    near = ((z < -57.0) | (z > -4.0)).mean()
+    assert abs(near - (0.6 + 0.4 * 6.0 / 59.0)) < 0.08
+    # The default draws the task's uniform box: about 10 % next to the planes.
+    nominal = np.asarray(jax.jit(make_trainer(dataclasses.replace(config, edge_waypoint_fraction=0.0)).init)(
+        jnp.int32(0)).env_state.waypoint[:, 2])
+    assert ((nominal < -57.0) | (nominal > -4.0)).mean() < 0.2
