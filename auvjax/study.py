@@ -11,6 +11,12 @@ continues where it stopped. Then `OUT_DIR/report.md`, `report.csv` and `report.j
 per experiment with the mean and 95 % bootstrap interval over seeds of every metric of the
 study's table, next to the PID's value on the same episodes, and `report.png` compares the
 experiments' success and sum ||u||.
+
+A preset may also test another preset's training in another way (the study's §6.5 decomposition):
+`train_from: PRESET` (that preset's training folder, trained once for both) and `evaluate:` (the
+EvalConfig fields of its test, e.g. `mission: decompose`, `leg_length: 25`, `env: {task: hard}`;
+the test env is the training env with those fields over it). Such a preset has no training keys
+of its own and is not a train.py config.
 """
 
 from __future__ import annotations
@@ -25,10 +31,13 @@ from typing import Any
 import numpy as np
 
 from auvjax import checkpoints, results
-from auvjax.config import ConfigError, EvalConfig, TrainConfig, load_yaml
+from auvjax.config import ConfigError, EvalConfig, TrainConfig, from_dict, read_yaml, to_dict
 
 REPORT_METRICS = ("success rate (%)", "collision rate (%)", "timeout rate (%)", "mean d_delta (m)",
                   "mean sum ||u|| (1e5 rad/s)", "mean steps")
+
+
+STUDY_KEYS = ("train_from", "evaluate")  # a preset's keys that are not TrainConfig fields
 
 
 @dataclasses.dataclass(frozen=True)
@@ -36,6 +45,34 @@ class Preset:
     name: str
     path: str
     question: str  # the preset's first comment line
+    train_from: str | None = None  # the preset whose training this one tests (None: its own)
+    evaluate: tuple[tuple[str, Any], ...] = ()  # EvalConfig fields of its test, as (key, value) pairs
+
+    @property
+    def training_name(self) -> str:
+        """The preset whose training folder holds this preset's models."""
+        return self.train_from or self.name
+
+
+def _read_preset(path: Path) -> Preset:
+    data = read_yaml(str(path))
+    first = path.read_text(encoding="utf-8").splitlines()[:1]
+    question = first[0].lstrip("# ").strip() if first and first[0].startswith("#") else ""
+    evaluate = data.get("evaluate", {})
+    if not isinstance(evaluate, dict):
+        raise ConfigError(f"{path}: evaluate must be a mapping of EvalConfig fields, got {evaluate!r}")
+    train_from = data.get("train_from")
+    if train_from is not None:
+        if set(data) - {"train_from", "evaluate", "out_dir"}:
+            raise ConfigError(f"{path}: a preset with train_from has no training keys of its own, got "
+                              f"{', '.join(sorted(set(data) - {'train_from', 'evaluate', 'out_dir'}))}")
+        source = path.with_name(f"{train_from}.yaml")
+        if not source.is_file():
+            raise ConfigError(f"{path}: train_from {train_from!r} names no preset ({source} does not exist)")
+        if "train_from" in read_yaml(str(source)):
+            raise ConfigError(f"{path}: train_from {train_from!r} must name a preset that trains itself")
+    return Preset(name=path.stem, path=str(path), question=question, train_from=train_from,
+                  evaluate=tuple(evaluate.items()))
 
 
 def find_presets(names: Sequence[str], folder: str, all_presets: bool = False) -> list[Preset]:
@@ -49,22 +86,24 @@ def find_presets(names: Sequence[str], folder: str, all_presets: bool = False) -
         paths.append(path)
     if not paths:
         raise ConfigError("name one or more presets, or pass --all")
-    presets = []
-    for path in dict.fromkeys(paths):
-        first = path.read_text(encoding="utf-8").splitlines()[:1]
-        question = first[0].lstrip("# ").strip() if first and first[0].startswith("#") else ""
-        presets.append(Preset(name=path.stem, path=str(path), question=question))
-    return presets
+    return [_read_preset(path) for path in dict.fromkeys(paths)]
 
 
 def train_config(preset: Preset, seeds: int, out_dir: str) -> TrainConfig:
-    config = load_yaml(TrainConfig, preset.path)
-    return dataclasses.replace(config, num_seeds=seeds, out_dir=os.path.join(out_dir, preset.name, "train"))
+    """The training of a preset (of its train_from preset if it names one), in OUT_DIR/<that preset>/train."""
+    path = Path(preset.path).with_name(f"{preset.train_from}.yaml") if preset.train_from else Path(preset.path)
+    data = {key: value for key, value in read_yaml(str(path)).items() if key not in STUDY_KEYS}
+    config = from_dict(TrainConfig, data, where=str(path))
+    return dataclasses.replace(config, num_seeds=seeds, out_dir=os.path.join(out_dir, preset.training_name, "train"))
 
 
 def eval_config(preset: Preset, config: TrainConfig, episodes: int, seed: int, out_dir: str) -> EvalConfig:
-    return EvalConfig(episodes=episodes, seed=seed, out_dir=os.path.join(out_dir, preset.name, "test"),
-                      model=config.out_dir, all_seeds=True, env=config.env)
+    """Every seed's best model on the paired test episodes, in the training env with the preset's `evaluate` over it."""
+    evaluate = dict(preset.evaluate)
+    env = {**to_dict(config.env), **evaluate.pop("env", {})}
+    data = {**evaluate, "episodes": episodes, "seed": seed, "out_dir": os.path.join(out_dir, preset.name, "test"),
+            "model": config.out_dir, "all_seeds": True, "env": env}
+    return from_dict(EvalConfig, data, where=f"{preset.path} evaluate")
 
 
 def training_status(config: TrainConfig) -> str:
@@ -86,7 +125,7 @@ def evaluation_done(config: EvalConfig) -> bool:
             stored = json.load(f)
     except (OSError, json.JSONDecodeError):
         return False
-    same = all(stored.get(k) == getattr(config, k) for k in ("episodes", "seed", "model", "all_seeds"))
+    same = stored == json.loads(json.dumps(to_dict(config)))  # every field, the env and the mission included
     return same and os.path.isfile(os.path.join(config.out_dir, "seeds.json"))
 
 
@@ -97,8 +136,10 @@ def plan(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, out_di
         config = train_config(preset, seeds, out_dir)
         evaluation = eval_config(preset, config, episodes, seed, out_dir)
         status = training_status(config)
+        if preset.train_from:
+            status = f"{status} ({preset.train_from}'s)"
         rows.append({"preset": preset.name, "question": preset.question, "train": status,
-                     "evaluate": "done" if status == "done" and evaluation_done(evaluation) else "run",
+                     "evaluate": "done" if status.startswith("done") and evaluation_done(evaluation) else "run",
                      "episodes": config.total_episodes, "seeds": seeds})
     return rows
 

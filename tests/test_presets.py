@@ -4,7 +4,10 @@ from pathlib import Path
 
 import pytest
 
+from auvjax import study
 from auvjax.config import TrainConfig, load_yaml
+from auvjax.env import make_env_params
+from auvjax.evaluation import mission_spec
 from auvjax.sac.trainer import make_trainer
 
 STUDY = sorted((Path(__file__).resolve().parents[1] / "configs" / "study").glob("*.yaml"))
@@ -16,10 +19,14 @@ def test_presets__the_study_has_one_preset_per_experiment():
                     "no_yaw_error", "no_prev_action", "pitch_instead_of_position"}
     assert {f"obs_{name}" for name in observations} <= names
     assert {"reward_v1", "reward_v2", "batch_norm", "lfd_pid_only", "lfd_bootstrap", "sac_v2", "sac_v3",
-            "hard_task"} <= names
+            "hard_task", "hard_task_decomposed"} <= names
 
 
-@pytest.mark.parametrize("path", STUDY, ids=[path.stem for path in STUDY])
+TRAINING = [path for path in STUDY if "train_from" not in path.read_text()]
+TESTING = [path for path in STUDY if path not in TRAINING]
+
+
+@pytest.mark.parametrize("path", TRAINING, ids=[path.stem for path in TRAINING])
 def test_presets__each_loads_and_builds_its_trainer(path):
     first_line = path.read_text().splitlines()[0]
     assert first_line.startswith("# Study §"), "each preset opens with what the study asked with it"
@@ -29,3 +36,27 @@ def test_presets__each_loads_and_builds_its_trainer(path):
     assert trainer.networks.obs_dim == trainer.env_params.obs_dim
     if path.stem.startswith("obs_"):
         assert config.env.observation == path.stem.removeprefix("obs_")
+
+
+@pytest.mark.parametrize("path", TESTING, ids=[path.stem for path in TESTING])
+def test_presets__a_preset_testing_another_s_training_shares_its_folder_and_builds_its_mission(path, tmp_path):
+    assert path.read_text().startswith("# Study §6.5")
+    (preset,) = study.find_presets([path.stem], str(path.parent))
+    config = study.train_config(preset, 4, str(tmp_path))
+    assert config.out_dir == str(tmp_path / preset.train_from / "train")  # trained once, for both presets
+    assert config == study.train_config(study.find_presets([preset.train_from], str(path.parent))[0], 4,
+                                        str(tmp_path))
+    evaluation = study.eval_config(preset, config, 500, 0, str(tmp_path))
+    assert evaluation.out_dir == str(tmp_path / path.stem / "test") and evaluation.model == config.out_dir
+    spec = mission_spec(evaluation, make_env_params(evaluation.env))
+    assert spec is not None and spec.kind == "decompose" and spec.leg_length == evaluation.leg_length
+
+
+def test_presets__train_from_must_name_a_training_preset_and_bring_no_training_keys(tmp_path):
+    (tmp_path / "base.yaml").write_text("# Study §0: base\nenv: {observation: full}\n")
+    (tmp_path / "bad_name.yaml").write_text("# Study §0\ntrain_from: nowhere\n")
+    (tmp_path / "extra_keys.yaml").write_text("# Study §0\ntrain_from: base\nnum_envs: 8\n")
+    with pytest.raises(study.ConfigError, match="names no preset"):
+        study.find_presets(["bad_name"], str(tmp_path))
+    with pytest.raises(study.ConfigError, match="no training keys of its own, got num_envs"):
+        study.find_presets(["extra_keys"], str(tmp_path))
