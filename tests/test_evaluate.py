@@ -81,6 +81,7 @@ def test_evaluate_policy__chunked_with_padding_equals_rollout_batch_of_each_chun
     assert not np.array_equal(chunked.waypoint[3], chunked.waypoint[4])  # the padded copy was dropped
 
 
+@pytest.mark.slow
 def test_evaluate_policy__one_chunk_equals_one_unchunked_rollout_batch(env_and_pid):
     env_params, pid_params = env_and_pid
     keys = rollout.episode_keys(3, 5)

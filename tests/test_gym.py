@@ -79,6 +79,7 @@ def test_gym__an_episode_equals_auvjax_rollout_for_the_same_seed_and_actions():
         env.step(actions[0])
 
 
+@pytest.mark.slow
 def test_gym__vector_env_auto_resets_in_same_step_mode():
     # Seed 0's episode 2 starts 2.86 m from its waypoint: hovering arrives on the first step there.
     num_envs = 4

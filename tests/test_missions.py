@@ -80,6 +80,7 @@ def test_rollout__the_time_limit_counts_per_leg_and_a_leg_timeout_ends_the_missi
     assert np.isnan(table[2]["mean steps"])
 
 
+@pytest.mark.slow
 def test_rollout__a_one_leg_decomposition_is_the_direct_task_bit_for_bit():
     keys = rollout.episode_keys(7, 3)
     direct = ROLLOUT(PARAMS, pid.PID_POLICY, PID_PARAMS, keys, MAX_STEPS, None)
@@ -88,6 +89,7 @@ def test_rollout__a_one_leg_decomposition_is_the_direct_task_bit_for_bit():
     chex.assert_trees_all_equal(direct, one_leg)
 
 
+@pytest.mark.slow
 def test_random_missions__inside_the_box_paired_across_policies_and_new_per_episode():
     spec = missions.MissionSpec("random", max_legs=3)
     keys = rollout.episode_keys(2, 4)

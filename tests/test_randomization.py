@@ -93,6 +93,7 @@ def test_randomization__a_perturbed_buoyancy_gives_the_analytic_heave_accelerati
         np.testing.assert_allclose(np.asarray(nu_dot), expected, rtol=1e-4, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_randomization__bad_ranges_are_named_and_a_perturbed_pid_run_goes_through_the_rollout():
     for name in RANDOMIZE_FIELDS:
         with pytest.raises(ConfigError, match=name):

@@ -21,23 +21,33 @@ def test_study__report_equals_the_run_folders_a_rerun_skips_and_an_interrupted_t
     for name, observation in (("tiny_full", "full"), ("tiny_no_euler", "no_euler")):
         (presets_dir / f"{name}.yaml").write_text(TINY.replace("QUESTION", f"{observation}?")
                                                   .replace("OBSERVATION", observation))
-    presets = study.find_presets(["tiny_full", "tiny_no_euler"], str(presets_dir))
+    # A third preset tests tiny_full's models as missions: it trains nothing of its own.
+    (presets_dir / "tiny_full_decomposed.yaml").write_text(
+        "# Study §6.5: legs of 4 m?\ntrain_from: tiny_full\nevaluate: {mission: decompose, leg_length: 4.0}\n")
+    presets = study.find_presets(["tiny_full", "tiny_no_euler", "tiny_full_decomposed"], str(presets_dir))
     out = tmp_path / "study"
     # An interrupted study: the first preset's training stopped after two chunks (one checkpoint).
     first = study.train_config(presets[0], 2, str(out))
     training.run_training(first, progress=False, stop_after_chunks=2, log=lambda message: None)
-    assert [row["train"] for row in study.plan(presets, 2, 4, 0, str(out))] == ["resume", "new"]
+    assert [row["train"] for row in study.plan(presets, 2, 4, 0, str(out))] == [
+        "resume", "new", "resume (tiny_full's)"]
     messages = []
     report = study.run_study(presets, 2, 4, 0, str(out), log=messages.append, progress=False)
     assert any("tiny_full: resuming" in m for m in messages) and any("tiny_no_euler: training" in m for m in messages)
+    assert any("tiny_full_decomposed: training done" in m for m in messages)  # tiny_full's, trained once
+    assert not (out / "tiny_full_decomposed" / "train").exists()
+    decomposed = json.loads((out / "tiny_full_decomposed" / "test" / "config.json").read_text())
+    assert decomposed["mission"] == "decompose" and decomposed["model"] == str(out / "tiny_full" / "train")
+    assert (out / "tiny_full_decomposed" / "test" / "legs.csv").is_file()
     for preset, row in zip(presets, report["rows"], strict=True):
         seeds = json.loads((out / preset.name / "test" / "seeds.json").read_text())
-        summary = json.loads((out / preset.name / "train" / "summary.json").read_text())
+        summary = json.loads((out / preset.training_name / "train" / "summary.json").read_text())
         assert summary["finished"] and row["models"] == [b["model"] for b in summary["validation"]["best"]]
         for metric in study.REPORT_METRICS:
             assert row[f"{metric} mean"] == seeds["metrics"][metric]["mean"]
             assert row[f"{metric} PID"] == seeds["metrics"][metric]["PID"]
-        assert row["question"] == f"Study §test: {preset.name.removeprefix('tiny_')}?"
+        if preset.train_from is None:
+            assert row["question"] == f"Study §test: {preset.name.removeprefix('tiny_')}?"
     assert json.loads((out / "tiny_no_euler" / "test" / "config.json").read_text())["env"]["observation"] == "no_euler"
     markdown = (out / "report.md").read_text()
     assert "| tiny_full | 2 |" in markdown and "| tiny_no_euler | 2 |" in markdown
@@ -46,8 +56,8 @@ def test_study__report_equals_the_run_folders_a_rerun_skips_and_an_interrupted_t
     before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and "report" not in p.name}
     messages.clear()
     again = study.run_study(presets, 2, 4, 0, str(out), log=messages.append, progress=False)
-    assert sum("skipped" in m for m in messages) == 4 and again["rows"] == report["rows"]
+    assert sum("skipped" in m for m in messages) == 6 and again["rows"] == report["rows"]
     assert {p: p.stat().st_mtime_ns for p in before} == before
-    assert [row["train"] for row in study.plan(presets, 2, 4, 0, str(out))] == ["done", "done"]
+    assert [row["train"] for row in study.plan(presets, 2, 4, 0, str(out))] == ["done", "done", "done (tiny_full's)"]
     with pytest.raises(ConfigError, match="unknown preset 'nope'"):
         study.find_presets(["nope"], str(presets_dir))
