@@ -208,10 +208,13 @@ def evaluate_policy(env_params: EnvParams, policy: Policy, policy_params: Any, k
 
 
 def leg_text(legs: Mapping[str, Sequence[Mapping[str, float]]]) -> str:
-    """The per-leg table of a mission evaluation: one column per controller and leg, rows as leg_table's."""
-    columns = {f"{label} leg {int(row['leg'])}": {name: value for name, value in row.items() if name != "leg"}
-               for label, rows in legs.items() for row in rows}
-    return results.format_table(columns)
+    """The per-leg tables of a mission evaluation: per controller, one column per leg any mission has."""
+    blocks = []
+    for label, rows in legs.items():
+        columns = {f"leg {int(row['leg'])}": {name: value for name, value in row.items() if name != "leg"}
+                   for row in rows if row["missions"] > 0}
+        blocks.append(f"{label}\n{results.format_table(columns)}")
+    return "\n\n".join(blocks)
 
 
 def select_episode(record: RolloutRecord, index: int) -> RolloutRecord:

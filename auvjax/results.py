@@ -252,7 +252,7 @@ def format_value(row: str, value: float | None) -> str:
     """One table cell: counts as integers, percentages with 1 decimal, others with 3; n/a if missing or NaN."""
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "n/a"
-    if row == "episodes":
+    if row in ("episodes", "missions"):
         return str(int(value))
     return f"{value:.1f}" if "(%)" in row else f"{value:.3f}"
 
