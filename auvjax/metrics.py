@@ -29,17 +29,21 @@ def last_leg_reached(record: RolloutRecord) -> Array:
 
 
 def episode_outcomes(record: RolloutRecord) -> dict[str, Array]:
-    """Per-episode bool arrays (B,): success, collision (incl. divergence flagged apart), timeout.
+    """Per-episode bool arrays (B,), one outcome per ended episode: success, collision, diverged, timeout.
 
-    Of a mission: success = its last waypoint reached; a leg's timeout or collision ends it.
+    A step can raise two flags at once (it reaches the sphere as it crosses a collision plane);
+    the episode then has the first outcome in OUTCOMES order, as `outcome_name` and the env's
+    reward (success first) have it, so the rates add up to 100 %. Of a mission: success = its
+    last waypoint reached; a leg's timeout or collision ends it.
     """
     ended = lambda flag: jnp.any(flag & record.valid, axis=-1)
-    return {
-        "success": ended(last_leg_reached(record)),
-        "collision": ended(record.is_collision),
-        "diverged": ended(record.is_diverged),
-        "timeout": ended(record.truncated),
-    }
+    flags = {"success": ended(last_leg_reached(record)), "collision": ended(record.is_collision),
+             "diverged": ended(record.is_diverged), "timeout": ended(record.truncated)}
+    outcomes, taken = {}, jnp.zeros_like(flags["success"])
+    for name in OUTCOMES:
+        outcomes[name] = flags[name] & ~taken
+        taken = taken | flags[name]
+    return outcomes
 
 
 def episode_length(record: RolloutRecord) -> Array:

@@ -7,6 +7,8 @@ observation of that step already shows it); a collision or a divergence ends the
 time limit (`max_steps`) counts per leg (the env's step counter restarts at each leg, so the
 noise and current periods restart with it). The mission succeeds when its last waypoint is
 reached. A policy's carry (the PID's integrators) runs on across legs, as a waypoint follower's does.
+A step that reaches a waypoint as it leaves the envelope counts as reaching it (the env's order:
+success first); the next leg then ends in a collision at its first step.
 
 Three kinds of mission (`MissionSpec.kind`):
 - "fixed": the same waypoints in every episode (a list from the command line or a YAML file);

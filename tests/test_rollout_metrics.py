@@ -108,3 +108,17 @@ def test_metrics__outcome_name_is_one_priority_for_every_report():
     assert metrics.outcome_name(False, False, True, True) == "diverged"
     assert metrics.outcome_name(False, False, False, True) == "timeout"
     assert metrics.outcome_name(False, False, False, False) == "unfinished"
+
+
+def test_metrics__an_episode_with_two_flags_has_one_outcome_and_the_rates_add_up_to_100():
+    # Episode 0 reaches the sphere on the step it crosses a collision plane; episode 1 only collides.
+    position = np.zeros((2, 3, 3)) + np.array([0.0, 0.0, -20.0])
+    record = _record(position, np.zeros((2, 3, 6)), [[1, 1, 1], [1, 1, 1]], [True, False], collision=[True, True])
+    outcomes = {name: np.asarray(flag) for name, flag in metrics.episode_outcomes(record).items()}
+    np.testing.assert_array_equal(outcomes["success"], [True, False])
+    np.testing.assert_array_equal(outcomes["collision"], [False, True])
+    table = metrics.summary(record)
+    assert table["success rate (%)"] == 50.0 and table["collision rate (%)"] == 50.0
+    assert sum(table[f"{name} rate (%)"] for name in metrics.OUTCOMES) == 100.0
+    names = [metrics.outcome_name(*(bool(outcomes[n][i]) for n in metrics.OUTCOMES)) for i in range(2)]
+    assert names == ["success", "collision"]
