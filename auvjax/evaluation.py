@@ -320,15 +320,15 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
                                                         mission=mission)
         seconds[controller.label] = time.perf_counter() - started
     columns = {label: metrics.summary(record) for label, record in records.items()}
+    if mission is not None:
+        for label, record in records.items():
+            columns[label]["mean legs reached"] = float(np.mean(metrics.legs_reached(record)))
+            columns[label]["mean legs"] = float(np.mean(record.num_legs))
     result: dict[str, Any] = {"metrics": columns, "table": results.format_table(columns), "seconds": seconds}
     if config.all_seeds:
         intervals = seed_intervals(columns["PID"], [columns[c.label] for c in controllers[1:]])
         result.update(seeds=intervals, seeds_table=results.format_table(interval_columns(intervals)))
     if mission is not None:
-        for label, record in records.items():
-            columns[label]["mean legs reached"] = float(np.mean(metrics.legs_reached(record)))
-            columns[label]["mean legs"] = float(np.mean(record.num_legs))
-        result["table"] = results.format_table(columns)
         legs = {label: metrics.leg_table(record) for label, record in records.items()}
         result.update(legs=legs, legs_table=leg_text(legs))
     with results.published_folder(config.out_dir, "evaluation") as folder:

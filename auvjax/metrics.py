@@ -86,10 +86,14 @@ def _step_mean_std(values: Array, record: RolloutRecord, successful_only: bool) 
     return nan_if_empty(mean), nan_if_empty(jnp.sqrt(var))
 
 
-def _episode_mean(values: Array, record: RolloutRecord, successful_only: bool) -> Array:
-    mask = _episode_mask(record, successful_only)
+def _mean_where(values: Array, mask: Array) -> Array:
+    """Mean of `values` (B,) over the episodes where `mask` (B,) holds; NaN if none."""
     count = jnp.sum(mask)
     return jnp.where(count > 0, jnp.sum(jnp.where(mask, values, 0.0)) / jnp.maximum(count, 1), jnp.nan)
+
+
+def _episode_mean(values: Array, record: RolloutRecord, successful_only: bool) -> Array:
+    return _mean_where(values, _episode_mask(record, successful_only))
 
 
 def rate(record: RolloutRecord, outcome: str) -> Array:
@@ -123,12 +127,6 @@ def summary(record: RolloutRecord) -> dict[str, float]:
 def _percent_of(mask: Array, among: Array) -> Array:
     """Percentage of the episodes `among` (B,) for which `mask` (B,) holds."""
     return 100.0 * jnp.sum(mask & among) / jnp.maximum(jnp.sum(among), 1)
-
-
-def _mean_where(values: Array, mask: Array) -> Array:
-    """Mean of `values` (B,) over the episodes where `mask` (B,) holds; NaN if none."""
-    count = jnp.sum(mask)
-    return jnp.where(count > 0, jnp.sum(jnp.where(mask, values, 0.0)) / jnp.maximum(count, 1), jnp.nan)
 
 
 def leg_table(record: RolloutRecord) -> list[dict[str, float]]:

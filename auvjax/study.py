@@ -63,9 +63,10 @@ def _read_preset(path: Path) -> Preset:
         raise ConfigError(f"{path}: evaluate must be a mapping of EvalConfig fields, got {evaluate!r}")
     train_from = data.get("train_from")
     if train_from is not None:
-        if set(data) - {"train_from", "evaluate", "out_dir"}:
+        training_keys = sorted(set(data) - {*STUDY_KEYS, "out_dir"})
+        if training_keys:
             raise ConfigError(f"{path}: a preset with train_from has no training keys of its own, got "
-                              f"{', '.join(sorted(set(data) - {'train_from', 'evaluate', 'out_dir'}))}")
+                              f"{', '.join(training_keys)}")
         source = path.with_name(f"{train_from}.yaml")
         if not source.is_file():
             raise ConfigError(f"{path}: train_from {train_from!r} names no preset ({source} does not exist)")
@@ -136,10 +137,9 @@ def plan(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, out_di
         config = train_config(preset, seeds, out_dir)
         evaluation = eval_config(preset, config, episodes, seed, out_dir)
         status = training_status(config)
-        if preset.train_from:
-            status = f"{status} ({preset.train_from}'s)"
-        rows.append({"preset": preset.name, "question": preset.question, "train": status,
-                     "evaluate": "done" if status.startswith("done") and evaluation_done(evaluation) else "run",
+        shown = f"{status} ({preset.train_from}'s)" if preset.train_from else status
+        rows.append({"preset": preset.name, "question": preset.question, "train": shown,
+                     "evaluate": "done" if status == "done" and evaluation_done(evaluation) else "run",
                      "episodes": config.total_episodes, "seeds": seeds})
     return rows
 

@@ -18,7 +18,6 @@ import argparse
 import json
 import os
 import shutil
-import sqlite3
 import statistics
 import subprocess
 import sys
@@ -26,13 +25,17 @@ import tempfile
 import time
 
 REPO = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
+sys.path.insert(0, REPO)
 RESULTS = os.path.join(REPO, "benchmarks", "results")
 
 
 def finished_trials(folder: str) -> int:
-    """COMPLETE trials in the folder's SQLite study, read without Optuna."""
-    with sqlite3.connect(os.path.join(folder, "optuna.db")) as db:
-        return db.execute("SELECT COUNT(*) FROM trials WHERE state = 'COMPLETE'").fetchone()[0]
+    """Trials of the folder's study that count towards --trials, as sweep.py counts them."""
+    import optuna
+
+    from auvjax.sweep import finished_count, storage_url
+
+    return finished_count(optuna.load_study(study_name="auvjax", storage=storage_url(folder, None)))
 
 
 def measure(processes: int, trials: int, space: str, base: str, root: str) -> dict:
