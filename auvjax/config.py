@@ -358,6 +358,8 @@ class EvalConfig:
     """random: waypoints per mission."""
     leg_length: float = 25.0
     """decompose: spacing of the intermediate waypoints along the straight line [m]."""
+    mission_max_steps: int = 0
+    """Time limit of a whole mission [steps] (a timeout at that step, whatever leg is flown); 0 = none, each leg keeps env.max_steps."""  # noqa: E501 (one-line --help text)
     env: EnvConfig = dataclasses.field(default_factory=EnvConfig)
     pid: PidConfig = dataclasses.field(default_factory=PidConfig)
 
@@ -382,6 +384,9 @@ class EvalConfig:
                               "numbers")
         if self.mission_legs < 1 or not self.leg_length > 0:
             raise ConfigError("eval.mission_legs must be >= 1 and eval.leg_length > 0")
+        if self.mission_max_steps < 0 or (self.mission_max_steps and self.mission == "none"):
+            raise ConfigError(f"eval.mission_max_steps must be >= 0 and needs a --mission, got "
+                              f"{self.mission_max_steps} with mission {self.mission!r}")
 
 
 def _describe(hint: Any) -> str:

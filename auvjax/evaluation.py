@@ -138,11 +138,12 @@ def mission_spec(config: EvalConfig, env_params: EnvParams) -> missions.MissionS
     """The evaluation's MissionSpec (None for the direct task); ConfigError for unusable waypoints."""
     if config.mission == "none":
         return None
+    limit = config.mission_max_steps
     if config.mission == "random":
-        return missions.MissionSpec("random", max_legs=config.mission_legs)
+        return missions.MissionSpec("random", max_legs=config.mission_legs, max_steps=limit)
     if config.mission == "decompose":
         legs = math.ceil(missions.max_distance_from_start(env_params) / config.leg_length)
-        return missions.MissionSpec("decompose", max_legs=legs, leg_length=config.leg_length)
+        return missions.MissionSpec("decompose", max_legs=legs, leg_length=config.leg_length, max_steps=limit)
     if config.mission_file is not None:
         try:
             data = read_yaml(config.mission_file)
@@ -158,7 +159,7 @@ def mission_spec(config: EvalConfig, env_params: EnvParams) -> missions.MissionS
     except ValueError as error:
         raise ConfigError(f"{config.mission_file or '--mission-waypoints'}: {error}") from error
     listed = tuple((float(x), float(y), float(z)) for x, y, z in waypoints)
-    return missions.MissionSpec("fixed", max_legs=len(listed), waypoints=listed)
+    return missions.MissionSpec("fixed", max_legs=len(listed), waypoints=listed, max_steps=limit)
 
 
 def _placeholder(value: np.ndarray, num_episodes: int) -> np.ndarray:
@@ -173,7 +174,7 @@ def evaluate_policy(env_params: EnvParams, policy: Policy, policy_params: Any, k
     """Roll out one episode per key in jitted chunks of `chunk` episodes -> host (numpy) record [B, T, ...].
 
     Each chunk is `rollout_batch(env_params, policy, policy_params, chunk_keys, steps, mission)`, with
-    steps = env_params.max_steps per leg (one leg without a mission).
+    steps = env_params.max_steps per leg (one leg without a mission), at most the mission's max_steps.
     Every call has `chunk` episodes (one compile): the last chunk, or a single chunk larger than
     the key count, is padded with copies of the last key and the padding is dropped. So episode
     i's record depends only on its key, `chunk` and i mod chunk, never on the number of episodes.
@@ -191,6 +192,8 @@ def evaluate_policy(env_params: EnvParams, policy: Policy, policy_params: Any, k
     kept = names if fields is None else [name for name in names if name in fields or name in _PER_EPISODE_FIELDS]
     host: dict[str, Any] = {}  # host numpy arrays in place of the record's Array fields
     steps = env_params.max_steps * (1 if mission is None else mission.max_legs)
+    if mission is not None and mission.max_steps:
+        steps = min(steps, mission.max_steps)
     for start in range(0, num_episodes, chunk):
         real = min(chunk, num_episodes - start)
         chunk_keys = keys[np.minimum(np.arange(start, start + chunk), num_episodes - 1)]

@@ -5,8 +5,10 @@ SAC or PID. Each leg follows the env's own episode rules: the leg is reached whe
 is within `success_radius` of its waypoint, and the next waypoint becomes active at once (the
 observation of that step already shows it); a collision or a divergence ends the mission; the
 time limit (`max_steps`) counts per leg (the env's step counter restarts at each leg, so the
-noise and current periods restart with it). The mission succeeds when its last waypoint is
-reached. A policy's carry (the PID's integrators) runs on across legs, as a waypoint follower's does.
+noise and current periods restart with it); `MissionSpec.max_steps` adds a limit on the whole
+mission (a timeout at that many steps, whatever leg is flown), so a decomposed path can get the
+same time as the direct episode. The mission succeeds when its last waypoint is reached. A
+policy's carry (the PID's integrators) runs on across legs, as a waypoint follower's does.
 A step that reaches a waypoint as it leaves the envelope counts as reaching it (the env's order:
 success first); the next leg then ends in a collision at its first step.
 
@@ -45,6 +47,7 @@ class MissionSpec:
     max_legs: int  # waypoints per mission after padding (the largest number of legs any episode has)
     waypoints: tuple[tuple[float, float, float], ...] = ()  # fixed: world ENU [m]
     leg_length: float = 0.0  # decompose: spacing of the intermediate waypoints [m]
+    max_steps: int = 0  # time limit of the whole mission [steps]; 0 = none (each leg keeps the env's max_steps)
 
     def __post_init__(self):
         if self.kind not in ("fixed", "random", "decompose"):
@@ -55,6 +58,8 @@ class MissionSpec:
             raise ValueError(f"a fixed mission has max_legs = its {len(self.waypoints)} waypoints, got {self.max_legs}")
         if self.kind == "decompose" and not self.leg_length > 0:
             raise ValueError(f"decompose needs leg_length > 0 [m], got {self.leg_length}")
+        if self.max_steps < 0:
+            raise ValueError(f"a mission's max_steps must be >= 0 (0 = no mission time limit), got {self.max_steps}")
 
 
 @struct.dataclass
@@ -131,6 +136,14 @@ def advance(result: env_lib.StepResult, leg: Array, mission: Mission,
     state = pick(switched, result.state)
     obs = pick(env_lib.observe(switched, params), result.obs)
     return dataclasses.replace(result, state=state, obs=obs, terminated=result.terminated & ~reached), next_leg
+
+
+def out_of_time(result: env_lib.StepResult, step: Array, spec: MissionSpec) -> env_lib.StepResult:
+    """`result` of the mission's step `step` (0-based), truncated if it used the mission's last step."""
+    if spec.max_steps == 0:
+        return result
+    late = (step + 1 >= spec.max_steps) & ~result.terminated
+    return dataclasses.replace(result, truncated=result.truncated | late)
 
 
 def max_distance_from_start(params: env_lib.EnvParams) -> float:

@@ -66,13 +66,15 @@ def rollout(env_params: env_lib.EnvParams, policy: Policy, policy_params: Any, k
         obs = env_lib.observe(state, env_params)
     step_keys = jax.random.split(key_steps, (num_steps, 2))
 
-    def one_step(carry: _Carry, keys: Array):
+    def one_step(carry: _Carry, xs: tuple[Array, Array]):
+        keys, step = xs
         key_policy, key_env = keys[0], keys[1]
         command, policy_carry = policy.act(policy_params, carry.policy_carry, carry.obs, key_policy)
         stepped = env_lib.step(key_env, carry.env_state, command, env_params)
         leg = carry.leg
         if mission is not None:
             stepped, leg = missions.advance(stepped, carry.leg, plan, env_params)
+            stepped = missions.out_of_time(stepped, step, mission)
         keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(carry.is_alive, a, b), new, old)
         eta, _, _ = stepped.state.vehicle.arrays()
         info = stepped.info
@@ -93,7 +95,7 @@ def rollout(env_params: env_lib.EnvParams, policy: Policy, policy_params: Any, k
 
     carry = _Carry(env_state=state, obs=obs, policy_carry=policy.init_carry(policy_params, obs),
                    is_alive=jnp.asarray(True), leg=jnp.zeros((), jnp.int32))
-    _, steps = jax.lax.scan(one_step, carry, step_keys)
+    _, steps = jax.lax.scan(one_step, carry, (step_keys, jnp.arange(num_steps)))
     return RolloutRecord(waypoint=plan.waypoints[plan.num_legs - 1], start_position=state.start_position,
                          waypoints=plan.waypoints, num_legs=plan.num_legs, **steps)
 

@@ -1,5 +1,7 @@
 """Waypoint missions: the decomposition's geometry, leg switching and counting, per-leg metrics, evaluate.py."""
 
+import dataclasses
+
 import chex
 import jax
 import jax.numpy as jnp
@@ -80,6 +82,21 @@ def test_rollout__the_time_limit_counts_per_leg_and_a_leg_timeout_ends_the_missi
     assert np.isnan(table[2]["mean steps"])
 
 
+def test_rollout__a_mission_time_limit_times_out_the_whole_mission_at_that_step():
+    # Hovering at the start: leg 1 (the start) is reached on step 1, then leg 2 runs out of the
+    # mission's 12 steps, long before its own 30-step limit.
+    spec = dataclasses.replace(_fixed(START, START + [10.0, 0.0, 0.0], START + [20.0, 0.0, 0.0]), max_steps=12)
+    record = jax.device_get(ROLLOUT(PARAMS, HOVER, None, rollout.episode_keys(1, 1), 12, spec))
+    steps = int(record.valid[0].sum())
+    assert steps == 12 and record.truncated[0, 11] and not record.truncated[0, :11].any()
+    assert bool(metrics.episode_outcomes(record)["timeout"][0])
+    assert [row["timeout (%)"] for row in metrics.leg_table(record)] == [0.0, 100.0, 0.0]
+    with pytest.raises(ValueError, match="max_steps must be >= 0"):
+        missions.MissionSpec("random", max_legs=2, max_steps=-1)
+    with pytest.raises(ConfigError, match="mission_max_steps"):
+        EvalConfig(mission_max_steps=100)  # a time limit without a mission
+
+
 @pytest.mark.slow
 def test_rollout__a_one_leg_decomposition_is_the_direct_task_bit_for_bit():
     keys = rollout.episode_keys(7, 3)
@@ -87,6 +104,10 @@ def test_rollout__a_one_leg_decomposition_is_the_direct_task_bit_for_bit():
     one_leg = ROLLOUT(PARAMS, pid.PID_POLICY, PID_PARAMS, keys, MAX_STEPS,
                       missions.MissionSpec("decompose", max_legs=1, leg_length=1e6))
     chex.assert_trees_all_equal(direct, one_leg)
+    # A mission limit of the env's own max_steps changes nothing for one leg.
+    timed = ROLLOUT(PARAMS, pid.PID_POLICY, PID_PARAMS, keys, MAX_STEPS,
+                    missions.MissionSpec("decompose", max_legs=1, leg_length=1e6, max_steps=MAX_STEPS))
+    chex.assert_trees_all_equal(direct, timed)
 
 
 @pytest.mark.slow
@@ -136,7 +157,9 @@ def test_mission_spec__bad_waypoints_are_config_errors_naming_the_problem(tmp_pa
 def test_mission_spec__decompose_pads_to_the_farthest_waypoint_of_the_box():
     spec = mission_spec(EvalConfig(mission="decompose", leg_length=25.0), PARAMS)
     # simple task: the farthest box corner from (0, 0, -20) is (20, 20, -60), sqrt(2400) = 49.0 m
-    assert spec.max_legs == 2
+    assert spec.max_legs == 2 and spec.max_steps == 0
+    timed = mission_spec(EvalConfig(mission="decompose", leg_length=25.0, mission_max_steps=1000), PARAMS)
+    assert timed.max_steps == 1000 and timed.max_legs == 2
 
 
 @pytest.mark.slow
