@@ -174,7 +174,7 @@ def evaluate_policy(env_params: EnvParams, policy: Policy, policy_params: Any, k
     """Roll out one episode per key in jitted chunks of `chunk` episodes -> host (numpy) record [B, T, ...].
 
     Each chunk is `rollout_batch(env_params, policy, policy_params, chunk_keys, steps, mission)`, with
-    steps = env_params.max_steps per leg (one leg without a mission), at most the mission's max_steps.
+    steps = `missions.rollout_steps(mission, env_params.max_steps)`.
     Every call has `chunk` episodes (one compile): the last chunk, or a single chunk larger than
     the key count, is padded with copies of the last key and the padding is dropped. So episode
     i's record depends only on its key, `chunk` and i mod chunk, never on the number of episodes.
@@ -191,9 +191,7 @@ def evaluate_policy(env_params: EnvParams, policy: Policy, policy_params: Any, k
     names = [f.name for f in dataclasses.fields(RolloutRecord)]
     kept = names if fields is None else [name for name in names if name in fields or name in _PER_EPISODE_FIELDS]
     host: dict[str, Any] = {}  # host numpy arrays in place of the record's Array fields
-    steps = env_params.max_steps * (1 if mission is None else mission.max_legs)
-    if mission is not None and mission.max_steps:
-        steps = min(steps, mission.max_steps)
+    steps = missions.rollout_steps(mission, env_params.max_steps)
     for start in range(0, num_episodes, chunk):
         real = min(chunk, num_episodes - start)
         chunk_keys = keys[np.minimum(np.arange(start, start + chunk), num_episodes - 1)]

@@ -138,6 +138,14 @@ def advance(result: env_lib.StepResult, leg: Array, mission: Mission,
     return dataclasses.replace(result, state=state, obs=obs, terminated=result.terminated & ~reached), next_leg
 
 
+def rollout_steps(spec: MissionSpec | None, leg_max_steps: int) -> int:
+    """Steps a rollout needs to end every episode: each leg's limit times the legs, at most the mission's."""
+    if spec is None:
+        return leg_max_steps
+    steps = leg_max_steps * spec.max_legs
+    return min(steps, spec.max_steps) if spec.max_steps else steps
+
+
 def out_of_time(result: env_lib.StepResult, step: Array, spec: MissionSpec) -> env_lib.StepResult:
     """`result` of the mission's step `step` (0-based), truncated if it used the mission's last step."""
     if spec.max_steps == 0:

@@ -160,6 +160,10 @@ def test_mission_spec__decompose_pads_to_the_farthest_waypoint_of_the_box():
     assert spec.max_legs == 2 and spec.max_steps == 0
     timed = mission_spec(EvalConfig(mission="decompose", leg_length=25.0, mission_max_steps=1000), PARAMS)
     assert timed.max_steps == 1000 and timed.max_legs == 2
+    # The rollout's length: every leg's own limit, cut to the mission's limit where it has one.
+    assert missions.rollout_steps(spec, 1000) == 2000 and missions.rollout_steps(timed, 1000) == 1000
+    assert missions.rollout_steps(dataclasses.replace(timed, max_steps=5000), 1000) == 2000
+    assert missions.rollout_steps(None, 1000) == 1000
 
 
 @pytest.mark.slow
