@@ -7,9 +7,10 @@ metrics.csv, episodes.csv and the example episode's figures (all controllers in 
 `--out-dir`. `--model RUN_DIR` loads the seed's best model on the run's validation (highest
 validation success, ties broken by the lower mean sum ||u||, then the earlier model; read from
 RUN_DIR/validation.csv), `RUN_DIR:N` model N and `RUN_DIR:latest` the newest checkpoint.
-`--all-seeds` evaluates every seed's model on the same episodes, prints one column per seed and
-each metric's mean across seeds with its 95 % bootstrap interval next to the PID, and writes them
-to seeds.json and seeds.csv. `--mission fixed|random|decompose` flies every episode as a mission
+`--all-seeds` evaluates every member's model on the same episodes (a member is a seed, or a seed
+of a `--grid` setting; `--model-seed I` picks member I), prints one column per member and each
+metric's mean across seeds with its 95 % bootstrap interval next to the PID (per grid setting),
+and writes them to seeds.json and seeds.csv. `--mission fixed|random|decompose` flies every episode as a mission
 of several waypoints (a list, random legs, or the episode's waypoint split every --leg-length m,
 study §6.5): the table is then per mission (success = last waypoint reached), a per-leg table
 follows, legs.csv holds it, and the figures draw every waypoint's sphere. With --model the env
@@ -54,8 +55,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if "legs_table" in result:
         print(f"\nPer leg ({config.mission} missions)\n{result['legs_table']}")
     if config.all_seeds:
-        seeds = len(result["metrics"]) - 1
-        print(f"\nSAC across {seeds} seeds: mean and {100 * CONFIDENCE:g} % percentile-bootstrap interval\n"
+        seeds = len(result["settings"][0]["members"])
+        per = " per grid setting" if len(result["settings"]) > 1 else ""
+        print(f"\nSAC across {seeds} seeds{per}: mean and {100 * CONFIDENCE:g} % percentile-bootstrap interval\n"
               f"{result['seeds_table']}")
     timing = ", ".join(f"{label} {seconds:.1f} s" for label, seconds in result["seconds"].items())
     print(f"\n{config.episodes} paired episodes ({timing}); wrote {len(result['files'])} files to {config.out_dir}")

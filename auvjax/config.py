@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import math
 import types
 import typing
@@ -208,6 +209,11 @@ class SacConfig:
             raise ConfigError("sac.buffer_size must be >= sac.batch_size >= 1")
         if not 0 < self.tau <= 1 or not 0 <= self.gamma < 1:
             raise ConfigError("sac.tau must be in (0, 1] and sac.gamma in [0, 1)")
+        if not self.learning_rate > 0 or not math.isfinite(self.learning_rate):
+            raise ConfigError(f"sac.learning_rate must be a finite number > 0, got {self.learning_rate}")
+        if not (self.alpha > 0 if self.algorithm == "v3" else self.alpha >= 0) or not math.isfinite(self.alpha):
+            raise ConfigError(f"sac.alpha must be {'> 0 (v3 learns log alpha)' if self.algorithm == 'v3' else '>= 0'}"
+                              f", got {self.alpha}")
 
 
 # train.py's default: a validated model every 100 episodes.
@@ -253,10 +259,8 @@ class TrainConfig:
     """The demonstrating PID's per-thruster clip [N]; the study's softer PID trains at 1000 (tests at 1540)."""
     edge_waypoint_fraction: float = dataclasses.field(default=0.0, metadata=PROGRAM)
     """Share of training episodes whose waypoint lies within success_radius of the box's top or bottom (half each), where the sphere crosses a collision plane; validation and tests keep the uniform box."""  # noqa: E501 (one-line --help text)
-    alpha_per_seed: tuple[float, ...] = dataclasses.field(default=(), metadata=RUN)
-    """Sweep: one entropy temperature per seed, all trained in the one vmapped program (empty: sac.alpha)."""
-    learning_rate_per_seed: tuple[float, ...] = dataclasses.field(default=(), metadata=RUN)
-    """Sweep: one Adam learning rate per seed for all three networks (empty: sac.learning_rate)."""
+    grid: tuple[str, ...] = dataclasses.field(default=(), metadata=RUN)
+    """Per-member hyperparameters, FIELD=V1,V2,... (GRID_FIELDS: sac.alpha, sac.learning_rate, sac.tau, sac.gamma, sac.target_entropy, env reward weights): every combination of the lists, each with all --seeds seeds, trains in the one program."""  # noqa: E501 (one-line --help text)
     checkpoint_episodes: tuple[int, ...] = dataclasses.field(default=DEFAULT_CHECKPOINTS, metadata=RESUMABLE)
     """Save "model N" at the first chunk boundary after N completed episodes."""
     validation_episodes: int = dataclasses.field(default=200, metadata=RUN)
@@ -299,14 +303,95 @@ class TrainConfig:
         if any(n < 1 for n in self.checkpoint_episodes):
             raise ConfigError(f"train.checkpoint_episodes must all be >= 1 (episodes completed), "
                               f"got {list(self.checkpoint_episodes)}")
-        sweeps = (("alpha_per_seed", lambda v: v >= 0, ">= 0"), ("learning_rate_per_seed", lambda v: v > 0, "> 0"))
-        for name, is_valid, rule in sweeps:
-            values = getattr(self, name)
-            if values and len(values) != self.num_seeds:
-                raise ConfigError(f"train.{name} has {len(values)} value(s) but there are {self.num_seeds} seed(s): "
-                                  f"give one per seed (--seeds {len(values)}) or none")
-            if not all(is_valid(v) for v in values):
-                raise ConfigError(f"train.{name} values must be {rule}, got {values}")
+        if self.sac.algorithm == "v3" and "sac.alpha" in dict(parse_grid(self.grid)):
+            raise ConfigError("train.grid: v3 learns its temperature (sac.alpha is only its start, fixed at init); "
+                              "vary sac.target_entropy instead")
+        for setting in grid_settings(self):  # each setting must make a valid config (e.g. shaping_gamma >= gamma)
+            if setting:
+                try:
+                    with_values(self, setting)
+                except ConfigError as error:
+                    raise ConfigError(f"train.grid setting {format_setting(setting)}: {error}") from None
+
+
+# The float fields a member of one program may set apart from the others (`TrainConfig.grid`):
+# none changes a shape or a branch of the compiled trainer, so all are traced inputs of its chunk
+# (`auvjax.sac.trainer.MemberParams`). The env fields are the potential reward's weights; they
+# shape training only (validation and tests measure success and energy, not reward).
+GRID_FIELDS = ("sac.alpha", "sac.learning_rate", "sac.tau", "sac.gamma", "sac.target_entropy",
+               "env.potential_scale", "env.shaping_gamma", "env.energy_weight", "env.failure_penalty",
+               "env.boundary_scale", "env.boundary_margin")
+
+
+def parse_grid(entries: tuple[str, ...]) -> tuple[tuple[str, tuple[float, ...]], ...]:
+    """((field, values), ...) of TrainConfig.grid's `FIELD=V1,V2,...` entries; ConfigError naming a bad one."""
+    parsed: list[tuple[str, tuple[float, ...]]] = []
+    for entry in entries:
+        name, sep, text = (part.strip() for part in str(entry).partition("="))
+        if not sep or not name:
+            raise ConfigError(f"train.grid entry {entry!r} must read FIELD=V1,V2,... (e.g. sac.alpha=0.01,0.1)")
+        if name not in GRID_FIELDS:
+            raise ConfigError(f"train.grid: {name!r} cannot differ between the members of one program; "
+                              f"choose from {', '.join(GRID_FIELDS)}")
+        if name in dict(parsed):
+            raise ConfigError(f"train.grid names {name} twice; give all its values in one entry")
+        try:
+            values = tuple(float(value) for value in text.split(","))
+        except ValueError:
+            raise ConfigError(f"train.grid: the values of {name} must be numbers separated by commas, "
+                              f"got {text!r}") from None
+        if not all(math.isfinite(value) for value in values):
+            raise ConfigError(f"train.grid: the values of {name} must be finite, got {text!r}")
+        parsed.append((name, values))
+    return tuple(parsed)
+
+
+def grid_settings(config: TrainConfig) -> list[dict[str, float]]:
+    """The settings of config.grid: every combination of its lists, the last varying fastest ([{}] without one)."""
+    grid = parse_grid(config.grid)
+    names = [name for name, _ in grid]
+    return [dict(zip(names, values, strict=True)) for values in itertools.product(*(values for _, values in grid))]
+
+
+def format_setting(setting: Mapping[str, float]) -> str:
+    """`sac.alpha=0.01 env.energy_weight=0.003` ('' for the config's own values)."""
+    return " ".join(f"{name}={value:g}" for name, value in setting.items())
+
+
+def with_values(config: TrainConfig, setting: Mapping[str, float]) -> TrainConfig:
+    """`config` with a grid setting's values in place ({"sac.alpha": 0.1} sets config.sac.alpha) and no grid."""
+    groups: dict[str, dict[str, float]] = {}
+    for name, value in setting.items():
+        group, field = name.split(".")
+        groups.setdefault(group, {})[field] = value
+    nested = {group: dataclasses.replace(getattr(config, group), **fields) for group, fields in groups.items()}
+    return dataclasses.replace(config, grid=(), **nested)
+
+
+@dataclasses.dataclass(frozen=True)
+class Member:
+    """One member of a training program: a grid setting and a seed (members = settings x seeds)."""
+
+    index: int  # position on the program's member axis
+    seed: int
+    setting: dict[str, float]  # {} without a grid
+    config: TrainConfig  # the single-seed config the member trains as (its values in place, no grid)
+
+    @property
+    def label(self) -> str:
+        """`seed 3` or `seed 3, sac.alpha=0.1` (figures, logs, evaluation columns)."""
+        return f"seed {self.seed}" + (f", {format_setting(self.setting)}" if self.setting else "")
+
+
+def members(config: TrainConfig) -> list[Member]:
+    """The program's members, setting-major: member m trains setting m // num_seeds with seed seed + m % num_seeds.
+
+    Every setting sees the same seeds, so settings are compared on the same initial networks and
+    the same training episodes (seed and setting vary independently).
+    """
+    return [Member(index=s * config.num_seeds + k, seed=config.seed + k, setting=setting,
+                   config=dataclasses.replace(with_values(config, setting), seed=config.seed + k, num_seeds=1))
+            for s, setting in enumerate(grid_settings(config)) for k in range(config.num_seeds)]
 
 
 def resumable_fields() -> tuple[str, ...]:
@@ -343,9 +428,9 @@ class EvalConfig:
     model: str | None = None
     """SAC of a train.py run to compare with the PID: RUN_DIR (best validated model), RUN_DIR:N, RUN_DIR:latest."""
     model_seed: int = 0
-    """Which seed of a multi-seed run --model loads (index into its seeds)."""
+    """Which member of a multi-seed run --model loads (index into its seeds; with a grid, into its members)."""
     all_seeds: bool = False
-    """With --model RUN_DIR: every seed's model, per-seed table and 95 % bootstrap intervals across seeds."""
+    """With --model RUN_DIR: every member's model, one column each, and 95 % bootstrap intervals across seeds (per grid setting)."""  # noqa: E501 (one-line --help text)
     stochastic: bool = False
     """The SAC samples its actions instead of acting with its mean action."""
     mission: Literal["none", "fixed", "random", "decompose"] = "none"
@@ -452,6 +537,7 @@ def from_dict(cls: type, data: dict[str, Any], where: str = "config"):
     """Build a (nested) config dataclass from a dict, rejecting unknown keys by name."""
     if not isinstance(data, dict):
         raise ConfigError(f"{where} must be a mapping, got {type(data).__name__}")
+    data = _without_retired_fields(cls, data, where)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
     if unknown:
@@ -470,6 +556,21 @@ def from_dict(cls: type, data: dict[str, Any], where: str = "config"):
         else:
             kwargs[name] = value
     return cls(**kwargs)
+
+
+# Fields older run folders' config.json may hold: read while at their default (empty), else a
+# clear error. Their values varied with the seed (member i: seed + i and value i); TrainConfig.grid
+# replaced them with settings x seeds.
+_RETIRED_FIELDS = {"TrainConfig": {"alpha_per_seed": "sac.alpha", "learning_rate_per_seed": "sac.learning_rate"}}
+
+
+def _without_retired_fields(cls: type, data: dict[str, Any], where: str) -> dict[str, Any]:
+    retired = _RETIRED_FIELDS.get(cls.__name__, {})
+    for name in sorted(set(data) & set(retired)):
+        if data[name]:
+            raise ConfigError(f"{where}: {name} (one value per seed) is no longer supported; the grid "
+                              f"`grid: [{retired[name]}=V1,V2,...]` trains every value with every seed")
+    return {key: value for key, value in data.items() if key not in retired}
 
 
 def _number(text: str) -> float | str:

@@ -5,10 +5,11 @@ the same waypoints, start yaws, currents and noise draws (task-spec §6). Episod
 in jitted chunks of a fixed size (the last chunk padded, so there is one compile) and brought
 to the host as numpy. A controller is a label, a Policy and its params: the SAC from a
 checkpoint becomes one more `Controller` in `make_controllers`, one more column everywhere.
-`--model RUN_DIR` picks, per seed, the best model of the run's validation (`validation.best_model`
-over RUN_DIR/validation.csv); `RUN_DIR:N` and `RUN_DIR:latest` name a checkpoint. `all_seeds`
-evaluates every seed's model on the same episodes and adds the mean of each metric across seeds
-with its percentile-bootstrap interval (`validation.bootstrap_interval`) next to the PID.
+`--model RUN_DIR` picks, per member (a seed, or a seed of a grid setting), the best model of the
+run's validation (`validation.best_model` over RUN_DIR/validation.csv); `RUN_DIR:N` and
+`RUN_DIR:latest` name a checkpoint. `all_seeds` evaluates every member's model on the same
+episodes and adds the mean of each metric across seeds with its percentile-bootstrap interval
+(`validation.bootstrap_interval`) next to the PID: one set of intervals per grid setting.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import yaml
 from tqdm import tqdm
 
 from auvjax import checkpoints, metrics, missions, plots, results, rollout, validation
-from auvjax.config import ConfigError, EvalConfig, read_yaml, to_dict
+from auvjax.config import ConfigError, EvalConfig, format_setting, members, read_yaml, to_dict
 from auvjax.env import EnvParams, make_env_params
 from auvjax.policies.base import Policy
 from auvjax.policies.pid import PID_POLICY, make_pid_params
@@ -68,35 +69,36 @@ def parse_model_spec(spec: str) -> tuple[str, int | str]:
 
 
 def resolve_model(run_dir: str, selector: int | str, seed_index: int) -> int:
-    """The checkpoint N that `selector` names for seed `seed_index` (an index into the run's seeds).
+    """The checkpoint N that `selector` names for member `seed_index` (an index into the run's members).
 
-    "best": the best model of that seed by `validation.best_model` over the run's validation.csv;
+    "best": the best model of that member by `validation.best_model` over the run's validation.csv;
     "latest": the newest checkpoint; an int: that model (or the checkpoint of that milestone).
-    Raises CheckpointError (no run, no checkpoint, no validation rows) or ConfigError (seed index).
+    Raises CheckpointError (no run, no checkpoint, no validation rows) or ConfigError (member index).
     """
     _, meta = checkpoints.load_meta(run_dir)
-    seeds = meta["seeds"]
+    seeds = meta["seeds"]  # one per member
     if not 0 <= seed_index < len(seeds):
-        raise ConfigError(f"--model-seed {seed_index} is out of range: {run_dir} trained {len(seeds)} seed(s)")
+        raise ConfigError(f"--model-seed {seed_index} is out of range: {run_dir} trained {len(seeds)} "
+                          f"member(s) (seeds x grid settings)")
     if selector == "latest":
         return checkpoints.resolve(run_dir, None)
     if isinstance(selector, int):
         return checkpoints.resolve(run_dir, selector)
     path = os.path.join(run_dir, validation.VALIDATION_FILE)
     rows = validation.read_rows(path) if os.path.isfile(path) else []
-    mine = [row for row in rows if row["seed"] == seeds[seed_index]]
+    mine = [row for row in rows if row["member"] == seed_index]
     if not mine:
-        raise checkpoints.CheckpointError(f"{run_dir!r} has no validation rows for seed {seeds[seed_index]} "
+        raise checkpoints.CheckpointError(f"{run_dir!r} has no validation rows for member {seed_index} "
                                           f"(in {path}), so it has no best model: name one with {run_dir}:N or "
                                           f"{run_dir}:latest")
     return checkpoints.resolve(run_dir, int(validation.best_model(mine)["model"]))
 
 
 def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Controller, dict[str, Any]]:
-    """The SAC column: model N of seed `config.model_seed` of a train.py run, and where it came from.
+    """The SAC column: model N of member `config.model_seed` of a train.py run, and where it came from.
 
     Raises CheckpointError (no run folder, no such model, corrupt checkpoint) or ConfigError (a
-    seed index out of range, or an observation variant other than the one the actor was trained on).
+    member index out of range, or an observation variant other than the one the actor was trained on).
     """
     from auvjax.sac.trainer import make_trainer  # the trainer module is only needed to shape the checkpoint
 
@@ -118,7 +120,8 @@ def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Cont
                                    deterministic=not config.stochastic)
     source = {"run_dir": run_dir, "model": number, "selected_by": selector if selector != "best" else
               f"best validation ({validation.BEST_MODEL_RULE})", "seed_index": config.model_seed,
-              "seed": seeds[config.model_seed], "episodes": meta["episodes"][config.model_seed],
+              "seed": seeds[config.model_seed], "setting": members(train_config)[config.model_seed].setting,
+              "episodes": meta["episodes"][config.model_seed],
               "stochastic": config.stochastic}
     return Controller("SAC", make_sac_policy(trainer.networks), params), source
 
@@ -285,12 +288,14 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
     Writes config.json, versions.json, metrics.json ({label: summary}), metrics.csv,
     episodes.csv and the example episode's four PNGs into `config.out_dir`; with `config.model`
     also sac_model.json (run folder, resolved model N, seed). With `config.all_seeds` the columns
-    are PID and "SAC seed <s>" for every seed, and seeds.json / seeds.csv hold each metric's mean
-    across seeds with its bootstrap interval (instead of sac_model.json; seeds.json names the models).
+    are PID and "SAC <member label>" for every member ("SAC seed 3", "SAC seed 3, sac.alpha=0.1"),
+    and seeds.json / seeds.csv hold each metric's mean across seeds with its bootstrap interval, per
+    grid setting (instead of sac_model.json; seeds.json names the models; "metrics" is the one
+    setting's intervals, null with a grid, "settings" lists every setting's).
     The files are written into a staging folder that then replaces `config.out_dir` as a whole
     (`results.published_folder`): a reader never sees a mix of two evaluations' files.
     Returns {"metrics": {label: summary}, "table": str, "files": [paths], "seconds": {label: wall s}},
-    plus "seeds" (the intervals) and "seeds_table" (str) with all_seeds.
+    plus "seeds" (the intervals; None with a grid), "settings" and "seeds_table" (str) with all_seeds.
     Raises results.RunDirError before anything is read or written if `config.out_dir` is a file,
     cannot be created, or holds another kind of run (a training run folder).
     """
@@ -298,13 +303,14 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
     env_params = make_env_params(config.env)
     controllers = make_controllers(dataclasses.replace(config, model=None, all_seeds=False), env_params)
     sources = []
+    groups: dict[str, list[int]] = {}  # all_seeds: the members of each grid setting ("" without a grid)
     if config.all_seeds:
         assert config.model is not None  # EvalConfig requires --model with all_seeds
-        seeds = checkpoints.load_meta(parse_model_spec(config.model)[0])[1]["seeds"]
-        for index, seed in enumerate(seeds):
-            sac, source = load_sac_controller(dataclasses.replace(config, model_seed=index), env_params)
-            controllers.append(dataclasses.replace(sac, label=f"SAC seed {seed}"))
+        for member in members(checkpoints.load_config(parse_model_spec(config.model)[0])):
+            sac, source = load_sac_controller(dataclasses.replace(config, model_seed=member.index), env_params)
+            controllers.append(dataclasses.replace(sac, label=f"SAC {member.label}"))
             sources.append(source)
+            groups.setdefault(format_setting(member.setting), []).append(member.index)
     elif config.model is not None:
         sac, source = load_sac_controller(config, env_params)
         controllers.append(sac)
@@ -327,8 +333,14 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
             columns[label]["mean legs"] = float(np.mean(record.num_legs))
     result: dict[str, Any] = {"metrics": columns, "table": results.format_table(columns), "seconds": seconds}
     if config.all_seeds:
-        intervals = seed_intervals(columns["PID"], [columns[c.label] for c in controllers[1:]])
-        result.update(seeds=intervals, seeds_table=results.format_table(interval_columns(intervals)))
+        sac_columns = [columns[c.label] for c in controllers[1:]]
+        settings = [{"setting": sources[indices[0]]["setting"], "members": indices,
+                     "metrics": seed_intervals(columns["PID"], [sac_columns[i] for i in indices])}
+                    for indices in groups.values()]
+        tables = [(f"setting {format_setting(group['setting'])}\n" if group["setting"] else "")
+                  + results.format_table(interval_columns(group["metrics"])) for group in settings]
+        result.update(seeds=settings[0]["metrics"] if len(settings) == 1 else None, settings=settings,
+                      seeds_table="\n\n".join(tables))
     if mission is not None:
         legs = {label: metrics.leg_table(record) for label, record in records.items()}
         result.update(legs=legs, legs_table=leg_text(legs))
@@ -351,8 +363,10 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
             files += [
                 results.write_json_atomic(path("seeds.json"), {
                     "confidence": CONFIDENCE, "num_resamples": BOOTSTRAP_RESAMPLES, "bootstrap_seed": BOOTSTRAP_SEED,
-                    "models": sources, "metrics": result["seeds"]}),
-                results.write_csv_atomic(path("seeds.csv"), seed_rows(result["seeds"], sources)),
+                    "models": sources, "metrics": result["seeds"], "settings": result["settings"]}),
+                results.write_csv_atomic(path("seeds.csv"), [
+                    row for group in result["settings"]
+                    for row in seed_rows(group["metrics"], [sources[i] for i in group["members"]])]),
             ]
         files += write_example_figures(records, config.example_episode, folder, env_params.control_dt,
                                        config.env.success_radius)
@@ -387,9 +401,15 @@ def interval_columns(intervals: Mapping[str, Mapping[str, Any]]) -> dict[str, di
 
 
 def seed_rows(intervals: Mapping[str, Mapping[str, Any]], sources: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """Rows of seeds.csv: metric, PID, mean, low, high, seeds used, then one column per seed (its model)."""
-    return [{"metric": metric, "PID": row["PID"], "mean": row["mean"], "low": row["low"], "high": row["high"],
-             "seeds": row["seeds"],
-             **{f"seed {source['seed']} (model {source['model']})": value
-                for source, value in zip(sources, row["per_seed"], strict=True)}}
+    """Rows of seeds.csv: (grid setting,) metric, PID, mean, low, high, seeds used, then one column per seed.
+
+    Without a grid a seed's column names its model (`seed 3 (model 2400)`); with one, the settings'
+    rows share the columns `seed 3` and the models are in seeds.json.
+    """
+    setting = sources[0].get("setting") or {}
+    column = (lambda source: f"seed {source['seed']}") if setting else (
+        lambda source: f"seed {source['seed']} (model {source['model']})")
+    return [{**({"setting": format_setting(setting)} if setting else {}), "metric": metric, "PID": row["PID"],
+             "mean": row["mean"], "low": row["low"], "high": row["high"], "seeds": row["seeds"],
+             **{column(source): value for source, value in zip(sources, row["per_seed"], strict=True)}}
             for metric, row in intervals.items()]

@@ -95,6 +95,9 @@ def train_config(preset: Preset, seeds: int, out_dir: str) -> TrainConfig:
     path = Path(preset.path).with_name(f"{preset.train_from}.yaml") if preset.train_from else Path(preset.path)
     data = {key: value for key, value in read_yaml(str(path)).items() if key not in STUDY_KEYS}
     config = from_dict(TrainConfig, data, where=str(path))
+    if config.grid:
+        raise ConfigError(f"{path}: a study preset trains one setting over its seeds; its grid {list(config.grid)} "
+                          "belongs in a train.py run (train.py --grid) or a sweep")
     return dataclasses.replace(config, num_seeds=seeds, out_dir=os.path.join(out_dir, preset.training_name, "train"))
 
 

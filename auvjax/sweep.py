@@ -92,7 +92,11 @@ def trial_config(base: Mapping[str, Any], values: Mapping[str, Any]) -> TrainCon
             if not isinstance(node, dict):
                 raise ConfigError(f"search space: {name!r} names no nested config field")
         node[leaf] = value
-    return from_dict(TrainConfig, data, where="search space / base config")
+    config = from_dict(TrainConfig, data, where="search space / base config")
+    if config.grid:
+        raise ConfigError(f"a sweep trial trains one setting over its seeds; the base config's grid "
+                          f"{list(config.grid)} would mix settings in its objective: put those fields in the space")
+    return config
 
 
 def suggest(trial: Any, space: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:

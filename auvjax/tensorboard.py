@@ -1,7 +1,8 @@
 """TensorBoard event files of a training run (`train.py --tensorboard`), next to its CSVs.
 
-One TensorBoard run per seed, `OUT_DIR/tensorboard/seed_N`, every scalar on one step axis: the
-seed's env steps. Logged: each finished episode (`episode/return`, `episode/length`, and
+One TensorBoard run per member, `OUT_DIR/tensorboard/seed_N` (`member_M` for the members of
+a grid, whose seeds repeat), every scalar on one step axis: the member's env steps. Logged:
+each finished episode (`episode/return`, `episode/length`, and
 `episode/success`, `episode/collision`, `episode/timeout`, `episode/diverged` as 0/1), each
 chunk's mean losses (`loss/...`) and rates (`rate/env_steps_per_s`, `rate/updates_per_s`),
 each validation (`validation/success`, `validation/collision`, `validation/timeout`,
@@ -21,7 +22,7 @@ import os
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from auvjax.config import ConfigError
+from auvjax.config import ConfigError, Member
 
 TENSORBOARD_DIR = "tensorboard"
 OUTCOMES = ("success", "collision", "timeout", "diverged")
@@ -37,17 +38,17 @@ def _summary_writer():
 
 
 class TensorBoardLog:
-    """One tensorboardX writer per seed; a log with no writers (tensorboard off) does nothing."""
+    """One tensorboardX writer per member (config.Member); with no writers (tensorboard off) it does nothing."""
 
-    def __init__(self, out_dir: str | None, seeds: Sequence[int], purge_steps: Sequence[int] | None = None):
-        self.seeds = list(seeds)
+    def __init__(self, out_dir: str | None, members: Sequence[Member], purge_steps: Sequence[int] | None = None):
         self.writers: dict[int, Any] = {}
         if out_dir is None:
             return
         writer_class = _summary_writer()
-        for i, seed in enumerate(self.seeds):
-            purge = None if purge_steps is None else int(purge_steps[i])
-            self.writers[seed] = writer_class(os.path.join(out_dir, TENSORBOARD_DIR, f"seed_{seed}"), purge_step=purge)
+        for member in members:
+            purge = None if purge_steps is None else int(purge_steps[member.index])
+            name = f"member_{member.index}" if member.setting else f"seed_{member.seed}"
+            self.writers[member.index] = writer_class(os.path.join(out_dir, TENSORBOARD_DIR, name), purge_step=purge)
 
     def config(self, config: Mapping[str, Any]) -> None:
         text = "```\n" + json.dumps(config, indent=2, default=str) + "\n```"
@@ -55,9 +56,9 @@ class TensorBoardLog:
             writer.add_text("config", text, 0)
 
     def episodes(self, rows: Sequence[Mapping[str, Any]]) -> None:
-        """Rows of episodes.csv: seed, return, length, cause, env_steps."""
+        """Rows of episodes.csv: member, return, length, cause, env_steps."""
         for row in rows:
-            writer = self.writers.get(int(row["seed"]))
+            writer = self.writers.get(int(row["member"]))
             if writer is None:
                 continue
             step = int(row["env_steps"])
@@ -67,26 +68,26 @@ class TensorBoardLog:
                 writer.add_scalar(f"episode/{outcome}", float(row["cause"] == outcome), step)
 
     def chunk(self, loss_rows: Sequence[Mapping[str, Any]], loss_names: Sequence[str],
-              rates: Mapping[int, tuple[float, float]]) -> None:
-        """Rows of losses.csv (an empty loss: no update yet), their loss columns, (env steps/s, updates/s) per seed."""
+              rates: Sequence[tuple[float, float]]) -> None:
+        """Rows of losses.csv (an empty loss: no update yet), their loss columns, (env steps/s, updates/s) by member."""
         for row in loss_rows:
-            seed = int(row["seed"])
-            writer = self.writers.get(seed)
+            member = int(row["member"])
+            writer = self.writers.get(member)
             if writer is None:
                 continue
             step = int(row["env_steps"])
             for name in loss_names:
                 if row[name] != "":
                     writer.add_scalar(f"loss/{name}", float(row[name]), step)
-            env_rate, update_rate = rates[seed]
+            env_rate, update_rate = rates[member]
             writer.add_scalar("rate/env_steps_per_s", env_rate, step)
             writer.add_scalar("rate/updates_per_s", update_rate, step)
             writer.flush()
 
     def validation(self, rows: Sequence[Mapping[str, Any]], pid: Mapping[str, float]) -> None:
-        """Rows of validation.csv (model, seed, metrics, env_steps) and the PID's row."""
+        """Rows of validation.csv (model, member, metrics, env_steps) and the PID's row."""
         for row in rows:
-            writer = self.writers.get(int(row["seed"]))
+            writer = self.writers.get(int(row["member"]))
             if writer is None:
                 continue
             step = int(row["env_steps"])

@@ -1,12 +1,14 @@
 """The `train.py` run: jitted chunks of the pure trainer in a Python loop that logs, plots and checkpoints.
 
 The loop is the one place outside the library's pure functions (STYLE.md "Trainer"): it calls
-`jax.jit(jax.vmap(trainer.run_chunk))` over seeds (compiled ahead of time, so compile time is
-reported apart), then on the host appends each finished episode to `episodes.csv` and each chunk's
-mean losses to `losses.csv`, prints every completed block of 100 episodes' success count per seed
-(the study's training metric), updates a progress bar and saves checkpoints on the configured
-schedule, at the end and on Ctrl-C. Every checkpoint is first validated (`auvjax.validation`: all
-seeds at once, mean action, on `validation_episodes` held-out episodes) and its rows appended to
+`jax.jit(jax.vmap(trainer.run_chunk))` over the run's members (`config.members`: each grid setting
+with each seed; without a grid the members are the seeds), compiled ahead of time, so compile time
+is reported apart; then on the host appends each finished episode to `episodes.csv` and each
+chunk's mean losses to `losses.csv` (one `member` column, and its `seed`), prints every completed
+block of 100 episodes' success count per member (the study's training metric), updates a progress
+bar and saves checkpoints on the configured schedule, at the end and on Ctrl-C. Every checkpoint
+is first validated (`auvjax.validation`: all members at once, mean action, on
+`validation_episodes` held-out episodes) and its rows appended to
 `validation.csv`; the PID's row on the same episodes is `validation_pid.json`, computed once per run.
 A checkpoint stores the metric files' sizes, so `--resume` cuts them back to that point: a resumed
 run writes exactly the files (validation.csv up to its wall_time_s column), and ends in exactly the
@@ -36,16 +38,25 @@ from tqdm import tqdm
 
 from auvjax import checkpoints, plots, results, validation
 from auvjax.cli import parse_config
-from auvjax.config import ConfigError, TrainConfig, from_dict, program_key, resumable_fields, to_dict
+from auvjax.config import (
+    ConfigError,
+    Member,
+    TrainConfig,
+    format_setting,
+    from_dict,
+    members,
+    program_key,
+    resumable_fields,
+    to_dict,
+)
 from auvjax.metrics import outcome_name
 from auvjax.replay_buffer import buffer_bytes
-from auvjax.sac.trainer import IterationMetrics, Trainer, TrainerState, make_trainer
-from auvjax.sac.update import SacHyperparams
+from auvjax.sac.trainer import IterationMetrics, MemberParams, Trainer, TrainerState, make_trainer, member_params
 from auvjax.tensorboard import TensorBoardLog
 from auvjax.validation import PID_VALIDATION_FILE, VALIDATION_FIELDS, VALIDATION_FILE
 
-EPISODE_FIELDS = ("seed", "episode", "return", "length", "success", "cause", "chunk", "env_steps")
-LOSS_FIELDS = ("chunk", "seed", "env_steps", "grad_steps", "episodes", "q_loss", "value_loss", "policy_loss",
+EPISODE_FIELDS = ("member", "seed", "episode", "return", "length", "success", "cause", "chunk", "env_steps")
+LOSS_FIELDS = ("chunk", "member", "seed", "env_steps", "grad_steps", "episodes", "q_loss", "value_loss", "policy_loss",
                "mean_log_pi", "mean_q")
 LOSS_NAMES = ("q_loss", "value_loss", "policy_loss", "mean_log_pi", "mean_q")
 BLOCK = 100  # episodes per block of the study's training metric
@@ -107,6 +118,12 @@ class _MetricFile:
         if not os.path.isfile(self.path) or os.path.getsize(self.path) < position["bytes"]:
             raise checkpoints.CheckpointError(f"{self.path} is missing or shorter than the checkpoint recorded "
                                               f"({position['bytes']} bytes): cannot resume consistently")
+        with open(self.path, encoding="utf-8") as f:
+            header = f.readline().rstrip("\n").split(",")
+        if header != list(self.fields):
+            raise checkpoints.CheckpointError(f"{self.path} has the columns {header}, this version writes "
+                                              f"{list(self.fields)} (a run of an older auvjax): it cannot be resumed; "
+                                              "its models still evaluate")
         with open(self.path, "rb") as f:
             lines = f.read(position["bytes"]).count(b"\n")
         if lines != position["lines"]:
@@ -125,13 +142,16 @@ class _MetricFile:
 
 def chunk_rows(metrics: IterationMetrics, chunk: int, seeds: Sequence[int], counts: list[int],
                env_steps_before: np.ndarray, num_envs: int) -> tuple[list[dict], list[dict]]:
-    """(episode rows, loss rows) of one chunk's host metrics (S, K, ...); advances `counts` per seed."""
+    """(episode rows, loss rows) of one chunk's host metrics (M, K, ...); advances `counts` per member.
+
+    seeds: each member's seed (member s of the program is row "member" s).
+    """
     episode_rows, loss_rows = [], []
     for s, seed in enumerate(seeds):
         iterations, envs = np.nonzero(metrics.is_done[s])  # row-major: in time order, then env order
         for k, e in zip(iterations, envs, strict=True):
             episode_rows.append({
-                "seed": seed, "episode": counts[s], "return": float(metrics.episode_return[s, k, e]),
+                "member": s, "seed": seed, "episode": counts[s], "return": float(metrics.episode_return[s, k, e]),
                 "length": int(metrics.episode_length[s, k, e]), "success": int(metrics.is_success[s, k, e]),
                 "cause": outcome_name(bool(metrics.is_success[s, k, e]), bool(metrics.is_collision[s, k, e]),
                                       bool(metrics.is_diverged[s, k, e]), bool(metrics.is_timeout[s, k, e])),
@@ -141,7 +161,7 @@ def chunk_rows(metrics: IterationMetrics, chunk: int, seeds: Sequence[int], coun
         learned = np.asarray(metrics.did_learn[s], bool)
         losses = {name: float(np.mean(getattr(metrics.losses, name)[s][learned])) if learned.any() else ""
                   for name in LOSS_NAMES}
-        loss_rows.append({"chunk": chunk, "seed": seed, "episodes": counts[s],
+        loss_rows.append({"chunk": chunk, "member": s, "seed": seed, "episodes": counts[s],
                           "env_steps": int(env_steps_before[s]) + metrics.is_done.shape[1] * num_envs,
                           "grad_steps": "", **losses})
     return episode_rows, loss_rows
@@ -188,9 +208,13 @@ class TrainingDivergedError(RuntimeError):
     """A chunk gave non-finite losses or parameters; the run folder is as the last good chunk left it."""
 
 
-def non_finite_report(metrics: IterationMetrics, params: Any, seeds: Sequence[int]) -> str | None:
-    """'<what> of seed <s>' for the first seed whose chunk losses (where it learned) or parameters are not finite."""
-    for s, seed in enumerate(seeds):
+def non_finite_report(metrics: IterationMetrics, params: Any, labels: Sequence[str]) -> str | None:
+    """'<what> of <member label>' for the first member whose chunk losses (where it learned) or parameters are not
+    finite.
+
+    labels: each member's label (`Member.label`: "seed 3", "seed 3, sac.alpha=0.1").
+    """
+    for s, label in enumerate(labels):
         learned = np.asarray(metrics.did_learn[s], bool)
         bad = [name for name in LOSS_NAMES if not np.all(np.isfinite(getattr(metrics.losses, name)[s][learned]))]
         nets = [net for net in ("policy", "q", "value", "target_value", "target_q", "log_alpha")
@@ -198,7 +222,7 @@ def non_finite_report(metrics: IterationMetrics, params: Any, seeds: Sequence[in
         if nets:
             bad.append(f"{'/'.join(nets)} parameters")
         if bad:
-            return f"{', '.join(bad)} of seed {seed}"
+            return f"{', '.join(bad)} of {label}"
     return None
 
 
@@ -223,7 +247,7 @@ class _Run:
 
     config: TrainConfig
     trainer: Trainer
-    seeds: list[int]
+    members: list[Member]
     episodes_file: _MetricFile
     losses_file: _MetricFile
     validation_file: _MetricFile
@@ -242,6 +266,11 @@ class _Run:
     on_validation: Callable[[list[dict[str, Any]]], bool] | None = None
     stop_after_validation: bool = False
 
+    @property
+    def seeds(self) -> list[int]:
+        """Each member's seed (repeated across the grid's settings)."""
+        return [member.seed for member in self.members]
+
     def wall_time(self) -> float:
         return self.wall_time_before + time.perf_counter() - self.started
 
@@ -257,7 +286,7 @@ class _Run:
         seconds = time.perf_counter() - tic
         self.validation_s += seconds
         model = min(self.counts)
-        rows = [{"model": model, "seed": seed, **row, "env_steps": int(np.asarray(host.env_steps)[s]),
+        rows = [{"model": model, "member": s, "seed": seed, **row, "env_steps": int(np.asarray(host.env_steps)[s]),
                  "grad_steps": int(np.asarray(host.grad_steps)[s]), "wall_time_s": round(wall_time, 3)}
                 for s, (seed, row) in enumerate(zip(self.seeds, stats, strict=True))]
         self.validation_file.append(rows)
@@ -266,7 +295,8 @@ class _Run:
             if self.on_validation is not None and self.on_validation(rows):
                 self.stop_after_validation = True
         self.log(f"validation of model {model} ({self.config.validation_episodes} episodes, {seconds:.1f} s): "
-                 + "; ".join(f"seed {row['seed']} {validation.format_row(row)}" for row in rows)
+                 + "; ".join(f"{m.label} {validation.format_row(row)}"
+                             for m, row in zip(self.members, rows, strict=True))
                  + f"; PID {validation.format_row(self.pid_row)}")
         return rows
 
@@ -294,8 +324,8 @@ class _Compiled:
     """A trainer and its jitted, seed-vmapped init and chunk functions (lowered ahead of time by compile_run)."""
 
     trainer: Trainer
-    init: jax.stages.Wrapped  # (num_seeds,) int32 seeds -> seed-batched TrainerState
-    run_chunk: jax.stages.Wrapped  # (TrainerState, SacHyperparams) -> (TrainerState, IterationMetrics), seed-batched
+    init: jax.stages.Wrapped  # (M,) int32 seeds -> member-batched TrainerState
+    run_chunk: jax.stages.Wrapped  # (TrainerState, MemberParams) -> (TrainerState, IterationMetrics), member-batched
 
 
 @functools.lru_cache(maxsize=4)
@@ -313,28 +343,28 @@ def compiled_trainer(config: TrainConfig) -> _Compiled:
 
 @dataclasses.dataclass(frozen=True)
 class _Executables:
-    """Ahead-of-time compiled programs of a run: seed-vmapped init, chunk and validation."""
+    """Ahead-of-time compiled programs of a run: member-vmapped init, chunk and validation."""
 
     init: Callable[[jax.Array], TrainerState]
-    run_chunk: Callable[[TrainerState, SacHyperparams], tuple[TrainerState, IterationMetrics]]
+    run_chunk: Callable[[TrainerState, MemberParams], tuple[TrainerState, IterationMetrics]]
     validate: Callable[[Any, Any], validation.ValidationStats]
 
 
 @functools.lru_cache(maxsize=4)
-def _compile_trainer(compiled: _Compiled, num_seeds: int) -> tuple[Callable, Callable]:
-    seeds = jax.ShapeDtypeStruct((num_seeds,), jnp.int32)
+def _compile_trainer(compiled: _Compiled, num_members: int) -> tuple[Callable, Callable]:
+    seeds = jax.ShapeDtypeStruct((num_members,), jnp.int32)
     state = jax.eval_shape(compiled.init, seeds)
-    rates = jax.ShapeDtypeStruct((num_seeds,), jnp.float32)
-    # The abstract (shape, dtype) leaves stand in for the per-seed rates only to lower the program.
-    abstract_hyperparams = SacHyperparams(alpha=rates, learning_rate=rates)  # type: ignore[arg-type]
-    run_chunk = compiled.run_chunk.lower(state, abstract_hyperparams).compile()
+    # Abstract (shape, dtype) leaves stand in for the members' values only to lower the program.
+    abstract_member = jax.tree.map(lambda leaf: jax.ShapeDtypeStruct((num_members, *leaf.shape), leaf.dtype),
+                                   member_params(compiled.trainer.config))
+    run_chunk = compiled.run_chunk.lower(state, abstract_member).compile()
     return compiled.init.lower(seeds).compile(), run_chunk
 
 
 @functools.lru_cache(maxsize=4)
-def _compile_validation(compiled: _Compiled, num_seeds: int, num_episodes: int, seed: int) -> Callable:
+def _compile_validation(compiled: _Compiled, num_members: int, num_episodes: int, seed: int) -> Callable:
     trainer = compiled.trainer
-    state = jax.eval_shape(compiled.init, jax.ShapeDtypeStruct((num_seeds,), jnp.int32))
+    state = jax.eval_shape(compiled.init, jax.ShapeDtypeStruct((num_members,), jnp.int32))
     validate = validation.make_sac_validate(trainer.env_params, trainer.networks,
                                             validation.validation_keys(num_episodes, seed))
     return jax.jit(validate).lower(state.sac.params, state.sac.batch_stats).compile()
@@ -343,33 +373,33 @@ def _compile_validation(compiled: _Compiled, num_seeds: int, num_episodes: int, 
 def compile_run(config: TrainConfig, compiled: _Compiled) -> tuple[_Executables, dict[str, float]]:
     """The run's programs compiled ahead of time and the seconds this call spent compiling each part.
 
-    A process that already compiled them for the same config and seed count reuses them (then ~0 s).
+    A process that already compiled them for the same config and member count reuses them (then ~0 s).
     """
+    num_members = len(members(config))
     tic = time.perf_counter()
-    init, run_chunk = _compile_trainer(compiled, config.num_seeds)
+    init, run_chunk = _compile_trainer(compiled, num_members)
     trainer_s = time.perf_counter() - tic
     tic = time.perf_counter()
-    validate = _compile_validation(compiled, config.num_seeds, config.validation_episodes, config.validation_seed)
+    validate = _compile_validation(compiled, num_members, config.validation_episodes, config.validation_seed)
     return _Executables(init, run_chunk, validate), {"trainer": trainer_s, "validation": time.perf_counter() - tic}
 
 
-def hyperparams_per_seed(config: TrainConfig) -> SacHyperparams:
-    """(num_seeds,) alpha and learning rate of each seed: the sweep's values, else config.sac's."""
-    alphas = config.alpha_per_seed or (config.sac.alpha,) * config.num_seeds
-    rates = config.learning_rate_per_seed or (config.sac.learning_rate,) * config.num_seeds
-    return SacHyperparams(alpha=jnp.asarray(alphas, jnp.float32), learning_rate=jnp.asarray(rates, jnp.float32))
+def stacked_member_params(config: TrainConfig) -> MemberParams:
+    """Every member's MemberParams stacked on a leading member axis (M, ...): the chunk's second input."""
+    return jax.tree.map(lambda *leaves: jnp.stack(leaves), *(member_params(m.config) for m in members(config)))
 
 
-def _start(config: TrainConfig, compiled: _Compiled, executables: _Executables, seeds: list[int],
-           log: Callable[[str], Any], started: float) -> tuple[_Run, Any]:
+def _start(config: TrainConfig, compiled: _Compiled, executables: _Executables, log: Callable[[str], Any],
+           started: float) -> tuple[_Run, Any]:
     """A fresh run folder and initial state, or the latest checkpoint's state and cut-back metric files."""
     out = config.out_dir
     trainer = compiled.trainer
-    run = _Run(config=config, trainer=trainer, seeds=seeds,
+    run = _Run(config=config, trainer=trainer, members=members(config),
                episodes_file=_MetricFile(os.path.join(out, "episodes.csv"), EPISODE_FIELDS),
                losses_file=_MetricFile(os.path.join(out, "losses.csv"), LOSS_FIELDS),
                validation_file=_MetricFile(os.path.join(out, VALIDATION_FILE), VALIDATION_FIELDS),
                validate=executables.validate, log=log, started=started)
+    seeds = run.seeds
     seed_array = jnp.asarray(seeds, jnp.int32)
     has_models = bool(checkpoints.list_models(out))
     if config.resume and has_models:
@@ -392,9 +422,9 @@ def _start(config: TrainConfig, compiled: _Compiled, executables: _Executables, 
         run.saved_chunk = run.chunk
         run.successes = [[] for _ in seeds]
         for row in run.episodes_file.read():
-            run.successes[seeds.index(int(row["seed"]))].append(int(row["success"]))
+            run.successes[int(row["member"])].append(int(row["success"]))
         if config.tensorboard:  # drop what was logged after the checkpoint, as the CSVs were cut back
-            run.tensorboard = TensorBoardLog(out, seeds, purge_steps=[n + 1 for n in meta["env_steps"]])
+            run.tensorboard = TensorBoardLog(out, run.members, purge_steps=[n + 1 for n in meta["env_steps"]])
         log(f"resumed {out} from model {meta['episodes_min']} (chunk {run.chunk}, episodes per seed {run.counts})")
         return run, state
     if os.path.exists(run.episodes_file.path):  # a run that stopped before its first checkpoint: nothing to keep
@@ -405,7 +435,7 @@ def _start(config: TrainConfig, compiled: _Compiled, executables: _Executables, 
     run.losses_file.create()
     run.validation_file.create()
     if config.tensorboard:
-        run.tensorboard = TensorBoardLog(out, seeds)
+        run.tensorboard = TensorBoardLog(out, run.members)
         run.tensorboard.config(to_dict(config))
     run.pid_row = _pid_row(config, trainer, log)
     run.counts, run.successes = [0] * len(seeds), [[] for _ in seeds]
@@ -444,23 +474,23 @@ def write_figures(out_dir: str) -> list[str]:
     """The study's training figures from a run's episodes.csv and losses.csv, and the validation figure, as PNGs."""
     episodes = _MetricFile(os.path.join(out_dir, "episodes.csv"), EPISODE_FIELDS).read()
     losses = _MetricFile(os.path.join(out_dir, "losses.csv"), LOSS_FIELDS).read()
-    seeds = sorted({int(row["seed"]) for row in episodes} | {int(row["seed"]) for row in losses})
+    with open(os.path.join(out_dir, "config.json"), encoding="utf-8") as f:
+        labels = [m.label for m in members(from_dict(TrainConfig, json.load(f), where="config.json"))]
     folder = os.path.join(out_dir, "figures")
     path = lambda name: os.path.join(folder, f"{name}.png")
-    by_seed = lambda rows, seed: [row for row in rows if int(row["seed"]) == seed]
-    returns = {f"seed {s}": np.array([float(r["return"]) for r in by_seed(episodes, s)]) for s in seeds}
-    blocks = {f"seed {s}": np.array(successes_per_block([int(r["success"]) for r in by_seed(episodes, s)]))
-              for s in seeds}
+    by_member = lambda rows, m: [row for row in rows if int(row["member"]) == m]
+    returns = {label: np.array([float(r["return"]) for r in by_member(episodes, m)]) for m, label in enumerate(labels)}
+    blocks = {label: np.array(successes_per_block([int(r["success"]) for r in by_member(episodes, m)]))
+              for m, label in enumerate(labels)}
     shade = _demonstration_span(out_dir, max((len(v) for v in returns.values()), default=0))
     files = [plots.plot_training_curve({k: (np.arange(1, len(v) + 1), v) for k, v in returns.items()},
                                        path("reward_per_episode"), "episode", "total reward",
                                        "Total reward per episode", smooth=BLOCK, shade=shade)]
     for name, label in (("q_loss", "Q loss J_Q"), ("value_loss", "V loss J_V"), ("policy_loss", "policy loss J_pi")):
         curves: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        for s in seeds:
-            rows = [r for r in by_seed(losses, s) if r[name] != ""]
-            curves[f"seed {s}"] = (np.array([int(r["env_steps"]) for r in rows]),
-                                   np.array([float(r[name]) for r in rows]))
+        for m, label in enumerate(labels):
+            rows = [r for r in by_member(losses, m) if r[name] != ""]
+            curves[label] = (np.array([int(r["env_steps"]) for r in rows]), np.array([float(r[name]) for r in rows]))
         files.append(plots.plot_training_curve(curves, path(name), "environment steps", label,
                                                f"{label} (mean per chunk)"))
     files.append(plots.plot_training_curve({k: (BLOCK * np.arange(1, len(v) + 1), v) for k, v in blocks.items()},
@@ -470,10 +500,10 @@ def write_figures(out_dir: str) -> list[str]:
     with open(os.path.join(out_dir, PID_VALIDATION_FILE), encoding="utf-8") as f:
         pid = json.load(f)["row"]
     validation_curves: dict[str, dict[str, np.ndarray]] = {}
-    for s in seeds:
-        mine = sorted((row for row in rows if row["seed"] == s), key=lambda row: row["model"])
-        validation_curves[f"seed {s}"] = {name: np.array([row[name] for row in mine])
-                                          for name in ("model", "success", "mean_sum_u")}
+    for m, label in enumerate(labels):
+        mine = sorted((row for row in rows if row["member"] == m), key=lambda row: row["model"])
+        validation_curves[label] = {name: np.array([row[name] for row in mine])
+                                    for name in ("model", "success", "mean_sum_u")}
     files.append(plots.plot_validation(validation_curves, pid, path("validation")))
     return files
 
@@ -496,19 +526,25 @@ def _record_chunk(run: _Run, metrics: IterationMetrics, before: _Counters, host:
     env_rates = (np.asarray(host.env_steps) - np.asarray(before.env_steps)) / seconds
     update_rates = (np.asarray(host.grad_steps) - np.asarray(before.grad_steps)) / seconds
     run.tensorboard.episodes(episode_rows)
-    run.tensorboard.chunk(loss_rows, LOSS_NAMES, {seed: (float(env_rates[s]), float(update_rates[s]))
-                                                  for s, seed in enumerate(run.seeds)})
+    run.tensorboard.chunk(loss_rows, LOSS_NAMES, [(float(env), float(update))
+                                                  for env, update in zip(env_rates, update_rates, strict=True)])
     for row in episode_rows:
-        run.successes[run.seeds.index(row["seed"])].append(row["success"])
+        run.successes[row["member"]].append(row["success"])
 
 
 def _log_blocks(run: _Run, printed_blocks: int, log: Callable[[str], Any]) -> int:
-    """Log each newly completed block of 100 episodes (successes per seed); returns the blocks printed."""
+    """Log each newly completed block of 100 episodes (successes per member); returns the blocks printed."""
     while min(len(s) for s in run.successes) >= (printed_blocks + 1) * BLOCK:
         block = [int(sum(s[printed_blocks * BLOCK:(printed_blocks + 1) * BLOCK])) for s in run.successes]
-        log(f"episodes {printed_blocks * BLOCK + 1}-{(printed_blocks + 1) * BLOCK}: successes per seed {block}")
+        log(f"episodes {printed_blocks * BLOCK + 1}-{(printed_blocks + 1) * BLOCK}: successes per "
+            f"{_member_word(run.config)} {block}")
         printed_blocks += 1
     return printed_blocks
+
+
+def _member_word(config: TrainConfig) -> str:
+    """How logs name a member: "seed" without a grid (members are the seeds), else "member"."""
+    return "member" if config.grid else "seed"
 
 
 def _show_progress(bar: tqdm, run: _Run, before: _Counters, host: _Counters, seconds: float) -> None:
@@ -522,15 +558,16 @@ def _show_progress(bar: tqdm, run: _Run, before: _Counters, host: _Counters, sec
 
 def _summary(run: _Run, state: TrainerState, compile_s: dict[str, float], finished: bool,
              stopped_by_time_limit: bool) -> dict[str, Any]:
-    """summary.json of a run after this command: counts, times, the best model of each seed, figures."""
-    config, seeds = run.config, run.seeds
+    """summary.json of a run after this command: counts, times, the best model of each member, figures."""
+    config = run.config
     figures = write_figures(config.out_dir)
     host = jax.device_get(state)
     rows = validation.read_rows(run.validation_file.path)
-    best = [validation.best_model([row for row in rows if row["seed"] == seed]) for seed in seeds]
+    best = [validation.best_model([row for row in rows if row["member"] == m.index]) for m in run.members]
     wall_time = run.wall_time()
     return {
-        "seeds": seeds,
+        "seeds": run.seeds,
+        "members": [{"member": m.index, "seed": m.seed, "setting": m.setting, "label": m.label} for m in run.members],
         "successes_per_100": [successes_per_block(s) for s in run.successes],
         "episodes": list(run.counts),
         "env_steps": np.asarray(host.env_steps).tolist(),
@@ -544,7 +581,8 @@ def _summary(run: _Run, state: TrainerState, compile_s: dict[str, float], finish
         "validation": {
             "episodes": config.validation_episodes, "validation_seed": config.validation_seed,
             "rule": validation.BEST_MODEL_RULE, "pid": run.pid_row,
-            "best": [{"seed": seed, "model": row["model"], "row": row} for seed, row in zip(seeds, best, strict=True)],
+            "best": [{"member": m.index, "seed": m.seed, "setting": m.setting, "model": row["model"], "row": row}
+                     for m, row in zip(run.members, best, strict=True)],
         },
         "finished": finished,
         "stopped_by_time_limit": stopped_by_time_limit,
@@ -574,14 +612,14 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     compiled = compiled_trainer(config)
     executables, compile_s = compile_run(config, compiled)
     log(f"compiled init and chunk in {compile_s['trainer']:.1f} s, the validation in {compile_s['validation']:.1f} s")
-    seeds = [config.seed + i for i in range(config.num_seeds)]
+    num_members = len(members(config))
     obs_dim = compiled.trainer.env_params.obs_dim
-    per_seed = buffer_bytes(config.sac.buffer_size, obs_dim)
-    log(f"replay buffer: {per_seed * len(seeds) / 2**20:.1f} MiB ({len(seeds)} seed(s) x {per_seed / 2**20:.1f} MiB: "
-        f"{config.sac.buffer_size} transitions, obs_dim {obs_dim})")
+    per_member = buffer_bytes(config.sac.buffer_size, obs_dim)
+    log(f"replay buffer: {per_member * num_members / 2**20:.1f} MiB ({num_members} {_member_word(config)}(s) x "
+        f"{per_member / 2**20:.1f} MiB: {config.sac.buffer_size} transitions, obs_dim {obs_dim})")
     results.claim_run_dir(config.out_dir, "training")  # before anything is read or written: not a file or another kind
     with _run_lock(config.out_dir):
-        run, state = _start(config, compiled, executables, seeds, log, started)
+        run, state = _start(config, compiled, executables, log, started)
         run.on_validation = on_validation
         try:
             state, interrupted, stopped_by_time_limit = _train_chunks(run, state, executables, stop_after_chunks,
@@ -603,15 +641,16 @@ def _train_chunks(run: _Run, state: TrainerState, executables: _Executables, sto
     chunk is recorded or saved, when a chunk ends with non-finite losses or parameters.
     """
     config, log = run.config, run.log
-    hyperparams = hyperparams_per_seed(config)
-    if config.alpha_per_seed or config.learning_rate_per_seed:
-        per_seed_rates = zip(run.seeds, hyperparams.alpha.tolist(), hyperparams.learning_rate.tolist(), strict=True)
-        log("sweep, per seed: " + "; ".join(f"seed {seed}: alpha {a:g}, learning rate {lr:g}"
-                                            for seed, a, lr in per_seed_rates))
+    member_values = stacked_member_params(config)
+    if config.grid:
+        settings = list(dict.fromkeys(format_setting(m.setting) for m in run.members))
+        log(f"grid: {len(settings)} setting(s) x {config.num_seeds} seed(s) = {len(run.members)} members in one "
+            f"program; member m trains setting m // {config.num_seeds}: " + "; ".join(settings))
     pending = sorted(n for n in config.checkpoint_episodes if n > min(run.counts))
     printed_blocks = min(len(s) for s in run.successes) // BLOCK
     if printed_blocks:
-        log(f"successes per {BLOCK} episodes so far, per seed: {[successes_per_block(s) for s in run.successes]}")
+        log(f"successes per {BLOCK} episodes so far, per {_member_word(config)}: "
+            f"{[successes_per_block(s) for s in run.successes]}")
     chunks_this_call, interrupted, stopped_by_time_limit = 0, False, False
     bar = tqdm(total=config.total_episodes, initial=min(min(run.counts), config.total_episodes), unit="episode",
                desc="train", disable=not progress, dynamic_ncols=True)
@@ -619,7 +658,7 @@ def _train_chunks(run: _Run, state: TrainerState, executables: _Executables, sto
         while min(run.counts) < config.total_episodes:
             before = _counters(state)
             tic = time.perf_counter()
-            state, metrics = executables.run_chunk(state, hyperparams)
+            state, metrics = executables.run_chunk(state, member_values)
             metrics = jax.device_get(metrics)
             seconds = time.perf_counter() - tic
             _check_finite(run, metrics, state)
@@ -646,13 +685,13 @@ def _train_chunks(run: _Run, state: TrainerState, executables: _Executables, sto
 
 def _check_finite(run: _Run, metrics: IterationMetrics, state: TrainerState) -> None:
     """Raise TrainingDivergedError naming the chunk, the episodes and the last good checkpoint."""
-    report = non_finite_report(metrics, jax.device_get(state.sac.params), run.seeds)
+    report = non_finite_report(metrics, jax.device_get(state.sac.params), [m.label for m in run.members])
     if report is None:
         return
     last = checkpoints.latest(run.config.out_dir)
     kept = (f"the last checkpoint, model {last}, is intact (evaluate.py --model {run.config.out_dir}:{last})"
             if last is not None else "no checkpoint was written yet, so a plain rerun may reuse the folder")
     raise TrainingDivergedError(
-        f"training stopped: non-finite {report} in chunk {run.chunk + 1} (episodes per seed before it "
-        f"{run.counts}); nothing of that chunk was written and {kept}; lower the learning rate or change "
-        "the run's settings in a new --out-dir")
+        f"training stopped: non-finite {report} in chunk {run.chunk + 1} (episodes per "
+        f"{_member_word(run.config)} before it {run.counts}); nothing of that chunk was written and {kept}; "
+        "lower the learning rate or change the run's settings in a new --out-dir")

@@ -34,8 +34,10 @@ VALIDATION_FILE = "validation.csv"
 PID_VALIDATION_FILE = "validation_pid.json"
 # Columns of validation.csv. Rates are % of the validation episodes; "diverged" (non-finite state,
 # speed guard or invalid action) is its own outcome, as in the test table, so the four rates sum to 100.
-VALIDATION_FIELDS = ("model", "seed", "success", "collision", "diverged", "timeout", "mean_steps", "mean_sum_u",
-                     "env_steps", "grad_steps", "wall_time_s")
+# "member" is the row's member of the training program (auvjax.config.members; without a grid member i
+# trains seed seed + i), "seed" that member's seed.
+VALIDATION_FIELDS = ("model", "member", "seed", "success", "collision", "diverged", "timeout", "mean_steps",
+                     "mean_sum_u", "env_steps", "grad_steps", "wall_time_s")
 BEST_MODEL_RULE = ("highest validation success rate; ties broken by the lower mean sum ||u|| over all validation "
                    "episodes, then by the earlier model")
 _UINT32_TOP = 2**32 - 1
@@ -134,31 +136,35 @@ def read_rows(path: str) -> list[dict[str, Any]]:
     """Rows of a validation.csv with numeric fields parsed; a model validated twice keeps its last row.
 
     A checkpoint `model_<N>` saved again by a later chunk (same N) replaces the earlier state, so
-    the later row is the one that describes the model on disk.
+    the later row is the one that describes the model on disk. A file of an older auvjax, without
+    the member column, gets member = the rank of the row's seed (its members were its seeds, in order).
     """
     with open(path, newline="", encoding="utf-8") as f:
         raw = list(csv.DictReader(f))
+    if raw and "member" not in raw[0]:
+        ranks = {seed: rank for rank, seed in enumerate(sorted({int(row["seed"]) for row in raw}))}
+        raw = [{**row, "member": ranks[int(row["seed"])]} for row in raw]
     latest: dict[tuple[int, int], dict[str, Any]] = {}
     for row in raw:
         parsed: dict[str, Any] = {
-            name: int(row[name]) if name in ("model", "seed", "env_steps", "grad_steps") else float(row[name])
+            name: int(row[name]) if name in ("model", "member", "seed", "env_steps", "grad_steps") else float(row[name])
             for name in VALIDATION_FIELDS}
-        latest.pop((parsed["model"], parsed["seed"]), None)
-        latest[(parsed["model"], parsed["seed"])] = parsed
+        latest.pop((parsed["model"], parsed["member"]), None)
+        latest[(parsed["model"], parsed["member"])] = parsed
     return list(latest.values())
 
 
 def best_model(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
-    """The row of the best model by BEST_MODEL_RULE among one seed's validation rows.
+    """The row of the best model by BEST_MODEL_RULE among one member's validation rows.
 
     Highest `success` [%]; among equal success the lower `mean_sum_u` [rad/s]; then the smaller
-    `model` (episodes). Raises ValueError for no rows or rows of more than one seed.
+    `model` (episodes). Raises ValueError for no rows or rows of more than one member.
     """
     if not rows:
         raise ValueError("best_model needs at least one validation row")
-    seeds = {int(row["seed"]) for row in rows}
-    if len(seeds) != 1:
-        raise ValueError(f"best_model ranks the models of one seed, got rows of seeds {sorted(seeds)}")
+    owners = {int(row["member"]) for row in rows}
+    if len(owners) != 1:
+        raise ValueError(f"best_model ranks the models of one member, got rows of members {sorted(owners)}")
     return min(rows, key=lambda row: (-float(row["success"]), float(row["mean_sum_u"]), int(row["model"])))
 
 

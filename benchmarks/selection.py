@@ -28,7 +28,7 @@ from auvjax.sac.trainer import make_trainer
 
 
 def score_models(run_dir: str, models: list[int], keys_by_set: dict[str, jax.Array]) -> dict[str, list[dict]]:
-    """{set name: validation-style rows (model, seed, success, ..., mean_sum_u)} of every model and seed."""
+    """{set name: validation-style rows (model, member, seed, success, ..., mean_sum_u)} of every model and member."""
     config = checkpoints.load_config(run_dir)
     trainer = make_trainer(config)
     env_params = make_env_params(config.env)
@@ -41,9 +41,9 @@ def score_models(run_dir: str, models: list[int], keys_by_set: dict[str, jax.Arr
         state, _ = checkpoints.restore_part(run_dir, model, template,
                                             (".sac.params.policy", ".sac.batch_stats.policy"))
         for name, validate in validators.items():
-            for seed, row in zip(seeds, validation.stats_rows(validate(state.sac.params, state.sac.batch_stats)),
-                                 strict=True):
-                rows[name].append({"model": model, "seed": seed, **row})
+            stats = validation.stats_rows(validate(state.sac.params, state.sac.batch_stats))
+            for member, (seed, row) in enumerate(zip(seeds, stats, strict=True)):
+                rows[name].append({"model": model, "member": member, "seed": seed, **row})
         print(f"model {model}: " + "; ".join(
             f"{name} " + ", ".join(f"{r['success']:.1f}%" for r in rows[name][-len(seeds):]) for name in rows),
             flush=True)
@@ -67,19 +67,20 @@ def main(argv: list[str] | None = None) -> int:
         "test": rollout.episode_keys(args.test_seed, args.test_episodes)})
     own = [row for row in validation.read_rows(os.path.join(args.run_dir, validation.VALIDATION_FILE))
            if row["model"] in models]
-    test = {(row["model"], row["seed"]): row for row in rows["test"]}
+    test = {(row["model"], row["member"]): row for row in rows["test"]}
     report = {"run_dir": args.run_dir, "models": models, "args": vars(args), "rows": rows, "per_seed": []}
     print(f"\n{'seed':>4} | {'picked by':<28} | model | test success | test sum||u||")
-    for seed in sorted({row["seed"] for row in own}):
+    for member in sorted({row["member"] for row in own}):
+        seed = next(row["seed"] for row in own if row["member"] == member)
         picks = {
-            "the run's own validation": validation.best_model([r for r in own if r["seed"] == seed]),
+            "the run's own validation": validation.best_model([r for r in own if r["member"] == member]),
             f"{args.validation_episodes} other episodes": validation.best_model(
-                [r for r in rows["large_validation"] if r["seed"] == seed]),
-            "oracle (best on test)": validation.best_model([r for r in rows["test"] if r["seed"] == seed]),
+                [r for r in rows["large_validation"] if r["member"] == member]),
+            "oracle (best on test)": validation.best_model([r for r in rows["test"] if r["member"] == member]),
         }
         entry = {"seed": seed}
         for label, row in picks.items():
-            scored = test[(row["model"], seed)]
+            scored = test[(row["model"], member)]
             entry[label] = {"model": row["model"], "test_success": scored["success"],
                             "test_mean_sum_u": scored["mean_sum_u"]}
             print(f"{seed:>4} | {label:<28} | {row['model']:>5} | {scored['success']:>11.1f}% | "

@@ -78,8 +78,8 @@ def measure(name: str, config: TrainConfig, out_dir: str) -> dict:
     pid = summary["validation"]["pid"]
     compile_s = summary["compile_s"] + summary["validation_compile_s"]
     per_seed = []
-    for seed in summary["seeds"]:
-        mine = [row for row in rows if row["seed"] == seed]
+    for member, seed in enumerate(summary["seeds"]):
+        mine = [row for row in rows if row["member"] == member]
         per_seed.append({"seed": seed, "parity": reached(first_row(mine, pid, 1.0), compile_s),
                          "target": reached(first_row(mine, pid, 0.8), compile_s),
                          "curve": [{k: row[k] for k in ("model", "wall_time_s", "success", "mean_sum_u",

@@ -11,8 +11,8 @@ iterations_per_chunk: 250   # iterations per jitted chunk (logging/checkpoint gr
 demonstrations: none        # learning from the PID: none | pid_only | bootstrap (study §6.4.2, §6.4.4)
 demonstration_episodes: 600 # bootstrap: PID episodes before the buffer is emptied and the SAC drives
 demonstration_max_thrust: 1540.0  # the demonstrating PID's thrust clip [N] (the study's softer PID: 1000)
-alpha_per_seed: []          # sweep: one entropy temperature per seed (empty: sac.alpha for all)
-learning_rate_per_seed: []  # sweep: one Adam learning rate per seed (empty: sac.learning_rate for all)
+grid: []                    # per-member values in one program, e.g. ["sac.alpha=0.01,0.1", "env.energy_weight=0.001,0.003"]:
+                            # every combination, each with all num_seeds seeds (auvjax.config.GRID_FIELDS)
 # A validated model every 100 episodes (the study's schedule is in configs/study_sac_v1.yaml).
 checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1200, 1300, 1400, 1500,
                       1600, 1700, 1800, 1900, 2000, 2100, 2200, 2300, 2400, 2500, 2600, 2700, 2800,

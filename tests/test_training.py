@@ -25,7 +25,9 @@ from auvjax.config import (
     EvalConfig,
     SacConfig,
     TrainConfig,
+    from_dict,
     load_yaml,
+    members,
     program_key,
     resumable_fields,
 )
@@ -131,8 +133,8 @@ def test_tensorboard__event_files_hold_the_csv_numbers_and_a_resume_drops_what_c
     training.run_training(run, progress=False, stop_after_chunks=4, log=lambda message: None)
     _, meta = checkpoints.load_meta(run.out_dir)
     # What a command killed after its checkpoint would have logged: purged by the resume.
-    stray = TensorBoardLog(run.out_dir, [0, 1])  # TINY: seeds 0 and 1
-    stray.episodes([{"seed": 0, "return": 12345.0, "length": 3, "cause": "success",
+    stray = TensorBoardLog(run.out_dir, members(run))  # TINY: seeds 0 and 1
+    stray.episodes([{"member": 0, "seed": 0, "return": 12345.0, "length": 3, "cause": "success",
                      "env_steps": meta["env_steps"][0] + 2}])
     stray.close()
     training.run_training(dataclasses.replace(run, resume=True), progress=False, log=lambda message: None)
@@ -168,7 +170,8 @@ def test_run__two_seeds_write_every_file_and_the_counts_add_up(full_run):
     assert json.loads((out / "versions.json").read_text())["orbax-checkpoint"] is not None
     rows = read_rows(out / "episodes.csv")
     for s, seed in enumerate(summary["seeds"]):
-        mine = [row for row in rows if int(row["seed"]) == seed]
+        mine = [row for row in rows if int(row["member"]) == s]
+        assert {int(row["seed"]) for row in mine} == {seed}
         assert [int(row["episode"]) for row in mine] == list(range(summary["episodes"][s]))
         assert summary["episodes"][s] >= TINY.total_episodes
         assert all(1 <= int(row["length"]) <= 10 for row in mine)
@@ -192,10 +195,11 @@ def test_run__every_checkpoint_is_validated_for_every_seed_and_the_summary_names
     rows = read_rows(out / "validation.csv")
     assert list(rows[0]) == list(validation.VALIDATION_FIELDS)
     models = checkpoints.list_models(config.out_dir)
-    assert [(int(row["model"]), int(row["seed"])) for row in rows] == [(n, seed) for n in models for seed in (0, 1)]
+    assert [(int(row["model"]), int(row["member"]), int(row["seed"])) for row in rows] == [
+        (n, member, seed) for n in models for member, seed in enumerate((0, 1))]
     for row in rows:
         meta = checkpoints.load_meta(config.out_dir, int(row["model"]))[1]
-        s = meta["seeds"].index(int(row["seed"]))
+        s = int(row["member"])
         assert (int(row["env_steps"]), int(row["grad_steps"])) == (meta["env_steps"][s], meta["grad_steps"][s])
         rates = [float(row[name]) for name in ("success", "collision", "diverged", "timeout")]
         assert sum(rates) == pytest.approx(100.0) and all(r % 25 == 0 for r in rates)  # counts of 4 episodes
@@ -210,7 +214,8 @@ def test_run__every_checkpoint_is_validated_for_every_seed_and_the_summary_names
         mine = [row for row in parsed if row["seed"] == seed]
         # The rule by hand: most successes, then the least sum ||u||, then the earliest model.
         expected = sorted(mine, key=lambda row: (-row["success"], row["mean_sum_u"], row["model"]))[0]
-        assert written["validation"]["best"][s] == {"seed": seed, "model": expected["model"], "row": expected}
+        assert written["validation"]["best"][s] == {"member": s, "seed": seed, "setting": {},
+                                                    "model": expected["model"], "row": expected}
     assert written["validation"]["pid"] == pid["row"] and "ties broken" in written["validation"]["rule"]
     assert 0 < written["validation_s"] < written["wall_time_s"]
     assert written["validation_share"] == pytest.approx(written["validation_s"] / written["wall_time_s"])
@@ -317,19 +322,20 @@ def test_run_dir__evaluate_into_a_training_run_and_train_into_an_evaluation_are_
 
 
 def test_run__non_finite_training_stops_naming_the_chunk_and_seed_and_keeps_the_last_checkpoint(tmp_path, capsys):
-    # Seed 1's Adam steps of 1e30 overflow its networks in its first learning chunk (after model 6).
+    # Member 1's Adam steps of 1e30 overflow its networks in its first learning chunk (after model 6).
     out = tmp_path / "nan"
     code = None
     with pytest.raises(SystemExit) as exit_:
-        load_script("train.py").main(["--config", str(REPO / "configs" / "train_smoke.yaml"), "--seeds", "2",
+        load_script("train.py").main(["--config", str(REPO / "configs" / "train_smoke.yaml"), "--seeds", "1",
                                       "--num-envs", "2", "--learning-starts", "160", "--iterations-per-chunk", "10",
-                                      "--checkpoint-episodes", "6", "--learning-rate-per-seed", "3e-4", "1e30",
+                                      "--checkpoint-episodes", "6", "--grid", "sac.learning_rate=3e-4,1e30",
                                       "--out-dir", str(out)])
         code = 0
     err = capsys.readouterr().err.strip().splitlines()[-1]  # after the progress bar: the one-line error
     assert code is None and exit_.value.code == 1 and err.startswith("error: training stopped: non-finite")
     failed = int(re.search(r"in chunk (\d+)", err).group(1))
-    assert re.search(r"non-finite .*q_loss.* of seed 1 in chunk \d+ .*the last checkpoint, model 6, is intact", err)
+    assert re.search(r"non-finite .*q_loss.* of seed 0, sac.learning_rate=1e\+30 in chunk \d+ .*the last checkpoint, "
+                     r"model 6, is intact", err)
     assert checkpoints.list_models(str(out)) == [6]
     model, meta = checkpoints.load_meta(str(out))
     assert model == 6 and meta["chunk"] < failed
@@ -342,7 +348,7 @@ def test_run__non_finite_training_stops_naming_the_chunk_and_seed_and_keeps_the_
 def test_run__a_run_that_failed_before_its_first_checkpoint_does_not_block_a_plain_rerun(full_run, tmp_path):
     config, _ = full_run
     out = str(tmp_path / "early")
-    diverging = dataclasses.replace(config, out_dir=out, learning_rate_per_seed=(1e30, 1e30))
+    diverging = dataclasses.replace(config, out_dir=out, sac=dataclasses.replace(config.sac, learning_rate=1e30))
     with pytest.raises(training.TrainingDivergedError, match="no checkpoint was written yet"):
         training.run_training(diverging, progress=False, log=lambda message: None)
     assert checkpoints.list_models(out) == [] and Path(out, "episodes.csv").exists()
@@ -454,8 +460,8 @@ def test_config__every_train_field_has_a_role_and_run_fields_share_the_compiled_
     assert resumable_fields() == ("total_episodes", "checkpoint_episodes", "max_minutes", "out_dir", "resume",
                                   "tensorboard")
     # Every field that is not of role "program" changed at once: the same compiled programs.
-    run_only = dataclasses.replace(TINY, seed=7, num_seeds=3, alpha_per_seed=(0.1, 0.2, 0.3),
-                                   learning_rate_per_seed=(1e-3,) * 3, validation_episodes=9, validation_seed=5,
+    run_only = dataclasses.replace(TINY, seed=7, num_seeds=3, grid=("sac.alpha=0.1,0.2,0.3", "sac.tau=0.01"),
+                                   validation_episodes=9, validation_seed=5,
                                    total_episodes=99, checkpoint_episodes=(), max_minutes=1.5, out_dir="elsewhere",
                                    resume=True, tensorboard=True)
     assert {name for name in roles if getattr(run_only, name) != getattr(TINY, name)} == {
@@ -477,21 +483,28 @@ def test_cli__flags_without_prefixes_seeds_alias_and_presets():
     assert training.successes_per_block([1] * 150 + [0] * 50 + [1] * 99) == [100, 50]
 
 
-def test_cli__a_sweep_gives_one_value_per_seed_or_a_clear_error():
-    config = training.parse_train_config(["--seeds", "2", "--alpha-per-seed", "0.01", "0.1",
-                                          "--learning-rate-per-seed", "1e-3", "3e-4"])
-    sweep = training.hyperparams_per_seed(config)
-    np.testing.assert_allclose(np.asarray(sweep.alpha), [0.01, 0.1])
-    np.testing.assert_allclose(np.asarray(sweep.learning_rate), [1e-3, 3e-4])
-    default = training.hyperparams_per_seed(TrainConfig(num_seeds=3))
-    np.testing.assert_allclose(np.asarray(default.alpha), [0.025] * 3)
-    np.testing.assert_allclose(np.asarray(default.learning_rate), [3e-4] * 3)
-    with pytest.raises(ConfigError, match=r"alpha_per_seed has 1 value\(s\) but there are 2 seed\(s\)"):
-        TrainConfig(num_seeds=2, alpha_per_seed=(0.1,))
-    with pytest.raises(ConfigError, match="learning_rate_per_seed values must be > 0"):
-        TrainConfig(num_seeds=2, learning_rate_per_seed=(1e-3, 0.0))
-    with pytest.raises(ConfigError, match="alpha_per_seed values must be >= 0"):
-        TrainConfig(num_seeds=1, alpha_per_seed=(-0.1,))
+def test_config__a_grid_gives_settings_times_seeds_members_setting_major():
+    config = training.parse_train_config(["--seeds", "2", "--seed", "5", "--grid", "sac.alpha=0.01,0.1",
+                                          "env.energy_weight=0,0.001,0.003"])
+    found = members(config)
+    assert [(m.index, m.seed) for m in found] == [(i, 5 + i % 2) for i in range(12)]
+    assert [m.setting for m in found[::2]] == [{"sac.alpha": a, "env.energy_weight": w}
+                                               for a in (0.01, 0.1) for w in (0.0, 0.001, 0.003)]
+    assert found[3].label == "seed 6, sac.alpha=0.01 env.energy_weight=0.001"
+    assert found[3].config == dataclasses.replace(
+        config, seed=6, num_seeds=1, grid=(), sac=dataclasses.replace(config.sac, alpha=0.01),
+        env=dataclasses.replace(config.env, energy_weight=0.001))
+    stacked = training.stacked_member_params(config)
+    np.testing.assert_allclose(np.asarray(stacked.sac.alpha), [0.01] * 6 + [0.1] * 6)
+    np.testing.assert_allclose(np.asarray(stacked.env["energy_weight"]), [0, 0, 0.001, 0.001, 0.003, 0.003] * 2)
+    np.testing.assert_allclose(np.asarray(stacked.sac.learning_rate), [3e-4] * 12)  # the config's own elsewhere
+    # Without a grid the members are the seeds, as before.
+    assert [(m.index, m.seed, m.setting, m.label) for m in members(TrainConfig(num_seeds=3, seed=2))] == [
+        (i, 2 + i, {}, f"seed {2 + i}") for i in range(3)]
+    # The retired per-seed lists: an old run's empty ones still load, given ones are a clear error.
+    assert from_dict(TrainConfig, {"alpha_per_seed": [], "learning_rate_per_seed": []}) == TrainConfig()
+    with pytest.raises(ConfigError, match="alpha_per_seed .* is no longer supported.*sac.alpha=V1,V2"):
+        from_dict(TrainConfig, {"num_seeds": 2, "alpha_per_seed": [0.1, 0.2]}, where="config.json")
 
 
 def test_cli__help_lists_the_options():
@@ -565,7 +578,7 @@ def test_evaluate__model_run_dir_loads_each_seeds_best_validated_model(full_run,
     bare = tmp_path / "bare"
     n = checkpoints.latest(config.out_dir)
     shutil.copytree(checkpoints.model_dir(config.out_dir, n), checkpoints.model_dir(str(bare), n))
-    with pytest.raises(checkpoints.CheckpointError, match="no validation rows for seed 0"):
+    with pytest.raises(checkpoints.CheckpointError, match="no validation rows for member 0"):
         evaluation.resolve_model(str(bare), "best", 0)
     assert evaluation.resolve_model(str(bare), "latest", 0) == n
     capsys.readouterr()
@@ -575,6 +588,57 @@ def test_evaluate__model_run_dir_loads_each_seeds_best_validated_model(full_run,
     assert exit_.value.code == 2 and "has no best model" in err and "\n" not in err
     with pytest.raises(ConfigError, match="out of range"):
         evaluation.resolve_model(config.out_dir, "best", 2)
+
+
+def test_grid__a_grid_of_the_configs_own_values_trains_bit_identically_to_no_grid(full_run, tmp_path):
+    config, full = full_run
+    grid = (f"sac.alpha={config.sac.alpha!r}", f"env.energy_weight={config.env.energy_weight!r}")
+    own = dataclasses.replace(config, out_dir=str(tmp_path / "own"), grid=grid)
+    summary = training.run_training(own, progress=False, log=lambda message: None)
+    chex.assert_trees_all_equal(summary["state"], full["state"])
+    for name in ("episodes.csv", "losses.csv"):
+        assert Path(own.out_dir, name).read_bytes() == Path(config.out_dir, name).read_bytes(), name
+
+
+def test_grid__settings_times_seeds_train_in_one_run_and_evaluate_with_intervals_per_setting(tmp_path, capsys):
+    out = tmp_path / "grid"
+    config = dataclasses.replace(TINY, out_dir=str(out), total_episodes=6, checkpoint_episodes=(6,),
+                                 grid=("sac.alpha=0.01,0.2",))
+    summary = training.run_training(config, progress=False, log=lambda message: None)
+    assert summary["seeds"] == [0, 1, 0, 1]
+    assert [(m["member"], m["seed"], m["setting"]) for m in summary["members"]] == [
+        (0, 0, {"sac.alpha": 0.01}), (1, 1, {"sac.alpha": 0.01}), (2, 0, {"sac.alpha": 0.2}),
+        (3, 1, {"sac.alpha": 0.2})]
+    rows = validation.read_rows(str(out / "validation.csv"))
+    assert sorted((row["member"], row["seed"]) for row in rows if row["model"] == rows[-1]["model"]) == [
+        (0, 0), (1, 1), (2, 0), (3, 1)]
+    assert [b["member"] for b in summary["validation"]["best"]] == [0, 1, 2, 3]
+    episodes = read_rows(out / "episodes.csv")
+    assert {(row["member"], row["seed"]) for row in episodes} == {("0", "0"), ("1", "1"), ("2", "0"), ("3", "1")}
+    # Same seed, same first (random) actions: each setting's first episode ends alike; then the settings differ.
+    first = {m: next(row for row in episodes if row["member"] == str(m)) for m in range(4)}
+    assert first[0]["length"] == first[2]["length"] and first[1]["length"] == first[3]["length"]
+    assert len({row["mean_sum_u"] for row in rows}) == len(rows)
+    capsys.readouterr()
+    test = tmp_path / "grid_test"
+    code = load_script("evaluate.py").main(["--model", str(out), "--all-seeds", "--episodes", "3", "--chunk", "3",
+                                            "--out-dir", str(test)])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "SAC across 2 seeds per grid setting" in printed
+    assert printed.count("setting sac.alpha=0.01\n") == 1 and printed.count("setting sac.alpha=0.2\n") == 1
+    columns = json.loads((test / "metrics.json").read_text())
+    assert list(columns) == ["PID", "SAC seed 0, sac.alpha=0.01", "SAC seed 1, sac.alpha=0.01",
+                             "SAC seed 0, sac.alpha=0.2", "SAC seed 1, sac.alpha=0.2"]
+    written = json.loads((test / "seeds.json").read_text())
+    assert written["metrics"] is None and [g["members"] for g in written["settings"]] == [[0, 1], [2, 3]]
+    for group, labels in zip(written["settings"], (list(columns)[1:3], list(columns)[3:]), strict=True):
+        metric = "success rate (%)"
+        assert group["metrics"][metric]["per_seed"] == [columns[label][metric] for label in labels]
+    assert [m["setting"] for m in written["models"]] == [{"sac.alpha": a} for a in (0.01, 0.01, 0.2, 0.2)]
+    csv_rows = read_rows(test / "seeds.csv")
+    assert {row["setting"] for row in csv_rows} == {"sac.alpha=0.01", "sac.alpha=0.2"}
+    assert evaluation.resolve_model(str(out), "best", 3) == summary["validation"]["best"][3]["model"]
 
 
 def test_evaluate__all_seeds_gives_per_seed_columns_and_bootstrap_intervals(full_run, tmp_path, capsys):

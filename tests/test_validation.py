@@ -60,14 +60,15 @@ def test_validate_policy__per_seed_stats_equal_the_metrics_of_each_seed_alone():
 
 
 def test_best_model__most_successes_then_least_sum_u_then_earliest():
-    row = lambda model, success, sum_u: {"model": model, "seed": 3, "success": success, "mean_sum_u": sum_u}
+    row = lambda model, success, sum_u: {"model": model, "member": 1, "seed": 3, "success": success,
+                                         "mean_sum_u": sum_u}
     rows = [row(100, 90.0, 1.0e5), row(200, 97.5, 1.6e5), row(300, 97.5, 1.4e5), row(400, 95.0, 0.9e5),
             row(500, 97.5, 1.4e5)]
     assert validation.best_model(rows)["model"] == 300  # 200/300/500 tie on success; 300 and 500 on sum ||u||
     assert validation.best_model(rows[:2])["model"] == 200
     assert validation.best_model([rows[0], rows[3]])["model"] == 400
-    with pytest.raises(ValueError, match="one seed"):
-        validation.best_model(rows + [{**rows[0], "seed": 4}])
+    with pytest.raises(ValueError, match="one member"):
+        validation.best_model(rows + [{**rows[0], "member": 2}])
     with pytest.raises(ValueError, match="at least one"):
         validation.best_model([])
 

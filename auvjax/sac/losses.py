@@ -25,7 +25,6 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from auvjax.config import SacConfig
 from auvjax.sac import distributions
 from auvjax.sac.networks import SacBatchStats, SacNetworks
 from auvjax.types import Array, Key, Transition
@@ -92,7 +91,7 @@ def q_loss(
     batch_stats: SacBatchStats,
     batch: Transition,
     networks: SacNetworks,
-    config: SacConfig,
+    gamma: Array | float,
 ) -> tuple[Array, QAux]:
     """J_Q(w) = E[1/2 (Q(s, a) - (r + gamma (1 - terminated) V_target(s')))^2] (eqs. 7-8).
 
@@ -101,7 +100,7 @@ def q_loss(
     """
     next_value, _ = networks.value_apply(target_value_params, batch_stats.target_value, batch.next_obs, True)
     not_terminated = 1.0 - batch.terminated.astype(jnp.float32)
-    target = jax.lax.stop_gradient(batch.reward + config.gamma * not_terminated * next_value)
+    target = jax.lax.stop_gradient(batch.reward + gamma * not_terminated * next_value)
     q, new_stats = networks.q_apply(q_params, batch_stats.q, batch.obs, batch.action, True)
     loss = 0.5 * jnp.mean((q - target) ** 2)
     return loss, QAux(batch_stats=new_stats, mean_q=jnp.mean(q))
@@ -165,7 +164,7 @@ def twin_policy_loss(
     return loss, PolicyAux(policy_stats=policy_stats, mean_log_pi=jnp.mean(log_pi))
 
 
-def temperature_loss(log_alpha: Array, mean_log_pi: Array, target_entropy: float) -> Array:
+def temperature_loss(log_alpha: Array, mean_log_pi: Array, target_entropy: Array | float) -> Array:
     """J(alpha) = -log alpha (E[log pi] + target entropy) (eq. 18 on log alpha, as the authors' code).
 
     Its gradient -(E[log pi] + H_target) raises alpha while the policy's entropy -E[log pi] is
@@ -174,6 +173,6 @@ def temperature_loss(log_alpha: Array, mean_log_pi: Array, target_entropy: float
     return -log_alpha * jax.lax.stop_gradient(mean_log_pi + target_entropy)
 
 
-def polyak_update(target: Any, online: Any, tau: float) -> Any:
+def polyak_update(target: Any, online: Any, tau: Array | float) -> Any:
     """Target-network average tau * online + (1 - tau) * target, leaf by leaf (Algorithm 1)."""
     return optax.incremental_update(online, target, tau)

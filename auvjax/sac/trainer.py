@@ -1,9 +1,12 @@
-"""The SAC v1 trainer as pure functions: `make_trainer(config)` -> `init(seed)`, `run_chunk(state)`.
+"""The SAC v1 trainer as pure functions: `make_trainer(config)` -> `init(seed)`, `run_chunk(state, member)`.
 
 One iteration steps `num_envs` envs once (`autoreset.step_autoreset_batch`), writes the transitions to
 the replay buffer and then runs `updates_per_iteration` SAC v1 updates (once the buffer holds
 `learning_starts` transitions). `run_chunk` scans `iterations_per_chunk` iterations under jit;
-both functions are pure, so `jax.jit(jax.vmap(run_chunk))` trains many seeds in one program.
+both functions are pure, so `jax.jit(jax.vmap(run_chunk))` trains many members in one program:
+`member` (`MemberParams`, from `member_params(config)`) carries the traced values a member may
+set apart from the others (TrainConfig.grid: the SAC's alpha, learning rate, tau, gamma, target
+entropy and the potential reward's weights), so seeds and settings share one compile.
 The per-iteration outputs (episode ends, returns, outcomes, losses) are the training metrics;
 `train.py` only logs, checkpoints and shows progress between chunks.
 
@@ -29,11 +32,19 @@ from flax import struct
 
 from auvjax import autoreset
 from auvjax import env as env_lib
-from auvjax.config import PidConfig, TrainConfig
+from auvjax.config import GRID_FIELDS, PidConfig, TrainConfig
 from auvjax.policies.pid import PID_POLICY, PidCarry, make_pid_params
 from auvjax.replay_buffer import BufferState, ReplayBuffer, emptied, example_transition, make_replay_buffer
 from auvjax.sac.networks import SacNetworks, make_networks
-from auvjax.sac.update import SacHyperparams, SacMetrics, SacState, init_sac_state, make_update, sac_policy_action
+from auvjax.sac.update import (
+    SacHyperparams,
+    SacMetrics,
+    SacState,
+    default_hyperparams,
+    init_sac_state,
+    make_update,
+    sac_policy_action,
+)
 from auvjax.types import Array, Transition
 
 
@@ -68,6 +79,31 @@ class IterationMetrics:
     losses: SacMetrics  # means over this iteration's updates (zeros where did_learn is False)
 
 
+# The EnvParams fields a member may set (TrainConfig.grid's env fields: the reward's weights).
+MEMBER_ENV_FIELDS = tuple(name.split(".")[1] for name in GRID_FIELDS if name.startswith("env."))
+
+
+@struct.dataclass
+class MemberParams:
+    """The traced inputs of `run_chunk` that may differ between the members of one program."""
+
+    sac: SacHyperparams
+    env: dict[str, Array]  # MEMBER_ENV_FIELDS of the training envs' EnvParams; the rest stay compile-time constants
+
+
+def training_env_params(config: TrainConfig) -> env_lib.EnvParams:
+    """The training envs' parameters: the task's, with config.edge_waypoint_fraction of edge waypoints."""
+    return dataclasses.replace(env_lib.make_env_params(config.env),
+                               edge_waypoint_fraction=jnp.asarray(config.edge_waypoint_fraction, jnp.float32))
+
+
+def member_params(config: TrainConfig) -> MemberParams:
+    """A config's own MemberParams (float32 scalars); stack several configs' for a vmapped program."""
+    env_params = env_lib.make_env_params(config.env)
+    return MemberParams(sac=default_hyperparams(config.sac),
+                        env={name: jnp.asarray(getattr(env_params, name), jnp.float32) for name in MEMBER_ENV_FIELDS})
+
+
 @dataclasses.dataclass(frozen=True)
 class Trainer:
     """The pure pieces of a training run and the static objects they close over."""
@@ -77,19 +113,19 @@ class Trainer:
     networks: SacNetworks
     buffer: ReplayBuffer
     init: Callable[[Array], TrainerState]  # seed (int array) -> fresh state
-    # (state, hyperparams) -> (state, IterationMetrics stacked (K, ...)) after iterations_per_chunk iterations
-    run_chunk: Callable[[TrainerState, SacHyperparams], tuple[TrainerState, IterationMetrics]]
+    # (state, member) -> (state, IterationMetrics stacked (K, ...)) after iterations_per_chunk iterations
+    run_chunk: Callable[[TrainerState, MemberParams], tuple[TrainerState, IterationMetrics]]
 
 
 def make_trainer(config: TrainConfig) -> Trainer:
     """Build the trainer of a config; sizes are static, closed over.
 
     The training envs draw their waypoints with config.edge_waypoint_fraction; `Trainer.env_params`
-    (validation, the PID's row) keeps the task's own distribution.
+    (validation, the PID's row) keeps the task's own distribution. The config's values of the
+    fields in MemberParams are not read here: `run_chunk` takes them (`member_params(config)`).
     """
     env_params = env_lib.make_env_params(config.env)
-    train_env_params = dataclasses.replace(
-        env_params, edge_waypoint_fraction=jnp.asarray(config.edge_waypoint_fraction, jnp.float32))
+    train_env_params = training_env_params(config)  # reset only (the reward weights come with `member`)
     obs_dim = env_params.obs_dim
     networks = make_networks(config.sac, obs_dim)
     buffer = make_replay_buffer(config.sac.buffer_size, config.sac.batch_size, config.learning_starts)
@@ -137,7 +173,7 @@ def make_trainer(config: TrainConfig) -> Trainer:
         zero = jnp.zeros((), jnp.float32)
         return sac, SacMetrics(q_loss=zero, value_loss=zero, policy_loss=zero, mean_log_pi=zero, mean_q=zero)
 
-    def iteration(state: TrainerState, hyperparams: SacHyperparams) -> tuple[TrainerState, IterationMetrics]:
+    def iteration(state: TrainerState, member: MemberParams) -> tuple[TrainerState, IterationMetrics]:
         key, key_act, key_random, key_env, key_learn = jax.random.split(jax.random.wrap_key_data(state.key), 5)
         policy_action = sac_policy_action(networks, state.sac.params, state.sac.batch_stats, state.obs.vector,
                                           key_act, False)
@@ -149,7 +185,8 @@ def make_trainer(config: TrainConfig) -> Trainer:
             pid_action = jnp.clip(command / max_command, -1.0, 1.0)
             action = jnp.where(pid_drives(state.episodes), pid_action, action)
         stepped = autoreset.step_autoreset_batch(jax.random.split(key_env, num_envs), state.env_state,
-                                                 env_lib.scale_action(action, max_command), train_env_params)
+                                                 env_lib.scale_action(action, max_command),
+                                                 dataclasses.replace(train_env_params, **member.env))  # type: ignore[arg-type]
         reward, terminated, truncated, info = stepped.reward, stepped.terminated, stepped.truncated, stepped.info
         transition = Transition(obs=state.obs.vector, action=action, reward=reward, next_obs=stepped.final_obs.vector,
                                 terminated=terminated, truncated=truncated)
@@ -167,7 +204,7 @@ def make_trainer(config: TrainConfig) -> Trainer:
         sample_keys = jax.random.split(key_sample, config.updates_per_iteration)
         batches = jax.vmap(buffer.sample, in_axes=(None, 0))(buffer_state, sample_keys)
         update_keys = jax.random.split(key_update, config.updates_per_iteration)
-        sac, losses = jax.lax.cond(can_learn, learn, skip, state.sac, batches, update_keys, hyperparams)
+        sac, losses = jax.lax.cond(can_learn, learn, skip, state.sac, batches, update_keys, member.sac)
         if config.demonstrations == "bootstrap":  # the demonstrations end here: the SAC starts from an empty buffer
             buffer_state = emptied(buffer_state, pid_drives(state.episodes) & ~pid_drives(episodes))
 
@@ -197,9 +234,9 @@ def make_trainer(config: TrainConfig) -> Trainer:
         )
         return next_state, metrics
 
-    def run_chunk(state: TrainerState, hyperparams: SacHyperparams) -> tuple[TrainerState, IterationMetrics]:
-        """`iterations_per_chunk` iterations with these (alpha, learning rate); see `default_hyperparams`."""
-        return jax.lax.scan(lambda s, _: iteration(s, hyperparams), state, None, length=config.iterations_per_chunk)
+    def run_chunk(state: TrainerState, member: MemberParams) -> tuple[TrainerState, IterationMetrics]:
+        """`iterations_per_chunk` iterations with this member's values (`member_params`)."""
+        return jax.lax.scan(lambda s, _: iteration(s, member), state, None, length=config.iterations_per_chunk)
 
     return Trainer(config=config, env_params=env_params, networks=networks, buffer=buffer,
                    init=init, run_chunk=run_chunk)

@@ -62,14 +62,18 @@ class SacMetrics:
 class SacHyperparams:
     """The hyperparameters an update takes as arrays, so that one program can vmap over them."""
 
-    alpha: Array  # () entropy temperature
-    learning_rate: Array  # () Adam step size of all three networks
+    alpha: Array  # () entropy temperature (v3: unused, it learns log alpha)
+    learning_rate: Array  # () Adam step size of every network (and of v3's log alpha)
+    tau: Array  # () Polyak rate of the target networks
+    gamma: Array  # () discount
+    target_entropy: Array  # () v3: the entropy the temperature steers to [nats]
 
 
 def default_hyperparams(config: SacConfig) -> SacHyperparams:
-    """The config's alpha and learning rate as float32 scalars."""
-    return SacHyperparams(alpha=jnp.asarray(config.alpha, jnp.float32),
-                          learning_rate=jnp.asarray(config.learning_rate, jnp.float32))
+    """The config's alpha, learning rate, tau, gamma and target entropy as float32 scalars."""
+    value = lambda x: jnp.asarray(x, jnp.float32)
+    return SacHyperparams(alpha=value(config.alpha), learning_rate=value(config.learning_rate),
+                          tau=value(config.tau), gamma=value(config.gamma), target_entropy=value(config.target_entropy))
 
 
 def make_optimizer(learning_rate: Array | float) -> optax.GradientTransformation:
@@ -118,9 +122,10 @@ def make_update(
 ) -> Callable[[SacState, Transition, Key, SacHyperparams], tuple[SacState, SacMetrics]]:
     """Return the pure `update(state, batch, key, hyperparams) -> (state, metrics)`; batch has leading axis B.
 
-    hyperparams: a `SacHyperparams` (alpha, learning rate; `default_hyperparams(config)` for the
-    config's); its leaves may be traced, so `vmap` over it trains several settings in one program.
-    The config gives the rest (gamma, tau; algorithm, target entropy).
+    hyperparams: a `SacHyperparams` (alpha, learning rate, tau, gamma, target entropy;
+    `default_hyperparams(config)` for the config's); its leaves may be traced, so `vmap` over it
+    trains several settings in one program. The config gives the rest (algorithm, sizes); its own
+    values of the hyperparameters' fields are not read here.
     """
     if config.algorithm != "v1":
         return _make_twin_update(config, networks)
@@ -134,7 +139,8 @@ def make_update(
         (_, pv_aux), (pi_grads, v_grads) = actor_value_grad(
             params.policy, params.value, params.q, stats, batch.obs, key, networks, hyperparams.alpha
         )
-        (q_value_loss, q_aux), q_grads = q_grad(params.q, params.target_value, stats, batch, networks, config)
+        (q_value_loss, q_aux), q_grads = q_grad(params.q, params.target_value, stats, batch, networks,
+                                         hyperparams.gamma)
 
         value, value_opt_state = apply_gradient(params.value, v_grads, state.value_opt_state)
         q, q_opt_state = apply_gradient(params.q, q_grads, state.q_opt_state)
@@ -143,13 +149,13 @@ def make_update(
             policy=policy,
             q=q,
             value=value,
-            target_value=polyak_update(params.target_value, value, config.tau),
+            target_value=polyak_update(params.target_value, value, hyperparams.tau),
         )
         new_stats = SacBatchStats(
             policy=pv_aux.policy_stats,
             q=q_aux.batch_stats,
             value=pv_aux.value_stats,
-            target_value=polyak_update(stats.target_value, pv_aux.value_stats, config.tau),
+            target_value=polyak_update(stats.target_value, pv_aux.value_stats, hyperparams.tau),
         )
         new_state = SacState(
             params=new_params,
@@ -186,19 +192,19 @@ def _make_twin_update(
         alpha = jnp.exp(params.log_alpha) if learns_alpha else hyperparams.alpha
         key_next, key_policy = jax.random.split(key)
         (q_value_loss, q_aux), q_grads = q_grad(params.q, params.target_q, params.policy, stats, batch, key_next,
-                                                networks, config.gamma, alpha)
+                                                networks, hyperparams.gamma, alpha)
         (pi_loss, pi_aux), pi_grads = policy_grad(params.policy, params.q, stats, batch.obs, key_policy, networks,
                                                   alpha)
         q, q_opt_state = apply_gradient(params.q, q_grads, state.q_opt_state)
         policy, policy_opt_state = apply_gradient(params.policy, pi_grads, state.policy_opt_state)
         log_alpha, alpha_opt_state = params.log_alpha, state.alpha_opt_state
         if learns_alpha:
-            grads = alpha_grad(params.log_alpha, pi_aux.mean_log_pi, config.target_entropy)
+            grads = alpha_grad(params.log_alpha, pi_aux.mean_log_pi, hyperparams.target_entropy)
             log_alpha, alpha_opt_state = apply_gradient(params.log_alpha, grads, state.alpha_opt_state)
         new_params = dataclasses.replace(params, policy=policy, q=q, log_alpha=log_alpha,
-                                         target_q=polyak_update(params.target_q, q, config.tau))
+                                         target_q=polyak_update(params.target_q, q, hyperparams.tau))
         new_stats = dataclasses.replace(stats, policy=pi_aux.policy_stats, q=q_aux.batch_stats,
-                                        target_q=polyak_update(stats.target_q, q_aux.batch_stats, config.tau))
+                                        target_q=polyak_update(stats.target_q, q_aux.batch_stats, hyperparams.tau))
         new_state = dataclasses.replace(state, params=new_params, policy_opt_state=policy_opt_state,
                                         q_opt_state=q_opt_state, batch_stats=new_stats, alpha_opt_state=alpha_opt_state)
         metrics = SacMetrics(q_loss=q_value_loss, value_loss=jnp.zeros((), jnp.float32), policy_loss=pi_loss,

@@ -14,8 +14,8 @@ from auvjax import checkpoints
 from auvjax.config import EnvConfig, SacConfig, TrainConfig
 from auvjax.policies.sac_actor import make_sac_actor_params
 from auvjax.sac.networks import BATCH_NORM_EPSILON, init_variables, make_networks
-from auvjax.sac.trainer import make_trainer
-from auvjax.sac.update import default_hyperparams, sac_policy_action
+from auvjax.sac.trainer import make_trainer, member_params
+from auvjax.sac.update import sac_policy_action
 
 OBS_DIM = 5
 CONFIG = SacConfig(hidden_sizes=(8, 8), batch_size=4, buffer_size=16, batch_norm=True, init_scale=0.5)
@@ -70,7 +70,7 @@ def test_batch_norm__running_statistics_are_learned_saved_and_used_by_the_evalua
                          sac=dataclasses.replace(CONFIG, hidden_sizes=(16, 16), batch_size=32, buffer_size=256))
     trainer = make_trainer(config)
     state = jax.jit(jax.vmap(trainer.init))(jnp.arange(1))
-    state, _ = jax.jit(jax.vmap(trainer.run_chunk, in_axes=(0, None)))(state, default_hyperparams(config.sac))
+    state, _ = jax.jit(jax.vmap(trainer.run_chunk, in_axes=(0, None)))(state, member_params(config))
     stats = state.sac.batch_stats
     for net in ("policy", "q", "value"):
         assert not np.allclose(np.asarray(getattr(stats, net)["input_norm"]["mean"]), 0.0), net

@@ -8,8 +8,7 @@ import pytest
 
 from auvjax.config import EnvConfig, PidConfig, SacConfig, TrainConfig
 from auvjax.policies.pid import PID_POLICY, make_pid_params
-from auvjax.sac.trainer import make_trainer
-from auvjax.sac.update import default_hyperparams
+from auvjax.sac.trainer import make_trainer, member_params
 
 pytestmark = pytest.mark.slow  # each builds and runs a trainer
 
@@ -34,7 +33,7 @@ def test_demonstrations__pid_only_stores_the_pids_own_actions_and_resets_its_car
     trainer = make_trainer(config)
     state = jax.jit(trainer.init)(jnp.int32(3))
     step = jax.jit(trainer.run_chunk)
-    hyperparams = default_hyperparams(config.sac)
+    hyperparams = member_params(config)
     resets = 0
     for _ in range(20):  # two and a half 8-step episodes per env, the first 16 steps past learning_starts
         expected, carry = _pid_actions(trainer, config, state)
@@ -59,7 +58,7 @@ def test_demonstrations__bootstrap_empties_the_buffer_at_episode_n_and_the_sac_d
     trainer = make_trainer(config)
     init = jax.jit(trainer.init)(jnp.int32(4))
     step = jax.jit(trainer.run_chunk)
-    hyperparams = default_hyperparams(config.sac)
+    hyperparams = member_params(config)
     state, sizes, episodes = init, [], []
     for _ in range(24):
         before = state

@@ -123,7 +123,7 @@ def test_losses__q_loss_matches_hand_computation(setup):
     target = np.asarray(batch.reward, np.float64) + config.gamma * (1 - done) * next_value
     q = np_q(params, obs, np.asarray(batch.action, np.float64), config)
     expected = 0.5 * np.mean((q - target) ** 2)
-    loss, aux = losses.q_loss(params.q, params.target_value, stats, batch, networks, config)
+    loss, aux = losses.q_loss(params.q, params.target_value, stats, batch, networks, config.gamma)
     np.testing.assert_allclose(loss, expected, rtol=1e-4)
     np.testing.assert_allclose(aux.mean_q, q.mean(), rtol=1e-4, atol=1e-6)
 
@@ -136,7 +136,8 @@ def test_losses__terminated_stops_bootstrap_truncated_does_not(setup):
     q, _ = networks.q_apply(params.q, stats.q, base.obs, base.action, True)
 
     def loss(**flags):
-        return losses.q_loss(params.q, params.target_value, stats, make_batch(key, **flags), networks, config)[0]
+        return losses.q_loss(params.q, params.target_value, stats, make_batch(key, **flags), networks,
+                             config.gamma)[0]
 
     np.testing.assert_allclose(loss(terminated=all_true), 0.5 * jnp.mean((q - base.reward) ** 2), rtol=1e-5)
     np.testing.assert_allclose(loss(truncated=all_true), loss(), rtol=1e-6)
@@ -162,7 +163,7 @@ def test_losses__targets_carry_no_gradient():
         params.policy, params.value, params.q)
     assert is_zero(v_to_policy) and is_zero(v_to_q) and is_zero(pi_to_value) and is_zero(pi_to_q)
     assert not is_zero(pi_to_policy)
-    target_grads = jax.grad(lambda t: losses.q_loss(params.q, t, stats, batch, networks, config)[0])(
+    target_grads = jax.grad(lambda t: losses.q_loss(params.q, t, stats, batch, networks, config.gamma)[0])(
         params.target_value
     )
     assert is_zero(target_grads)
@@ -230,18 +231,26 @@ def test_update__hyperparams_act_as_a_config_with_those_values_and_vmap_over_set
     state = init_sac_state(jax.random.key(30), config, OBS_DIM, ACTION_DIM)
     batch, key = make_batch(jax.random.key(31)), jax.random.key(32)
     update = make_update(config, networks)
-    # Each setting: the same as a config holding it (alpha and the learning rate both matter).
-    settings = [(0.0, 1e-2), (1.0, 1e-4)]
-    configs = [dataclasses.replace(config, alpha=a, learning_rate=lr) for a, lr in settings]
-    expected = [jax.jit(make_update(c, networks))(state, batch, key, default_hyperparams(c)) for c in configs]
-    sweep = SacHyperparams(alpha=jnp.array([a for a, _ in settings]),
-                           learning_rate=jnp.array([lr for _, lr in settings]))
+    # Each setting, vmapped: the same as that setting alone (alpha, the learning rate, tau and gamma all matter).
+    settings = [(0.0, 1e-2, 0.005, 0.99), (1.0, 1e-4, 0.5, 0.5)]
+    configs = [dataclasses.replace(config, alpha=a, learning_rate=lr, tau=tau, gamma=gamma)
+               for a, lr, tau, gamma in settings]
+    expected = [jax.jit(update)(state, batch, key, default_hyperparams(c)) for c in configs]
+    sweep = jax.tree.map(lambda *leaves: jnp.stack(leaves), *(default_hyperparams(c) for c in configs))
+    assert isinstance(sweep, SacHyperparams)
     swept = jax.jit(jax.vmap(update, in_axes=(None, None, None, 0)))(state, batch, key, sweep)
     for i, reference in enumerate(expected):
         chex.assert_trees_all_close(jax.tree.map(lambda x, i=i: x[i], swept), reference, rtol=1e-5, atol=1e-6)
     assert not np.isclose(float(expected[0][1].policy_loss), float(expected[1][1].policy_loss))
     assert not np.allclose(np.asarray(expected[0][0].params.q["output"]["kernel"]),
                            np.asarray(expected[1][0].params.q["output"]["kernel"]))
+    # tau and gamma reach the update: the target V moves by tau x (V' - V_target), and J_Q uses gamma.
+    for (_, _, tau, gamma), (new, metrics) in zip(settings, expected, strict=True):
+        chex.assert_trees_all_close(new.params.target_value,
+                                    losses.polyak_update(state.params.target_value, new.params.value, tau), rtol=1e-6)
+        reference = losses.q_loss(state.params.q, state.params.target_value, state.batch_stats, batch, networks,
+                                  gamma)[0]
+        np.testing.assert_allclose(float(metrics.q_loss), float(reference), rtol=1e-5)
 
 
 def test_init__default_config_is_uniform_six_dim_and_target_copies_value():

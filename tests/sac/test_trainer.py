@@ -8,9 +8,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from auvjax.config import EnvConfig, SacConfig, TrainConfig
-from auvjax.sac.trainer import make_trainer
-from auvjax.sac.update import SacHyperparams, default_hyperparams
+from auvjax.config import EnvConfig, SacConfig, TrainConfig, with_values
+from auvjax.sac.trainer import make_trainer, member_params
 
 TINY = TrainConfig(
     num_envs=4, updates_per_iteration=2, learning_starts=64, random_steps=64, iterations_per_chunk=40,
@@ -19,8 +18,8 @@ TINY = TrainConfig(
 )
 TRAINER = make_trainer(TINY)
 INIT = jax.jit(jax.vmap(TRAINER.init))
-DEFAULTS = default_hyperparams(TINY.sac)
-# run_chunk(state, hyperparams): the config's alpha and learning rate for every seed, or one setting per seed.
+DEFAULTS = member_params(TINY)
+# run_chunk(state, member): the config's own values for every seed, or one setting per member.
 CHUNK = jax.jit(jax.vmap(TRAINER.run_chunk, in_axes=(0, None)))
 SWEEP_CHUNK = jax.jit(jax.vmap(TRAINER.run_chunk))
 
@@ -69,9 +68,9 @@ def test_train__episode_returns_are_sums_of_rewards_ending_in_terminal_rewards()
 
 @pytest.mark.slow
 def test_train__a_hyperparameter_sweep_is_one_vmapped_program_and_its_default_member_trains_as_the_config():
-    # Two copies of seed 7, one at the config's own alpha / learning rate and one at other values.
-    sweep = SacHyperparams(alpha=jnp.array([TINY.sac.alpha, 0.5]),
-                           learning_rate=jnp.array([TINY.sac.learning_rate, 3e-3]))
+    # Two copies of seed 7, one at the config's own values and one at others.
+    other = with_values(TINY, {"sac.alpha": 0.5, "sac.learning_rate": 3e-3, "sac.tau": 0.05, "sac.gamma": 0.9})
+    sweep = jax.tree.map(lambda *leaves: jnp.stack(leaves), member_params(TINY), member_params(other))
     swept, metrics = SWEEP_CHUNK(INIT(jnp.array([7, 7])), sweep)
     default, _ = CHUNK(INIT(jnp.array([7])), DEFAULTS)
     # To float32 rounding: the batch axis is 2 here, 1 there. (tests/sac/test_losses.py checks
@@ -81,6 +80,21 @@ def test_train__a_hyperparameter_sweep_is_one_vmapped_program_and_its_default_me
     kernel = np.asarray(swept.sac.params.policy["output"]["kernel"])
     assert not np.allclose(kernel[0], kernel[1])  # the settings differ, the seed does not
     chex.assert_tree_all_finite(metrics.losses)
+
+
+@pytest.mark.slow
+def test_train__a_members_reward_weights_reach_its_envs_and_nothing_else_differs_before_learning():
+    # Seed 7 twice, energy costs 0.003 and 0.1 per rad/s: during the random steps (identical actions,
+    # identical envs) each stored reward differs by (0.1 - 0.003) ||u|| and the states do not differ.
+    heavy = with_values(TINY, {"env.energy_weight": 0.1})
+    sweep = jax.tree.map(lambda *leaves: jnp.stack(leaves), member_params(TINY), member_params(heavy))
+    state, _ = SWEEP_CHUNK(INIT(jnp.array([7, 7])), sweep)
+    stored = jax.tree.map(lambda x: np.asarray(x)[:, :TINY.random_steps], state.buffer.storage)
+    np.testing.assert_array_equal(stored.action[0], stored.action[1])
+    np.testing.assert_array_equal(stored.obs[0], stored.obs[1])
+    norm_u = np.linalg.norm(stored.action[0] * TINY.env.max_command_rad_s, axis=-1)
+    np.testing.assert_allclose(stored.reward[0] - stored.reward[1], (0.1 - 0.003) * norm_u, rtol=1e-4, atol=1e-3)
+    assert norm_u.min() > 10.0  # the energy term is not vanishing
 
 
 def test_train__edge_waypoints_change_the_training_envs_only_not_the_validation_env():

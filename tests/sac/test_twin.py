@@ -14,7 +14,7 @@ import pytest
 from auvjax.config import EnvConfig, SacConfig, TrainConfig
 from auvjax.sac import distributions, losses
 from auvjax.sac.networks import init_variables, make_networks
-from auvjax.sac.trainer import make_trainer
+from auvjax.sac.trainer import make_trainer, member_params
 from auvjax.sac.update import default_hyperparams, init_sac_state, make_update
 
 # The v1 tests' tiny sizes and independent float64 forward pass.
@@ -134,7 +134,7 @@ def test_twin__v3_trains_inside_the_jitted_trainer():  # v3 runs every line of v
                              sac=SacConfig(algorithm=algorithm, hidden_sizes=(16, 16), batch_size=32, buffer_size=512))
         trainer = make_trainer(config)
         state = jax.jit(jax.vmap(trainer.init))(jnp.arange(2))
-        state, metrics = jax.jit(jax.vmap(trainer.run_chunk, in_axes=(0, None)))(state, default_hyperparams(config.sac))
+        state, metrics = jax.jit(jax.vmap(trainer.run_chunk, in_axes=(0, None)))(state, member_params(config))
         chex.assert_tree_all_finite((state.sac, metrics.losses))
         learned = np.asarray(metrics.did_learn)
         assert learned[:, -1].all() and np.all(np.asarray(metrics.losses.q_loss)[learned] > 0)
