@@ -10,10 +10,15 @@ the temperature loss of eq. 18 on log alpha (`temperature_loss`).
 The paper scales rewards instead of weighting the entropy; here the temperature is explicit
 (alpha = 1 / reward scale), so every log pi term carries a factor alpha.
 
-Batch norm: every forward pass inside a loss runs in training mode, so all nets normalise
-with the statistics of the batch they see; running averages lag far behind early in training
-and would make the targets inconsistent with the function being fitted. Each loss returns
-the updated running statistics only for the net it trains.
+Batch norm: the net a loss trains runs in training mode on its batch (batch moments; the loss
+returns its updated running statistics); every other net in that loss (Q in the policy loss, the
+target V or target Qs and the next-state policy in the Q targets) runs in inference mode, with its
+running statistics, as the fixed function it currently is. In training mode Q would normalise its
+input with the moments of the batch it is shown: on the policy's own actions that removes any
+shift common to the batch, so J_pi has no gradient towards moving every action the same way
+(more forward thrust, say), and Q is read on inputs scaled unlike the replayed ones it was fitted
+on. With every net in training mode (earlier versions; README, batch normalisation) the variant
+learned to 5.7 % success over 4 seeds.
 """
 
 from __future__ import annotations
@@ -75,7 +80,7 @@ def policy_and_value_loss(
     action, log_pi = distributions.sample(
         mean, log_std, key, log_std_min=networks.log_std_min, log_std_max=networks.log_std_max
     )
-    q, _ = networks.q_apply(jax.lax.stop_gradient(q_params), batch_stats.q, obs, action, True)
+    q, _ = networks.q_apply(jax.lax.stop_gradient(q_params), batch_stats.q, obs, action, False)
     soft_q = q - alpha * log_pi
     value, value_stats = networks.value_apply(value_params, batch_stats.value, obs, True)
     v_loss = 0.5 * jnp.mean((value - jax.lax.stop_gradient(soft_q)) ** 2)
@@ -98,7 +103,7 @@ def q_loss(
     batch: Transition with leading axis B. Only `terminated` stops the bootstrap: a time-limit
     truncation still bootstraps from V_target(s'), since the state itself did not end.
     """
-    next_value, _ = networks.value_apply(target_value_params, batch_stats.target_value, batch.next_obs, True)
+    next_value, _ = networks.value_apply(target_value_params, batch_stats.target_value, batch.next_obs, False)
     not_terminated = 1.0 - batch.terminated.astype(jnp.float32)
     target = jax.lax.stop_gradient(batch.reward + gamma * not_terminated * next_value)
     q, new_stats = networks.q_apply(q_params, batch_stats.q, batch.obs, batch.action, True)
@@ -132,11 +137,11 @@ def twin_q_loss(
     q_params, target_q_params: the twin nets stacked on a leading axis of 2. mean_q is Q_1's mean.
     """
     (mean, log_std), _ = networks.policy_apply(jax.lax.stop_gradient(policy_params), batch_stats.policy,
-                                               batch.next_obs, True)
+                                               batch.next_obs, False)
     next_action, next_log_pi = distributions.sample(
         mean, log_std, key, log_std_min=networks.log_std_min, log_std_max=networks.log_std_max
     )
-    next_q, _ = networks.twin_q_apply(target_q_params, batch_stats.target_q, batch.next_obs, next_action, True)
+    next_q, _ = networks.twin_q_apply(target_q_params, batch_stats.target_q, batch.next_obs, next_action, False)
     not_terminated = 1.0 - batch.terminated.astype(jnp.float32)
     soft_next = jnp.min(next_q, axis=0) - alpha * next_log_pi
     target = jax.lax.stop_gradient(batch.reward + gamma * not_terminated * soft_next)
@@ -159,7 +164,7 @@ def twin_policy_loss(
     action, log_pi = distributions.sample(
         mean, log_std, key, log_std_min=networks.log_std_min, log_std_max=networks.log_std_max
     )
-    q, _ = networks.twin_q_apply(jax.lax.stop_gradient(q_params), batch_stats.q, obs, action, True)
+    q, _ = networks.twin_q_apply(jax.lax.stop_gradient(q_params), batch_stats.q, obs, action, False)
     loss = jnp.mean(alpha * log_pi - jnp.min(q, axis=0))
     return loss, PolicyAux(policy_stats=policy_stats, mean_log_pi=jnp.mean(log_pi))
 

@@ -23,13 +23,17 @@ CONFIG = SacConfig(
 )
 
 
-def np_mlp(params, x, slope, batch_norm):
-    """Independent float64 forward pass; batch norm, if on, in training mode (batch moments)."""
+def np_mlp(params, x, slope, batch_norm, running=None):
+    """Independent float64 forward pass; batch norm, if on, in training mode (batch moments), or in
+    inference mode with the `running` statistics ({layer: {"mean", "var"}}) when given."""
 
     def norm(h, name):
         if not batch_norm:
             return h
-        mean, var = h.mean(axis=0), h.var(axis=0)
+        if running is None:
+            mean, var = h.mean(axis=0), h.var(axis=0)
+        else:
+            mean, var = (np.asarray(running[name][k], np.float64) for k in ("mean", "var"))
         p = {k: np.asarray(v, np.float64) for k, v in params[name].items()}
         return (h - mean) / np.sqrt(var + 1e-5) * p["scale"] + p["bias"]
 
@@ -92,8 +96,9 @@ def np_policy_sample(params, obs, key, config):
     return np.asarray(action, np.float64), np.asarray(log_pi, np.float64)
 
 
-def np_q(params, obs, action, config):
-    return np_mlp(params.q, np.concatenate([obs, action], -1), config.leaky_relu_slope, config.batch_norm)[:, 0]
+def np_q(params, obs, action, config, running=None):
+    return np_mlp(params.q, np.concatenate([obs, action], -1), config.leaky_relu_slope, config.batch_norm,
+                  running)[:, 0]
 
 
 def test_losses__policy_and_value_loss_match_hand_computation_on_one_shared_action(setup):
@@ -101,7 +106,8 @@ def test_losses__policy_and_value_loss_match_hand_computation_on_one_shared_acti
     batch, key = make_batch(jax.random.key(1)), jax.random.key(2)
     obs = np.asarray(batch.obs, np.float64)
     action, log_pi = np_policy_sample(params, obs, key, config)
-    soft_q = np_q(params, obs, action, config) - config.alpha * log_pi
+    # Q, not trained by this loss, in inference mode (its running statistics); policy and V on the batch.
+    soft_q = np_q(params, obs, action, config, stats.q) - config.alpha * log_pi
     value = np_mlp(params.value, obs, config.leaky_relu_slope, config.batch_norm)[:, 0]
     expected_value = 0.5 * np.mean((value - soft_q) ** 2)
     expected_policy = np.mean(-soft_q)
@@ -112,13 +118,16 @@ def test_losses__policy_and_value_loss_match_hand_computation_on_one_shared_acti
     np.testing.assert_allclose(aux.policy_loss, expected_policy, rtol=1e-4)
     np.testing.assert_allclose(total, expected_value + expected_policy, rtol=1e-4)
     np.testing.assert_allclose(aux.mean_log_pi, log_pi.mean(), rtol=1e-4)
+    if config.batch_norm:  # Q in training mode (batch moments of these policy actions) would read them otherwise
+        assert not np.allclose(np_q(params, obs, action, config), np_q(params, obs, action, config, stats.q), rtol=1e-2)
 
 
 def test_losses__q_loss_matches_hand_computation(setup):
     config, networks, params, stats = setup
     batch = make_batch(jax.random.key(3), terminated=jnp.array([True, False, False, True, False]))
     obs, next_obs = np.asarray(batch.obs, np.float64), np.asarray(batch.next_obs, np.float64)
-    next_value = np_mlp(params.target_value, next_obs, config.leaky_relu_slope, config.batch_norm)[:, 0]
+    next_value = np_mlp(params.target_value, next_obs, config.leaky_relu_slope, config.batch_norm,
+                        stats.target_value)[:, 0]  # the target V in inference mode
     done = np.array([1.0, 0.0, 0.0, 1.0, 0.0])
     target = np.asarray(batch.reward, np.float64) + config.gamma * (1 - done) * next_value
     q = np_q(params, obs, np.asarray(batch.action, np.float64), config)

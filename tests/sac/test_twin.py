@@ -32,13 +32,14 @@ def build(algorithm, batch_norm=False):
     return config, networks, params, stats
 
 
-def np_twin_q(q_params, i, obs, action, config):
+def np_twin_q(q_params, i, obs, action, config, running=None):
     one = jax.tree.map(lambda leaf: leaf[i], q_params)
-    return v1.np_mlp(one, np.concatenate([obs, action], -1), config.leaky_relu_slope, config.batch_norm)[:, 0]
+    mine = None if running is None else jax.tree.map(lambda leaf: leaf[i], running)
+    return v1.np_mlp(one, np.concatenate([obs, action], -1), config.leaky_relu_slope, config.batch_norm, mine)[:, 0]
 
 
-def np_sample(policy_params, obs, key, config):
-    out = v1.np_mlp(policy_params, obs, config.leaky_relu_slope, config.batch_norm)
+def np_sample(policy_params, obs, key, config, running=None):
+    out = v1.np_mlp(policy_params, obs, config.leaky_relu_slope, config.batch_norm, running)
     mean, log_std = np.split(out, 2, axis=-1)
     action, log_pi = distributions.sample(jnp.float32(mean), jnp.float32(log_std), key,
                                           log_std_min=config.log_std_min, log_std_max=config.log_std_max)
@@ -53,12 +54,13 @@ def test_twin__q_loss_uses_the_minimum_of_the_two_target_qs_at_a_fresh_next_acti
     batch = v1.make_batch(jax.random.key(3), terminated=jnp.array([True, False, False, True, False]))
     key = jax.random.key(4)
     obs, next_obs = np.asarray(batch.obs, np.float64), np.asarray(batch.next_obs, np.float64)
-    next_action, next_log_pi = np_sample(params.policy, next_obs, key, config)
+    # The next action and the target Qs, which this loss does not train: inference mode (running statistics).
+    next_action, next_log_pi = np_sample(params.policy, next_obs, key, config, stats.policy)
     # Shift the second target's output so that the two cross on this batch: the minimum picks each.
-    gap = np.median(np_twin_q(target_q, 0, next_obs, next_action, config)
-                    - np_twin_q(target_q, 1, next_obs, next_action, config))
+    gap = np.median(np_twin_q(target_q, 0, next_obs, next_action, config, stats.target_q)
+                    - np_twin_q(target_q, 1, next_obs, next_action, config, stats.target_q))
     target_q["output"]["bias"] = target_q["output"]["bias"].at[1].add(jnp.float32(gap))
-    first, second = (np_twin_q(target_q, i, next_obs, next_action, config) for i in range(2))
+    first, second = (np_twin_q(target_q, i, next_obs, next_action, config, stats.target_q) for i in range(2))
     assert np.any(first < second) and np.any(second < first)
     next_q = np.minimum(first, second)
     done = np.array([1.0, 0.0, 0.0, 1.0, 0.0])
@@ -72,14 +74,18 @@ def test_twin__q_loss_uses_the_minimum_of_the_two_target_qs_at_a_fresh_next_acti
     np.testing.assert_allclose(aux.mean_q, q[0].mean(), rtol=1e-4, atol=1e-6)
 
 
-def test_twin__policy_loss_is_alpha_log_pi_minus_the_smaller_q():
-    config, networks, params, stats = build("v2")
+@pytest.mark.parametrize("batch_norm", [False, True], ids=["plain", "batch_norm"])
+def test_twin__policy_loss_is_alpha_log_pi_minus_the_smaller_q(batch_norm):
+    config, networks, params, stats = build("v2", batch_norm)
     batch, key = v1.make_batch(jax.random.key(5)), jax.random.key(6)
     obs = np.asarray(batch.obs, np.float64)
-    action, log_pi = np_sample(params.policy, obs, key, config)
-    smaller = np.minimum(np_twin_q(params.q, 0, obs, action, config), np_twin_q(params.q, 1, obs, action, config))
+    action, log_pi = np_sample(params.policy, obs, key, config)  # the trained policy: training mode
+    smaller = np.minimum(*(np_twin_q(params.q, i, obs, action, config, stats.q) for i in range(2)))  # Qs: inference
     loss, aux = losses.twin_policy_loss(params.policy, params.q, stats, batch.obs, key, networks, config.alpha)
     np.testing.assert_allclose(loss, np.mean(config.alpha * log_pi - smaller), rtol=1e-4)
+    if batch_norm:  # the Qs in training mode (batch moments) would read these actions otherwise
+        in_training_mode = np.minimum(*(np_twin_q(params.q, i, obs, action, config) for i in range(2)))
+        assert not np.allclose(in_training_mode, smaller, rtol=1e-2)
     np.testing.assert_allclose(aux.mean_log_pi, log_pi.mean(), rtol=1e-4)
     # The Qs are an input only: no gradient reaches them from the policy loss.
     grads = jax.grad(lambda q: losses.twin_policy_loss(params.policy, q, stats, batch.obs, key, networks, 0.2)[0])(
