@@ -38,7 +38,10 @@ import minimal_sac  # noqa: E402  (benchmarks/minimal_sac.py)
 from auvjax.config import TrainConfig  # noqa: E402
 from auvjax.replay_buffer import example_transition  # noqa: E402
 from auvjax.sac.networks import make_networks  # noqa: E402
-from auvjax.sac.trainer import make_trainer  # noqa: E402
+from auvjax.sac.trainer import (
+    make_trainer,  # noqa: E402
+    member_params,  # noqa: E402
+)
 from auvjax.sac.update import default_hyperparams, init_sac_state, make_update  # noqa: E402
 
 
@@ -104,8 +107,8 @@ def prepare_train(config: TrainConfig, seeds: int) -> tuple:
     """`run_chunk` of the trainer, vmapped over seeds, from a state past learning_starts."""
     trainer = make_trainer(config)
     states = jax.jit(jax.vmap(trainer.init))(jnp.arange(seeds))
-    # One (alpha, learning rate) per seed, as train.py passes them.
-    hyperparams = jax.tree.map(lambda x: jnp.broadcast_to(x, (seeds,)), default_hyperparams(config.sac))
+    # One MemberParams per seed, as train.py passes them.
+    hyperparams = jax.tree.map(lambda x: jnp.broadcast_to(x, (seeds,)), member_params(config))
     # Past learning_starts, so every timed iteration runs its updates.
     warm = jax.jit(jax.vmap(trainer.run_chunk))
     while int(jnp.min(states.env_steps)) < config.learning_starts:
