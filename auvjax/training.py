@@ -384,9 +384,9 @@ def compile_run(config: TrainConfig, compiled: _Compiled) -> tuple[_Executables,
     return _Executables(init, run_chunk, validate), {"trainer": trainer_s, "validation": time.perf_counter() - tic}
 
 
-def stacked_member_params(config: TrainConfig) -> MemberParams:
-    """Every member's MemberParams stacked on a leading member axis (M, ...): the chunk's second input."""
-    return jax.tree.map(lambda *leaves: jnp.stack(leaves), *(member_params(m.config) for m in members(config)))
+def stacked_member_params(run_members: Sequence[Member]) -> MemberParams:
+    """The members' MemberParams stacked on a leading member axis (M, ...): the chunk's second input."""
+    return jax.tree.map(lambda *leaves: jnp.stack(leaves), *(member_params(m.config) for m in run_members))
 
 
 def _start(config: TrainConfig, compiled: _Compiled, executables: _Executables, log: Callable[[str], Any],
@@ -459,10 +459,8 @@ def _pid_row(config: TrainConfig, trainer: Trainer, log: Callable[[str], Any]) -
     return row
 
 
-def _demonstration_span(out_dir: str, num_episodes: int) -> tuple[float, float, str] | None:
-    """The episodes the PID drove (config.json's demonstrations), as a span for the episode-axis figures."""
-    with open(os.path.join(out_dir, "config.json"), encoding="utf-8") as f:
-        config = from_dict(TrainConfig, json.load(f), where="config.json")  # older runs: the defaults
+def _demonstration_span(config: TrainConfig, num_episodes: int) -> tuple[float, float, str] | None:
+    """The episodes the PID drove (the run config's demonstrations), as a span for the episode-axis figures."""
     if config.demonstrations == "pid_only":
         return (0.0, float(max(num_episodes, 1)), "the PID drove every episode")
     if config.demonstrations == "bootstrap":
@@ -475,14 +473,15 @@ def write_figures(out_dir: str) -> list[str]:
     episodes = _MetricFile(os.path.join(out_dir, "episodes.csv"), EPISODE_FIELDS).read()
     losses = _MetricFile(os.path.join(out_dir, "losses.csv"), LOSS_FIELDS).read()
     with open(os.path.join(out_dir, "config.json"), encoding="utf-8") as f:
-        labels = [m.label for m in members(from_dict(TrainConfig, json.load(f), where="config.json"))]
+        config = from_dict(TrainConfig, json.load(f), where="config.json")  # older runs: the defaults
+    labels = [m.label for m in members(config)]
     folder = os.path.join(out_dir, "figures")
     path = lambda name: os.path.join(folder, f"{name}.png")
     by_member = lambda rows, m: [row for row in rows if int(row["member"]) == m]
     returns = {label: np.array([float(r["return"]) for r in by_member(episodes, m)]) for m, label in enumerate(labels)}
     blocks = {label: np.array(successes_per_block([int(r["success"]) for r in by_member(episodes, m)]))
               for m, label in enumerate(labels)}
-    shade = _demonstration_span(out_dir, max((len(v) for v in returns.values()), default=0))
+    shade = _demonstration_span(config, max((len(v) for v in returns.values()), default=0))
     files = [plots.plot_training_curve({k: (np.arange(1, len(v) + 1), v) for k, v in returns.items()},
                                        path("reward_per_episode"), "episode", "total reward",
                                        "Total reward per episode", smooth=BLOCK, shade=shade)]
@@ -641,7 +640,7 @@ def _train_chunks(run: _Run, state: TrainerState, executables: _Executables, sto
     chunk is recorded or saved, when a chunk ends with non-finite losses or parameters.
     """
     config, log = run.config, run.log
-    member_values = stacked_member_params(config)
+    member_values = stacked_member_params(run.members)
     if config.grid:
         settings = list(dict.fromkeys(format_setting(m.setting) for m in run.members))
         log(f"grid: {len(settings)} setting(s) x {config.num_seeds} seed(s) = {len(run.members)} members in one "

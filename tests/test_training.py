@@ -494,7 +494,7 @@ def test_config__a_grid_gives_settings_times_seeds_members_setting_major():
     assert found[3].config == dataclasses.replace(
         config, seed=6, num_seeds=1, grid=(), sac=dataclasses.replace(config.sac, alpha=0.01),
         env=dataclasses.replace(config.env, energy_weight=0.001))
-    stacked = training.stacked_member_params(config)
+    stacked = training.stacked_member_params(found)
     np.testing.assert_allclose(np.asarray(stacked.sac.alpha), [0.01] * 6 + [0.1] * 6)
     np.testing.assert_allclose(np.asarray(stacked.env["energy_weight"]), [0, 0, 0.001, 0.001, 0.003, 0.003] * 2)
     np.testing.assert_allclose(np.asarray(stacked.sac.learning_rate), [3e-4] * 12)  # the config's own elsewhere

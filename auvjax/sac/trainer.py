@@ -98,10 +98,10 @@ def training_env_params(config: TrainConfig) -> env_lib.EnvParams:
 
 
 def member_params(config: TrainConfig) -> MemberParams:
-    """A config's own MemberParams (float32 scalars); stack several configs' for a vmapped program."""
-    env_params = env_lib.make_env_params(config.env)
+    """A config's own MemberParams (float32 scalars, as `env.make_env_params` makes them); stack several configs'
+    for a vmapped program."""
     return MemberParams(sac=default_hyperparams(config.sac),
-                        env={name: jnp.asarray(getattr(env_params, name), jnp.float32) for name in MEMBER_ENV_FIELDS})
+                        env={name: jnp.asarray(getattr(config.env, name), jnp.float32) for name in MEMBER_ENV_FIELDS})
 
 
 @dataclasses.dataclass(frozen=True)
