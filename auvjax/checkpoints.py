@@ -35,7 +35,7 @@ import numpy as np
 import orbax.checkpoint as ocp
 
 from auvjax import results
-from auvjax.config import ConfigError, TrainConfig, from_dict, to_dict
+from auvjax.config import ConfigError, TrainConfig, run_config_from_dict, to_dict
 
 CHECKPOINT_FOLDER = "checkpoints"
 _MODEL_PATTERN = re.compile(r"^model_(\d+)$")
@@ -274,7 +274,7 @@ def load_config(run_dir: str, model: int | None = None) -> TrainConfig:
     try:
         with open(path) as f:
             data = json.load(f)
-        return from_dict(TrainConfig, data, where=path)
+        return run_config_from_dict(data, where=path)
     except (OSError, ValueError) as error:
         if isinstance(error, ConfigError):
             raise

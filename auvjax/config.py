@@ -202,6 +202,8 @@ class SacConfig:
     """Upper clamp of the policy log standard deviation."""
     batch_norm: bool = False
     """Batch normalisation in all three networks (study §6.4.3: eps 1e-5, scale 1, offset 0)."""
+    input_length_scale: float = 10.0
+    """Every net divides the observation's positions, position errors and distance by this [m] (1: raw metres)."""
 
     def __post_init__(self):
         _check_types(self, "sac")
@@ -209,6 +211,8 @@ class SacConfig:
             raise ConfigError("sac.buffer_size must be >= sac.batch_size >= 1")
         if not 0 < self.tau <= 1 or not 0 <= self.gamma < 1:
             raise ConfigError("sac.tau must be in (0, 1] and sac.gamma in [0, 1)")
+        if not self.input_length_scale > 0 or not math.isfinite(self.input_length_scale):
+            raise ConfigError(f"sac.input_length_scale must be a finite number > 0 [m], got {self.input_length_scale}")
         if not self.learning_rate > 0 or not math.isfinite(self.learning_rate):
             raise ConfigError(f"sac.learning_rate must be a finite number > 0, got {self.learning_rate}")
         if not (self.alpha > 0 if self.algorithm == "v3" else self.alpha >= 0) or not math.isfinite(self.alpha):
@@ -562,6 +566,19 @@ def from_dict(cls: type, data: dict[str, Any], where: str = "config"):
 # clear error. Their values varied with the seed (member i: seed + i and value i); TrainConfig.grid
 # replaced them with settings x seeds.
 _RETIRED_FIELDS = {"TrainConfig": {"alpha_per_seed": "sac.alpha", "learning_rate_per_seed": "sac.learning_rate"}}
+
+
+# Fields added after run folders were first written, with the value the older runs trained with:
+# a run's config.json without one reads as that value, not today's default (a preset reads the default).
+_ADDED_FIELDS = {"sac": {"input_length_scale": 1.0}}
+
+
+def run_config_from_dict(data: dict[str, Any], where: str) -> TrainConfig:
+    """The TrainConfig of a run folder's config.json; fields it predates take the value it trained with."""
+    if isinstance(data, dict):
+        data = {**data, **{section: {**added, **data.get(section, {})} for section, added in _ADDED_FIELDS.items()
+                           if isinstance(data.get(section, {}), dict)}}
+    return from_dict(TrainConfig, data, where=where)
 
 
 def _without_retired_fields(cls: type, data: dict[str, Any], where: str) -> dict[str, Any]:

@@ -51,6 +51,7 @@ VARIANTS: dict[str, tuple[str, ...]] = {
 PART_SIZES = {"position": 3, "euler": 3, "linear_velocity": 3, "angular_velocity": 3, "pitch_error": 1,
               "yaw_error": 1, "position_error": 3, "distance": 1, "prev_action": 6}
 OBSERVATION_NAMES: tuple[str, ...] = tuple(VARIANTS)
+LENGTH_PARTS = ("position", "position_error", "distance")  # in metres; the others are O(1) (rad, m/s, rad/s, [-1, 1])
 
 
 def _check_name(name: str) -> None:
@@ -62,6 +63,18 @@ def observation_size(name: str) -> int:
     """Length of the observation vector of a variant."""
     _check_name(name)
     return sum(PART_SIZES[part] for part in VARIANTS[name])
+
+
+def input_scale(name: str, length_scale: float) -> tuple[float, ...]:
+    """Per-entry factor a network applies to variant `name`'s vector: 1 / length_scale on the parts in metres.
+
+    The lengths run to tens of metres (the simple task's positions have a std of about 10 m and its
+    position errors reach 45 m) while every other part is of order 1, so unscaled they dominate the
+    first layer of a net initialised in [-3e-3, 3e-3]. length_scale 1 leaves the vector as it is.
+    """
+    _check_name(name)
+    return tuple(1.0 / length_scale if part in LENGTH_PARTS else 1.0
+                 for part in VARIANTS[name] for _ in range(PART_SIZES[part]))
 
 
 def pointing_angles(position: Array, waypoint: Array) -> tuple[Array, Array]:

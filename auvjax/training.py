@@ -43,10 +43,10 @@ from auvjax.config import (
     Member,
     TrainConfig,
     format_setting,
-    from_dict,
     members,
     program_key,
     resumable_fields,
+    run_config_from_dict,
     to_dict,
 )
 from auvjax.metrics import outcome_name
@@ -473,7 +473,7 @@ def write_figures(out_dir: str) -> list[str]:
     episodes = _MetricFile(os.path.join(out_dir, "episodes.csv"), EPISODE_FIELDS).read()
     losses = _MetricFile(os.path.join(out_dir, "losses.csv"), LOSS_FIELDS).read()
     with open(os.path.join(out_dir, "config.json"), encoding="utf-8") as f:
-        config = from_dict(TrainConfig, json.load(f), where="config.json")  # older runs: the defaults
+        config = run_config_from_dict(json.load(f), where="config.json")
     labels = [m.label for m in members(config)]
     folder = os.path.join(out_dir, "figures")
     path = lambda name: os.path.join(folder, f"{name}.png")

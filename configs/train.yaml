@@ -77,3 +77,4 @@ sac:
   log_std_min: -20.0
   log_std_max: 2.0
   batch_norm: false             # study §6.4.3 variant
+  input_length_scale: 10.0      # every net divides the observation's positions, position errors, distance by this [m] (1: raw)

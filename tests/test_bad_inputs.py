@@ -42,6 +42,7 @@ TRAIN_CASES = [
      "train.grid setting sac.gamma=0.999: env.shaping_gamma (0.995) must lie in [sac.gamma, 1]"),
     (["--algorithm", "v3", "--grid", "sac.alpha=0.1,0.2"], "train.grid: v3 learns its temperature"),
     (["--learning-rate", "0"], "sac.learning_rate must be a finite number > 0, got 0.0"),
+    (["--input-length-scale", "0"], "sac.input_length_scale must be a finite number > 0 [m], got 0.0"),
     (["--max-minutes", "0"], "train.max_minutes must be a finite number of minutes > 0"),
     (["--success-radius", "inf"], "env.success_radius must be a finite number, got inf"),
     (["--control-dt", "nan"], "env.control_dt must be a finite number, got nan"),

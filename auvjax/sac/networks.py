@@ -113,18 +113,22 @@ class SacNetworks:
     policy_module: Mlp
     q_module: Mlp
     value_module: Mlp
+    input_scale: tuple[float, ...] | None = None  # (obs_dim,) factor on the observation before every net; None: 1
+
+    def _scaled(self, obs: Array) -> Array:
+        return obs if self.input_scale is None else obs * jnp.asarray(self.input_scale, obs.dtype)
 
     def policy_apply(
         self, params: Any, batch_stats: Any, obs: Array, is_training: bool
     ) -> tuple[tuple[Array, Array], Any]:
         """(mean, log_std) of the pre-tanh Gaussian, each (..., action_dim); log_std unclamped."""
-        out, batch_stats = self._apply(self.policy_module, params, batch_stats, obs, is_training)
+        out, batch_stats = self._apply(self.policy_module, params, batch_stats, self._scaled(obs), is_training)
         mean, log_std = jnp.split(out, 2, axis=-1)
         return (mean, log_std), batch_stats
 
     def q_apply(self, params: Any, batch_stats: Any, obs: Array, action: Array, is_training: bool) -> tuple[Array, Any]:
         """Soft Q(s, a): obs (..., obs_dim), action (..., action_dim) in [-1, 1] -> (...)."""
-        inputs = jnp.concatenate([obs, action], axis=-1)
+        inputs = jnp.concatenate([self._scaled(obs), action], axis=-1)
         out, batch_stats = self._apply(self.q_module, params, batch_stats, inputs, is_training)
         return out[..., 0], batch_stats
 
@@ -136,7 +140,7 @@ class SacNetworks:
 
     def value_apply(self, params: Any, batch_stats: Any, obs: Array, is_training: bool) -> tuple[Array, Any]:
         """Soft state value V(s): obs (..., obs_dim) -> (...)."""
-        out, batch_stats = self._apply(self.value_module, params, batch_stats, obs, is_training)
+        out, batch_stats = self._apply(self.value_module, params, batch_stats, self._scaled(obs), is_training)
         return out[..., 0], batch_stats
 
     def _apply(self, module: Mlp, params: Any, batch_stats: Any, inputs: Array, is_training: bool) -> tuple[Array, Any]:
@@ -149,10 +153,17 @@ class SacNetworks:
         return out, updates["batch_stats"]
 
 
-def make_networks(config: SacConfig, obs_dim: int, action_dim: int = 6) -> SacNetworks:
-    """Build the policy (2 * action_dim outputs), Q and V networks described by `config` (v2, v3: twin Q, no V)."""
+def make_networks(config: SacConfig, obs_dim: int, action_dim: int = 6,
+                  input_scale: tuple[float, ...] | None = None) -> SacNetworks:
+    """Build the policy (2 * action_dim outputs), Q and V networks described by `config` (v2, v3: twin Q, no V).
+
+    `input_scale` (obs_dim,) multiplies the observation before every net (the trainer's:
+    `observations.input_scale`, from config.input_length_scale); None leaves it as it is.
+    """
     if obs_dim < 1 or action_dim < 1:
         raise ValueError(f"obs_dim and action_dim must be >= 1, got {obs_dim} and {action_dim}")
+    if input_scale is not None and len(input_scale) != obs_dim:
+        raise ValueError(f"input_scale has {len(input_scale)} entries, the observation {obs_dim}")
 
     def mlp(output_size: int) -> Mlp:
         return Mlp(
@@ -173,6 +184,7 @@ def make_networks(config: SacConfig, obs_dim: int, action_dim: int = 6) -> SacNe
         policy_module=mlp(2 * action_dim),
         q_module=mlp(1),
         value_module=mlp(1),
+        input_scale=None if input_scale is None else tuple(float(v) for v in input_scale),
     )
 
 

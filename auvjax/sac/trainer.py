@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from auvjax import autoreset
+from auvjax import autoreset, observations
 from auvjax import env as env_lib
 from auvjax.config import GRID_FIELDS, PidConfig, TrainConfig
 from auvjax.policies.pid import PID_POLICY, PidCarry, make_pid_params
@@ -127,7 +127,8 @@ def make_trainer(config: TrainConfig) -> Trainer:
     env_params = env_lib.make_env_params(config.env)
     train_env_params = training_env_params(config)  # reset only (the reward weights come with `member`)
     obs_dim = env_params.obs_dim
-    networks = make_networks(config.sac, obs_dim)
+    input_scale = observations.input_scale(config.env.observation, config.sac.input_length_scale)
+    networks = make_networks(config.sac, obs_dim, input_scale=input_scale)
     buffer = make_replay_buffer(config.sac.buffer_size, config.sac.batch_size, config.learning_starts)
     update = make_update(config.sac, networks)
     num_envs = config.num_envs
