@@ -12,11 +12,12 @@ without the compile, and the env steps and gradient updates spent. The configura
 after another in this process, so their figures are comparable. Writes
 `benchmarks/results/time_to_parity.json` and `.png` (validation success against wall clock).
 
-Configurations: `default` = train.py's defaults; `previous` = the defaults before the
-"training that delivers" issue (reward v2, 16 envs, 4 updates per vector step, batch 256);
-`study` = configs/study_sac_v1.yaml (the study's protocol). All of them use the same validation
-schedule (`--every`) and time limit (`--max-minutes`), so a configuration that never gets there in
-the time given says "not reached".
+Configurations: `default` = train.py's defaults; `raw_metres` = the defaults with the nets fed
+the observation in raw metres (sac.input_length_scale 1, the default until the lengths were
+scaled); `previous` = the defaults before the "training that delivers" issue (reward v2, 16 envs,
+4 updates per vector step, batch 256, raw metres); `study` = configs/study_sac_v1.yaml (the
+study's protocol). All of them use the same validation schedule (`--every`) and time limit
+(`--max-minutes`), so a configuration that never gets there in the time given says "not reached".
 """
 
 from __future__ import annotations
@@ -41,13 +42,16 @@ def named_config(name: str) -> TrainConfig:
     """A named benchmark configuration, or a YAML preset of train.py."""
     if name == "default":
         return TrainConfig()
+    if name == "raw_metres":
+        default = TrainConfig()
+        return dataclasses.replace(default, sac=dataclasses.replace(default.sac, input_length_scale=1.0))
     if name == "previous":
         default = TrainConfig()
         return dataclasses.replace(
             default, num_envs=16, updates_per_iteration=4, learning_starts=5000, random_steps=5000,
             env=dataclasses.replace(default.env, reward="v2"),
             sac=dataclasses.replace(default.sac, batch_size=256, learning_rate=3e-4, alpha=0.025,
-                                    buffer_size=1_000_000))
+                                    buffer_size=1_000_000, input_length_scale=1.0))
     if name == "study":
         return load_yaml(TrainConfig, os.path.join(REPO, "configs", "study_sac_v1.yaml"))
     return load_yaml(TrainConfig, name)
@@ -118,7 +122,7 @@ def plot(measurements: list[dict], path: str) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--configs", nargs="+", default=["default", "previous", "study"],
-                        help="names (default, previous, study) or train.py YAML presets")
+                        help="names (default, raw_metres, previous, study) or train.py YAML presets")
     parser.add_argument("--seeds", type=int, default=4, help="seeds per configuration, in one program")
     parser.add_argument("--max-minutes", type=float, default=6.0, help="wall-clock limit per configuration")
     parser.add_argument("--every", type=int, default=50, help="validate (checkpoint) every this many episodes")

@@ -14,3 +14,4 @@ sac:
   batch_size: 256
   learning_rate: 0.0003
   buffer_size: 1000000      # the study allows up to 5e6
+  input_length_scale: 1.0   # the study's nets took the observation in raw metres
