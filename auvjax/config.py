@@ -38,8 +38,8 @@ class EnvConfig:
 
     task: Literal["simple", "hard"] = "simple"
     """Waypoint box: simple = x,y in [-20, 20] (plus |x|,|y| > 30 collision); hard = x,y in [-50, 50]."""
-    observation: str = "full"
-    """Observation variant by name (task-spec §4): one of auvjax.observations.OBSERVATION_NAMES."""
+    observation: str = "full_sin_cos"
+    """Observation variant by name: one of auvjax.observations.OBSERVATION_NAMES (task-spec §4; full_sin_cos: full, angles as sin, cos)."""  # noqa: E501 (one-line --help text)
     reward: Literal["v1", "v2", "potential"] = "potential"
     """Reward: potential = +500/-550 plus shaping by Phi = -c d (arrives; README); the study's v1, v2 (v2 pays loitering)."""  # noqa: E501 (one-line --help text)
     potential_scale: float = 50.0
@@ -195,7 +195,7 @@ class SacConfig:
     batch_size: int = 512
     """Minibatch size of one gradient update (the study's: 256, configs/study_sac_v1.yaml)."""
     buffer_size: int = 500_000
-    """Replay capacity [transitions] (the study: up to 5e6); each checkpoint stores it (102 MiB/seed at obs_dim 23)."""
+    """Replay capacity [transitions] (the study: up to 5e6); each checkpoint stores it (114 MiB/seed at obs_dim 26)."""
     log_std_min: float = -20.0
     """Lower clamp of the policy log standard deviation."""
     log_std_max: float = 2.0
@@ -221,7 +221,7 @@ class SacConfig:
 
 
 # train.py's default: a validated model every 100 episodes.
-DEFAULT_CHECKPOINTS = tuple(range(100, 5001, 100))
+DEFAULT_CHECKPOINTS = tuple(range(100, 3001, 100))
 
 
 # Role of each TrainConfig field, declared on the field (metadata "role"); `program_key` and
@@ -251,7 +251,7 @@ class TrainConfig:
     """Transitions in the buffer before the first gradient update."""
     random_steps: int = dataclasses.field(default=5000, metadata=PROGRAM)
     """Transitions collected with uniform random actions before the policy acts."""
-    total_episodes: int = dataclasses.field(default=5000, metadata=RESUMABLE)
+    total_episodes: int = dataclasses.field(default=3000, metadata=RESUMABLE)
     """Stop after this many completed episodes (per seed)."""
     iterations_per_chunk: int = dataclasses.field(default=250, metadata=PROGRAM)
     """Iterations per jitted chunk; the Python loop logs and checkpoints between chunks."""

@@ -8,8 +8,9 @@ for N envs stepped by one jitted call). Keyword arguments are `EnvConfig` fields
 - Action: six normalised propeller commands in [-1, 1], times `max_command_rad_s` (240 rad/s by
   default) as the SAC's; the env clips every command to the thrusters' limit (about 240.85 rad/s).
 - Observation: the chosen variant's vector (task-spec §4); its space is bounded where the
-  quantity is (angles in [-pi, pi], the previous action in the thrusters' limit over the action
-  scale, distance >= 0) and unbounded otherwise (noisy positions and velocities).
+  quantity is (angles in [-pi, pi], their sines and cosines in [-1, 1], the previous action in
+  the thrusters' limit over the action scale, distance >= 0) and unbounded otherwise (noisy
+  positions and velocities).
 - terminated: success, collision, divergence or invalid action; truncated: the time limit.
 - info: `is_success`, `is_collision`, `is_diverged` (a diverged state or an invalid action),
   `distance` (true, to the waypoint, after the step [m]) and `command_norm` (||u|| of the step
@@ -59,7 +60,8 @@ def observation_space(config: EnvConfig) -> spaces.Box:
     """The Box of the observation vector of `config.observation`, part by part (module docstring)."""
     pi = np.float32(np.pi)
     limit = max_propeller_command() / config.max_command_rad_s
-    bounds = {"euler": pi, "pitch_error": pi, "yaw_error": pi, "prev_action": np.float32(limit)}
+    bounds = {"euler": pi, "euler_sin_cos": np.float32(1.0), "pitch_error": pi, "yaw_error": pi,
+              "prev_action": np.float32(limit)}
     low, high = [], []
     for part in VARIANTS[config.observation]:
         bound = bounds.get(part, np.inf)

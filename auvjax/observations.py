@@ -1,4 +1,8 @@
-"""The nine observation vectors of the study (task-spec §4), built from noisy sensors.
+"""The nine observation vectors of the study (task-spec §4) and one of ours, built from noisy sensors.
+
+`full_sin_cos` is the study's `full` with each Euler angle as its sine and cosine: the measured
+yaw jumps by 2 pi where the heading crosses +-pi (any waypoint to the west), a jump the nets
+would otherwise have to learn to ignore; the errors are wrapped to [-pi, pi] and stay as they are.
 
 Every variant is a concatenation of named parts, all computed from the same noisy
 measurements a PID would read. The previous action enters normalised by the action scale
@@ -47,9 +51,11 @@ VARIANTS: dict[str, tuple[str, ...]] = {
     "no_yaw_error": ("position_error", "prev_action"),
     "no_prev_action": ("yaw_error", "position_error"),
     "pitch_instead_of_position": ("pitch_error", "yaw_error", "prev_action"),
+    "full_sin_cos": ("position", "euler_sin_cos", "linear_velocity", "angular_velocity", "pitch_error", "yaw_error",
+                     "position_error", "prev_action"),  # not the study's: the angles as (sin, cos)
 }
-PART_SIZES = {"position": 3, "euler": 3, "linear_velocity": 3, "angular_velocity": 3, "pitch_error": 1,
-              "yaw_error": 1, "position_error": 3, "distance": 1, "prev_action": 6}
+PART_SIZES = {"position": 3, "euler": 3, "euler_sin_cos": 6, "linear_velocity": 3, "angular_velocity": 3,
+              "pitch_error": 1, "yaw_error": 1, "position_error": 3, "distance": 1, "prev_action": 6}
 OBSERVATION_NAMES: tuple[str, ...] = tuple(VARIANTS)
 LENGTH_PARTS = ("position", "position_error", "distance")  # in metres; the others are O(1) (rad, m/s, rad/s, [-1, 1])
 
@@ -103,6 +109,7 @@ def observation_vector(name: str, sensors: Sensors, waypoint: Array, prev_action
     parts = {
         "position": sensors.position,
         "euler": sensors.euler,
+        "euler_sin_cos": jnp.concatenate([jnp.sin(sensors.euler), jnp.cos(sensors.euler)]),
         "linear_velocity": sensors.linear_velocity,
         "angular_velocity": sensors.angular_velocity,
         "pitch_error": pitch_error[None],

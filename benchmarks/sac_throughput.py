@@ -36,6 +36,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 import minimal_sac  # noqa: E402  (benchmarks/minimal_sac.py)
 
 from auvjax.config import TrainConfig  # noqa: E402
+from auvjax.observations import observation_size  # noqa: E402
 from auvjax.replay_buffer import example_transition  # noqa: E402
 from auvjax.sac.networks import make_networks  # noqa: E402
 from auvjax.sac.trainer import (
@@ -68,7 +69,7 @@ def _round_robin(prepared: list[tuple], repeats: int) -> list[list[float]]:
 def prepare_update(config: TrainConfig, seeds: int, updates: int, minimal: bool = False,
                    algorithm: str = "v1") -> tuple:
     """`updates` updates in one scan, vmapped over seeds; `minimal` uses benchmarks/minimal_sac.py instead."""
-    obs_dim = 23
+    obs_dim = observation_size(TrainConfig().env.observation)  # the default observation
     config = dataclasses.replace(config, sac=dataclasses.replace(config.sac, algorithm=algorithm))
     key = jax.random.key(0)
     batch = jax.tree.map(

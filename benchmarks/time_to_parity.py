@@ -12,10 +12,10 @@ without the compile, and the env steps and gradient updates spent. The configura
 after another in this process, so their figures are comparable. Writes
 `benchmarks/results/time_to_parity.json` and `.png` (validation success against wall clock).
 
-Configurations: `default` = train.py's defaults; `raw_metres` = the defaults with the nets fed
-the observation in raw metres (sac.input_length_scale 1, the default until the lengths were
-scaled); `previous` = the defaults before the "training that delivers" issue (reward v2, 16 envs,
-4 updates per vector step, batch 256, raw metres); `study` = configs/study_sac_v1.yaml (the
+Configurations: `default` = train.py's defaults; `unscaled` = the defaults before the nets'
+input was scaled (observation `full`, the study's, in raw metres: sac.input_length_scale 1);
+`previous` = the defaults before the "training that delivers" issue (reward v2, 16 envs, 4
+updates per vector step, batch 256, `full` in raw metres); `study` = configs/study_sac_v1.yaml (the
 study's protocol). All of them use the same validation schedule (`--every`) and time limit
 (`--max-minutes`), so a configuration that never gets there in the time given says "not reached".
 """
@@ -42,14 +42,15 @@ def named_config(name: str) -> TrainConfig:
     """A named benchmark configuration, or a YAML preset of train.py."""
     if name == "default":
         return TrainConfig()
-    if name == "raw_metres":
+    if name == "unscaled":
         default = TrainConfig()
-        return dataclasses.replace(default, sac=dataclasses.replace(default.sac, input_length_scale=1.0))
+        return dataclasses.replace(default, env=dataclasses.replace(default.env, observation="full"),
+                                   sac=dataclasses.replace(default.sac, input_length_scale=1.0))
     if name == "previous":
         default = TrainConfig()
         return dataclasses.replace(
             default, num_envs=16, updates_per_iteration=4, learning_starts=5000, random_steps=5000,
-            env=dataclasses.replace(default.env, reward="v2"),
+            env=dataclasses.replace(default.env, reward="v2", observation="full"),
             sac=dataclasses.replace(default.sac, batch_size=256, learning_rate=3e-4, alpha=0.025,
                                     buffer_size=1_000_000, input_length_scale=1.0))
     if name == "study":
@@ -122,7 +123,7 @@ def plot(measurements: list[dict], path: str) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--configs", nargs="+", default=["default", "previous", "study"],
-                        help="names (default, raw_metres, previous, study) or train.py YAML presets")
+                        help="names (default, unscaled, previous, study) or train.py YAML presets")
     parser.add_argument("--seeds", type=int, default=4, help="seeds per configuration, in one program")
     parser.add_argument("--max-minutes", type=float, default=6.0, help="wall-clock limit per configuration")
     parser.add_argument("--every", type=int, default=50, help="validate (checkpoint) every this many episodes")

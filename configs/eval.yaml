@@ -8,7 +8,7 @@ chunk: 100             # episodes per jitted call
 example_episode: 0     # episode drawn in the figures
 env:
   task: simple                  # simple: x,y in [-20, 20] m, |x|,|y| > 30 m is a collision; hard: x,y in [-50, 50] m
-  observation: full             # observation variant (task-spec §4)
+  observation: full_sin_cos     # observation variant (task-spec §4; full_sin_cos: full with each angle as sin, cos)
   reward: potential             # potential (+500 arrival, -550 failure, shaping by Phi = -c d; arrives) | v1 | v2 (task-spec §3; v2 pays loitering, README)
   potential_scale: 50.0         # potential reward: c of Phi = -c d [reward per m] (c x success_radius < 500)
   shaping_gamma: 1.0            # potential reward: g of g Phi(s') - Phi(s), in [sac.gamma, 1] (1: plus a distance cost)

@@ -10,6 +10,7 @@ checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1
 out_dir: runs/study_sac_v1
 env:
   reward: v2                # the study's final reward (pays loitering: README "Rewards")
+  observation: full         # the study's observation (the default is full_sin_cos)
 sac:
   batch_size: 256
   learning_rate: 0.0003

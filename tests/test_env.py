@@ -11,7 +11,7 @@ from auvjax.config import ConfigError, EnvConfig
 from auvjax.dynamics.vehicle import VehicleState
 from auvjax.observations import OBSERVATION_NAMES
 
-SIMPLE = env.make_env_params(EnvConfig(reward="v2"))  # the study's rewards: +500 / -550 exactly
+SIMPLE = env.make_env_params(EnvConfig(reward="v2", observation="full"))  # the study's reward and observation
 CALM = env.make_env_params(EnvConfig(reward="v2", sensor_noise_low=0.0, sensor_noise_high=0.0, action_noise_low=0.0,
                                      action_noise_high=0.0, current_model="none"))
 PAIRED = env.make_env_params(EnvConfig(max_steps=40))
@@ -97,7 +97,8 @@ def test_env__timeout_truncates_without_terminating():
 
 def test_env__observation_variants_have_the_sizes_of_the_study():
     sizes = {"full": 23, "no_position": 20, "no_euler": 16, "no_angular_speed": 13, "distance_only": 11,
-             "no_linear_speed": 10, "no_yaw_error": 9, "no_prev_action": 4, "pitch_instead_of_position": 8}
+             "no_linear_speed": 10, "no_yaw_error": 9, "no_prev_action": 4, "pitch_instead_of_position": 8,
+             "full_sin_cos": 26}  # the last not the study's
     assert set(sizes) == set(OBSERVATION_NAMES)
     for name, size in sizes.items():
         params = env.make_env_params(EnvConfig(observation=name))
@@ -112,6 +113,22 @@ def test_env__full_observation_is_built_from_the_sensors():
     expected = np.concatenate([s.position, s.euler, s.linear_velocity, s.angular_velocity, [pitch_error],
                                [yaw_error], state.waypoint - s.position, np.zeros(6)])
     np.testing.assert_allclose(np.asarray(obs.vector), expected, rtol=1e-6, atol=1e-6)
+
+
+def test_env__full_sin_cos_is_full_with_each_angle_as_its_sine_and_cosine_continuous_across_pi():
+    params = env.make_env_params(EnvConfig(observation="full_sin_cos"))
+    obs, state = env.reset(jax.random.key(8), params)
+    full = np.asarray(observations.observation_vector("full", obs.sensors, state.waypoint, np.zeros(6)))
+    euler = np.asarray(obs.sensors.euler)
+    expected = np.concatenate([full[:3], np.sin(euler), np.cos(euler), full[6:]])
+    np.testing.assert_allclose(np.asarray(obs.vector), expected, rtol=1e-6, atol=1e-6)
+    # headings either side of +-pi: the study's yaw jumps by 2 pi, (sin, cos) moves by 2e-3
+    near_pi = [obs.sensors.replace(euler=np.array([0.0, 0.0, yaw], np.float32))
+               for yaw in (np.pi - 1e-3, -np.pi + 1e-3)]
+    vector = lambda name, s: np.asarray(observations.observation_vector(name, s, state.waypoint, np.zeros(6)))
+    vectors = {name: [vector(name, s) for s in near_pi] for name in ("full", "full_sin_cos")}
+    assert abs(vectors["full"][0][5] - vectors["full"][1][5]) > 6.28
+    assert np.abs(vectors["full_sin_cos"][0][3:9] - vectors["full_sin_cos"][1][3:9]).max() < 2.1e-3
 
 
 def test_env__pointing_errors_point_at_the_waypoint():

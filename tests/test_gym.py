@@ -38,6 +38,8 @@ def test_gym__spaces_have_the_real_bounds():
     assert np.all(space.high[3:6] == np.float32(np.pi)) and np.all(space.high[12:14] == np.float32(np.pi))
     assert np.all(np.isinf(space.high[:3])) and np.all(np.isinf(space.high[6:12]))
     assert space.high[-1] == pytest.approx(240.85 / 240.0, abs=1e-3)  # thrusters' limit over the action scale
+    sin_cos = auvjax_gym.observation_space(EnvConfig(observation="full_sin_cos"))
+    assert sin_cos.shape == (26,) and np.all(sin_cos.high[3:9] == 1.0) and np.all(sin_cos.low[3:9] == -1.0)
     distance = auvjax_gym.observation_space(EnvConfig(observation="distance_only"))
     assert distance.low[4] == 0.0 and np.isinf(distance.high[4])
     action = auvjax_gym.action_space()
@@ -96,7 +98,7 @@ def test_gym__vector_env_auto_resets_in_same_step_mode():
     assert reward[2] > 490.0  # +500 on arrival
     assert info["_final_obs"].tolist() == [False, False, True, False]
     assert info["final_info"]["is_success"][2] and info["final_info"]["_is_success"][2]
-    assert info["final_obs"][0] is None and info["final_obs"][2].shape == (23,)
+    assert info["final_obs"][0] is None and info["final_obs"][2].shape == (26,)  # the default, full_sin_cos
     assert not info["_distance"][2] and info["_distance"][0]  # the finished env's step info is its final_info
     # Sub-env 2 now flies episode 2 + 4 = 6 of seed 0: its first observation.
     fresh = auvjax_gym.start_envs(num_envs, jnp.int32(0), jnp.int32(4), vec.unwrapped.params)
