@@ -6,7 +6,7 @@ buffer, env states, keys, counters) as orbax arrays in `state/` and, for the rep
 `config.json` and the Python-side counters (chunk index, episodes per seed, wall time, metric
 file sizes) plus the state's leaf layout and SHA-256s of its bytes (all, and per leaf) in `meta.json`.
 `restore_part` reads only some leaves (evaluate.py needs the actor, not the replay buffer).
-The trainer `prune`s the replay buffer (102 MiB per seed at the defaults) from every checkpoint
+The trainer `prune`s the replay buffer (114 MiB per seed at the defaults) from every checkpoint
 but the latest after each save: resume needs it only there, and the older models stay
 validatable and loadable by evaluate.py, so a 20-checkpoint run does not hold 20 buffers.
 
