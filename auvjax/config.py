@@ -221,7 +221,7 @@ class SacConfig:
 
 
 # train.py's default: a validated model every 100 episodes.
-DEFAULT_CHECKPOINTS = tuple(range(100, 3001, 100))
+DEFAULT_CHECKPOINTS = tuple(range(100, 5001, 100))
 
 
 # Role of each TrainConfig field, declared on the field (metadata "role"); `program_key` and
@@ -251,7 +251,7 @@ class TrainConfig:
     """Transitions in the buffer before the first gradient update."""
     random_steps: int = dataclasses.field(default=5000, metadata=PROGRAM)
     """Transitions collected with uniform random actions before the policy acts."""
-    total_episodes: int = dataclasses.field(default=3000, metadata=RESUMABLE)
+    total_episodes: int = dataclasses.field(default=5000, metadata=RESUMABLE)
     """Stop after this many completed episodes (per seed)."""
     iterations_per_chunk: int = dataclasses.field(default=250, metadata=PROGRAM)
     """Iterations per jitted chunk; the Python loop logs and checkpoints between chunks."""
