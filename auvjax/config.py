@@ -576,8 +576,11 @@ _ADDED_FIELDS = {"sac": {"input_length_scale": 1.0}}
 def run_config_from_dict(data: dict[str, Any], where: str) -> TrainConfig:
     """The TrainConfig of a run folder's config.json; fields it predates take the value it trained with."""
     if isinstance(data, dict):
-        data = {**data, **{section: {**added, **data.get(section, {})} for section, added in _ADDED_FIELDS.items()
-                           if isinstance(data.get(section, {}), dict)}}
+        data = dict(data)
+        for section, added in _ADDED_FIELDS.items():
+            stored = data.get(section, {})
+            if isinstance(stored, dict):  # anything else: from_dict names the problem
+                data[section] = {**added, **stored}
     return from_dict(TrainConfig, data, where=where)
 
 

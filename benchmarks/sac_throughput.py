@@ -69,7 +69,7 @@ def _round_robin(prepared: list[tuple], repeats: int) -> list[list[float]]:
 def prepare_update(config: TrainConfig, seeds: int, updates: int, minimal: bool = False,
                    algorithm: str = "v1") -> tuple:
     """`updates` updates in one scan, vmapped over seeds; `minimal` uses benchmarks/minimal_sac.py instead."""
-    obs_dim = observation_size(TrainConfig().env.observation)  # the default observation
+    obs_dim = observation_size(config.env.observation)
     config = dataclasses.replace(config, sac=dataclasses.replace(config.sac, algorithm=algorithm))
     key = jax.random.key(0)
     batch = jax.tree.map(

@@ -47,12 +47,12 @@ def named_config(name: str) -> TrainConfig:
         return dataclasses.replace(default, env=dataclasses.replace(default.env, observation="full"),
                                    sac=dataclasses.replace(default.sac, input_length_scale=1.0))
     if name == "previous":
-        default = TrainConfig()
+        unscaled = named_config("unscaled")
         return dataclasses.replace(
-            default, num_envs=16, updates_per_iteration=4, learning_starts=5000, random_steps=5000,
-            env=dataclasses.replace(default.env, reward="v2", observation="full"),
-            sac=dataclasses.replace(default.sac, batch_size=256, learning_rate=3e-4, alpha=0.025,
-                                    buffer_size=1_000_000, input_length_scale=1.0))
+            unscaled, num_envs=16, updates_per_iteration=4, learning_starts=5000, random_steps=5000,
+            env=dataclasses.replace(unscaled.env, reward="v2"),
+            sac=dataclasses.replace(unscaled.sac, batch_size=256, learning_rate=3e-4, alpha=0.025,
+                                    buffer_size=1_000_000))
     if name == "study":
         return load_yaml(TrainConfig, os.path.join(REPO, "configs", "study_sac_v1.yaml"))
     return load_yaml(TrainConfig, name)
