@@ -24,6 +24,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--all", action="store_true", help="every preset in --presets-dir")
     parser.add_argument("--presets-dir", default="configs/study", help="folder of the presets")
     parser.add_argument("--seeds", type=int, default=4, help="seeds per preset, trained in one program")
+    parser.add_argument("--total-episodes", type=int, default=None,
+                        help="training episodes per seed of every preset (default: each preset's own, 5000); "
+                             "a rerun with more resumes the finished trainings")
     parser.add_argument("--episodes", type=int, default=500, help="paired test episodes per evaluation")
     parser.add_argument("--seed", type=int, default=0, help="seed of the test episodes")
     parser.add_argument("--out-dir", default="runs/study", help="study folder (run folders and the report)")
@@ -40,16 +43,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         presets = find_presets(args.presets, args.presets_dir, all_presets=args.all or args.list)
         if args.seeds < 1 or args.episodes < 1:
             raise ConfigError(f"--seeds and --episodes must be >= 1, got {args.seeds} and {args.episodes}")
+        if args.total_episodes is not None and args.total_episodes < 1:
+            raise ConfigError(f"--total-episodes must be >= 1, got {args.total_episodes}")
         if args.list:
             for preset in presets:
                 print(f"{preset.name:<28} {preset.question}")
             return 0
         if args.dry_run:
-            for row in plan(presets, args.seeds, args.episodes, args.seed, args.out_dir):
+            for row in plan(presets, args.seeds, args.episodes, args.seed, args.out_dir, args.total_episodes):
                 print(f"{row['preset']:<28} train {row['train']:<7} ({row['seeds']} seeds x {row['episodes']} "
                       f"episodes), evaluate {row['evaluate']}")
             return 0
-        report = run_study(presets, args.seeds, args.episodes, args.seed, args.out_dir)
+        report = run_study(presets, args.seeds, args.episodes, args.seed, args.out_dir,
+                           total_episodes=args.total_episodes)
     except (ConfigError, CheckpointError) as error:
         fail(str(error))
     except TrainingDivergedError as error:

@@ -90,14 +90,19 @@ def find_presets(names: Sequence[str], folder: str, all_presets: bool = False) -
     return [_read_preset(path) for path in dict.fromkeys(paths)]
 
 
-def train_config(preset: Preset, seeds: int, out_dir: str) -> TrainConfig:
-    """The training of a preset (of its train_from preset if it names one), in OUT_DIR/<that preset>/train."""
+def train_config(preset: Preset, seeds: int, out_dir: str, total_episodes: int | None = None) -> TrainConfig:
+    """The training of a preset (of its train_from preset if it names one), in OUT_DIR/<that preset>/train.
+
+    `total_episodes` (None: the preset's own) trains every preset for that many episodes per seed; a finished
+    shorter training in the same folder then resumes to the longer one."""
     path = Path(preset.path).with_name(f"{preset.train_from}.yaml") if preset.train_from else Path(preset.path)
     data = {key: value for key, value in read_yaml(str(path)).items() if key not in STUDY_KEYS}
     config = from_dict(TrainConfig, data, where=str(path))
     if config.grid:
         raise ConfigError(f"{path}: a study preset trains one setting over its seeds; its grid {list(config.grid)} "
                           "belongs in a train.py run (train.py --grid) or a sweep")
+    if total_episodes is not None:
+        config = dataclasses.replace(config, total_episodes=total_episodes)
     return dataclasses.replace(config, num_seeds=seeds, out_dir=os.path.join(out_dir, preset.training_name, "train"))
 
 
@@ -130,14 +135,22 @@ def evaluation_done(config: EvalConfig) -> bool:
     except (OSError, json.JSONDecodeError):
         return False
     same = stored == json.loads(json.dumps(to_dict(config)))  # every field, the env and the mission included
-    return same and os.path.isfile(os.path.join(config.out_dir, "seeds.json"))
+    try:  # and of the models the training chose last (a longer training may have chosen others)
+        with open(os.path.join(config.out_dir, "seeds.json"), encoding="utf-8") as f:
+            tested = [m["model"] for m in json.load(f)["models"]]
+        with open(os.path.join(config.model, "summary.json"), encoding="utf-8") as f:
+            chosen = [b["model"] for b in json.load(f)["validation"]["best"]]
+    except (OSError, json.JSONDecodeError, KeyError, TypeError):
+        return False
+    return same and tested == chosen
 
 
-def plan(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, out_dir: str) -> list[dict[str, Any]]:
+def plan(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, out_dir: str,
+         total_episodes: int | None = None) -> list[dict[str, Any]]:
     """What a run would do for each preset: train (new / resume / done) and evaluate (run / done)."""
     rows = []
     for preset in presets:
-        config = train_config(preset, seeds, out_dir)
+        config = train_config(preset, seeds, out_dir, total_episodes)
         evaluation = eval_config(preset, config, episodes, seed, out_dir)
         status = training_status(config)
         shown = f"{status} ({preset.train_from}'s)" if preset.train_from else status
@@ -148,13 +161,14 @@ def plan(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, out_di
 
 
 def run_study(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, out_dir: str,
-              log: Callable[[str], Any] = print, progress: bool = True) -> dict[str, Any]:
+              log: Callable[[str], Any] = print, progress: bool = True,
+              total_episodes: int | None = None) -> dict[str, Any]:
     """Train and test every preset (skipping what the run folders hold), then write the report."""
     from auvjax.evaluation import run_evaluation
     from auvjax.training import run_training
 
     for preset in presets:
-        config = train_config(preset, seeds, out_dir)
+        config = train_config(preset, seeds, out_dir, total_episodes)
         status = training_status(config)
         if status == "done":
             log(f"{preset.name}: training done ({config.out_dir}), skipped")
@@ -179,8 +193,12 @@ def write_report(presets: Sequence[Preset], seeds: int, episodes: int, seed: int
     for preset in presets:
         with open(os.path.join(out_dir, preset.name, "test", "seeds.json"), encoding="utf-8") as f:
             data = json.load(f)
+        with open(os.path.join(out_dir, preset.training_name, "train", "summary.json"), encoding="utf-8") as f:
+            summary = json.load(f)
         row: dict[str, Any] = {"preset": preset.name, "question": preset.question, "seeds": len(data["models"]),
-                               "models": [m["model"] for m in data["models"]]}
+                               "models": [m["model"] for m in data["models"]],
+                               "training episodes": min(summary["episodes"]),
+                               "training minutes": round(summary["wall_time_s"] / 60, 2)}
         for metric in REPORT_METRICS:
             values = data["metrics"][metric]
             row.update({f"{metric} mean": values["mean"], f"{metric} low": values["low"],
@@ -200,10 +218,11 @@ def _markdown(rows: Sequence[dict[str, Any]], episodes: int, seed: int) -> str:
     cell = lambda r, m: f"{r[f'{m} mean']:.3g} [{r[f'{m} low']:.3g}, {r[f'{m} high']:.3g}] (PID {r[f'{m} PID']:.3g})"
     lines = [f"# The study: each experiment's SAC (mean over seeds [95 % bootstrap]) against the PID, "
              f"{episodes} paired test episodes of seed {seed}", "",
-             "| experiment | seeds | " + " | ".join(REPORT_METRICS) + " |",
-             "|---|---:|" + "---:|" * len(REPORT_METRICS)]
+             "| experiment | seeds | episodes | training min | " + " | ".join(REPORT_METRICS) + " |",
+             "|---|---:|---:|---:|" + "---:|" * len(REPORT_METRICS)]
     for r in rows:
-        lines.append(f"| {r['preset']} | {r['seeds']} | " + " | ".join(cell(r, m) for m in REPORT_METRICS) + " |")
+        lines.append(f"| {r['preset']} | {r['seeds']} | {r['training episodes']} | {r['training minutes']:.1f} | "
+                     + " | ".join(cell(r, m) for m in REPORT_METRICS) + " |")
     lines += ["", "What each experiment asks:", ""] + [f"- `{r['preset']}`: {r['question']}" for r in rows]
     return "\n".join(lines) + "\n"
 
