@@ -128,21 +128,19 @@ def training_status(config: TrainConfig) -> str:
 
 
 def evaluation_done(config: EvalConfig) -> bool:
-    """The test folder holds an all-seeds evaluation of these episodes (seeds.json and the same config)."""
+    """The test folder holds an all-seeds evaluation with the same config (the env and the mission included)
+    of the models its training chose last (a longer training may have chosen others)."""
+    def read(*parts: str) -> Any:
+        with open(os.path.join(*parts), encoding="utf-8") as f:
+            return json.load(f)
+
     try:
-        with open(os.path.join(config.out_dir, "config.json"), encoding="utf-8") as f:
-            stored = json.load(f)
-    except (OSError, json.JSONDecodeError):
-        return False
-    same = stored == json.loads(json.dumps(to_dict(config)))  # every field, the env and the mission included
-    try:  # and of the models the training chose last (a longer training may have chosen others)
-        with open(os.path.join(config.out_dir, "seeds.json"), encoding="utf-8") as f:
-            tested = [m["model"] for m in json.load(f)["models"]]
-        with open(os.path.join(config.model, "summary.json"), encoding="utf-8") as f:
-            chosen = [b["model"] for b in json.load(f)["validation"]["best"]]
+        stored = read(config.out_dir, "config.json")
+        tested = [m["model"] for m in read(config.out_dir, "seeds.json")["models"]]
+        chosen = [b["model"] for b in read(str(config.model), "summary.json")["validation"]["best"]]
     except (OSError, json.JSONDecodeError, KeyError, TypeError):
         return False
-    return same and tested == chosen
+    return stored == json.loads(json.dumps(to_dict(config))) and tested == chosen
 
 
 def plan(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, out_dir: str,

@@ -59,5 +59,32 @@ def test_study__report_equals_the_run_folders_a_rerun_skips_and_an_interrupted_t
     assert sum("skipped" in m for m in messages) == 6 and again["rows"] == report["rows"]
     assert {p: p.stat().st_mtime_ns for p in before} == before
     assert [row["train"] for row in study.plan(presets, 2, 4, 0, str(out))] == ["done", "done", "done (tiny_full's)"]
+    # --total-episodes: a longer training resumes the finished ones; their tests are then stale.
+    longer = study.plan(presets, 2, 4, 0, str(out), total_episodes=16)
+    assert [(r["train"], r["evaluate"], r["episodes"]) for r in longer] == [
+        ("resume", "run", 16), ("resume", "run", 16), ("resume (tiny_full's)", "run", 16)]
     with pytest.raises(ConfigError, match="unknown preset 'nope'"):
         study.find_presets(["nope"], str(presets_dir))
+
+
+def test_study__an_evaluation_is_done_only_for_the_models_its_training_chose_last(tmp_path):
+    presets_dir = tmp_path / "presets"
+    presets_dir.mkdir()
+    (presets_dir / "tiny.yaml").write_text(TINY.replace("QUESTION", "q").replace("OBSERVATION", "full"))
+    preset = study.find_presets(["tiny"], str(presets_dir))[0]
+    config = study.train_config(preset, 2, str(tmp_path / "study"))
+    evaluation = study.eval_config(preset, config, 4, 0, str(tmp_path / "study"))
+    Path(config.out_dir).mkdir(parents=True)
+    Path(evaluation.out_dir).mkdir(parents=True)
+    write = lambda path, data: Path(path).write_text(json.dumps(data))
+    write(Path(evaluation.out_dir, "config.json"), study.to_dict(evaluation))
+    write(Path(evaluation.out_dir, "seeds.json"), {"models": [{"model": 8}, {"model": 12}]})
+    write(Path(config.out_dir, "summary.json"), {"validation": {"best": [{"model": 8}, {"model": 12}]}})
+    assert study.evaluation_done(evaluation)
+    write(Path(config.out_dir, "summary.json"), {"validation": {"best": [{"model": 8}, {"model": 16}]}})
+    assert not study.evaluation_done(evaluation)  # the training went on and chose another model
+    write(Path(config.out_dir, "summary.json"), {"validation": {"best": [{"model": 8}, {"model": 12}]}})
+    write(Path(evaluation.out_dir, "config.json"), {**study.to_dict(evaluation), "episodes": 5})
+    assert not study.evaluation_done(evaluation)  # other test episodes
+    assert study.train_config(preset, 2, str(tmp_path / "study"), total_episodes=40).total_episodes == 40
+    assert config.total_episodes == 12  # the preset's own
