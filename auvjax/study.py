@@ -115,12 +115,16 @@ def eval_config(preset: Preset, config: TrainConfig, episodes: int, seed: int, o
     return from_dict(EvalConfig, data, where=f"{preset.path} evaluate")
 
 
+def _read_json(*parts: str) -> Any:
+    with open(os.path.join(*parts), encoding="utf-8") as f:
+        return json.load(f)
+
+
 def training_status(config: TrainConfig) -> str:
     """'done' (a finished run of these episodes), 'resume' (a checkpoint to continue from), or 'new'."""
     summary = os.path.join(config.out_dir, "summary.json")
     if os.path.isfile(summary):
-        with open(summary, encoding="utf-8") as f:
-            data = json.load(f)
+        data = _read_json(summary)
         if data["finished"] and min(data["episodes"]) >= config.total_episodes:
             return "done"
     has_models = os.path.isdir(config.out_dir) and bool(checkpoints.list_models(config.out_dir))
@@ -130,14 +134,10 @@ def training_status(config: TrainConfig) -> str:
 def evaluation_done(config: EvalConfig) -> bool:
     """The test folder holds an all-seeds evaluation with the same config (the env and the mission included)
     of the models its training chose last (a longer training may have chosen others)."""
-    def read(*parts: str) -> Any:
-        with open(os.path.join(*parts), encoding="utf-8") as f:
-            return json.load(f)
-
     try:
-        stored = read(config.out_dir, "config.json")
-        tested = [m["model"] for m in read(config.out_dir, "seeds.json")["models"]]
-        chosen = [b["model"] for b in read(str(config.model), "summary.json")["validation"]["best"]]
+        stored = _read_json(config.out_dir, "config.json")
+        tested = [m["model"] for m in _read_json(config.out_dir, "seeds.json")["models"]]
+        chosen = [b["model"] for b in _read_json(str(config.model), "summary.json")["validation"]["best"]]
     except (OSError, json.JSONDecodeError, KeyError, TypeError):
         return False
     return stored == json.loads(json.dumps(to_dict(config))) and tested == chosen
@@ -189,10 +189,8 @@ def write_report(presets: Sequence[Preset], seeds: int, episodes: int, seed: int
     """report.json/.csv/.md and report.png from each preset's test/seeds.json."""
     rows = []
     for preset in presets:
-        with open(os.path.join(out_dir, preset.name, "test", "seeds.json"), encoding="utf-8") as f:
-            data = json.load(f)
-        with open(os.path.join(out_dir, preset.training_name, "train", "summary.json"), encoding="utf-8") as f:
-            summary = json.load(f)
+        data = _read_json(out_dir, preset.name, "test", "seeds.json")
+        summary = _read_json(out_dir, preset.training_name, "train", "summary.json")
         row: dict[str, Any] = {"preset": preset.name, "question": preset.question, "seeds": len(data["models"]),
                                "models": [m["model"] for m in data["models"]],
                                "training episodes": min(summary["episodes"]),
