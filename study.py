@@ -45,14 +45,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ConfigError(f"--seeds and --episodes must be >= 1, got {args.seeds} and {args.episodes}")
         if args.total_episodes is not None and args.total_episodes < 1:
             raise ConfigError(f"--total-episodes must be >= 1, got {args.total_episodes}")
+        width = max((len(preset.name) for preset in presets), default=0)
         if args.list:
             for preset in presets:
-                print(f"{preset.name:<28} {preset.question}")
+                print(f"{preset.name:<{width}}  {preset.question}")
             return 0
         if args.dry_run:
-            for row in plan(presets, args.seeds, args.episodes, args.seed, args.out_dir, args.total_episodes):
-                print(f"{row['preset']:<28} train {row['train']:<7} ({row['seeds']} seeds x {row['episodes']} "
-                      f"episodes), evaluate {row['evaluate']}")
+            rows = plan(presets, args.seeds, args.episodes, args.seed, args.out_dir, args.total_episodes)
+            train_width = max((len(row["train"]) for row in rows), default=0)
+            for row in rows:
+                print(f"{row['preset']:<{width}}  train {row['train']:<{train_width}}  ({row['seeds']} seeds x "
+                      f"{row['episodes']} episodes), evaluate {row['evaluate']}")
             return 0
         report = run_study(presets, args.seeds, args.episodes, args.seed, args.out_dir,
                            total_episodes=args.total_episodes)
