@@ -1,7 +1,11 @@
+import importlib.util
 import os
+from pathlib import Path
 
 import jax
 import pytest
+
+REPO = Path(__file__).resolve().parents[1]
 
 # XLA's compiles are most of the suite's time: keep them in a persistent cache, so a rerun of the
 # tests compiles only what changed (the cache key is the compiled program itself). Tests only;
@@ -23,3 +27,16 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "slow" in item.keywords:
             item.add_marker(skip_slow)
+
+
+def _load_script(name):
+    spec = importlib.util.spec_from_file_location(Path(name).stem + "_script", REPO / name)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="session")
+def load_script():
+    """load_script("train.py") (a path from the repository root): the script imported as a fresh module."""
+    return _load_script

@@ -1,18 +1,11 @@
-"""Bad input to train.py and evaluate.py: exit code 2, one line naming the problem, no file written or changed."""
+"""Bad input to train.py, evaluate.py and study.py: exit code 2, one line naming the problem, no file written or
+changed."""
 
-import importlib.util
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-
-
-def run_script(name, argv):
-    spec = importlib.util.spec_from_file_location(name.removesuffix(".py") + "_script", REPO / name)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.main(argv)
 
 
 def snapshot(folder):
@@ -69,11 +62,20 @@ EVAL_CASES = [
 
 OUT_DIR_A_FILE = (["--out-dir", "afile"], "is a file, not a folder")
 
+STUDY_PRESETS = ["--presets-dir", str(REPO / "configs" / "study")]
+STUDY_CASES = [
+    (["sac_v1", *STUDY_PRESETS, "--total-episodes", "0"], "--total-episodes must be >= 1, got 0"),
+    (["sac_v1", *STUDY_PRESETS, "--seeds", "0"], "--seeds and --episodes must be >= 1, got 0 and 500"),
+    (["nope", *STUDY_PRESETS], "unknown preset 'nope'"),
+]
+
 
 @pytest.mark.parametrize("script, argv, expected",
                          [("train.py", *case) for case in [*TRAIN_CASES, OUT_DIR_A_FILE]]
-                         + [("evaluate.py", *case) for case in [*EVAL_CASES, OUT_DIR_A_FILE]])
-def test_bad_input__exits_2_with_one_line_and_writes_nothing(tmp_path, monkeypatch, capsys, script, argv, expected):
+                         + [("evaluate.py", *case) for case in [*EVAL_CASES, OUT_DIR_A_FILE]]
+                         + [("study.py", *case) for case in STUDY_CASES])
+def test_bad_input__exits_2_with_one_line_and_writes_nothing(
+        load_script, tmp_path, monkeypatch, capsys, script, argv, expected):
     monkeypatch.chdir(tmp_path)
     for name, text in PRESETS.items():
         (tmp_path / name).write_text(text)
@@ -81,7 +83,7 @@ def test_bad_input__exits_2_with_one_line_and_writes_nothing(tmp_path, monkeypat
     before = snapshot(tmp_path)
     out = [] if "--out-dir" in argv else ["--out-dir", "run"]
     with pytest.raises(SystemExit) as exit_:
-        run_script(script, [*argv, *out])
+        load_script(script).main([*argv, *out])
     err = capsys.readouterr().err.strip()
     assert exit_.value.code == 2, err
     assert err.startswith("error: ") and "\n" not in err and expected in err, err

@@ -2,7 +2,6 @@
 
 import csv
 import dataclasses
-import importlib.util
 import json
 import math
 import os
@@ -27,13 +26,6 @@ MAX_STEPS = 50  # short episodes keep every test in seconds (all of them time ou
 CHUNK = 2  # one chunk size for most tests here, so the chunked rollout compiles once
 SHORT_ENV = EnvConfig(max_steps=MAX_STEPS)
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-
-
-def load_evaluate_script():
-    spec = importlib.util.spec_from_file_location("evaluate_script", REPO / "evaluate.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def nan_equal(a, b):
@@ -282,39 +274,39 @@ def test_cli__flags_without_prefixes_override_the_preset(tmp_path):
     (["--control-dt", "inf"], "env.control_dt must be a finite number, got inf"),
     (["--max-thrust", "inf"], "pid.max_thrust must be a finite number, got inf"),
 ])
-def test_cli__bad_value_is_one_line_and_exit_code_2(argv, expected, capsys):
+def test_cli__bad_value_is_one_line_and_exit_code_2(load_script, argv, expected, capsys):
     with pytest.raises(SystemExit) as exit_:
-        load_evaluate_script().main(argv)
+        load_script("evaluate.py").main(argv)
     assert exit_.value.code == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: ") and expected in err and "\n" not in err and "Traceback" not in err
 
 
-def test_cli__an_out_dir_that_is_a_file_or_cannot_be_created_exits_2_and_writes_nothing(tmp_path, capsys):
+def test_cli__an_out_dir_that_is_a_file_or_cannot_be_created_exits_2_and_writes_nothing(load_script, tmp_path, capsys):
     afile = tmp_path / "afile"
     afile.write_text("keep")
     for out_dir, expected in ((afile, "is a file, not a folder"), (afile / "sub", "cannot create the run folder")):
         with pytest.raises(SystemExit) as exit_:
-            load_evaluate_script().main(["--episodes", "2", "--out-dir", str(out_dir)])
+            load_script("evaluate.py").main(["--episodes", "2", "--out-dir", str(out_dir)])
         err = capsys.readouterr().err.strip()
         assert exit_.value.code == 2 and expected in err and "\n" not in err
     assert afile.read_text() == "keep" and os.listdir(tmp_path) == ["afile"]
 
 
-def test_cli__unknown_preset_key_and_missing_preset_exit_2(tmp_path, capsys):
+def test_cli__unknown_preset_key_and_missing_preset_exit_2(load_script, tmp_path, capsys):
     preset = tmp_path / "bad.yaml"
     preset.write_text("pid:\n  max_thurst: 1000\n")
     for argv, expected in ((["--config", str(preset)], "max_thurst"),
                            (["--config", str(tmp_path / "no.yaml")], "no.yaml")):
         with pytest.raises(SystemExit) as exit_:
-            load_evaluate_script().main(argv)
+            load_script("evaluate.py").main(argv)
         err = capsys.readouterr().err.strip()
         assert exit_.value.code == 2 and expected in err and "\n" not in err
 
 
-def test_cli__main_prints_the_table_it_writes(tmp_path, capsys):
+def test_cli__main_prints_the_table_it_writes(load_script, tmp_path, capsys):
     out_dir = tmp_path / "cli"
-    code = load_evaluate_script().main(["--config", str(REPO / "configs" / "eval.yaml"), "--episodes", "3",
+    code = load_script("evaluate.py").main(["--config", str(REPO / "configs" / "eval.yaml"), "--episodes", "3",
                                         "--chunk", str(CHUNK), "--max-steps", str(MAX_STEPS),
                                         "--out-dir", str(out_dir)])
     assert code == 0

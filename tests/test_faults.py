@@ -1,26 +1,15 @@
 """Faults as a routine: the short form of benchmarks/faults.py (SIGKILLs at random moments and inside writes)."""
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
-
-
-def load_faults():
-    spec = importlib.util.spec_from_file_location("faults", REPO / "benchmarks" / "faults.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
 
 @pytest.mark.slow
-def test_faults__killed_training_and_evaluation_end_identical_to_uninterrupted_runs(tmp_path):
+def test_faults__killed_training_and_evaluation_end_identical_to_uninterrupted_runs(load_script, tmp_path):
     # One kill from outside at a random moment and one inside a rename, for each command.
     report_path = tmp_path / "faults.json"
-    code = load_faults().main(["--kills", "2", "--eval-kills", "2", "--seed", "3",
+    code = load_script("benchmarks/faults.py").main(["--kills", "2", "--eval-kills", "2", "--seed", "3",
                                "--work-dir", str(tmp_path / "work"), "--json", str(report_path)])
     report = json.loads(report_path.read_text())
     for part in ("training", "evaluation"):
@@ -30,8 +19,8 @@ def test_faults__killed_training_and_evaluation_end_identical_to_uninterrupted_r
     assert report["training"]["copies_compared"] >= 1 and code == 0
 
 
-def test_faults__the_comparison_sees_a_changed_file_or_state(tmp_path):
-    faults = load_faults()
+def test_faults__the_comparison_sees_a_changed_file_or_state(load_script, tmp_path):
+    faults = load_script("benchmarks/faults.py")
     for name in ("a", "b"):
         folder = tmp_path / name / "checkpoints" / "model_10"
         folder.mkdir(parents=True)

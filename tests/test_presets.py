@@ -60,3 +60,18 @@ def test_presets__train_from_must_name_a_training_preset_and_bring_no_training_k
         study.find_presets(["bad_name"], str(tmp_path))
     with pytest.raises(study.ConfigError, match="no training keys of its own, got num_envs"):
         study.find_presets(["extra_keys"], str(tmp_path))
+
+
+def test_presets__study_py_lists_and_plans_them_in_aligned_columns(load_script, tmp_path, capsys):
+    script = load_script("study.py")
+    folder = str(STUDY[0].parent)
+    assert script.main(["--all", "--list", "--presets-dir", folder]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == [path.stem for path in STUDY]
+    assert len({line.index("  Study §") for line in lines}) == 1  # every question starts in one column
+    argv = ["--all", "--dry-run", "--presets-dir", folder, "--out-dir", str(tmp_path), "--total-episodes", "7"]
+    assert script.main(argv) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == len(STUDY) and all("x 7 episodes), evaluate run" in line for line in lines)
+    assert len({line.index("train ") for line in lines}) == 1 and len({line.index("(4 seeds") for line in lines}) == 1
+    assert not any(tmp_path.iterdir())  # a dry run writes nothing

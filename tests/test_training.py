@@ -51,15 +51,6 @@ def read_rows(path):
         return list(csv.DictReader(f))
 
 
-def load_script(name):
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(name.removesuffix(".py"), REPO / name)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="module")
 def full_run(tmp_path_factory):
     config = dataclasses.replace(TINY, out_dir=str(tmp_path_factory.mktemp("full") / "run"))
@@ -103,7 +94,8 @@ def test_resume__a_run_stopped_and_resumed_equals_the_uninterrupted_run(full_run
     assert resumed["env_steps"] == full["env_steps"] and resumed["grad_steps"] == full["grad_steps"]
 
 
-def test_run__max_minutes_stops_after_the_running_chunk_with_a_checkpoint_and_exit_0(full_run, tmp_path, capsys):
+def test_run__max_minutes_stops_after_the_running_chunk_with_a_checkpoint_and_exit_0(
+        load_script, full_run, tmp_path, capsys):
     config, full = full_run
     limited = dataclasses.replace(config, out_dir=str(tmp_path / "limited"), max_minutes=1e-6)
     code = load_script("train.py").main(["--config", str(REPO / "configs" / "train_smoke.yaml"), "--seeds", "2",
@@ -303,7 +295,7 @@ def test_checkpoint__only_the_latest_keeps_the_replay_buffer_older_models_keep_t
         [part == "prunable" for part in meta["leaf_parts"]]
 
 
-def test_run_dir__evaluate_into_a_training_run_and_train_into_an_evaluation_are_refused_unchanged(full_run,
+def test_run_dir__evaluate_into_a_training_run_and_train_into_an_evaluation_are_refused_unchanged(load_script, full_run,
                                                                                                     tmp_path, capsys):
     config, _ = full_run
     before = {p: p.read_bytes() for p in Path(config.out_dir).rglob("*") if p.is_file()}
@@ -321,7 +313,8 @@ def test_run_dir__evaluate_into_a_training_run_and_train_into_an_evaluation_are_
     assert os.listdir(evaluation_dir) == [".auvjax-run"]
 
 
-def test_run__non_finite_training_stops_naming_the_chunk_and_seed_and_keeps_the_last_checkpoint(tmp_path, capsys):
+def test_run__non_finite_training_stops_naming_the_chunk_and_seed_and_keeps_the_last_checkpoint(
+        load_script, tmp_path, capsys):
     # Member 1's Adam steps of 1e30 overflow its networks in its first learning chunk (after model 6).
     out = tmp_path / "nan"
     code = None
@@ -517,7 +510,7 @@ def test_cli__help_lists_the_options():
     assert "Stop after this many completed episodes" in completed.stdout
 
 
-def test_evaluate__model_runs_sac_against_pid_on_paired_episodes(full_run, tmp_path, capsys):
+def test_evaluate__model_runs_sac_against_pid_on_paired_episodes(load_script, full_run, tmp_path, capsys):
     config, _ = full_run
     n = checkpoints.list_models(config.out_dir)[1]
     out = tmp_path / "eval"
@@ -557,7 +550,7 @@ def test_evaluate__sac_actor_is_deterministic_by_default_and_samples_with_stocha
     np.testing.assert_array_equal(records[False].waypoint, records[True].waypoint)
 
 
-def test_evaluate__model_run_dir_loads_each_seeds_best_validated_model(full_run, tmp_path, capsys):
+def test_evaluate__model_run_dir_loads_each_seeds_best_validated_model(load_script, full_run, tmp_path, capsys):
     config, _ = full_run
     rows = validation.read_rows(str(Path(config.out_dir, "validation.csv")))
     for index, seed in enumerate((0, 1)):
@@ -600,7 +593,8 @@ def test_grid__a_grid_of_the_configs_own_values_trains_bit_identically_to_no_gri
         assert Path(own.out_dir, name).read_bytes() == Path(config.out_dir, name).read_bytes(), name
 
 
-def test_grid__settings_times_seeds_train_in_one_run_and_evaluate_with_intervals_per_setting(tmp_path, capsys):
+def test_grid__settings_times_seeds_train_in_one_run_and_evaluate_with_intervals_per_setting(
+        load_script, tmp_path, capsys):
     out = tmp_path / "grid"
     config = dataclasses.replace(TINY, out_dir=str(out), total_episodes=6, checkpoint_episodes=(6,),
                                  grid=("sac.alpha=0.01,0.2",))
@@ -641,7 +635,7 @@ def test_grid__settings_times_seeds_train_in_one_run_and_evaluate_with_intervals
     assert evaluation.resolve_model(str(out), "best", 3) == summary["validation"]["best"][3]["model"]
 
 
-def test_evaluate__all_seeds_gives_per_seed_columns_and_bootstrap_intervals(full_run, tmp_path, capsys):
+def test_evaluate__all_seeds_gives_per_seed_columns_and_bootstrap_intervals(load_script, full_run, tmp_path, capsys):
     config, _ = full_run
     out = tmp_path / "seeds"
     code = load_script("evaluate.py").main(["--model", config.out_dir, "--all-seeds", "--episodes", "3",
@@ -670,7 +664,7 @@ def test_evaluate__all_seeds_gives_per_seed_columns_and_bootstrap_intervals(full
     assert not (out / "sac_model.json").exists()
 
 
-def test_evaluate__missing_model_is_one_line_exit_2(full_run, tmp_path, capsys):
+def test_evaluate__missing_model_is_one_line_exit_2(load_script, full_run, tmp_path, capsys):
     config, _ = full_run
     with pytest.raises(SystemExit) as exit_:
         load_script("evaluate.py").main(["--model", f"{config.out_dir}:7", "--out-dir", str(tmp_path / "x")])
