@@ -12,7 +12,15 @@ import jax.numpy as jnp
 from flax import struct
 
 from auvjax import draws
-from auvjax.env import EnvParams, EnvState, Observation, StepInfo, reset_from_uniforms, step_from_uniforms
+from auvjax.env import (
+    EnvParams,
+    EnvState,
+    Observation,
+    StepInfo,
+    controller_sensors,
+    reset_from_uniforms,
+    step_from_uniforms,
+)
 from auvjax.fusion import materialize
 from auvjax.types import Array, Key
 
@@ -32,16 +40,20 @@ class AutoResetResult:
 
 def _with_vector(state: EnvState, vector: Array) -> Observation:
     # The observation's sources are state fields: only its vector needs a select of its own.
-    return Observation(vector=vector, sensors=state.sensors, waypoint=state.waypoint, prev_command=state.prev_command)
+    return Observation(vector=vector, sensors=controller_sensors(state), waypoint=state.waypoint,
+                       prev_command=state.prev_command)
 
 
 def step_autoreset(key: Key, state: EnvState, action: Array, params: EnvParams) -> AutoResetResult:
     """`env.step`, then a fresh episode where it ended; `final_obs` is the pre-reset next observation."""
     uniforms = draws.uniform(key, draws.AUTORESET_DRAWS)
-    stepped = step_from_uniforms(draws.autoreset_step_part(uniforms), state, action, params)
+    is_odometry = params.controller_sensors == "odometry"
+    stepped = step_from_uniforms(draws.odometry_draws(key, draws.autoreset_step_part(uniforms), is_odometry),
+                                 state, action, params)
     # The step's redraws (noise scales, current) serve only the steps after this one, so where
     # the episode ends here they are unused by it and become the fresh episode's first draws.
-    reset_obs, reset_state = reset_from_uniforms(draws.autoreset_reset_part(uniforms), params)
+    reset_uniforms = draws.odometry_draws(key, draws.autoreset_reset_part(uniforms), is_odometry, block=1)
+    reset_obs, reset_state = reset_from_uniforms(reset_uniforms, params)
     # Every state leaf selects on `done`: computed once rather than inside each leaf's loop.
     (done,) = materialize((stepped.terminated | stepped.truncated,))
     pick = lambda new, old: jax.tree.map(lambda a, b: jnp.where(done, a, b), new, old)
@@ -73,7 +85,8 @@ def step_autoreset_batch(keys: Key, state: EnvState, action: Array, params: EnvP
     """`step_autoreset` over a batch of envs (leading axis B), building fresh episodes only where one ended.
 
     Same inputs (keys (B,), state and action (B, ...)) and outputs as
-    `jax.vmap(step_autoreset, in_axes=(0, 0, 0, None))`, number for number. Instead of a reset
+    `jax.vmap(step_autoreset, in_axes=(0, 0, 0, None))`, number for number (the PID's odometry of
+    a fresh episode to float32 rounding: XLA vectorises its products by the reset batch's width). Instead of a reset
     candidate for every env, the envs whose episode ended are gathered, `max_resets` at a time
     (a `lax.while_loop`, one pass unless more ended), reset from the same uniforms (the tail of
     each env's own draw, see `draws.uniform(start=...)`) and scattered back. `max_resets`
@@ -85,14 +98,18 @@ def step_autoreset_batch(keys: Key, state: EnvState, action: Array, params: EnvP
         raise ValueError(f"max_resets must be >= 1, got {max_resets}")
     if chunk >= num_envs:
         return jax.vmap(step_autoreset, in_axes=(0, 0, 0, None))(keys, state, action, params)
+    is_odometry = params.controller_sensors == "odometry"
+    with_odometry = jax.vmap(draws.odometry_draws, in_axes=(0, 0, None, None))
     step_uniforms = jax.vmap(draws.uniform, in_axes=(0, None))(keys, draws.STEP_DRAWS)
-    stepped = jax.vmap(step_from_uniforms, in_axes=(0, 0, 0, None))(step_uniforms, state, action, params)
+    stepped = jax.vmap(step_from_uniforms, in_axes=(0, 0, 0, None))(with_odometry(keys, step_uniforms, is_odometry, 0),
+                                                                    state, action, params)
 
     def reset_some(carry: _ResetLoopCarry) -> _ResetLoopCarry:
         (index,) = jnp.nonzero(carry.is_pending, size=chunk, fill_value=num_envs)  # num_envs: an unused slot
         rows = jnp.minimum(index, num_envs - 1)
         own = jax.vmap(draws.uniform, in_axes=(0, None, None))(keys[rows], draws.RESET_OWN_DRAWS, draws.STEP_DRAWS)
         uniforms = jnp.concatenate([draws.autoreset_reset_part(step_uniforms[rows]), own], axis=1)
+        uniforms = with_odometry(keys[rows], uniforms, is_odometry, 1)
         reset_obs, reset_state = jax.vmap(reset_from_uniforms, in_axes=(0, None))(uniforms, params)
         put = lambda full, part: full.at[index].set(part, mode="drop")
         return _ResetLoopCarry(state=jax.tree.map(put, carry.state, reset_state),

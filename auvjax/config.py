@@ -36,8 +36,8 @@ RANDOMIZE_FIELDS = ("randomize_mass", "randomize_added_mass", "randomize_damping
 class EnvConfig:
     """The waypoint task of the study (task-spec §2-§4)."""
 
-    task: Literal["simple", "hard"] = "simple"
-    """Waypoint box: simple = x,y in [-20, 20] (plus |x|,|y| > 30 collision); hard = x,y in [-50, 50]."""
+    task: Literal["simple", "hard", "published_box"] = "simple"
+    """Waypoint box: simple = x,y in [-20, 20] (plus |x|,|y| > 30 collision); hard = x,y in [-50, 50]; published_box = simple with the published code's integer waypoints (x -20..20, |y| 5..20, z -40..-10)."""  # noqa: E501 (one-line --help text)
     observation: str = "full_sin_cos"
     """Observation variant by name: one of auvjax.observations.OBSERVATION_NAMES (task-spec §4; full_sin_cos: full, angles as sin, cos)."""  # noqa: E501 (one-line --help text)
     reward: Literal["v1", "v2", "potential"] = "potential"
@@ -72,10 +72,12 @@ class EnvConfig:
     """Lower bound of the action noise scale, as a fraction of max_command_rad_s [-]."""
     action_noise_high: float = 0.05
     """Upper bound of the action noise scale, as a fraction of max_command_rad_s [-]."""
-    noise_distribution: Literal["uniform", "gaussian"] = "uniform"
-    """Noise draws: uniform in [-scale, scale], or Gaussian with sigma = scale."""
-    noise_period: int = 100
-    """Noise scales are redrawn every this many steps [steps]."""
+    noise_distribution: Literal["uniform", "gaussian"] = "gaussian"
+    """Channel and action noise: Gaussian with sigma = scale (the study's code), or uniform in [-scale, scale]."""
+    noise_period: int = 1
+    """Channel and action noise scales are redrawn every this many steps (1: for every sample, the study's code) [steps]."""  # noqa: E501 (one-line --help text)
+    controller_sensors: Literal["odometry", "channels"] = "odometry"
+    """What the PID reads: odometry = the study's PID odometry (position, raw quaternion, world twist, each + N(0, s^2), s ~ U[sensor noise low, high] per sample); channels = the observation's sensors."""  # noqa: E501 (one-line --help text)
     current_model: Literal["piecewise", "gauss_markov", "none"] = "piecewise"
     """Ocean current: redrawn every current_period steps, UUV Simulator Gauss-Markov, or none."""
     current_period: int = 100
@@ -162,12 +164,23 @@ class PidConfig:
     pitch_error: Literal["faithful", "corrected"] = "faithful"
     """Pitch-error formula: the UUV Simulator's (uses R32, a quirk) or the corrected one (R31)."""
     point_pitch: bool = False
-    """If true the pitch reference also points the vehicle at the waypoint; default 0 as in the planner."""
+    """If true the pitch reference also points the vehicle at the waypoint (trajectory: along the line); default 0 as in the planner."""  # noqa: E501 (one-line --help text)
+    guidance: Literal["trajectory", "setpoint"] = "trajectory"
+    """trajectory = the study's: a point moving along the start-to-waypoint line at max_forward_speed (go_to, lipb); setpoint = the waypoint itself."""  # noqa: E501 (one-line --help text)
+    max_forward_speed: float = 1.0
+    """trajectory: speed of the reference point along the line [m/s] (the local planner's ~max_forward_speed default)."""  # noqa: E501 (one-line --help text)
+    ticks_per_step: int = 1
+    """Controller ticks per env step, each on a fresh measurement: 1 = 10 Hz at the 0.1 s step; 2 = 20 Hz, the rate of the study's PID (its pose callback)."""  # noqa: E501 (one-line --help text)
 
     def __post_init__(self):
         _check_types(self, "pid")
         if not self.max_thrust > 0 or not self.wrench_saturation > 0:
             raise ConfigError("pid.max_thrust and pid.wrench_saturation must be > 0")
+        if not self.max_forward_speed > 0:
+            raise ConfigError(f"pid.max_forward_speed must be > 0 [m/s], got {self.max_forward_speed}")
+        if not 1 <= self.ticks_per_step <= 10:
+            raise ConfigError(f"pid.ticks_per_step must be in 1..10 (controller ticks per env step), got "
+                              f"{self.ticks_per_step}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -293,6 +306,9 @@ class TrainConfig:
                 raise ConfigError(f"train.{name} must be >= 1, got {getattr(self, name)}")
         if not 0 <= self.edge_waypoint_fraction < 1:
             raise ConfigError(f"train.edge_waypoint_fraction must be in [0, 1), got {self.edge_waypoint_fraction}")
+        if self.edge_waypoint_fraction > 0 and self.env.task == "published_box":
+            raise ConfigError("train.edge_waypoint_fraction weights the uniform box's depths; the published_box task "
+                              "draws its own integer waypoints (use 0)")
         if not self.demonstration_max_thrust > 0:
             raise ConfigError(f"train.demonstration_max_thrust must be > 0 [N], got {self.demonstration_max_thrust}")
         if self.learning_starts < self.sac.batch_size:
@@ -570,7 +586,8 @@ _RETIRED_FIELDS = {"TrainConfig": {"alpha_per_seed": "sac.alpha", "learning_rate
 
 # Fields added after run folders were first written, with the value the older runs trained with:
 # a run's config.json without one reads as that value, not today's default (a preset reads the default).
-_ADDED_FIELDS = {"sac": {"input_length_scale": 1.0}}
+_ADDED_FIELDS: dict[str, dict[str, Any]] = {"sac": {"input_length_scale": 1.0},
+                                            "env": {"controller_sensors": "channels"}}
 
 
 def run_config_from_dict(data: dict[str, Any], where: str) -> TrainConfig:

@@ -14,6 +14,13 @@ Layout of the uniforms drawn per step / per reset:
   reset:                                   [noise scales 18 | current 3 | waypoint 3 | yaw 1 | sensor noise 12]
 An auto-reset step draws STEP_DRAWS + RESET_OWN_DRAWS and the reset reads the tail from
 STEP_FRESH_START: the redraws for the following steps double as the fresh episode's first draws.
+
+With `env.controller_sensors = "odometry"` every measurement also draws the controller's
+odometry noise, ODOMETRY_DRAWS uniforms (a noise scale and a noise value for each of its 13
+channels), from counters of the same key far past the layout above (ODOMETRY_START on), so
+that the task's own numbers are the same with and without it; `odometry_draws` appends them.
+A step's odometry comes from its key's block 0, the fresh episode of an auto-reset step from
+block 1, a plain reset (whose key is its own) from block 0.
 """
 
 from __future__ import annotations
@@ -35,6 +42,14 @@ RESET_DRAWS = REDRAWS + 3 + 1 + NUM_SENSORS
 STEP_FRESH_START = NUM_SENSORS + NUM_ACTIONS  # where a step's redraws start
 RESET_OWN_DRAWS = RESET_DRAWS - REDRAWS  # what a reset after a step draws beyond the step's redraws
 AUTORESET_DRAWS = STEP_DRAWS + RESET_OWN_DRAWS
+ODOMETRY_CHANNELS = 13  # position (3), orientation quaternion x, y, z, w (4), world-frame twist (6)
+ODOMETRY_DRAWS = 2 * ODOMETRY_CHANNELS  # [noise scales 13 | noise values 13]
+ODOMETRY_START = 256  # first counter of a key's odometry draws, past every draw of the layout above
+# A controller that ticks more than once a step (env.step_ticked): for each tick after the first,
+# actuator noise (6) and a mid-step measurement (the odometry's 26 draws, or 12 channels), past
+# the odometry's two blocks.
+TICK_DRAWS = NUM_ACTIONS + ODOMETRY_DRAWS
+TICK_START = ODOMETRY_START + 2 * ODOMETRY_DRAWS
 
 
 @struct.dataclass
@@ -69,6 +84,14 @@ def split_reset_draws(uniforms: Array) -> ResetDraws:
     """The (RESET_DRAWS,) uniforms of a reset, by consumer."""
     scales, current, waypoint, yaw, sensor = jnp.split(uniforms, np.cumsum([NUM_NOISE_SCALES, 3, 3, 1]))
     return ResetDraws(noise_scales=scales, current=current, waypoint=waypoint, yaw=yaw, sensor=sensor)
+
+
+def odometry_draws(key: Key, uniforms: Array, is_odometry: bool, block: int = 0) -> Array:
+    """`uniforms` of a step or reset, with the (ODOMETRY_DRAWS,) odometry draws of `key` appended if `is_odometry`."""
+    if not is_odometry:
+        return uniforms
+    extra = uniform(key, ODOMETRY_DRAWS, ODOMETRY_START + block * ODOMETRY_DRAWS)
+    return jnp.concatenate([uniforms, extra], axis=-1)
 
 
 def autoreset_step_part(uniforms: Array) -> Array:

@@ -7,12 +7,31 @@ thruster-manager output; any policy's). The env clips each to the thrusters' lim
 whoever sends it; actuator noise is added to the clipped commands, then each propeller follows
 its command through the 0.05 s lag. `step` never resets: `auvjax.autoreset` does, and
 `auvjax.draws` says which random numbers a step and a reset draw.
+
+Two measurements of the true state, as in the study's software, where the RL environment and
+the PID node each added their own noise to the vehicle's ground-truth odometry:
+- the channel sensors (`EnvState.sensors`): position, Euler angles and body velocities, each
+  channel with additive noise of its own scale (the observation vector is built from them;
+  the study's RL env, `rl_control_uuv/scripts/envRexRov.py` `getState`, noised each entry of
+  its state with N(0, s^2), s ~ U[0.05, 0.1] drawn per entry and step);
+- the controller's odometry (`EnvState.odometry`, `controller_sensors = "odometry"`), what the
+  study's PID read (`uuv_trajectory_control/.../dp_controller_base_rl.py`,
+  `_odometry_callback`): every one of the 13 odometry values (world position, the orientation
+  quaternion's four raw components, the world-frame linear and angular velocity) gets
+  N(0, s^2) with its own s ~ U[sensor_noise_low, sensor_noise_high] drawn for that value at
+  every measurement; then, as the UUV Simulator's `Vehicle.update_odometry` does, the
+  velocities are turned into the body frame with the rotation matrix of the noisy,
+  unnormalised quaternion. `Observation.sensors` (what the PID reads) is the odometry then,
+  else the channel sensors.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
+from collections.abc import Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -23,12 +42,13 @@ from auvjax.config import RANDOMIZE_FIELDS, EnvConfig
 from auvjax.draws import NUM_ACTIONS, NUM_SENSORS
 from auvjax.dynamics import hydrodynamics, kinematics
 from auvjax.dynamics.vehicle import VehicleParams, VehicleState, rexrov2_params, step_vehicle
+from auvjax.fusion import materialize
 from auvjax.observations import Observation, Sensors
 from auvjax.types import Array, Key
 
-__all__ = ["NUM_ACTIONS", "NUM_SENSORS", "EnvParams", "EnvState", "Observation", "Sensors", "StepInfo",
-           "StepResult", "check_termination", "make_env_params", "observe", "reset", "reset_from_uniforms",
-           "scale_action", "step", "step_from_uniforms"]
+__all__ = ["NUM_ACTIONS", "NUM_SENSORS", "PUBLISHED_BOX", "EnvParams", "EnvState", "Observation", "Sensors",
+           "StepInfo", "StepResult", "check_termination", "controller_sensors", "make_env_params", "observe", "reset",
+           "reset_from_uniforms", "scale_action", "step", "step_from_uniforms", "step_ticked"]
 
 
 @struct.dataclass
@@ -75,6 +95,8 @@ class EnvParams:
     current_model: str = struct.field(pytree_node=False)
     current_period: int = struct.field(pytree_node=False)
     randomize_vehicle: bool = struct.field(pytree_node=False)  # any range > 0: every episode draws its vehicle
+    controller_sensors: str = struct.field(pytree_node=False, default="channels")  # "odometry" | "channels"
+    waypoint_box: str = struct.field(pytree_node=False, default="uniform")  # "uniform" | "published" (integers)
 
     @property
     def obs_dim(self) -> int:
@@ -93,9 +115,10 @@ class EnvState:
     current: Array  # (3,) speed [m/s], horizontal and vertical angle [rad] of the current in the next step
     sensor_noise_scale: Array  # (12,) for the next step's measurement
     action_noise_scale: Array  # (6,) fraction of max_command_rad_s, for the next step's command
-    sensors: Sensors  # measurements of the current state
+    sensors: Sensors  # channel measurements of the current state (the observation vector's source)
     step: Array  # () int32, steps taken in this episode
     vehicle_params: VehicleParams | None = None  # this episode's vehicle (domain randomisation), else None: nominal
+    odometry: Sensors | None = None  # the controller's odometry of the current state; None: it reads `sensors`
 
 
 @struct.dataclass
@@ -127,6 +150,13 @@ class StepResult:
     info: StepInfo
 
 
+# The published code's waypoint box (rl_control_uuv/scripts/multiStageRespawn.py, getPosition):
+# integer coordinates, x = randint(-20, 20), y = randint(-20, -5) or randint(5, 20) (alternating
+# between goals; here each band with probability 1/2), z = randint(-40, -10) [m]. The thesis text's
+# box, x, y in [-20, 20] and z in [-60, -1] uniformly, is the task; this one is a variant.
+PUBLISHED_BOX = ([-20.0, -20.0, -40.0], [20.0, 20.0, -10.0])
+
+
 def scale_action(action: Array, max_command_rad_s: Array) -> Array:
     """Propeller-speed commands [rad/s] of a normalised action in [-1, 1] (the SAC's tanh output)."""
     return action * max_command_rad_s
@@ -135,15 +165,16 @@ def scale_action(action: Array, max_command_rad_s: Array) -> Array:
 def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> EnvParams:
     """EnvParams of a config; `vehicle` defaults to the RexROV 2 preset."""
     f32 = lambda x: jnp.asarray(x, jnp.float32)
-    half = 20.0 if config.task == "simple" else 50.0
+    half = 50.0 if config.task == "hard" else 20.0
+    low, high = ([-half, -half, -60.0], [half, half, -1.0]) if config.task != "published_box" else PUBLISHED_BOX
     return EnvParams(
         vehicle=rexrov2_params() if vehicle is None else vehicle,
         start_position=f32([0.0, 0.0, -20.0]),
-        waypoint_low=f32([-half, -half, -60.0]),
-        waypoint_high=f32([half, half, -1.0]),
+        waypoint_low=f32(low),
+        waypoint_high=f32(high),
         z_min=f32(-60.0),
         z_max=f32(-1.0),
-        xy_limit=f32(30.0 if config.task == "simple" else math.inf),
+        xy_limit=f32(math.inf if config.task == "hard" else 30.0),
         success_radius=f32(config.success_radius),
         sensor_noise_low=f32(config.sensor_noise_low),
         sensor_noise_high=f32(config.sensor_noise_high),
@@ -176,6 +207,8 @@ def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> 
         current_model=config.current_model,
         current_period=int(config.current_period),
         randomize_vehicle=any(getattr(config, name) > 0 for name in RANDOMIZE_FIELDS),
+        controller_sensors=config.controller_sensors,
+        waypoint_box="published" if config.task == "published_box" else "uniform",
     )
 
 
@@ -222,12 +255,61 @@ def _measure(vehicle: VehicleState, scale: Array, uniforms: Array, params: EnvPa
     )
 
 
+def _measure_odometry(vehicle: VehicleState, uniforms: Array, params: EnvParams) -> Sensors:
+    """The study's PID odometry of the true state from (draws.ODOMETRY_DRAWS,) uniforms.
+
+    `dp_controller_base_rl.py` `_odometry_callback`: x + N(0, s^2) with s = random.uniform(.1, .05)
+    drawn anew for each of the 13 values (world position, the quaternion's raw x, y, z, w, the
+    world-frame twist) at each message; `vehicle.py` `update_odometry` then rotates the twist into
+    the body frame with the matrix of that quaternion as it is (`q_to_matrix`, not renormalised).
+    """
+    n = draws.ODOMETRY_CHANNELS
+    scale = params.sensor_noise_low + (params.sensor_noise_high - params.sensor_noise_low) * uniforms[:n]
+    gaussian = jnp.sqrt(2.0) * jax.scipy.special.erfinv(jnp.clip(2.0 * uniforms[n:] - 1.0, -0.999999, 0.999999))
+    noise = kinematics.components(scale * gaussian)
+    # Written over components (kinematics.matvec), as the dynamics are: elementwise under vmap, so
+    # a batch of any size computes the same numbers (a reset of a few gathered envs included).
+    rotation = kinematics.rotation_rows(vehicle.eta[3:])
+    twist = kinematics.add((*kinematics.matvec(rotation, vehicle.nu[:3]), *kinematics.matvec(rotation, vehicle.nu[3:])),
+                           noise[7:])
+    quaternion = jnp.stack(kinematics.add(kinematics.components(kinematics.quaternion_from_euler(
+        jnp.stack(vehicle.eta[3:]))), noise[3:7]))
+    measured = kinematics.quaternion_matrix(quaternion)
+    # Computed once into memory: fused into each consumer XLA may contract the products differently.
+    twist, measured_rows = materialize((jnp.stack(twist), measured))
+    twist = kinematics.components(twist)
+    measured_t = kinematics.transpose(tuple(kinematics.components(row) for row in measured_rows))
+    return Sensors(
+        position=jnp.stack(kinematics.add(vehicle.eta[:3], noise[:3])),
+        euler=kinematics.euler_from_quaternion(quaternion),
+        linear_velocity=jnp.stack(kinematics.matvec(measured_t, twist[:3])),
+        angular_velocity=jnp.stack(kinematics.matvec(measured_t, twist[3:])),
+        quaternion=quaternion,
+    )
+
+
+def _odometry(vehicle: VehicleState, uniforms: Array, own_draws: int, params: EnvParams) -> Sensors | None:
+    """The controller's odometry from the draws past `own_draws` (None unless controller_sensors is odometry)."""
+    if params.controller_sensors != "odometry":
+        return None
+    if uniforms.shape[-1] != own_draws + draws.ODOMETRY_DRAWS:
+        raise ValueError(f"controller_sensors 'odometry' needs {own_draws} + {draws.ODOMETRY_DRAWS} uniforms "
+                         f"(draws.odometry_draws), got {uniforms.shape[-1]}")
+    return _measure_odometry(vehicle, uniforms[own_draws:], params)
+
+
+def controller_sensors(state: EnvState) -> Sensors:
+    """What a controller reads of a state (`Observation.sensors`): its odometry if measured, else the channels."""
+    return state.sensors if state.odometry is None else state.odometry
+
+
 def observe(state: EnvState, params: EnvParams) -> Observation:
     """The observation of a state: its sensors, waypoint and previous command, and their vector."""
     vector = observations.observation_vector(
         params.observation, state.sensors, state.waypoint, state.prev_command / params.max_command_rad_s
     )
-    return Observation(vector=vector, sensors=state.sensors, waypoint=state.waypoint, prev_command=state.prev_command)
+    return Observation(vector=vector, sensors=controller_sensors(state), waypoint=state.waypoint,
+                       prev_command=state.prev_command)
 
 
 def _edge_weighted(u: Array, params: EnvParams) -> Array:
@@ -246,11 +328,23 @@ def _edge_weighted(u: Array, params: EnvParams) -> Array:
     return jnp.where(u < half, bottom, jnp.where(u >= 1.0 - half, top, middle))
 
 
+def _published_waypoint(u: Array) -> Array:
+    """A waypoint (3,) [m] of PUBLISHED_BOX from three uniforms: x in -20..20, y in -20..-5 or 5..20, z in -40..-10."""
+    x = jnp.floor(u[0] * 41.0) - 20.0
+    k = jnp.floor(u[1] * 32.0)  # 16 values in each band
+    y = jnp.where(k < 16.0, k - 20.0, k - 11.0)
+    z = jnp.floor(u[2] * 31.0) - 40.0
+    return jnp.stack([x, y, z])
+
+
 def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation, EnvState]:
-    """`reset` with its random numbers given: (draws.RESET_DRAWS,) uniforms in [0, 1)."""
-    drawn = draws.split_reset_draws(uniforms)
-    unit = drawn.waypoint.at[2].set(_edge_weighted(drawn.waypoint[2], params))
-    waypoint = params.waypoint_low + (params.waypoint_high - params.waypoint_low) * unit
+    """`reset` with its random numbers given: (draws.RESET_DRAWS,) uniforms in [0, 1), plus the odometry's."""
+    drawn = draws.split_reset_draws(uniforms[:draws.RESET_DRAWS])
+    if params.waypoint_box == "published":
+        waypoint = _published_waypoint(drawn.waypoint)
+    else:
+        unit = drawn.waypoint.at[2].set(_edge_weighted(drawn.waypoint[2], params))
+        waypoint = params.waypoint_low + (params.waypoint_high - params.waypoint_low) * unit
     yaw = kinematics.wrap_angle(2.0 * jnp.pi * drawn.yaw[0])
     sensor_scale, action_scale = _draw_noise_scales(drawn.noise_scales, params)
     current = _draw_current(drawn.current, params)
@@ -271,13 +365,15 @@ def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation
         step=jnp.zeros((), jnp.int32),
         vehicle_params=(randomization.perturbed_vehicle(params.vehicle, randomization.draw_factors(
             drawn.waypoint[:2], params.vehicle_ranges)) if params.randomize_vehicle else None),
+        odometry=_odometry(vehicle, uniforms, draws.RESET_DRAWS, params),
     )
     return observe(state, params), state
 
 
 def reset(key: Key, params: EnvParams) -> tuple[Observation, EnvState]:
     """Start an episode: waypoint uniform in the task box, start yaw uniform, fresh noise and current."""
-    return reset_from_uniforms(draws.uniform(key, draws.RESET_DRAWS), params)
+    uniforms = draws.odometry_draws(key, draws.uniform(key, draws.RESET_DRAWS), params.controller_sensors == "odometry")
+    return reset_from_uniforms(uniforms, params)
 
 
 def check_termination(eta: Array | kinematics.Vec, nu: Array | kinematics.Vec, distance: Array,
@@ -292,20 +388,31 @@ def check_termination(eta: Array | kinematics.Vec, nu: Array | kinematics.Vec, d
     return is_success & ~is_diverged, (out_of_depth | out_of_box) & ~is_diverged, is_diverged
 
 
-def step_from_uniforms(uniforms: Array, state: EnvState, action: Array, params: EnvParams) -> StepResult:
-    """`step` with its random numbers given: (draws.STEP_DRAWS,) uniforms in [0, 1)."""
+def _check_action(action: Array) -> None:
     if action.shape != (NUM_ACTIONS,):
         raise ValueError(f"action must have shape ({NUM_ACTIONS},) per env [rad/s], got {action.shape}")
-    drawn = draws.split_step_draws(uniforms)
+
+
+def _actuate(state: EnvState, action: Array, action_uniforms: Array, params: EnvParams) -> tuple[Array, Array, Array]:
+    """(is_invalid, command, applied): the command clipped to the thrusters' limit (zero if not finite), plus noise."""
     is_invalid = ~jnp.all(jnp.isfinite(action))
     limit = params.vehicle.max_propeller_command
     command = jnp.clip(jnp.where(is_invalid, 0.0, action).astype(jnp.float32), -limit, limit)
+    applied = command + _noise(action_uniforms, state.action_noise_scale * params.max_command_rad_s, params)
+    return is_invalid, command, applied
 
-    applied = command + _noise(drawn.action, state.action_noise_scale * params.max_command_rad_s, params)
+
+def _integrate(state: EnvState, vehicle: VehicleState, applied: Array, dt: float, params: EnvParams) -> VehicleState:
+    """The hull and propellers `dt` [s] on from `vehicle` under the applied commands, in this step's current."""
     current_world = hydrodynamics.current_vector(state.current[0], state.current[1], state.current[2])
     vehicle_params = params.vehicle if state.vehicle_params is None else state.vehicle_params
-    vehicle = step_vehicle(vehicle_params, state.vehicle, applied, current_world,
-                           params.control_dt, params.substeps, params.integrator)
+    return step_vehicle(vehicle_params, vehicle, applied, current_world, dt, params.substeps, params.integrator)
+
+
+def _finish_step(uniforms: Array, state: EnvState, vehicle: VehicleState, command: Array, applied: Array,
+                 is_invalid: Array, params: EnvParams) -> StepResult:
+    """The step's outcome once the vehicle has moved: termination, reward, redraws, measurements."""
+    drawn = draws.split_step_draws(uniforms[:draws.STEP_DRAWS])
     eta, nu = vehicle.eta, vehicle.nu
     distance = jnp.sqrt(sum((state.waypoint[i] - eta[i]) ** 2 for i in range(3)))
     is_success, is_collision, is_diverged = check_termination(eta, nu, distance, params)
@@ -336,11 +443,54 @@ def step_from_uniforms(uniforms: Array, state: EnvState, action: Array, params: 
         sensors=_measure(vehicle, state.sensor_noise_scale, drawn.sensor, params),
         step=step,
         vehicle_params=state.vehicle_params,
+        odometry=_odometry(vehicle, uniforms, draws.STEP_DRAWS, params),
     )
     info = StepInfo(is_success=is_success, is_collision=is_collision, is_diverged=is_diverged,
                     is_invalid_action=is_invalid, command=command, applied_command=applied)
     return StepResult(obs=observe(next_state, params), state=next_state, reward=reward, terminated=terminated,
                       truncated=truncated, info=info)
+
+
+def step_from_uniforms(uniforms: Array, state: EnvState, action: Array, params: EnvParams) -> StepResult:
+    """`step` with its random numbers given: (draws.STEP_DRAWS,) uniforms in [0, 1), plus the odometry's."""
+    _check_action(action)
+    is_invalid, command, applied = _actuate(state, action, draws.split_step_draws(uniforms[:draws.STEP_DRAWS]).action,
+                                            params)
+    vehicle = _integrate(state, state.vehicle, applied, params.control_dt, params)
+    return _finish_step(uniforms, state, vehicle, command, applied, is_invalid, params)
+
+
+def step_ticked(key: Key, state: EnvState, obs: Observation, act: Callable[[Any, Observation, int], tuple[Array, Any]],
+                carry: Any, ticks: int, params: EnvParams) -> tuple[StepResult, Any, Array]:
+    """One control step in which a controller acts `ticks` times, each on a fresh measurement.
+
+    The study's PID ran in its pose callback at 20 Hz while its env stepped at 10 Hz: tick 0 acts
+    on `obs` (the step's start), tick i > 0 on the sensors measured after i / ticks of the step
+    (its odometry, or its channels, with their own draws; the observation vector is not rebuilt
+    mid-step). Each command holds for control_dt / ticks with its own actuator noise. `act(carry,
+    observation, tick) -> (command, carry)`. Termination, reward (on the last command), redraws
+    and the step's end measurement are those of `step`, with the same draws. Returns the step's
+    result, the controller's carry and the ticks' commands (ticks, 6) as the thrusters took them.
+    """
+    is_odometry = params.controller_sensors == "odometry"
+    uniforms = draws.odometry_draws(key, draws.uniform(key, draws.STEP_DRAWS), is_odometry)
+    vehicle, any_invalid = state.vehicle, jnp.asarray(False)
+    commands: list[Array] = []
+    for tick in range(ticks):
+        if tick == 0:
+            sensors, action_uniforms = obs.sensors, draws.split_step_draws(uniforms[:draws.STEP_DRAWS]).action
+        else:
+            tick_uniforms = draws.uniform(key, draws.TICK_DRAWS, draws.TICK_START + (tick - 1) * draws.TICK_DRAWS)
+            action_uniforms, sensor_uniforms = tick_uniforms[:NUM_ACTIONS], tick_uniforms[NUM_ACTIONS:]
+            sensors = (_measure_odometry(vehicle, sensor_uniforms, params) if is_odometry
+                       else _measure(vehicle, state.sensor_noise_scale, sensor_uniforms[:NUM_SENSORS], params))
+        action, carry = act(carry, dataclasses.replace(obs, sensors=sensors), tick)
+        _check_action(action)
+        is_invalid, command, applied = _actuate(state, action, action_uniforms, params)
+        vehicle = _integrate(state, vehicle, applied, params.control_dt / ticks, params)
+        any_invalid, commands = any_invalid | is_invalid, [*commands, command]
+    result = _finish_step(uniforms, state, vehicle, command, applied, any_invalid, params)
+    return result, carry, jnp.stack(commands)
 
 
 def step(key: Key, state: EnvState, action: Array, params: EnvParams) -> StepResult:
@@ -349,4 +499,5 @@ def step(key: Key, state: EnvState, action: Array, params: EnvParams) -> StepRes
     `action` (6,) propeller-speed commands [rad/s], clipped to the thrusters' limit. A non-finite
     command is replaced by zero and ends the episode (terminated, info.is_invalid_action, reward -550).
     """
-    return step_from_uniforms(draws.uniform(key, draws.STEP_DRAWS), state, action, params)
+    uniforms = draws.odometry_draws(key, draws.uniform(key, draws.STEP_DRAWS), params.controller_sensors == "odometry")
+    return step_from_uniforms(uniforms, state, action, params)

@@ -30,7 +30,7 @@ from auvjax import checkpoints, metrics, missions, plots, results, rollout, vali
 from auvjax.config import ConfigError, EvalConfig, format_setting, members, read_yaml, to_dict
 from auvjax.env import EnvParams, make_env_params
 from auvjax.policies.base import Policy
-from auvjax.policies.pid import PID_POLICY, make_pid_params
+from auvjax.policies.pid import make_pid_params, pid_policy
 from auvjax.policies.sac_actor import make_sac_actor_params, make_sac_policy
 from auvjax.rollout import RolloutRecord
 from auvjax.types import Key
@@ -38,7 +38,7 @@ from auvjax.types import Key
 # What the metrics, episodes.csv and the figures read; the other per-step fields (euler, reward)
 # are not copied to the host (see `evaluate_policy`).
 HOST_FIELDS = ("position", "command", "terminated", "truncated", "is_success", "is_collision", "is_diverged",
-               "distance", "valid", "leg", "waypoint", "start_position", "waypoints", "num_legs")
+               "distance", "valid", "leg", "waypoint", "start_position", "waypoints", "num_legs", "tick_commands")
 _PER_EPISODE_FIELDS = ("waypoint", "start_position", "waypoints", "num_legs")
 
 _rollout_chunk = jax.jit(rollout.rollout_batch, static_argnums=(1, 4, 5))
@@ -131,7 +131,7 @@ def make_controllers(config: EvalConfig, env_params: EnvParams) -> list[Controll
     if config.policy != "pid":
         raise ConfigError(f"unknown policy {config.policy!r}; choose pid")
     params = make_pid_params(config.pid, env_params.vehicle, env_params.control_dt)
-    controllers = [Controller("PID", PID_POLICY, params)]
+    controllers = [Controller("PID", pid_policy(config.pid), params)]
     if config.model is not None:
         controllers.append(load_sac_controller(config, env_params)[0])
     return controllers
@@ -199,16 +199,18 @@ def evaluate_policy(env_params: EnvParams, policy: Policy, policy_params: Any, k
         real = min(chunk, num_episodes - start)
         chunk_keys = keys[np.minimum(np.arange(start, start + chunk), num_episodes - 1)]
         record = _rollout_chunk(env_params, policy, policy_params, chunk_keys, steps, mission)
-        values = jax.device_get({name: getattr(record, name) for name in kept})
+        # Fields a policy's record does not have (tick_commands of one acting once a step) stay None.
+        absent: dict[str, Any] = {name: None for name in names if getattr(record, name) is None}
+        values = jax.device_get({name: getattr(record, name) for name in kept if name not in absent})
         if not host:
             host = {name: np.empty((num_episodes,) + value.shape[1:], value.dtype) for name, value in values.items()}
-            shapes = {name: getattr(record, name) for name in names if name not in kept}
+            shapes = {name: getattr(record, name) for name in names if name not in kept and name not in absent}
             host.update({name: _placeholder(value, num_episodes) for name, value in shapes.items()})
         for name, value in values.items():
             host[name][start:start + real] = value[:real]
         if progress is not None:
             progress(real)
-    return RolloutRecord(**host)
+    return RolloutRecord(**host, **absent)
 
 
 def leg_text(legs: Mapping[str, Sequence[Mapping[str, float]]]) -> str:
@@ -225,7 +227,7 @@ def select_episode(record: RolloutRecord, index: int) -> RolloutRecord:
     """Episode `index` of a host batch record, per-step fields cut to its valid steps (a prefix)."""
     steps = int(np.sum(record.valid[index]))
     episode: dict[str, Any] = {  # host numpy arrays in place of the record's Array fields
-        f.name: np.asarray(getattr(record, f.name)[index])
+        f.name: None if getattr(record, f.name) is None else np.asarray(getattr(record, f.name)[index])
         if f.name in _PER_EPISODE_FIELDS else np.asarray(getattr(record, f.name)[index, :steps])
         for f in dataclasses.fields(RolloutRecord)
     }

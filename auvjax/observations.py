@@ -4,9 +4,11 @@
 yaw jumps by 2 pi where the heading crosses +-pi (any waypoint to the west), a jump the nets
 would otherwise have to learn to ignore; the errors are wrapped to [-pi, pi] and stay as they are.
 
-Every variant is a concatenation of named parts, all computed from the same noisy
-measurements a PID would read. The previous action enters normalised by the action scale
-(u_prev / max_command_rad_s, in [-1, 1] for the SAC's own actions).
+Every variant is a concatenation of named parts, all computed from the same noisy channel
+sensors (`auvjax.env`: each of position, Euler angles, body velocities measured with its own
+noise), as the study's RL environment built its state from its own noisy copy of the vehicle's
+odometry. The previous action enters normalised by the action scale (u_prev /
+max_command_rad_s, in [-1, 1] for the SAC's own actions).
 """
 
 from __future__ import annotations
@@ -26,14 +28,16 @@ class Sensors:
     euler: Array  # (3,) roll, pitch, yaw [rad]
     linear_velocity: Array  # (3,) body FLU [m/s]
     angular_velocity: Array  # (3,) body FLU [rad/s]
+    quaternion: Array | None = None  # (4,) x, y, z, w as the odometry measured it (noisy, not renormalised);
+    # None: the channel sensors, measured as Euler angles (auvjax.env, `controller_sensors`)
 
 
 @struct.dataclass
 class Observation:
     """What a policy sees: the observation vector of the chosen variant and its sources."""
 
-    vector: Array  # (obs_dim,) the variant of task-spec §4
-    sensors: Sensors
+    vector: Array  # (obs_dim,) the variant of task-spec §4, built from the channel sensors
+    sensors: Sensors  # what a controller such as the PID reads (env.controller_sensors: odometry or channels)
     waypoint: Array  # (3,) world ENU [m]
     prev_command: Array  # (6,) previous command [rad/s]
 

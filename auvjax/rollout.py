@@ -42,6 +42,7 @@ class RolloutRecord:
     start_position: Array  # (3,) [m]
     waypoints: Array  # (M, 3) the mission's waypoints, padded with the last ((1, 3) without a mission) [m]
     num_legs: Array  # () int32: legs of the mission (1 without one)
+    tick_commands: Array | None = None  # (T, K, 6) of a policy acting K > 1 times a step (`command`: the last) [rad/s]
 
 
 @struct.dataclass
@@ -69,8 +70,13 @@ def rollout(env_params: env_lib.EnvParams, policy: Policy, policy_params: Any, k
     def one_step(carry: _Carry, xs: tuple[Array, Array]):
         keys, step = xs
         key_policy, key_env = keys[0], keys[1]
-        command, policy_carry = policy.act(policy_params, carry.policy_carry, carry.obs, key_policy)
-        stepped = env_lib.step(key_env, carry.env_state, command, env_params)
+        if policy.ticks_per_step == 1:
+            command, policy_carry = policy.act(policy_params, carry.policy_carry, carry.obs, key_policy)
+            stepped = env_lib.step(key_env, carry.env_state, command, env_params)
+        else:
+            act = lambda c, o, tick: policy.act(policy_params, c, o, jax.random.fold_in(key_policy, tick))
+            stepped, policy_carry, tick_commands = env_lib.step_ticked(
+                key_env, carry.env_state, carry.obs, act, carry.policy_carry, policy.ticks_per_step, env_params)
         leg = carry.leg
         if mission is not None:
             stepped, leg = missions.advance(stepped, carry.leg, plan, env_params)
@@ -84,6 +90,8 @@ def rollout(env_params: env_lib.EnvParams, policy: Policy, policy_params: Any, k
             is_diverged=info.is_failed, distance=stepped.state.distance,
             valid=carry.is_alive, leg=carry.leg,
         )
+        if policy.ticks_per_step > 1:
+            record["tick_commands"] = tick_commands
         next_carry = _Carry(
             env_state=keep(stepped.state, carry.env_state),
             obs=keep(stepped.obs, carry.obs),

@@ -41,6 +41,7 @@ from auvjax.cli import parse_config
 from auvjax.config import (
     ConfigError,
     Member,
+    PidConfig,
     TrainConfig,
     format_setting,
     members,
@@ -443,16 +444,26 @@ def _start(config: TrainConfig, compiled: _Compiled, executables: _Executables, 
 
 
 def _pid_row(config: TrainConfig, trainer: Trainer, log: Callable[[str], Any]) -> dict[str, float]:
-    """The PID's validation row of the run: read from validation_pid.json, or computed once and written there."""
+    """The PID's validation row of the run: read from validation_pid.json, or computed once and written there.
+
+    The file names the PID it was measured with (`pid`, PidConfig's fields); one of another PID
+    (a run folder from before the trajectory guidance, whose file names none) is measured again.
+    """
     path = os.path.join(config.out_dir, PID_VALIDATION_FILE)
+    pid_config = to_dict(PidConfig())
     if os.path.isfile(path):
         with open(path, encoding="utf-8") as f:
-            return json.load(f)["row"]
+            stored = json.load(f)
+        if stored.get("pid") == pid_config:
+            return stored["row"]
+        log(f"{PID_VALIDATION_FILE} holds another PID ({stored.get('pid', 'the setpoint PID of older runs')}): "
+            "measuring today's")
     tic = time.perf_counter()
     keys = validation.validation_keys(config.validation_episodes, config.validation_seed)
     row = validation.pid_stats_row(trainer.env_params, keys)
     seconds = time.perf_counter() - tic
-    results.write_json_atomic(path, {"controller": "PID (PidConfig defaults)", "episodes": config.validation_episodes,
+    results.write_json_atomic(path, {"controller": "PID (PidConfig defaults)", "pid": pid_config,
+                                     "episodes": config.validation_episodes,
                                      "validation_seed": config.validation_seed, "seconds": seconds, "row": row})
     log(f"validation of the PID ({config.validation_episodes} episodes, {seconds:.1f} s incl. compile): "
         f"{validation.format_row(row)}")

@@ -7,7 +7,7 @@ out_dir: runs/eval     # run folder for the table and figures
 chunk: 100             # episodes per jitted call
 example_episode: 0     # episode drawn in the figures
 env:
-  task: simple                  # simple: x,y in [-20, 20] m, |x|,|y| > 30 m is a collision; hard: x,y in [-50, 50] m
+  task: simple                  # simple: x,y in [-20, 20] m, |x|,|y| > 30 m is a collision; hard: x,y in [-50, 50] m; published_box: simple with the published code's integer waypoints
   observation: full_sin_cos     # observation variant (task-spec §4; full_sin_cos: full with each angle as sin, cos)
   reward: potential             # potential (+500 arrival, -550 failure, shaping by Phi = -c d; arrives) | v1 | v2 (task-spec §3; v2 pays loitering, README)
   potential_scale: 50.0         # potential reward: c of Phi = -c d [reward per m] (c x success_radius < 500)
@@ -25,8 +25,9 @@ env:
   sensor_noise_high: 0.1
   action_noise_low: 0.01        # action noise scale range [fraction of max_command_rad_s]
   action_noise_high: 0.05
-  noise_distribution: uniform   # uniform | gaussian
-  noise_period: 100             # noise scales redrawn every this many steps
+  noise_distribution: gaussian  # gaussian (the study's code) | uniform
+  noise_period: 1               # noise scales redrawn every this many steps (1: every sample, the study's code)
+  controller_sensors: odometry  # what the PID reads: odometry (the study's PID odometry) | channels (the observation's sensors)
   current_model: piecewise      # piecewise | gauss_markov | none
   current_period: 100           # piecewise current redrawn every this many steps
   current_speed_max: 1.0        # [m/s]
@@ -48,4 +49,7 @@ pid:
   max_thrust: 1540.0            # thruster-manager clip [N]; the softer PID uses 1000
   wrench_saturation: 5000.0     # [N, N m]
   pitch_error: faithful         # faithful (UUV Simulator quirk) | corrected
-  point_pitch: false            # pitch reference points at the waypoint
+  point_pitch: false            # pitch reference points at the waypoint (trajectory: along the line)
+  guidance: trajectory          # trajectory (the study's go_to line at max_forward_speed) | setpoint (the waypoint itself)
+  max_forward_speed: 1.0        # trajectory: speed of the reference point [m/s]
+  ticks_per_step: 1             # controller ticks per 0.1 s step: 1 = 10 Hz; 2 = the study's 20 Hz

@@ -25,7 +25,7 @@ out_dir: runs/train         # run folder
 resume: false               # continue out_dir from its latest checkpoint
 tensorboard: false          # also write TensorBoard event files to out_dir/tensorboard (extra [tensorboard])
 env:
-  task: simple                  # simple: x,y in [-20, 20] m; hard: x,y in [-50, 50] m
+  task: simple                  # simple: x,y in [-20, 20] m; hard: x,y in [-50, 50] m; published_box: the published code's integer waypoints
   observation: full_sin_cos     # observation variant (task-spec §4; full_sin_cos: full with each angle as sin, cos)
   reward: potential             # potential (+500 arrival, -550 failure, shaping by Phi = -c d; arrives) | v1 | v2 (task-spec §3; v2 pays loitering, README)
   potential_scale: 50.0         # potential reward: c of Phi = -c d [reward per m] (c x success_radius < 500)
@@ -43,8 +43,9 @@ env:
   sensor_noise_high: 0.1
   action_noise_low: 0.01        # [fraction of max_command_rad_s]
   action_noise_high: 0.05
-  noise_distribution: uniform   # uniform | gaussian
-  noise_period: 100             # [steps]
+  noise_distribution: gaussian  # gaussian (the study's code) | uniform
+  noise_period: 1               # [steps] (1: every sample, the study's code)
+  controller_sensors: odometry  # what the PID reads (validation, demonstrations): odometry | channels
   current_model: piecewise      # piecewise | gauss_markov | none
   current_period: 100           # [steps]
   current_speed_max: 1.0        # [m/s]

@@ -1,5 +1,7 @@
 """The waypoint task: reset, termination, rewards, noise, currents, auto-reset, bad input."""
 
+import dataclasses
+
 import chex
 import jax
 import jax.numpy as jnp
@@ -26,10 +28,12 @@ def _place(state, eta, nu=None):
 def test_env__edge_waypoint_fraction_puts_that_share_of_waypoints_next_to_the_planes_and_zero_is_the_task():
     keys = jax.random.split(jax.random.key(1), 4000)
     uniforms = jax.vmap(draws.uniform, (0, None))(keys, draws.RESET_DRAWS)
+    uniforms = jax.vmap(draws.odometry_draws, (0, 0, None))(keys, uniforms, True)  # the PID's odometry draws
     reset = jax.jit(jax.vmap(env.reset_from_uniforms, (0, None)))
     _, nominal = reset(uniforms, PAIRED)
     low, high = np.asarray(PAIRED.waypoint_low), np.asarray(PAIRED.waypoint_high)
-    unit = np.asarray(draws.split_reset_draws(uniforms[0]).waypoint)  # one episode by hand: low + (high - low) u
+    # one episode by hand: low + (high - low) u
+    unit = np.asarray(draws.split_reset_draws(uniforms[0, :draws.RESET_DRAWS]).waypoint)
     np.testing.assert_array_equal(np.asarray(nominal.waypoint[0]), (low + (high - low) * unit).astype(np.float32))
     edged = PAIRED.replace(edge_waypoint_fraction=jnp.float32(0.5))
     _, weighted = reset(uniforms, edged)
@@ -108,7 +112,7 @@ def test_env__observation_variants_have_the_sizes_of_the_study():
 
 def test_env__full_observation_is_built_from_the_sensors():
     obs, state = env.reset(jax.random.key(8), SIMPLE)
-    s = obs.sensors
+    s = state.sensors  # the channel sensors (obs.sensors is the PID's odometry)
     pitch_error, yaw_error = observations.pointing_errors(s.position, s.euler, state.waypoint)
     expected = np.concatenate([s.position, s.euler, s.linear_velocity, s.angular_velocity, [pitch_error],
                                [yaw_error], state.waypoint - s.position, np.zeros(6)])
@@ -118,12 +122,12 @@ def test_env__full_observation_is_built_from_the_sensors():
 def test_env__full_sin_cos_is_full_with_each_angle_as_its_sine_and_cosine_continuous_across_pi():
     params = env.make_env_params(EnvConfig(observation="full_sin_cos"))
     obs, state = env.reset(jax.random.key(8), params)
-    full = np.asarray(observations.observation_vector("full", obs.sensors, state.waypoint, np.zeros(6)))
-    euler = np.asarray(obs.sensors.euler)
+    full = np.asarray(observations.observation_vector("full", state.sensors, state.waypoint, np.zeros(6)))
+    euler = np.asarray(state.sensors.euler)
     expected = np.concatenate([full[:3], np.sin(euler), np.cos(euler), full[6:]])
     np.testing.assert_allclose(np.asarray(obs.vector), expected, rtol=1e-6, atol=1e-6)
     # headings either side of +-pi: the study's yaw jumps by 2 pi, (sin, cos) moves by 2e-3
-    near_pi = [obs.sensors.replace(euler=np.array([0.0, 0.0, yaw], np.float32))
+    near_pi = [state.sensors.replace(euler=np.array([0.0, 0.0, yaw], np.float32))
                for yaw in (np.pi - 1e-3, -np.pi + 1e-3)]
     vector = lambda name, s: np.asarray(observations.observation_vector(name, s, state.waypoint, np.zeros(6)))
     vectors = {name: [vector(name, s) for s in near_pi] for name in ("full", "full_sin_cos")}
@@ -152,23 +156,25 @@ def test_env__unknown_observation_or_task_or_config_key_is_a_clear_error():
 @pytest.mark.slow
 def test_env__sensor_noise_is_bounded_by_its_scale_and_scales_lie_in_range():
     keys = jax.random.split(jax.random.key(9), 500)
-    obs, states = jax.vmap(env.reset, (0, None))(keys, SIMPLE)
+    uniform = env.make_env_params(EnvConfig(noise_distribution="uniform"))
+    _, states = jax.vmap(env.reset, (0, None))(keys, uniform)
     scale = np.asarray(states.sensor_noise_scale)
     assert scale.min() >= 0.05 and scale.max() <= 0.1 and scale.std() > 0.01
     action_scale = np.asarray(states.action_noise_scale)
     assert action_scale.min() >= 0.01 and action_scale.max() <= 0.05
     eta, nu, _ = (np.asarray(x) for x in states.vehicle.arrays())
-    error = np.asarray(obs.sensors.position) - eta[:, :3]
+    error = np.asarray(states.sensors.position) - eta[:, :3]
     assert np.all(np.abs(error) <= scale[:, :3] + 1e-6) and np.abs(error).max() > 0.04
     calm_obs, calm_states = jax.vmap(env.reset, (0, None))(keys[:5], CALM)
-    np.testing.assert_allclose(np.asarray(calm_obs.sensors.position), np.tile([0, 0, -20.0], (5, 1)))
+    for sensors in (calm_states.sensors, calm_obs.sensors):  # the channels and the PID's odometry
+        np.testing.assert_allclose(np.asarray(sensors.position), np.tile([0, 0, -20.0], (5, 1)))
 
 
 @pytest.mark.slow
 def test_env__gaussian_noise_option_has_the_requested_sigma():
     params = env.make_env_params(EnvConfig(noise_distribution="gaussian", sensor_noise_low=0.1, sensor_noise_high=0.1))
-    obs, states = jax.vmap(env.reset, (0, None))(jax.random.split(jax.random.key(10), 4000), params)
-    error = np.asarray(obs.sensors.position)[:, 0]
+    _, states = jax.vmap(env.reset, (0, None))(jax.random.split(jax.random.key(10), 4000), params)
+    error = np.asarray(states.sensors.position)[:, 0]
     assert np.std(error) == pytest.approx(0.1, rel=0.06) and np.abs(error).max() > 0.2
 
 
@@ -233,8 +239,18 @@ def test_env__batch_autoreset_equals_the_vmapped_per_env_autoreset_number_for_nu
     done = np.asarray(reference.terminated | reference.truncated)
     assert done.sum() == 18 and np.all(np.asarray(reference.state.step)[done] == 0)
     batch = jax.jit(autoreset.step_autoreset_batch, static_argnums=4)
+    # The task's numbers are equal number for number. The PID's odometry of a fresh episode (the
+    # rotation of its noise into the body frame, products XLA vectorises by the width of the reset
+    # batch) is equal to float32 rounding.
+    without_odometry = lambda result: (result.reward, result.terminated, result.truncated, result.info,
+                                       result.obs.vector, result.final_obs.vector,
+                                       dataclasses.replace(result.state, odometry=None))
+    odometry = lambda result: (result.state.odometry, result.obs.sensors)
     for max_resets in (1, 5, 18, 47):  # 18, 4, 1 and 1 passes of the reset loop
-        chex.assert_trees_all_equal(batch(keys, states, actions, SIMPLE, max_resets), reference)
+        result = batch(keys, states, actions, SIMPLE, max_resets)
+        chex.assert_trees_all_equal(without_odometry(result), without_odometry(reference))
+        chex.assert_trees_all_close(odometry(result), odometry(reference), rtol=1e-6, atol=1e-7)
+        chex.assert_trees_all_equal(result.final_obs.sensors, reference.final_obs.sensors)  # the step's own
     # vmapped over seeds (train.py --seeds), the reset loop runs until every seed's envs are reset
     # (the physics of the extra batch axis fuses differently: equal to float32 rounding).
     seed_keys = jnp.stack([keys, jax.random.split(jax.random.key(34), n)])

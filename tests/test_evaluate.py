@@ -53,6 +53,9 @@ ROLLOUT_BATCH = jax.jit(rollout.rollout_batch, static_argnums=(1, 4, 5))  # shar
 
 def assert_records_equal(ours, reference):
     for field in dataclasses.fields(rollout.RolloutRecord):
+        if getattr(reference, field.name) is None:  # tick_commands of a policy that acts once a step
+            assert getattr(ours, field.name) is None, field.name
+            continue
         mine, theirs = getattr(ours, field.name), np.asarray(getattr(reference, field.name))
         assert isinstance(mine, np.ndarray) and mine.shape == theirs.shape, field.name
         np.testing.assert_array_equal(mine, theirs, err_msg=field.name)  # exact, not approximate

@@ -8,6 +8,7 @@ import pytest
 
 from auvjax import env, metrics, rollout
 from auvjax.config import EnvConfig, PidConfig
+from auvjax.dynamics import actuators
 from auvjax.policies import pid
 from auvjax.policies.base import Policy
 
@@ -41,11 +42,26 @@ def test_rollout__valid_mask_stops_at_the_end_of_the_episode():
 
 @pytest.mark.slow
 def test_rollout__vmapped_batch_equals_single_rollouts():
+    # XLA vectorises the PID's small matrix products by batch size, and the sums' float32 rounding
+    # (about 6e-8 relative) differs between the two programs, by CPU (AVX2, AVX-512) too. The PID
+    # multiplies it: errors of tens of metres through Kp = 1.2e4 N/m move a thruster's demand by
+    # hundredths of a newton, and near zero thrust the command sqrt(|f| / k_r) has an unbounded slope.
+    # So the comparison is on what does not amplify rounding: the outcomes exactly, the thrusts to
+    # 0.5 N (3e-4 of the 1540 N clip; measured at most 0.025 N over 8 episodes) and the path to 0.1 mm
+    # (measured 2e-6 m after 40 steps).
     keys = rollout.episode_keys(3, 2)
     batch = jax.jit(lambda k: rollout.rollout_batch(PARAMS, pid.PID_POLICY, PID_PARAMS, k, 40))(keys)
+    thrust = lambda command: np.asarray(actuators.thrust(PID_PARAMS.rotor_constant, command))
     for i in range(2):
         single = jax.jit(lambda k: rollout.rollout(PARAMS, pid.PID_POLICY, PID_PARAMS, k, 40))(keys[i])
-        chex.assert_trees_all_close(jax.tree.map(lambda x, i=i: x[i], batch), single, rtol=1e-5, atol=1e-4)
+        one = jax.tree.map(lambda x, i=i: np.asarray(x[i]), batch)
+        for name in ("valid", "terminated", "truncated", "is_success", "is_collision", "is_diverged", "leg"):
+            np.testing.assert_array_equal(getattr(one, name), np.asarray(getattr(single, name)), err_msg=name)
+        np.testing.assert_allclose(thrust(one.command), thrust(single.command), rtol=0, atol=0.5)
+        for name in ("position", "distance", "waypoint", "start_position"):
+            np.testing.assert_allclose(getattr(one, name), np.asarray(getattr(single, name)), rtol=0, atol=1e-4,
+                                       err_msg=name)
+        np.testing.assert_allclose(one.euler, np.asarray(single.euler), rtol=0, atol=1e-5)
 
 
 def test_rollout__episode_keys_do_not_depend_on_the_number_of_episodes():

@@ -89,3 +89,49 @@ def rotation_matrix(rpy: Array) -> Array:
 def wrap_angle(angle: Array) -> Array:
     """Smallest signed angle equivalent to `angle`, in [-pi, pi) [rad]."""
     return jnp.mod(angle + jnp.pi, 2.0 * jnp.pi) - jnp.pi
+
+
+# Quaternions in the (x, y, z, w) order of ROS's tf and the UUV Simulator, Hamilton product.
+
+
+def quaternion_from_euler(rpy: Array) -> Array:
+    """Unit quaternion (4,) x, y, z, w of ZYX Euler angles rpy (3,) [rad] (Fossen 2021, eq. 2.81)."""
+    half = 0.5 * rpy
+    cr, cp, cy = jnp.cos(half[0]), jnp.cos(half[1]), jnp.cos(half[2])
+    sr, sp, sy = jnp.sin(half[0]), jnp.sin(half[1]), jnp.sin(half[2])
+    return jnp.stack([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+                      cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy])
+
+
+def quaternion_matrix(q: Array) -> Array:
+    """R (3,3) of a quaternion (4,) x, y, z, w by the unit-quaternion formula, *without* normalising.
+
+    The UUV Simulator's `Vehicle.q_to_matrix`: for q = c u (u a unit quaternion) it gives
+    (1 - c^2) I + c^2 R(u), which is what its controllers use when the measured q is noisy.
+    """
+    e1, e2, e3, eta = q[0], q[1], q[2], q[3]
+    return jnp.stack([
+        jnp.stack([1 - 2 * (e2**2 + e3**2), 2 * (e1 * e2 - e3 * eta), 2 * (e1 * e3 + e2 * eta)]),
+        jnp.stack([2 * (e1 * e2 + e3 * eta), 1 - 2 * (e1**2 + e3**2), 2 * (e2 * e3 - e1 * eta)]),
+        jnp.stack([2 * (e1 * e3 - e2 * eta), 2 * (e2 * e3 + e1 * eta), 1 - 2 * (e1**2 + e2**2)]),
+    ])
+
+
+def quaternion_multiply(a: Array, b: Array) -> Array:
+    """Hamilton product a b of quaternions (4,) x, y, z, w: R(a b) = R(a) R(b) for unit ones."""
+    ax, ay, az, aw = a[0], a[1], a[2], a[3]
+    bx, by, bz, bw = b[0], b[1], b[2], b[3]
+    return jnp.stack([aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+                      aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz])
+
+
+def quaternion_inverse(q: Array) -> Array:
+    """q^-1 = conj(q) / |q|^2 (4,), x, y, z, w (tf's `quaternion_inverse`; exact for a non-unit q too)."""
+    return jnp.stack([-q[0], -q[1], -q[2], q[3]]) / jnp.sum(q**2)
+
+
+def euler_from_quaternion(q: Array) -> Array:
+    """ZYX Euler angles (3,) [rad] of a quaternion (4,) x, y, z, w, normalised first (as tf's does)."""
+    r = quaternion_matrix(q / jnp.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2))
+    return jnp.stack([jnp.arctan2(r[2, 1], r[2, 2]), -jnp.arcsin(jnp.clip(r[2, 0], -1.0, 1.0)),
+                      jnp.arctan2(r[1, 0], r[0, 0])])

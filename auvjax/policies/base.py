@@ -3,6 +3,8 @@
 `init_carry(policy_params, obs) -> carry` and `act(policy_params, carry, obs, key) ->
 (command, carry)`, where `obs` is an `auvjax.env.Observation` and `command` is the six
 propeller-speed commands [rad/s] the env expects. Deterministic policies ignore `key`.
+`ticks_per_step` > 1: the policy acts that many times per env step, each time on a fresh
+measurement (`auvjax.env.step_ticked`; the study's PID at 20 Hz).
 """
 
 from __future__ import annotations
@@ -18,3 +20,4 @@ class Policy:
 
     init_carry: Callable[[Any, Any], Any]
     act: Callable[[Any, Any, Any, Any], tuple[Any, Any]]
+    ticks_per_step: int = 1

@@ -4,12 +4,40 @@ Faithful to `dp_pid_controller_base.py`, `dp_controller_base.py` and the thruste
 (rexrov2.md §4-§5): body-frame pose errors, the velocity error (not the derivative of the
 pose error) in the D term, a trapezoid integral without anti-windup, a +-5000 clip per wrench
 component, then f = TAM^-1 wrench, a per-thruster clip at max_thrust and the propeller-speed
-command sign(f) sqrt(|f| / k_r). Guidance: the position reference is the waypoint and the yaw
-reference points the vehicle at it (roll reference 0; pitch reference 0 unless `point_pitch`).
-The PID reads the same noisy sensors the SAC's observation is built from.
+command sign(f) sqrt(|f| / k_r).
+
+Guidance (`PidParams.guidance`):
+- "trajectory", the study's: at the start of an episode its RL env (`rl_control_uuv/scripts/
+  envRexRov.py`, `reset`) called the controller's `go_to` service with the goal and the `lipb`
+  interpolator; `dp_controller_local_planner.py` `go_to` made a two-waypoint path from the
+  vehicle's (measured) position to the goal at min(2.5, ~max_forward_speed) = 1.0 m/s, and the
+  LIPB interpolator of two waypoints is one line (`lipb_interpolator.py`): the reference point
+  moves along it at that speed, the reference velocity is the speed times the line's direction
+  (world frame; the D term's error is R^T v_ref - v), the reference heading is the line's
+  (`path_generator.py` `_compute_rot_quat`; the goal's heading offset is 0), roll and pitch
+  references are 0 (a 4-DOF planner), and after length / speed the reference stays at the goal
+  with zero velocity (`wp_trajectory_generator.py`). A new waypoint (a mission's next leg)
+  starts a new line from where the vehicle is, as another `go_to` would; the integral runs on.
+  Reference time t = k dt at the controller's k-th tick of the line: at t = 0 the reference is
+  the start with zero velocity, as the interpolator's before its start time. (In ROS the first
+  tick after `go_to` comes up to one pose period later; the heading reference is the line's
+  from the first tick here, where the interpolator's is the vehicle's own at exactly t = 0.)
+  After the end time ROS holds the last point it interpolated, at most one tick (5 cm at
+  20 Hz) short of the goal; here the goal itself.
+- "setpoint": the position reference is the waypoint, the yaw reference points the vehicle at
+  it (pitch too with `point_pitch`): the project's PID before the trajectory (kept so earlier
+  numbers reproduce bit for bit).
+
+Measurements (`Sensors`): with the study's odometry (`Sensors.quaternion` set) the errors are
+computed as `dp_controller_base.py` `update_errors` does, from the noisy quaternion as it is:
+position and velocity errors rotated by the transpose of its (unnormalised) matrix, the
+orientation error from q^-1 q_ref; with the channel sensors (Euler angles), from the rotation
+matrix of the measured angles.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import jax.numpy as jnp
 import numpy as np
@@ -18,9 +46,11 @@ from flax import struct
 from auvjax.config import PidConfig
 from auvjax.dynamics import actuators, kinematics
 from auvjax.dynamics.vehicle import VehicleParams, load_rexrov2_data
-from auvjax.observations import Observation, pointing_angles
+from auvjax.observations import Observation, Sensors, pointing_angles
 from auvjax.policies.base import Policy
 from auvjax.types import Array, Key
+
+MIN_HEADING_LENGTH = 1e-3  # [m] a line shorter than this horizontally keeps the start heading (a vertical line)
 
 
 @struct.dataclass
@@ -35,20 +65,39 @@ class PidParams:
     tam_inverse: Array  # (6,6) allocation: thrusts = TAM^-1 wrench
     rotor_constant: Array  # () k_r [N/(rad/s)^2]
     dt: Array  # () controller period = env control step [s]
+    max_forward_speed: Array  # () trajectory: speed of the reference point along the line [m/s]
     pitch_error: str = struct.field(pytree_node=False, default="faithful")
     point_pitch: bool = struct.field(pytree_node=False, default=False)
+    guidance: str = struct.field(pytree_node=False, default="trajectory")
 
 
 @struct.dataclass
 class PidCarry:
-    """Controller memory."""
+    """Controller memory: the integrator and, for the trajectory, the line being flown."""
 
     integral: Array  # (6,) trapezoid integral of the pose error [m s, rad s]
     prev_error: Array  # (6,) pose error of the previous call [m, rad]
+    line_start: Array  # (3,) world ENU, the measured position where the line began [m]
+    line_end: Array  # (3,) world ENU, the waypoint it goes to [m]
+    line_yaw: Array  # () heading of the line (the start heading for a vertical one) [rad]
+    line_ticks: Array  # () int32, controller ticks since the line began
+
+
+@struct.dataclass
+class Reference:
+    """What the PID tracks at one tick (world frame)."""
+
+    position: Array  # (3,) [m]
+    velocity: Array  # (3,) [m/s]
+    pitch: Array  # () [rad]
+    yaw: Array  # () [rad]
 
 
 def make_pid_params(config: PidConfig, vehicle: VehicleParams, control_dt: float) -> PidParams:
-    """PidParams with the RexROV 2 gains (start_pid_controller.launch) and the vehicle's TAM."""
+    """PidParams with the RexROV 2 gains (start_pid_controller.launch) and the vehicle's TAM.
+
+    The controller's period is control_dt / config.ticks_per_step (run it with `pid_policy(config)`).
+    """
     gains = load_rexrov2_data()["pid"]
     f32 = lambda x: jnp.asarray(x, jnp.float32)
     return PidParams(
@@ -59,19 +108,20 @@ def make_pid_params(config: PidConfig, vehicle: VehicleParams, control_dt: float
         max_thrust=f32(config.max_thrust),
         tam_inverse=f32(np.linalg.inv(np.asarray(vehicle.tam, np.float64))),
         rotor_constant=vehicle.rotor_constant,
-        dt=f32(control_dt),
+        dt=f32(control_dt / config.ticks_per_step),
+        max_forward_speed=f32(config.max_forward_speed),
         pitch_error=config.pitch_error,
         point_pitch=config.point_pitch,
+        guidance=config.guidance,
     )
 
 
-def orientation_error(rotation: Array, rotation_ref: Array, pitch_formula: str) -> Array:
-    """(roll, pitch, yaw) error [rad] from R_e = R^T R_ref, as the UUV Simulator extracts it.
+def _euler_error(r_e: Array, pitch_formula: str) -> Array:
+    """(roll, pitch, yaw) error [rad] of an error rotation matrix R_e, as the UUV Simulator extracts it.
 
     The faithful pitch is -atan(R_e32 / max(0.001, sqrt(1 - R_e32^2))), which uses the roll
     element R32 (rexrov2.md §5.2); the corrected one uses R31: -asin(R_e31).
     """
-    r_e = rotation.T @ rotation_ref
     roll = jnp.arctan2(r_e[2, 1], r_e[2, 2])
     if pitch_formula == "faithful":
         pitch = -jnp.arctan(r_e[2, 1] / jnp.maximum(0.001, jnp.sqrt(jnp.maximum(1.0 - r_e[2, 1] ** 2, 0.0))))
@@ -81,21 +131,107 @@ def orientation_error(rotation: Array, rotation_ref: Array, pitch_formula: str) 
     return jnp.stack([roll, pitch, yaw])
 
 
-def pid_wrench(params: PidParams, carry: PidCarry, obs: Observation) -> tuple[Array, PidCarry]:
-    """Body-frame wrench (6,) [N, N m] of the PID law, before allocation, and the new carry."""
-    sensors = obs.sensors
+def orientation_error(rotation: Array, rotation_ref: Array, pitch_formula: str) -> Array:
+    """(roll, pitch, yaw) error [rad] from R_e = R^T R_ref (rotations body -> world)."""
+    return _euler_error(rotation.T @ rotation_ref, pitch_formula)
+
+
+def quaternion_orientation_error(quaternion: Array, quaternion_ref: Array, pitch_formula: str) -> Array:
+    """(roll, pitch, yaw) error [rad] from q^-1 q_ref, q as measured (`dp_controller_base.py` `update_errors`,
+    `error_orientation_rpy`: the matrix of the error quaternion by the unit formula, not renormalised)."""
+    error = kinematics.quaternion_multiply(kinematics.quaternion_inverse(quaternion), quaternion_ref)
+    return _euler_error(kinematics.quaternion_matrix(error), pitch_formula)
+
+
+def line_reference(start: Array, end: Array, yaw: Array, speed: Array, t: Array, point_pitch: bool) -> Reference:
+    """The LIPB reference of the two-waypoint line start -> end (3,) [m] at `t` [s] after its start.
+
+    The point moves from `start` at `speed` [m/s] and reaches `end` at t = |end - start| / speed;
+    the velocity is speed times the direction while 0 < t <= that time and zero before and after.
+    Heading `yaw` [rad]; pitch 0, or with `point_pitch` the line's (a full-DOF planner's).
+    """
+    delta = end - start
+    length = jnp.linalg.norm(delta)
+    duration = length / speed
+    fraction = jnp.where(t < duration, t / jnp.maximum(duration, 1e-12), 1.0)
+    is_moving = (t > 0.0) & (t <= duration)
+    velocity = jnp.where(is_moving, speed / jnp.maximum(length, 1e-12), 0.0) * delta
+    pitch = -jnp.arctan2(delta[2], jnp.hypot(delta[0], delta[1])) if point_pitch else jnp.zeros((), jnp.float32)
+    return Reference(position=start + fraction * delta, velocity=velocity, pitch=pitch, yaw=yaw)
+
+
+def _line_heading(start: Array, end: Array, yaw_now: Array) -> Array:
+    delta = end - start
+    horizontal = jnp.hypot(delta[0], delta[1])
+    return jnp.where(horizontal > MIN_HEADING_LENGTH, jnp.arctan2(delta[1], delta[0]), yaw_now)
+
+
+def _new_line(carry: PidCarry, sensors: Sensors, waypoint: Array) -> PidCarry:
+    """`carry` flying a new line from the measured position to `waypoint` (go_to)."""
+    return dataclasses.replace(carry, line_start=sensors.position, line_end=waypoint,
+                         line_yaw=_line_heading(sensors.position, waypoint, sensors.euler[2]),
+                         line_ticks=jnp.zeros((), jnp.int32))
+
+
+def _trajectory_reference(params: PidParams, carry: PidCarry, obs: Observation) -> tuple[Reference, PidCarry]:
+    """The line's reference at this tick; a waypoint other than the line's end starts a new line first."""
+    is_new = jnp.any(obs.waypoint != carry.line_end)
+    fresh = _new_line(carry, obs.sensors, obs.waypoint)
+    carry = dataclasses.replace(carry, **{name: jnp.where(is_new, getattr(fresh, name), getattr(carry, name))
+                             for name in ("line_start", "line_end", "line_yaw", "line_ticks")})
+    t = carry.line_ticks.astype(jnp.float32) * params.dt
+    reference = line_reference(carry.line_start, carry.line_end, carry.line_yaw, params.max_forward_speed, t,
+                               params.point_pitch)
+    return reference, dataclasses.replace(carry, line_ticks=carry.line_ticks + 1)
+
+
+def _setpoint_wrench_error(params: PidParams, sensors: Sensors, waypoint: Array) -> tuple[Array, Array]:
+    """Pose error (6,) and velocity error (6,) with the waypoint as the reference, as before the trajectory."""
     rotation = kinematics.rotation_matrix(sensors.euler)
-    delta = obs.waypoint - sensors.position
-    pointing_pitch, yaw_ref = pointing_angles(sensors.position, obs.waypoint)
+    delta = waypoint - sensors.position
+    pointing_pitch, yaw_ref = pointing_angles(sensors.position, waypoint)
     pitch_ref = pointing_pitch if params.point_pitch else 0.0
     rotation_ref = kinematics.rotation_matrix(jnp.stack([0.0, pitch_ref, yaw_ref]))
     error = jnp.concatenate([rotation.T @ delta, orientation_error(rotation, rotation_ref, params.pitch_error)])
     # Reference velocities are zero (a waypoint), so the velocity error is minus the body velocity.
     velocity_error = -jnp.concatenate([sensors.linear_velocity, sensors.angular_velocity])
+    return error, velocity_error
+
+
+def tracking_errors(params: PidParams, sensors: Sensors, reference: Reference) -> tuple[Array, Array]:
+    """Pose error (6,) [m, rad] and velocity error (6,) [m/s, rad/s] in the body frame of a reference."""
+    euler_ref = jnp.stack([jnp.zeros_like(reference.yaw), reference.pitch, reference.yaw])
+    if sensors.quaternion is None:
+        rotation = kinematics.rotation_matrix(sensors.euler)
+        attitude_error = orientation_error(rotation, kinematics.rotation_matrix(euler_ref), params.pitch_error)
+    else:
+        rotation = kinematics.quaternion_matrix(sensors.quaternion)
+        attitude_error = quaternion_orientation_error(sensors.quaternion, kinematics.quaternion_from_euler(euler_ref),
+                                                      params.pitch_error)
+    error = jnp.concatenate([rotation.T @ (reference.position - sensors.position), attitude_error])
+    # The reference's angular velocity is zero: its heading is constant along the line.
+    velocity_error = jnp.concatenate([rotation.T @ reference.velocity - sensors.linear_velocity,
+                                      -sensors.angular_velocity])
+    return error, velocity_error
+
+
+def pid_wrench(params: PidParams, carry: PidCarry, obs: Observation) -> tuple[Array, PidCarry]:
+    """Body-frame wrench (6,) [N, N m] of the PID law, before allocation, and the new carry."""
+    if params.guidance == "setpoint" and obs.sensors.quaternion is None:
+        error, velocity_error = _setpoint_wrench_error(params, obs.sensors, obs.waypoint)
+    else:
+        if params.guidance == "setpoint":
+            pointing_pitch, yaw_ref = pointing_angles(obs.sensors.position, obs.waypoint)
+            reference = Reference(position=obs.waypoint, velocity=jnp.zeros(3, jnp.float32),
+                                  pitch=pointing_pitch if params.point_pitch else jnp.zeros((), jnp.float32),
+                                  yaw=yaw_ref)
+        else:
+            reference, carry = _trajectory_reference(params, carry, obs)
+        error, velocity_error = tracking_errors(params, obs.sensors, reference)
     integral = carry.integral + 0.5 * (error + carry.prev_error) * params.dt
     wrench = params.kp * error + params.kd * velocity_error + params.ki * integral
     wrench = jnp.clip(wrench, -params.wrench_saturation, params.wrench_saturation)
-    return wrench, PidCarry(integral=integral, prev_error=error)
+    return wrench, dataclasses.replace(carry, integral=integral, prev_error=error)
 
 
 def allocate(params: PidParams, wrench: Array) -> Array:
@@ -106,7 +242,9 @@ def allocate(params: PidParams, wrench: Array) -> Array:
 
 def _init_carry(params: PidParams, obs: Observation) -> PidCarry:
     zeros = jnp.zeros(6, jnp.float32)
-    return PidCarry(integral=zeros, prev_error=zeros)
+    carry = PidCarry(integral=zeros, prev_error=zeros, line_start=obs.sensors.position, line_end=obs.waypoint,
+                     line_yaw=jnp.zeros((), jnp.float32), line_ticks=jnp.zeros((), jnp.int32))
+    return _new_line(carry, obs.sensors, obs.waypoint)  # the episode's go_to, after reset_controller
 
 
 def _act(params: PidParams, carry: PidCarry, obs: Observation, key: Key) -> tuple[Array, PidCarry]:
@@ -116,3 +254,8 @@ def _act(params: PidParams, carry: PidCarry, obs: Observation, key: Key) -> tupl
 
 
 PID_POLICY = Policy(init_carry=_init_carry, act=_act)
+
+
+def pid_policy(config: PidConfig) -> Policy:
+    """The PID as a Policy acting config.ticks_per_step times per env step (PID_POLICY for one)."""
+    return PID_POLICY if config.ticks_per_step == 1 else Policy(_init_carry, _act, ticks_per_step=config.ticks_per_step)

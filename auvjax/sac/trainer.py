@@ -196,7 +196,8 @@ def make_trainer(config: TrainConfig) -> Trainer:
         episodes = state.episodes + jnp.sum(is_done)
         if demonstrates:  # a fresh carry for each fresh episode
             fresh = pid_init(pid_params, stepped.obs)
-            pid_carry = jax.tree.map(lambda new, old: jnp.where(is_done[:, None], new, old), fresh, pid_carry)
+            reset_where = lambda new, old: jnp.where(is_done.reshape(is_done.shape + (1,) * (new.ndim - 1)), new, old)
+            pid_carry = jax.tree.map(reset_where, fresh, pid_carry)
         env_steps = state.env_steps + num_envs
         can_learn = buffer.can_sample(buffer_state)  # min_size = learning_starts
         # The minibatches are drawn outside the conditional so the (large) buffer is not one of

@@ -1,0 +1,105 @@
+"""The PID's table on both tasks for every guidance, noise and rate variant (the study's PID as it ran).
+
+Each variant runs `evaluate.py --policy pid`'s rollout and metrics on the same paired episodes
+(`--episodes`, `--seed`): the guidance (the study's trajectory or the earlier setpoint), the
+noise (the study's code: Gaussian per sample, the PID reading its odometry; or the project's
+earlier uniform channel noise redrawn every 100 steps), the controller rate (10 Hz or the study's
+20 Hz) and the actuator noise (the env's on every command, or none on the PID's, as in the
+study's code where the PID's commands bypassed the env). Writes pid_table.json and pid_table.md
+into --out-dir. Not a speed benchmark: a quality table, quoted in the docs.
+
+    python benchmarks/pid_table.py --episodes 500 --seed 0 --out-dir benchmarks/results/pid_table
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import jax
+
+from auvjax import metrics, results, rollout
+from auvjax.config import EnvConfig, PidConfig
+from auvjax.env import make_env_params
+from auvjax.evaluation import HOST_FIELDS, evaluate_policy
+from auvjax.policies.pid import make_pid_params, pid_policy
+
+EARLIER_NOISE = dict(noise_distribution="uniform", noise_period=100, controller_sensors="channels")
+NO_ACTUATOR_NOISE = dict(action_noise_low=0.0, action_noise_high=0.0)
+
+# name -> (EnvConfig changes, PidConfig changes)
+VARIANTS = {
+    "setpoint, earlier noise": (EARLIER_NOISE, {"guidance": "setpoint"}),
+    "trajectory, earlier noise": (EARLIER_NOISE, {}),
+    "setpoint, study noise": ({}, {"guidance": "setpoint"}),
+    "trajectory, study noise (default)": ({}, {}),
+    "trajectory, study noise, 20 Hz": ({}, {"ticks_per_step": 2}),
+    "trajectory, study noise, PID without actuator noise": (NO_ACTUATOR_NOISE, {}),
+    "trajectory, study noise, 20 Hz, PID without actuator noise": (NO_ACTUATOR_NOISE, {"ticks_per_step": 2}),
+}
+TASKS = ("simple", "hard", "published_box")
+PUBLISHED_BOX_VARIANTS = ("trajectory, study noise (default)",
+                          "trajectory, study noise, 20 Hz, PID without actuator noise")
+
+
+def run_variant(task: str, env_changes: dict, pid_changes: dict, episodes: int, seed: int, chunk: int) -> dict:
+    env_params = make_env_params(EnvConfig(task=task, **env_changes))
+    pid_config = PidConfig(**pid_changes)
+    params = make_pid_params(pid_config, env_params.vehicle, env_params.control_dt)
+    tic = time.perf_counter()
+    record = evaluate_policy(env_params, pid_policy(pid_config), params, rollout.episode_keys(seed, episodes), chunk,
+                             fields=HOST_FIELDS)
+    return {"metrics": metrics.summary(record), "seconds": time.perf_counter() - tic}
+
+
+ROWS = ("success rate (%)", "collision rate (%)", "timeout rate (%)", "mean d_delta (m)", "mean ||u|| (rad/s)",
+        "mean steps", "mean sum ||u|| (1e5 rad/s)")
+
+
+def markdown(table: dict[str, dict], episodes: int, seed: int) -> str:
+    """One markdown table per task: a column per variant (lettered, with a legend), a row per metric."""
+    letters = {name: chr(ord("A") + i) for i, name in enumerate(VARIANTS)}
+    lines = [f"Variants ({episodes} paired episodes of seed {seed} per task):", ""]
+    lines += [f"- {letters[name]}: {name}" for name in VARIANTS] + [""]
+    for task, rows in table.items():
+        names = list(rows)
+        lines += [f"### {task}", "", "| metric | " + " | ".join(letters[n] for n in names) + " |",
+                  "|---|" + "---:|" * len(names)]
+        lines += [f"| {row} | " + " | ".join(results.format_value(row, rows[n]["metrics"][row]) for n in names) + " |"
+                  for row in ROWS]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=500)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--chunk", type=int, default=100)
+    parser.add_argument("--out-dir", default="benchmarks/results/pid_table")
+    args = parser.parse_args()
+    table: dict[str, dict] = {}
+    for task in TASKS:
+        for name, (env_changes, pid_changes) in VARIANTS.items():
+            if task == "published_box" and name not in PUBLISHED_BOX_VARIANTS:
+                continue
+            row = run_variant(task, env_changes, pid_changes, args.episodes, args.seed, args.chunk)
+            table.setdefault(task, {})[name] = row
+            m = row["metrics"]
+            print(f"{task:13s} {name:58s} success {m['success rate (%)']:5.1f} %  "
+                  f"timeout {m['timeout rate (%)']:4.1f} %  d_delta {m['mean d_delta (m)']:5.2f} m  "
+                  f"steps {m['mean steps']:6.1f}  "
+                  f"sum||u|| {m['mean sum ||u|| (1e5 rad/s)']:.3f}e5  ({row['seconds']:.1f} s)", flush=True)
+    os.makedirs(args.out_dir, exist_ok=True)
+    meta = {"episodes": args.episodes, "seed": args.seed, "jax": jax.__version__, "machine": platform.processor()
+            or platform.machine(), "variants": {name: {"env": e, "pid": p} for name, (e, p) in VARIANTS.items()}}
+    results.write_json_atomic(os.path.join(args.out_dir, "pid_table.json"), {**meta, "tasks": table})
+    results.write_text_atomic(os.path.join(args.out_dir, "pid_table.md"), markdown(table, args.episodes, args.seed))
+    print(json.dumps({task: list(rows) for task, rows in table.items()}))
+
+
+if __name__ == "__main__":
+    main()
