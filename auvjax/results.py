@@ -228,6 +228,22 @@ def write_csv_atomic(path: str | os.PathLike, rows: Sequence[Mapping[str, Any]])
     return os.fspath(path)
 
 
+def cpu_info() -> dict[str, Any]:
+    """The CPU this runs on: model name, logical CPUs, AVX-512 (figures from AVX2 and AVX-512 cores differ 1.5-2x)."""
+    info: dict[str, Any] = {"machine": platform.machine(), "processor": platform.processor(),
+                            "logical_cpus": os.cpu_count()}
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            text = f.read()
+        names = [line.split(":", 1)[1].strip() for line in text.splitlines() if line.startswith("model name")]
+        info["model"] = names[0] if names else ""
+        flags = next((line for line in text.splitlines() if line.startswith("flags")), "")
+        info["avx512f"] = " avx512f" in flags
+    except OSError:  # not Linux: the platform fields above are all there is
+        pass
+    return info
+
+
 def package_versions() -> dict[str, Any]:
     """Python, the key packages' versions, the platform, the CPU count and the JAX backend of this run."""
     versions: dict[str, Any] = {"python": platform.python_version()}
@@ -238,6 +254,7 @@ def package_versions() -> dict[str, Any]:
             versions[name] = None
     versions["platform"] = platform.platform()
     versions["cpu_count"] = os.cpu_count()
+    versions["cpu"] = cpu_info()
     try:
         import jax
 

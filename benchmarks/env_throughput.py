@@ -64,25 +64,15 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import numpy_reference  # noqa: E402
 
-from auvjax import autoreset  # noqa: E402
+from auvjax import (
+    autoreset,  # noqa: E402
+    results,  # noqa: E402
+)
 from auvjax import env as env_lib  # noqa: E402
 from auvjax.config import EnvConfig  # noqa: E402
 from auvjax.dynamics import vehicle  # noqa: E402
 
 TARGET = 2e6  # env-steps/s at 4096 envs on this 2-core machine (issue); aim 1e7
-
-
-def _cpu_info() -> dict:
-    info = {"machine": platform.machine(), "processor": platform.processor(), "logical_cpus": os.cpu_count()}
-    try:
-        text = open("/proc/cpuinfo").read()
-        names = [line.split(":", 1)[1].strip() for line in text.splitlines() if line.startswith("model name")]
-        info["model"] = names[0] if names else ""
-        flags = next((line for line in text.splitlines() if line.startswith("flags")), "")
-        info["avx512f"] = " avx512f" in flags
-    except OSError:
-        pass
-    return info
 
 
 def _load() -> list[float]:
@@ -244,7 +234,7 @@ def main(args) -> None:
         "jax": jax.__version__, "jaxlib": getattr(jax.lib, "__version__", None) or jax.__version__,
         "backend": jax.default_backend(), "devices": [str(d) for d in jax.devices()],
         "dtype": str(jnp.zeros(()).dtype), "x64": bool(jax.config.jax_enable_x64),
-        "python": platform.python_version(), "numpy": np.__version__, "cpu": _cpu_info(),
+        "python": platform.python_version(), "numpy": np.__version__, "cpu": results.cpu_info(),
         "xla_flags": os.environ.get("XLA_FLAGS", ""), "load_average_start": _load(),
         "integrator": "rk4", "substeps": 1, "control_dt": 0.1,
         "command": "python " + " ".join([os.path.relpath(__file__)] + sys.argv[1:]),

@@ -16,10 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import time
-
-import jax
 
 from auvjax import metrics, results, rollout
 from auvjax.config import EnvConfig, PidConfig
@@ -68,8 +65,9 @@ def markdown(table: dict[str, dict], episodes: int, seed: int) -> str:
         names = list(rows)
         lines += [f"### {task}", "", "| metric | " + " | ".join(letters[n] for n in names) + " |",
                   "|---|" + "---:|" * len(names)]
-        lines += [f"| {row} | " + " | ".join(results.format_value(row, rows[n]["metrics"][row]) for n in names) + " |"
-                  for row in ROWS]
+        for row in ROWS:
+            cells = " | ".join(results.format_value(row, rows[n]["metrics"][row]) for n in names)
+            lines.append(f"| {row.replace('||', '‖')} | {cells} |")
         lines.append("")
     return "\n".join(lines)
 
@@ -94,8 +92,8 @@ def main() -> None:
                   f"steps {m['mean steps']:6.1f}  "
                   f"sum||u|| {m['mean sum ||u|| (1e5 rad/s)']:.3f}e5  ({row['seconds']:.1f} s)", flush=True)
     os.makedirs(args.out_dir, exist_ok=True)
-    meta = {"episodes": args.episodes, "seed": args.seed, "jax": jax.__version__, "machine": platform.processor()
-            or platform.machine(), "variants": {name: {"env": e, "pid": p} for name, (e, p) in VARIANTS.items()}}
+    meta = {"episodes": args.episodes, "seed": args.seed, "versions": results.package_versions(),
+            "variants": {name: {"env": e, "pid": p} for name, (e, p) in VARIANTS.items()}}
     results.write_json_atomic(os.path.join(args.out_dir, "pid_table.json"), {**meta, "tasks": table})
     results.write_text_atomic(os.path.join(args.out_dir, "pid_table.md"), markdown(table, args.episodes, args.seed))
     print(json.dumps({task: list(rows) for task, rows in table.items()}))
