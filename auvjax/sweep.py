@@ -277,9 +277,10 @@ def write_figures(study, out_dir: str) -> dict[str, str]:
             with _quiet_experimental():
                 axes: Any = draw(study)
             figure: Any = axes.figure if hasattr(axes, "figure") else axes.flat[0].figure
-            tmp = path + ".tmp.png"
-            figure.savefig(tmp, dpi=110, bbox_inches="tight")
-            os.replace(tmp, path)
+            # A temporary file of its own (results.atomic_write): workers sharing a study write
+            # the same figures at once, and a shared temporary name lets one rename the other's.
+            with results.atomic_write(path, binary=True) as f:
+                figure.savefig(f, format="png", dpi=110, bbox_inches="tight")
             figures[name] = os.path.relpath(path, out_dir)
         except (ValueError, RuntimeError, ZeroDivisionError) as error:
             figures[name] = f"not drawn: {error}"
