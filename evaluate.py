@@ -1,4 +1,4 @@
-"""Evaluate controllers on paired test episodes of the RexROV 2 waypoint task (task-spec §6).
+"""Evaluate controllers on paired test episodes of the RexROV 2 waypoint task (docs/task.md §6).
 
 Runs the PID and, with `--model`, a SAC of a train.py run (seed `--model-seed`, mean action unless
 `--stochastic`) on `--episodes` episodes sharing waypoints, start yaws, currents and noise, prints

@@ -1,6 +1,6 @@
-"""Train SAC v1 on the RexROV 2 waypoint task on CPU (task-spec §5-§6).
+"""Train SAC v1 on the RexROV 2 waypoint task on CPU (docs/task.md §5-§6).
 
-Defaults: the simple task, the full observation, the potential reward (README "Rewards"), 128
+Defaults: the simple task, the full observation, the potential reward (docs/rewards.md), 128
 envs x 4 updates per vector step, 5000 episodes. Every 100 episodes the number of
 successes in that block (per seed) is printed; a progress bar shows episodes, the success rate
 of the last 100, env-steps/s, updates/s and elapsed time. `--seeds N` trains N seeds in one

@@ -34,14 +34,14 @@ RANDOMIZE_FIELDS = ("randomize_mass", "randomize_added_mass", "randomize_damping
 
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
-    """The waypoint task of the study (task-spec §2-§4)."""
+    """The waypoint task of the study (docs/task.md §2-§4)."""
 
     task: Literal["simple", "hard", "published_box"] = "simple"
     """Waypoint box: simple = x,y in [-20, 20] (plus |x|,|y| > 30 collision); hard = x,y in [-50, 50]; published_box = simple with the published code's integer waypoints (x -20..20, |y| 5..20, z -40..-10)."""  # noqa: E501 (one-line --help text)
     observation: str = "full_sin_cos"
-    """Observation variant by name: one of auvjax.observations.OBSERVATION_NAMES (task-spec §4; full_sin_cos: full, angles as sin, cos)."""  # noqa: E501 (one-line --help text)
+    """Observation variant by name: one of auvjax.observations.OBSERVATION_NAMES (docs/task.md §4; full_sin_cos: full, angles as sin, cos)."""  # noqa: E501 (one-line --help text)
     reward: Literal["v1", "v2", "potential"] = "potential"
-    """Reward: potential = +500/-550 plus shaping by Phi = -c d (arrives; README); the study's v1, v2 (v2 pays loitering)."""  # noqa: E501 (one-line --help text)
+    """Reward: potential = +500/-550 plus shaping by Phi = -c d (arrives; docs/rewards.md); the study's v1, v2 (v2 pays loitering)."""  # noqa: E501 (one-line --help text)
     potential_scale: float = 50.0
     """Potential reward: c of the potential Phi = -c d [reward per m of distance to the waypoint]."""
     shaping_gamma: float = 1.0
@@ -155,7 +155,7 @@ class EnvConfig:
 
 @dataclasses.dataclass(frozen=True)
 class PidConfig:
-    """The UUV Simulator MIMO PID and thruster manager (task-spec §5, rexrov2.md §4-§5)."""
+    """The UUV Simulator MIMO PID and thruster manager (docs/task.md §5, docs/vehicle.md §4-§5)."""
 
     max_thrust: float = 1540.0
     """Thruster-manager per-thruster clip [N]; the study's softer PID uses 1000."""
@@ -185,7 +185,7 @@ class PidConfig:
 
 @dataclasses.dataclass(frozen=True)
 class SacConfig:
-    """SAC v1 with a value network (Haarnoja et al. 2018; task-spec §5), or v2 / v3 (Haarnoja et al. 2018b)."""
+    """SAC v1 with a value network (Haarnoja et al. 2018; docs/task.md §5), or v2 / v3 (Haarnoja et al. 2018b)."""
 
     algorithm: Literal["v1", "v2", "v3"] = "v1"
     """v1: Q, V and target V (the study's); v2: twin Q and target Qs, no V; v3: v2 with a learned temperature."""
@@ -250,7 +250,7 @@ FIELD_ROLES = ("program", "run", "resumable")
 
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
-    """`train.py`: batched SAC v1 training on CPU (task-spec §5-§6)."""
+    """`train.py`: batched SAC v1 training on CPU (docs/task.md §5-§6)."""
 
     seed: int = dataclasses.field(default=0, metadata=RUN)
     """Seed of the first training run; run i of --num-seeds uses seed + i."""

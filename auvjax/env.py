@@ -1,4 +1,4 @@
-"""The waypoint task of the study as pure functions (task-spec §2-§4).
+"""The waypoint task of the study as pure functions (docs/task.md §2-§4).
 
 Action at the env boundary: six propeller angular-velocity commands [rad/s], one per
 thruster (the SAC's tanh output times `max_command_rad_s`, see `scale_action`; the PID's
@@ -228,7 +228,7 @@ def _draw_noise_scales(uniforms: Array, params: EnvParams) -> tuple[Array, Array
 
 
 def _draw_current(uniforms: Array, params: EnvParams) -> Array:
-    """Piecewise current (task-spec §2): speed U[0, max], both angles U[-max, max]."""
+    """Piecewise current (docs/task.md §2): speed U[0, max], both angles U[-max, max]."""
     angles = params.current_angle_max * (2.0 * uniforms[1:] - 1.0)
     return jnp.concatenate([params.current_speed_max * uniforms[:1], angles])
 

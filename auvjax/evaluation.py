@@ -1,7 +1,7 @@
 """Paired test episodes of one or more controllers: the library side of `evaluate.py`.
 
 Every controller runs on the same episode keys (`rollout.episode_keys(seed, episodes)`), hence
-the same waypoints, start yaws, currents and noise draws (task-spec §6). Episodes are simulated
+the same waypoints, start yaws, currents and noise draws (docs/task.md §6). Episodes are simulated
 in jitted chunks of a fixed size (the last chunk padded, so there is one compile) and brought
 to the host as numpy. A controller is a label, a Policy and its params: the SAC from a
 checkpoint becomes one more `Controller` in `make_controllers`, one more column everywhere.

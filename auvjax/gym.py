@@ -7,7 +7,7 @@ for N envs stepped by one jitted call). Keyword arguments are `EnvConfig` fields
 
 - Action: six normalised propeller commands in [-1, 1], times `max_command_rad_s` (240 rad/s by
   default) as the SAC's; the env clips every command to the thrusters' limit (about 240.85 rad/s).
-- Observation: the chosen variant's vector (task-spec §4); its space is bounded where the
+- Observation: the chosen variant's vector (docs/task.md §4); its space is bounded where the
   quantity is (angles in [-pi, pi], their sines and cosines in [-1, 1], the previous action in
   the thrusters' limit over the action scale, distance >= 0) and unbounded otherwise (noisy
   positions and velocities).

@@ -1,4 +1,4 @@
-"""The study's test metrics (task-spec §6) as pure functions over a batched RolloutRecord.
+"""The study's test metrics (docs/task.md §6) as pure functions over a batched RolloutRecord.
 
 Every function respects the `valid` mask; `successful_only=True` restricts it to the
 episodes that reached the waypoint (the study's "(S)" rows). SAC and PID are scored by

@@ -1,4 +1,4 @@
-"""The nine observation vectors of the study (task-spec §4) and one of ours, built from noisy sensors.
+"""The nine observation vectors of the study (docs/task.md §4) and one of ours, built from noisy sensors.
 
 `full_sin_cos` is the study's `full` with each Euler angle as its sine and cosine: the measured
 yaw jumps by 2 pi where the heading crosses +-pi (any waypoint to the west), a jump the nets
@@ -36,13 +36,13 @@ class Sensors:
 class Observation:
     """What a policy sees: the observation vector of the chosen variant and its sources."""
 
-    vector: Array  # (obs_dim,) the variant of task-spec §4, built from the channel sensors
+    vector: Array  # (obs_dim,) the variant of docs/task.md §4, built from the channel sensors
     sensors: Sensors  # what a controller such as the PID reads (env.controller_sensors: odometry or channels)
     waypoint: Array  # (3,) world ENU [m]
     prev_command: Array  # (6,) previous command [rad/s]
 
 
-# name -> parts, in order (task-spec §4 table). The one list of variant names (config reads it).
+# name -> parts, in order (docs/task.md §4 table). The one list of variant names (config reads it).
 VARIANTS: dict[str, tuple[str, ...]] = {
     "full": ("position", "euler", "linear_velocity", "angular_velocity", "pitch_error", "yaw_error",
              "position_error", "prev_action"),

@@ -1,4 +1,4 @@
-"""The study's example-episode figures (task-spec §6) as PNG files.
+"""The study's example-episode figures (docs/task.md §6) as PNG files.
 
 Each function takes named single-episode records, `{label: RolloutRecord}` with per-step
 fields of shape (T, ...) holding only the episode's valid steps (see

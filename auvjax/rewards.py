@@ -1,4 +1,4 @@
-"""The rewards of the waypoint task: the study's v1 and v2 (task-spec §3) and the potential-shaped one.
+"""The rewards of the waypoint task: the study's v1 and v2 (docs/task.md §3) and the potential-shaped one.
 
 Every reward pays +500 on arrival (distance below the success radius) and -550 on a failure
 (collision, divergence, invalid action; the potential reward's `failure_penalty`, 550 by default,
@@ -6,7 +6,7 @@ may set another cost). Between them:
 
 - v1 (study): 200 (d_{t-1} - d_t) - 10 ||omega|| on a step that brings the vehicle closer, else -10.
 - v2 (study): 40 exp(-d_t / 20) on a step that brings the vehicle closer, else -10. Its
-  return-maximising policy never arrives (creeping in outside the sphere pays 34.4 per step; README).
+  return-maximising policy never arrives (creeping in outside the sphere pays 34.4 per step; docs/rewards.md).
 - potential (auvjax's default): the sparse task (+500 / -550, 0 otherwise) plus the potential-based
   shaping F = gamma Phi(s') - Phi(s) with Phi(s) = -c d(s) (Ng, Harada & Russell 1999), minus an
   optional energy cost w ||u||. The shaping is applied on every step, the last one included, so
@@ -17,16 +17,16 @@ may set another cost). Between them:
   by the config). Phi keeps its value at terminal states on purpose: with Phi = 0 there (the other
   textbook choice, equally policy-invariant) every collision step pays +c d, which a critic that
   starts near zero reads as a windfall (it trained to 17 % success where this form reached 45 %
-  in the same budget: README "Rewards").
+  in the same budget: docs/rewards.md).
   The shaping's own discount g (`shaping_gamma`) may lie in [gamma, 1]: g = gamma is the exact
   shaping above; g > gamma adds -(g - gamma) c d' per step, a cost for the distance still to go,
   which only makes arriving pay more. The default g = 1 (F = c (d - d'), progress in metres)
   trains much faster: at g = gamma staying at distance d forever is worth c d, within a few per
-  cent of arriving, so the critic must resolve a small difference of large values (README).
+  cent of arriving, so the critic must resolve a small difference of large values (docs/rewards.md).
   An optional depth potential adds -k max(0, m - h) to Phi, h the vehicle's clearance from the
   nearer of the two depth collision planes (surface z_max, bottom z_min): entering the band of
   width m next to a plane costs k per metre, leaving it refunds that, so the learner feels the
-  plane before it hits it (most of the SAC's failures are overshoots there; README). Phi keeps
+  plane before it hits it (most of the SAC's failures are overshoots there; docs/rewards.md). Phi keeps
   its value at a terminal state here too, so an arrival inside the band pays at least
   500 - c r - k m (the config keeps that > 0).
 """

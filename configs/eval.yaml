@@ -1,15 +1,15 @@
 # evaluate.py defaults written out (auvjax.config.EvalConfig, field for field; unknown keys are an error).
 # Use: python evaluate.py --config configs/eval.yaml [flags override any value]
 policy: pid            # controller to evaluate
-episodes: 500          # paired test episodes (task-spec §6)
+episodes: 500          # paired test episodes (docs/task.md §6)
 seed: 0                # seed of the episodes: waypoints, start yaws, currents, noise
 out_dir: runs/eval     # run folder for the table and figures
 chunk: 100             # episodes per jitted call
 example_episode: 0     # episode drawn in the figures
 env:
   task: simple                  # simple: x,y in [-20, 20] m, |x|,|y| > 30 m is a collision; hard: x,y in [-50, 50] m; published_box: simple with the published code's integer waypoints
-  observation: full_sin_cos     # observation variant (task-spec §4; full_sin_cos: full with each angle as sin, cos)
-  reward: potential             # potential (+500 arrival, -550 failure, shaping by Phi = -c d; arrives) | v1 | v2 (task-spec §3; v2 pays loitering, README)
+  observation: full_sin_cos     # observation variant (docs/task.md §4; full_sin_cos: full with each angle as sin, cos)
+  reward: potential             # potential (+500 arrival, -550 failure, shaping by Phi = -c d; arrives) | v1 | v2 (docs/task.md §3; v2 pays loitering, docs/rewards.md)
   potential_scale: 50.0         # potential reward: c of Phi = -c d [reward per m] (c x success_radius < 500)
   shaping_gamma: 1.0            # potential reward: g of g Phi(s') - Phi(s), in [sac.gamma, 1] (1: plus a distance cost)
   energy_weight: 0.003          # potential reward: cost per rad/s of ||u|| per step (v1, v2: none)

@@ -1,4 +1,4 @@
-# The study's own SAC v1 protocol (task-spec §5-§6), for reproduction: one vehicle at a time, one
+# The study's own SAC v1 protocol (docs/task.md §5-§6), for reproduction: one vehicle at a time, one
 # gradient update per environment step, reward v2, batch 256, 5000 episodes, models saved every 100
 # episodes up to 1500 and every 250 up to 5000. Only the differences from train.py's defaults are listed.
 # Use: python train.py --config configs/study_sac_v1.yaml
@@ -9,7 +9,7 @@ checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1
                       1750, 2000, 2250, 2500, 2750, 3000, 3250, 3500, 3750, 4000, 4250, 4500, 4750, 5000]
 out_dir: runs/study_sac_v1
 env:
-  reward: v2                # the study's final reward (pays loitering: README "Rewards")
+  reward: v2                # the study's final reward (pays loitering: docs/rewards.md)
   observation: full         # the study's observation (the default is full_sin_cos)
 sac:
   batch_size: 256

@@ -26,8 +26,8 @@ resume: false               # continue out_dir from its latest checkpoint
 tensorboard: false          # also write TensorBoard event files to out_dir/tensorboard (extra [tensorboard])
 env:
   task: simple                  # simple: x,y in [-20, 20] m; hard: x,y in [-50, 50] m; published_box: the published code's integer waypoints
-  observation: full_sin_cos     # observation variant (task-spec §4; full_sin_cos: full with each angle as sin, cos)
-  reward: potential             # potential (+500 arrival, -550 failure, shaping by Phi = -c d; arrives) | v1 | v2 (task-spec §3; v2 pays loitering, README)
+  observation: full_sin_cos     # observation variant (docs/task.md §4; full_sin_cos: full with each angle as sin, cos)
+  reward: potential             # potential (+500 arrival, -550 failure, shaping by Phi = -c d; arrives) | v1 | v2 (docs/task.md §3; v2 pays loitering, docs/rewards.md)
   potential_scale: 50.0         # potential reward: c of Phi = -c d [reward per m] (c x success_radius < 500)
   shaping_gamma: 1.0            # potential reward: g of g Phi(s') - Phi(s), in [sac.gamma, 1] (1: plus a distance cost)
   energy_weight: 0.003          # potential reward: cost per rad/s of ||u|| per step (v1, v2: none)
@@ -66,7 +66,7 @@ env:
 sac:
   algorithm: v1                 # v1: Q, V, target V (the study's) | v2: twin Q, no V | v3: v2 + learned temperature
   target_entropy: -6.0          # v3: the entropy the temperature steers to [nats]
-  hidden_sizes: [256, 256]      # two hidden layers of 256 (task-spec §5)
+  hidden_sizes: [256, 256]      # two hidden layers of 256 (docs/task.md §5)
   leaky_relu_slope: 0.01
   init_scale: 0.003             # weights and biases uniform in [-3e-3, 3e-3]
   learning_rate: 0.0003         # Adam, all three nets

@@ -21,7 +21,7 @@ from auvjax.dynamics.kinematics import Vec
 from auvjax.fusion import materialize
 from auvjax.types import Array
 
-# FRD (SNAME) <-> FLU conversion of a 6-vector: y and z axes flip (rexrov2.md §0).
+# FRD (SNAME) <-> FLU conversion of a 6-vector: y and z axes flip (docs/vehicle.md §0).
 FRD_TO_FLU = np.diag([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
 
 # Explicit Runge-Kutta schemes whose Butcher matrix is sub-diagonal (stage i uses only
@@ -83,7 +83,7 @@ def load_rexrov2_data() -> dict:
 
 
 def rexrov2_params(neutrally_buoyant: bool = False) -> VehicleParams:
-    """RexROV 2 preset from the UUV Simulator (rexrov2.md), converted to the FLU body frame.
+    """RexROV 2 preset from the UUV Simulator (docs/vehicle.md), converted to the FLU body frame.
 
     M_A is symmetrised: the source's (Z, r) = 10.774 vs (N, w) = 10.775 differ by 1e-3 and a
     symmetric M_A is what Fossen's energy arguments need. `neutrally_buoyant` sets B = W.
@@ -126,7 +126,7 @@ def max_propeller_command() -> float:
     """The thrusters' limit on a propeller-speed command, sqrt(max_thrust / k_r) [rad/s] (about 240.85).
 
     The UUV Simulator's only limit on the RexROV 2's thrusters is its thruster manager's per-thruster
-    max_thrust of 1540 N (rexrov2.md §3-4: Gazebo's thruster plugin clamps nothing); as a command
+    max_thrust of 1540 N (docs/vehicle.md §3-4: Gazebo's thruster plugin clamps nothing); as a command
     that is the propeller speed whose steady thrust k_r x|x| is 1540 N.
     """
     data = load_rexrov2_data()
@@ -144,7 +144,7 @@ def hull_derivative(params: VehicleParams, eta: Vec, nu: Vec, propeller_speed: V
 
     Solves M nu_dot = tau - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g(eta)
     - M_A [S(w) R^T v_c; 0], where the last term is d(nu_r)/dt - d(nu)/dt for a current that is
-    constant in the world frame (rexrov2.md §2.2). `current_world` is ENU [m/s].
+    constant in the world frame (docs/vehicle.md §2.2). `current_world` is ENU [m/s].
     The values many outputs read (angle sines/cosines, the right-hand side) are materialised:
     XLA would otherwise recompute them inside every output's fused loop (see `auvjax.fusion`).
     """

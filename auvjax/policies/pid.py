@@ -1,7 +1,7 @@
 """The UUV Simulator's MIMO PID and thruster manager for the RexROV 2 as a jittable Policy.
 
 Faithful to `dp_pid_controller_base.py`, `dp_controller_base.py` and the thruster manager
-(rexrov2.md §4-§5): body-frame pose errors, the velocity error (not the derivative of the
+(docs/vehicle.md §4-§5): body-frame pose errors, the velocity error (not the derivative of the
 pose error) in the D term, a trapezoid integral without anti-windup, a +-5000 clip per wrench
 component, then f = TAM^-1 wrench, a per-thruster clip at max_thrust and the propeller-speed
 command sign(f) sqrt(|f| / k_r).
@@ -120,7 +120,7 @@ def _euler_error(r_e: Array, pitch_formula: str) -> Array:
     """(roll, pitch, yaw) error [rad] of an error rotation matrix R_e, as the UUV Simulator extracts it.
 
     The faithful pitch is -atan(R_e32 / max(0.001, sqrt(1 - R_e32^2))), which uses the roll
-    element R32 (rexrov2.md §5.2); the corrected one uses R31: -asin(R_e31).
+    element R32 (docs/vehicle.md §5.2); the corrected one uses R31: -asin(R_e31).
     """
     roll = jnp.arctan2(r_e[2, 1], r_e[2, 2])
     if pitch_formula == "faithful":

@@ -17,7 +17,7 @@ running statistics, as the fixed function it currently is. In training mode Q wo
 input with the moments of the batch it is shown: on the policy's own actions that removes any
 shift common to the batch, so J_pi has no gradient towards moving every action the same way
 (more forward thrust, say), and Q is read on inputs scaled unlike the replayed ones it was fitted
-on. With every net in training mode (earlier versions; README, batch normalisation) the variant
+on. With every net in training mode (earlier versions; docs/results/variants-before-trajectory.md) the variant
 learned to 5.7 % success over 4 seeds.
 """
 

@@ -1,7 +1,7 @@
 """The SAC v1 networks: policy pi(s), soft Q(s, a) and soft value V(s), as pure init/apply.
 
 Each net is an MLP with leaky-ReLU hidden layers and a linear output; every weight and bias
-starts uniform in [-init_scale, init_scale] (task-spec §5). With `config.batch_norm` the
+starts uniform in [-init_scale, init_scale] (docs/task.md §5). With `config.batch_norm` the
 input of the net and every hidden pre-activation are batch-normalised (eps 1e-5, scale 1,
 offset 0 at start; study §6.4.3). Running statistics live in flax's `batch_stats`
 collection, kept apart from the trainable params in `SacBatchStats`.

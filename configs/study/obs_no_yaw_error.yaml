@@ -1,4 +1,4 @@
-# Study §6.3.2: which observations does the SAC need? The simpler task with the 'no_yaw_error' observation (task-spec §4).
+# Study §6.3.2: which observations does the SAC need? The simpler task with the 'no_yaw_error' observation (docs/task.md §4).
 # Over train.py's defaults; python train.py --config configs/study/obs_no_yaw_error.yaml --seeds 4
 env:
   observation: no_yaw_error
