@@ -23,8 +23,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from auvjax.cli import fail, parse_config
 from auvjax.config import ConfigError, EvalConfig
+from auvjax.host.cli import fail, parse_config
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -33,9 +33,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     base = None
     model = _model_flag(argv)
     if model is not None and "-h" not in argv and "--help" not in argv:
-        from auvjax import checkpoints
         from auvjax.config import to_dict
-        from auvjax.evaluation import parse_model_spec
+        from auvjax.host import checkpoints
+        from auvjax.host.evaluation import parse_model_spec
 
         try:  # the training env (the same for every model of a run) is the default env of the evaluation
             run_dir, selector = parse_model_spec(model)
@@ -44,8 +44,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         except (ConfigError, checkpoints.CheckpointError) as error:
             fail(str(error))
     config = parse_config(EvalConfig, argv, prog="evaluate.py", description=__doc__, base=base)
-    from auvjax.checkpoints import CheckpointError
-    from auvjax.evaluation import CONFIDENCE, run_evaluation  # after parsing, so --help does not wait for JAX
+    from auvjax.host.checkpoints import CheckpointError
+    from auvjax.host.evaluation import CONFIDENCE, run_evaluation  # after parsing, so --help does not wait for JAX
 
     try:
         result = run_evaluation(config)

@@ -14,7 +14,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from auvjax.cli import fail
+from auvjax.host.cli import fail
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -34,10 +34,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--dry-run", action="store_true", help="print what a run would do, then exit")
     args = parser.parse_args(argv)
 
-    from auvjax.checkpoints import CheckpointError
     from auvjax.config import ConfigError
-    from auvjax.study import find_presets, plan, run_study
-    from auvjax.training import TrainingDivergedError
+    from auvjax.host.checkpoints import CheckpointError
+    from auvjax.host.study import find_presets, plan, run_study
+    from auvjax.host.training import TrainingDivergedError
 
     try:
         presets = find_presets(args.presets, args.presets_dir, all_presets=args.all or args.list)

@@ -19,15 +19,15 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from auvjax.cli import fail
+from auvjax.host.cli import fail
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Parse the command line and train; exit code 0 at the end or at --max-minutes, 130 when stopped by
     Ctrl-C, 2 on bad input (one line), 1 when training diverged (non-finite losses or parameters; one line)."""
-    from auvjax.checkpoints import CheckpointError
     from auvjax.config import ConfigError
-    from auvjax.training import TrainingDivergedError, parse_train_config, run_training
+    from auvjax.host.checkpoints import CheckpointError
+    from auvjax.host.training import TrainingDivergedError, parse_train_config, run_training
 
     try:
         config = parse_train_config(argv, description=__doc__)

@@ -39,11 +39,11 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from auvjax import draws
-from auvjax import env as env_lib
 from auvjax.config import ConfigError, EnvConfig, from_dict
 from auvjax.dynamics.vehicle import max_propeller_command
-from auvjax.observations import PART_SIZES, VARIANTS
+from auvjax.task import env as env_lib
+from auvjax.task import random_numbers
+from auvjax.task.observations import PART_SIZES, VARIANTS
 from auvjax.types import Array, Key
 
 ENV_ID = "auvjax/RexROV2Waypoint-v0"
@@ -89,8 +89,9 @@ class Envs:
 def _episode_start(base: Key, episode: Array, params: env_lib.EnvParams) -> tuple[Array, env_lib.EnvState, Key]:
     """Episode `episode` of the seed: its first observation vector, state and step key, as `rollout` makes them."""
     key = jax.random.fold_in(base, episode)  # rollout.episode_keys
-    obs, state = env_lib.reset(draws.split_element(key, 0, 2), params)  # rollout: key_reset, key_steps = split(key)
-    return obs.vector, state, draws.split_element(key, 1, 2)
+    # rollout: key_reset, key_steps = split(key)
+    obs, state = env_lib.reset(random_numbers.split_element(key, 0, 2), params)
+    return obs.vector, state, random_numbers.split_element(key, 1, 2)
 
 
 def start_envs(num_envs: int, seed: Array, first_episode: Array, params: env_lib.EnvParams) -> Envs:
@@ -109,7 +110,7 @@ def step_envs(envs: Envs, action: Array, params: env_lib.EnvParams, autoreset: b
     """
     num_envs = envs.episode.shape[0]
     num_keys = 2 * params.max_steps  # rollout: split(key_steps, (num_steps, 2)); the env's key of step t is [t, 1]
-    keys = jax.vmap(lambda k, t: draws.split_element(k, 2 * t + 1, num_keys))(envs.step_keys, envs.state.step)
+    keys = jax.vmap(lambda k, t: random_numbers.split_element(k, 2 * t + 1, num_keys))(envs.step_keys, envs.state.step)
     command = env_lib.scale_action(action.astype(jnp.float32), params.max_command_rad_s)
     stepped = jax.vmap(env_lib.step, in_axes=(0, 0, 0, None))(keys, envs.state, command, params)
     info = {"is_success": stepped.info.is_success, "is_collision": stepped.info.is_collision,

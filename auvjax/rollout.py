@@ -4,7 +4,7 @@ SAC, the PID, `evaluate.py` and the benchmarks all use it. Steps after an episod
 still computed (fixed shapes) but the env state is frozen there and `valid` is False.
 Two policies rolled out with the same key see the same waypoints, start yaws, currents and
 noise draws: every random number of a step comes from that step's key alone (paired episodes).
-With a `missions.MissionSpec` an episode is a mission of several waypoints (`auvjax.missions`);
+With a `missions.MissionSpec` an episode is a mission of several waypoints (`auvjax.task.missions`);
 without one it is the direct task, a mission of one leg.
 """
 
@@ -16,9 +16,9 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from auvjax import env as env_lib
-from auvjax import missions
 from auvjax.policies.base import Policy
+from auvjax.task import env as env_lib
+from auvjax.task import missions
 from auvjax.types import Array, Key
 
 

@@ -5,7 +5,7 @@
 Parts (1 device, default task config, fixed random actions):
 - full: `autoreset.step_autoreset_batch` (what env_throughput.py times);
 - step from uniforms: the vmapped `env.step_from_uniforms` on precomputed uniforms (no draws, no reset);
-- draws: the step's uniforms alone (`draws.uniform`, 39 per env);
+- draws: the step's uniforms alone (`random_numbers.uniform`, 39 per env);
 - physics: the vmapped `vehicle.step_vehicle` alone (rk4 x 1, 0.1 s, fixed current).
 Prints the median ms per control step of each part. Never asserts.
 """
@@ -19,9 +19,9 @@ import time
 import jax
 import jax.numpy as jnp
 
-from auvjax import autoreset, draws, env
 from auvjax.config import EnvConfig
 from auvjax.dynamics import vehicle
+from auvjax.task import autoreset, env, random_numbers
 
 
 def main() -> None:
@@ -33,7 +33,7 @@ def main() -> None:
     n, params = args.envs, env.make_env_params(EnvConfig())
     obs, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(jax.random.key(0), n), params)
     actions = jax.random.uniform(jax.random.key(1), (n, 6), minval=-240.0, maxval=240.0)
-    uniforms = jax.random.uniform(jax.random.key(2), (n, draws.STEP_DRAWS))
+    uniforms = jax.random.uniform(jax.random.key(2), (n, random_numbers.STEP_DRAWS))
     current = jnp.array([0.3, 0.1, 0.0])
 
     # Each body returns a carry that depends on all of its work, so nothing is dead code.
@@ -46,7 +46,7 @@ def main() -> None:
         return (out.state, out.obs.vector, out.reward), None
 
     def draws_only(carry, keys):
-        u = jax.vmap(draws.uniform, in_axes=(0, None))(keys, draws.STEP_DRAWS)
+        u = jax.vmap(random_numbers.uniform, in_axes=(0, None))(keys, random_numbers.STEP_DRAWS)
         return (carry[0], carry[1] + u[:, :carry[1].shape[1]], carry[2] + u[:, -1]), None
 
     def physics(carry, keys):

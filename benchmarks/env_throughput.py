@@ -64,13 +64,11 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import numpy_reference  # noqa: E402
 
-from auvjax import (
-    autoreset,  # noqa: E402
-    results,  # noqa: E402
-)
-from auvjax import env as env_lib  # noqa: E402
 from auvjax.config import EnvConfig  # noqa: E402
 from auvjax.dynamics import vehicle  # noqa: E402
+from auvjax.host import results  # noqa: E402
+from auvjax.task import autoreset  # noqa: E402
+from auvjax.task import env as env_lib  # noqa: E402
 
 TARGET = 2e6  # env-steps/s at 4096 envs on this 2-core machine (issue); aim 1e7
 

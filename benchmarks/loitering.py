@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/loitering.py --strategies --reward v1 v2 potential
     .venv/bin/python benchmarks/loitering.py --model runs/train_default:2252 --episodes 100 --seed 1
 
-`--strategies` evaluates the reward functions themselves (`auvjax.rewards.compute_reward`) on
+`--strategies` evaluates the reward functions themselves (`auvjax.task.rewards.compute_reward`) on
 constructed distance sequences and prints each behaviour's discounted return at gamma (timeouts
 bootstrapped, so a behaviour that never ends is summed over 5000 steps, i.e. forever): arriving
 straight from 20 m at 1 m/s; and, after the same approach, loitering at 6 m (closer on half the
@@ -29,9 +29,10 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from auvjax import checkpoints, evaluation, rollout  # noqa: E402
+from auvjax import rollout  # noqa: E402
 from auvjax.config import EvalConfig  # noqa: E402
-from auvjax.env import make_env_params  # noqa: E402
+from auvjax.host import checkpoints, evaluation
+from auvjax.task.env import make_env_params  # noqa: E402
 
 BEHAVIOURS = ("arrive", "loiter", "creep", "oscillate")
 
@@ -55,7 +56,7 @@ def behaviour_return(env_params, distances: np.ndarray, gamma: float, command_no
     import jax
     import jax.numpy as jnp
 
-    from auvjax import rewards
+    from auvjax.task import rewards
 
     distances = jnp.asarray(distances, jnp.float32)
     steps = distances.shape[0] - 1

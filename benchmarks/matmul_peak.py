@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 
 from auvjax.config import TrainConfig
-from auvjax.replay_buffer import example_transition
+from auvjax.learning.replay_buffer import example_transition
 from auvjax.sac.networks import make_networks
 from auvjax.sac.update import default_hyperparams, init_sac_state, make_update
 

@@ -18,11 +18,12 @@ import json
 import os
 import time
 
-from auvjax import metrics, results, rollout
+from auvjax import metrics, rollout
 from auvjax.config import EnvConfig, PidConfig
-from auvjax.env import make_env_params
-from auvjax.evaluation import HOST_FIELDS, evaluate_policy
+from auvjax.host import results
+from auvjax.host.evaluation import HOST_FIELDS, evaluate_policy
 from auvjax.policies.pid import make_pid_params, pid_policy
+from auvjax.task.env import make_env_params
 
 EARLIER_NOISE = dict(noise_distribution="uniform", noise_period=100, controller_sensors="channels")
 NO_ACTUATOR_NOISE = dict(action_noise_low=0.0, action_noise_high=0.0)

@@ -36,14 +36,12 @@ sys.path.insert(0, os.path.dirname(__file__))
 import minimal_sac  # noqa: E402  (benchmarks/minimal_sac.py)
 
 from auvjax.config import TrainConfig  # noqa: E402
-from auvjax.observations import observation_size  # noqa: E402
-from auvjax.replay_buffer import example_transition  # noqa: E402
+from auvjax.learning.demonstrations import make_study_trainer  # noqa: E402
+from auvjax.learning.replay_buffer import example_transition  # noqa: E402
+from auvjax.learning.trainer import member_params  # noqa: E402
 from auvjax.sac.networks import make_networks  # noqa: E402
-from auvjax.sac.trainer import (
-    make_trainer,  # noqa: E402
-    member_params,  # noqa: E402
-)
 from auvjax.sac.update import default_hyperparams, init_sac_state, make_update  # noqa: E402
+from auvjax.task.observations import observation_size  # noqa: E402
 
 
 def _compile(fn, args):
@@ -106,7 +104,7 @@ def update_row(row: dict, times: list[float]) -> dict:
 
 def prepare_train(config: TrainConfig, seeds: int) -> tuple:
     """`run_chunk` of the trainer, vmapped over seeds, from a state past learning_starts."""
-    trainer = make_trainer(config)
+    trainer = make_study_trainer(config)
     states = jax.jit(jax.vmap(trainer.init))(jnp.arange(seeds))
     # One MemberParams per seed, as train.py passes them.
     hyperparams = jax.tree.map(lambda x: jnp.broadcast_to(x, (seeds,)), member_params(config))

@@ -5,7 +5,7 @@ frozen policy (mean action) on (a) `--validation-episodes` episodes of another v
 (`--validation-seed`, disjoint from the run's own and from the test episodes) and (b) the test
 episodes `evaluate.py` uses (`--test-episodes` of `--test-seed`). It then reports per seed the
 model the run's own validation.csv picks, the one the larger validation picks (same rule,
-`validation.best_model`), and the best test row over all checkpoints (an oracle no selection may
+`selection.best_model`), and the best test row over all checkpoints (an oracle no selection may
 use), each with its test success and mean sum ||u||.
 
     python benchmarks/selection.py runs/default4 --from-model 2000 --json benchmarks/results/selection.json
@@ -22,15 +22,16 @@ import time
 import jax
 import numpy as np
 
-from auvjax import checkpoints, rollout, validation
-from auvjax.env import make_env_params
-from auvjax.sac.trainer import make_trainer
+from auvjax import rollout, validation
+from auvjax.host import checkpoints, selection
+from auvjax.learning.demonstrations import make_study_trainer
+from auvjax.task.env import make_env_params
 
 
 def score_models(run_dir: str, models: list[int], keys_by_set: dict[str, jax.Array]) -> dict[str, list[dict]]:
     """{set name: validation-style rows (model, member, seed, success, ..., mean_sum_u)} of every model and member."""
     config = checkpoints.load_config(run_dir)
-    trainer = make_trainer(config)
+    trainer = make_study_trainer(config)
     env_params = make_env_params(config.env)
     seeds = checkpoints.load_meta(run_dir)[1]["seeds"]
     template = jax.eval_shape(jax.vmap(trainer.init), jax.numpy.asarray(seeds))
@@ -65,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = score_models(args.run_dir, models, {
         "large_validation": validation.validation_keys(args.validation_episodes, args.validation_seed),
         "test": rollout.episode_keys(args.test_seed, args.test_episodes)})
-    own = [row for row in validation.read_rows(os.path.join(args.run_dir, validation.VALIDATION_FILE))
+    own = [row for row in selection.read_rows(os.path.join(args.run_dir, selection.VALIDATION_FILE))
            if row["model"] in models]
     test = {(row["model"], row["member"]): row for row in rows["test"]}
     report = {"run_dir": args.run_dir, "models": models, "args": vars(args), "rows": rows, "per_seed": []}
@@ -73,10 +74,10 @@ def main(argv: list[str] | None = None) -> int:
     for member in sorted({row["member"] for row in own}):
         seed = next(row["seed"] for row in own if row["member"] == member)
         picks = {
-            "the run's own validation": validation.best_model([r for r in own if r["member"] == member]),
-            f"{args.validation_episodes} other episodes": validation.best_model(
+            "the run's own validation": selection.best_model([r for r in own if r["member"] == member]),
+            f"{args.validation_episodes} other episodes": selection.best_model(
                 [r for r in rows["large_validation"] if r["member"] == member]),
-            "oracle (best on test)": validation.best_model([r for r in rows["test"] if r["member"] == member]),
+            "oracle (best on test)": selection.best_model([r for r in rows["test"] if r["member"] == member]),
         }
         entry = {"seed": seed}
         for label, row in picks.items():

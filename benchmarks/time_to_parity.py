@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/time_to_parity.py --configs default previous study --seeds 4 --max-minutes 6
 
 For each configuration (a name below or a YAML preset of train.py) this trains K seeds in one
-program with `auvjax.training.run_training`, validating every `--every` episodes, and reads the run
+program with `auvjax.host.training.run_training`, validating every `--every` episodes, and reads the run
 folder back. A seed reaches parity at the first model whose validation success is at least the
 PID's and whose mean sum ||u|| is lower than the PID's on the same validation episodes; "target" is
 the stronger condition the issue asks of the default (sum ||u|| at least 20 % lower). For each
@@ -30,9 +30,10 @@ import sys
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from auvjax import results, validation  # noqa: E402
+
 from auvjax.config import TrainConfig, load_yaml  # noqa: E402
-from auvjax.training import run_training  # noqa: E402
+from auvjax.host import results, selection
+from auvjax.host.training import run_training  # noqa: E402
 
 REPO = os.path.join(os.path.dirname(__file__), "..")
 RESULTS = os.path.join(os.path.dirname(__file__), "results")
@@ -79,7 +80,7 @@ def measure(name: str, config: TrainConfig, out_dir: str) -> dict:
     """Train `config` in `out_dir` (replaced) and read its time to parity per seed."""
     shutil.rmtree(out_dir, ignore_errors=True)
     summary = run_training(config, progress=False, log=lambda line: print(f"  [{name}] {line}", flush=True))
-    rows = validation.read_rows(os.path.join(out_dir, validation.VALIDATION_FILE))
+    rows = selection.read_rows(os.path.join(out_dir, selection.VALIDATION_FILE))
     pid = summary["validation"]["pid"]
     compile_s = summary["compile_s"] + summary["validation_compile_s"]
     per_seed = []

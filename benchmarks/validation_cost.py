@@ -23,8 +23,8 @@ import jax  # noqa: E402
 
 from auvjax import validation  # noqa: E402
 from auvjax.config import EnvConfig, SacConfig  # noqa: E402
-from auvjax.env import make_env_params  # noqa: E402
 from auvjax.sac.networks import init_variables, make_networks  # noqa: E402
+from auvjax.task.env import make_env_params  # noqa: E402
 
 
 def main() -> None:

@@ -8,10 +8,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from auvjax import autoreset, draws, env, observations
 from auvjax.config import ConfigError, EnvConfig
 from auvjax.dynamics.vehicle import VehicleState
-from auvjax.observations import OBSERVATION_NAMES
+from auvjax.task import autoreset, env, observations, random_numbers
+from auvjax.task.observations import OBSERVATION_NAMES
 
 SIMPLE = env.make_env_params(EnvConfig(reward="v2", observation="full"))  # the study's reward and observation
 CALM = env.make_env_params(EnvConfig(reward="v2", sensor_noise_low=0.0, sensor_noise_high=0.0, action_noise_low=0.0,
@@ -27,13 +27,13 @@ def _place(state, eta, nu=None):
 
 def test_env__edge_waypoint_fraction_puts_that_share_of_waypoints_next_to_the_planes_and_zero_is_the_task():
     keys = jax.random.split(jax.random.key(1), 4000)
-    uniforms = jax.vmap(draws.uniform, (0, None))(keys, draws.RESET_DRAWS)
-    uniforms = jax.vmap(draws.odometry_draws, (0, 0, None))(keys, uniforms, True)  # the PID's odometry draws
+    uniforms = jax.vmap(random_numbers.uniform, (0, None))(keys, random_numbers.RESET_DRAWS)
+    uniforms = jax.vmap(random_numbers.odometry_draws, (0, 0, None))(keys, uniforms, True)  # the PID's odometry draws
     reset = jax.jit(jax.vmap(env.reset_from_uniforms, (0, None)))
     _, nominal = reset(uniforms, PAIRED)
     low, high = np.asarray(PAIRED.waypoint_low), np.asarray(PAIRED.waypoint_high)
     # one episode by hand: low + (high - low) u
-    unit = np.asarray(draws.split_reset_draws(uniforms[0, :draws.RESET_DRAWS]).waypoint)
+    unit = np.asarray(random_numbers.split_reset_draws(uniforms[0, :random_numbers.RESET_DRAWS]).waypoint)
     np.testing.assert_array_equal(np.asarray(nominal.waypoint[0]), (low + (high - low) * unit).astype(np.float32))
     edged = PAIRED.replace(edge_waypoint_fraction=jnp.float32(0.5))
     _, weighted = reset(uniforms, edged)
@@ -46,7 +46,7 @@ def test_env__edge_waypoint_fraction_puts_that_share_of_waypoints_next_to_the_pl
     assert abs((b[:, 2] > -4.0).mean() - (b[:, 2] < -57.0).mean()) < 0.04  # half each
     assert np.all((b[:, 2] >= -60.0) & (b[:, 2] <= -1.0))
     # The other half spreads uniformly over the whole height: its mean depth is the box's middle.
-    u = np.asarray(uniforms)[:, draws.NUM_NOISE_SCALES + 3 + 2]  # the z draw
+    u = np.asarray(uniforms)[:, random_numbers.NUM_NOISE_SCALES + 3 + 2]  # the z draw
     middle = (u >= 0.25) & (u < 0.75)
     assert abs(b[middle, 2].mean() - (-30.5)) < 1.5 and b[middle, 2].min() < -58 and b[middle, 2].max() > -3
 
@@ -267,7 +267,7 @@ def test_env__batch_autoreset_equals_the_vmapped_per_env_autoreset_number_for_nu
 def test_env__uniform_with_a_start_computes_the_tail_of_the_longer_draw():
     keys = jax.random.split(jax.random.key(33), 4)
     full = jax.vmap(lambda k: jax.random.uniform(k, (55,)))(keys)
-    tail = jax.jit(jax.vmap(lambda k: draws.uniform(k, 16, 39)))(keys)
+    tail = jax.jit(jax.vmap(lambda k: random_numbers.uniform(k, 16, 39)))(keys)
     np.testing.assert_array_equal(np.asarray(tail), np.asarray(full[:, 39:]))
 
 
@@ -293,7 +293,7 @@ def test_env__commands_beyond_the_thrusters_limit_act_as_the_limit_whoever_sends
     np.testing.assert_array_equal(np.asarray(over.info.command), np.asarray(clipped))
     np.testing.assert_array_equal(np.asarray(over.info.applied_command), np.asarray(at.info.applied_command))
     with pytest.raises(ConfigError, match=r"max_command_rad_s must be at most the thrusters' limit 240\.85"):
-        EnvConfig(max_command_rad_s=300.0)
+        env.make_env_params(EnvConfig(max_command_rad_s=300.0))  # the vehicle's limit, checked with the vehicle
 
 
 @pytest.mark.slow
@@ -325,13 +325,14 @@ def test_env__same_key_same_result_different_key_different_result():
 
 def test_env__uniform_draws_match_jax_random_uniform_bit_for_bit_and_look_uniform():
     keys = jax.random.split(jax.random.key(21), 8)
-    for n in (1, 7, draws.AUTORESET_DRAWS):
-        ours = jax.jit(jax.vmap(lambda k, n=n: draws.uniform(k, n)))(keys)
+    for n in (1, 7, random_numbers.AUTORESET_DRAWS):
+        ours = jax.jit(jax.vmap(lambda k, n=n: random_numbers.uniform(k, n)))(keys)
         reference = jax.vmap(lambda k, n=n: jax.random.uniform(k, (n,)))(keys)
         np.testing.assert_array_equal(np.asarray(ours), np.asarray(reference))
     raw = jax.random.PRNGKey(3)
-    np.testing.assert_array_equal(np.asarray(draws.uniform(raw, 5)), np.asarray(jax.random.uniform(raw, (5,))))
-    drawn = np.asarray(jax.jit(jax.vmap(lambda k: draws.uniform(k, 55)))(jax.random.split(jax.random.key(4), 4096)))
+    np.testing.assert_array_equal(np.asarray(random_numbers.uniform(raw, 5)), np.asarray(jax.random.uniform(raw, (5,))))
+    keys = jax.random.split(jax.random.key(4), 4096)
+    drawn = np.asarray(jax.jit(jax.vmap(lambda k: random_numbers.uniform(k, 55)))(keys))
     assert drawn.min() >= 0.0 and drawn.max() < 1.0
     # 55 x 4096 draws: mean and variance of U[0, 1) within 5 standard errors, no two channels correlated.
     assert abs(drawn.mean() - 0.5) < 5 * np.sqrt(1 / 12 / drawn.size)
@@ -362,8 +363,9 @@ def test_env__split_element_is_one_key_of_jax_random_split_bit_for_bit():
     key = jax.random.key(7)
     steps = jax.random.split(key, (1000, 2))  # rollout's per-step keys; the env's key of step t is [t, 1]
     index = jnp.asarray([0, 1, 2, 999, 1001, 1999])
-    ours = jax.jit(jax.vmap(lambda i: draws.split_element(key, i, 2000)))(index)
+    ours = jax.jit(jax.vmap(lambda i: random_numbers.split_element(key, i, 2000)))(index)
     np.testing.assert_array_equal(np.asarray(jax.random.key_data(ours)),
                                   np.asarray(jax.random.key_data(steps.reshape(-1)[index])))
     raw = jax.random.PRNGKey(3)  # raw uint32 keys too
-    np.testing.assert_array_equal(np.asarray(draws.split_element(raw, 1, 2)), np.asarray(jax.random.split(raw)[1]))
+    np.testing.assert_array_equal(np.asarray(random_numbers.split_element(raw, 1, 2)),
+                                  np.asarray(jax.random.split(raw)[1]))

@@ -1,4 +1,4 @@
-"""evaluate.py and auvjax.evaluation: chunked paired rollouts, run-folder outputs, figures, CLI."""
+"""evaluate.py and auvjax.host.evaluation: chunked paired rollouts, run-folder outputs, figures, CLI."""
 
 import csv
 import dataclasses
@@ -15,11 +15,12 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from auvjax import evaluation, metrics, results, rollout
-from auvjax.cli import parse_config
+from auvjax import metrics, rollout
 from auvjax.config import ConfigError, EnvConfig, EvalConfig, PidConfig, TrainConfig, from_dict, load_yaml
-from auvjax.env import make_env_params
+from auvjax.host import evaluation, results
+from auvjax.host.cli import parse_config
 from auvjax.policies.pid import PID_POLICY, make_pid_params
+from auvjax.task.env import make_env_params
 
 REPO = Path(__file__).resolve().parents[1]
 MAX_STEPS = 50  # short episodes keep every test in seconds (all of them time out)

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from auvjax import env as env_lib
 from auvjax import gym as auvjax_gym
 from auvjax import rollout
 from auvjax.config import ConfigError, EnvConfig
 from auvjax.policies.base import Policy
+from auvjax.task import env as env_lib
 
 # Gymnasium's heuristics warn about unbounded Box limits (noisy positions and velocities have none).
 EXPECTED_WARNINGS = ("infinity",)

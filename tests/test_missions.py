@@ -8,11 +8,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from auvjax import env, metrics, missions, rollout
+from auvjax import metrics, rollout
 from auvjax.config import ConfigError, EnvConfig, EvalConfig, PidConfig
-from auvjax.evaluation import mission_spec, run_evaluation
+from auvjax.host.evaluation import mission_spec, run_evaluation
 from auvjax.policies import pid
 from auvjax.policies.base import Policy
+from auvjax.task import env, missions
 
 MAX_STEPS = 30
 PARAMS = env.make_env_params(EnvConfig(max_steps=MAX_STEPS))

@@ -13,10 +13,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from auvjax import draws, env
 from auvjax.config import EnvConfig
 from auvjax.dynamics import kinematics
 from auvjax.dynamics.vehicle import VehicleState
+from auvjax.task import env, random_numbers, sensors
 
 ODOMETRY = env.make_env_params(EnvConfig())  # the default: the PID reads the study's odometry
 ETA = np.array([3.0, -4.0, -25.0, 0.2, -0.1, 2.5])  # world ENU [m], ZYX Euler [rad]
@@ -48,14 +48,14 @@ def _quaternion(rpy):
 
 def _measure(params, eta, nu, key):
     vehicle = VehicleState.from_arrays(jnp.asarray(eta, jnp.float32), jnp.asarray(nu, jnp.float32), jnp.zeros(6))
-    uniforms = draws.uniform(key, draws.ODOMETRY_DRAWS, draws.ODOMETRY_START)
-    return env._measure_odometry(vehicle, uniforms, params), uniforms
+    uniforms = random_numbers.uniform(key, random_numbers.ODOMETRY_DRAWS, random_numbers.ODOMETRY_START)
+    return sensors.measure_odometry(vehicle, uniforms, params), uniforms
 
 
 def test_odometry__a_measurement_is_the_authors_callback_and_update_odometry_on_the_same_draws():
-    sensors, u = _measure(ODOMETRY, ETA, NU, jax.random.key(3))
+    reading, u = _measure(ODOMETRY, ETA, NU, jax.random.key(3))
     u = np.asarray(u, np.float64)
-    n = draws.ODOMETRY_CHANNELS
+    n = random_numbers.ODOMETRY_CHANNELS
     sigma = 0.05 + 0.05 * u[:n]  # random.uniform(.1, .05): a scale in [0.05, 0.1] for each value
     noise = sigma * np.array([statistics.NormalDist().inv_cdf(x) for x in u[n:]])
     rotation = _rotation(ETA[3:])
@@ -63,13 +63,13 @@ def test_odometry__a_measurement_is_the_authors_callback_and_update_odometry_on_
     quaternion = _quaternion(ETA[3:]) + noise[3:7]
     twist = np.concatenate([rotation @ NU[:3], rotation @ NU[3:]]) + noise[7:]
     measured = _q_to_matrix(quaternion)  # not renormalised
-    np.testing.assert_allclose(np.asarray(sensors.position), position, atol=2e-5)
-    np.testing.assert_allclose(np.asarray(sensors.quaternion), quaternion, atol=2e-6)
-    np.testing.assert_allclose(np.asarray(sensors.linear_velocity), measured.T @ twist[:3], atol=2e-5)
-    np.testing.assert_allclose(np.asarray(sensors.angular_velocity), measured.T @ twist[3:], atol=2e-5)
+    np.testing.assert_allclose(np.asarray(reading.position), position, atol=2e-5)
+    np.testing.assert_allclose(np.asarray(reading.quaternion), quaternion, atol=2e-6)
+    np.testing.assert_allclose(np.asarray(reading.linear_velocity), measured.T @ twist[:3], atol=2e-5)
+    np.testing.assert_allclose(np.asarray(reading.angular_velocity), measured.T @ twist[3:], atol=2e-5)
     unit = _q_to_matrix(quaternion / np.linalg.norm(quaternion))  # tf's euler_from_quaternion normalises
     euler = [np.arctan2(unit[2, 1], unit[2, 2]), -np.arcsin(unit[2, 0]), np.arctan2(unit[1, 0], unit[0, 0])]
-    np.testing.assert_allclose(np.asarray(sensors.euler), euler, atol=2e-5)
+    np.testing.assert_allclose(np.asarray(reading.euler), euler, atol=2e-5)
     assert abs(np.linalg.norm(quaternion) - 1.0) > 1e-3  # the raw components: |q| is not 1
 
 
@@ -77,14 +77,14 @@ def test_odometry__a_measurement_is_the_authors_callback_and_update_odometry_on_
 def test_odometry__every_value_gets_a_gaussian_scale_mixture_with_scale_uniform_in_its_bounds():
     keys = jax.random.split(jax.random.key(5), 8000)
     measure = jax.jit(jax.vmap(lambda k: _measure(ODOMETRY, ETA, np.zeros(6), k)[0]))
-    sensors = measure(keys)
+    reading = measure(keys)
     # At rest the body velocities are the measured matrix's transpose times the twist noise (not orthogonal).
-    measured_t = np.swapaxes(np.asarray(jax.vmap(kinematics.quaternion_matrix)(sensors.quaternion), np.float64), 1, 2)
-    twist_noise = np.concatenate([np.linalg.solve(measured_t, np.asarray(sensors.linear_velocity)[..., None])[..., 0],
-                                  np.linalg.solve(measured_t, np.asarray(sensors.angular_velocity)[..., None])[..., 0]],
+    measured_t = np.swapaxes(np.asarray(jax.vmap(kinematics.quaternion_matrix)(reading.quaternion), np.float64), 1, 2)
+    twist_noise = np.concatenate([np.linalg.solve(measured_t, np.asarray(reading.linear_velocity)[..., None])[..., 0],
+                                  np.linalg.solve(measured_t, np.asarray(reading.angular_velocity)[..., None])[..., 0]],
                                  axis=1)
-    noise = np.concatenate([np.asarray(sensors.position) - ETA[:3],
-                            np.asarray(sensors.quaternion) - _quaternion(ETA[3:]), twist_noise], axis=1)
+    noise = np.concatenate([np.asarray(reading.position) - ETA[:3],
+                            np.asarray(reading.quaternion) - _quaternion(ETA[3:]), twist_noise], axis=1)
     assert noise.shape == (8000, 13)
     # sigma ~ U[0.05, 0.1]: E[sigma^2] = (a^2 + ab + b^2) / 3, kurtosis 3 E[sigma^4] / E[sigma^2]^2 = 3.42
     # (a Gaussian's is 3.0, a uniform noise's 1.8; the standard error at n = 8000 is about 0.05).
@@ -97,7 +97,7 @@ def test_odometry__every_value_gets_a_gaussian_scale_mixture_with_scale_uniform_
     assert measured_kurtosis.mean() == pytest.approx(kurtosis, abs=0.08)
     assert np.abs(np.corrcoef(noise.T) - np.eye(13)).max() < 0.05  # independent values
     # The raw quaternion's noise makes the attitude about twice as noisy as a 0.05-0.1 rad channel would.
-    yaw_error = np.asarray(kinematics.wrap_angle(sensors.euler[:, 2] - ETA[5]))
+    yaw_error = np.asarray(kinematics.wrap_angle(reading.euler[:, 2] - ETA[5]))
     assert 1.7 * np.sqrt(variance) < yaw_error.std() < 2.3 * np.sqrt(variance)
 
 

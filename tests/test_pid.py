@@ -7,11 +7,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from auvjax import env, metrics, rollout
+from auvjax import metrics, rollout
 from auvjax.config import EnvConfig, PidConfig
 from auvjax.dynamics import actuators, hydrodynamics, kinematics
 from auvjax.dynamics.vehicle import VehicleState
 from auvjax.policies import pid
+from auvjax.task import env
 
 CALM_CONFIG = EnvConfig(sensor_noise_low=0.0, sensor_noise_high=0.0, action_noise_low=0.0, action_noise_high=0.0,
                         current_model="none")

@@ -4,11 +4,11 @@ from pathlib import Path
 
 import pytest
 
-from auvjax import study
 from auvjax.config import TrainConfig, load_yaml
-from auvjax.env import make_env_params
-from auvjax.evaluation import mission_spec
-from auvjax.sac.trainer import make_trainer
+from auvjax.host import study
+from auvjax.host.evaluation import mission_spec
+from auvjax.learning.demonstrations import make_study_trainer
+from auvjax.task.env import make_env_params
 
 STUDY = sorted((Path(__file__).resolve().parents[1] / "configs" / "study").glob("*.yaml"))
 
@@ -31,7 +31,7 @@ def test_presets__each_loads_and_builds_its_trainer(path):
     first_line = path.read_text().splitlines()[0]
     assert first_line.startswith("# Study §"), "each preset opens with what the study asked with it"
     config = load_yaml(TrainConfig, str(path))
-    trainer = make_trainer(config)
+    trainer = make_study_trainer(config)
     assert config.out_dir == f"runs/study/{path.stem}"
     assert trainer.networks.obs_dim == trainer.env_params.obs_dim
     if path.stem.startswith("obs_"):

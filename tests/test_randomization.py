@@ -5,9 +5,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from auvjax import env, randomization, rollout
+from auvjax import rollout
 from auvjax.config import RANDOMIZE_FIELDS, ConfigError, EnvConfig
 from auvjax.dynamics import vehicle as vehicle_lib
+from auvjax.task import env, randomization
 
 RANGES = dict(randomize_mass=0.1, randomize_added_mass=0.2, randomize_damping=0.3, randomize_buoyancy=0.01,
               randomize_center_of_buoyancy=0.25, randomize_thruster_gain=0.15, randomize_thruster_lag=0.5)

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from auvjax.replay_buffer import buffer_bytes, emptied, example_transition, make_replay_buffer
+from auvjax.learning.replay_buffer import buffer_bytes, emptied, example_transition, make_replay_buffer
 from auvjax.types import Transition
 
 OBS_DIM = 3

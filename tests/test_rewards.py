@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from auvjax import env, rewards
 from auvjax.config import ConfigError, EnvConfig, SacConfig, TrainConfig
+from auvjax.task import env, rewards
 
 V1 = env.make_env_params(EnvConfig(reward="v1"))
 V2 = env.make_env_params(EnvConfig(reward="v2"))

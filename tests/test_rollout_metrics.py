@@ -6,11 +6,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from auvjax import env, metrics, rollout
+from auvjax import metrics, rollout
 from auvjax.config import EnvConfig, PidConfig
 from auvjax.dynamics import actuators
 from auvjax.policies import pid
 from auvjax.policies.base import Policy
+from auvjax.task import env
 
 PARAMS = env.make_env_params(EnvConfig(max_steps=40))
 PID_PARAMS = pid.make_pid_params(PidConfig(), PARAMS.vehicle, 0.1)

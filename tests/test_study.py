@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from auvjax import study, training
 from auvjax.config import ConfigError
+from auvjax.host import study, training
 
 pytestmark = pytest.mark.slow  # two tiny trainings and evaluations
 

@@ -13,8 +13,8 @@ from pathlib import Path
 import optuna  # the sweep extra; the test extra installs it
 import pytest
 
-from auvjax import sweep
 from auvjax.config import ConfigError
+from auvjax.host import sweep
 
 REPO = Path(__file__).resolve().parents[1]
 # A tiny training per trial (tests/tiny_train.yaml, 10-step episodes).

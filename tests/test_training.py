@@ -1,4 +1,4 @@
-"""train.py and auvjax.training/checkpoints: exact resume, atomic checkpoints, run folder, evaluate --model."""
+"""train.py and auvjax.host.training/checkpoints: exact resume, atomic checkpoints, run folder, evaluate --model."""
 
 import csv
 import dataclasses
@@ -17,7 +17,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from auvjax import checkpoints, evaluation, rollout, training, validation
+from auvjax import rollout
 from auvjax.config import (
     FIELD_ROLES,
     ConfigError,
@@ -31,7 +31,8 @@ from auvjax.config import (
     program_key,
     resumable_fields,
 )
-from auvjax.env import make_env_params
+from auvjax.host import checkpoints, evaluation, selection, training
+from auvjax.task.env import make_env_params
 
 # Whole train.py runs (the module fixture trains one): the slow path, which CI runs (--runslow).
 pytestmark = pytest.mark.slow
@@ -118,7 +119,7 @@ def _tensorboard_scalars(run_dir, seed):
 
 def test_tensorboard__event_files_hold_the_csv_numbers_and_a_resume_drops_what_came_after_its_checkpoint(
         full_run, tmp_path):
-    from auvjax.tensorboard import TensorBoardLog
+    from auvjax.host.tensorboard import TensorBoardLog
 
     config, full = full_run
     run = dataclasses.replace(config, out_dir=str(tmp_path / "tb"), tensorboard=True)
@@ -185,7 +186,7 @@ def test_run__every_checkpoint_is_validated_for_every_seed_and_the_summary_names
     config, summary = full_run
     out = Path(config.out_dir)
     rows = read_rows(out / "validation.csv")
-    assert list(rows[0]) == list(validation.VALIDATION_FIELDS)
+    assert list(rows[0]) == list(selection.VALIDATION_FIELDS)
     models = checkpoints.list_models(config.out_dir)
     assert [(int(row["model"]), int(row["member"]), int(row["seed"])) for row in rows] == [
         (n, member, seed) for n in models for member, seed in enumerate((0, 1))]
@@ -201,7 +202,7 @@ def test_run__every_checkpoint_is_validated_for_every_seed_and_the_summary_names
     pid = json.loads((out / "validation_pid.json").read_text())
     assert pid["episodes"] == 4 and sum(pid["row"][k] for k in ("success", "collision", "diverged", "timeout")) == 100
     written = json.loads((out / "summary.json").read_text())
-    parsed = validation.read_rows(str(out / "validation.csv"))
+    parsed = selection.read_rows(str(out / "validation.csv"))
     for s, seed in enumerate((0, 1)):
         mine = [row for row in parsed if row["seed"] == seed]
         # The rule by hand: most successes, then the least sum ||u||, then the earliest model.
@@ -552,7 +553,7 @@ def test_evaluate__sac_actor_is_deterministic_by_default_and_samples_with_stocha
 
 def test_evaluate__model_run_dir_loads_each_seeds_best_validated_model(load_script, full_run, tmp_path, capsys):
     config, _ = full_run
-    rows = validation.read_rows(str(Path(config.out_dir, "validation.csv")))
+    rows = selection.read_rows(str(Path(config.out_dir, "validation.csv")))
     for index, seed in enumerate((0, 1)):
         mine = [row for row in rows if row["seed"] == seed]
         best = sorted(mine, key=lambda row: (-row["success"], row["mean_sum_u"], row["model"]))[0]["model"]
@@ -603,7 +604,7 @@ def test_grid__settings_times_seeds_train_in_one_run_and_evaluate_with_intervals
     assert [(m["member"], m["seed"], m["setting"]) for m in summary["members"]] == [
         (0, 0, {"sac.alpha": 0.01}), (1, 1, {"sac.alpha": 0.01}), (2, 0, {"sac.alpha": 0.2}),
         (3, 1, {"sac.alpha": 0.2})]
-    rows = validation.read_rows(str(out / "validation.csv"))
+    rows = selection.read_rows(str(out / "validation.csv"))
     assert sorted((row["member"], row["seed"]) for row in rows if row["model"] == rows[-1]["model"]) == [
         (0, 0), (1, 1), (2, 0), (3, 1)]
     assert [b["member"] for b in summary["validation"]["best"]] == [0, 1, 2, 3]

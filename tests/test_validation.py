@@ -4,11 +4,12 @@ import jax
 import numpy as np
 import pytest
 
-from auvjax import evaluation, metrics, rollout, validation
+from auvjax import metrics, rollout, validation
 from auvjax.config import EnvConfig, PidConfig, SacConfig
-from auvjax.env import make_env_params
+from auvjax.host import evaluation, selection
 from auvjax.policies.pid import PID_POLICY, make_pid_params
 from auvjax.sac.networks import init_variables, make_networks
+from auvjax.task.env import make_env_params
 
 SHORT_ENV = EnvConfig(max_steps=30)
 
@@ -64,30 +65,30 @@ def test_best_model__most_successes_then_least_sum_u_then_earliest():
                                          "mean_sum_u": sum_u}
     rows = [row(100, 90.0, 1.0e5), row(200, 97.5, 1.6e5), row(300, 97.5, 1.4e5), row(400, 95.0, 0.9e5),
             row(500, 97.5, 1.4e5)]
-    assert validation.best_model(rows)["model"] == 300  # 200/300/500 tie on success; 300 and 500 on sum ||u||
-    assert validation.best_model(rows[:2])["model"] == 200
-    assert validation.best_model([rows[0], rows[3]])["model"] == 400
+    assert selection.best_model(rows)["model"] == 300  # 200/300/500 tie on success; 300 and 500 on sum ||u||
+    assert selection.best_model(rows[:2])["model"] == 200
+    assert selection.best_model([rows[0], rows[3]])["model"] == 400
     with pytest.raises(ValueError, match="one member"):
-        validation.best_model(rows + [{**rows[0], "member": 2}])
+        selection.best_model(rows + [{**rows[0], "member": 2}])
     with pytest.raises(ValueError, match="at least one"):
-        validation.best_model([])
+        selection.best_model([])
 
 
 def test_bootstrap_interval__constant_values_give_a_zero_width_interval():
-    assert validation.bootstrap_interval([2.5, 2.5, 2.5, 2.5]) == (2.5, 2.5, 2.5)
-    assert validation.bootstrap_interval([7.0]) == (7.0, 7.0, 7.0)
+    assert selection.bootstrap_interval([2.5, 2.5, 2.5, 2.5]) == (2.5, 2.5, 2.5)
+    assert selection.bootstrap_interval([7.0]) == (7.0, 7.0, 7.0)
 
 
 def test_bootstrap_interval__matches_the_binomial_percentiles_of_a_known_sample():
     # Resample means of [0, 0, 0, 0, 1] are k / 5 with k ~ Binomial(5, 0.2): P(k = 0) = 0.33 > 2.5 %, so the
     # low bound is 0; P(k <= 2) = 0.942 < 97.5 % <= P(k <= 3) = 0.993, so the high bound is 3 / 5.
-    mean, low, high = validation.bootstrap_interval([0.0, 0.0, 0.0, 0.0, 1.0], num_resamples=10_000, seed=1)
+    mean, low, high = selection.bootstrap_interval([0.0, 0.0, 0.0, 0.0, 1.0], num_resamples=10_000, seed=1)
     assert (mean, low, high) == (pytest.approx(0.2), 0.0, pytest.approx(0.6))
     values = np.array([3.0, 1.0, 4.0, 1.0, 5.0, 9.0])
-    mean, low, high = validation.bootstrap_interval(values, confidence=0.9, num_resamples=2000, seed=7)
+    mean, low, high = selection.bootstrap_interval(values, confidence=0.9, num_resamples=2000, seed=7)
     draws = values[np.random.default_rng(7).integers(0, 6, size=(2000, 6))].mean(axis=1)
     assert low < mean < high and mean == pytest.approx(values.mean())
     assert (low, high) == pytest.approx(tuple(np.percentile(draws, [5, 95])))
-    assert validation.bootstrap_interval(values, seed=7) == validation.bootstrap_interval(values, seed=7)
+    assert selection.bootstrap_interval(values, seed=7) == selection.bootstrap_interval(values, seed=7)
     with pytest.raises(ValueError, match="finite"):
-        validation.bootstrap_interval([1.0, float("nan")])
+        selection.bootstrap_interval([1.0, float("nan")])

@@ -4,7 +4,7 @@ The physics is written over *components*: a vector is a tuple of scalars and a m
 of rows. Under `vmap` every component becomes one contiguous batch array and every formula an
 elementwise kernel, so XLA fuses a whole state derivative into a few loops; batched tiny
 matmuls, reductions and stacks would each be a kernel of their own (measured ~10x slower).
-Values that many components read are kept in memory with `auvjax.fusion.materialize`.
+Values that many components read are kept in memory with `auvjax.materialize.materialize`.
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ from flax import struct
 
 from auvjax.dynamics import actuators, hydrodynamics, kinematics, rigid_body
 from auvjax.dynamics.kinematics import Vec
-from auvjax.fusion import materialize
+from auvjax.materialize import materialize
 from auvjax.types import Array
 
 # FRD (SNAME) <-> FLU conversion of a 6-vector: y and z axes flip (docs/vehicle.md §0).
@@ -146,7 +146,7 @@ def hull_derivative(params: VehicleParams, eta: Vec, nu: Vec, propeller_speed: V
     - M_A [S(w) R^T v_c; 0], where the last term is d(nu_r)/dt - d(nu)/dt for a current that is
     constant in the world frame (docs/vehicle.md §2.2). `current_world` is ENU [m/s].
     The values many outputs read (angle sines/cosines, the right-hand side) are materialised:
-    XLA would otherwise recompute them inside every output's fused loop (see `auvjax.fusion`).
+    XLA would otherwise recompute them inside every output's fused loop (see `auvjax.materialize`).
     """
     cos_r, cos_p, cos_y, sin_r, sin_p, sin_y = materialize(
         tuple(jnp.cos(a) for a in eta[3:]) + tuple(jnp.sin(a) for a in eta[3:]))

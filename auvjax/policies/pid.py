@@ -46,8 +46,8 @@ from flax import struct
 from auvjax.config import PidConfig
 from auvjax.dynamics import actuators, kinematics
 from auvjax.dynamics.vehicle import VehicleParams, load_rexrov2_data
-from auvjax.observations import Observation, Sensors, pointing_angles
 from auvjax.policies.base import Policy
+from auvjax.task.observations import Observation, Sensors, pointing_angles
 from auvjax.types import Array, Key
 
 MIN_HEADING_LENGTH = 1e-3  # [m] a line shorter than this horizontally keeps the start heading (a vertical line)
@@ -259,3 +259,8 @@ PID_POLICY = Policy(init_carry=_init_carry, act=_act)
 def pid_policy(config: PidConfig) -> Policy:
     """The PID as a Policy acting config.ticks_per_step times per env step (PID_POLICY for one)."""
     return PID_POLICY if config.ticks_per_step == 1 else Policy(_init_carry, _act, ticks_per_step=config.ticks_per_step)
+
+
+def pid_demonstrator(max_thrust: float, vehicle: VehicleParams, control_dt: float) -> tuple[Policy, PidParams]:
+    """The study's demonstrating PID (learning from demonstrations): PidConfig's defaults at `max_thrust` [N]."""
+    return PID_POLICY, make_pid_params(PidConfig(max_thrust=max_thrust), vehicle, control_dt)

@@ -2,7 +2,9 @@
 
 `distributions` holds the tanh-squashed Gaussian, `networks` the flax MLPs and `SacParams`,
 `losses` the three named objectives and the Polyak average, `update` the jittable gradient
-step over `SacState`. Actions here are normalised to [-1, 1]; the environment scales them.
+step over `SacState`, `actor` the trained actor as a `Policy` for the one rollout. Actions here
+are normalised to [-1, 1]; the environment scales them. The trainer that feeds them the task's
+transitions is `auvjax.learning.trainer`.
 """
 
 from auvjax.sac.networks import SacBatchStats, SacNetworks, SacParams, init_params, make_networks

@@ -10,11 +10,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from auvjax import checkpoints
 from auvjax.config import EnvConfig, SacConfig, TrainConfig
-from auvjax.policies.sac_actor import make_sac_actor_params
+from auvjax.host import checkpoints
+from auvjax.learning.demonstrations import make_study_trainer
+from auvjax.learning.trainer import member_params
+from auvjax.sac.actor import make_sac_actor_params
 from auvjax.sac.networks import BATCH_NORM_EPSILON, init_variables, make_networks
-from auvjax.sac.trainer import make_trainer, member_params
 from auvjax.sac.update import sac_policy_action
 
 OBS_DIM = 5
@@ -68,7 +69,7 @@ def test_batch_norm__running_statistics_are_learned_saved_and_used_by_the_evalua
     config = TrainConfig(num_envs=4, updates_per_iteration=1, learning_starts=32, random_steps=32,
                          iterations_per_chunk=20, env=EnvConfig(max_steps=15), out_dir=str(tmp_path / "run"),
                          sac=dataclasses.replace(CONFIG, hidden_sizes=(16, 16), batch_size=32, buffer_size=256))
-    trainer = make_trainer(config)
+    trainer = make_study_trainer(config)
     state = jax.jit(jax.vmap(trainer.init))(jnp.arange(1))
     state, _ = jax.jit(jax.vmap(trainer.run_chunk, in_axes=(0, None)))(state, member_params(config))
     stats = state.sac.batch_stats

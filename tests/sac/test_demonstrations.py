@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from auvjax.config import EnvConfig, PidConfig, SacConfig, TrainConfig
+from auvjax.learning.demonstrations import make_study_trainer
+from auvjax.learning.trainer import member_params
 from auvjax.policies.pid import PID_POLICY, make_pid_params
-from auvjax.sac.trainer import make_trainer, member_params
 
 pytestmark = pytest.mark.slow  # each builds and runs a trainer
 
@@ -24,13 +25,13 @@ def _pid_actions(trainer, config, state):
     params = make_pid_params(PidConfig(max_thrust=config.demonstration_max_thrust), trainer.env_params.vehicle,
                              trainer.env_params.control_dt)
     act = jax.vmap(PID_POLICY.act, in_axes=(None, 0, 0, None))
-    command, carry = act(params, state.pid_carry, state.obs, jax.random.key(0))
+    command, carry = act(params, state.demonstrator_carry, state.obs, jax.random.key(0))
     return np.clip(np.asarray(command) / float(trainer.env_params.max_command_rad_s), -1.0, 1.0), carry
 
 
 def test_demonstrations__pid_only_stores_the_pids_own_actions_and_resets_its_carry_with_each_episode():
     config = _config(demonstrations="pid_only", demonstration_max_thrust=1000.0)
-    trainer = make_trainer(config)
+    trainer = make_study_trainer(config)
     state = jax.jit(trainer.init)(jnp.int32(3))
     step = jax.jit(trainer.run_chunk)
     hyperparams = member_params(config)
@@ -43,7 +44,7 @@ def test_demonstrations__pid_only_stores_the_pids_own_actions_and_resets_its_car
         done = np.asarray(metrics.is_done[0])
         for i in range(2):  # the carry the PID would carry on with, or a fresh one for a fresh episode
             for name in ("integral", "prev_error"):
-                kept = np.asarray(getattr(state.pid_carry, name))[i]
+                kept = np.asarray(getattr(state.demonstrator_carry, name))[i]
                 want = np.zeros(6) if done[i] else np.asarray(getattr(carry, name))[i]
                 np.testing.assert_allclose(kept, want, rtol=1e-6, atol=1e-6)
         resets += int(done.sum())
@@ -55,7 +56,7 @@ def test_demonstrations__pid_only_stores_the_pids_own_actions_and_resets_its_car
 
 def test_demonstrations__bootstrap_empties_the_buffer_at_episode_n_and_the_sac_drives_on_with_its_parameters():
     config = _config(demonstrations="bootstrap", demonstration_episodes=3)
-    trainer = make_trainer(config)
+    trainer = make_study_trainer(config)
     init = jax.jit(trainer.init)(jnp.int32(4))
     step = jax.jit(trainer.run_chunk)
     hyperparams = member_params(config)
@@ -82,7 +83,7 @@ def test_demonstrations__bootstrap_empties_the_buffer_at_episode_n_and_the_sac_d
 
 
 def test_demonstrations__without_them_the_state_has_no_pid_and_the_trainer_is_unchanged():
-    plain = make_trainer(_config())
+    plain = make_study_trainer(_config())
     state = jax.jit(plain.init)(jnp.int32(0))
-    assert state.pid_carry is None
-    chex.assert_trees_all_equal_structs(state, jax.jit(make_trainer(_config()).init)(jnp.int32(0)))
+    assert state.demonstrator_carry is None
+    chex.assert_trees_all_equal_structs(state, jax.jit(make_study_trainer(_config()).init)(jnp.int32(0)))

@@ -12,11 +12,12 @@ import jax
 import numpy as np
 import pytest
 
-from auvjax import checkpoints, observations
 from auvjax.config import ConfigError, SacConfig, TrainConfig, from_dict, run_config_from_dict, to_dict
-from auvjax.observations import OBSERVATION_NAMES
+from auvjax.host import checkpoints
+from auvjax.learning.demonstrations import make_study_trainer
 from auvjax.sac.networks import init_params, make_networks
-from auvjax.sac.trainer import make_trainer
+from auvjax.task import observations
+from auvjax.task.observations import OBSERVATION_NAMES
 
 CONFIG = SacConfig(hidden_sizes=(16, 16), init_scale=0.3, batch_size=4, buffer_size=16)
 
@@ -63,7 +64,8 @@ def test_input_scale__the_scaled_nets_are_the_plain_nets_on_the_scaled_observati
 def test_input_scale__the_trainer_takes_the_config_s_scale_and_bad_scales_are_errors():
     sac = SacConfig(hidden_sizes=(8,), batch_size=4, buffer_size=16, input_length_scale=5.0)
     config = TrainConfig(num_envs=2, learning_starts=8, random_steps=8, sac=sac)
-    assert make_trainer(config).networks.input_scale == observations.input_scale("full_sin_cos", 5.0)  # the default
+    default = observations.input_scale("full_sin_cos", 5.0)  # the default variant
+    assert make_study_trainer(config).networks.input_scale == default
     for bad in (0.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(ConfigError, match="sac.input_length_scale must be a finite number"):
             SacConfig(input_length_scale=bad)

@@ -9,14 +9,15 @@ import numpy as np
 import pytest
 
 from auvjax.config import EnvConfig, SacConfig, TrainConfig, with_values
-from auvjax.sac.trainer import make_trainer, member_params
+from auvjax.learning.demonstrations import make_study_trainer
+from auvjax.learning.trainer import member_params
 
 TINY = TrainConfig(
     num_envs=4, updates_per_iteration=2, learning_starts=64, random_steps=64, iterations_per_chunk=40,
     env=EnvConfig(max_steps=15),
     sac=SacConfig(hidden_sizes=(16, 16), batch_size=32, buffer_size=512),
 )
-TRAINER = make_trainer(TINY)
+TRAINER = make_study_trainer(TINY)
 INIT = jax.jit(jax.vmap(TRAINER.init))
 DEFAULTS = member_params(TINY)
 # run_chunk(state, member): the config's own values for every seed, or one setting per member.
@@ -100,12 +101,12 @@ def test_train__a_members_reward_weights_reach_its_envs_and_nothing_else_differs
 def test_train__edge_waypoints_change_the_training_envs_only_not_the_validation_env():
     config = TrainConfig(num_envs=400, edge_waypoint_fraction=0.6, learning_starts=TINY.learning_starts,
                          env=TINY.env, sac=TINY.sac)
-    trainer = make_trainer(config)
+    trainer = make_study_trainer(config)
     assert float(trainer.env_params.edge_waypoint_fraction) == 0.0  # validation and the PID's row: the task's box
     z = np.asarray(jax.jit(trainer.init)(jnp.int32(0)).env_state.waypoint[:, 2])
     near = ((z < -57.0) | (z > -4.0)).mean()
     assert abs(near - (0.6 + 0.4 * 6.0 / 59.0)) < 0.08
     # The default draws the task's uniform box: about 10 % next to the planes.
-    nominal = np.asarray(jax.jit(make_trainer(dataclasses.replace(config, edge_waypoint_fraction=0.0)).init)(
+    nominal = np.asarray(jax.jit(make_study_trainer(dataclasses.replace(config, edge_waypoint_fraction=0.0)).init)(
         jnp.int32(0)).env_state.waypoint[:, 2])
     assert ((nominal < -57.0) | (nominal > -4.0)).mean() < 0.2

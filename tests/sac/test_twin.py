@@ -12,9 +12,10 @@ import numpy as np
 import pytest
 
 from auvjax.config import EnvConfig, SacConfig, TrainConfig
+from auvjax.learning.demonstrations import make_study_trainer
+from auvjax.learning.trainer import member_params
 from auvjax.sac import distributions, losses
 from auvjax.sac.networks import init_variables, make_networks
-from auvjax.sac.trainer import make_trainer, member_params
 from auvjax.sac.update import default_hyperparams, init_sac_state, make_update
 
 # The v1 tests' tiny sizes and independent float64 forward pass.
@@ -138,7 +139,7 @@ def test_twin__v3_trains_inside_the_jitted_trainer():  # v3 runs every line of v
         config = TrainConfig(num_envs=4, updates_per_iteration=2, learning_starts=64, random_steps=64,
                              iterations_per_chunk=40, env=EnvConfig(max_steps=15),
                              sac=SacConfig(algorithm=algorithm, hidden_sizes=(16, 16), batch_size=32, buffer_size=512))
-        trainer = make_trainer(config)
+        trainer = make_study_trainer(config)
         state = jax.jit(jax.vmap(trainer.init))(jnp.arange(2))
         state, metrics = jax.jit(jax.vmap(trainer.run_chunk, in_axes=(0, None)))(state, member_params(config))
         chex.assert_tree_all_finite((state.sac, metrics.losses))

@@ -6,10 +6,10 @@ in jitted chunks of a fixed size (the last chunk padded, so there is one compile
 to the host as numpy. A controller is a label, a Policy and its params: the SAC from a
 checkpoint becomes one more `Controller` in `make_controllers`, one more column everywhere.
 `--model RUN_DIR` picks, per member (a seed, or a seed of a grid setting), the best model of the
-run's validation (`validation.best_model` over RUN_DIR/validation.csv); `RUN_DIR:N` and
+run's validation (`selection.best_model` over RUN_DIR/validation.csv); `RUN_DIR:N` and
 `RUN_DIR:latest` name a checkpoint. `all_seeds` evaluates every member's model on the same
 episodes and adds the mean of each metric across seeds with its percentile-bootstrap interval
-(`validation.bootstrap_interval`) next to the PID: one set of intervals per grid setting.
+(`selection.bootstrap_interval`) next to the PID: one set of intervals per grid setting.
 """
 
 from __future__ import annotations
@@ -26,13 +26,15 @@ import numpy as np
 import yaml
 from tqdm import tqdm
 
-from auvjax import checkpoints, metrics, missions, plots, results, rollout, validation
+from auvjax import metrics, rollout
 from auvjax.config import ConfigError, EvalConfig, format_setting, members, read_yaml, to_dict
-from auvjax.env import EnvParams, make_env_params
+from auvjax.host import checkpoints, plots, results, selection
 from auvjax.policies.base import Policy
 from auvjax.policies.pid import make_pid_params, pid_policy
-from auvjax.policies.sac_actor import make_sac_actor_params, make_sac_policy
 from auvjax.rollout import RolloutRecord
+from auvjax.sac.actor import make_sac_actor_params, make_sac_policy
+from auvjax.task import missions
+from auvjax.task.env import EnvParams, make_env_params
 from auvjax.types import Key
 
 # What the metrics, episodes.csv and the figures read; the other per-step fields (euler, reward)
@@ -71,7 +73,7 @@ def parse_model_spec(spec: str) -> tuple[str, int | str]:
 def resolve_model(run_dir: str, selector: int | str, seed_index: int) -> int:
     """The checkpoint N that `selector` names for member `seed_index` (an index into the run's members).
 
-    "best": the best model of that member by `validation.best_model` over the run's validation.csv;
+    "best": the best model of that member by `selection.best_model` over the run's validation.csv;
     "latest": the newest checkpoint; an int: that model (or the checkpoint of that milestone).
     Raises CheckpointError (no run, no checkpoint, no validation rows) or ConfigError (member index).
     """
@@ -84,14 +86,14 @@ def resolve_model(run_dir: str, selector: int | str, seed_index: int) -> int:
         return checkpoints.resolve(run_dir, None)
     if isinstance(selector, int):
         return checkpoints.resolve(run_dir, selector)
-    path = os.path.join(run_dir, validation.VALIDATION_FILE)
-    rows = validation.read_rows(path) if os.path.isfile(path) else []
+    path = os.path.join(run_dir, selection.VALIDATION_FILE)
+    rows = selection.read_rows(path) if os.path.isfile(path) else []
     mine = [row for row in rows if row["member"] == seed_index]
     if not mine:
         raise checkpoints.CheckpointError(f"{run_dir!r} has no validation rows for member {seed_index} "
                                           f"(in {path}), so it has no best model: name one with {run_dir}:N or "
                                           f"{run_dir}:latest")
-    return checkpoints.resolve(run_dir, int(validation.best_model(mine)["model"]))
+    return checkpoints.resolve(run_dir, int(selection.best_model(mine)["model"]))
 
 
 def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Controller, dict[str, Any]]:
@@ -100,7 +102,7 @@ def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Cont
     Raises CheckpointError (no run folder, no such model, corrupt checkpoint) or ConfigError (a
     member index out of range, or an observation variant other than the one the actor was trained on).
     """
-    from auvjax.sac.trainer import make_trainer  # the trainer module is only needed to shape the checkpoint
+    from auvjax.learning.demonstrations import make_study_trainer  # only needed to shape the checkpoint
 
     if config.model is None:
         raise ConfigError("load_sac_controller needs config.model (--model RUN_DIR)")
@@ -108,7 +110,7 @@ def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Cont
     number, meta = checkpoints.load_meta(run_dir, resolve_model(run_dir, selector, config.model_seed))
     train_config = checkpoints.load_config(run_dir, number)
     seeds = meta["seeds"]
-    trainer = make_trainer(train_config)
+    trainer = make_study_trainer(train_config)
     if trainer.networks.obs_dim != env_params.obs_dim:
         raise ConfigError(f"model {number} of {run_dir} was trained on observation {train_config.env.observation!r} "
                           f"({trainer.networks.obs_dim} values); the evaluation env gives {env_params.obs_dim}")
@@ -119,7 +121,7 @@ def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Cont
     params = make_sac_actor_params(sac.params, sac.batch_stats, env_params.max_command_rad_s,
                                    deterministic=not config.stochastic)
     source = {"run_dir": run_dir, "model": number, "selected_by": selector if selector != "best" else
-              f"best validation ({validation.BEST_MODEL_RULE})", "seed_index": config.model_seed,
+              f"best validation ({selection.BEST_MODEL_RULE})", "seed_index": config.model_seed,
               "seed": seeds[config.model_seed], "setting": members(train_config)[config.model_seed].setting,
               "episodes": meta["episodes"][config.model_seed],
               "stochastic": config.stochastic}
@@ -388,7 +390,7 @@ def seed_intervals(pid: Mapping[str, float], per_seed: list[Mapping[str, float]]
             continue
         values = [summary[name] for summary in per_seed]
         finite = [value for value in values if np.isfinite(value)]
-        mean, low, high = (validation.bootstrap_interval(finite, CONFIDENCE, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED)
+        mean, low, high = (selection.bootstrap_interval(finite, CONFIDENCE, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED)
                            if finite else (np.nan, np.nan, np.nan))
         intervals[name] = {"PID": pid[name], "mean": mean, "low": low, "high": high, "seeds": len(finite),
                            "per_seed": values}

@@ -34,8 +34,8 @@ import jax
 import numpy as np
 import orbax.checkpoint as ocp
 
-from auvjax import results
 from auvjax.config import ConfigError, TrainConfig, run_config_from_dict, to_dict
+from auvjax.host import results
 
 CHECKPOINT_FOLDER = "checkpoints"
 _MODEL_PATTERN = re.compile(r"^model_(\d+)$")

@@ -30,8 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from auvjax import checkpoints, results
 from auvjax.config import ConfigError, EvalConfig, TrainConfig, from_dict, read_yaml, to_dict
+from auvjax.host import checkpoints, results
 
 REPORT_METRICS = ("success rate (%)", "collision rate (%)", "timeout rate (%)", "mean d_delta (m)",
                   "mean sum ||u|| (1e5 rad/s)", "mean steps")
@@ -162,8 +162,8 @@ def run_study(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, o
               log: Callable[[str], Any] = print, progress: bool = True,
               total_episodes: int | None = None) -> dict[str, Any]:
     """Train and test every preset (skipping what the run folders hold), then write the report."""
-    from auvjax.evaluation import run_evaluation
-    from auvjax.training import run_training
+    from auvjax.host.evaluation import run_evaluation
+    from auvjax.host.training import run_training
 
     for preset in presets:
         config = train_config(preset, seeds, out_dir, total_episodes)

@@ -10,9 +10,10 @@ entropy and the potential reward's weights), so seeds and settings share one com
 The per-iteration outputs (episode ends, returns, outcomes, losses) are the training metrics;
 `train.py` only logs, checkpoints and shows progress between chunks.
 
-Learning from the PID (`config.demonstrations`, study §6.4.2 and §6.4.4): the PID, a jittable
-policy with a carry, runs batched over the training envs (its carry reset wherever an episode
-ends) and drives them: in every episode (pid_only) or until `demonstration_episodes` episodes
+Learning from demonstrations (`config.demonstrations`, study §6.4.2 and §6.4.4, docs/task.md §5):
+a `Demonstrator` (any jittable Policy with its params; the study's is the PID,
+`auvjax.policies.pid.pid_demonstrator`) runs batched over the training envs (its carry reset
+wherever an episode ends) and drives them: in every episode (pid_only) or until `demonstration_episodes` episodes
 have ended (bootstrap; the buffer is then emptied at that iteration and the SAC drives from the
 next one on, keeping its parameters and optimiser). Its command enters the buffer mapped to the
 SAC's action space, command / max_command_rad_s clipped to [-1, 1], and that clipped action is
@@ -25,16 +26,15 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 from flax import struct
 
-from auvjax import autoreset, observations
-from auvjax import env as env_lib
-from auvjax.config import GRID_FIELDS, PidConfig, TrainConfig
-from auvjax.policies.pid import PID_POLICY, PidCarry, make_pid_params
-from auvjax.replay_buffer import BufferState, ReplayBuffer, emptied, example_transition, make_replay_buffer
+from auvjax.config import GRID_FIELDS, TrainConfig
+from auvjax.learning.replay_buffer import BufferState, ReplayBuffer, emptied, example_transition, make_replay_buffer
+from auvjax.policies.base import Policy
 from auvjax.sac.networks import SacNetworks, make_networks
 from auvjax.sac.update import (
     SacHyperparams,
@@ -45,6 +45,8 @@ from auvjax.sac.update import (
     make_update,
     sac_policy_action,
 )
+from auvjax.task import autoreset, observations
+from auvjax.task import env as env_lib
 from auvjax.types import Array, Transition
 
 
@@ -61,7 +63,7 @@ class TrainerState:
     env_steps: Array  # () int32 transitions collected
     grad_steps: Array  # () int32 gradient updates done
     episodes: Array  # () int32 completed episodes
-    pid_carry: PidCarry | None = None  # (num_envs, ...) the demonstrating PID's carry; None without demonstrations
+    demonstrator_carry: Any = None  # (num_envs, ...) the demonstrator's carry; None without demonstrations
 
 
 @struct.dataclass
@@ -105,6 +107,14 @@ def member_params(config: TrainConfig) -> MemberParams:
 
 
 @dataclasses.dataclass(frozen=True)
+class Demonstrator:
+    """The policy that drives while `config.demonstrations` says so, with its params."""
+
+    policy: Policy
+    params: Any
+
+
+@dataclasses.dataclass(frozen=True)
 class Trainer:
     """The pure pieces of a training run and the static objects they close over."""
 
@@ -117,12 +127,13 @@ class Trainer:
     run_chunk: Callable[[TrainerState, MemberParams], tuple[TrainerState, IterationMetrics]]
 
 
-def make_trainer(config: TrainConfig) -> Trainer:
+def make_trainer(config: TrainConfig, demonstrator: Demonstrator | None = None) -> Trainer:
     """Build the trainer of a config; sizes are static, closed over.
 
     The training envs draw their waypoints with config.edge_waypoint_fraction; `Trainer.env_params`
     (validation, the PID's row) keeps the task's own distribution. The config's values of the
     fields in MemberParams are not read here: `run_chunk` takes them (`member_params(config)`).
+    `demonstrator` drives where `config.demonstrations` says (required then, unused otherwise).
     """
     env_params = env_lib.make_env_params(config.env)
     train_env_params = training_env_params(config)  # reset only (the reward weights come with `member`)
@@ -135,13 +146,17 @@ def make_trainer(config: TrainConfig) -> Trainer:
     max_command = env_params.max_command_rad_s
     batched_reset = jax.vmap(env_lib.reset, in_axes=(0, None))
     demonstrates = config.demonstrations != "none"
-    pid_params = make_pid_params(PidConfig(max_thrust=config.demonstration_max_thrust), env_params.vehicle,
-                                 env_params.control_dt)
-    pid_init = jax.vmap(PID_POLICY.init_carry, in_axes=(None, 0))
-    pid_act = jax.vmap(PID_POLICY.act, in_axes=(None, 0, 0, None))
+    if demonstrates and demonstrator is None:
+        raise ValueError(f"demonstrations {config.demonstrations!r} need a demonstrator "
+                         "(auvjax.policies.pid.pid_demonstrator for the study's PID)")
+    if demonstrates:
+        assert demonstrator is not None
+        demonstrator_params = demonstrator.params
+        demonstrator_init = jax.vmap(demonstrator.policy.init_carry, in_axes=(None, 0))
+        demonstrator_act = jax.vmap(demonstrator.policy.act, in_axes=(None, 0, 0, None))
 
-    def pid_drives(episodes: Array) -> Array:
-        """() bool: the PID drives this iteration (every one for pid_only; bootstrap: before its N episodes)."""
+    def demonstrator_drives(episodes: Array) -> Array:
+        """() bool: the demonstrator drives this iteration (every one for pid_only; bootstrap: before its N)."""
         if config.demonstrations == "pid_only":
             return jnp.asarray(True)
         return episodes < config.demonstration_episodes
@@ -161,7 +176,7 @@ def make_trainer(config: TrainConfig) -> Trainer:
             env_steps=zero,
             grad_steps=zero,
             episodes=zero,
-            pid_carry=pid_init(pid_params, obs) if demonstrates else None,
+            demonstrator_carry=demonstrator_init(demonstrator_params, obs) if demonstrates else None,
         )
 
     def learn(sac: SacState, batches: Transition, keys: Array,
@@ -180,11 +195,12 @@ def make_trainer(config: TrainConfig) -> Trainer:
                                           key_act, False)
         random_action = jax.random.uniform(key_random, policy_action.shape, minval=-1.0, maxval=1.0)
         action = jnp.where(state.env_steps < config.random_steps, random_action, policy_action)
-        pid_carry = state.pid_carry
+        demonstrator_carry = state.demonstrator_carry
         if demonstrates:
-            command, pid_carry = pid_act(pid_params, state.pid_carry, state.obs, key_act)
-            pid_action = jnp.clip(command / max_command, -1.0, 1.0)
-            action = jnp.where(pid_drives(state.episodes), pid_action, action)
+            command, demonstrator_carry = demonstrator_act(demonstrator_params, state.demonstrator_carry, state.obs,
+                                                           key_act)
+            demonstrated = jnp.clip(command / max_command, -1.0, 1.0)
+            action = jnp.where(demonstrator_drives(state.episodes), demonstrated, action)
         stepped = autoreset.step_autoreset_batch(jax.random.split(key_env, num_envs), state.env_state,
                                                  env_lib.scale_action(action, max_command),
                                                  dataclasses.replace(train_env_params, **member.env))  # type: ignore[arg-type]
@@ -195,9 +211,9 @@ def make_trainer(config: TrainConfig) -> Trainer:
         is_done = terminated | truncated
         episodes = state.episodes + jnp.sum(is_done)
         if demonstrates:  # a fresh carry for each fresh episode
-            fresh = pid_init(pid_params, stepped.obs)
+            fresh = demonstrator_init(demonstrator_params, stepped.obs)
             reset_where = lambda new, old: jnp.where(is_done.reshape(is_done.shape + (1,) * (new.ndim - 1)), new, old)
-            pid_carry = jax.tree.map(reset_where, fresh, pid_carry)
+            demonstrator_carry = jax.tree.map(reset_where, fresh, demonstrator_carry)
         env_steps = state.env_steps + num_envs
         can_learn = buffer.can_sample(buffer_state)  # min_size = learning_starts
         # The minibatches are drawn outside the conditional so the (large) buffer is not one of
@@ -208,7 +224,7 @@ def make_trainer(config: TrainConfig) -> Trainer:
         update_keys = jax.random.split(key_update, config.updates_per_iteration)
         sac, losses = jax.lax.cond(can_learn, learn, skip, state.sac, batches, update_keys, member.sac)
         if config.demonstrations == "bootstrap":  # the demonstrations end here: the SAC starts from an empty buffer
-            buffer_state = emptied(buffer_state, pid_drives(state.episodes) & ~pid_drives(episodes))
+            buffer_state = emptied(buffer_state, demonstrator_drives(state.episodes) & ~demonstrator_drives(episodes))
 
         episode_return = state.episode_return + reward
         metrics = IterationMetrics(
@@ -232,7 +248,7 @@ def make_trainer(config: TrainConfig) -> Trainer:
             env_steps=env_steps,
             grad_steps=state.grad_steps + jnp.where(can_learn, config.updates_per_iteration, 0),
             episodes=episodes,
-            pid_carry=pid_carry,
+            demonstrator_carry=demonstrator_carry,
         )
         return next_state, metrics
 

@@ -33,7 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from auvjax import env as env_lib
+from auvjax.task import env as env_lib
 from auvjax.types import Array, Key
 
 MISSION_STREAM = 0x6D697373  # fold_in tag of a random mission's waypoints, apart from the reset's draws

@@ -1,7 +1,7 @@
 """Auto-reset: `env.step`, then a fresh episode wherever one ended, keeping the pre-reset observation.
 
 The fresh episode reuses the step's redraws (noise scales, current) as its first draws, see
-`auvjax.draws`; `step_autoreset_batch` builds fresh episodes only for the envs whose episode
+`auvjax.task.random_numbers`; `step_autoreset_batch` builds fresh episodes only for the envs whose episode
 ended, with the same numbers as the vmapped per-env `step_autoreset`.
 """
 
@@ -11,8 +11,9 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from auvjax import draws
-from auvjax.env import (
+from auvjax.materialize import materialize
+from auvjax.task import random_numbers
+from auvjax.task.env import (
     EnvParams,
     EnvState,
     Observation,
@@ -21,7 +22,6 @@ from auvjax.env import (
     reset_from_uniforms,
     step_from_uniforms,
 )
-from auvjax.fusion import materialize
 from auvjax.types import Array, Key
 
 
@@ -46,13 +46,14 @@ def _with_vector(state: EnvState, vector: Array) -> Observation:
 
 def step_autoreset(key: Key, state: EnvState, action: Array, params: EnvParams) -> AutoResetResult:
     """`env.step`, then a fresh episode where it ended; `final_obs` is the pre-reset next observation."""
-    uniforms = draws.uniform(key, draws.AUTORESET_DRAWS)
+    uniforms = random_numbers.uniform(key, random_numbers.AUTORESET_DRAWS)
     is_odometry = params.controller_sensors == "odometry"
-    stepped = step_from_uniforms(draws.odometry_draws(key, draws.autoreset_step_part(uniforms), is_odometry),
-                                 state, action, params)
+    step_part = random_numbers.odometry_draws(key, random_numbers.autoreset_step_part(uniforms), is_odometry)
+    stepped = step_from_uniforms(step_part, state, action, params)
     # The step's redraws (noise scales, current) serve only the steps after this one, so where
     # the episode ends here they are unused by it and become the fresh episode's first draws.
-    reset_uniforms = draws.odometry_draws(key, draws.autoreset_reset_part(uniforms), is_odometry, block=1)
+    reset_part = random_numbers.autoreset_reset_part(uniforms)
+    reset_uniforms = random_numbers.odometry_draws(key, reset_part, is_odometry, block=1)
     reset_obs, reset_state = reset_from_uniforms(reset_uniforms, params)
     # Every state leaf selects on `done`: computed once rather than inside each leaf's loop.
     (done,) = materialize((stepped.terminated | stepped.truncated,))
@@ -89,7 +90,7 @@ def step_autoreset_batch(keys: Key, state: EnvState, action: Array, params: EnvP
     a fresh episode to float32 rounding: XLA vectorises its products by the reset batch's width). Instead of a reset
     candidate for every env, the envs whose episode ended are gathered, `max_resets` at a time
     (a `lax.while_loop`, one pass unless more ended), reset from the same uniforms (the tail of
-    each env's own draw, see `draws.uniform(start=...)`) and scattered back. `max_resets`
+    each env's own draw, see `random_numbers.uniform(start=...)`) and scattered back. `max_resets`
     (None: `default_max_resets(B)`); with max_resets >= B this is the plain vmap.
     """
     num_envs = keys.shape[0]
@@ -99,16 +100,17 @@ def step_autoreset_batch(keys: Key, state: EnvState, action: Array, params: EnvP
     if chunk >= num_envs:
         return jax.vmap(step_autoreset, in_axes=(0, 0, 0, None))(keys, state, action, params)
     is_odometry = params.controller_sensors == "odometry"
-    with_odometry = jax.vmap(draws.odometry_draws, in_axes=(0, 0, None, None))
-    step_uniforms = jax.vmap(draws.uniform, in_axes=(0, None))(keys, draws.STEP_DRAWS)
+    with_odometry = jax.vmap(random_numbers.odometry_draws, in_axes=(0, 0, None, None))
+    step_uniforms = jax.vmap(random_numbers.uniform, in_axes=(0, None))(keys, random_numbers.STEP_DRAWS)
     stepped = jax.vmap(step_from_uniforms, in_axes=(0, 0, 0, None))(with_odometry(keys, step_uniforms, is_odometry, 0),
                                                                     state, action, params)
 
     def reset_some(carry: _ResetLoopCarry) -> _ResetLoopCarry:
         (index,) = jnp.nonzero(carry.is_pending, size=chunk, fill_value=num_envs)  # num_envs: an unused slot
         rows = jnp.minimum(index, num_envs - 1)
-        own = jax.vmap(draws.uniform, in_axes=(0, None, None))(keys[rows], draws.RESET_OWN_DRAWS, draws.STEP_DRAWS)
-        uniforms = jnp.concatenate([draws.autoreset_reset_part(step_uniforms[rows]), own], axis=1)
+        own_draws = jax.vmap(random_numbers.uniform, in_axes=(0, None, None))
+        own = own_draws(keys[rows], random_numbers.RESET_OWN_DRAWS, random_numbers.STEP_DRAWS)
+        uniforms = jnp.concatenate([random_numbers.autoreset_reset_part(step_uniforms[rows]), own], axis=1)
         uniforms = with_odometry(keys[rows], uniforms, is_odometry, 1)
         reset_obs, reset_state = jax.vmap(reset_from_uniforms, in_axes=(0, None))(uniforms, params)
         put = lambda full, part: full.at[index].set(part, mode="drop")

@@ -1,106 +1,38 @@
-"""The waypoint task of the study as pure functions (docs/task.md §2-§4).
+"""The waypoint task of the study as pure functions (docs/task.md §2-§4): reset, step, termination.
 
 Action at the env boundary: six propeller angular-velocity commands [rad/s], one per
 thruster (the SAC's tanh output times `max_command_rad_s`, see `scale_action`; the PID's
 thruster-manager output; any policy's). The env clips each to the thrusters' limit
 (`VehicleParams.max_propeller_command`, about 240.85 rad/s: the thruster manager's 1540 N),
 whoever sends it; actuator noise is added to the clipped commands, then each propeller follows
-its command through the 0.05 s lag. `step` never resets: `auvjax.autoreset` does, and
-`auvjax.draws` says which random numbers a step and a reset draw.
-
-Two measurements of the true state, as in the study's software, where the RL environment and
-the PID node each added their own noise to the vehicle's ground-truth odometry:
-- the channel sensors (`EnvState.sensors`): position, Euler angles and body velocities, each
-  channel with additive noise of its own scale (the observation vector is built from them;
-  the study's RL env, `rl_control_uuv/scripts/envRexRov.py` `getState`, noised each entry of
-  its state with N(0, s^2), s ~ U[0.05, 0.1] drawn per entry and step);
-- the controller's odometry (`EnvState.odometry`, `controller_sensors = "odometry"`), what the
-  study's PID read (`uuv_trajectory_control/.../dp_controller_base_rl.py`,
-  `_odometry_callback`): every one of the 13 odometry values (world position, the orientation
-  quaternion's four raw components, the world-frame linear and angular velocity) gets
-  N(0, s^2) with its own s ~ U[sensor_noise_low, sensor_noise_high] drawn for that value at
-  every measurement; then, as the UUV Simulator's `Vehicle.update_odometry` does, the
-  velocities are turned into the body frame with the rotation matrix of the noisy,
-  unnormalised quaternion. `Observation.sensors` (what the PID reads) is the odometry then,
-  else the channel sensors.
+its command through the 0.05 s lag. `step` never resets: `auvjax.task.autoreset` does, and
+`auvjax.task.random_numbers` says which random numbers a step and a reset draw. The state is
+measured twice (`auvjax.task.sensors`): `Observation.sensors`, what the PID reads, is its
+odometry where measured, else the channel sensors. The parameters are `auvjax.task.params`
+(re-exported here with the observation types, the module's whole API).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
-import math
 from collections.abc import Callable
 from typing import Any
 
-import jax
 import jax.numpy as jnp
 from flax import struct
 
-from auvjax import draws, observations, randomization, rewards
-from auvjax.config import RANDOMIZE_FIELDS, EnvConfig
-from auvjax.draws import NUM_ACTIONS, NUM_SENSORS
 from auvjax.dynamics import hydrodynamics, kinematics
-from auvjax.dynamics.vehicle import VehicleParams, VehicleState, rexrov2_params, step_vehicle
-from auvjax.fusion import materialize
-from auvjax.observations import Observation, Sensors
+from auvjax.dynamics.vehicle import VehicleParams, VehicleState, step_vehicle
+from auvjax.task import observations, random_numbers, randomization, rewards, sensors
+from auvjax.task.observations import Observation, Sensors
+from auvjax.task.params import PUBLISHED_BOX, EnvParams, make_env_params
+from auvjax.task.random_numbers import NUM_ACTIONS, NUM_SENSORS
 from auvjax.types import Array, Key
 
 __all__ = ["NUM_ACTIONS", "NUM_SENSORS", "PUBLISHED_BOX", "EnvParams", "EnvState", "Observation", "Sensors",
            "StepInfo", "StepResult", "check_termination", "controller_sensors", "make_env_params", "observe", "reset",
            "reset_from_uniforms", "scale_action", "step", "step_from_uniforms", "step_ticked"]
-
-
-@struct.dataclass
-class EnvParams:
-    """Task parameters: traced numbers plus the static (shape- or branch-changing) choices."""
-
-    vehicle: VehicleParams
-    start_position: Array  # (3,) world ENU [m]
-    waypoint_low: Array  # (3,) lower corner of the waypoint box [m]
-    waypoint_high: Array  # (3,) upper corner [m]
-    z_min: Array  # () collision below this depth [m]
-    z_max: Array  # () collision above this [m]
-    xy_limit: Array  # () collision if |x| or |y| exceeds this (inf on the hard task) [m]
-    success_radius: Array  # () [m]
-    sensor_noise_low: Array  # () [channel unit]
-    sensor_noise_high: Array
-    action_noise_low: Array  # () fraction of max_command_rad_s
-    action_noise_high: Array
-    current_speed_max: Array  # () [m/s]
-    current_angle_max: Array  # () [rad]
-    gm_speed_mu: Array  # () Gauss-Markov decay [1/s]
-    gm_speed_noise: Array  # () per control step [m/s]
-    gm_angle_mu: Array
-    gm_angle_noise: Array  # () per control step [rad]
-    max_command_rad_s: Array  # () action scale [rad/s]
-    max_speed: Array  # () divergence guard [m/s]
-    potential_scale: Array  # () c of the potential reward's Phi = -c d [reward per m]
-    shaping_gamma: Array  # () gamma of the potential reward's shaping (the learner's discount)
-    energy_weight: Array  # () potential reward's cost per unit of ||u|| [reward per rad/s]
-    failure_penalty: Array  # () potential reward's cost of a collision, divergence or invalid action
-    boundary_scale: Array  # () k of the potential reward's depth potential -k max(0, m - h) [reward per m]
-    boundary_margin: Array  # () m of the depth potential [m]
-    vehicle_ranges: Array  # (7,) relative ranges of the domain randomisation (auvjax.randomization.GROUPS)
-    edge_waypoint_fraction: Array  # () share of resets with the waypoint's z within success_radius of the box's top
-    # or bottom (a training distribution, TrainConfig.edge_waypoint_fraction; 0: uniform in the box, the task's)
-    observation: str = struct.field(pytree_node=False)
-    reward: str = struct.field(pytree_node=False)
-    control_dt: float = struct.field(pytree_node=False)
-    substeps: int = struct.field(pytree_node=False)
-    integrator: str = struct.field(pytree_node=False)
-    max_steps: int = struct.field(pytree_node=False)
-    noise_distribution: str = struct.field(pytree_node=False)
-    noise_period: int = struct.field(pytree_node=False)
-    current_model: str = struct.field(pytree_node=False)
-    current_period: int = struct.field(pytree_node=False)
-    randomize_vehicle: bool = struct.field(pytree_node=False)  # any range > 0: every episode draws its vehicle
-    controller_sensors: str = struct.field(pytree_node=False, default="channels")  # "odometry" | "channels"
-    waypoint_box: str = struct.field(pytree_node=False, default="uniform")  # "uniform" | "published" (integers)
-
-    @property
-    def obs_dim(self) -> int:
-        return observations.observation_size(self.observation)
 
 
 @struct.dataclass
@@ -150,82 +82,10 @@ class StepResult:
     info: StepInfo
 
 
-# The published code's waypoint box (rl_control_uuv/scripts/multiStageRespawn.py, getPosition):
-# integer coordinates, x = randint(-20, 20), y = randint(-20, -5) or randint(5, 20) (alternating
-# between goals; here each band with probability 1/2), z = randint(-40, -10) [m]. The thesis text's
-# box, x, y in [-20, 20] and z in [-60, -1] uniformly, is the task; this one is a variant.
-PUBLISHED_BOX = ([-20.0, -20.0, -40.0], [20.0, 20.0, -10.0])
-
 
 def scale_action(action: Array, max_command_rad_s: Array) -> Array:
     """Propeller-speed commands [rad/s] of a normalised action in [-1, 1] (the SAC's tanh output)."""
     return action * max_command_rad_s
-
-
-def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> EnvParams:
-    """EnvParams of a config; `vehicle` defaults to the RexROV 2 preset."""
-    f32 = lambda x: jnp.asarray(x, jnp.float32)
-    half = 50.0 if config.task == "hard" else 20.0
-    low, high = ([-half, -half, -60.0], [half, half, -1.0]) if config.task != "published_box" else PUBLISHED_BOX
-    return EnvParams(
-        vehicle=rexrov2_params() if vehicle is None else vehicle,
-        start_position=f32([0.0, 0.0, -20.0]),
-        waypoint_low=f32(low),
-        waypoint_high=f32(high),
-        z_min=f32(-60.0),
-        z_max=f32(-1.0),
-        xy_limit=f32(math.inf if config.task == "hard" else 30.0),
-        success_radius=f32(config.success_radius),
-        sensor_noise_low=f32(config.sensor_noise_low),
-        sensor_noise_high=f32(config.sensor_noise_high),
-        action_noise_low=f32(config.action_noise_low),
-        action_noise_high=f32(config.action_noise_high),
-        current_speed_max=f32(config.current_speed_max if config.current_model != "none" else 0.0),
-        current_angle_max=f32(config.current_angle_max),
-        gm_speed_mu=f32(config.gm_speed_mu),
-        gm_speed_noise=f32(config.gm_speed_noise),
-        gm_angle_mu=f32(config.gm_angle_mu),
-        gm_angle_noise=f32(config.gm_angle_noise),
-        max_command_rad_s=f32(config.max_command_rad_s),
-        max_speed=f32(config.max_speed),
-        potential_scale=f32(config.potential_scale),
-        shaping_gamma=f32(config.shaping_gamma),
-        energy_weight=f32(config.energy_weight),
-        failure_penalty=f32(config.failure_penalty),
-        boundary_scale=f32(config.boundary_scale),
-        boundary_margin=f32(config.boundary_margin),
-        vehicle_ranges=f32([getattr(config, name) for name in RANDOMIZE_FIELDS]),
-        edge_waypoint_fraction=f32(0.0),
-        observation=config.observation,
-        reward=config.reward,
-        control_dt=float(config.control_dt),
-        substeps=int(config.substeps),
-        integrator=config.integrator,
-        max_steps=int(config.max_steps),
-        noise_distribution=config.noise_distribution,
-        noise_period=int(config.noise_period),
-        current_model=config.current_model,
-        current_period=int(config.current_period),
-        randomize_vehicle=any(getattr(config, name) > 0 for name in RANDOMIZE_FIELDS),
-        controller_sensors=config.controller_sensors,
-        waypoint_box="published" if config.task == "published_box" else "uniform",
-    )
-
-
-def _noise(uniforms: Array, scale: Array, params: EnvParams) -> Array:
-    """Zero-mean noise of the given scale from U[0, 1) draws: U[-s, s] or N(0, s^2)."""
-    if params.noise_distribution == "gaussian":
-        centred = jnp.sqrt(2.0) * jax.scipy.special.erfinv(jnp.clip(2.0 * uniforms - 1.0, -0.999999, 0.999999))
-    else:
-        centred = 2.0 * uniforms - 1.0
-    return scale * centred
-
-
-def _draw_noise_scales(uniforms: Array, params: EnvParams) -> tuple[Array, Array]:
-    sensor = params.sensor_noise_low + (params.sensor_noise_high - params.sensor_noise_low) * uniforms[:NUM_SENSORS]
-    action = params.action_noise_low + (params.action_noise_high - params.action_noise_low) * uniforms[NUM_SENSORS:]
-    return sensor, action
-
 
 def _draw_current(uniforms: Array, params: EnvParams) -> Array:
     """Piecewise current (docs/task.md §2): speed U[0, max], both angles U[-max, max]."""
@@ -241,61 +101,6 @@ def _gauss_markov_current(current: Array, uniforms: Array, params: EnvParams) ->
     high = jnp.stack([params.current_speed_max, params.current_angle_max, params.current_angle_max])
     updated = (1.0 - params.control_dt * mu) * current + amplitude * (uniforms - 0.5)
     return jnp.clip(updated, low, high)
-
-
-def _measure(vehicle: VehicleState, scale: Array, uniforms: Array, params: EnvParams) -> Sensors:
-    """Noisy sensors of the true state: additive noise on each of the 12 channels."""
-    noise = _noise(uniforms, scale, params)
-    noisy = [x + noise[i] for i, x in enumerate((*vehicle.eta, *vehicle.nu))]
-    return Sensors(
-        position=jnp.stack(noisy[:3]),
-        euler=jnp.stack([kinematics.wrap_angle(x) for x in noisy[3:6]]),
-        linear_velocity=jnp.stack(noisy[6:9]),
-        angular_velocity=jnp.stack(noisy[9:]),
-    )
-
-
-def _measure_odometry(vehicle: VehicleState, uniforms: Array, params: EnvParams) -> Sensors:
-    """The study's PID odometry of the true state from (draws.ODOMETRY_DRAWS,) uniforms.
-
-    `dp_controller_base_rl.py` `_odometry_callback`: x + N(0, s^2) with s = random.uniform(.1, .05)
-    drawn anew for each of the 13 values (world position, the quaternion's raw x, y, z, w, the
-    world-frame twist) at each message; `vehicle.py` `update_odometry` then rotates the twist into
-    the body frame with the matrix of that quaternion as it is (`q_to_matrix`, not renormalised).
-    """
-    n = draws.ODOMETRY_CHANNELS
-    scale = params.sensor_noise_low + (params.sensor_noise_high - params.sensor_noise_low) * uniforms[:n]
-    gaussian = jnp.sqrt(2.0) * jax.scipy.special.erfinv(jnp.clip(2.0 * uniforms[n:] - 1.0, -0.999999, 0.999999))
-    noise = kinematics.components(scale * gaussian)
-    # Written over components (kinematics.matvec), as the dynamics are: elementwise under vmap, so
-    # a batch of any size computes the same numbers (a reset of a few gathered envs included).
-    rotation = kinematics.rotation_rows(vehicle.eta[3:])
-    twist = kinematics.add((*kinematics.matvec(rotation, vehicle.nu[:3]), *kinematics.matvec(rotation, vehicle.nu[3:])),
-                           noise[7:])
-    quaternion = jnp.stack(kinematics.add(kinematics.components(kinematics.quaternion_from_euler(
-        jnp.stack(vehicle.eta[3:]))), noise[3:7]))
-    measured = kinematics.quaternion_matrix(quaternion)
-    # Computed once into memory: fused into each consumer XLA may contract the products differently.
-    twist, measured_rows = materialize((jnp.stack(twist), measured))
-    twist = kinematics.components(twist)
-    measured_t = kinematics.transpose(tuple(kinematics.components(row) for row in measured_rows))
-    return Sensors(
-        position=jnp.stack(kinematics.add(vehicle.eta[:3], noise[:3])),
-        euler=kinematics.euler_from_quaternion(quaternion),
-        linear_velocity=jnp.stack(kinematics.matvec(measured_t, twist[:3])),
-        angular_velocity=jnp.stack(kinematics.matvec(measured_t, twist[3:])),
-        quaternion=quaternion,
-    )
-
-
-def _odometry(vehicle: VehicleState, uniforms: Array, own_draws: int, params: EnvParams) -> Sensors | None:
-    """The controller's odometry from the draws past `own_draws` (None unless controller_sensors is odometry)."""
-    if params.controller_sensors != "odometry":
-        return None
-    if uniforms.shape[-1] != own_draws + draws.ODOMETRY_DRAWS:
-        raise ValueError(f"controller_sensors 'odometry' needs {own_draws} + {draws.ODOMETRY_DRAWS} uniforms "
-                         f"(draws.odometry_draws), got {uniforms.shape[-1]}")
-    return _measure_odometry(vehicle, uniforms[own_draws:], params)
 
 
 def controller_sensors(state: EnvState) -> Sensors:
@@ -338,15 +143,15 @@ def _published_waypoint(u: Array) -> Array:
 
 
 def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation, EnvState]:
-    """`reset` with its random numbers given: (draws.RESET_DRAWS,) uniforms in [0, 1), plus the odometry's."""
-    drawn = draws.split_reset_draws(uniforms[:draws.RESET_DRAWS])
+    """`reset` with its random numbers given: (random_numbers.RESET_DRAWS,) uniforms in [0, 1), plus the odometry's."""
+    drawn = random_numbers.split_reset_draws(uniforms[:random_numbers.RESET_DRAWS])
     if params.waypoint_box == "published":
         waypoint = _published_waypoint(drawn.waypoint)
     else:
         unit = drawn.waypoint.at[2].set(_edge_weighted(drawn.waypoint[2], params))
         waypoint = params.waypoint_low + (params.waypoint_high - params.waypoint_low) * unit
     yaw = kinematics.wrap_angle(2.0 * jnp.pi * drawn.yaw[0])
-    sensor_scale, action_scale = _draw_noise_scales(drawn.noise_scales, params)
+    sensor_scale, action_scale = sensors.draw_noise_scales(drawn.noise_scales, params)
     current = _draw_current(drawn.current, params)
     zero = jnp.zeros((), jnp.float32)
     start = params.start_position
@@ -361,18 +166,18 @@ def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation
         current=current,
         sensor_noise_scale=sensor_scale,
         action_noise_scale=action_scale,
-        sensors=_measure(vehicle, sensor_scale, drawn.sensor, params),
+        sensors=sensors.measure_channels(vehicle, sensor_scale, drawn.sensor, params),
         step=jnp.zeros((), jnp.int32),
         vehicle_params=(randomization.perturbed_vehicle(params.vehicle, randomization.draw_factors(
             drawn.waypoint[:2], params.vehicle_ranges)) if params.randomize_vehicle else None),
-        odometry=_odometry(vehicle, uniforms, draws.RESET_DRAWS, params),
+        odometry=sensors.odometry(vehicle, uniforms, random_numbers.RESET_DRAWS, params),
     )
     return observe(state, params), state
 
 
 def reset(key: Key, params: EnvParams) -> tuple[Observation, EnvState]:
     """Start an episode: waypoint uniform in the task box, start yaw uniform, fresh noise and current."""
-    uniforms = draws.odometry_draws(key, draws.uniform(key, draws.RESET_DRAWS), params.controller_sensors == "odometry")
+    uniforms = random_numbers.reset_uniforms(key, params.controller_sensors == "odometry")
     return reset_from_uniforms(uniforms, params)
 
 
@@ -398,7 +203,7 @@ def _actuate(state: EnvState, action: Array, action_uniforms: Array, params: Env
     is_invalid = ~jnp.all(jnp.isfinite(action))
     limit = params.vehicle.max_propeller_command
     command = jnp.clip(jnp.where(is_invalid, 0.0, action).astype(jnp.float32), -limit, limit)
-    applied = command + _noise(action_uniforms, state.action_noise_scale * params.max_command_rad_s, params)
+    applied = command + sensors.noise(action_uniforms, state.action_noise_scale * params.max_command_rad_s, params)
     return is_invalid, command, applied
 
 
@@ -412,14 +217,14 @@ def _integrate(state: EnvState, vehicle: VehicleState, applied: Array, dt: float
 def _finish_step(uniforms: Array, state: EnvState, vehicle: VehicleState, command: Array, applied: Array,
                  is_invalid: Array, params: EnvParams) -> StepResult:
     """The step's outcome once the vehicle has moved: termination, reward, redraws, measurements."""
-    drawn = draws.split_step_draws(uniforms[:draws.STEP_DRAWS])
+    drawn = random_numbers.split_step_draws(uniforms[:random_numbers.STEP_DRAWS])
     eta, nu = vehicle.eta, vehicle.nu
     distance = jnp.sqrt(sum((state.waypoint[i] - eta[i]) ** 2 for i in range(3)))
     is_success, is_collision, is_diverged = check_termination(eta, nu, distance, params)
     step = state.step + 1
     # Redraws for the steps from `step` on (the measurement below still uses the old scales).
     is_new_noise_period = step % params.noise_period == 0
-    new_sensor_scale, new_action_scale = _draw_noise_scales(drawn.noise_scales, params)
+    new_sensor_scale, new_action_scale = sensors.draw_noise_scales(drawn.noise_scales, params)
     sensor_scale = jnp.where(is_new_noise_period, new_sensor_scale, state.sensor_noise_scale)
     action_scale = jnp.where(is_new_noise_period, new_action_scale, state.action_noise_scale)
     if params.current_model == "gauss_markov":
@@ -440,10 +245,10 @@ def _finish_step(uniforms: Array, state: EnvState, vehicle: VehicleState, comman
         current=current,
         sensor_noise_scale=sensor_scale,
         action_noise_scale=action_scale,
-        sensors=_measure(vehicle, state.sensor_noise_scale, drawn.sensor, params),
+        sensors=sensors.measure_channels(vehicle, state.sensor_noise_scale, drawn.sensor, params),
         step=step,
         vehicle_params=state.vehicle_params,
-        odometry=_odometry(vehicle, uniforms, draws.STEP_DRAWS, params),
+        odometry=sensors.odometry(vehicle, uniforms, random_numbers.STEP_DRAWS, params),
     )
     info = StepInfo(is_success=is_success, is_collision=is_collision, is_diverged=is_diverged,
                     is_invalid_action=is_invalid, command=command, applied_command=applied)
@@ -451,13 +256,24 @@ def _finish_step(uniforms: Array, state: EnvState, vehicle: VehicleState, comman
                       truncated=truncated, info=info)
 
 
+def _action_draws(uniforms: Array) -> Array:
+    """The (6,) actuator-noise uniforms of a step's (STEP_DRAWS + ...,) uniforms."""
+    return random_numbers.split_step_draws(uniforms[:random_numbers.STEP_DRAWS]).action
+
+
 def step_from_uniforms(uniforms: Array, state: EnvState, action: Array, params: EnvParams) -> StepResult:
-    """`step` with its random numbers given: (draws.STEP_DRAWS,) uniforms in [0, 1), plus the odometry's."""
+    """`step` with its random numbers given: (random_numbers.STEP_DRAWS,) uniforms in [0, 1), plus the odometry's."""
     _check_action(action)
-    is_invalid, command, applied = _actuate(state, action, draws.split_step_draws(uniforms[:draws.STEP_DRAWS]).action,
-                                            params)
+    is_invalid, command, applied = _actuate(state, action, _action_draws(uniforms), params)
     vehicle = _integrate(state, state.vehicle, applied, params.control_dt, params)
     return _finish_step(uniforms, state, vehicle, command, applied, is_invalid, params)
+
+
+def _measure_mid_step(vehicle: VehicleState, state: EnvState, uniforms: Array, params: EnvParams) -> Sensors:
+    """What a controller ticking inside a step reads: the odometry, or the channels (fresh draws)."""
+    if params.controller_sensors == "odometry":
+        return sensors.measure_odometry(vehicle, uniforms, params)
+    return sensors.measure_channels(vehicle, state.sensor_noise_scale, uniforms[:NUM_SENSORS], params)
 
 
 def step_ticked(key: Key, state: EnvState, obs: Observation, act: Callable[[Any, Observation, int], tuple[Array, Any]],
@@ -472,19 +288,17 @@ def step_ticked(key: Key, state: EnvState, obs: Observation, act: Callable[[Any,
     and the step's end measurement are those of `step`, with the same draws. Returns the step's
     result, the controller's carry and the ticks' commands (ticks, 6) as the thrusters took them.
     """
-    is_odometry = params.controller_sensors == "odometry"
-    uniforms = draws.odometry_draws(key, draws.uniform(key, draws.STEP_DRAWS), is_odometry)
+    uniforms = random_numbers.step_uniforms(key, params.controller_sensors == "odometry")
     vehicle, any_invalid = state.vehicle, jnp.asarray(False)
     commands: list[Array] = []
     for tick in range(ticks):
         if tick == 0:
-            sensors, action_uniforms = obs.sensors, draws.split_step_draws(uniforms[:draws.STEP_DRAWS]).action
+            measured, action_uniforms = obs.sensors, _action_draws(uniforms)
         else:
-            tick_uniforms = draws.uniform(key, draws.TICK_DRAWS, draws.TICK_START + (tick - 1) * draws.TICK_DRAWS)
-            action_uniforms, sensor_uniforms = tick_uniforms[:NUM_ACTIONS], tick_uniforms[NUM_ACTIONS:]
-            sensors = (_measure_odometry(vehicle, sensor_uniforms, params) if is_odometry
-                       else _measure(vehicle, state.sensor_noise_scale, sensor_uniforms[:NUM_SENSORS], params))
-        action, carry = act(carry, dataclasses.replace(obs, sensors=sensors), tick)
+            tick_uniforms = random_numbers.tick_uniforms(key, tick)
+            action_uniforms = tick_uniforms[:NUM_ACTIONS]
+            measured = _measure_mid_step(vehicle, state, tick_uniforms[NUM_ACTIONS:], params)
+        action, carry = act(carry, dataclasses.replace(obs, sensors=measured), tick)
         _check_action(action)
         is_invalid, command, applied = _actuate(state, action, action_uniforms, params)
         vehicle = _integrate(state, vehicle, applied, params.control_dt / ticks, params)
@@ -499,5 +313,6 @@ def step(key: Key, state: EnvState, action: Array, params: EnvParams) -> StepRes
     `action` (6,) propeller-speed commands [rad/s], clipped to the thrusters' limit. A non-finite
     command is replaced by zero and ends the episode (terminated, info.is_invalid_action, reward -550).
     """
-    uniforms = draws.odometry_draws(key, draws.uniform(key, draws.STEP_DRAWS), params.controller_sensors == "odometry")
+    uniforms = random_numbers.step_uniforms(key, params.controller_sensors == "odometry")
     return step_from_uniforms(uniforms, state, action, params)
+

@@ -16,7 +16,7 @@ per episode, r the group's relative range (`EnvConfig.randomize_*`; 0 = the nomi
 M = M_RB + M_A is inverted per episode. The controllers keep the nominal model (the PID's
 allocation and gains are those of the nominal vehicle). The factors come from a Threefry draw
 keyed by the bits of the episode's own first two waypoint uniforms, so randomisation adds no
-draw to the task's layout (`auvjax.draws`) and, with every range 0, the env is the nominal one
+draw to the task's layout (`auvjax.task.random_numbers`) and, with every range 0, the env is the nominal one
 exactly (the state then carries no vehicle of its own).
 """
 
@@ -27,10 +27,10 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from auvjax import draws
 from auvjax.config import RANDOMIZE_FIELDS
 from auvjax.dynamics import rigid_body
 from auvjax.dynamics.vehicle import VehicleParams
+from auvjax.task import random_numbers
 from auvjax.types import Array
 
 GROUPS = tuple(name.removeprefix("randomize_") for name in RANDOMIZE_FIELDS)
@@ -39,7 +39,7 @@ GROUPS = tuple(name.removeprefix("randomize_") for name in RANDOMIZE_FIELDS)
 def draw_factors(key_uniforms: Array, ranges: Array) -> Array:
     """(7,) factors 1 + r (2 u - 1), u from a Threefry draw keyed by the bits of two uniforms (2,)."""
     key = jax.lax.bitcast_convert_type(key_uniforms.astype(jnp.float32), jnp.uint32)
-    return 1.0 + ranges * (2.0 * draws.uniform(key, len(GROUPS)) - 1.0)
+    return 1.0 + ranges * (2.0 * random_numbers.uniform(key, len(GROUPS)) - 1.0)
 
 
 def perturbed_vehicle(nominal: VehicleParams, factors: Array) -> VehicleParams:

@@ -5,7 +5,7 @@ yaw jumps by 2 pi where the heading crosses +-pi (any waypoint to the west), a j
 would otherwise have to learn to ignore; the errors are wrapped to [-pi, pi] and stay as they are.
 
 Every variant is a concatenation of named parts, all computed from the same noisy channel
-sensors (`auvjax.env`: each of position, Euler angles, body velocities measured with its own
+sensors (`auvjax.task.env`: each of position, Euler angles, body velocities measured with its own
 noise), as the study's RL environment built its state from its own noisy copy of the vehicle's
 odometry. The previous action enters normalised by the action scale (u_prev /
 max_command_rad_s, in [-1, 1] for the SAC's own actions).
@@ -16,6 +16,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 from flax import struct
 
+from auvjax.config import OBSERVATION_NAMES
 from auvjax.dynamics.kinematics import wrap_angle
 from auvjax.types import Array
 
@@ -29,7 +30,7 @@ class Sensors:
     linear_velocity: Array  # (3,) body FLU [m/s]
     angular_velocity: Array  # (3,) body FLU [rad/s]
     quaternion: Array | None = None  # (4,) x, y, z, w as the odometry measured it (noisy, not renormalised);
-    # None: the channel sensors, measured as Euler angles (auvjax.env, `controller_sensors`)
+    # None: the channel sensors, measured as Euler angles (auvjax.task.env, `controller_sensors`)
 
 
 @struct.dataclass
@@ -60,7 +61,8 @@ VARIANTS: dict[str, tuple[str, ...]] = {
 }
 PART_SIZES = {"position": 3, "euler": 3, "euler_sin_cos": 6, "linear_velocity": 3, "angular_velocity": 3,
               "pitch_error": 1, "yaw_error": 1, "position_error": 3, "distance": 1, "prev_action": 6}
-OBSERVATION_NAMES: tuple[str, ...] = tuple(VARIANTS)
+if tuple(VARIANTS) != OBSERVATION_NAMES:  # the config's list of names and this table must be the same
+    raise RuntimeError(f"observation variants {tuple(VARIANTS)} differ from the config's {OBSERVATION_NAMES}")
 LENGTH_PARTS = ("position", "position_error", "distance")  # in metres; the others are O(1) (rad, m/s, rad/s, [-1, 1])
 
 

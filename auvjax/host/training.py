@@ -36,8 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
-from auvjax import checkpoints, plots, results, validation
-from auvjax.cli import parse_config
+from auvjax import validation
 from auvjax.config import (
     ConfigError,
     Member,
@@ -50,11 +49,14 @@ from auvjax.config import (
     run_config_from_dict,
     to_dict,
 )
+from auvjax.host import checkpoints, plots, results, selection
+from auvjax.host.cli import parse_config
+from auvjax.host.selection import PID_VALIDATION_FILE, VALIDATION_FIELDS, VALIDATION_FILE
+from auvjax.host.tensorboard import TensorBoardLog
+from auvjax.learning.demonstrations import make_study_trainer
+from auvjax.learning.replay_buffer import buffer_bytes
+from auvjax.learning.trainer import IterationMetrics, MemberParams, Trainer, TrainerState, member_params
 from auvjax.metrics import outcome_name
-from auvjax.replay_buffer import buffer_bytes
-from auvjax.sac.trainer import IterationMetrics, MemberParams, Trainer, TrainerState, make_trainer, member_params
-from auvjax.tensorboard import TensorBoardLog
-from auvjax.validation import PID_VALIDATION_FILE, VALIDATION_FIELDS, VALIDATION_FILE
 
 EPISODE_FIELDS = ("member", "seed", "episode", "return", "length", "success", "cause", "chunk", "env_steps")
 LOSS_FIELDS = ("chunk", "member", "seed", "env_steps", "grad_steps", "episodes", "q_loss", "value_loss", "policy_loss",
@@ -296,9 +298,9 @@ class _Run:
             if self.on_validation is not None and self.on_validation(rows):
                 self.stop_after_validation = True
         self.log(f"validation of model {model} ({self.config.validation_episodes} episodes, {seconds:.1f} s): "
-                 + "; ".join(f"{m.label} {validation.format_row(row)}"
+                 + "; ".join(f"{m.label} {selection.format_row(row)}"
                              for m, row in zip(self.members, rows, strict=True))
-                 + f"; PID {validation.format_row(self.pid_row)}")
+                 + f"; PID {selection.format_row(self.pid_row)}")
         return rows
 
     def save(self, state: TrainerState, milestones: Sequence[int] = (), is_resume_point: bool = False) -> str:
@@ -331,7 +333,7 @@ class _Compiled:
 
 @functools.lru_cache(maxsize=4)
 def _compile_cached(config: TrainConfig) -> _Compiled:
-    trainer = make_trainer(config)
+    trainer = make_study_trainer(config)
     return _Compiled(trainer, jax.jit(jax.vmap(trainer.init)), jax.jit(jax.vmap(trainer.run_chunk)))
 
 
@@ -466,7 +468,7 @@ def _pid_row(config: TrainConfig, trainer: Trainer, log: Callable[[str], Any]) -
                                      "episodes": config.validation_episodes,
                                      "validation_seed": config.validation_seed, "seconds": seconds, "row": row})
     log(f"validation of the PID ({config.validation_episodes} episodes, {seconds:.1f} s incl. compile): "
-        f"{validation.format_row(row)}")
+        f"{selection.format_row(row)}")
     return row
 
 
@@ -506,7 +508,7 @@ def write_figures(out_dir: str) -> list[str]:
     files.append(plots.plot_training_curve({k: (BLOCK * np.arange(1, len(v) + 1), v) for k, v in blocks.items()},
                                            path("successes_per_100"), "episodes", f"successes per {BLOCK} episodes",
                                            f"Successes per {BLOCK} episodes", marker="o", shade=shade))
-    rows = validation.read_rows(os.path.join(out_dir, VALIDATION_FILE))
+    rows = selection.read_rows(os.path.join(out_dir, VALIDATION_FILE))
     with open(os.path.join(out_dir, PID_VALIDATION_FILE), encoding="utf-8") as f:
         pid = json.load(f)["row"]
     validation_curves: dict[str, dict[str, np.ndarray]] = {}
@@ -572,8 +574,8 @@ def _summary(run: _Run, state: TrainerState, compile_s: dict[str, float], finish
     config = run.config
     figures = write_figures(config.out_dir)
     host = jax.device_get(state)
-    rows = validation.read_rows(run.validation_file.path)
-    best = [validation.best_model([row for row in rows if row["member"] == m.index]) for m in run.members]
+    rows = selection.read_rows(run.validation_file.path)
+    best = [selection.best_model([row for row in rows if row["member"] == m.index]) for m in run.members]
     wall_time = run.wall_time()
     return {
         "seeds": run.seeds,
@@ -590,7 +592,7 @@ def _summary(run: _Run, state: TrainerState, compile_s: dict[str, float], finish
         "validation_share": run.validation_s / wall_time,
         "validation": {
             "episodes": config.validation_episodes, "validation_seed": config.validation_seed,
-            "rule": validation.BEST_MODEL_RULE, "pid": run.pid_row,
+            "rule": selection.BEST_MODEL_RULE, "pid": run.pid_row,
             "best": [{"member": m.index, "seed": m.seed, "setting": m.setting, "model": row["model"], "row": row}
                      for m, row in zip(run.members, best, strict=True)],
         },

@@ -5,7 +5,7 @@ All random numbers of one step are drawn by one `jax.random.uniform` call (cheap
 the rounds as a loop over memory, ~4x slower under vmap). Noise scales and currents are redrawn
 every `noise_period` / `current_period` steps of the episode. Those redraws are made at the end
 of a step, for the steps that follow; so when the episode ends at that step they are unused,
-and the auto-reset (`auvjax.autoreset`) gives the same uniforms to the fresh episode as its
+and the auto-reset (`auvjax.task.autoreset`) gives the same uniforms to the fresh episode as its
 initial noise scales and current. Every number any one episode uses is then still a distinct
 draw, at 55 uniforms per auto-reset step instead of 76.
 
@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from auvjax.fusion import materialize
+from auvjax.materialize import materialize
 from auvjax.types import Array, Key
 
 NUM_SENSORS = 12  # position (3), Euler angles (3), body linear (3) and angular (3) velocity
@@ -92,6 +92,21 @@ def odometry_draws(key: Key, uniforms: Array, is_odometry: bool, block: int = 0)
         return uniforms
     extra = uniform(key, ODOMETRY_DRAWS, ODOMETRY_START + block * ODOMETRY_DRAWS)
     return jnp.concatenate([uniforms, extra], axis=-1)
+
+
+def step_uniforms(key: Key, is_odometry: bool) -> Array:
+    """The (STEP_DRAWS,) uniforms of a step of `key`, with its odometry's if `is_odometry`."""
+    return odometry_draws(key, uniform(key, STEP_DRAWS), is_odometry)
+
+
+def reset_uniforms(key: Key, is_odometry: bool) -> Array:
+    """The (RESET_DRAWS,) uniforms of a reset of `key`, with its odometry's if `is_odometry`."""
+    return odometry_draws(key, uniform(key, RESET_DRAWS), is_odometry)
+
+
+def tick_uniforms(key: Key, tick: int) -> Array:
+    """The (TICK_DRAWS,) uniforms of a step's controller tick `tick` >= 1 (env.step_ticked)."""
+    return uniform(key, TICK_DRAWS, TICK_START + (tick - 1) * TICK_DRAWS)
 
 
 def autoreset_step_part(uniforms: Array) -> Array:

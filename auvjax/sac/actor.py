@@ -14,11 +14,11 @@ from typing import Any
 import jax.numpy as jnp
 from flax import struct
 
-from auvjax.env import scale_action
-from auvjax.observations import Observation
 from auvjax.policies.base import Policy
 from auvjax.sac.networks import SacBatchStats, SacNetworks, SacParams
 from auvjax.sac.update import sac_policy_action
+from auvjax.task.env import scale_action
+from auvjax.task.observations import Observation
 from auvjax.types import Array, Key
 
 

@@ -37,8 +37,8 @@ import warnings
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from auvjax import checkpoints, results
 from auvjax.config import ConfigError, TrainConfig, from_dict, read_yaml, to_dict
+from auvjax.host import checkpoints, results
 
 
 @contextlib.contextmanager
@@ -175,8 +175,8 @@ def make_objective(out_dir: str, space: Mapping[str, Mapping[str, Any]], base: M
     import optuna
     from optuna.storages import RetryHeartbeatStaleTrialCallback
 
-    from auvjax.training import TrainingDivergedError, run_training
-    from auvjax.validation import PID_VALIDATION_FILE
+    from auvjax.host.selection import PID_VALIDATION_FILE
+    from auvjax.host.training import TrainingDivergedError, run_training
 
     def objective(trial) -> float:
         values = suggest(trial, space)
@@ -221,7 +221,7 @@ def run_sweep(space_path: str, trials: int, seeds: int, out_dir: str, storage: s
               study_name: str = "auvjax", base_config: str | None = None, pruner: str = "median",
               log: Callable[[str], Any] = print, progress: bool = False) -> dict[str, Any]:
     """Run trials until the study holds `trials` finished ones; write trials.csv, best.json, figures."""
-    from auvjax.training import TrainingDivergedError
+    from auvjax.host.training import TrainingDivergedError
 
     space = load_space(space_path)
     base = to_dict(TrainConfig()) if base_config is None else to_dict(trial_config(read_yaml(base_config), {}))

@@ -1,0 +1,134 @@
+"""The task's parameters: `EnvParams`, built from an `EnvConfig` by `make_env_params` (docs/task.md §2).
+
+Traced numbers (the waypoint box, noise ranges, currents, rewards' weights, the vehicle) and the
+static, shape- or branch-changing choices (observation variant, reward, integrator, episode
+length, noise and current models, which sensors the PID reads, the waypoint box's kind).
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+from flax import struct
+
+from auvjax.config import RANDOMIZE_FIELDS, ConfigError, EnvConfig
+from auvjax.dynamics.vehicle import VehicleParams, rexrov2_params
+from auvjax.task import observations
+from auvjax.types import Array
+
+
+@struct.dataclass
+class EnvParams:
+    """Task parameters: traced numbers plus the static (shape- or branch-changing) choices."""
+
+    vehicle: VehicleParams
+    start_position: Array  # (3,) world ENU [m]
+    waypoint_low: Array  # (3,) lower corner of the waypoint box [m]
+    waypoint_high: Array  # (3,) upper corner [m]
+    z_min: Array  # () collision below this depth [m]
+    z_max: Array  # () collision above this [m]
+    xy_limit: Array  # () collision if |x| or |y| exceeds this (inf on the hard task) [m]
+    success_radius: Array  # () [m]
+    sensor_noise_low: Array  # () [channel unit]
+    sensor_noise_high: Array
+    action_noise_low: Array  # () fraction of max_command_rad_s
+    action_noise_high: Array
+    current_speed_max: Array  # () [m/s]
+    current_angle_max: Array  # () [rad]
+    gm_speed_mu: Array  # () Gauss-Markov decay [1/s]
+    gm_speed_noise: Array  # () per control step [m/s]
+    gm_angle_mu: Array
+    gm_angle_noise: Array  # () per control step [rad]
+    max_command_rad_s: Array  # () action scale [rad/s]
+    max_speed: Array  # () divergence guard [m/s]
+    potential_scale: Array  # () c of the potential reward's Phi = -c d [reward per m]
+    shaping_gamma: Array  # () gamma of the potential reward's shaping (the learner's discount)
+    energy_weight: Array  # () potential reward's cost per unit of ||u|| [reward per rad/s]
+    failure_penalty: Array  # () potential reward's cost of a collision, divergence or invalid action
+    boundary_scale: Array  # () k of the potential reward's depth potential -k max(0, m - h) [reward per m]
+    boundary_margin: Array  # () m of the depth potential [m]
+    vehicle_ranges: Array  # (7,) relative ranges of the domain randomisation (auvjax.task.randomization.GROUPS)
+    edge_waypoint_fraction: Array  # () share of resets with the waypoint's z within success_radius of the box's top
+    # or bottom (a training distribution, TrainConfig.edge_waypoint_fraction; 0: uniform in the box, the task's)
+    observation: str = struct.field(pytree_node=False)
+    reward: str = struct.field(pytree_node=False)
+    control_dt: float = struct.field(pytree_node=False)
+    substeps: int = struct.field(pytree_node=False)
+    integrator: str = struct.field(pytree_node=False)
+    max_steps: int = struct.field(pytree_node=False)
+    noise_distribution: str = struct.field(pytree_node=False)
+    noise_period: int = struct.field(pytree_node=False)
+    current_model: str = struct.field(pytree_node=False)
+    current_period: int = struct.field(pytree_node=False)
+    randomize_vehicle: bool = struct.field(pytree_node=False)  # any range > 0: every episode draws its vehicle
+    controller_sensors: str = struct.field(pytree_node=False, default="channels")  # "odometry" | "channels"
+    waypoint_box: str = struct.field(pytree_node=False, default="uniform")  # "uniform" | "published" (integers)
+
+    @property
+    def obs_dim(self) -> int:
+        return observations.observation_size(self.observation)
+
+
+
+
+# The published code's waypoint box (rl_control_uuv/scripts/multiStageRespawn.py, getPosition):
+# integer coordinates, x = randint(-20, 20), y = randint(-20, -5) or randint(5, 20) (alternating
+# between goals; here each band with probability 1/2), z = randint(-40, -10) [m]. The thesis text's
+# box, x, y in [-20, 20] and z in [-60, -1] uniformly, is the task; this one is a variant.
+PUBLISHED_BOX = ([-20.0, -20.0, -40.0], [20.0, 20.0, -10.0])
+
+def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> EnvParams:
+    """EnvParams of a config; `vehicle` defaults to the RexROV 2 preset."""
+    f32 = lambda x: jnp.asarray(x, jnp.float32)
+    vehicle = rexrov2_params() if vehicle is None else vehicle
+    limit = float(vehicle.max_propeller_command)
+    if config.max_command_rad_s > limit * (1 + 1e-6):
+        raise ConfigError(f"env.max_command_rad_s must be at most the thrusters' limit {limit:.2f} rad/s "
+                          f"(1540 N), got {config.max_command_rad_s}")
+    half = 50.0 if config.task == "hard" else 20.0
+    low, high = ([-half, -half, -60.0], [half, half, -1.0]) if config.task != "published_box" else PUBLISHED_BOX
+    return EnvParams(
+        vehicle=vehicle,
+        start_position=f32([0.0, 0.0, -20.0]),
+        waypoint_low=f32(low),
+        waypoint_high=f32(high),
+        z_min=f32(-60.0),
+        z_max=f32(-1.0),
+        xy_limit=f32(math.inf if config.task == "hard" else 30.0),
+        success_radius=f32(config.success_radius),
+        sensor_noise_low=f32(config.sensor_noise_low),
+        sensor_noise_high=f32(config.sensor_noise_high),
+        action_noise_low=f32(config.action_noise_low),
+        action_noise_high=f32(config.action_noise_high),
+        current_speed_max=f32(config.current_speed_max if config.current_model != "none" else 0.0),
+        current_angle_max=f32(config.current_angle_max),
+        gm_speed_mu=f32(config.gm_speed_mu),
+        gm_speed_noise=f32(config.gm_speed_noise),
+        gm_angle_mu=f32(config.gm_angle_mu),
+        gm_angle_noise=f32(config.gm_angle_noise),
+        max_command_rad_s=f32(config.max_command_rad_s),
+        max_speed=f32(config.max_speed),
+        potential_scale=f32(config.potential_scale),
+        shaping_gamma=f32(config.shaping_gamma),
+        energy_weight=f32(config.energy_weight),
+        failure_penalty=f32(config.failure_penalty),
+        boundary_scale=f32(config.boundary_scale),
+        boundary_margin=f32(config.boundary_margin),
+        vehicle_ranges=f32([getattr(config, name) for name in RANDOMIZE_FIELDS]),
+        edge_waypoint_fraction=f32(0.0),
+        observation=config.observation,
+        reward=config.reward,
+        control_dt=float(config.control_dt),
+        substeps=int(config.substeps),
+        integrator=config.integrator,
+        max_steps=int(config.max_steps),
+        noise_distribution=config.noise_distribution,
+        noise_period=int(config.noise_period),
+        current_model=config.current_model,
+        current_period=int(config.current_period),
+        randomize_vehicle=any(getattr(config, name) > 0 for name in RANDOMIZE_FIELDS),
+        controller_sensors=config.controller_sensors,
+        waypoint_box="published" if config.task == "published_box" else "uniform",
+    )
+
