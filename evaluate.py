@@ -1,6 +1,6 @@
 """Evaluate controllers on paired test episodes of the RexROV 2 waypoint task (docs/task.md §6).
 
-Runs the PID and, with `--model`, a SAC of a train.py run (seed `--model-seed`, mean action unless
+Runs the PID and, with `--model`, a SAC of a train.py run (seed `--member`, mean action unless
 `--stochastic`) on `--episodes` episodes sharing waypoints, start yaws, currents and noise, prints
 the study's metric table (PID | SAC) and writes config.json, versions.json, metrics.json,
 metrics.csv, episodes.csv and the example episode's figures (all controllers in each) into
@@ -8,7 +8,7 @@ metrics.csv, episodes.csv and the example episode's figures (all controllers in 
 validation success, ties broken by the lower mean sum ||u||, then the earlier model; read from
 RUN_DIR/validation.csv), `RUN_DIR:N` model N and `RUN_DIR:latest` the newest checkpoint.
 `--all-seeds` evaluates every member's model on the same episodes (a member is a seed, or a seed
-of a `--grid` setting; `--model-seed I` picks member I), prints one column per member and each
+of a `--grid` setting; `--member I` picks member I), prints one column per member and each
 metric's mean across seeds with its 95 % bootstrap interval next to the PID (per grid setting),
 and writes them to seeds.json and seeds.csv. `--mission fixed|random|decompose` flies every episode as a mission
 of several waypoints (a list, random legs, or the episode's waypoint split every --leg-length m,
@@ -35,7 +35,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if model is not None and "-h" not in argv and "--help" not in argv:
         from auvjax.config import to_dict
         from auvjax.host import checkpoints
-        from auvjax.host.evaluation import parse_model_spec
+        from auvjax.host.controllers import parse_model_spec
 
         try:  # the training env (the same for every model of a run) is the default env of the evaluation
             run_dir, selector = parse_model_spec(model)

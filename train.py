@@ -6,7 +6,7 @@ successes in that block (per seed) is printed; a progress bar shows episodes, th
 of the last 100, env-steps/s, updates/s and elapsed time. `--seeds N` trains N seeds in one
 compiled program. The run folder (`--out-dir`) gets config.json, versions.json, episodes.csv,
 losses.csv, figures/*.png, summary.json and checkpoints/model_<N>/ (N = completed episodes)
-every 100 episodes (the study's schedule: configs/study_sac_v1.yaml); every checkpoint is
+every 100 episodes (the study's schedule: configs/thesis_protocol.yaml); every checkpoint is
 validated on `--validation-episodes` held-out episodes for all seeds (validation.csv; the PID's
 row in validation_pid.json), and summary.json names each seed's best model (`evaluate.py
 --model RUN_DIR` loads it). `--resume` continues the run from its latest checkpoint exactly.

@@ -31,7 +31,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from auvjax import rollout  # noqa: E402
 from auvjax.config import EvalConfig  # noqa: E402
-from auvjax.host import checkpoints, evaluation
+from auvjax.host import checkpoints, controllers, episodes
 from auvjax.task.env import make_env_params  # noqa: E402
 
 BEHAVIOURS = ("arrive", "loiter", "creep", "oscillate")
@@ -105,12 +105,12 @@ def main() -> None:
         return
     if args.model is None:
         parser.error("give --model RUN_DIR[:N] or --strategies")
-    run_dir, selector = evaluation.parse_model_spec(args.model)
-    train_config = checkpoints.load_config(run_dir, evaluation.resolve_model(run_dir, selector, 0))
+    run_dir, selector = controllers.parse_model_spec(args.model)
+    train_config = checkpoints.load_config(run_dir, controllers.resolve_model(run_dir, selector, 0))
     config = EvalConfig(model=args.model, episodes=args.episodes, seed=args.seed, env=train_config.env)
     env_params = make_env_params(config.env)
-    controller, source = evaluation.load_sac_controller(config, env_params)
-    record = evaluation.evaluate_policy(env_params, controller.policy, controller.params,
+    controller, source = controllers.load_sac_controller(config, env_params)
+    record = episodes.evaluate_policy(env_params, controller.policy, controller.params,
                                         rollout.episode_keys(args.seed, args.episodes), min(args.episodes, 100))
     timeouts = np.asarray(record.truncated).any(axis=1)
     print(f"model {source['model']} of {run_dir}: {int(timeouts.sum())} of {args.episodes} episodes time out")

@@ -21,7 +21,7 @@ import time
 from auvjax import metrics, rollout
 from auvjax.config import EnvConfig, PidConfig
 from auvjax.host import results
-from auvjax.host.evaluation import HOST_FIELDS, evaluate_policy
+from auvjax.host.episodes import HOST_FIELDS, evaluate_policy
 from auvjax.policies.pid import make_pid_params, pid_policy
 from auvjax.task.env import make_env_params
 

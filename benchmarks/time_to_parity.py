@@ -15,7 +15,7 @@ after another in this process, so their figures are comparable. Writes
 Configurations: `default` = train.py's defaults; `unscaled` = the defaults before the nets'
 input was scaled (observation `full`, the study's, in raw metres: sac.input_length_scale 1);
 `previous` = the defaults before the "training that delivers" issue (reward v2, 16 envs, 4
-updates per vector step, batch 256, `full` in raw metres); `study` = configs/study_sac_v1.yaml (the
+updates per vector step, batch 256, `full` in raw metres); `study` = configs/thesis_protocol.yaml (the
 study's protocol). All of them use the same validation schedule (`--every`) and time limit
 (`--max-minutes`), so a configuration that never gets there in the time given says "not reached".
 """
@@ -55,7 +55,7 @@ def named_config(name: str) -> TrainConfig:
             sac=dataclasses.replace(unscaled.sac, batch_size=256, learning_rate=3e-4, alpha=0.025,
                                     buffer_size=1_000_000))
     if name == "study":
-        return load_yaml(TrainConfig, os.path.join(REPO, "configs", "study_sac_v1.yaml"))
+        return load_yaml(TrainConfig, os.path.join(REPO, "configs", "thesis_protocol.yaml"))
     return load_yaml(TrainConfig, name)
 
 

@@ -6,14 +6,14 @@ num_envs: 128               # environments stepped in parallel per seed
 updates_per_iteration: 4    # gradient updates after each vector step
 learning_starts: 5000       # transitions before the first update
 random_steps: 5000          # transitions with uniform random actions first
-total_episodes: 5000        # completed episodes per seed (as the study's 5000, configs/study_sac_v1.yaml)
+total_episodes: 5000        # completed episodes per seed (as the study's 5000, configs/thesis_protocol.yaml)
 iterations_per_chunk: 250   # iterations per jitted chunk (logging/checkpoint granularity)
 demonstrations: none        # learning from the PID: none | pid_only | bootstrap (study §6.4.2, §6.4.4)
 demonstration_episodes: 600 # bootstrap: PID episodes before the buffer is emptied and the SAC drives
 demonstration_max_thrust: 1540.0  # the demonstrating PID's thrust clip [N] (the study's softer PID: 1000)
 grid: []                    # per-member values in one program, e.g. ["sac.alpha=0.01,0.1", "env.energy_weight=0.001,0.003"]:
                             # every combination, each with all num_seeds seeds (auvjax.config.GRID_FIELDS)
-# A validated model every 100 episodes (the study's schedule is in configs/study_sac_v1.yaml).
+# A validated model every 100 episodes (the study's schedule is in configs/thesis_protocol.yaml).
 checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1200, 1300, 1400, 1500,
                       1600, 1700, 1800, 1900, 2000, 2100, 2200, 2300, 2400, 2500, 2600, 2700, 2800,
                       2900, 3000, 3100, 3200, 3300, 3400, 3500, 3600, 3700, 3800, 3900, 4000, 4100,

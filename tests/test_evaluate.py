@@ -17,7 +17,7 @@ import pytest
 
 from auvjax import metrics, rollout
 from auvjax.config import ConfigError, EnvConfig, EvalConfig, PidConfig, TrainConfig, from_dict, load_yaml
-from auvjax.host import evaluation, results
+from auvjax.host import episodes, evaluation, plots, results
 from auvjax.host.cli import parse_config
 from auvjax.policies.pid import PID_POLICY, make_pid_params
 from auvjax.task.env import make_env_params
@@ -67,7 +67,7 @@ def test_evaluate_policy__chunked_with_padding_equals_rollout_batch_of_each_chun
     env_params, pid_params = env_and_pid
     keys = rollout.episode_keys(3, 5)  # 5 = 2 + 2 + 1: the last chunk is padded with one copy
     done = []
-    chunked = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, keys, CHUNK, progress=done.append)
+    chunked = episodes.evaluate_policy(env_params, PID_POLICY, pid_params, keys, CHUNK, progress=done.append)
     assert done == [2, 2, 1]  # progress counts real episodes only, padding excluded
     chunks = [keys[0:2], keys[2:4], keys[np.array([4, 4])]]
     parts = [ROLLOUT_BATCH(env_params, PID_POLICY, pid_params, part, MAX_STEPS, None) for part in chunks]
@@ -82,10 +82,10 @@ def test_evaluate_policy__one_chunk_equals_one_unchunked_rollout_batch(env_and_p
     env_params, pid_params = env_and_pid
     keys = rollout.episode_keys(3, 5)
     whole = ROLLOUT_BATCH(env_params, PID_POLICY, pid_params, keys, MAX_STEPS, None)
-    assert_records_equal(evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, keys, 5), whole)
+    assert_records_equal(episodes.evaluate_policy(env_params, PID_POLICY, pid_params, keys, 5), whole)
     # Another chunk size pairs the very same episodes: identical waypoints, starts and outcomes. XLA
     # vectorises each batch size its own way, so the float32 paths may differ in the last bits only.
-    chunked = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, keys, CHUNK)
+    chunked = episodes.evaluate_policy(env_params, PID_POLICY, pid_params, keys, CHUNK)
     for name in ("waypoint", "start_position", "valid", "terminated", "truncated", "is_success", "is_collision"):
         np.testing.assert_array_equal(getattr(chunked, name), np.asarray(getattr(whole, name)), err_msg=name)
     np.testing.assert_allclose(chunked.position, whole.position, rtol=0, atol=1e-4)  # [m] after 50 steps
@@ -94,9 +94,9 @@ def test_evaluate_policy__one_chunk_equals_one_unchunked_rollout_batch(env_and_p
 
 def test_evaluate_policy__an_episode_does_not_depend_on_the_episode_count(env_and_pid):
     env_params, pid_params = env_and_pid
-    five = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, rollout.episode_keys(3, 5), CHUNK)
-    three = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, rollout.episode_keys(3, 3), CHUNK)
-    one = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, rollout.episode_keys(3, 1), CHUNK)
+    five = episodes.evaluate_policy(env_params, PID_POLICY, pid_params, rollout.episode_keys(3, 5), CHUNK)
+    three = episodes.evaluate_policy(env_params, PID_POLICY, pid_params, rollout.episode_keys(3, 3), CHUNK)
+    one = episodes.evaluate_policy(env_params, PID_POLICY, pid_params, rollout.episode_keys(3, 1), CHUNK)
     assert_records_equal(three, jax.tree.map(lambda x: x[:3], five))
     assert_records_equal(one, jax.tree.map(lambda x: x[:1], five))  # a lone episode is padded to the chunk too
 
@@ -104,9 +104,9 @@ def test_evaluate_policy__an_episode_does_not_depend_on_the_episode_count(env_an
 def test_evaluate_policy__fields_not_kept_are_nan_placeholders_without_memory(env_and_pid):
     env_params, pid_params = env_and_pid
     keys = rollout.episode_keys(3, 3)
-    full = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, keys, CHUNK)
-    lean = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, keys, CHUNK, fields=evaluation.HOST_FIELDS)
-    for name in evaluation.HOST_FIELDS:
+    full = episodes.evaluate_policy(env_params, PID_POLICY, pid_params, keys, CHUNK)
+    lean = episodes.evaluate_policy(env_params, PID_POLICY, pid_params, keys, CHUNK, fields=episodes.HOST_FIELDS)
+    for name in episodes.HOST_FIELDS:
         np.testing.assert_array_equal(getattr(lean, name), getattr(full, name), err_msg=name)
     for name in ("euler", "reward"):
         placeholder = getattr(lean, name)
@@ -119,13 +119,13 @@ def test_evaluate_policy__fields_not_kept_are_nan_placeholders_without_memory(en
 def test_evaluate_policy__rejects_empty_keys_and_bad_chunk(env_and_pid):
     env_params, pid_params = env_and_pid
     with pytest.raises(ValueError):
-        evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, rollout.episode_keys(0, 2), 0)
+        episodes.evaluate_policy(env_params, PID_POLICY, pid_params, rollout.episode_keys(0, 2), 0)
 
 
 def test_run_evaluation__writes_every_file_of_the_run_folder(run):
     config, result = run
     names = sorted(os.path.basename(path) for path in result["files"])
-    figures = sorted(f"episode_1_{figure}.png" for figure in evaluation.plots.FIGURE_NAMES)
+    figures = sorted(f"episode_1_{figure}.png" for figure in plots.FIGURE_NAMES)
     assert names == sorted(["config.json", "versions.json", "metrics.json", "metrics.csv", "episodes.csv"] + figures)
     # No temporary files left behind; the folder says what it holds.
     assert sorted(os.listdir(config.out_dir)) == sorted(names + [results.RUN_KIND_FILE])
@@ -165,7 +165,7 @@ def test_run_evaluation__episodes_csv_matches_the_metrics(run):
     assert mean_sum == pytest.approx(result["metrics"]["PID"]["mean sum ||u|| (1e5 rad/s)"], rel=1e-5)
     env_params = make_env_params(config.env)
     pid_params = make_pid_params(config.pid, env_params.vehicle, env_params.control_dt)
-    record = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params,
+    record = episodes.evaluate_policy(env_params, PID_POLICY, pid_params,
                                         rollout.episode_keys(config.seed, config.episodes), CHUNK)
     waypoints = np.array([[float(row[f"waypoint_{axis}_m"]) for axis in "xyz"] for row in rows], np.float32)
     np.testing.assert_array_equal(waypoints, record.waypoint)
@@ -190,12 +190,12 @@ def test_run_evaluation__figures_are_valid_non_empty_pngs(run):
 
 def test_plots__reject_unpaired_records(env_and_pid, tmp_path):
     env_params, pid_params = env_and_pid
-    record = evaluation.evaluate_policy(env_params, PID_POLICY, pid_params, rollout.episode_keys(0, 2), CHUNK)
-    first, second = evaluation.select_episode(record, 0), evaluation.select_episode(record, 1)
+    record = episodes.evaluate_policy(env_params, PID_POLICY, pid_params, rollout.episode_keys(0, 2), CHUNK)
+    first, second = episodes.select_episode(record, 0), episodes.select_episode(record, 1)
     assert first.position.shape == (MAX_STEPS, 3) and first.waypoint.shape == (3,)
     with pytest.raises(ValueError, match="paired"):
-        evaluation.plots.plot_command_norm({"A": first, "B": second}, tmp_path / "u.png", 0.1)
-    assert evaluation.plots.plot_command_norm({"A": first, "B": first}, tmp_path / "u.png", 0.1).endswith("u.png")
+        plots.plot_command_norm({"A": first, "B": second}, tmp_path / "u.png", 0.1)
+    assert plots.plot_command_norm({"A": first, "B": first}, tmp_path / "u.png", 0.1).endswith("u.png")
 
 
 def test_atomic_writer__failed_serialisation_keeps_the_run_metrics(run):

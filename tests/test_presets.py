@@ -6,7 +6,7 @@ import pytest
 
 from auvjax.config import TrainConfig, load_yaml
 from auvjax.host import study
-from auvjax.host.evaluation import mission_spec
+from auvjax.host.controllers import mission_spec
 from auvjax.learning.demonstrations import make_study_trainer
 from auvjax.task.env import make_env_params
 

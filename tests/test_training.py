@@ -31,7 +31,16 @@ from auvjax.config import (
     program_key,
     resumable_fields,
 )
-from auvjax.host import checkpoints, evaluation, selection, training
+from auvjax.host import (
+    checkpoints,
+    compile_cache,
+    controllers,
+    episodes,
+    run_files,
+    selection,
+    training,
+    training_report,
+)
 from auvjax.task.env import make_env_params
 
 # Whole train.py runs (the module fixture trains one): the slow path, which CI runs (--runslow).
@@ -218,7 +227,7 @@ def test_run__every_checkpoint_is_validated_for_every_seed_and_the_summary_names
 def test_run__figures_are_the_five_training_curves_as_pngs(full_run):
     config, summary = full_run
     figures = sorted(os.listdir(Path(config.out_dir, "figures")))
-    assert figures == sorted(f"{name}.png" for name in training.TRAINING_FIGURES)
+    assert figures == sorted(f"{name}.png" for name in training_report.TRAINING_FIGURES)
     for name in figures:
         path = Path(config.out_dir, "figures", name)
         assert path.read_bytes()[:8] == PNG_SIGNATURE
@@ -335,7 +344,8 @@ def test_run__non_finite_training_stops_naming_the_chunk_and_seed_and_keeps_the_
     assert model == 6 and meta["chunk"] < failed
     assert max(int(row["chunk"]) for row in read_rows(out / "episodes.csv")) == failed - 1  # nothing of that chunk
     assert max(int(row["chunk"]) for row in read_rows(out / "losses.csv")) == failed - 1
-    evaluated = evaluation.load_sac_controller(EvalConfig(model=f"{out}:6", model_seed=1), make_env_params(EnvConfig()))
+    evaluated = controllers.load_sac_controller(EvalConfig(model=f"{out}:6", member=1),
+                                                make_env_params(EnvConfig()))
     chex.assert_tree_all_finite(evaluated[0].params)  # the last good checkpoint loads, finite
 
 
@@ -359,12 +369,12 @@ def test_run__a_second_train_py_on_a_folder_being_written_is_refused(full_run, t
     config, _ = full_run
     out = tmp_path / "busy"
     out.mkdir()
-    with open(out / training.LOCK_FILE, "a") as held:
+    with open(out / run_files.LOCK_FILE, "a") as held:
         fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as a running train.py holds it
         with pytest.raises(ConfigError, match="another train.py is writing"):
             training.run_training(dataclasses.replace(config, out_dir=str(out)), progress=False,
                                   log=lambda message: None)
-    assert sorted(os.listdir(out)) == [".auvjax-run", training.LOCK_FILE]  # nothing else was written
+    assert sorted(os.listdir(out)) == [".auvjax-run", run_files.LOCK_FILE]  # nothing else was written
 
 
 def test_checkpoint__missing_run_dir_and_missing_model_are_clear_errors(full_run, tmp_path):
@@ -474,7 +484,7 @@ def test_cli__flags_without_prefixes_seeds_alias_and_presets():
     assert load_yaml(TrainConfig, str(REPO / "configs" / "train.yaml")) == TrainConfig()
     names = [f.name for cls in (TrainConfig, EnvConfig, SacConfig) for f in dataclasses.fields(cls)]
     assert len(names) == len(set(names))  # no clashes, so no prefixes are needed
-    assert training.successes_per_block([1] * 150 + [0] * 50 + [1] * 99) == [100, 50]
+    assert run_files.successes_per_block([1] * 150 + [0] * 50 + [1] * 99) == [100, 50]
 
 
 def test_config__a_grid_gives_settings_times_seeds_members_setting_major():
@@ -488,7 +498,7 @@ def test_config__a_grid_gives_settings_times_seeds_members_setting_major():
     assert found[3].config == dataclasses.replace(
         config, seed=6, num_seeds=1, grid=(), sac=dataclasses.replace(config.sac, alpha=0.01),
         env=dataclasses.replace(config.env, energy_weight=0.001))
-    stacked = training.stacked_member_params(found)
+    stacked = compile_cache.stacked_member_params(found)
     np.testing.assert_allclose(np.asarray(stacked.sac.alpha), [0.01] * 6 + [0.1] * 6)
     np.testing.assert_allclose(np.asarray(stacked.env["energy_weight"]), [0, 0, 0.001, 0.001, 0.003, 0.003] * 2)
     np.testing.assert_allclose(np.asarray(stacked.sac.learning_rate), [3e-4] * 12)  # the config's own elsewhere
@@ -539,13 +549,13 @@ def test_evaluate__sac_actor_is_deterministic_by_default_and_samples_with_stocha
     keys = rollout.episode_keys(0, 2)
     records = {}
     for stochastic in (False, True):
-        sac, source = evaluation.load_sac_controller(dataclasses.replace(eval_config, stochastic=stochastic),
+        sac, source = controllers.load_sac_controller(dataclasses.replace(eval_config, stochastic=stochastic),
                                                      env_params)
         assert source["model"] == checkpoints.latest(config.out_dir) and source["stochastic"] == stochastic
-        records[stochastic] = evaluation.evaluate_policy(env_params, sac.policy, sac.params, keys, 3)
+        records[stochastic] = episodes.evaluate_policy(env_params, sac.policy, sac.params, keys, 3)
         command = records[stochastic].command[records[stochastic].valid]
         assert np.all(np.abs(command) <= config.env.max_command_rad_s)
-    again = evaluation.evaluate_policy(env_params, sac.policy, sac.params, keys, 3)
+    again = episodes.evaluate_policy(env_params, sac.policy, sac.params, keys, 3)
     np.testing.assert_array_equal(again.command, records[True].command)  # same keys, same samples
     assert not np.allclose(records[False].command[:, 0], records[True].command[:, 0])
     np.testing.assert_array_equal(records[False].waypoint, records[True].waypoint)
@@ -557,31 +567,31 @@ def test_evaluate__model_run_dir_loads_each_seeds_best_validated_model(load_scri
     for index, seed in enumerate((0, 1)):
         mine = [row for row in rows if row["seed"] == seed]
         best = sorted(mine, key=lambda row: (-row["success"], row["mean_sum_u"], row["model"]))[0]["model"]
-        assert evaluation.resolve_model(config.out_dir, "best", index) == best
-    assert evaluation.parse_model_spec(config.out_dir) == (config.out_dir, "best")
-    assert evaluation.parse_model_spec(f"{config.out_dir}:latest") == (config.out_dir, "latest")
-    assert evaluation.resolve_model(config.out_dir, "latest", 0) == checkpoints.latest(config.out_dir)
+        assert controllers.resolve_model(config.out_dir, "best", index) == best
+    assert controllers.parse_model_spec(config.out_dir) == (config.out_dir, "best")
+    assert controllers.parse_model_spec(f"{config.out_dir}:latest") == (config.out_dir, "latest")
+    assert controllers.resolve_model(config.out_dir, "latest", 0) == checkpoints.latest(config.out_dir)
     out = tmp_path / "eval"
-    code = load_script("evaluate.py").main(["--model", config.out_dir, "--model-seed", "1", "--episodes", "2",
+    code = load_script("evaluate.py").main(["--model", config.out_dir, "--member", "1", "--episodes", "2",
                                             "--chunk", "3", "--out-dir", str(out)])
     assert code == 0
     source = json.loads((out / "sac_model.json").read_text())
-    assert source["model"] == evaluation.resolve_model(config.out_dir, "best", 1) and source["seed"] == 1
+    assert source["model"] == controllers.resolve_model(config.out_dir, "best", 1) and source["seed"] == 1
     assert source["selected_by"].startswith("best validation")
     # A run without validation rows has no best model: a clear error, the explicit forms still work.
     bare = tmp_path / "bare"
     n = checkpoints.latest(config.out_dir)
     shutil.copytree(checkpoints.model_dir(config.out_dir, n), checkpoints.model_dir(str(bare), n))
     with pytest.raises(checkpoints.CheckpointError, match="no validation rows for member 0"):
-        evaluation.resolve_model(str(bare), "best", 0)
-    assert evaluation.resolve_model(str(bare), "latest", 0) == n
+        controllers.resolve_model(str(bare), "best", 0)
+    assert controllers.resolve_model(str(bare), "latest", 0) == n
     capsys.readouterr()
     with pytest.raises(SystemExit) as exit_:
         load_script("evaluate.py").main(["--model", str(bare), "--out-dir", str(tmp_path / "x")])
     err = capsys.readouterr().err.strip()
     assert exit_.value.code == 2 and "has no best model" in err and "\n" not in err
     with pytest.raises(ConfigError, match="out of range"):
-        evaluation.resolve_model(config.out_dir, "best", 2)
+        controllers.resolve_model(config.out_dir, "best", 2)
 
 
 def test_grid__a_grid_of_the_configs_own_values_trains_bit_identically_to_no_grid(full_run, tmp_path):
@@ -633,7 +643,7 @@ def test_grid__settings_times_seeds_train_in_one_run_and_evaluate_with_intervals
     assert [m["setting"] for m in written["models"]] == [{"sac.alpha": a} for a in (0.01, 0.01, 0.2, 0.2)]
     csv_rows = read_rows(test / "seeds.csv")
     assert {row["setting"] for row in csv_rows} == {"sac.alpha=0.01", "sac.alpha=0.2"}
-    assert evaluation.resolve_model(str(out), "best", 3) == summary["validation"]["best"][3]["model"]
+    assert controllers.resolve_model(str(out), "best", 3) == summary["validation"]["best"][3]["model"]
 
 
 def test_evaluate__all_seeds_gives_per_seed_columns_and_bootstrap_intervals(load_script, full_run, tmp_path, capsys):
@@ -648,7 +658,7 @@ def test_evaluate__all_seeds_gives_per_seed_columns_and_bootstrap_intervals(load
     columns = json.loads((out / "metrics.json").read_text())
     assert list(columns) == ["PID", "SAC seed 0", "SAC seed 1"]
     written = json.loads((out / "seeds.json").read_text())
-    assert [m["model"] for m in written["models"]] == [evaluation.resolve_model(config.out_dir, "best", i)
+    assert [m["model"] for m in written["models"]] == [controllers.resolve_model(config.out_dir, "best", i)
                                                        for i in (0, 1)]
     assert written["confidence"] == 0.95 and "episodes" not in written["metrics"]
     for name, row in written["metrics"].items():
@@ -677,7 +687,7 @@ def test_ctrl_c__first_press_requests_a_stop_second_press_aborts():
     import signal
 
     before = signal.getsignal(signal.SIGINT)  # SIG_IGN where the suite runs as a background job
-    with training._stop_on_interrupt() as stop_requested:
+    with run_files.stop_on_interrupt() as stop_requested:
         assert not stop_requested()
         signal.raise_signal(signal.SIGINT)
         assert stop_requested()  # the loop finishes its chunk, saves a checkpoint and returns

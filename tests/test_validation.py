@@ -1,13 +1,14 @@
-"""auvjax.validation: held-out episode keys, per-seed scores, the best-model rule, bootstrap intervals."""
+"""auvjax.host.validation: held-out episode keys, per-seed scores, the best-model rule, bootstrap intervals."""
 
 import jax
 import numpy as np
 import pytest
 
-from auvjax import metrics, rollout, validation
+from auvjax import metrics, rollout
 from auvjax.config import EnvConfig, PidConfig, SacConfig
-from auvjax.host import evaluation, selection
+from auvjax.host import selection, validation
 from auvjax.policies.pid import PID_POLICY, make_pid_params
+from auvjax.sac.actor import make_sac_actor_params, make_sac_policy
 from auvjax.sac.networks import init_variables, make_networks
 from auvjax.task.env import make_env_params
 
@@ -51,8 +52,8 @@ def test_validate_policy__per_seed_stats_equal_the_metrics_of_each_seed_alone():
     assert len(rows) == 2 and rows[0]["mean_sum_u"] != rows[1]["mean_sum_u"]
     for s in range(2):
         one = jax.tree.map(lambda leaf, s=s: leaf[s], (params, stats))
-        actor = evaluation.make_sac_actor_params(*one, env_params.max_command_rad_s, deterministic=True)
-        record = rollout.rollout_batch(env_params, evaluation.make_sac_policy(networks), actor, keys, 30)
+        actor = make_sac_actor_params(*one, env_params.max_command_rad_s, deterministic=True)
+        record = rollout.rollout_batch(env_params, make_sac_policy(networks), actor, keys, 30)
         table = metrics.summary(record)
         for name in ("success", "collision", "diverged", "timeout"):
             assert rows[s][name] == pytest.approx(table[f"{name} rate (%)"]), name

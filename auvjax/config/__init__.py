@@ -26,10 +26,18 @@ from auvjax.config.learning import (
     program_key,
     resumable_fields,
 )
-from auvjax.config.loading import from_dict, load_yaml, read_yaml, run_config_from_dict, to_dict
+from auvjax.config.loading import (
+    from_dict,
+    load_yaml,
+    preset_path,
+    read_yaml,
+    renamed_flags,
+    run_config_from_dict,
+    to_dict,
+)
 
 __all__ = ["DEFAULT_CHECKPOINTS", "FIELD_ROLES", "GRID_FIELDS", "OBSERVATION_NAMES", "PROGRAM", "RANDOMIZE_FIELDS",
            "RESUMABLE", "RUN", "ConfigError", "EnvConfig", "EvalConfig", "Member", "PidConfig", "SacConfig",
            "TrainConfig", "choice_fields", "format_setting", "from_dict", "grid_settings", "load_yaml", "members",
-           "parse_grid", "program_key", "read_yaml", "resumable_fields", "run_config_from_dict", "to_dict",
-           "with_values"]
+           "parse_grid", "preset_path", "program_key", "read_yaml", "renamed_flags", "resumable_fields",
+           "run_config_from_dict", "to_dict", "with_values"]

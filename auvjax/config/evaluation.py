@@ -27,8 +27,8 @@ class EvalConfig:
     """Index of the episode drawn in the figures."""
     model: str | None = None
     """SAC of a train.py run to compare with the PID: RUN_DIR (best validated model), RUN_DIR:N, RUN_DIR:latest."""
-    model_seed: int = 0
-    """Which member of a multi-seed run --model loads (index into its seeds; with a grid, into its members)."""
+    member: int = 0
+    """Which member of a multi-seed run --model loads (index into its seeds; with a grid, into its members; was --model-seed)."""  # noqa: E501 (one-line --help text)
     all_seeds: bool = False
     """With --model RUN_DIR: every member's model, one column each, and 95 % bootstrap intervals across seeds (per grid setting)."""  # noqa: E501 (one-line --help text)
     stochastic: bool = False
@@ -54,8 +54,8 @@ class EvalConfig:
             raise ConfigError("eval.episodes and eval.chunk must be >= 1")
         if not 0 <= self.example_episode < self.episodes:
             raise ConfigError("eval.example_episode must be in [0, episodes)")
-        if self.model_seed < 0:
-            raise ConfigError("eval.model_seed must be >= 0")
+        if self.member < 0:
+            raise ConfigError("eval.member must be >= 0")
         if self.all_seeds and self.model is None:
             raise ConfigError("eval.all_seeds needs --model RUN_DIR (the run whose seeds are evaluated)")
         given = (self.mission_waypoints != (), self.mission_file is not None)

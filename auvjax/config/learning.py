@@ -37,7 +37,7 @@ class SacConfig:
     alpha: float = 0.025
     """Entropy temperature (1 / reward range = 1/40); v3: its initial value."""
     batch_size: int = 512
-    """Minibatch size of one gradient update (the study's: 256, configs/study_sac_v1.yaml)."""
+    """Minibatch size of one gradient update (the study's: 256, configs/thesis_protocol.yaml)."""
     buffer_size: int = 500_000
     """Replay capacity [transitions] (the study: up to 5e6); each checkpoint stores it (114 MiB/seed at obs_dim 26)."""
     log_std_min: float = -20.0
@@ -114,7 +114,7 @@ class TrainConfig:
     validation_episodes: int = dataclasses.field(default=200, metadata=RUN)
     """Held-out episodes on which every checkpoint is validated (mean action, all seeds) for model selection."""
     validation_seed: int = dataclasses.field(default=0, metadata=RUN)
-    """Seed of the validation episodes (auvjax.validation.validation_keys: disjoint from every test episode)."""
+    """Seed of the validation episodes (auvjax.host.validation.validation_keys: disjoint from every test episode)."""
     max_minutes: float | None = dataclasses.field(default=None, metadata=RESUMABLE)
     """Stop (checkpoint, validation, summary) after this many minutes of this command's wall clock (None: no limit)."""
     out_dir: str = dataclasses.field(default="runs/train", metadata=RESUMABLE)

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 import typing
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -18,6 +20,7 @@ def from_dict(cls: type, data: dict[str, Any], where: str = "config"):
     if not isinstance(data, dict):
         raise ConfigError(f"{where} must be a mapping, got {type(data).__name__}")
     data = _without_retired_fields(cls, data, where)
+    data = _renamed_keys(cls, data, where)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
     if unknown:
@@ -70,6 +73,62 @@ def _without_retired_fields(cls: type, data: dict[str, Any], where: str) -> dict
     return {key: value for key, value in data.items() if key not in retired}
 
 
+# Names users type that were renamed (issue 25), still read, with a note naming the new one.
+RENAMED_KEYS = {"EvalConfig": {"model_seed": "member"}}  # {class: {old key: new key}}
+RENAMED_FLAGS = {"--model-seed": "--member"}
+RENAMED_PRESETS = {  # {old path: new path}, relative to the repository
+    "configs/study_sac_v1.yaml": "configs/thesis_protocol.yaml",
+    "benchmarks/probes/e1.yaml": "benchmarks/probes/potential_gamma1_64envs.yaml",
+    "benchmarks/probes/e2.yaml": "benchmarks/probes/potential_gamma1_16envs_batch256.yaml",
+    "benchmarks/probes/e3a.yaml": "benchmarks/probes/energy_cost_64envs.yaml",
+    "benchmarks/probes/e3b.yaml": "benchmarks/probes/energy_cost_128envs.yaml",
+    "benchmarks/probes/e4.yaml": "benchmarks/probes/energy_cost_c150.yaml",
+    "benchmarks/probes/e5.yaml": "benchmarks/probes/energy_cost_256envs.yaml",
+    "benchmarks/probes/e6.yaml": "benchmarks/probes/no_energy_cost_128envs.yaml",
+    "benchmarks/probes/e7.yaml": "benchmarks/probes/energy_weight_0p01.yaml",
+}
+
+
+def _renamed(old: str, new: str, where: str) -> None:
+    warnings.warn(f"{where}: {old} is now {new}; reading it as {new}", FutureWarning, stacklevel=3)
+
+
+def _renamed_keys(cls: type, data: dict[str, Any], where: str) -> dict[str, Any]:
+    for old, new in RENAMED_KEYS.get(cls.__name__, {}).items():
+        if old in data:
+            if new in data:
+                raise ConfigError(f"{where}: {old} and {new} are the same setting ({old} is its old name); give one")
+            _renamed(old, new, where)
+            data = {(new if key == old else key): value for key, value in data.items()}
+    return data
+
+
+def renamed_flags(argv: list[str]) -> list[str]:
+    """argv with each renamed flag (`--model-seed 1`, `--model-seed=1`) under its new name."""
+    out = []
+    for arg in argv:
+        flag, sep, value = arg.partition("=")
+        if flag in RENAMED_FLAGS:
+            _renamed(flag, RENAMED_FLAGS[flag], "command line")
+            arg = RENAMED_FLAGS[flag] + sep + value
+        out.append(arg)
+    return out
+
+
+def preset_path(path: str) -> str:
+    """`path`, or the new path of a renamed preset when `path` does not exist and ends with its old path."""
+    if os.path.exists(path):
+        return path
+    posix = path.replace(os.sep, "/")
+    for old, new in RENAMED_PRESETS.items():
+        if posix == old or posix.endswith("/" + old):
+            candidate = posix[: len(posix) - len(old)] + new
+            if os.path.exists(candidate):
+                _renamed(old, new, path)
+                return candidate
+    return path
+
+
 def _number(text: str) -> float | str:
     """float(text) where it is one, else text unchanged (the type check then names the field)."""
     try:
@@ -80,7 +139,7 @@ def _number(text: str) -> float | str:
 
 def read_yaml(path: str) -> dict[str, Any]:
     """The mapping in a YAML preset file (empty file: {}); OSError / yaml.YAMLError if unreadable."""
-    with open(path) as f:
+    with open(preset_path(path)) as f:
         data = yaml.safe_load(f) or {}
     if not isinstance(data, Mapping):
         raise ConfigError(f"{path} must be a mapping, got {type(data).__name__}")

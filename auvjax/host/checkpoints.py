@@ -22,7 +22,6 @@ then the checksum against the restored bytes, so a truncated or edited checkpoin
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import re
@@ -36,16 +35,22 @@ import orbax.checkpoint as ocp
 
 from auvjax.config import ConfigError, TrainConfig, run_config_from_dict, to_dict
 from auvjax.host import results
+from auvjax.host.checkpoint_files import (
+    CheckpointError,
+    check_files,
+    checksum,
+    file_manifest,
+    fsync_path,
+    fsync_tree,
+    leaf_layout,
+    leaf_name,
+)
 
 CHECKPOINT_FOLDER = "checkpoints"
 _MODEL_PATTERN = re.compile(r"^model_(\d+)$")
 _FORMAT_VERSION = 1
 STATE_PART = "state"  # a checkpoint's folder of every leaf that is not prunable
 PRUNABLE_PART = "prunable"  # its folder of the leaves `prune` may delete once a newer checkpoint exists
-
-
-class CheckpointError(RuntimeError):
-    """A run folder or checkpoint is missing, incomplete, corrupt or does not fit the config."""
 
 
 def model_dir(run_dir: str, episodes: int) -> str:
@@ -94,86 +99,6 @@ def resolve(run_dir: str, model: int | None = None) -> int:
                           f"{', '.join(map(str, models))}")
 
 
-def _leaf_layout(tree: Any) -> list[dict[str, Any]]:
-    leaves, _ = jax.tree_util.tree_flatten_with_path(tree)
-    return [{"path": jax.tree_util.keystr(path), "shape": list(np.shape(leaf)), "dtype": str(np.dtype(leaf.dtype))}
-            for path, leaf in leaves]
-
-
-def _checksum(leaves: list[np.ndarray]) -> str:
-    digest = hashlib.sha256()
-    for leaf in leaves:
-        digest.update(np.ascontiguousarray(leaf).tobytes())
-    return digest.hexdigest()
-
-
-def _file_sha256(path: str) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def _files_under(folder: str) -> list[str]:
-    """Sorted paths, relative to `folder`, of every file under it."""
-    return sorted(os.path.relpath(os.path.join(root, name), folder)
-                  for root, _, files in os.walk(folder) for name in files)
-
-
-def _file_manifest(folder: str) -> dict[str, dict[str, Any]]:
-    """{path relative to `folder`: {size [bytes], sha256}} of every file under `folder`."""
-    return {name: {"size": os.path.getsize(os.path.join(folder, name)),
-                   "sha256": _file_sha256(os.path.join(folder, name))} for name in _files_under(folder)}
-
-
-def _check_files(folder: str, meta: dict[str, Any], part: str) -> None:
-    """Raise CheckpointError if a file of `folder/part` is missing or differs from meta's manifest."""
-    if "stored_files" not in meta:  # saved before file manifests existed: orbax and the array checksums check it
-        return
-    if part not in meta["stored_files"]:
-        raise CheckpointError(f"checkpoint {folder!r} no longer holds its {part}/ part (its replay buffer): "
-                              "only the latest checkpoint of a run keeps it (resume continues from the latest)")
-    manifest = meta["stored_files"][part]
-    root = os.path.join(folder, part)
-    missing = sorted(set(manifest) - set(_files_under(root)))
-    if missing:
-        raise CheckpointError(f"checkpoint {folder!r} is incomplete or corrupt: {part}/{missing[0]} is missing"
-                              + (f" (and {len(missing) - 1} more files)" if len(missing) > 1 else ""))
-    for name, entry in manifest.items():
-        path = os.path.join(root, name)
-        size = os.path.getsize(path)
-        if size != entry["size"]:
-            raise CheckpointError(f"checkpoint {folder!r} is corrupt: {part}/{name} has {size} bytes, "
-                                  f"{entry['size']} were written")
-        if _file_sha256(path) != entry["sha256"]:
-            raise CheckpointError(f"checkpoint {folder!r} is corrupt: {part}/{name} does not match its stored SHA-256")
-
-
-def _leaf_name(index: int) -> str:
-    return f"leaf_{index:05d}"
-
-
-def _fsync_path(path: str) -> None:
-    # Best effort: not every platform can open (or fsync) a folder.
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
-def _fsync_tree(folder: str) -> None:
-    for root, _, files in os.walk(folder):
-        for name in files + ["."]:
-            _fsync_path(os.path.join(root, name))
-
-
 def _remove_stale_temporaries(folder: str) -> None:
     for name in os.listdir(folder):
         if name.startswith(".tmp-") or name.startswith(".old-"):
@@ -194,7 +119,7 @@ def save(run_dir: str, state: Any, meta: dict[str, Any], config: TrainConfig, pr
     _remove_stale_temporaries(folder)
     final = model_dir(run_dir, episodes)
     leaves = [np.asarray(leaf) for leaf in jax.tree.leaves(jax.device_get(state))]
-    layout = _leaf_layout(state)
+    layout = leaf_layout(state)
     meta = dict(meta)
     if os.path.isdir(final):
         try:
@@ -204,20 +129,20 @@ def save(run_dir: str, state: Any, meta: dict[str, Any], config: TrainConfig, pr
             old = []
         meta["milestones"] = sorted(set(old) | set(meta.get("milestones", [])))
     parts = [PRUNABLE_PART if prunable and entry["path"].startswith(prunable) else STATE_PART for entry in layout]
-    meta.update(format_version=_FORMAT_VERSION, leaves=layout, sha256=_checksum(leaves),
-                leaf_sha256=[_checksum([leaf]) for leaf in leaves], leaf_parts=parts)
+    meta.update(format_version=_FORMAT_VERSION, leaves=layout, sha256=checksum(leaves),
+                leaf_sha256=[checksum([leaf]) for leaf in leaves], leaf_parts=parts)
     tmp = tempfile.mkdtemp(dir=folder, prefix=f".tmp-model_{episodes}-")
     try:
         for part in sorted(set(parts)):
             checkpointer = ocp.StandardCheckpointer()  # orbax writes into its own temporary folder, then renames
             checkpointer.save(os.path.abspath(os.path.join(tmp, part)),
-                              {_leaf_name(i): leaf for i, leaf in enumerate(leaves) if parts[i] == part})
+                              {leaf_name(i): leaf for i, leaf in enumerate(leaves) if parts[i] == part})
             checkpointer.wait_until_finished()
             checkpointer.close()
-        meta["stored_files"] = {part: _file_manifest(os.path.join(tmp, part)) for part in sorted(set(parts))}
+        meta["stored_files"] = {part: file_manifest(os.path.join(tmp, part)) for part in sorted(set(parts))}
         results.write_json_atomic(os.path.join(tmp, "config.json"), to_dict(config))
         results.write_json_atomic(os.path.join(tmp, "meta.json"), meta)  # written last: its presence marks completion
-        _fsync_tree(tmp)
+        fsync_tree(tmp)
         if os.path.isdir(final):
             old = tempfile.mkdtemp(dir=folder, prefix=f".old-model_{episodes}-")
             os.rename(final, os.path.join(old, "model"))
@@ -228,7 +153,7 @@ def save(run_dir: str, state: Any, meta: dict[str, Any], config: TrainConfig, pr
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    _fsync_path(folder)
+    fsync_path(folder)
     return final
 
 
@@ -286,7 +211,7 @@ def _checked_meta(run_dir: str, model: int | None, template_state: Any) -> tuple
     """(folder, meta) of model `model`, after checking that its leaf layout fits `template_state`."""
     n, meta = load_meta(run_dir, model)
     folder = model_dir(run_dir, n)
-    layout = _leaf_layout(template_state)
+    layout = leaf_layout(template_state)
     if meta["leaves"] != layout:
         mismatch = next((f"{b['path']}: stored {b['shape']} {b['dtype']}, expected {a['shape']} {a['dtype']}"
                          for a, b in zip(layout, meta["leaves"], strict=False) if a != b),  # lengths may differ
@@ -300,9 +225,9 @@ def _read_leaves(folder: str, meta: dict[str, Any], leaves: dict[int, Any]) -> d
     parts = meta.get("leaf_parts", [STATE_PART] * len(meta["leaves"]))
     read: dict[int, np.ndarray] = {}
     for part in sorted({parts[i] for i in leaves}):
-        _check_files(folder, meta, part)
+        check_files(folder, meta, part)
         wanted = {i: leaf for i, leaf in leaves.items() if parts[i] == part}
-        target = {_leaf_name(i): np.zeros(np.shape(leaf), leaf.dtype) for i, leaf in wanted.items()}
+        target = {leaf_name(i): np.zeros(np.shape(leaf), leaf.dtype) for i, leaf in wanted.items()}
         restore_args = jax.tree.map(lambda _: ocp.RestoreArgs(restore_type=np.ndarray), target)
         args = ocp.args.PyTreeRestore(item=target, restore_args=restore_args,
                                       partial_restore=len(wanted) < parts.count(part))
@@ -314,14 +239,14 @@ def _read_leaves(folder: str, meta: dict[str, Any], leaves: dict[int, Any]) -> d
                                   f"{str(error).splitlines()[0] if str(error) else ''}") from error
         finally:
             checkpointer.close()
-        read.update({i: np.asarray(restored[_leaf_name(i)]) for i in wanted})
+        read.update({i: np.asarray(restored[leaf_name(i)]) for i in wanted})
     return read
 
 
 def _read_all_checked(folder: str, meta: dict[str, Any], leaves: list[Any]) -> dict[int, np.ndarray]:
     """Every stored array, checked against the checksum of the whole state."""
     read = _read_leaves(folder, meta, dict(enumerate(leaves)))
-    if _checksum([read[i] for i in range(len(leaves))]) != meta["sha256"]:
+    if checksum([read[i] for i in range(len(leaves))]) != meta["sha256"]:
         raise CheckpointError(f"checkpoint {folder!r} is corrupt: its arrays do not match the stored checksum")
     return read
 
@@ -355,7 +280,7 @@ def restore_part(run_dir: str, model: int | None, template_state: Any,
     if "leaf_sha256" in meta:
         read = _read_leaves(folder, meta, wanted)
         for i, array in read.items():
-            if _checksum([array]) != meta["leaf_sha256"][i]:
+            if checksum([array]) != meta["leaf_sha256"][i]:
                 raise CheckpointError(f"checkpoint {folder!r} is corrupt: {meta['leaves'][i]['path']} does not "
                                       f"match its stored checksum")
     else:

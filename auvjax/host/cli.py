@@ -21,7 +21,7 @@ from typing import Any, Generic, NoReturn, TypeVar
 import tyro
 import yaml
 
-from auvjax.config import ConfigError, from_dict, read_yaml
+from auvjax.config import ConfigError, from_dict, read_yaml, renamed_flags
 
 ConfigT = TypeVar("ConfigT")
 
@@ -75,7 +75,7 @@ def parse_config(cls: type[ConfigT], argv: Sequence[str] | None = None, prog: st
     A ConfigError (unknown preset key, invalid value) prints `error: <message>` and exits 2;
     malformed flags get tyro's own message, also with exit code 2.
     """
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = renamed_flags(list(sys.argv[1:] if argv is None else argv))
     path = _preset_path(argv, prog)
     try:
         data = read_yaml(path) if path is not None else {}

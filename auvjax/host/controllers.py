@@ -1,0 +1,140 @@
+"""The controllers an evaluation compares: the PID, and the SAC of a run folder's checkpoint, each a `Controller`.
+
+`--model RUN_DIR` picks, per member, the best model of the run's validation
+(`selection.best_model` over RUN_DIR/validation.csv); `RUN_DIR:N` and `RUN_DIR:latest` name a checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from typing import Any
+
+import jax
+import numpy as np
+import yaml
+
+from auvjax.config import ConfigError, EvalConfig, members, read_yaml
+from auvjax.host import checkpoints, selection
+from auvjax.policies.base import Policy
+from auvjax.policies.pid import make_pid_params, pid_policy
+from auvjax.sac.actor import make_sac_actor_params, make_sac_policy
+from auvjax.task import missions
+from auvjax.task.env import EnvParams
+
+
+@dataclasses.dataclass(frozen=True)
+class Controller:
+    """One column of the evaluation: a table label (PID, SAC), its Policy and the policy params."""
+
+    label: str
+    policy: Policy
+    params: Any
+
+
+def parse_model_spec(spec: str) -> tuple[str, int | str]:
+    """`RUN_DIR` -> (RUN_DIR, "best"); `RUN_DIR:N` -> (RUN_DIR, N); `RUN_DIR:latest` -> (RUN_DIR, "latest")."""
+    run_dir, sep, suffix = spec.rpartition(":")
+    if sep and run_dir and suffix.isdigit():
+        return run_dir, int(suffix)
+    if sep and run_dir and suffix == "latest":
+        return run_dir, "latest"
+    return spec, "best"
+
+
+def resolve_model(run_dir: str, selector: int | str, seed_index: int) -> int:
+    """The checkpoint N that `selector` names for member `seed_index` (an index into the run's members).
+
+    "best": the best model of that member by `selection.best_model` over the run's validation.csv;
+    "latest": the newest checkpoint; an int: that model (or the checkpoint of that milestone).
+    Raises CheckpointError (no run, no checkpoint, no validation rows) or ConfigError (member index).
+    """
+    _, meta = checkpoints.load_meta(run_dir)
+    seeds = meta["seeds"]  # one per member
+    if not 0 <= seed_index < len(seeds):
+        raise ConfigError(f"--member {seed_index} is out of range: {run_dir} trained {len(seeds)} "
+                          f"member(s) (seeds x grid settings)")
+    if selector == "latest":
+        return checkpoints.resolve(run_dir, None)
+    if isinstance(selector, int):
+        return checkpoints.resolve(run_dir, selector)
+    path = os.path.join(run_dir, selection.VALIDATION_FILE)
+    rows = selection.read_rows(path) if os.path.isfile(path) else []
+    mine = [row for row in rows if row["member"] == seed_index]
+    if not mine:
+        raise checkpoints.CheckpointError(f"{run_dir!r} has no validation rows for member {seed_index} "
+                                          f"(in {path}), so it has no best model: name one with {run_dir}:N or "
+                                          f"{run_dir}:latest")
+    return checkpoints.resolve(run_dir, int(selection.best_model(mine)["model"]))
+
+
+def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Controller, dict[str, Any]]:
+    """The SAC column: model N of member `config.member` of a train.py run, and where it came from.
+
+    Raises CheckpointError (no run folder, no such model, corrupt checkpoint) or ConfigError (a
+    member index out of range, or an observation variant other than the one the actor was trained on).
+    """
+    from auvjax.learning.demonstrations import make_study_trainer  # only needed to shape the checkpoint
+
+    if config.model is None:
+        raise ConfigError("load_sac_controller needs config.model (--model RUN_DIR)")
+    run_dir, selector = parse_model_spec(config.model)
+    number, meta = checkpoints.load_meta(run_dir, resolve_model(run_dir, selector, config.member))
+    train_config = checkpoints.load_config(run_dir, number)
+    seeds = meta["seeds"]
+    trainer = make_study_trainer(train_config)
+    if trainer.networks.obs_dim != env_params.obs_dim:
+        raise ConfigError(f"model {number} of {run_dir} was trained on observation {train_config.env.observation!r} "
+                          f"({trainer.networks.obs_dim} values); the evaluation env gives {env_params.obs_dim}")
+    template = jax.eval_shape(jax.vmap(trainer.init), jax.numpy.asarray(seeds))
+    # Only the policy network (parameters, batch statistics) is read, not the replay buffer.
+    state, _ = checkpoints.restore_part(run_dir, number, template, (".sac.params.policy", ".sac.batch_stats.policy"))
+    sac = jax.tree.map(lambda leaf: leaf[config.member], state.sac)
+    params = make_sac_actor_params(sac.params, sac.batch_stats, env_params.max_command_rad_s,
+                                   deterministic=not config.stochastic)
+    source = {"run_dir": run_dir, "model": number, "selected_by": selector if selector != "best" else
+              f"best validation ({selection.BEST_MODEL_RULE})", "seed_index": config.member,
+              "seed": seeds[config.member], "setting": members(train_config)[config.member].setting,
+              "episodes": meta["episodes"][config.member],
+              "stochastic": config.stochastic}
+    return Controller("SAC", make_sac_policy(trainer.networks), params), source
+
+
+def make_controllers(config: EvalConfig, env_params: EnvParams) -> list[Controller]:
+    """The controllers `config.policy` names, in table-column order (PID, then the SAC of --model)."""
+    if config.policy != "pid":
+        raise ConfigError(f"unknown policy {config.policy!r}; choose pid")
+    params = make_pid_params(config.pid, env_params.vehicle, env_params.control_dt)
+    controllers = [Controller("PID", pid_policy(config.pid), params)]
+    if config.model is not None:
+        controllers.append(load_sac_controller(config, env_params)[0])
+    return controllers
+
+
+def mission_spec(config: EvalConfig, env_params: EnvParams) -> missions.MissionSpec | None:
+    """The evaluation's MissionSpec (None for the direct task); ConfigError for unusable waypoints."""
+    if config.mission == "none":
+        return None
+    limit = config.mission_max_steps
+    if config.mission == "random":
+        return missions.MissionSpec("random", max_legs=config.mission_legs, max_steps=limit)
+    if config.mission == "decompose":
+        legs = math.ceil(missions.max_distance_from_start(env_params) / config.leg_length)
+        return missions.MissionSpec("decompose", max_legs=legs, leg_length=config.leg_length, max_steps=limit)
+    if config.mission_file is not None:
+        try:
+            data = read_yaml(config.mission_file)
+            if set(data) != {"waypoints"}:
+                raise ValueError(f"it must hold the one key `waypoints: [[x, y, z], ...]`, got keys {sorted(data)}")
+            waypoints = np.asarray(data["waypoints"], dtype=np.float64)
+        except (OSError, yaml.YAMLError, TypeError, ValueError) as error:
+            raise ConfigError(f"cannot read mission waypoints from {config.mission_file}: {error}") from error
+    else:
+        waypoints = np.asarray(config.mission_waypoints, dtype=np.float64).reshape(-1, 3)
+    try:
+        missions.check_waypoints(waypoints, env_params)
+    except ValueError as error:
+        raise ConfigError(f"{config.mission_file or '--mission-waypoints'}: {error}") from error
+    listed = tuple((float(x), float(y), float(z)) for x, y, z in waypoints)
+    return missions.MissionSpec("fixed", max_legs=len(listed), waypoints=listed, max_steps=limit)

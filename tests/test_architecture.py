@@ -1,0 +1,115 @@
+"""The package's layers: no import climbs from a lower layer to a higher one, no import cycle, no module too long.
+
+The layers, lowest first (docs/architecture.md): shared types, the config schema (no physics), the
+vehicle's dynamics, the task (the pure environment), policies, the rollout and its metrics, the SAC
+algorithm, the learning that composes them (trainer, buffer, demonstrations), the host (files,
+loop, evaluation, reports) and the adapters. A module may import its own layer and those below.
+"""
+
+from __future__ import annotations
+
+import ast
+import pathlib
+
+import pytest
+
+PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "auvjax"
+MAX_LINES = 350  # issue 25: no module of the package over about 350 lines
+
+LAYERS = (  # (layer, the modules or packages in it), lowest first
+    ("types", ("auvjax.types", "auvjax.materialize")),
+    ("config", ("auvjax.config",)),
+    ("dynamics", ("auvjax.dynamics",)),
+    ("task", ("auvjax.task",)),
+    ("policies", ("auvjax.policies",)),
+    ("rollout", ("auvjax.rollout", "auvjax.metrics")),
+    ("sac", ("auvjax.sac",)),
+    ("learning", ("auvjax.learning",)),
+    ("host", ("auvjax.host",)),
+    ("adapters", ("auvjax.gym",)),
+)
+
+
+def module_name(path: pathlib.Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+MODULES = {module_name(path): path for path in sorted(PACKAGE.rglob("*.py"))}
+
+
+def layer_of(module: str) -> int:
+    for rank, (_, members) in enumerate(LAYERS):
+        if any(module == m or module.startswith(m + ".") for m in members):
+            return rank
+    raise AssertionError(f"{module} is in no layer of LAYERS: add it there")
+
+
+def imported_modules(module: str, top_level_only: bool = False) -> set[str]:
+    """The auvjax modules `module` imports (`from auvjax.x import y` counts auvjax.x.y when y is a module)."""
+    tree = ast.parse(MODULES[module].read_text(encoding="utf-8"))
+    nodes = tree.body if top_level_only else list(ast.walk(tree))
+    found: set[str] = set()
+    for node in nodes:
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names if alias.name.startswith("auvjax"))
+        elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("auvjax") and not node.level:
+            for alias in node.names:
+                child = f"{node.module}.{alias.name}"
+                found.add(child if child in MODULES else node.module)
+    return {name for name in found if name in MODULES and name != module}
+
+
+def test_every_module_is_in_a_layer():
+    for module in MODULES:
+        if module != "auvjax":
+            layer_of(module)
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if m != "auvjax"))
+def test_no_import_climbs_a_layer(module):
+    climbing = [(other, LAYERS[layer_of(other)][0]) for other in sorted(imported_modules(module))
+                if other != "auvjax" and layer_of(other) > layer_of(module)]
+    assert not climbing, f"{module} (layer {LAYERS[layer_of(module)][0]}) imports a higher layer: {climbing}"
+
+
+def test_no_import_cycle_between_modules():
+    graph = {module: imported_modules(module) - {"auvjax"} for module in MODULES}
+    state: dict[str, str] = {}
+
+    def visit(module: str, path: list[str]) -> None:
+        state[module] = "open"
+        for other in sorted(graph[module]):
+            if state.get(other) == "open":
+                raise AssertionError(f"import cycle: {' -> '.join(path + [module, other])}")
+            if other not in state:
+                visit(other, path + [module])
+        state[module] = "done"
+
+    for module in sorted(graph):
+        if module not in state:
+            visit(module, [])
+
+
+def test_no_two_packages_import_each_other():
+    package = lambda module: module.rsplit(".", 1)[0] if MODULES[module].name != "__init__.py" else module
+    edges = {(package(m), package(o)) for m in MODULES for o in imported_modules(m) if package(m) != package(o)}
+    mutual = sorted((a, b) for a, b in edges if (b, a) in edges and a < b and "auvjax" not in (a, b))
+    assert not mutual, f"packages importing each other: {mutual}"
+
+
+def test_no_module_is_too_long():
+    long = {module: n for module, path in MODULES.items()
+            if (n := len(path.read_text(encoding="utf-8").splitlines())) > MAX_LINES}
+    assert not long, f"modules over {MAX_LINES} lines (split them by what they hold): {long}"
+
+
+def test_the_checks_see_a_climbing_import(tmp_path, monkeypatch):
+    """The layer check fails on a module that imports a higher layer (a check that cannot fail is no check)."""
+    bad = tmp_path / "auvjax" / "task" / "bad.py"
+    bad.parent.mkdir(parents=True)
+    bad.write_text("from auvjax.host import training\n", encoding="utf-8")
+    monkeypatch.setitem(MODULES, "auvjax.task.bad", bad)
+    monkeypatch.setitem(MODULES, "auvjax.host.training", PACKAGE / "host" / "training.py")
+    with pytest.raises(AssertionError, match="imports a higher layer"):
+        test_no_import_climbs_a_layer("auvjax.task.bad")

@@ -1,0 +1,50 @@
+"""Names users type that were renamed (issue 25) still work, with a note naming the new one; clashes are errors."""
+
+import os
+from pathlib import Path
+
+import pytest
+
+from auvjax.config import ConfigError, EvalConfig, TrainConfig, from_dict, load_yaml, preset_path, renamed_flags
+from auvjax.config.loading import RENAMED_PRESETS
+from auvjax.host.cli import parse_config
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("old", sorted(RENAMED_PRESETS))
+def test_renamed_preset__its_old_path_reads_the_new_file(old, monkeypatch):
+    monkeypatch.chdir(REPO)
+    assert not os.path.exists(old) and os.path.exists(RENAMED_PRESETS[old])
+    with pytest.warns(FutureWarning, match=f"{old} is now {RENAMED_PRESETS[old]}"):
+        assert preset_path(old) == RENAMED_PRESETS[old]
+    with pytest.warns(FutureWarning):
+        assert load_yaml(TrainConfig, str(REPO / old)) == load_yaml(TrainConfig, str(REPO / RENAMED_PRESETS[old]))
+
+
+def test_renamed_preset__a_path_that_exists_or_was_never_renamed_is_left_alone(tmp_path):
+    existing = tmp_path / "configs" / "study_sac_v1.yaml"  # a user's own file of the old name wins
+    existing.parent.mkdir()
+    existing.write_text("num_envs: 3\n")
+    assert preset_path(str(existing)) == str(existing)
+    assert load_yaml(TrainConfig, str(existing)).num_envs == 3
+    assert preset_path(str(tmp_path / "nosuch.yaml")) == str(tmp_path / "nosuch.yaml")
+
+
+def test_thesis_protocol__is_the_study_s_protocol():
+    config = load_yaml(TrainConfig, str(REPO / "configs" / "thesis_protocol.yaml"))
+    assert (config.num_envs, config.updates_per_iteration, config.total_episodes) == (1, 1, 5000)
+    assert (config.env.reward, config.sac.batch_size) == ("v2", 256)
+
+
+def test_member__the_old_flag_and_key_read_as_member():
+    with pytest.warns(FutureWarning, match="--model-seed is now --member"):
+        assert renamed_flags(["--model-seed", "2", "--model-seed=3", "--seed", "1"]) == [
+            "--member", "2", "--member=3", "--seed", "1"]
+    with pytest.warns(FutureWarning):
+        assert parse_config(EvalConfig, ["--model-seed", "2"]).member == 2
+    assert parse_config(EvalConfig, ["--member", "4"]).member == 4
+    with pytest.warns(FutureWarning, match="model_seed is now member"):
+        assert from_dict(EvalConfig, {"model_seed": 1}).member == 1
+    with pytest.raises(ConfigError, match="model_seed and member are the same setting"):
+        from_dict(EvalConfig, {"model_seed": 1, "member": 2})
