@@ -12,7 +12,7 @@ of a `--grid` setting; `--member I` picks member I), prints one column per membe
 metric's mean across seeds with its 95 % bootstrap interval next to the PID (per grid setting),
 and writes them to seeds.json and seeds.csv. `--mission fixed|random|decompose` flies every episode as a mission
 of several waypoints (a list, random legs, or the episode's waypoint split every --leg-length m,
-study §6.5): the table is then per mission (success = last waypoint reached), a per-leg table
+thesis §6.5, docs/task.md §7): the table is then per mission (success = last waypoint reached), a per-leg table
 follows, legs.csv holds it, and the figures draw every waypoint's sphere. With --model the env
 defaults to the training run's env; `--config PRESET.yaml` (when given) and then flags override it.
 """

@@ -8,7 +8,7 @@ learning_starts: 5000       # transitions before the first update
 random_steps: 5000          # transitions with uniform random actions first
 total_episodes: 5000        # completed episodes per seed (as the study's 5000, configs/thesis_protocol.yaml)
 iterations_per_chunk: 250   # iterations per jitted chunk (logging/checkpoint granularity)
-demonstrations: none        # learning from the PID: none | pid_only | bootstrap (study §6.4.2, §6.4.4)
+demonstrations: none        # learning from the PID: none | pid_only | bootstrap (thesis §6.4.2, §6.4.4, docs/task.md §5)
 demonstration_episodes: 600 # bootstrap: PID episodes before the buffer is emptied and the SAC drives
 demonstration_max_thrust: 1540.0  # the demonstrating PID's thrust clip [N] (the study's softer PID: 1000)
 grid: []                    # per-member values in one program, e.g. ["sac.alpha=0.01,0.1", "env.energy_weight=0.001,0.003"]:
@@ -77,5 +77,5 @@ sac:
   buffer_size: 500000           # [transitions] (the study: up to 5e6)
   log_std_min: -20.0
   log_std_max: 2.0
-  batch_norm: false             # study §6.4.3 variant
+  batch_norm: false             # thesis §6.4.3 variant, docs/task.md §5
   input_length_scale: 10.0      # every net divides the observation's positions, position errors, distance by this [m] (1: raw)

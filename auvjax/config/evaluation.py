@@ -34,7 +34,7 @@ class EvalConfig:
     stochastic: bool = False
     """The SAC samples its actions instead of acting with its mean action."""
     mission: Literal["none", "fixed", "random", "decompose"] = "none"
-    """Episodes as waypoint missions (auvjax.task.missions): none = the direct task; fixed = --mission-waypoints or --mission-file in every episode; random = --mission-legs waypoints drawn in the task box; decompose = each episode's own waypoint through intermediate ones every --leg-length m (study §6.5)."""  # noqa: E501 (one-line --help text)
+    """Episodes as waypoint missions (auvjax.task.missions): none = the direct task; fixed = --mission-waypoints or --mission-file in every episode; random = --mission-legs waypoints drawn in the task box; decompose = each episode's own waypoint through intermediate ones every --leg-length m (thesis §6.5, docs/task.md §7)."""  # noqa: E501 (one-line --help text)
     mission_waypoints: tuple[float, ...] = ()
     """fixed: x y z of each waypoint in order, world ENU [m] (z up, negative below the surface)."""
     mission_file: str | None = None

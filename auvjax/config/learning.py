@@ -45,7 +45,7 @@ class SacConfig:
     log_std_max: float = 2.0
     """Upper clamp of the policy log standard deviation."""
     batch_norm: bool = False
-    """Batch normalisation in all three networks (study §6.4.3: eps 1e-5, scale 1, offset 0)."""
+    """Batch normalisation in all three networks (thesis §6.4.3, docs/task.md §5: eps 1e-5, scale 1, offset 0)."""
     input_length_scale: float = 10.0
     """Every net divides the observation's positions, position errors and distance by this [m] (1: raw metres)."""
 
@@ -100,7 +100,7 @@ class TrainConfig:
     iterations_per_chunk: int = dataclasses.field(default=250, metadata=PROGRAM)
     """Iterations per jitted chunk; the Python loop logs and checkpoints between chunks."""
     demonstrations: Literal["none", "pid_only", "bootstrap"] = dataclasses.field(default="none", metadata=PROGRAM)
-    """Learning from the PID (study §6.4.2/§6.4.4): pid_only = the PID drives every training episode; bootstrap = the first demonstration_episodes."""  # noqa: E501 (one-line --help text)
+    """Learning from the PID (thesis §6.4.2/§6.4.4, docs/task.md §5): pid_only = the PID drives every training episode; bootstrap = the first demonstration_episodes."""  # noqa: E501 (one-line --help text)
     demonstration_episodes: int = dataclasses.field(default=600, metadata=PROGRAM)
     """bootstrap: PID episodes (per seed) before the buffer is emptied and the SAC drives, keeping its parameters."""
     demonstration_max_thrust: float = dataclasses.field(default=1540.0, metadata=PROGRAM)

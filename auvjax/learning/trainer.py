@@ -10,7 +10,7 @@ entropy and the potential reward's weights), so seeds and settings share one com
 The per-iteration outputs (episode ends, returns, outcomes, losses) are the training metrics;
 `train.py` only logs, checkpoints and shows progress between chunks.
 
-Learning from demonstrations (`config.demonstrations`, study §6.4.2 and §6.4.4, docs/task.md §5):
+Learning from demonstrations (`config.demonstrations`, thesis §6.4.2 and §6.4.4, docs/task.md §5):
 a `Demonstrator` (any jittable Policy with its params; the study's is the PID,
 `auvjax.policies.pid.pid_demonstrator`) runs batched over the training envs (its carry reset
 wherever an episode ends) and drives them: in every episode (pid_only) or until `demonstration_episodes` episodes

@@ -3,7 +3,7 @@
 Each net is an MLP with leaky-ReLU hidden layers and a linear output; every weight and bias
 starts uniform in [-init_scale, init_scale] (docs/task.md §5). With `config.batch_norm` the
 input of the net and every hidden pre-activation are batch-normalised (eps 1e-5, scale 1,
-offset 0 at start; study §6.4.3). Running statistics live in flax's `batch_stats`
+offset 0 at start; thesis §6.4.3, docs/task.md §5). Running statistics live in flax's `batch_stats`
 collection, kept apart from the trainable params in `SacBatchStats`.
 """
 

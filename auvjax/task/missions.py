@@ -1,4 +1,4 @@
-"""Waypoint missions (study §6.5): a sequence of waypoints, each active until it is reached.
+"""Waypoint missions (thesis §6.5, docs/task.md §7): a sequence of waypoints, each active until it is reached.
 
 A mission runs through the one rollout (`rollout.rollout(..., mission=spec)`) with any policy,
 SAC or PID. Each leg follows the env's own episode rules: the leg is reached when the vehicle
@@ -17,7 +17,7 @@ Three kinds of mission (`MissionSpec.kind`):
 - "random": `legs` waypoints drawn uniformly in the task's waypoint box per episode;
 - "decompose": the episode's own waypoint (the one the direct task would fly to) reached
   through intermediate waypoints every `leg_length` metres along the straight line from the
-  start: 50 m at 25 m gives two legs of 25 m (study §6.5, "reach 2 x 25 m instead of 50 m").
+  start: 50 m at 25 m gives two legs of 25 m (thesis §6.5, docs/task.md §7; "reach 2 x 25 m instead of 50 m").
 Missions are padded to `max_legs` waypoints (the last repeated) so that one program runs all.
 """
 
