@@ -24,17 +24,18 @@ from auvjax.host.cli import fail
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Parse the command line and train; exit code 0 at the end or at --max-minutes, 130 when stopped by
-    Ctrl-C, 2 on bad input (one line), 1 when training diverged (non-finite losses or parameters; one line)."""
+    Ctrl-C, 2 on bad input (one line), 1 when training diverged (non-finite losses or parameters) or the disk filled
+    (one line each)."""
     from auvjax.config import ConfigError
     from auvjax.host.checkpoints import CheckpointError
-    from auvjax.host.training import TrainingDivergedError, parse_train_config, run_training
+    from auvjax.host.training import DiskFullError, TrainingDivergedError, parse_train_config, run_training
 
     try:
         config = parse_train_config(argv, description=__doc__)
         summary = run_training(config)
     except (ConfigError, CheckpointError) as error:
         fail(str(error))
-    except TrainingDivergedError as error:
+    except (TrainingDivergedError, DiskFullError) as error:
         fail(str(error), code=1)
     print(f"successes per 100 episodes, per seed: {summary['successes_per_100']}")
     print(f"{summary['episodes']} episodes, {summary['env_steps']} env steps, {summary['grad_steps']} gradient "

@@ -17,7 +17,10 @@ PRESETS = {
     "hidden.yaml": "sac:\n  hidden_sizes: 16\n",
     "typo.yaml": "sac:\n  learning_rat: 1e-3\n",
     "pid_typo.yaml": "pid:\n  max_thurst: 1000\n",
+    "smoke.yaml": (REPO / "configs" / "train_smoke.yaml").read_text(),
 }
+BINARY_PRESETS = {"binary.yaml": b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR"}  # a PNG given as --config
+MACHINE_MEMORY = 16 * 2**30  # the memory the resource check is told the machine has, whatever runs the tests
 
 TRAIN_CASES = [
     (["--num-envs", "2.5"], "Error parsing --num-envs"),
@@ -47,6 +50,11 @@ TRAIN_CASES = [
     (["--config", "hidden.yaml"], "sac.hidden_sizes must be a list of integers, got 16 (int)"),
     (["--config", "typo.yaml"], "learning_rat"),
     (["--resume"], "--resume: run folder"),
+    (["--config", "binary.yaml"], "binary.yaml is not a YAML text file (it is not UTF-8"),
+    (["--hidden-sizes", "0", "16"], "sac.hidden_sizes must all be >= 1"),
+    (["--config", "smoke.yaml", "--seeds", "100000"],
+     "this run needs about 84.5 GiB of memory (state 14.55 GiB for 100000 member(s)"),
+    (["--buffer-size", "2000000000"], "GiB of memory (state 443."),
 ]
 
 EVAL_CASES = [
@@ -79,6 +87,9 @@ def test_bad_input__exits_2_with_one_line_and_writes_nothing(
     monkeypatch.chdir(tmp_path)
     for name, text in PRESETS.items():
         (tmp_path / name).write_text(text)
+    for name, data in BINARY_PRESETS.items():
+        (tmp_path / name).write_bytes(data)
+    monkeypatch.setattr("auvjax.host.resources.available_memory", lambda: MACHINE_MEMORY)
     (tmp_path / "afile").write_text("keep")
     before = snapshot(tmp_path)
     out = [] if "--out-dir" in argv else ["--out-dir", "run"]

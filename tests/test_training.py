@@ -2,6 +2,7 @@
 
 import csv
 import dataclasses
+import errno
 import json
 import os
 import re
@@ -694,3 +695,29 @@ def test_ctrl_c__first_press_requests_a_stop_second_press_aborts():
         with pytest.raises(KeyboardInterrupt):
             signal.raise_signal(signal.SIGINT)
     assert signal.getsignal(signal.SIGINT) is before
+
+
+def test_disk_full__one_line_the_latest_checkpoint_intact_and_resume_equals_the_uninterrupted_run(
+        full_run, tmp_path, monkeypatch):
+    config, _ = full_run
+    run = dataclasses.replace(config, out_dir=str(tmp_path / "run"))
+    real_save, calls = checkpoints.save, []
+
+    def save_until_the_disk_fills(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:  # the second checkpoint: as the OS reports a full disk
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_save(*args, **kwargs)
+
+    monkeypatch.setattr(checkpoints, "save", save_until_the_disk_fills)
+    with pytest.raises(training.DiskFullError) as error:
+        training.run_training(run, progress=False, log=lambda message: None)
+    message = str(error.value)
+    assert "\n" not in message and "no space left on device" in message
+    assert "model 6, the latest, is intact" in message and f"--resume --out-dir {run.out_dir}" in message
+    assert checkpoints.list_models(run.out_dir) == [6] and not any(
+        name.startswith(".tmp") for name in os.listdir(os.path.join(run.out_dir, "checkpoints")))
+    monkeypatch.setattr(checkpoints, "save", real_save)  # space freed
+    training.run_training(dataclasses.replace(run, resume=True), progress=False, log=lambda message: None)
+    for name in ("episodes.csv", "losses.csv"):
+        assert (tmp_path / "run" / name).read_bytes() == (Path(config.out_dir) / name).read_bytes(), name

@@ -23,7 +23,7 @@ class SacConfig:
     target_entropy: float = -6.0
     """v3: the entropy the learned temperature steers the policy to [nats] (-action dim, the paper's choice)."""
     hidden_sizes: tuple[int, ...] = (256, 256)
-    """Hidden layer widths of every network."""
+    """Hidden layer widths of every network, each >= 1; none (`--hidden-sizes` with no values) makes every network linear."""  # noqa: E501 (one-line --help text)
     leaky_relu_slope: float = 0.01
     """Negative slope of the leaky ReLU activations."""
     init_scale: float = 3e-3
@@ -51,6 +51,9 @@ class SacConfig:
 
     def __post_init__(self):
         check_types(self, "sac")
+        if any(width < 1 for width in self.hidden_sizes):
+            raise ConfigError(f"sac.hidden_sizes must all be >= 1 (a layer of width 0 holds no weights), got "
+                              f"{list(self.hidden_sizes)}; give no values for linear networks")
         if self.batch_size < 1 or self.buffer_size < self.batch_size:
             raise ConfigError("sac.buffer_size must be >= sac.batch_size >= 1")
         if not 0 < self.tau <= 1 or not 0 <= self.gamma < 1:
@@ -121,6 +124,8 @@ class TrainConfig:
     """Run folder: config, versions, metrics, validation, figures, checkpoints."""
     resume: bool = dataclasses.field(default=False, metadata=RESUMABLE)
     """Continue the run in out_dir from its latest checkpoint."""
+    check_resources: bool = dataclasses.field(default=True, metadata=RESUMABLE)
+    """Before compiling, estimate the run's memory and checkpoint disk and refuse one that would not fit (auvjax.host.resources); --no-check-resources skips it."""  # noqa: E501 (one-line --help text)
     tensorboard: bool = dataclasses.field(default=False, metadata=RESUMABLE)
     """Also write TensorBoard event files to out_dir/tensorboard, one run per seed (extra [tensorboard])."""
     env: EnvConfig = dataclasses.field(default_factory=EnvConfig, metadata=PROGRAM)

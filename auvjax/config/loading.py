@@ -139,8 +139,11 @@ def _number(text: str) -> float | str:
 
 def read_yaml(path: str) -> dict[str, Any]:
     """The mapping in a YAML preset file (empty file: {}); OSError / yaml.YAMLError if unreadable."""
-    with open(preset_path(path)) as f:
-        data = yaml.safe_load(f) or {}
+    with open(preset_path(path), encoding="utf-8") as f:
+        try:
+            data = yaml.safe_load(f) or {}
+        except UnicodeDecodeError as error:
+            raise ConfigError(f"{path} is not a YAML text file (it is not UTF-8: {error.reason})") from None
     if not isinstance(data, Mapping):
         raise ConfigError(f"{path} must be a mapping, got {type(data).__name__}")
     return dict(data)

@@ -18,6 +18,7 @@ provisional: its rows stay in validation.csv until a resume, which cuts them off
 
 from __future__ import annotations
 
+import errno
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -35,7 +36,7 @@ from auvjax.config import (
     resumable_fields,
     to_dict,
 )
-from auvjax.host import checkpoints, results
+from auvjax.host import checkpoints, resources, results
 from auvjax.host.cli import parse_config
 from auvjax.host.compile_cache import Executables, compile_run, compiled_trainer, stacked_member_params
 from auvjax.host.run_files import BLOCK, LOSS_NAMES, chunk_rows, run_lock, stop_on_interrupt, successes_per_block
@@ -71,6 +72,30 @@ def check_resume_config(stored: TrainConfig, config: TrainConfig) -> None:
     if changed:
         raise ConfigError(f"--resume cannot change the run's config: {', '.join(changed)}; only "
                           f"{', '.join(resumable[:2])} may change")
+
+
+class DiskFullError(RuntimeError):
+    """The disk filled while the run wrote a file; what is on disk is consistent and `--resume` continues it."""
+
+
+def is_disk_full(error: BaseException | None) -> bool:
+    """Whether `error` or an exception in its chain is "no space left on device" (errno ENOSPC, or orbax's
+    tensorstore RESOURCE_EXHAUSTED message)."""
+    while error is not None:
+        if isinstance(error, OSError) and error.errno == errno.ENOSPC or "No space left on device" in str(error):
+            return True
+        error = error.__cause__ or error.__context__
+    return False
+
+
+def disk_full_message(out_dir: str) -> str:
+    """One line: what happened, what is safe on disk, what to do."""
+    latest = checkpoints.latest(out_dir)
+    kept = (f"any partial checkpoint was removed and model {latest}, the latest, is intact (a resume cuts the "
+            "metric files back to it)" if latest is not None else "no checkpoint was complete yet")
+    again = (f"python train.py --resume --out-dir {out_dir}" if latest is not None
+             else f"python train.py with the same flags (--out-dir {out_dir})")
+    return f"training stopped: no space left on device under {out_dir!r}; {kept}; free space and run {again}"
 
 
 class TrainingDivergedError(RuntimeError):
@@ -157,6 +182,11 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
         raise ConfigError(f"{config.out_dir!r} already holds a training run; pass --resume to continue it "
                           "or pick another --out-dir")
     compiled = compiled_trainer(config)
+    if config.check_resources:  # before any compile: a run that cannot fit fails in seconds
+        need, note = resources.check_resources(config, compiled)
+        log(note or f"memory: about {need.memory_bytes / resources.GIB:.2f} GiB ({resources.describe(need)})")
+    else:
+        log("resources not checked (--no-check-resources)")
     executables, compile_s = compile_run(config, compiled)
     log(f"compiled init and chunk in {compile_s['trainer']:.1f} s, the validation in {compile_s['validation']:.1f} s")
     num_members = len(members(config))
@@ -165,19 +195,24 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     log(f"replay buffer: {per_member * num_members / 2**20:.1f} MiB ({num_members} {member_word(config)}(s) x "
         f"{per_member / 2**20:.1f} MiB: {config.sac.buffer_size} transitions, obs_dim {obs_dim})")
     results.claim_run_dir(config.out_dir, "training")  # before anything is read or written: not a file or another kind
-    with run_lock(config.out_dir):
-        run, state = start_run(config, compiled, executables, log, started)
-        run.on_validation = on_validation
-        try:
-            state, interrupted, stopped_by_time_limit = _train_chunks(run, state, executables, stop_after_chunks,
-                                                                      progress)
-            if run.saved_chunk != run.chunk:
-                run.save(state, is_resume_point=interrupted)
-        finally:
-            run.tensorboard.close()
-        summary = run_summary(run, state, compile_s, finished=not interrupted,
-                              stopped_by_time_limit=stopped_by_time_limit)
-        results.write_json_atomic(os.path.join(config.out_dir, "summary.json"), summary)
+    try:
+        with run_lock(config.out_dir):
+            run, state = start_run(config, compiled, executables, log, started)
+            run.on_validation = on_validation
+            try:
+                state, interrupted, stopped_by_time_limit = _train_chunks(run, state, executables, stop_after_chunks,
+                                                                          progress)
+                if run.saved_chunk != run.chunk:
+                    run.save(state, is_resume_point=interrupted)
+            finally:
+                run.tensorboard.close()
+            summary = run_summary(run, state, compile_s, finished=not interrupted,
+                                  stopped_by_time_limit=stopped_by_time_limit)
+            results.write_json_atomic(os.path.join(config.out_dir, "summary.json"), summary)
+    except Exception as error:  # orbax reports a full disk as its own error types; their chain names ENOSPC
+        if not is_disk_full(error):
+            raise
+        raise DiskFullError(disk_full_message(config.out_dir)) from error
     return {**summary, "state": state}
 
 
