@@ -5,15 +5,18 @@
 For each configuration (a name below or a YAML preset of train.py) this trains K seeds in one
 program with `auvjax.host.training.run_training`, validating every `--every` episodes, and reads the run
 folder back. A seed reaches parity at the first model whose validation success is at least the
-PID's and whose mean sum ||u|| is lower than the PID's on the same validation episodes; "target" is
-the stronger condition the issue asks of the default (sum ||u|| at least 20 % lower). For each
+PID's and whose mean sum ||u|| is lower than the PID's on the same validation episodes; "-25 %" is
+the stronger condition issue 26 asks of the default (sum ||u|| at most 0.75 x the PID's). For each
 seed it reports the wall clock of that model since the command started (compile included) and
-without the compile, and the env steps and gradient updates spent. The configurations run one
+without the compile, and the env steps and gradient updates spent; for each configuration the
+machine's steady-state updates/s (all members' updates over the wall clock without compile and
+validation) and its CPU, so that figures from different machines compare. The configurations run one
 after another in this process, so their figures are comparable. Writes
 `benchmarks/results/time_to_parity.json` and `.png` (validation success against wall clock).
 
 Configurations: `default` = train.py's defaults; `unscaled` = the defaults before the nets'
 input was scaled (observation `full`, the study's, in raw metres: sac.input_length_scale 1);
+`narrow` = the defaults with 128 x 128 networks (about a quarter of the hidden-layer FLOPs);
 `previous` = the defaults before the "training that delivers" issue (reward v2, 16 envs, 4
 updates per vector step, batch 256, `full` in raw metres); `study` = configs/thesis_protocol.yaml (the
 study's protocol). All of them use the same validation schedule (`--every`) and time limit
@@ -47,6 +50,9 @@ def named_config(name: str) -> TrainConfig:
         default = TrainConfig()
         return dataclasses.replace(default, env=dataclasses.replace(default.env, observation="full"),
                                    sac=dataclasses.replace(default.sac, input_length_scale=1.0))
+    if name == "narrow":
+        default = TrainConfig()
+        return dataclasses.replace(default, sac=dataclasses.replace(default.sac, hidden_sizes=(128, 128)))
     if name == "previous":
         unscaled = named_config("unscaled")
         return dataclasses.replace(
@@ -87,11 +93,14 @@ def measure(name: str, config: TrainConfig, out_dir: str) -> dict:
     for member, seed in enumerate(summary["seeds"]):
         mine = [row for row in rows if row["member"] == member]
         per_seed.append({"seed": seed, "parity": reached(first_row(mine, pid, 1.0), compile_s),
-                         "target": reached(first_row(mine, pid, 0.8), compile_s),
+                         "minus_25": reached(first_row(mine, pid, 0.75), compile_s),
                          "curve": [{k: row[k] for k in ("model", "wall_time_s", "success", "mean_sum_u",
                                                         "env_steps", "grad_steps")}
                                    for row in sorted(mine, key=lambda r: r["model"])]})
+    steady_s = summary["wall_time_s"] - compile_s - summary["validation_s"]
     return {"name": name, "config": dataclasses.asdict(config), "compile_s": compile_s,
+            "updates_per_s": sum(summary["grad_steps"]) / steady_s,
+            "env_steps_per_s": sum(summary["env_steps"]) / steady_s,
             "wall_time_s": summary["wall_time_s"], "validation_share": summary["validation_share"],
             "env_steps": summary["env_steps"], "grad_steps": summary["grad_steps"], "pid": pid, "seeds": per_seed}
 
@@ -124,7 +133,7 @@ def plot(measurements: list[dict], path: str) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--configs", nargs="+", default=["default", "previous", "study"],
-                        help="names (default, unscaled, previous, study) or train.py YAML presets")
+                        help="names (default, narrow, unscaled, previous, study) or train.py YAML presets")
     parser.add_argument("--seeds", type=int, default=4, help="seeds per configuration, in one program")
     parser.add_argument("--max-minutes", type=float, default=6.0, help="wall-clock limit per configuration")
     parser.add_argument("--every", type=int, default=50, help="validate (checkpoint) every this many episodes")
@@ -133,6 +142,7 @@ def main() -> None:
     parser.add_argument("--json", default=os.path.join(RESULTS, "time_to_parity.json"))
     args = parser.parse_args()
     measurements = []
+    cpu = results.cpu_info()
     for name in args.configs:
         config = named_config(name)
         label = os.path.splitext(os.path.basename(name))[0]
@@ -147,8 +157,11 @@ def main() -> None:
             show = lambda r: ("not reached" if r is None else
                               f"{r['wall_s'] / 60:.2f} min ({r['wall_s_without_compile'] / 60:.2f} without compile), "
                               f"model {r['model']}, {r['env_steps']} env steps, {r['grad_steps']} updates")
-            print(f"  seed {seed['seed']}: parity {show(seed['parity'])}; target {show(seed['target'])}", flush=True)
-        results.write_json_atomic(args.json, {"measurements": measurements, "versions": results.package_versions()})
+            print(f"  seed {seed['seed']}: parity {show(seed['parity'])}; -25 % {show(seed['minus_25'])}", flush=True)
+        print(f"  machine: {m['updates_per_s']:.0f} updates/s, {m['env_steps_per_s']:.0f} env steps/s (steady state, "
+              f"all members), {cpu.get('model') or cpu['processor']}", flush=True)
+        results.write_json_atomic(args.json, {"measurements": measurements, "versions": results.package_versions(),
+                                              "cpu": cpu})
     plot(measurements, os.path.splitext(args.json)[0] + ".png")
     print(f"wrote {args.json}")
 
