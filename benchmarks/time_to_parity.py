@@ -124,9 +124,9 @@ def plot(measurements: list[dict], path: str) -> str:
     ax.grid(True, alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path + ".tmp.png", dpi=110)
+    with results.atomic_write(path, binary=True) as f:
+        fig.savefig(f, format="png", dpi=110)
     plt.close(fig)
-    os.replace(path + ".tmp.png", path)
     return path
 
 

@@ -22,10 +22,10 @@ import shutil
 import jax
 import jax.numpy as jnp
 
-from auvjax import rollout
 from auvjax.config import ConfigError, TrainConfig, grid_settings
+from auvjax.host import validation
 from auvjax.host.compile_cache import CompiledTrainer
-from auvjax.sac.actor import make_sac_actor_params, make_sac_policy
+from auvjax.sac.actor import make_sac_policy
 
 STATE_COPIES = 4  # copies of the trainer state alive at the peak of a run (measured 3.8, module docstring)
 RUNTIME_BYTES = 1 << 30  # JAX, XLA and the compiled programs (measured 0.85 GiB for the smoke preset)
@@ -57,13 +57,11 @@ def _nbytes(tree) -> int:
 def _episode_record_bytes(compiled: CompiledTrainer) -> int:
     """Bytes of one validation episode's rollout record (traced once per compiled trainer and process)."""
     trainer = compiled.trainer
-    env_params = trainer.env_params
+    env_params, policy = trainer.env_params, make_sac_policy(trainer.networks)
 
-    def validation_episode(member_state, key):  # as host/validation.py runs it: the SAC's mean action
-        actor = make_sac_actor_params(member_state.sac.params, member_state.sac.batch_stats,
-                                      env_params.max_command_rad_s, deterministic=True)
-        return rollout.rollout_batch(env_params, make_sac_policy(trainer.networks), actor, key[None],
-                                     env_params.max_steps)
+    def validation_episode(member_state, key):  # the record host/validation.py makes of one episode
+        actor = validation.mean_action_actor(env_params, member_state.sac.params, member_state.sac.batch_stats)
+        return validation.validation_record(env_params, policy, actor, key[None])
 
     member_state = jax.eval_shape(trainer.init, jax.ShapeDtypeStruct((), jnp.int32))
     return _nbytes(jax.eval_shape(validation_episode, member_state, jax.random.key(0)))

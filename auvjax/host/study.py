@@ -239,7 +239,6 @@ def _figure(rows: Sequence[dict[str, Any]], path: str) -> str:
     axes[0].legend(fontsize=8)
     axes[1].set_xticks(x, [r["preset"] for r in rows], rotation=45, ha="right")
     fig.tight_layout()
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp, dpi=110)
-    os.replace(tmp, path)
+    with results.atomic_write(path, binary=True) as f:  # a temporary file of its own, as the sweep's figures
+        fig.savefig(f, format="png", dpi=110)
     return path

@@ -82,7 +82,7 @@ def is_disk_full(error: BaseException | None) -> bool:
     """Whether `error` or an exception in its chain is "no space left on device" (errno ENOSPC, or orbax's
     tensorstore RESOURCE_EXHAUSTED message)."""
     while error is not None:
-        if isinstance(error, OSError) and error.errno == errno.ENOSPC or "No space left on device" in str(error):
+        if (isinstance(error, OSError) and error.errno == errno.ENOSPC) or "No space left on device" in str(error):
             return True
         error = error.__cause__ or error.__context__
     return False

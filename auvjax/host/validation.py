@@ -72,10 +72,20 @@ def episode_stats(record: rollout.RolloutRecord) -> ValidationStats:
     )
 
 
+def validation_record(env_params: EnvParams, policy: Policy, params: Any, keys: Key) -> rollout.RolloutRecord:
+    """One policy's record [B, T, ...] of the validation episodes of `keys`, each up to the task's max_steps."""
+    return rollout.rollout_batch(env_params, policy, params, keys, env_params.max_steps)
+
+
+def mean_action_actor(env_params: EnvParams, params: SacParams, batch_stats: SacBatchStats) -> Any:
+    """One member's SAC as the validation runs it: its mean action, scaled to the env's command range."""
+    return make_sac_actor_params(params, batch_stats, env_params.max_command_rad_s, deterministic=True)
+
+
 def validate_policy(env_params: EnvParams, policy: Policy, params_per_seed: Any, keys: Key) -> ValidationStats:
     """Per-seed ValidationStats (S,): `policy` with each seed's params (leading axis S) on the episodes of `keys`."""
     def one_seed(params: Any) -> ValidationStats:
-        return episode_stats(rollout.rollout_batch(env_params, policy, params, keys, env_params.max_steps))
+        return episode_stats(validation_record(env_params, policy, params, keys))
 
     return jax.vmap(one_seed)(params_per_seed)
 
@@ -99,8 +109,7 @@ def make_sac_validate(env_params: EnvParams, networks: SacNetworks,
     policy = make_sac_policy(networks)
 
     def validate(params: SacParams, batch_stats: SacBatchStats) -> ValidationStats:
-        actors = jax.vmap(lambda p, b: make_sac_actor_params(p, b, env_params.max_command_rad_s,
-                                                             deterministic=True))(params, batch_stats)
+        actors = jax.vmap(lambda p, b: mean_action_actor(env_params, p, b))(params, batch_stats)
         return validate_policy(env_params, policy, actors, keys)
 
     return validate

@@ -9,13 +9,13 @@ transitions is `auvjax.learning.trainer`.
 
 from auvjax.sac.networks import SacBatchStats, SacNetworks, SacParams, init_params, make_networks
 from auvjax.sac.update import (
-                               SacHyperparams,
-                               SacMetrics,
-                               SacState,
-                               default_hyperparams,
-                               init_sac_state,
-                               make_update,
-                               sac_policy_action,
+    SacHyperparams,
+    SacMetrics,
+    SacState,
+    default_hyperparams,
+    init_sac_state,
+    make_update,
+    sac_policy_action,
 )
 
 __all__ = [
