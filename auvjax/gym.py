@@ -39,11 +39,11 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from auvjax.config import ConfigError, EnvConfig, from_dict
-from auvjax.dynamics.vehicle import max_propeller_command
+from auvjax.config import VEHICLE_NAMES, ConfigError, EnvConfig, TrainConfig, from_dict, vehicle_config_defaults
+from auvjax.dynamics.vehicle import max_propeller_command, vehicle_thruster_count
 from auvjax.task import env as env_lib
 from auvjax.task import random_numbers
-from auvjax.task.observations import PART_SIZES, VARIANTS
+from auvjax.task.observations import VARIANTS, part_entries
 from auvjax.types import Array, Key
 
 ENV_ID = "auvjax/RexROV2Waypoint-v0"
@@ -51,28 +51,41 @@ INFO_KEYS = ("is_success", "is_collision", "is_diverged", "distance", "command_n
 
 
 def make_env_config(config: EnvConfig | None, fields: dict[str, Any]) -> EnvConfig:
-    """The EnvConfig of an adapter: `config` (default EnvConfig()) with `fields` (EnvConfig field names) replaced."""
-    base = {} if config is None else dict(vars(config))
+    """The EnvConfig of an adapter: `config` (default EnvConfig()) with `fields` (EnvConfig field names) replaced.
+
+    Without `config`, a `vehicle` among `fields` brings that vehicle's env defaults under the other
+    fields (its success radius, currents, action scale: docs/vehicles.md §1), as `--vehicle` does.
+    """
+    if config is not None:
+        base = dict(vars(config))
+    elif isinstance(fields.get("vehicle"), str) and fields["vehicle"] in VEHICLE_NAMES:
+        base = vehicle_config_defaults(fields["vehicle"], TrainConfig).get("env", {})
+    else:
+        base = {}
     return from_dict(EnvConfig, {**base, **fields}, where="auvjax.gym keyword arguments")
 
 
 def observation_space(config: EnvConfig) -> spaces.Box:
     """The Box of the observation vector of `config.observation`, part by part (module docstring)."""
     pi = np.float32(np.pi)
-    limit = max_propeller_command() / config.max_command_rad_s
+    limit = max_propeller_command(config.vehicle) / config.max_command_rad_s
+    thrusters = vehicle_thruster_count(config.vehicle)
     bounds = {"euler": pi, "euler_sin_cos": np.float32(1.0), "pitch_error": pi, "yaw_error": pi,
               "prev_action": np.float32(limit)}
     low, high = [], []
     for part in VARIANTS[config.observation]:
         bound = bounds.get(part, np.inf)
-        low += [0.0 if part == "distance" else -bound] * PART_SIZES[part]
-        high += [bound] * PART_SIZES[part]
+        size = len(part_entries(part, thrusters))
+        low += [0.0 if part == "distance" else -bound] * size
+        high += [bound] * size
     return spaces.Box(np.asarray(low, np.float32), np.asarray(high, np.float32), dtype=np.float32)
 
 
-def action_space() -> spaces.Box:
-    """Six normalised propeller commands; times max_command_rad_s they are rad/s."""
-    return spaces.Box(-1.0, 1.0, shape=(env_lib.NUM_ACTIONS,), dtype=np.float32)
+def action_space(config: EnvConfig | None = None) -> spaces.Box:
+    """One normalised propeller command per thruster of `config.vehicle` (default: the RexROV 2's six); times
+    max_command_rad_s they are rad/s."""
+    vehicle = "rexrov2" if config is None else config.vehicle
+    return spaces.Box(-1.0, 1.0, shape=(vehicle_thruster_count(vehicle),), dtype=np.float32)
 
 
 @struct.dataclass
@@ -170,7 +183,7 @@ class WaypointEnv(gymnasium.Env):
         self.config = make_env_config(config, fields)
         self.params = env_lib.make_env_params(self.config)
         self.observation_space = observation_space(self.config)
-        self.action_space = action_space()
+        self.action_space = action_space(self.config)
         self._start, self._step = _jitted(self.params, 1, autoreset=False)
         self._envs: Envs | None = None
         self._episode = -1
@@ -190,7 +203,7 @@ class WaypointEnv(gymnasium.Env):
     def step(self, action: Any):
         if self._envs is None or self._done:
             raise RuntimeError("the episode has ended (or never started): call reset() first")
-        array = _check_action(action, (env_lib.NUM_ACTIONS,))
+        array = _check_action(action, (self.params.num_thrusters,))
         self._envs, *outputs = self._step(self._envs, array[None])
         obs, reward, terminated, truncated, info = jax.device_get((self._envs.vector, *outputs[:4]))
         terminated, truncated = bool(terminated[0]), bool(truncated[0])
@@ -213,7 +226,7 @@ class WaypointVectorEnv(VectorEnv):
         self.config = make_env_config(config, fields)
         self.params = env_lib.make_env_params(self.config)
         self.single_observation_space = observation_space(self.config)
-        self.single_action_space = action_space()
+        self.single_action_space = action_space(self.config)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._start, self._step = _jitted(self.params, self.num_envs, autoreset=True)
@@ -233,7 +246,7 @@ class WaypointVectorEnv(VectorEnv):
     def step(self, actions: Any):
         if self._envs is None:
             raise RuntimeError("call reset() before step()")
-        array = _check_action(actions, (self.num_envs, env_lib.NUM_ACTIONS))
+        array = _check_action(actions, (self.num_envs, self.params.num_thrusters))
         self._envs, *outputs = self._step(self._envs, array)
         obs, reward, terminated, truncated, info, final = jax.device_get((self._envs.vector, *outputs))
         done = terminated | truncated

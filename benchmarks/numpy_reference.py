@@ -61,6 +61,7 @@ class NumpyVehicle:
         self.box_height = float(params.buoyancy_box_height)
         self.tam = f64(params.tam)
         self.rotor_constant = float(params.rotor_constant)
+        self.reverse_rotor_constant = float(params.reverse_rotor_constant)
         self.time_constant = float(params.thruster_time_constant)
 
     def derivative(self, eta, nu, propeller_speed, current_world):
@@ -69,7 +70,8 @@ class NumpyVehicle:
         current_body = r.T @ current_world
         v, w = nu[:3], nu[3:]
         nu_r = nu - np.concatenate([current_body, np.zeros(3)])
-        tau = self.tam @ (self.rotor_constant * np.abs(propeller_speed) * propeller_speed)
+        k = np.where(propeller_speed >= 0, self.rotor_constant, self.reverse_rotor_constant)
+        tau = self.tam @ (k * np.abs(propeller_speed) * propeller_speed)
         c_rb = np.concatenate([self.mass * np.cross(w, v), np.cross(w, self.inertia @ w)])
         a = self.added_mass @ nu_r
         c_a = np.concatenate([np.cross(nu_r[3:], a[:3]), np.cross(nu_r[:3], a[:3]) + np.cross(nu_r[3:], a[3:])])

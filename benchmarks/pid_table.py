@@ -46,7 +46,7 @@ PUBLISHED_BOX_VARIANTS = ("trajectory, study noise (default)",
 def run_variant(task: str, env_changes: dict, pid_changes: dict, episodes: int, seed: int, chunk: int) -> dict:
     env_params = make_env_params(EnvConfig(task=task, **env_changes))
     pid_config = PidConfig(**pid_changes)
-    params = make_pid_params(pid_config, env_params.vehicle, env_params.control_dt)
+    params = make_pid_params(pid_config, env_params.vehicle, env_params.control_dt, env_params.vehicle_name)
     tic = time.perf_counter()
     record = evaluate_policy(env_params, pid_policy(pid_config), params, rollout.episode_keys(seed, episodes), chunk,
                              fields=HOST_FIELDS)

@@ -86,7 +86,8 @@ def make_run(out, sac, obs=None, env=ENV, seed=0):
     trainer = make_study_trainer(config)
     state = jax.tree.map(lambda s: np.zeros(s.shape, s.dtype), jax.eval_shape(jax.vmap(trainer.init), jnp.arange(2)))
     rng = np.random.default_rng(seed)
-    scale = np.asarray(observations.input_scale(env.observation, sac.input_length_scale))
+    thrusters = make_env_params(env).num_thrusters
+    scale = np.asarray(observations.input_scale(env.observation, sac.input_length_scale, thrusters))
     for n in MODELS:
         policy = _random_policy(state.sac.params.policy, rng)
         stats = state.sac.batch_stats.policy
@@ -118,10 +119,10 @@ def default_run(tmp_path_factory, recorded):
     return make_run(out, SacConfig(hidden_sizes=(16, 16), batch_norm=True), recorded)
 
 
-def evaluate_commands(model, member, obs):
+def evaluate_commands(model, member, obs, env=ENV):
     """What evaluate.py's SAC commands [rad/s] for each observation: its Controller's act, vmapped."""
-    env_params = make_env_params(ENV)
-    sac, _ = controllers.load_sac_controller(EvalConfig(model=model, member=member, env=ENV), env_params)
+    env_params = make_env_params(env)
+    sac, _ = controllers.load_sac_controller(EvalConfig(model=model, member=member, env=env), env_params)
     # The SAC reads only the vector of an Observation (sac/actor.py).
     act = lambda vector: sac.policy.act(sac.params, None, Observation(vector, None, None, None), jax.random.key(0))[0]
     return np.asarray(jax.jit(jax.vmap(act))(jnp.asarray(obs)))
@@ -159,6 +160,26 @@ def test_export__onnxruntime_matches_the_jax_actor_on_recorded_observations(tmp_
     # differs from evaluate.py's vmapped one by float32 rounding, of the size the tolerance allows ONNX.
     own = export_check.command_errors(export_check.jax_commands(model, recorded), reference, ENV.max_command_rad_s)
     assert own["full_scale"] <= export_check.TOLERANCE, own
+
+
+def test_export__an_eight_thruster_actor_of_the_bluerov2_heavy_matches_too(tmp_path):
+    """The BlueROV2 Heavy's actor: 8 commands, its limit and thrusters in the contract, ONNX = JAX."""
+    env = EnvConfig(vehicle="bluerov2_heavy", max_steps=200, success_radius=0.5, max_command_rad_s=370.0,
+                    current_speed_max=0.3, substeps=5)
+    obs = export_check.pid_observations(make_env_params(env), jax.random.key(3), 4, 400, every=4)
+    run = tmp_path / "run"
+    make_run(run, SacConfig(hidden_sizes=(16, 16), input_length_scale=5.0), obs, env=env)
+    _, onnx_path, json_path = export.export_actor(f"{run}:8", 0, str(tmp_path / "actor.onnx"))
+    contract = json.loads(Path(json_path).read_text())
+    reference = evaluate_commands(f"{run}:8", 0, obs, env)
+    assert reference.shape == (400, 8) and np.max(np.abs(reference)) > 100.0
+    ours = export_check.onnx_commands(export_check.make_session(onnx_path), obs)
+    assert export_check.command_errors(ours, reference, 370.0)["full_scale"] <= export_check.TOLERANCE
+    output = contract["output"]
+    assert output["shape"] == ["batch", 8] and len(output["thrusters"]) == 8 and output["vehicle"] == "bluerov2_heavy"
+    assert output["thruster_limit_rad_s"] == pytest.approx(372.19, abs=0.01)
+    assert [entry["name"] for entry in contract["input"]["entries"]][-8:] == [f"prev_action.thruster_{i}"
+                                                                               for i in range(8)]
 
 
 def test_export__a_small_change_of_the_graph_exceeds_the_tolerance(tmp_path, default_run, recorded):

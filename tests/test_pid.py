@@ -59,7 +59,8 @@ def test_pid__body_frame_errors_velocity_d_term_and_trapezoid_integral():
 def test_pid__allocation_reproduces_the_wrench_and_clips_each_thruster():
     wrench = jnp.array([300.0, -200.0, 150.0, 40.0, -30.0, 60.0])
     command = pid.allocate(PID, wrench)
-    produced = np.asarray(CALM.vehicle.tam) @ np.asarray(actuators.thrust(PID.rotor_constant, command))
+    thrusts = actuators.thrust(PID.rotor_constant, PID.reverse_rotor_constant, command)
+    produced = np.asarray(CALM.vehicle.tam) @ np.asarray(thrusts)
     np.testing.assert_allclose(produced, np.asarray(wrench), rtol=1e-4, atol=1e-2)
     big = pid.allocate(PID, jnp.full(6, 5000.0))
     assert np.abs(np.asarray(big)).max() == pytest.approx(np.sqrt(1540.0 / float(PID.rotor_constant)), rel=1e-5)

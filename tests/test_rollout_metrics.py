@@ -52,7 +52,8 @@ def test_rollout__vmapped_batch_equals_single_rollouts():
     # (measured 2e-6 m after 40 steps).
     keys = rollout.episode_keys(3, 2)
     batch = jax.jit(lambda k: rollout.rollout_batch(PARAMS, pid.PID_POLICY, PID_PARAMS, k, 40))(keys)
-    thrust = lambda command: np.asarray(actuators.thrust(PID_PARAMS.rotor_constant, command))
+    thrust = lambda command: np.asarray(actuators.thrust(PID_PARAMS.rotor_constant, PID_PARAMS.reverse_rotor_constant,
+                                                         command))
     for i in range(2):
         single = jax.jit(lambda k: rollout.rollout(PARAMS, pid.PID_POLICY, PID_PARAMS, k, 40))(keys[i])
         one = jax.tree.map(lambda x, i=i: np.asarray(x[i]), batch)

@@ -12,6 +12,9 @@ OBSERVATION_NAMES: tuple[str, ...] = ("full", "no_position", "no_euler", "no_ang
                                       "no_linear_speed", "no_yaw_error", "no_prev_action", "pitch_instead_of_position",
                                       "full_sin_cos")
 
+# The vehicles by name: auvjax/dynamics/<name>.json each (docs/vehicles.md); auvjax.dynamics.vehicle reads them.
+VEHICLE_NAMES: tuple[str, ...] = ("rexrov2", "bluerov2_heavy")
+
 # EnvConfig's domain-randomisation ranges, in auvjax.task.randomization.GROUPS order.
 RANDOMIZE_FIELDS = ("randomize_mass", "randomize_added_mass", "randomize_damping", "randomize_buoyancy",
                     "randomize_center_of_buoyancy", "randomize_thruster_gain", "randomize_thruster_lag")
@@ -21,6 +24,8 @@ RANDOMIZE_FIELDS = ("randomize_mass", "randomize_added_mass", "randomize_damping
 class EnvConfig:
     """The waypoint task of the study (docs/task.md §2-§4)."""
 
+    vehicle: str = "rexrov2"
+    """Vehicle by name, one of auvjax.config.VEHICLE_NAMES (rexrov2: the study's; bluerov2_heavy: docs/vehicles.md); its file sets the task's geometry, and on the command line its other defaults (success radius, currents, PID limits)."""  # noqa: E501 (one-line --help text)
     task: Literal["simple", "hard", "published_box"] = "simple"
     """Waypoint box: simple = x,y in [-20, 20] (plus |x|,|y| > 30 collision); hard = x,y in [-50, 50]; published_box = simple with the published code's integer waypoints (x -20..20, |y| 5..20, z -40..-10)."""  # noqa: E501 (one-line --help text)
     observation: str = "full_sin_cos"
@@ -81,8 +86,8 @@ class EnvConfig:
     """Gauss-Markov horizontal/vertical angle noise amplitude per control step [rad]."""
     max_command_rad_s: float = 240.0
     """SAC action scale: its tanh actions times this are its propeller-speed commands [rad/s]; at most
-    the thrusters' limit (about 240.85 rad/s, the 1540 N of the thruster manager), to which the env
-    clips every command, whoever sends it."""
+    the thrusters' limit (the RexROV 2's about 240.85 rad/s, the 1540 N of the thruster manager), to
+    which the env clips every command, whoever sends it."""
     max_speed: float = 20.0
     """A body speed above this (or a non-finite state) ends the episode as diverged [m/s]."""
     randomize_mass: float = 0.0
@@ -102,6 +107,8 @@ class EnvConfig:
 
     def __post_init__(self):
         check_types(self, "env")
+        if self.vehicle not in VEHICLE_NAMES:
+            raise ConfigError(f"unknown vehicle {self.vehicle!r}; choose one of {', '.join(VEHICLE_NAMES)}")
         if self.observation not in OBSERVATION_NAMES:
             raise ConfigError(
                 f"unknown observation variant {self.observation!r}; choose one of {', '.join(OBSERVATION_NAMES)}"

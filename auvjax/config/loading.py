@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
+import json
 import os
 import typing
 import warnings
 from collections.abc import Mapping
+from importlib import resources
 from typing import Any
 
 import yaml
 
 from auvjax.config.checks import ConfigError, type_hints
+from auvjax.config.env import VEHICLE_NAMES, PidConfig
 from auvjax.config.learning import TrainConfig
 
 
@@ -50,7 +54,7 @@ _RETIRED_FIELDS = {"TrainConfig": {"alpha_per_seed": "sac.alpha", "learning_rate
 # Fields added after run folders were first written, with the value the older runs trained with:
 # a run's config.json without one reads as that value, not today's default (a preset reads the default).
 _ADDED_FIELDS: dict[str, dict[str, Any]] = {"sac": {"input_length_scale": 1.0},
-                                            "env": {"controller_sensors": "channels"}}
+                                            "env": {"controller_sensors": "channels", "vehicle": "rexrov2"}}
 
 
 def run_config_from_dict(data: dict[str, Any], where: str) -> TrainConfig:
@@ -62,6 +66,37 @@ def run_config_from_dict(data: dict[str, Any], where: str) -> TrainConfig:
             if isinstance(stored, dict):  # anything else: from_dict names the problem
                 data[section] = {**added, **stored}
     return from_dict(TrainConfig, data, where=where)
+
+
+@functools.cache
+def _config_defaults(vehicle: str) -> str:
+    if vehicle not in VEHICLE_NAMES:
+        raise ConfigError(f"unknown vehicle {vehicle!r}; choose one of {', '.join(VEHICLE_NAMES)}")
+    text = resources.files("auvjax").joinpath("dynamics", f"{vehicle}.json").read_text()
+    return json.dumps(json.loads(text)["config_defaults"])
+
+
+def vehicle_config_defaults(vehicle: str, cls: type) -> dict[str, Any]:
+    """The settings vehicle `vehicle`'s file gives a `cls` config (TrainConfig, EvalConfig) as defaults, as a dict.
+
+    Its `config_defaults` block: `env`, `pid` and `sac` sections and TrainConfig's own fields
+    under `train` (the RexROV 2's is empty: the dataclasses' defaults are its values). The command
+    lines put these under the preset and the flags (auvjax.host.cli.parse_config).
+    """
+    block = json.loads(_config_defaults(vehicle))
+    fields = {field.name for field in dataclasses.fields(cls)}
+    out: dict[str, Any] = {key: dict(block[key]) for key in ("env", "pid", "sac") if key in fields and block.get(key)}
+    if cls is TrainConfig:
+        out.update(block.get("train", {}))
+    return out
+
+
+def vehicle_pid_config(vehicle: str) -> PidConfig:
+    """The PID of vehicle `vehicle` at its defaults: PidConfig's own, under its file's `config_defaults.pid`.
+
+    The reference every training validates against and the demonstrator start from this one.
+    """
+    return from_dict(PidConfig, json.loads(_config_defaults(vehicle)).get("pid", {}), where=f"{vehicle}: pid")
 
 
 def _without_retired_fields(cls: type, data: dict[str, Any], where: str) -> dict[str, Any]:

@@ -1,7 +1,10 @@
-"""Vehicle parameters, the RexROV 2 preset, the state derivative and one integration step.
+"""Vehicle parameters from a vehicle's data file, the state derivative and one integration step.
 
-Frames: world ENU (z up), body FLU, see `auvjax.dynamics`. All constants are traced pytree
-fields so `vmap` over `VehicleParams` randomises the vehicle without recompiling.
+A vehicle is one JSON file in this package, `<name>.json` (`VEHICLE_NAMES`: the RexROV 2 and the
+BlueROV2 Heavy), every number with its source; `vehicle_params(name)` builds its `VehicleParams`.
+The number of thrusters is the TAM's column count (`num_thrusters`). Frames: world ENU (z up),
+body FLU, see `auvjax.dynamics`. All constants are traced pytree fields so `vmap` over
+`VehicleParams` randomises the vehicle without recompiling.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from auvjax.config import VEHICLE_NAMES
 from auvjax.dynamics import actuators, hydrodynamics, kinematics, rigid_body
 from auvjax.dynamics.kinematics import Vec
 from auvjax.materialize import materialize
@@ -47,52 +51,67 @@ class VehicleParams:
     buoyancy: Array  # () rho g V when fully submerged [N]
     center_of_buoyancy: Array  # (3,) r_b [m]
     buoyancy_box_height: Array  # () height used for partial submergence [m]
-    tam: Array  # (6,6) thruster allocation matrix, per newton
-    rotor_constant: Array  # () k_r, thrust = k_r |x| x [N/(rad/s)^2]
+    tam: Array  # (6, n) thruster allocation matrix, per newton, n thrusters
+    rotor_constant: Array  # () k_r, thrust = k_r |x| x for x >= 0 [N/(rad/s)^2]
+    reverse_rotor_constant: Array  # () k_r for x < 0 (a propeller weaker in reverse; = rotor_constant if not)
     thruster_time_constant: Array  # () first-order propeller lag [s]
     max_propeller_command: Array  # () thrusters' limit on a propeller-speed command [rad/s]
 
 
 @struct.dataclass
 class VehicleState:
-    """Physical state of the vehicle, stored as components (tuples of six scalars each).
+    """Physical state of the vehicle, stored as components (tuples of scalars).
 
     Components keep every batch leaf a contiguous (B,) array under `vmap`, which lets XLA fuse
-    a whole control step (see `kinematics`). `from_arrays` / `arrays` convert to (..., 6).
+    a whole control step (see `kinematics`). `from_arrays` / `arrays` convert to (..., 6) and
+    (..., n) for the n thrusters.
     """
 
     eta: Vec  # x, y, z [m] world ENU; roll, pitch, yaw [rad] (ZYX)
     nu: Vec  # u, v, w [m/s]; p, q, r [rad/s] in the body frame (FLU)
-    propeller_speed: Vec  # six actual propeller angular velocities [rad/s]
+    propeller_speed: Vec  # the n actual propeller angular velocities [rad/s]
 
     @classmethod
     def from_arrays(cls, eta: Array, nu: Array, propeller_speed: Array) -> VehicleState:
-        """Build from (6,) arrays (or (..., 6) batches)."""
-        split = lambda x: tuple(jnp.asarray(x, jnp.float32)[..., i] for i in range(6))
+        """Build from (6,), (6,) and (n,) arrays (or (..., 6) and (..., n) batches)."""
+        split = lambda x: tuple(jnp.asarray(x, jnp.float32)[..., i] for i in range(jnp.shape(x)[-1]))
         return cls(eta=split(eta), nu=split(nu), propeller_speed=split(propeller_speed))
 
     def arrays(self) -> tuple[Array, Array, Array]:
-        """(eta, nu, propeller_speed) stacked on a trailing axis of size 6."""
+        """(eta, nu, propeller_speed) stacked on a trailing axis (of sizes 6, 6 and n)."""
         return (jnp.stack(self.eta, axis=-1), jnp.stack(self.nu, axis=-1), jnp.stack(self.propeller_speed, axis=-1))
+
+
+@functools.cache  # package data: read once
+def _vehicle_text(name: str) -> str:
+    if name not in VEHICLE_NAMES:
+        raise ValueError(f"unknown vehicle {name!r}; choose one of {', '.join(VEHICLE_NAMES)}")
+    return resources.files("auvjax.dynamics").joinpath(f"{name}.json").read_text()
+
+
+def load_vehicle_data(name: str) -> dict:
+    """The numbers of vehicle `name` shipped with auvjax (a fresh dict; sources cited inside the file)."""
+    return json.loads(_vehicle_text(name))
 
 
 def load_rexrov2_data() -> dict:
     """The RexROV 2 numbers shipped with auvjax (sources cited inside the file)."""
-    text = resources.files("auvjax.dynamics").joinpath("rexrov2.json").read_text()
-    return json.loads(text)
+    return load_vehicle_data("rexrov2")
 
 
-def rexrov2_params(neutrally_buoyant: bool = False) -> VehicleParams:
-    """RexROV 2 preset from the UUV Simulator (docs/vehicle.md), converted to the FLU body frame.
+def vehicle_params(name: str, neutrally_buoyant: bool = False) -> VehicleParams:
+    """`VehicleParams` of vehicle `name`'s data file, converted to the FLU body frame.
 
-    M_A is symmetrised: the source's (Z, r) = 10.774 vs (N, w) = 10.775 differ by 1e-3 and a
-    symmetric M_A is what Fossen's energy arguments need. `neutrally_buoyant` sets B = W.
+    Added mass and damping are given in the FRD (SNAME) frame, damping with SNAME's negative sign
+    (docs/vehicles.md). M_A is symmetrised: the RexROV 2's source has (Z, r) = 10.774 against
+    (N, w) = 10.775, and a symmetric M_A is what Fossen's energy arguments need.
+    `neutrally_buoyant` sets B = W.
     """
-    data = load_rexrov2_data()
-    value = lambda name: np.asarray(data[name]["value"], dtype=np.float64)
+    data = load_vehicle_data(name)
+    value = lambda field: np.asarray(data[field]["value"], dtype=np.float64)
     mass, inertia = float(value("mass")), value("inertia")
     if np.any(value("center_of_gravity") != 0.0):
-        raise ValueError("the rigid-body terms assume the body origin at the CoG (r_g = 0)")
+        raise ValueError(f"{name}: the rigid-body terms assume the body origin at the CoG (r_g = 0)")
     added_mass_frd = value("added_mass")
     added_mass = FRD_TO_FLU @ (0.5 * (added_mass_frd + added_mass_frd.T)) @ FRD_TO_FLU
     mass_matrix = rigid_body.rigid_body_mass_matrix(mass, inertia) + added_mass
@@ -101,6 +120,7 @@ def rexrov2_params(neutrally_buoyant: bool = False) -> VehicleParams:
     buoyancy = weight if neutrally_buoyant else float(value("fluid_density")) * gravity * float(value("volume"))
     thrusters = data["thrusters"]["value"]
     tam = actuators.allocation_matrix([t["position"] for t in thrusters], [t["rpy_rad"] for t in thrusters])
+    rotor = data["rotor_constant"]
     f32 = lambda x: jnp.asarray(x, dtype=jnp.float32)
     return VehicleParams(
         mass=f32(mass),
@@ -113,23 +133,40 @@ def rexrov2_params(neutrally_buoyant: bool = False) -> VehicleParams:
         weight=f32(weight),
         buoyancy=f32(buoyancy),
         center_of_buoyancy=f32(value("center_of_buoyancy")),
-        buoyancy_box_height=f32(1.6),
+        buoyancy_box_height=f32(value("buoyancy_box_height")),
         tam=f32(tam),
-        rotor_constant=f32(value("rotor_constant")),
+        rotor_constant=f32(rotor["value"]),
+        reverse_rotor_constant=f32(rotor.get("reverse_value", rotor["value"])),
         thruster_time_constant=f32(value("thruster_time_constant")),
-        max_propeller_command=f32(max_propeller_command()),
+        max_propeller_command=f32(max_propeller_command(name)),
     )
 
 
-@functools.cache  # package data: read once, not at every EnvConfig built
-def max_propeller_command() -> float:
-    """The thrusters' limit on a propeller-speed command, sqrt(max_thrust / k_r) [rad/s] (about 240.85).
+def rexrov2_params(neutrally_buoyant: bool = False) -> VehicleParams:
+    """The RexROV 2 (the UUV Simulator's, docs/vehicle.md): `vehicle_params("rexrov2")`."""
+    return vehicle_params("rexrov2", neutrally_buoyant)
 
-    The UUV Simulator's only limit on the RexROV 2's thrusters is its thruster manager's per-thruster
-    max_thrust of 1540 N (docs/vehicle.md §3-4: Gazebo's thruster plugin clamps nothing); as a command
-    that is the propeller speed whose steady thrust k_r x|x| is 1540 N.
+
+def num_thrusters(vehicle: VehicleParams) -> int:
+    """The vehicle's thruster count n, the TAM's columns (the action dimension of every controller)."""
+    return int(vehicle.tam.shape[-1])
+
+
+def vehicle_thruster_count(name: str) -> int:
+    """Vehicle `name`'s thruster count, from its data file (no params built)."""
+    return len(load_vehicle_data(name)["thrusters"]["value"])
+
+
+@functools.cache  # package data: read once, not at every EnvConfig built
+def max_propeller_command(name: str = "rexrov2") -> float:
+    """The thrusters' limit on a propeller-speed command, sqrt(max_thrust / k_r) [rad/s].
+
+    The RexROV 2 (about 240.85): the UUV Simulator's only limit on its thrusters is its thruster
+    manager's per-thruster max_thrust of 1540 N (docs/vehicle.md §3-4: Gazebo's thruster plugin
+    clamps nothing); as a command that is the propeller speed whose steady thrust k_r x|x| is 1540 N.
+    The BlueROV2 Heavy (about 372.2): the T200's forward thrust at full command (docs/vehicles.md).
     """
-    data = load_rexrov2_data()
+    data = load_vehicle_data(name)
     return float(np.sqrt(data["max_thrust"]["value"] / data["rotor_constant"]["value"]))
 
 
@@ -156,7 +193,7 @@ def hull_derivative(params: VehicleParams, eta: Vec, nu: Vec, propeller_speed: V
     nu_r = kinematics.sub(v, current_body) + omega
     buoyancy = params.buoyancy * rigid_body.submerged_fraction(eta[2], params.buoyancy_box_height)
 
-    thrusts = [actuators.thrust(params.rotor_constant, x) for x in propeller_speed]
+    thrusts = [actuators.thrust(params.rotor_constant, params.reverse_rotor_constant, x) for x in propeller_speed]
     tau = kinematics.matvec(params.tam, thrusts)
     c_rb = rigid_body.rigid_body_coriolis(params.mass, params.inertia, v, omega)
     c_a = hydrodynamics.added_mass_coriolis(params.added_mass, nu_r)
@@ -190,7 +227,7 @@ def integrate_step(
     substeps: int = 1,
     scheme: str = "rk4",
 ) -> VehicleState:
-    """Advance the vehicle by dt [s] under a held propeller command (6,) [rad/s].
+    """Advance the vehicle by dt [s] under a held propeller command (n,) [rad/s].
 
     The propeller lag, the fastest mode (0.05 s), is solved exactly at every stage time; the
     hull (modes of seconds) uses the explicit Runge-Kutta `scheme` with `substeps` substeps.
@@ -237,7 +274,7 @@ def integrate_step(
 
 def step_vehicle(params: VehicleParams, state: VehicleState, command: Array | Vec, current_world: Array | Vec,
                  dt: float, substeps: int, scheme: str) -> VehicleState:
-    """`integrate_step` with the RexROV 2 hull derivative (the default physics of the env)."""
+    """`integrate_step` with `hull_derivative` (the default physics of the env)."""
     return integrate_step(hull_derivative, params, state, command, current_world, dt, substeps, scheme)
 
 

@@ -5,7 +5,8 @@ with `config.read_yaml` (as `config.load_yaml` does), uses it as tyro's defaults
 field, nested ones included, be overridden by a flag named after the field alone (`--task`,
 `--max-thrust`): the field names of the nested configs are unique, so no prefixes are needed.
 `--help` shows every field's docstring and the preset's values as defaults. Bad input exits with code 2
-and a short message.
+and a short message. A config with an `env` takes its vehicle's defaults (`--vehicle`, else the
+preset's or the base's `env.vehicle`; `auvjax.config.vehicle_config_defaults`) under all of those.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from typing import Any, Generic, NoReturn, TypeVar
 import tyro
 import yaml
 
-from auvjax.config import ConfigError, from_dict, read_yaml, renamed_flags
+from auvjax.config import ConfigError, from_dict, read_yaml, renamed_flags, vehicle_config_defaults
 
 ConfigT = TypeVar("ConfigT")
 
@@ -68,11 +69,25 @@ def run_script(main: Callable[[], int], stopped: str = "stopped (Ctrl-C)") -> No
     sys.exit(code)
 
 
-def _preset_path(argv: Sequence[str], prog: str | None) -> str | None:
+def _pre_parsed(argv: Sequence[str], prog: str | None) -> argparse.Namespace:
+    """The flags read before tyro's parse: `--config` (the preset) and `--vehicle` (whose defaults go under it)."""
     pre = argparse.ArgumentParser(prog=prog, add_help=False)
     pre.add_argument("--config", default=None)
+    pre.add_argument("--vehicle", default=None)
     known, _ = pre.parse_known_args(list(argv))
-    return known.config
+    return known
+
+
+def _vehicle_defaults(cls: type, vehicle_flag: str | None, layers: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The defaults of the vehicle the command line names (the flag, else the last layer's `env.vehicle`)."""
+    if "env" not in {field.name for field in dataclasses.fields(cls)}:
+        return {}
+    vehicle = vehicle_flag
+    for layer in layers:
+        env = layer.get("env")
+        if vehicle_flag is None and isinstance(env, Mapping) and isinstance(env.get("vehicle"), str):
+            vehicle = env["vehicle"]
+    return vehicle_config_defaults(vehicle, cls) if vehicle is not None else {}
 
 
 def _config_error_in_chain(error: BaseException | None) -> ConfigError | None:
@@ -103,10 +118,12 @@ def parse_config(cls: type[ConfigT], argv: Sequence[str] | None = None, prog: st
     malformed flags get tyro's own message, also with exit code 2.
     """
     argv = renamed_flags(list(sys.argv[1:] if argv is None else argv))
-    path = _preset_path(argv, prog)
+    pre = _pre_parsed(argv, prog)
+    path = pre.config
     try:
         data = read_yaml(path) if path is not None else {}
-        preset = from_dict(cls, _merge(base or {}, data), where=path or "config")
+        vehicle = _vehicle_defaults(cls, pre.vehicle, [base or {}, data])
+        preset = from_dict(cls, _merge(_merge(vehicle, base or {}), data), where=path or "config")
     except ConfigError as error:
         fail(str(error))
     except (OSError, yaml.YAMLError) as error:

@@ -114,6 +114,10 @@ def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Cont
     if config.model is None:
         raise ConfigError("load_sac_controller needs config.model (--model RUN_DIR)")
     sac = load_sac_model(config.model, config.member)
+    if sac.config.env.vehicle != env_params.vehicle_name:
+        raise ConfigError(f"model {sac.source['model']} of {sac.source['run_dir']} was trained on the "
+                          f"{sac.config.env.vehicle}; the evaluation env flies the {env_params.vehicle_name} "
+                          f"(--vehicle {sac.config.env.vehicle})")
     if sac.networks.obs_dim != env_params.obs_dim:
         raise ConfigError(f"model {sac.source['model']} of {sac.source['run_dir']} was trained on observation "
                           f"{sac.config.env.observation!r} ({sac.networks.obs_dim} values); the evaluation env "
@@ -128,7 +132,7 @@ def make_controllers(config: EvalConfig, env_params: EnvParams) -> list[Controll
     """The controllers `config.policy` names, in table-column order (PID, then the SAC of --model)."""
     if config.policy != "pid":
         raise ConfigError(f"unknown policy {config.policy!r}; choose pid")
-    params = make_pid_params(config.pid, env_params.vehicle, env_params.control_dt)
+    params = make_pid_params(config.pid, env_params.vehicle, env_params.control_dt, env_params.vehicle_name)
     controllers = [Controller("PID", pid_policy(config.pid), params)]
     if config.model is not None:
         controllers.append(load_sac_controller(config, env_params)[0])

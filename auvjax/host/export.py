@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from auvjax.config import ConfigError, to_dict
-from auvjax.dynamics.vehicle import load_rexrov2_data, max_propeller_command
+from auvjax.dynamics.vehicle import load_vehicle_data, max_propeller_command
 from auvjax.host import results
 from auvjax.host.checkpoints import CheckpointError
 from auvjax.host.controllers import SacModel, load_sac_model
@@ -161,9 +161,10 @@ def actor_graph(model: SacModel) -> Any:
 def input_entries(model: SacModel) -> list[dict[str, Any]]:
     """One dict per input value, in order: index, name, part, unit, meaning and the factor the graph applies."""
     variant = model.config.env.observation
-    names = observations.entry_names(variant)
+    thrusters = model.networks.action_dim
+    names = observations.entry_names(variant, thrusters)
     scale = model.networks.input_scale or (1.0,) * len(names)
-    parts = [part for part in observations.VARIANTS[variant] for _ in range(observations.PART_SIZES[part])]
+    parts = observations.entry_parts(variant, thrusters)
     return [{"index": i, "name": name, "part": part, "unit": observations.PARTS[part][1],
              "meaning": observations.PARTS[part][2], "scale_in_graph": scale[i]}
             for i, (name, part) in enumerate(zip(names, parts, strict=True))]
@@ -183,7 +184,7 @@ def export_versions() -> dict[str, Any]:
 def sidecar(model: SacModel, onnx_path: str) -> dict[str, Any]:
     """What the ONNX file's input and output are, the control period and where the actor came from (JSON-able)."""
     env, sac = model.config.env, model.config.sac
-    data = load_rexrov2_data()
+    data = load_vehicle_data(env.vehicle)
     thrusters = data["thrusters"]
     env_params = make_env_params(env)
     return {
@@ -205,11 +206,14 @@ def sidecar(model: SacModel, onnx_path: str) -> dict[str, Any]:
             "name": OUTPUT_NAME, "shape": ["batch", model.networks.action_dim], "dtype": "float32", "unit": "rad/s",
             "meaning": "propeller angular-velocity command of each thruster, max_command_rad_s * tanh(mean): the "
                        "SAC's deterministic (mean) action; the propeller speed x follows it with a first-order lag "
-                       "and gives the thrust k_r |x| x along the thruster's axis",
+                       "and gives the thrust k_r |x| x along the thruster's axis (k_r: reverse_rotor_constant_k_r for "
+                       "x < 0)",
+            "vehicle": env.vehicle,
             "rotor_constant_k_r": data["rotor_constant"]["value"],
+            "reverse_rotor_constant_k_r": data["rotor_constant"].get("reverse_value", data["rotor_constant"]["value"]),
             "propeller_time_constant_s": data["thruster_time_constant"]["value"],
             "max_command_rad_s": env.max_command_rad_s,
-            "thruster_limit_rad_s": max_propeller_command(),
+            "thruster_limit_rad_s": max_propeller_command(env.vehicle),
             "limit": "|u| <= max_command_rad_s by construction; the env clips every command to thruster_limit_rad_s",
             "thrusters": [{"index": i, "id": thruster["id"], "position_m": thruster["position"],
                            "rpy_rad": thruster["rpy_rad"]} for i, thruster in enumerate(thrusters["value"])],

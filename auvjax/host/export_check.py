@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from auvjax.config import PidConfig
+from auvjax.config import vehicle_pid_config
 from auvjax.host.controllers import SacModel
 from auvjax.host.export import INPUT_NAME, require
 from auvjax.policies.base import Policy
@@ -69,8 +69,9 @@ def record_observations(env_params: env_lib.EnvParams, policy: Policy, params: A
 
 def pid_observations(env_params: env_lib.EnvParams, key: Key, num_envs: int, num_steps: int,
                      every: int = 1) -> np.ndarray:
-    """`record_observations` of the study's PID (`PidConfig()` defaults, as validation's reference)."""
-    params = make_pid_params(PidConfig(), env_params.vehicle, env_params.control_dt)
+    """`record_observations` of the vehicle's default PID (`vehicle_pid_config`, as validation's reference)."""
+    params = make_pid_params(vehicle_pid_config(env_params.vehicle_name), env_params.vehicle, env_params.control_dt,
+                             env_params.vehicle_name)
     return record_observations(env_params, PID_POLICY, params, key, num_envs, num_steps, every)
 
 

@@ -21,10 +21,10 @@ import numpy as np
 from auvjax.config import (
     ConfigError,
     Member,
-    PidConfig,
     TrainConfig,
     members,
     to_dict,
+    vehicle_pid_config,
 )
 from auvjax.host import checkpoints, results, selection, validation
 from auvjax.host.compile_cache import CompiledTrainer, Executables
@@ -181,7 +181,7 @@ def measure_pid_row(config: TrainConfig, trainer: Trainer, log: Callable[[str], 
     (a run folder from before the trajectory guidance, whose file names none) is measured again.
     """
     path = os.path.join(config.out_dir, PID_VALIDATION_FILE)
-    pid_config = to_dict(PidConfig())
+    pid_config = to_dict(vehicle_pid_config(config.env.vehicle))
     if os.path.isfile(path):
         with open(path, encoding="utf-8") as f:
             stored = json.load(f)
@@ -193,7 +193,7 @@ def measure_pid_row(config: TrainConfig, trainer: Trainer, log: Callable[[str], 
     keys = validation.validation_keys(config.validation_episodes, config.validation_seed)
     row = validation.pid_stats_row(trainer.env_params, keys)
     seconds = time.perf_counter() - tic
-    results.write_json_atomic(path, {"controller": "PID (PidConfig defaults)", "pid": pid_config,
+    results.write_json_atomic(path, {"controller": "PID (the vehicle's defaults)", "pid": pid_config,
                                      "episodes": config.validation_episodes,
                                      "validation_seed": config.validation_seed, "seconds": seconds, "row": row})
     log(f"validation of the PID ({config.validation_episodes} episodes, {seconds:.1f} s incl. compile): "

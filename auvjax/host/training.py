@@ -191,7 +191,7 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     log(f"compiled init and chunk in {compile_s['trainer']:.1f} s, the validation in {compile_s['validation']:.1f} s")
     num_members = len(members(config))
     obs_dim = compiled.trainer.env_params.obs_dim
-    per_member = buffer_bytes(config.sac.buffer_size, obs_dim)
+    per_member = buffer_bytes(config.sac.buffer_size, obs_dim, compiled.trainer.env_params.num_thrusters)
     log(f"replay buffer: {per_member * num_members / 2**20:.1f} MiB ({num_members} {member_word(config)}(s) x "
         f"{per_member / 2**20:.1f} MiB: {config.sac.buffer_size} transitions, obs_dim {obs_dim})")
     results.claim_run_dir(config.out_dir, "training")  # before anything is read or written: not a file or another kind

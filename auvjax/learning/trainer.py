@@ -138,8 +138,9 @@ def make_trainer(config: TrainConfig, demonstrator: Demonstrator | None = None) 
     env_params = env_lib.make_env_params(config.env)
     train_env_params = training_env_params(config)  # reset only (the reward weights come with `member`)
     obs_dim = env_params.obs_dim
-    input_scale = observations.input_scale(config.env.observation, config.sac.input_length_scale)
-    networks = make_networks(config.sac, obs_dim, input_scale=input_scale)
+    num_thrusters = env_params.num_thrusters
+    input_scale = observations.input_scale(config.env.observation, config.sac.input_length_scale, num_thrusters)
+    networks = make_networks(config.sac, obs_dim, num_thrusters, input_scale=input_scale)
     buffer = make_replay_buffer(config.sac.buffer_size, config.sac.batch_size, config.learning_starts)
     update = make_update(config.sac, networks)
     num_envs = config.num_envs
@@ -167,8 +168,8 @@ def make_trainer(config: TrainConfig, demonstrator: Demonstrator | None = None) 
         obs, env_state = batched_reset(jax.random.split(key_reset, num_envs), train_env_params)
         zero = jnp.zeros((), jnp.int32)
         return TrainerState(
-            sac=init_sac_state(key_sac, config.sac, obs_dim),
-            buffer=buffer.init(example_transition(obs_dim)),
+            sac=init_sac_state(key_sac, config.sac, obs_dim, num_thrusters),
+            buffer=buffer.init(example_transition(obs_dim, num_thrusters)),
             env_state=env_state,
             obs=obs,
             episode_return=jnp.zeros(num_envs),

@@ -43,9 +43,9 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from auvjax.config import PidConfig
+from auvjax.config import PidConfig, vehicle_pid_config
 from auvjax.dynamics import actuators, kinematics
-from auvjax.dynamics.vehicle import VehicleParams, load_rexrov2_data
+from auvjax.dynamics.vehicle import VehicleParams, load_vehicle_data
 from auvjax.policies.base import Policy
 from auvjax.task.observations import Observation, Sensors, pointing_angles
 from auvjax.types import Array, Key
@@ -62,8 +62,9 @@ class PidParams:
     kd: Array  # (6,) [N s/m, N m s/rad]
     wrench_saturation: Array  # () per-component clip [N, N m]
     max_thrust: Array  # () per-thruster clip [N]
-    tam_inverse: Array  # (6,6) allocation: thrusts = TAM^-1 wrench
+    tam_inverse: Array  # (n, 6) allocation: thrusts = TAM^-1 wrench (the pseudo-inverse for n != 6)
     rotor_constant: Array  # () k_r [N/(rad/s)^2]
+    reverse_rotor_constant: Array  # () k_r of negative thrust [N/(rad/s)^2]
     dt: Array  # () controller period = env control step [s]
     max_forward_speed: Array  # () trajectory: speed of the reference point along the line [m/s]
     pitch_error: str = struct.field(pytree_node=False, default="faithful")
@@ -93,12 +94,18 @@ class Reference:
     yaw: Array  # () [rad]
 
 
-def make_pid_params(config: PidConfig, vehicle: VehicleParams, control_dt: float) -> PidParams:
-    """PidParams with the RexROV 2 gains (start_pid_controller.launch) and the vehicle's TAM.
+def make_pid_params(config: PidConfig, vehicle: VehicleParams, control_dt: float,
+                    vehicle_name: str = "rexrov2") -> PidParams:
+    """PidParams with the gains of vehicle `vehicle_name`'s file and the vehicle's TAM.
 
-    The controller's period is control_dt / config.ticks_per_step (run it with `pid_policy(config)`).
+    The RexROV 2's gains are its start_pid_controller.launch's. The thruster manager allocates
+    with TAM^-1, or for a TAM that is not square (the BlueROV2 Heavy's 6 x 8) with its
+    Moore-Penrose pseudo-inverse: the least-norm thrusts that give the wrench. The controller's
+    period is control_dt / config.ticks_per_step (run it with `pid_policy(config)`).
     """
-    gains = load_rexrov2_data()["pid"]
+    gains = load_vehicle_data(vehicle_name)["pid"]
+    tam = np.asarray(vehicle.tam, np.float64)
+    tam_inverse = np.linalg.inv(tam) if tam.shape[0] == tam.shape[1] else np.linalg.pinv(tam)
     f32 = lambda x: jnp.asarray(x, jnp.float32)
     return PidParams(
         kp=f32(gains["kp"]),
@@ -106,8 +113,9 @@ def make_pid_params(config: PidConfig, vehicle: VehicleParams, control_dt: float
         kd=f32(gains["kd"]),
         wrench_saturation=f32(config.wrench_saturation),
         max_thrust=f32(config.max_thrust),
-        tam_inverse=f32(np.linalg.inv(np.asarray(vehicle.tam, np.float64))),
+        tam_inverse=f32(tam_inverse),
         rotor_constant=vehicle.rotor_constant,
+        reverse_rotor_constant=vehicle.reverse_rotor_constant,
         dt=f32(control_dt / config.ticks_per_step),
         max_forward_speed=f32(config.max_forward_speed),
         pitch_error=config.pitch_error,
@@ -237,7 +245,7 @@ def pid_wrench(params: PidParams, carry: PidCarry, obs: Observation) -> tuple[Ar
 def allocate(params: PidParams, wrench: Array) -> Array:
     """Thruster manager: thrusts TAM^-1 wrench, clipped per thruster, to propeller commands [rad/s]."""
     thrusts = jnp.clip(params.tam_inverse @ wrench, -params.max_thrust, params.max_thrust)
-    return actuators.command_for_thrust(params.rotor_constant, thrusts)
+    return actuators.command_for_thrust(params.rotor_constant, params.reverse_rotor_constant, thrusts)
 
 
 def _init_carry(params: PidParams, obs: Observation) -> PidCarry:
@@ -261,6 +269,8 @@ def pid_policy(config: PidConfig) -> Policy:
     return PID_POLICY if config.ticks_per_step == 1 else Policy(_init_carry, _act, ticks_per_step=config.ticks_per_step)
 
 
-def pid_demonstrator(max_thrust: float, vehicle: VehicleParams, control_dt: float) -> tuple[Policy, PidParams]:
-    """The study's demonstrating PID (learning from demonstrations): PidConfig's defaults at `max_thrust` [N]."""
-    return PID_POLICY, make_pid_params(PidConfig(max_thrust=max_thrust), vehicle, control_dt)
+def pid_demonstrator(max_thrust: float, vehicle: VehicleParams, control_dt: float,
+                     vehicle_name: str = "rexrov2") -> tuple[Policy, PidParams]:
+    """The study's demonstrating PID (learning from demonstrations): the vehicle's default PID at `max_thrust` [N]."""
+    config = dataclasses.replace(vehicle_pid_config(vehicle_name), max_thrust=max_thrust)
+    return PID_POLICY, make_pid_params(config, vehicle, control_dt, vehicle_name)

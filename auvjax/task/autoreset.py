@@ -46,13 +46,14 @@ def _with_vector(state: EnvState, vector: Array) -> Observation:
 
 def step_autoreset(key: Key, state: EnvState, action: Array, params: EnvParams) -> AutoResetResult:
     """`env.step`, then a fresh episode where it ended; `final_obs` is the pre-reset next observation."""
-    uniforms = random_numbers.uniform(key, random_numbers.AUTORESET_DRAWS)
+    n = params.num_thrusters
+    uniforms = random_numbers.uniform(key, random_numbers.layout(n).autoreset)
     is_odometry = params.controller_sensors == "odometry"
-    step_part = random_numbers.odometry_draws(key, random_numbers.autoreset_step_part(uniforms), is_odometry)
+    step_part = random_numbers.odometry_draws(key, random_numbers.autoreset_step_part(uniforms, n), is_odometry)
     stepped = step_from_uniforms(step_part, state, action, params)
     # The step's redraws (noise scales, current) serve only the steps after this one, so where
     # the episode ends here they are unused by it and become the fresh episode's first draws.
-    reset_part = random_numbers.autoreset_reset_part(uniforms)
+    reset_part = random_numbers.autoreset_reset_part(uniforms, n)
     reset_uniforms = random_numbers.odometry_draws(key, reset_part, is_odometry, block=1)
     reset_obs, reset_state = reset_from_uniforms(reset_uniforms, params)
     # Every state leaf selects on `done`: computed once rather than inside each leaf's loop.
@@ -100,8 +101,9 @@ def step_autoreset_batch(keys: Key, state: EnvState, action: Array, params: EnvP
     if chunk >= num_envs:
         return jax.vmap(step_autoreset, in_axes=(0, 0, 0, None))(keys, state, action, params)
     is_odometry = params.controller_sensors == "odometry"
+    n, layout = params.num_thrusters, random_numbers.layout(params.num_thrusters)
     with_odometry = jax.vmap(random_numbers.odometry_draws, in_axes=(0, 0, None, None))
-    step_uniforms = jax.vmap(random_numbers.uniform, in_axes=(0, None))(keys, random_numbers.STEP_DRAWS)
+    step_uniforms = jax.vmap(random_numbers.uniform, in_axes=(0, None))(keys, layout.step)
     stepped = jax.vmap(step_from_uniforms, in_axes=(0, 0, 0, None))(with_odometry(keys, step_uniforms, is_odometry, 0),
                                                                     state, action, params)
 
@@ -109,8 +111,8 @@ def step_autoreset_batch(keys: Key, state: EnvState, action: Array, params: EnvP
         (index,) = jnp.nonzero(carry.is_pending, size=chunk, fill_value=num_envs)  # num_envs: an unused slot
         rows = jnp.minimum(index, num_envs - 1)
         own_draws = jax.vmap(random_numbers.uniform, in_axes=(0, None, None))
-        own = own_draws(keys[rows], random_numbers.RESET_OWN_DRAWS, random_numbers.STEP_DRAWS)
-        uniforms = jnp.concatenate([random_numbers.autoreset_reset_part(step_uniforms[rows]), own], axis=1)
+        own = own_draws(keys[rows], layout.reset_own, layout.step)
+        uniforms = jnp.concatenate([random_numbers.autoreset_reset_part(step_uniforms[rows], n), own], axis=1)
         uniforms = with_odometry(keys[rows], uniforms, is_odometry, 1)
         reset_obs, reset_state = jax.vmap(reset_from_uniforms, in_axes=(0, None))(uniforms, params)
         put = lambda full, part: full.at[index].set(part, mode="drop")

@@ -1,11 +1,12 @@
 """The waypoint task of the study as pure functions (docs/task.md §2-§4): reset, step, termination.
 
-Action at the env boundary: six propeller angular-velocity commands [rad/s], one per
-thruster (the SAC's tanh output times `max_command_rad_s`, see `scale_action`; the PID's
-thruster-manager output; any policy's). The env clips each to the thrusters' limit
-(`VehicleParams.max_propeller_command`, about 240.85 rad/s: the thruster manager's 1540 N),
-whoever sends it; actuator noise is added to the clipped commands, then each propeller follows
-its command through the 0.05 s lag. `step` never resets: `auvjax.task.autoreset` does, and
+Action at the env boundary: one propeller angular-velocity command [rad/s] per thruster
+(`EnvParams.num_thrusters`: the RexROV 2's six, the BlueROV2 Heavy's eight): the SAC's tanh
+output times `max_command_rad_s` (see `scale_action`), the PID's thruster-manager output, any
+policy's. The env clips each to the thrusters' limit (`VehicleParams.max_propeller_command`, the
+RexROV 2's about 240.85 rad/s: the thruster manager's 1540 N), whoever sends it; actuator noise
+is added to the clipped commands, then each propeller follows its command through its
+first-order lag (the RexROV 2's 0.05 s). `step` never resets: `auvjax.task.autoreset` does, and
 `auvjax.task.random_numbers` says which random numbers a step and a reset draw. The state is
 measured twice (`auvjax.task.sensors`): `Observation.sensors`, what the PID reads, is its
 odometry where measured, else the channel sensors. The parameters are `auvjax.task.params`
@@ -27,7 +28,7 @@ from auvjax.dynamics.vehicle import VehicleParams, VehicleState, step_vehicle
 from auvjax.task import observations, random_numbers, randomization, rewards, sensors
 from auvjax.task.observations import Observation, Sensors
 from auvjax.task.params import PUBLISHED_BOX, EnvParams, make_env_params
-from auvjax.task.random_numbers import NUM_ACTIONS, NUM_SENSORS
+from auvjax.task.random_numbers import NUM_ACTIONS, NUM_SENSORS  # NUM_ACTIONS: the RexROV 2's
 from auvjax.types import Array, Key
 
 __all__ = ["NUM_ACTIONS", "NUM_SENSORS", "PUBLISHED_BOX", "EnvParams", "EnvState", "Observation", "Sensors",
@@ -43,10 +44,10 @@ class EnvState:
     waypoint: Array  # (3,) world ENU [m]
     start_position: Array  # (3,) [m]
     distance: Array  # () true distance to the waypoint after the last step [m]
-    prev_command: Array  # (6,) last commanded propeller speeds, before noise [rad/s]
+    prev_command: Array  # (n,) last commanded propeller speeds, before noise [rad/s]
     current: Array  # (3,) speed [m/s], horizontal and vertical angle [rad] of the current in the next step
     sensor_noise_scale: Array  # (12,) for the next step's measurement
-    action_noise_scale: Array  # (6,) fraction of max_command_rad_s, for the next step's command
+    action_noise_scale: Array  # (n,) fraction of max_command_rad_s, for the next step's command
     sensors: Sensors  # channel measurements of the current state (the observation vector's source)
     step: Array  # () int32, steps taken in this episode
     vehicle_params: VehicleParams | None = None  # this episode's vehicle (domain randomisation), else None: nominal
@@ -61,8 +62,8 @@ class StepInfo:
     is_collision: Array  # () bool: left the depth (or x/y) envelope
     is_diverged: Array  # () bool: non-finite state or body speed above max_speed
     is_invalid_action: Array  # () bool: a non-finite command (treated as zero, episode ends)
-    command: Array  # (6,) the command as the thrusters took it: clipped to their limit, zero if invalid [rad/s]
-    applied_command: Array  # (6,) that command after actuator noise [rad/s]
+    command: Array  # (n,) the command as the thrusters took it: clipped to their limit, zero if invalid [rad/s]
+    applied_command: Array  # (n,) that command after actuator noise [rad/s]
 
     @property
     def is_failed(self) -> Array:
@@ -143,8 +144,9 @@ def _published_waypoint(u: Array) -> Array:
 
 
 def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation, EnvState]:
-    """`reset` with its random numbers given: (random_numbers.RESET_DRAWS,) uniforms in [0, 1), plus the odometry's."""
-    drawn = random_numbers.split_reset_draws(uniforms[:random_numbers.RESET_DRAWS])
+    """`reset` with its random numbers given: (layout(n).reset,) uniforms in [0, 1), plus the odometry's."""
+    n, draws = params.num_thrusters, random_numbers.layout(params.num_thrusters).reset
+    drawn = random_numbers.split_reset_draws(uniforms[:draws], n)
     if params.waypoint_box == "published":
         waypoint = _published_waypoint(drawn.waypoint)
     else:
@@ -156,13 +158,13 @@ def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation
     zero = jnp.zeros((), jnp.float32)
     start = params.start_position
     vehicle = VehicleState(eta=(start[0], start[1], start[2], zero, zero, yaw), nu=(zero,) * 6,
-                           propeller_speed=(zero,) * 6)
+                           propeller_speed=(zero,) * n)
     state = EnvState(
         vehicle=vehicle,
         waypoint=waypoint,
         start_position=params.start_position,
         distance=jnp.linalg.norm(waypoint - params.start_position),
-        prev_command=jnp.zeros(NUM_ACTIONS, jnp.float32),
+        prev_command=jnp.zeros(n, jnp.float32),
         current=current,
         sensor_noise_scale=sensor_scale,
         action_noise_scale=action_scale,
@@ -170,14 +172,14 @@ def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation
         step=jnp.zeros((), jnp.int32),
         vehicle_params=(randomization.perturbed_vehicle(params.vehicle, randomization.draw_factors(
             drawn.waypoint[:2], params.vehicle_ranges)) if params.randomize_vehicle else None),
-        odometry=sensors.odometry(vehicle, uniforms, random_numbers.RESET_DRAWS, params),
+        odometry=sensors.odometry(vehicle, uniforms, draws, params),
     )
     return observe(state, params), state
 
 
 def reset(key: Key, params: EnvParams) -> tuple[Observation, EnvState]:
     """Start an episode: waypoint uniform in the task box, start yaw uniform, fresh noise and current."""
-    uniforms = random_numbers.reset_uniforms(key, params.controller_sensors == "odometry")
+    uniforms = random_numbers.reset_uniforms(key, params.controller_sensors == "odometry", params.num_thrusters)
     return reset_from_uniforms(uniforms, params)
 
 
@@ -193,9 +195,10 @@ def check_termination(eta: Array | kinematics.Vec, nu: Array | kinematics.Vec, d
     return is_success & ~is_diverged, (out_of_depth | out_of_box) & ~is_diverged, is_diverged
 
 
-def _check_action(action: Array) -> None:
-    if action.shape != (NUM_ACTIONS,):
-        raise ValueError(f"action must have shape ({NUM_ACTIONS},) per env [rad/s], got {action.shape}")
+def _check_action(action: Array, params: EnvParams) -> None:
+    if action.shape != (params.num_thrusters,):
+        raise ValueError(f"action must have shape ({params.num_thrusters},) per env (one command per thruster of the "
+                         f"{params.vehicle_name}) [rad/s], got {action.shape}")
 
 
 def _actuate(state: EnvState, action: Array, action_uniforms: Array, params: EnvParams) -> tuple[Array, Array, Array]:
@@ -217,7 +220,8 @@ def _integrate(state: EnvState, vehicle: VehicleState, applied: Array, dt: float
 def _finish_step(uniforms: Array, state: EnvState, vehicle: VehicleState, command: Array, applied: Array,
                  is_invalid: Array, params: EnvParams) -> StepResult:
     """The step's outcome once the vehicle has moved: termination, reward, redraws, measurements."""
-    drawn = random_numbers.split_step_draws(uniforms[:random_numbers.STEP_DRAWS])
+    draws = random_numbers.layout(params.num_thrusters).step
+    drawn = random_numbers.split_step_draws(uniforms[:draws], params.num_thrusters)
     eta, nu = vehicle.eta, vehicle.nu
     distance = jnp.sqrt(sum((state.waypoint[i] - eta[i]) ** 2 for i in range(3)))
     is_success, is_collision, is_diverged = check_termination(eta, nu, distance, params)
@@ -248,7 +252,7 @@ def _finish_step(uniforms: Array, state: EnvState, vehicle: VehicleState, comman
         sensors=sensors.measure_channels(vehicle, state.sensor_noise_scale, drawn.sensor, params),
         step=step,
         vehicle_params=state.vehicle_params,
-        odometry=sensors.odometry(vehicle, uniforms, random_numbers.STEP_DRAWS, params),
+        odometry=sensors.odometry(vehicle, uniforms, draws, params),
     )
     info = StepInfo(is_success=is_success, is_collision=is_collision, is_diverged=is_diverged,
                     is_invalid_action=is_invalid, command=command, applied_command=applied)
@@ -256,15 +260,16 @@ def _finish_step(uniforms: Array, state: EnvState, vehicle: VehicleState, comman
                       truncated=truncated, info=info)
 
 
-def _action_draws(uniforms: Array) -> Array:
-    """The (6,) actuator-noise uniforms of a step's (STEP_DRAWS + ...,) uniforms."""
-    return random_numbers.split_step_draws(uniforms[:random_numbers.STEP_DRAWS]).action
+def _action_draws(uniforms: Array, params: EnvParams) -> Array:
+    """The (n,) actuator-noise uniforms of a step's (layout(n).step + ...,) uniforms."""
+    n = params.num_thrusters
+    return random_numbers.split_step_draws(uniforms[:random_numbers.layout(n).step], n).action
 
 
 def step_from_uniforms(uniforms: Array, state: EnvState, action: Array, params: EnvParams) -> StepResult:
-    """`step` with its random numbers given: (random_numbers.STEP_DRAWS,) uniforms in [0, 1), plus the odometry's."""
-    _check_action(action)
-    is_invalid, command, applied = _actuate(state, action, _action_draws(uniforms), params)
+    """`step` with its random numbers given: (layout(n).step,) uniforms in [0, 1), plus the odometry's."""
+    _check_action(action, params)
+    is_invalid, command, applied = _actuate(state, action, _action_draws(uniforms, params), params)
     vehicle = _integrate(state, state.vehicle, applied, params.control_dt, params)
     return _finish_step(uniforms, state, vehicle, command, applied, is_invalid, params)
 
@@ -286,20 +291,21 @@ def step_ticked(key: Key, state: EnvState, obs: Observation, act: Callable[[Any,
     mid-step). Each command holds for control_dt / ticks with its own actuator noise. `act(carry,
     observation, tick) -> (command, carry)`. Termination, reward (on the last command), redraws
     and the step's end measurement are those of `step`, with the same draws. Returns the step's
-    result, the controller's carry and the ticks' commands (ticks, 6) as the thrusters took them.
+    result, the controller's carry and the ticks' commands (ticks, n) as the thrusters took them.
     """
-    uniforms = random_numbers.step_uniforms(key, params.controller_sensors == "odometry")
+    n = params.num_thrusters
+    uniforms = random_numbers.step_uniforms(key, params.controller_sensors == "odometry", n)
     vehicle, any_invalid = state.vehicle, jnp.asarray(False)
     commands: list[Array] = []
     for tick in range(ticks):
         if tick == 0:
-            measured, action_uniforms = obs.sensors, _action_draws(uniforms)
+            measured, action_uniforms = obs.sensors, _action_draws(uniforms, params)
         else:
-            tick_uniforms = random_numbers.tick_uniforms(key, tick)
-            action_uniforms = tick_uniforms[:NUM_ACTIONS]
-            measured = _measure_mid_step(vehicle, state, tick_uniforms[NUM_ACTIONS:], params)
+            tick_uniforms = random_numbers.tick_uniforms(key, tick, n)
+            action_uniforms = tick_uniforms[:n]
+            measured = _measure_mid_step(vehicle, state, tick_uniforms[n:], params)
         action, carry = act(carry, dataclasses.replace(obs, sensors=measured), tick)
-        _check_action(action)
+        _check_action(action, params)
         is_invalid, command, applied = _actuate(state, action, action_uniforms, params)
         vehicle = _integrate(state, vehicle, applied, params.control_dt / ticks, params)
         any_invalid, commands = any_invalid | is_invalid, [*commands, command]
@@ -310,9 +316,9 @@ def step_ticked(key: Key, state: EnvState, obs: Observation, act: Callable[[Any,
 def step(key: Key, state: EnvState, action: Array, params: EnvParams) -> StepResult:
     """One control step; never resets.
 
-    `action` (6,) propeller-speed commands [rad/s], clipped to the thrusters' limit. A non-finite
+    `action` (n,) propeller-speed commands [rad/s], one per thruster, clipped to the thrusters' limit. A non-finite
     command is replaced by zero and ends the episode (terminated, info.is_invalid_action, reward -550).
     """
-    uniforms = random_numbers.step_uniforms(key, params.controller_sensors == "odometry")
+    uniforms = random_numbers.step_uniforms(key, params.controller_sensors == "odometry", params.num_thrusters)
     return step_from_uniforms(uniforms, state, action, params)
 

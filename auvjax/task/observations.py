@@ -40,7 +40,7 @@ class Observation:
     vector: Array  # (obs_dim,) the variant of docs/task.md §4, built from the channel sensors
     sensors: Sensors  # what a controller such as the PID reads (env.controller_sensors: odometry or channels)
     waypoint: Array  # (3,) world ENU [m]
-    prev_command: Array  # (6,) previous command [rad/s]
+    prev_command: Array  # (n,) previous command, one per thruster [rad/s]
 
 
 # name -> parts, in order (docs/task.md §4 table). The one list of variant names (config reads it).
@@ -74,11 +74,11 @@ PARTS: dict[str, tuple[tuple[str, ...], str, str]] = {
                   "wrapped to [-pi, pi]"),
     "position_error": (("x", "y", "z"), "m", "waypoint minus measured position, world ENU"),
     "distance": (("distance",), "m", "norm of the position error"),
-    "prev_action": (tuple(f"thruster_{i}" for i in range(6)), "1",
+    "prev_action": (tuple(f"thruster_{i}" for i in range(6)), "1",  # the RexROV 2's six; `part_entries`: n
                     "previous step's command (after the env's clip to the thrusters' limit, before actuator noise) "
                     "divided by max_command_rad_s"),
 }
-PART_SIZES = {part: len(entries) for part, (entries, _, _) in PARTS.items()}
+PART_SIZES = {part: len(entries) for part, (entries, _, _) in PARTS.items()}  # prev_action: the RexROV 2's 6
 if tuple(VARIANTS) != OBSERVATION_NAMES:  # the config's list of names and this table must be the same
     raise RuntimeError(f"observation variants {tuple(VARIANTS)} differ from the config's {OBSERVATION_NAMES}")
 LENGTH_PARTS = ("position", "position_error", "distance")  # in metres; the others are O(1) (rad, m/s, rad/s, [-1, 1])
@@ -89,28 +89,37 @@ def _check_name(name: str) -> None:
         raise ValueError(f"unknown observation variant {name!r}; choose one of {', '.join(VARIANTS)}")
 
 
-def observation_size(name: str) -> int:
-    """Length of the observation vector of a variant."""
+def part_entries(part: str, num_thrusters: int = 6) -> tuple[str, ...]:
+    """The entries' names of `part` on a vehicle of `num_thrusters` thrusters (prev_action has one per thruster)."""
+    return tuple(f"thruster_{i}" for i in range(num_thrusters)) if part == "prev_action" else PARTS[part][0]
+
+
+def observation_size(name: str, num_thrusters: int = 6) -> int:
+    """Length of the observation vector of a variant, on a vehicle of `num_thrusters` thrusters."""
     _check_name(name)
-    return sum(PART_SIZES[part] for part in VARIANTS[name])
+    return sum(len(part_entries(part, num_thrusters)) for part in VARIANTS[name])
 
 
-def entry_names(name: str) -> tuple[str, ...]:
+def entry_names(name: str, num_thrusters: int = 6) -> tuple[str, ...]:
     """`part.entry` name of every value of variant `name`'s vector, in order (`position.x`, `euler_sin_cos.sin_yaw`)."""
     _check_name(name)
-    return tuple(f"{part}.{entry}" for part in VARIANTS[name] for entry in PARTS[part][0])
+    return tuple(f"{part}.{entry}" for part in VARIANTS[name] for entry in part_entries(part, num_thrusters))
 
 
-def input_scale(name: str, length_scale: float) -> tuple[float, ...]:
+def entry_parts(name: str, num_thrusters: int = 6) -> tuple[str, ...]:
+    """The part of every value of variant `name`'s vector, in order."""
+    _check_name(name)
+    return tuple(part for part in VARIANTS[name] for _ in part_entries(part, num_thrusters))
+
+
+def input_scale(name: str, length_scale: float, num_thrusters: int = 6) -> tuple[float, ...]:
     """Per-entry factor a network applies to variant `name`'s vector: 1 / length_scale on the parts in metres.
 
     The lengths run to tens of metres (the simple task's positions have a std of about 10 m and its
     position errors reach 45 m) while every other part is of order 1, so unscaled they dominate the
     first layer of a net initialised in [-3e-3, 3e-3]. length_scale 1 leaves the vector as it is.
     """
-    _check_name(name)
-    return tuple(1.0 / length_scale if part in LENGTH_PARTS else 1.0
-                 for part in VARIANTS[name] for _ in range(PART_SIZES[part]))
+    return tuple(1.0 / length_scale if part in LENGTH_PARTS else 1.0 for part in entry_parts(name, num_thrusters))
 
 
 def pointing_angles(position: Array, waypoint: Array) -> tuple[Array, Array]:
@@ -132,7 +141,7 @@ def pointing_errors(position: Array, euler: Array, waypoint: Array) -> tuple[Arr
 
 
 def observation_vector(name: str, sensors: Sensors, waypoint: Array, prev_action: Array) -> Array:
-    """(observation_size(name),) vector of variant `name` from `Sensors`, waypoint (3,) and prev action (6,)."""
+    """(observation_size(name, n),) vector of variant `name` from `Sensors`, waypoint (3,) and prev action (n,)."""
     _check_name(name)
     pitch_error, yaw_error = pointing_errors(sensors.position, sensors.euler, waypoint)
     position_error = waypoint - sensors.position

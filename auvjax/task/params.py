@@ -13,7 +13,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from auvjax.config import RANDOMIZE_FIELDS, ConfigError, EnvConfig
-from auvjax.dynamics.vehicle import VehicleParams, rexrov2_params
+from auvjax.dynamics.vehicle import VehicleParams, load_vehicle_data, num_thrusters, vehicle_params
 from auvjax.task import observations
 from auvjax.types import Array
 
@@ -64,10 +64,16 @@ class EnvParams:
     randomize_vehicle: bool = struct.field(pytree_node=False)  # any range > 0: every episode draws its vehicle
     controller_sensors: str = struct.field(pytree_node=False, default="channels")  # "odometry" | "channels"
     waypoint_box: str = struct.field(pytree_node=False, default="uniform")  # "uniform" | "published" (integers)
+    vehicle_name: str = struct.field(pytree_node=False, default="rexrov2")  # EnvConfig.vehicle (its data file)
+
+    @property
+    def num_thrusters(self) -> int:
+        """The vehicle's thruster count: the action dimension."""
+        return num_thrusters(self.vehicle)
 
     @property
     def obs_dim(self) -> int:
-        return observations.observation_size(self.observation)
+        return observations.observation_size(self.observation, self.num_thrusters)
 
 
 
@@ -79,23 +85,33 @@ class EnvParams:
 PUBLISHED_BOX = ([-20.0, -20.0, -40.0], [20.0, 20.0, -10.0])
 
 def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> EnvParams:
-    """EnvParams of a config; `vehicle` defaults to the RexROV 2 preset."""
+    """EnvParams of a config; `vehicle` defaults to `config.vehicle`'s nominal parameters.
+
+    The task's geometry is the vehicle file's `task` block: the start, the waypoint box's half
+    width (simple, hard) and depth range (also the collision planes), the simple task's x/y
+    collision limit (the hard task has none) and whether the published code's box applies.
+    """
     f32 = lambda x: jnp.asarray(x, jnp.float32)
-    vehicle = rexrov2_params() if vehicle is None else vehicle
+    vehicle = vehicle_params(config.vehicle) if vehicle is None else vehicle
     limit = float(vehicle.max_propeller_command)
     if config.max_command_rad_s > limit * (1 + 1e-6):
         raise ConfigError(f"env.max_command_rad_s must be at most the thrusters' limit {limit:.2f} rad/s "
-                          f"(1540 N), got {config.max_command_rad_s}")
-    half = 50.0 if config.task == "hard" else 20.0
-    low, high = ([-half, -half, -60.0], [half, half, -1.0]) if config.task != "published_box" else PUBLISHED_BOX
+                          f"(the {config.vehicle}'s max_thrust), got {config.max_command_rad_s}")
+    task = load_vehicle_data(config.vehicle)["task"]
+    if config.task == "published_box" and not task["published_box"]:
+        raise ConfigError(f"env.task published_box is the RexROV 2 study's box; the {config.vehicle} has simple and "
+                          "hard only")
+    half = task["half_width"]["hard" if config.task == "hard" else "simple"]
+    z_min, z_max = task["depth_range"]
+    low, high = ([-half, -half, z_min], [half, half, z_max]) if config.task != "published_box" else PUBLISHED_BOX
     return EnvParams(
         vehicle=vehicle,
-        start_position=f32([0.0, 0.0, -20.0]),
+        start_position=f32(task["start_position"]),
         waypoint_low=f32(low),
         waypoint_high=f32(high),
-        z_min=f32(-60.0),
-        z_max=f32(-1.0),
-        xy_limit=f32(math.inf if config.task == "hard" else 30.0),
+        z_min=f32(z_min),
+        z_max=f32(z_max),
+        xy_limit=f32(math.inf if config.task == "hard" else task["xy_limit_simple"]),
         success_radius=f32(config.success_radius),
         sensor_noise_low=f32(config.sensor_noise_low),
         sensor_noise_high=f32(config.sensor_noise_high),
@@ -130,5 +146,6 @@ def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> 
         randomize_vehicle=any(getattr(config, name) > 0 for name in RANDOMIZE_FIELDS),
         controller_sensors=config.controller_sensors,
         waypoint_box="published" if config.task == "published_box" else "uniform",
+        vehicle_name=config.vehicle,
     )
 

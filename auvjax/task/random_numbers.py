@@ -9,9 +9,9 @@ and the auto-reset (`auvjax.task.autoreset`) gives the same uniforms to the fres
 initial noise scales and current. Every number any one episode uses is then still a distinct
 draw, at 55 uniforms per auto-reset step instead of 76.
 
-Layout of the uniforms drawn per step / per reset:
-  step:  [sensor noise 12 | action noise 6 | noise scales 18 | current 3]
-  reset:                                   [noise scales 18 | current 3 | waypoint 3 | yaw 1 | sensor noise 12]
+Layout of the uniforms drawn per step / per reset, for n thrusters (the RexROV 2's 6; `layout(n)`):
+  step:  [sensor noise 12 | action noise n | noise scales 12 + n | current 3]
+  reset:                                   [noise scales 12 + n | current 3 | waypoint 3 | yaw 1 | sensor noise 12]
 An auto-reset step draws STEP_DRAWS + RESET_OWN_DRAWS and the reset reads the tail from
 STEP_FRESH_START: the redraws for the following steps double as the fresh episode's first draws.
 
@@ -25,6 +25,9 @@ block 1, a plain reset (whose key is its own) from block 0.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -34,22 +37,77 @@ from auvjax.materialize import materialize
 from auvjax.types import Array, Key
 
 NUM_SENSORS = 12  # position (3), Euler angles (3), body linear (3) and angular (3) velocity
-NUM_ACTIONS = 6
-NUM_NOISE_SCALES = NUM_SENSORS + NUM_ACTIONS  # one noise scale per sensor channel and per thruster
-REDRAWS = NUM_NOISE_SCALES + 3  # noise scales and current (speed, two angles)
-STEP_DRAWS = NUM_SENSORS + NUM_ACTIONS + REDRAWS
-RESET_DRAWS = REDRAWS + 3 + 1 + NUM_SENSORS
-STEP_FRESH_START = NUM_SENSORS + NUM_ACTIONS  # where a step's redraws start
-RESET_OWN_DRAWS = RESET_DRAWS - REDRAWS  # what a reset after a step draws beyond the step's redraws
-AUTORESET_DRAWS = STEP_DRAWS + RESET_OWN_DRAWS
 ODOMETRY_CHANNELS = 13  # position (3), orientation quaternion x, y, z, w (4), world-frame twist (6)
 ODOMETRY_DRAWS = 2 * ODOMETRY_CHANNELS  # [noise scales 13 | noise values 13]
-ODOMETRY_START = 256  # first counter of a key's odometry draws, past every draw of the layout above
-# A controller that ticks more than once a step (env.step_ticked): for each tick after the first,
-# actuator noise (6) and a mid-step measurement (the odometry's 26 draws, or 12 channels), past
-# the odometry's two blocks.
-TICK_DRAWS = NUM_ACTIONS + ODOMETRY_DRAWS
+ODOMETRY_START = 256  # first counter of a key's odometry draws, past every draw of the layout below
 TICK_START = ODOMETRY_START + 2 * ODOMETRY_DRAWS
+
+
+@dataclasses.dataclass(frozen=True)
+class Layout:
+    """How many uniforms a step and a reset draw, and where each consumer's are, on a vehicle of n thrusters.
+
+    The action noise has one uniform per thruster (and one noise scale each), so the counts
+    depend on n; `layout(n)` builds it. The module's constants are the RexROV 2's (n = 6).
+    """
+
+    num_actions: int  # n, one per thruster
+
+    @property
+    def noise_scales(self) -> int:  # one noise scale per sensor channel and per thruster
+        return NUM_SENSORS + self.num_actions
+
+    @property
+    def redraws(self) -> int:  # noise scales and current (speed, two angles)
+        return self.noise_scales + 3
+
+    @property
+    def step(self) -> int:
+        return NUM_SENSORS + self.num_actions + self.redraws
+
+    @property
+    def reset(self) -> int:
+        return self.redraws + 3 + 1 + NUM_SENSORS
+
+    @property
+    def fresh_start(self) -> int:  # where a step's redraws start
+        return NUM_SENSORS + self.num_actions
+
+    @property
+    def reset_own(self) -> int:  # what a reset after a step draws beyond the step's redraws
+        return self.reset - self.redraws
+
+    @property
+    def autoreset(self) -> int:
+        return self.step + self.reset_own
+
+    @property
+    def tick(self) -> int:
+        # A controller that ticks more than once a step (env.step_ticked): for each tick after the first,
+        # actuator noise (n) and a mid-step measurement (the odometry's 26 draws, or 12 channels), past
+        # the odometry's two blocks.
+        return self.num_actions + ODOMETRY_DRAWS
+
+
+@functools.cache
+def layout(num_actions: int) -> Layout:
+    """The `Layout` of a vehicle of `num_actions` thrusters (its draws must end before ODOMETRY_START)."""
+    if not 1 <= num_actions or Layout(num_actions).autoreset > ODOMETRY_START:
+        raise ValueError(f"a vehicle of {num_actions} thrusters does not fit the random-number layout "
+                         f"(at most {ODOMETRY_START} draws per auto-reset step)")
+    return Layout(num_actions)
+
+
+# The RexROV 2's layout (six thrusters), as module constants.
+NUM_ACTIONS = 6
+NUM_NOISE_SCALES = layout(NUM_ACTIONS).noise_scales
+REDRAWS = layout(NUM_ACTIONS).redraws
+STEP_DRAWS = layout(NUM_ACTIONS).step
+RESET_DRAWS = layout(NUM_ACTIONS).reset
+STEP_FRESH_START = layout(NUM_ACTIONS).fresh_start
+RESET_OWN_DRAWS = layout(NUM_ACTIONS).reset_own
+AUTORESET_DRAWS = layout(NUM_ACTIONS).autoreset
+TICK_DRAWS = layout(NUM_ACTIONS).tick
 
 
 @struct.dataclass
@@ -57,8 +115,8 @@ class StepDraws:
     """The uniforms in [0, 1) of one step, by consumer."""
 
     sensor: Array  # (12,) measurement noise after the step
-    action: Array  # (6,) actuator noise of the step
-    noise_scales: Array  # (18,) redrawn sensor and action noise scales
+    action: Array  # (n,) actuator noise of the step
+    noise_scales: Array  # (12 + n,) redrawn sensor and action noise scales
     current: Array  # (3,) redrawn (or Gauss-Markov increments of the) current
 
 
@@ -66,23 +124,24 @@ class StepDraws:
 class ResetDraws:
     """The uniforms in [0, 1) of one reset, by consumer."""
 
-    noise_scales: Array  # (18,) sensor and action noise scales
+    noise_scales: Array  # (12 + n,) sensor and action noise scales
     current: Array  # (3,) current speed and angles
     waypoint: Array  # (3,) position in the waypoint box
     yaw: Array  # (1,) start yaw
     sensor: Array  # (12,) noise of the first measurement
 
 
-def split_step_draws(uniforms: Array) -> StepDraws:
-    """The (STEP_DRAWS,) uniforms of a step, by consumer."""
-    n = NUM_SENSORS + NUM_ACTIONS
+def split_step_draws(uniforms: Array, num_actions: int = NUM_ACTIONS) -> StepDraws:
+    """The (layout(n).step,) uniforms of a step, by consumer."""
+    n = NUM_SENSORS + num_actions
     sensor, action, scales, current = jnp.split(uniforms, [NUM_SENSORS, n, 2 * n])
     return StepDraws(sensor=sensor, action=action, noise_scales=scales, current=current)
 
 
-def split_reset_draws(uniforms: Array) -> ResetDraws:
-    """The (RESET_DRAWS,) uniforms of a reset, by consumer."""
-    scales, current, waypoint, yaw, sensor = jnp.split(uniforms, np.cumsum([NUM_NOISE_SCALES, 3, 3, 1]))
+def split_reset_draws(uniforms: Array, num_actions: int = NUM_ACTIONS) -> ResetDraws:
+    """The (layout(n).reset,) uniforms of a reset, by consumer."""
+    scales, current, waypoint, yaw, sensor = jnp.split(uniforms, np.cumsum([layout(num_actions).noise_scales, 3, 3,
+                                                                            1]))
     return ResetDraws(noise_scales=scales, current=current, waypoint=waypoint, yaw=yaw, sensor=sensor)
 
 
@@ -94,29 +153,31 @@ def odometry_draws(key: Key, uniforms: Array, is_odometry: bool, block: int = 0)
     return jnp.concatenate([uniforms, extra], axis=-1)
 
 
-def step_uniforms(key: Key, is_odometry: bool) -> Array:
-    """The (STEP_DRAWS,) uniforms of a step of `key`, with its odometry's if `is_odometry`."""
-    return odometry_draws(key, uniform(key, STEP_DRAWS), is_odometry)
+def step_uniforms(key: Key, is_odometry: bool, num_actions: int = NUM_ACTIONS) -> Array:
+    """The (layout(n).step,) uniforms of a step of `key`, with its odometry's if `is_odometry`."""
+    return odometry_draws(key, uniform(key, layout(num_actions).step), is_odometry)
 
 
-def reset_uniforms(key: Key, is_odometry: bool) -> Array:
-    """The (RESET_DRAWS,) uniforms of a reset of `key`, with its odometry's if `is_odometry`."""
-    return odometry_draws(key, uniform(key, RESET_DRAWS), is_odometry)
+def reset_uniforms(key: Key, is_odometry: bool, num_actions: int = NUM_ACTIONS) -> Array:
+    """The (layout(n).reset,) uniforms of a reset of `key`, with its odometry's if `is_odometry`."""
+    return odometry_draws(key, uniform(key, layout(num_actions).reset), is_odometry)
 
 
-def tick_uniforms(key: Key, tick: int) -> Array:
-    """The (TICK_DRAWS,) uniforms of a step's controller tick `tick` >= 1 (env.step_ticked)."""
-    return uniform(key, TICK_DRAWS, TICK_START + (tick - 1) * TICK_DRAWS)
+def tick_uniforms(key: Key, tick: int, num_actions: int = NUM_ACTIONS) -> Array:
+    """The (layout(n).tick,) uniforms of a step's controller tick `tick` >= 1 (env.step_ticked)."""
+    draws = layout(num_actions).tick
+    return uniform(key, draws, TICK_START + (tick - 1) * draws)
 
 
-def autoreset_step_part(uniforms: Array) -> Array:
-    """The step's (STEP_DRAWS,) uniforms of an auto-reset step's (AUTORESET_DRAWS,) draw."""
-    return uniforms[..., :STEP_DRAWS]
+def autoreset_step_part(uniforms: Array, num_actions: int = NUM_ACTIONS) -> Array:
+    """The step's (layout(n).step,) uniforms of an auto-reset step's (layout(n).autoreset,) draw."""
+    return uniforms[..., :layout(num_actions).step]
 
 
-def autoreset_reset_part(uniforms: Array) -> Array:
-    """The fresh episode's (RESET_DRAWS,) uniforms of an auto-reset step's draw: the step's redraws, then its own."""
-    return uniforms[..., STEP_FRESH_START:]
+def autoreset_reset_part(uniforms: Array, num_actions: int = NUM_ACTIONS) -> Array:
+    """The fresh episode's (layout(n).reset,) uniforms of an auto-reset step's draw: the step's redraws, then its
+    own."""
+    return uniforms[..., layout(num_actions).fresh_start:]
 
 
 _THREEFRY_ROTATIONS = ((13, 15, 26, 6), (17, 29, 16, 24))

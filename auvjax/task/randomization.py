@@ -1,4 +1,4 @@
-"""Domain randomisation of the vehicle: each episode flies its own RexROV 2, drawn at reset.
+"""Domain randomisation of the vehicle: each episode flies its own copy of the vehicle, drawn at reset.
 
 Seven groups of the vehicle's parameters are scaled by a factor drawn uniform in [1 - r, 1 + r]
 per episode, r the group's relative range (`EnvConfig.randomize_*`; 0 = the nominal value):
@@ -9,8 +9,9 @@ per episode, r the group's relative range (`EnvConfig.randomize_*`; 0 = the nomi
 - added_mass: M_A (and C_A); damping: linear and quadratic damping;
 - buoyancy: B (1 % of B is about 180 N, so small ranges are the realistic ones);
 - center_of_buoyancy: the vector r_b (the metacentric height that rights roll and pitch);
-- thruster_gain: the rotor constant k_r (thrust = k_r |x| x; the controllers' thrust limit
-  stays the nominal 240.85 rad/s, as a thruster manager that does not know the true k_r);
+- thruster_gain: the rotor constants k_r (thrust = k_r |x| x, both signs; the controllers' thrust
+  limit stays the nominal one, 240.85 rad/s on the RexROV 2, as a thruster manager that does not
+  know the true k_r);
 - thruster_lag: the propeller time constant.
 
 M = M_RB + M_A is inverted per episode. The controllers keep the nominal model (the PID's
@@ -52,5 +53,6 @@ def perturbed_vehicle(nominal: VehicleParams, factors: Array) -> VehicleParams:
         mass=mass, inertia=inertia, added_mass=added_mass, mass_matrix_inv=jnp.linalg.inv(mass_matrix),
         linear_damping=nominal.linear_damping * damping_f, quadratic_damping=nominal.quadratic_damping * damping_f,
         buoyancy=nominal.buoyancy * buoyancy_f, center_of_buoyancy=nominal.center_of_buoyancy * cob_f,
-        rotor_constant=nominal.rotor_constant * gain_f, thruster_time_constant=nominal.thruster_time_constant * lag_f,
+        rotor_constant=nominal.rotor_constant * gain_f, reverse_rotor_constant=nominal.reverse_rotor_constant * gain_f,
+        thruster_time_constant=nominal.thruster_time_constant * lag_f,
     )

@@ -39,7 +39,8 @@ def _decoupled_neutral_params():
 
 def _command_for_wrench(params, wrench):
     thrusts = np.linalg.solve(np.asarray(params.tam, np.float64), np.asarray(wrench, np.float64))
-    return jnp.asarray(actuators.command_for_thrust(float(params.rotor_constant), thrusts), jnp.float32)
+    command = actuators.command_for_thrust(float(params.rotor_constant), float(params.reverse_rotor_constant), thrusts)
+    return jnp.asarray(command, jnp.float32)
 
 
 def _simulate(params, state, command, current, seconds, dt=0.1, scheme="rk4", substeps=1):

@@ -1,0 +1,91 @@
+"""`env.vehicle`: the command lines' vehicle defaults, the task scaled to the vehicle, n thrusters everywhere."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from auvjax import metrics, rollout
+from auvjax.config import ConfigError, EnvConfig, EvalConfig, TrainConfig, vehicle_pid_config
+from auvjax.dynamics.vehicle import vehicle_params
+from auvjax.host.cli import parse_config
+from auvjax.host.episodes import HOST_FIELDS, evaluate_policy
+from auvjax.policies.pid import make_pid_params, pid_policy
+from auvjax.task import env as env_lib
+from auvjax.task import random_numbers
+
+BLUE = EnvConfig(vehicle="bluerov2_heavy", success_radius=0.5, current_speed_max=0.3, max_command_rad_s=370.0,
+                 potential_scale=100.0, substeps=5)
+
+
+def test_vehicle_choice__the_flag_brings_the_vehicles_defaults_and_flags_still_win():
+    config = parse_config(TrainConfig, ["--vehicle", "bluerov2_heavy"])
+    assert (config.env.vehicle, config.env.success_radius, config.env.current_speed_max) == ("bluerov2_heavy", 0.5, 0.3)
+    assert (config.sac.target_entropy, config.demonstration_max_thrust) == (-8.0, 39.9)
+    mine = parse_config(TrainConfig, ["--vehicle", "bluerov2_heavy", "--success-radius", "1.0"])
+    assert mine.env.success_radius == 1.0 and mine.env.current_speed_max == 0.3
+    assert parse_config(TrainConfig, []) == TrainConfig()  # the RexROV 2's defaults are the dataclasses'
+
+
+def test_vehicle_choice__an_evaluation_of_a_runs_env_takes_that_vehicles_pid():
+    config = parse_config(EvalConfig, [], base={"env": {"vehicle": "bluerov2_heavy"}})
+    assert config.pid == vehicle_pid_config("bluerov2_heavy")
+    assert (config.pid.max_thrust, config.pid.max_forward_speed) == (39.9, 0.5)
+    assert parse_config(EvalConfig, []).pid == vehicle_pid_config("rexrov2")
+
+
+def test_vehicle_choice__an_unknown_vehicle_is_named():
+    with pytest.raises(ConfigError, match="unknown vehicle 'bluerov3'.*rexrov2, bluerov2_heavy"):
+        EnvConfig(vehicle="bluerov3")
+    with pytest.raises(SystemExit):
+        parse_config(TrainConfig, ["--vehicle", "bluerov3"])
+    with pytest.raises(ConfigError, match="published_box"):
+        env_lib.make_env_params(EnvConfig(vehicle="bluerov2_heavy", task="published_box"))
+
+
+def test_vehicle_choice__the_bluerov2_task_is_its_box_and_its_eight_thrusters():
+    params = env_lib.make_env_params(BLUE)
+    assert params.num_thrusters == 8 and params.obs_dim == 20 + 8
+    keys = jax.random.split(jax.random.key(0), 256)
+    obs, state = jax.vmap(env_lib.reset, in_axes=(0, None))(keys, params)
+    waypoints = np.asarray(state.waypoint)
+    assert np.all(np.abs(waypoints[:, :2]) <= 10.0) and np.all((waypoints[:, 2] >= -20.0) & (waypoints[:, 2] <= -1.0))
+    assert np.ptp(waypoints[:, 0]) > 15.0  # it fills the box
+    np.testing.assert_array_equal(np.asarray(state.vehicle.eta[2]), -10.0)
+    assert obs.vector.shape == (256, 28) and state.prev_command.shape == (256, 8)
+    step = env_lib.step(jax.random.key(1), jax.tree.map(lambda x: x[0], state), jnp.full(8, 100.0), params)
+    assert step.info.command.shape == (8,) and step.info.applied_command.shape == (8,)
+    with pytest.raises(ValueError, match=r"shape \(8,\).*bluerov2_heavy"):
+        env_lib.step(jax.random.key(1), jax.tree.map(lambda x: x[0], state), jnp.zeros(6), params)
+    layout = random_numbers.layout(8)
+    assert (layout.step, layout.reset) == (12 + 8 + 12 + 8 + 3, 12 + 8 + 3 + 3 + 1 + 12)
+
+
+def test_vehicle_choice__the_rexrov2_layout_is_unchanged():
+    layout = random_numbers.layout(6)
+    assert (layout.step, layout.reset, layout.autoreset) == (39, 37, 55)  # the counts since the study's task
+
+
+def test_vehicle_choice__the_bluerov2s_own_pid_reaches_its_waypoints():
+    params = env_lib.make_env_params(BLUE)
+    config = vehicle_pid_config("bluerov2_heavy")
+    pid_params = make_pid_params(config, params.vehicle, params.control_dt, "bluerov2_heavy")
+    record = evaluate_policy(params, pid_policy(config), pid_params, rollout.episode_keys(3, 8), 8, fields=HOST_FIELDS)
+    summary = metrics.summary(record)
+    assert summary["success rate (%)"] == 100.0
+    assert summary["mean d_delta (m)"] < 0.5  # it follows its line (the success radius is 0.5 m)
+    # The RexROV 2's gains on the 13.5 kg vehicle: wrenches of thousands of newtons, clipped, and no arrival.
+    rexrov_gains = make_pid_params(config, params.vehicle, params.control_dt, "rexrov2")
+    record = evaluate_policy(params, pid_policy(config), rexrov_gains, rollout.episode_keys(3, 8), 8,
+                             fields=HOST_FIELDS)
+    assert metrics.summary(record)["success rate (%)"] < 100.0
+
+
+def test_vehicle_choice__the_gym_spaces_follow_the_vehicle():
+    gym_module = pytest.importorskip("auvjax.gym")
+    assert gym_module.action_space(BLUE).shape == (8,)
+    assert gym_module.observation_space(BLUE).shape == (28,)
+    assert gym_module.action_space().shape == (6,)
+    config = gym_module.make_env_config(None, {"vehicle": "bluerov2_heavy", "max_steps": 50})
+    assert (config.success_radius, config.current_speed_max, config.max_steps) == (0.5, 0.3, 50)
+    assert vehicle_params("bluerov2_heavy").tam.shape == (6, 8)
