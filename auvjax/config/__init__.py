@@ -29,6 +29,7 @@ from auvjax.config.learning import (
 from auvjax.config.loading import (
     from_dict,
     load_yaml,
+    merge_nested,
     preset_path,
     read_yaml,
     renamed_flags,
@@ -36,10 +37,12 @@ from auvjax.config.loading import (
     to_dict,
     vehicle_config_defaults,
     vehicle_pid_config,
+    with_vehicle_defaults,
 )
 
 __all__ = ["DEFAULT_CHECKPOINTS", "FIELD_ROLES", "GRID_FIELDS", "OBSERVATION_NAMES", "PROGRAM", "RANDOMIZE_FIELDS",
            "RESUMABLE", "RUN", "ConfigError", "EnvConfig", "EvalConfig", "Member", "PidConfig", "SacConfig",
-           "TrainConfig", "VEHICLE_NAMES", "choice_fields", "format_setting", "from_dict", "grid_settings", "load_yaml",
-           "members", "parse_grid", "preset_path", "program_key", "read_yaml", "renamed_flags", "resumable_fields",
-           "run_config_from_dict", "to_dict", "vehicle_config_defaults", "vehicle_pid_config", "with_values"]
+           "TrainConfig", "VEHICLE_NAMES", "choice_fields", "format_setting", "from_dict", "grid_settings",
+           "load_yaml", "members", "merge_nested", "parse_grid", "preset_path", "program_key", "read_yaml",
+           "renamed_flags", "resumable_fields", "run_config_from_dict", "to_dict", "vehicle_config_defaults",
+           "vehicle_pid_config", "with_values", "with_vehicle_defaults"]

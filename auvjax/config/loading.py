@@ -91,6 +91,29 @@ def vehicle_config_defaults(vehicle: str, cls: type) -> dict[str, Any]:
     return out
 
 
+def merge_nested(base: Mapping[str, Any], data: Mapping[str, Any]) -> dict[str, Any]:
+    """`data` over `base`, nested mappings merged key by key."""
+    merged = dict(base)
+    for key, value in data.items():
+        if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
+            merged[key] = merge_nested(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
+
+
+def with_vehicle_defaults(cls: type, data: Mapping[str, Any]) -> dict[str, Any]:
+    """`data` (a partial `cls` config as a dict) over the defaults of the vehicle its `env.vehicle` names, if any.
+
+    What study.py's presets and sweep.py's trials get, as `--vehicle` gives a command line its vehicle's.
+    """
+    env = data.get("env")
+    vehicle = env.get("vehicle") if isinstance(env, Mapping) else None
+    if not isinstance(vehicle, str):
+        return dict(data)
+    return merge_nested(vehicle_config_defaults(vehicle, cls), data)
+
+
 def vehicle_pid_config(vehicle: str) -> PidConfig:
     """The PID of vehicle `vehicle` at its defaults: PidConfig's own, under its file's `config_defaults.pid`.
 

@@ -23,7 +23,7 @@ from typing import Any, Generic, NoReturn, TypeVar
 import tyro
 import yaml
 
-from auvjax.config import ConfigError, from_dict, read_yaml, renamed_flags, vehicle_config_defaults
+from auvjax.config import ConfigError, from_dict, merge_nested, read_yaml, renamed_flags, vehicle_config_defaults
 
 ConfigT = TypeVar("ConfigT")
 
@@ -98,17 +98,6 @@ def _config_error_in_chain(error: BaseException | None) -> ConfigError | None:
     return None
 
 
-def _merge(base: Mapping[str, Any], data: Mapping[str, Any]) -> dict[str, Any]:
-    """`data` over `base`, nested mappings merged key by key."""
-    merged = dict(base)
-    for key, value in data.items():
-        if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
-            merged[key] = _merge(merged[key], value)
-        else:
-            merged[key] = value
-    return merged
-
-
 def parse_config(cls: type[ConfigT], argv: Sequence[str] | None = None, prog: str | None = None,
                  description: str | None = None, base: Mapping[str, Any] | None = None) -> ConfigT:
     """Parse `argv` (default sys.argv[1:]) into a `cls` instance: `base`, `--config` preset, then flags.
@@ -123,7 +112,7 @@ def parse_config(cls: type[ConfigT], argv: Sequence[str] | None = None, prog: st
     try:
         data = read_yaml(path) if path is not None else {}
         vehicle = _vehicle_defaults(cls, pre.vehicle, [base or {}, data])
-        preset = from_dict(cls, _merge(_merge(vehicle, base or {}), data), where=path or "config")
+        preset = from_dict(cls, merge_nested(merge_nested(vehicle, base or {}), data), where=path or "config")
     except ConfigError as error:
         fail(str(error))
     except (OSError, yaml.YAMLError) as error:

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from auvjax.config import ConfigError, EvalConfig, TrainConfig, from_dict, read_yaml, to_dict
+from auvjax.config import ConfigError, EvalConfig, TrainConfig, from_dict, read_yaml, to_dict, with_vehicle_defaults
 from auvjax.host import checkpoints, results
 
 REPORT_METRICS = ("success rate (%)", "collision rate (%)", "timeout rate (%)", "mean d_delta (m)",
@@ -97,7 +97,7 @@ def train_config(preset: Preset, seeds: int, out_dir: str, total_episodes: int |
     shorter training in the same folder then resumes to the longer one."""
     path = Path(preset.path).with_name(f"{preset.train_from}.yaml") if preset.train_from else Path(preset.path)
     data = {key: value for key, value in read_yaml(str(path)).items() if key not in STUDY_KEYS}
-    config = from_dict(TrainConfig, data, where=str(path))
+    config = from_dict(TrainConfig, with_vehicle_defaults(TrainConfig, data), where=str(path))
     if config.grid:
         raise ConfigError(f"{path}: a study preset trains one setting over its seeds; its grid {list(config.grid)} "
                           "belongs in a train.py run (train.py --grid) or a sweep")
@@ -112,7 +112,7 @@ def eval_config(preset: Preset, config: TrainConfig, episodes: int, seed: int, o
     env = {**to_dict(config.env), **evaluate.pop("env", {})}
     data = {**evaluate, "episodes": episodes, "seed": seed, "out_dir": os.path.join(out_dir, preset.name, "test"),
             "model": config.out_dir, "all_seeds": True, "env": env}
-    return from_dict(EvalConfig, data, where=f"{preset.path} evaluate")
+    return from_dict(EvalConfig, with_vehicle_defaults(EvalConfig, data), where=f"{preset.path} evaluate")
 
 
 def _read_json(*parts: str) -> Any:

@@ -40,7 +40,7 @@ import warnings
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from auvjax.config import ConfigError, TrainConfig, from_dict, read_yaml, to_dict
+from auvjax.config import ConfigError, TrainConfig, from_dict, read_yaml, to_dict, with_vehicle_defaults
 from auvjax.host import checkpoints, results
 
 
@@ -95,7 +95,7 @@ def trial_config(base: Mapping[str, Any], values: Mapping[str, Any]) -> TrainCon
             if not isinstance(node, dict):
                 raise ConfigError(f"search space: {name!r} names no nested config field")
         node[leaf] = value
-    config = from_dict(TrainConfig, data, where="search space / base config")
+    config = from_dict(TrainConfig, with_vehicle_defaults(TrainConfig, data), where="search space / base config")
     if config.grid:
         raise ConfigError(f"a sweep trial trains one setting over its seeds; the base config's grid "
                           f"{list(config.grid)} would mix settings in its objective: put those fields in the space")
