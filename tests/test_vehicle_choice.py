@@ -99,7 +99,8 @@ def test_vehicle_choice__a_sweep_trial_or_study_preset_naming_a_vehicle_gets_its
                    sweep.trial_config({}, {"env.vehicle": "bluerov2_heavy", "env.success_radius": 0.8})):
         assert config.env.vehicle == "bluerov2_heavy" and config.env.current_speed_max == 0.3
         assert config.sac.target_entropy == -8.0
-    assert sweep.trial_config({}, {"env.vehicle": "bluerov2_heavy", "env.success_radius": 0.8}).env.success_radius == 0.8
+    mine = sweep.trial_config({}, {"env.vehicle": "bluerov2_heavy", "env.success_radius": 0.8})
+    assert mine.env.success_radius == 0.8
     assert with_vehicle_defaults(TrainConfig, {"num_envs": 8}) == {"num_envs": 8}  # no vehicle named: as given
     data = with_vehicle_defaults(EvalConfig, {"env": {"vehicle": "bluerov2_heavy"}})
     assert data["pid"]["max_thrust"] == 39.9 and "sac" not in data
