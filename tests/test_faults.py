@@ -40,11 +40,11 @@ def test_faults__the_comparison_sees_a_changed_file_or_state(load_script, tmp_pa
         "checkpoint states differ (or their models do)", "episodes.csv differs"]
 
 
-def _popen_with_ctrl_c(args, cwd):
+def _popen_with_ctrl_c(args, cwd, niceness=0):
     """A child as a shell starts a foreground command: SIGINT not ignored (a test runner started in the
     background has it ignored, and a child inherits that across exec; a Python handler it does not), and
     unbuffered output. Set in this process, not by a preexec_fn: forking a multithreaded JAX process to run
-    Python code before exec can deadlock."""
+    Python code before exec can deadlock. `niceness` > 0 starts it under `nice` (which execs it: same pid)."""
     import os
     import signal
     import subprocess
@@ -52,8 +52,10 @@ def _popen_with_ctrl_c(args, cwd):
 
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
-        return subprocess.Popen([sys.executable, *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                text=True, env={**os.environ, "PYTHONUNBUFFERED": "1", "JAX_PLATFORMS": "cpu"})
+        prefix = ["nice", "-n", str(niceness)] if niceness else []
+        return subprocess.Popen([*prefix, sys.executable, *args], cwd=cwd, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True,
+                                env={**os.environ, "PYTHONUNBUFFERED": "1", "JAX_PLATFORMS": "cpu"})
     finally:
         signal.signal(signal.SIGINT, previous)
 
@@ -76,8 +78,10 @@ def test_train__ctrl_c_during_the_compile_is_one_line_and_exit_130_not_a_traceba
 
     repo = Path(__file__).resolve().parents[1]
     out = tmp_path / "run"
+    # Niced, so that on loaded cores this process reads the memory line and signals while the child still
+    # compiles (a fresh-clone CI run beside a 4-seed benchmark once saw the child run to its end, exit 0).
     process = _popen_with_ctrl_c(["train.py", "--config", str(repo / "tests" / "tiny_train.yaml"), "--out-dir",
-                                  str(out)], str(repo))
+                                  str(out)], str(repo), niceness=10)
     lines = []
     for line in process.stdout:  # the memory line comes just before the compile
         lines.append(line)
@@ -86,6 +90,6 @@ def test_train__ctrl_c_during_the_compile_is_one_line_and_exit_130_not_a_traceba
     process.send_signal(2)
     output, _ = process.communicate(timeout=300)
     text = "".join(lines) + output
-    assert process.returncode == 130, text[-3000:]
+    assert process.returncode == 130, "".join(lines)[-1000:] + " ... " + output[:1500]
     assert "Traceback" not in text and "stopped" in text
     assert (list(out.glob("checkpoints/.tmp*")) if out.exists() else []) == []  # no partial checkpoint left
