@@ -39,7 +39,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from auvjax.config import VEHICLE_NAMES, ConfigError, EnvConfig, TrainConfig, from_dict, vehicle_config_defaults
+from auvjax.config import ConfigError, EnvConfig, TrainConfig, from_dict, with_vehicle_defaults
 from auvjax.dynamics.vehicle import max_propeller_command, vehicle_thruster_count
 from auvjax.task import env as env_lib
 from auvjax.task import random_numbers
@@ -57,12 +57,10 @@ def make_env_config(config: EnvConfig | None, fields: dict[str, Any]) -> EnvConf
     fields (its success radius, currents, action scale: docs/vehicles.md §1), as `--vehicle` does.
     """
     if config is not None:
-        base = dict(vars(config))
-    elif isinstance(fields.get("vehicle"), str) and fields["vehicle"] in VEHICLE_NAMES:
-        base = vehicle_config_defaults(fields["vehicle"], TrainConfig).get("env", {})
+        data = {**vars(config), **fields}
     else:
-        base = {}
-    return from_dict(EnvConfig, {**base, **fields}, where="auvjax.gym keyword arguments")
+        data = with_vehicle_defaults(TrainConfig, {"env": dict(fields)})["env"]
+    return from_dict(EnvConfig, data, where="auvjax.gym keyword arguments")
 
 
 def observation_space(config: EnvConfig) -> spaces.Box:

@@ -22,7 +22,7 @@ from auvjax import metrics, rollout
 from auvjax.config import EnvConfig, PidConfig
 from auvjax.host import results
 from auvjax.host.episodes import HOST_FIELDS, evaluate_policy
-from auvjax.policies.pid import make_pid_params, pid_policy
+from auvjax.policies.pid import env_pid_params, pid_policy
 from auvjax.task.env import make_env_params
 
 EARLIER_NOISE = dict(noise_distribution="uniform", noise_period=100, controller_sensors="channels")
@@ -46,7 +46,7 @@ PUBLISHED_BOX_VARIANTS = ("trajectory, study noise (default)",
 def run_variant(task: str, env_changes: dict, pid_changes: dict, episodes: int, seed: int, chunk: int) -> dict:
     env_params = make_env_params(EnvConfig(task=task, **env_changes))
     pid_config = PidConfig(**pid_changes)
-    params = make_pid_params(pid_config, env_params.vehicle, env_params.control_dt, env_params.vehicle_name)
+    params = env_pid_params(env_params, pid_config)
     tic = time.perf_counter()
     record = evaluate_policy(env_params, pid_policy(pid_config), params, rollout.episode_keys(seed, episodes), chunk,
                              fields=HOST_FIELDS)

@@ -25,11 +25,11 @@ import time
 import jax.numpy as jnp
 
 from auvjax import metrics
-from auvjax.config import VEHICLE_NAMES, TrainConfig, from_dict, vehicle_config_defaults, vehicle_pid_config
+from auvjax.config import VEHICLE_NAMES, TrainConfig, from_dict, vehicle_pid_config, with_vehicle_defaults
 from auvjax.dynamics.vehicle import load_vehicle_data
 from auvjax.host import results, validation
 from auvjax.host.episodes import HOST_FIELDS, evaluate_policy
-from auvjax.policies.pid import make_pid_params, pid_policy
+from auvjax.policies.pid import env_pid_params, pid_policy
 from auvjax.task.env import make_env_params
 
 SCALES = (0.25, 0.5, 1.0, 2.0, 4.0)
@@ -52,12 +52,11 @@ def main() -> None:
                         help="relative band above the lowest mean sum ||u|| within which the deviation decides")
     parser.add_argument("--out", default=None, help="JSON of every combination's metrics (written atomically)")
     args = parser.parse_args()
-    defaults = vehicle_config_defaults(args.vehicle, TrainConfig)
-    env = from_dict(TrainConfig, {**defaults, "env": {**defaults.get("env", {}), "vehicle": args.vehicle,
-                                                      "task": args.task}}).env
+    env = from_dict(TrainConfig, with_vehicle_defaults(TrainConfig, {"env": {"vehicle": args.vehicle,
+                                                                              "task": args.task}})).env
     env_params = make_env_params(env)
     pid_config = vehicle_pid_config(args.vehicle)
-    centre = make_pid_params(pid_config, env_params.vehicle, env_params.control_dt, args.vehicle)
+    centre = env_pid_params(env_params, pid_config)
     keys = validation.validation_keys(args.episodes, args.validation_seed)
     rows = []
     for linear, angular in itertools.product(args.scales, args.scales):

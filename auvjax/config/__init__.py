@@ -10,7 +10,14 @@ auvjax: every layer may use it.
 """
 
 from auvjax.config.checks import ConfigError, choice_fields
-from auvjax.config.env import OBSERVATION_NAMES, RANDOMIZE_FIELDS, VEHICLE_NAMES, EnvConfig, PidConfig
+from auvjax.config.env import (
+    OBSERVATION_NAMES,
+    RANDOMIZE_FIELDS,
+    VEHICLE_NAMES,
+    EnvConfig,
+    PidConfig,
+    check_vehicle_name,
+)
 from auvjax.config.evaluation import EvalConfig
 from auvjax.config.grid import GRID_FIELDS, format_setting, grid_settings, parse_grid, with_values
 from auvjax.config.learning import (
@@ -42,7 +49,7 @@ from auvjax.config.loading import (
 
 __all__ = ["DEFAULT_CHECKPOINTS", "FIELD_ROLES", "GRID_FIELDS", "OBSERVATION_NAMES", "PROGRAM", "RANDOMIZE_FIELDS",
            "RESUMABLE", "RUN", "ConfigError", "EnvConfig", "EvalConfig", "Member", "PidConfig", "SacConfig",
-           "TrainConfig", "VEHICLE_NAMES", "choice_fields", "format_setting", "from_dict", "grid_settings",
-           "load_yaml", "members", "merge_nested", "parse_grid", "preset_path", "program_key", "read_yaml",
-           "renamed_flags", "resumable_fields", "run_config_from_dict", "to_dict", "vehicle_config_defaults",
-           "vehicle_pid_config", "with_values", "with_vehicle_defaults"]
+           "TrainConfig", "VEHICLE_NAMES", "check_vehicle_name", "choice_fields", "format_setting", "from_dict",
+           "grid_settings", "load_yaml", "members", "merge_nested", "parse_grid", "preset_path", "program_key",
+           "read_yaml", "renamed_flags", "resumable_fields", "run_config_from_dict", "to_dict",
+           "vehicle_config_defaults", "vehicle_pid_config", "with_values", "with_vehicle_defaults"]

@@ -15,6 +15,14 @@ OBSERVATION_NAMES: tuple[str, ...] = ("full", "no_position", "no_euler", "no_ang
 # The vehicles by name: auvjax/dynamics/<name>.json each (docs/vehicles.md); auvjax.dynamics.vehicle reads them.
 VEHICLE_NAMES: tuple[str, ...] = ("rexrov2", "bluerov2_heavy")
 
+
+
+def check_vehicle_name(name: str) -> None:
+    """ConfigError naming the choices unless `name` is one of VEHICLE_NAMES."""
+    if name not in VEHICLE_NAMES:
+        raise ConfigError(f"unknown vehicle {name!r}; choose one of {', '.join(VEHICLE_NAMES)}")
+
+
 # EnvConfig's domain-randomisation ranges, in auvjax.task.randomization.GROUPS order.
 RANDOMIZE_FIELDS = ("randomize_mass", "randomize_added_mass", "randomize_damping", "randomize_buoyancy",
                     "randomize_center_of_buoyancy", "randomize_thruster_gain", "randomize_thruster_lag")
@@ -107,8 +115,7 @@ class EnvConfig:
 
     def __post_init__(self):
         check_types(self, "env")
-        if self.vehicle not in VEHICLE_NAMES:
-            raise ConfigError(f"unknown vehicle {self.vehicle!r}; choose one of {', '.join(VEHICLE_NAMES)}")
+        check_vehicle_name(self.vehicle)
         if self.observation not in OBSERVATION_NAMES:
             raise ConfigError(
                 f"unknown observation variant {self.observation!r}; choose one of {', '.join(OBSERVATION_NAMES)}"

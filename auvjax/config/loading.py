@@ -15,7 +15,7 @@ from typing import Any
 import yaml
 
 from auvjax.config.checks import ConfigError, type_hints
-from auvjax.config.env import VEHICLE_NAMES, PidConfig
+from auvjax.config.env import PidConfig, check_vehicle_name
 from auvjax.config.learning import TrainConfig
 
 
@@ -70,8 +70,7 @@ def run_config_from_dict(data: dict[str, Any], where: str) -> TrainConfig:
 
 @functools.cache
 def _config_defaults(vehicle: str) -> str:
-    if vehicle not in VEHICLE_NAMES:
-        raise ConfigError(f"unknown vehicle {vehicle!r}; choose one of {', '.join(VEHICLE_NAMES)}")
+    check_vehicle_name(vehicle)
     text = resources.files("auvjax").joinpath("dynamics", f"{vehicle}.json").read_text()
     return json.dumps(json.loads(text)["config_defaults"])
 

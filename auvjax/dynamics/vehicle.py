@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from auvjax.config import VEHICLE_NAMES
+from auvjax.config import check_vehicle_name
 from auvjax.dynamics import actuators, hydrodynamics, kinematics, rigid_body
 from auvjax.dynamics.kinematics import Vec
 from auvjax.materialize import materialize
@@ -84,8 +84,7 @@ class VehicleState:
 
 @functools.cache  # package data: read once
 def _vehicle_text(name: str) -> str:
-    if name not in VEHICLE_NAMES:
-        raise ValueError(f"unknown vehicle {name!r}; choose one of {', '.join(VEHICLE_NAMES)}")
+    check_vehicle_name(name)
     return resources.files("auvjax.dynamics").joinpath(f"{name}.json").read_text()
 
 

@@ -6,7 +6,7 @@ field, nested ones included, be overridden by a flag named after the field alone
 `--max-thrust`): the field names of the nested configs are unique, so no prefixes are needed.
 `--help` shows every field's docstring and the preset's values as defaults. Bad input exits with code 2
 and a short message. A config with an `env` takes its vehicle's defaults (`--vehicle`, else the
-preset's or the base's `env.vehicle`; `auvjax.config.vehicle_config_defaults`) under all of those.
+preset's or the base's `env.vehicle`; `auvjax.config.with_vehicle_defaults`) under all of those.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from typing import Any, Generic, NoReturn, TypeVar
 import tyro
 import yaml
 
-from auvjax.config import ConfigError, from_dict, merge_nested, read_yaml, renamed_flags, vehicle_config_defaults
+from auvjax.config import ConfigError, from_dict, merge_nested, read_yaml, renamed_flags, with_vehicle_defaults
 
 ConfigT = TypeVar("ConfigT")
 
@@ -78,16 +78,12 @@ def _pre_parsed(argv: Sequence[str], prog: str | None) -> argparse.Namespace:
     return known
 
 
-def _vehicle_defaults(cls: type, vehicle_flag: str | None, layers: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """The defaults of the vehicle the command line names (the flag, else the last layer's `env.vehicle`)."""
-    if "env" not in {field.name for field in dataclasses.fields(cls)}:
-        return {}
-    vehicle = vehicle_flag
-    for layer in layers:
-        env = layer.get("env")
-        if vehicle_flag is None and isinstance(env, Mapping) and isinstance(env.get("vehicle"), str):
-            vehicle = env["vehicle"]
-    return vehicle_config_defaults(vehicle, cls) if vehicle is not None else {}
+def _layered(cls: type, base: Mapping[str, Any], preset: Mapping[str, Any], vehicle_flag: str | None) -> dict[str, Any]:
+    """The preset over `base`, both over the defaults of the vehicle named (`--vehicle`, else their `env.vehicle`)."""
+    data = merge_nested(base, preset)
+    if vehicle_flag is not None and "env" in {field.name for field in dataclasses.fields(cls)}:
+        data = merge_nested(data, {"env": {"vehicle": vehicle_flag}})  # the flag sets it again, after the preset
+    return with_vehicle_defaults(cls, data)
 
 
 def _config_error_in_chain(error: BaseException | None) -> ConfigError | None:
@@ -111,8 +107,7 @@ def parse_config(cls: type[ConfigT], argv: Sequence[str] | None = None, prog: st
     path = pre.config
     try:
         data = read_yaml(path) if path is not None else {}
-        vehicle = _vehicle_defaults(cls, pre.vehicle, [base or {}, data])
-        preset = from_dict(cls, merge_nested(merge_nested(vehicle, base or {}), data), where=path or "config")
+        preset = from_dict(cls, _layered(cls, base or {}, data, pre.vehicle), where=path or "config")
     except ConfigError as error:
         fail(str(error))
     except (OSError, yaml.YAMLError) as error:

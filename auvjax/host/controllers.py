@@ -18,7 +18,7 @@ import yaml
 from auvjax.config import ConfigError, EvalConfig, TrainConfig, members, read_yaml
 from auvjax.host import checkpoints, selection
 from auvjax.policies.base import Policy
-from auvjax.policies.pid import make_pid_params, pid_policy
+from auvjax.policies.pid import env_pid_params, pid_policy
 from auvjax.sac.actor import make_sac_actor_params, make_sac_policy
 from auvjax.sac.networks import SacBatchStats, SacNetworks, SacParams
 from auvjax.task import missions
@@ -132,7 +132,7 @@ def make_controllers(config: EvalConfig, env_params: EnvParams) -> list[Controll
     """The controllers `config.policy` names, in table-column order (PID, then the SAC of --model)."""
     if config.policy != "pid":
         raise ConfigError(f"unknown policy {config.policy!r}; choose pid")
-    params = make_pid_params(config.pid, env_params.vehicle, env_params.control_dt, env_params.vehicle_name)
+    params = env_pid_params(env_params, config.pid)
     controllers = [Controller("PID", pid_policy(config.pid), params)]
     if config.model is not None:
         controllers.append(load_sac_controller(config, env_params)[0])

@@ -18,11 +18,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from auvjax.config import vehicle_pid_config
 from auvjax.host.controllers import SacModel
 from auvjax.host.export import INPUT_NAME, require
 from auvjax.policies.base import Policy
-from auvjax.policies.pid import PID_POLICY, make_pid_params
+from auvjax.policies.pid import PID_POLICY, env_pid_params
 from auvjax.sac.actor import make_sac_actor_params, make_sac_policy
 from auvjax.sac.update import sac_policy_action
 from auvjax.task import autoreset
@@ -70,8 +69,7 @@ def record_observations(env_params: env_lib.EnvParams, policy: Policy, params: A
 def pid_observations(env_params: env_lib.EnvParams, key: Key, num_envs: int, num_steps: int,
                      every: int = 1) -> np.ndarray:
     """`record_observations` of the vehicle's default PID (`vehicle_pid_config`, as validation's reference)."""
-    params = make_pid_params(vehicle_pid_config(env_params.vehicle_name), env_params.vehicle, env_params.control_dt,
-                             env_params.vehicle_name)
+    params = env_pid_params(env_params)
     return record_observations(env_params, PID_POLICY, params, key, num_envs, num_steps, every)
 
 

@@ -20,9 +20,8 @@ import numpy as np
 from flax import struct
 
 from auvjax import metrics, rollout
-from auvjax.config import vehicle_pid_config
 from auvjax.policies.base import Policy
-from auvjax.policies.pid import PID_POLICY, make_pid_params
+from auvjax.policies.pid import PID_POLICY, env_pid_params
 from auvjax.sac.actor import make_sac_actor_params, make_sac_policy
 from auvjax.sac.networks import SacBatchStats, SacNetworks, SacParams
 from auvjax.task.env import EnvParams
@@ -95,8 +94,7 @@ _validate_policy_jit = jax.jit(validate_policy, static_argnums=1)
 
 def pid_stats_row(env_params: EnvParams, keys: Key) -> dict[str, float]:
     """The reference row of the vehicle's default PID (`vehicle_pid_config`) on the validation episodes of `keys`."""
-    params = make_pid_params(vehicle_pid_config(env_params.vehicle_name), env_params.vehicle, env_params.control_dt,
-                             env_params.vehicle_name)
+    params = env_pid_params(env_params)
     per_seed = jax.tree.map(lambda leaf: leaf[None], params)  # one "seed": the same reduction as the SAC's
     return stats_rows(_validate_policy_jit(env_params, PID_POLICY, per_seed, keys))[0]
 

@@ -48,6 +48,7 @@ from auvjax.dynamics import actuators, kinematics
 from auvjax.dynamics.vehicle import VehicleParams, load_vehicle_data
 from auvjax.policies.base import Policy
 from auvjax.task.observations import Observation, Sensors, pointing_angles
+from auvjax.task.params import EnvParams
 from auvjax.types import Array, Key
 
 MIN_HEADING_LENGTH = 1e-3  # [m] a line shorter than this horizontally keeps the start heading (a vertical line)
@@ -122,6 +123,14 @@ def make_pid_params(config: PidConfig, vehicle: VehicleParams, control_dt: float
         point_pitch=config.point_pitch,
         guidance=config.guidance,
     )
+
+
+def env_pid_params(env_params: EnvParams, config: PidConfig | None = None) -> PidParams:
+    """`make_pid_params` for the nominal vehicle of an env, with its gains; `config` defaults to the vehicle's
+    default PID (`vehicle_pid_config`: the reference every validation and the export check fly)."""
+    name = env_params.vehicle_name
+    config = vehicle_pid_config(name) if config is None else config
+    return make_pid_params(config, env_params.vehicle, env_params.control_dt, name)
 
 
 def _euler_error(r_e: Array, pitch_formula: str) -> Array:

@@ -28,10 +28,10 @@ from auvjax.dynamics.vehicle import VehicleParams, VehicleState, step_vehicle
 from auvjax.task import observations, random_numbers, randomization, rewards, sensors
 from auvjax.task.observations import Observation, Sensors
 from auvjax.task.params import PUBLISHED_BOX, EnvParams, make_env_params
-from auvjax.task.random_numbers import NUM_ACTIONS, NUM_SENSORS  # NUM_ACTIONS: the RexROV 2's
+from auvjax.task.random_numbers import NUM_SENSORS
 from auvjax.types import Array, Key
 
-__all__ = ["NUM_ACTIONS", "NUM_SENSORS", "PUBLISHED_BOX", "EnvParams", "EnvState", "Observation", "Sensors",
+__all__ = ["NUM_SENSORS", "PUBLISHED_BOX", "EnvParams", "EnvState", "Observation", "Sensors",
            "StepInfo", "StepResult", "check_termination", "controller_sensors", "make_env_params", "observe", "reset",
            "reset_from_uniforms", "scale_action", "step", "step_from_uniforms", "step_ticked"]
 

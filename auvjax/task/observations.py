@@ -78,7 +78,6 @@ PARTS: dict[str, tuple[tuple[str, ...], str, str]] = {
                     "previous step's command (after the env's clip to the thrusters' limit, before actuator noise) "
                     "divided by max_command_rad_s"),
 }
-PART_SIZES = {part: len(entries) for part, (entries, _, _) in PARTS.items()}  # prev_action: the RexROV 2's 6
 if tuple(VARIANTS) != OBSERVATION_NAMES:  # the config's list of names and this table must be the same
     raise RuntimeError(f"observation variants {tuple(VARIANTS)} differ from the config's {OBSERVATION_NAMES}")
 LENGTH_PARTS = ("position", "position_error", "distance")  # in metres; the others are O(1) (rad, m/s, rad/s, [-1, 1])
