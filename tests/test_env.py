@@ -102,7 +102,7 @@ def test_env__timeout_truncates_without_terminating():
 def test_env__observation_variants_have_the_sizes_of_the_study():
     sizes = {"full": 23, "no_position": 20, "no_euler": 16, "no_angular_speed": 13, "distance_only": 11,
              "no_linear_speed": 10, "no_yaw_error": 9, "no_prev_action": 4, "pitch_instead_of_position": 8,
-             "full_sin_cos": 26}  # the last not the study's
+             "full_sin_cos": 26, "full_sin_cos_cross_track": 29}  # the last two not the study's
     assert set(sizes) == set(OBSERVATION_NAMES)
     for name, size in sizes.items():
         params = env.make_env_params(EnvConfig(observation=name))
@@ -133,6 +133,38 @@ def test_env__full_sin_cos_is_full_with_each_angle_as_its_sine_and_cosine_contin
     vectors = {name: [vector(name, s) for s in near_pi] for name in ("full", "full_sin_cos")}
     assert abs(vectors["full"][0][5] - vectors["full"][1][5]) > 6.28
     assert np.abs(vectors["full_sin_cos"][0][3:9] - vectors["full_sin_cos"][1][3:9]).max() < 2.1e-3
+
+
+def test_env__cross_track_error_is_the_offset_from_the_start_to_waypoint_line():
+    rng = np.random.default_rng(5)
+    start, waypoint = np.array([0.0, 0.0, -20.0]), np.array([12.0, -7.0, -31.0])
+    line = (waypoint - start) / np.linalg.norm(waypoint - start)
+    for along in (-0.5, 0.0, 0.3, 1.0, 1.7):  # on the line, before the start and past the waypoint too: zero
+        on_line = start + along * (waypoint - start)
+        np.testing.assert_allclose(observations.cross_track_error(on_line, start, waypoint), 0.0, atol=2e-5)
+    for _ in range(5):  # off the line: orthogonal to it, as long as the distance to the line (|offset x line|)
+        p = rng.normal(0.0, 15.0, 3)
+        error = np.asarray(observations.cross_track_error(jnp.asarray(p), start, waypoint), np.float64)
+        assert abs(np.dot(error, line)) < 1e-4
+        assert np.linalg.norm(error) == pytest.approx(np.linalg.norm(np.cross(p - start, line)), rel=1e-5)
+        np.testing.assert_allclose(p - error, start + np.dot(p - start, line) * line, atol=1e-4)  # the foot
+    # a waypoint at the start: the line is a point, the error the offset from it
+    np.testing.assert_allclose(observations.cross_track_error(jnp.ones(3), jnp.zeros(3), jnp.zeros(3)), 1.0)
+
+
+def test_env__the_cross_track_variant_is_full_sin_cos_plus_the_measured_offset_from_the_line():
+    params = env.make_env_params(EnvConfig(observation="full_sin_cos_cross_track"))
+    obs, state = env.reset(jax.random.key(8), params)
+    base = np.asarray(observations.observation_vector("full_sin_cos", state.sensors, state.waypoint, np.zeros(6)))
+    vector = np.asarray(obs.vector)
+    assert vector.shape == (29,) == (observations.observation_size("full_sin_cos_cross_track"),)
+    expected = observations.cross_track_error(state.sensors.position, state.start_position, state.waypoint)
+    np.testing.assert_allclose(vector[:20], base[:20], rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(vector[20:23], expected, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(vector[23:], base[20:], rtol=1e-6, atol=1e-6)
+    assert np.linalg.norm(vector[20:23]) < 1.0  # at the start: only the position noise puts it off the line
+    with pytest.raises(ValueError, match="start position"):
+        observations.observation_vector("full_sin_cos_cross_track", state.sensors, state.waypoint, np.zeros(6))
 
 
 def test_env__pointing_errors_point_at_the_waypoint():

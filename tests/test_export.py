@@ -251,13 +251,17 @@ def test_sidecar__every_entry_name_says_which_value_it_is(variant):
                       angular_velocity=jnp.asarray(rng.normal(0, 1, 3), jnp.float32))
     waypoint = jnp.asarray(rng.normal(0, 10, 3), jnp.float32)
     prev = jnp.asarray(rng.uniform(-1, 1, 6), jnp.float32)
+    start = jnp.asarray(rng.normal(0, 10, 3), jnp.float32)
     p, e, error = np.asarray(sensors.position), np.asarray(sensors.euler), np.asarray(waypoint - sensors.position)
+    line = np.asarray(waypoint - start) / np.linalg.norm(np.asarray(waypoint - start))
+    off_line = p - np.asarray(start) - np.dot(p - np.asarray(start), line) * line
     pitch_error, yaw_error = (np.asarray(v) for v in observations.pointing_errors(sensors.position, sensors.euler,
                                                                                   waypoint))
     expected = {"position.x": p[0], "position.y": p[1], "position.z": p[2], "euler.roll": e[0], "euler.pitch": e[1],
                 "euler.yaw": e[2], "position_error.x": error[0], "position_error.y": error[1],
                 "position_error.z": error[2], "distance.distance": np.linalg.norm(error),
-                "pitch_error.pitch_error": pitch_error, "yaw_error.yaw_error": yaw_error}
+                "pitch_error.pitch_error": pitch_error, "yaw_error.yaw_error": yaw_error,
+                "cross_track.x": off_line[0], "cross_track.y": off_line[1], "cross_track.z": off_line[2]}
     for axis, name in enumerate(("roll", "pitch", "yaw")):
         expected[f"euler_sin_cos.sin_{name}"], expected[f"euler_sin_cos.cos_{name}"] = np.sin(e[axis]), np.cos(e[axis])
     for axis, name in enumerate("uvw"):
@@ -266,7 +270,7 @@ def test_sidecar__every_entry_name_says_which_value_it_is(variant):
         expected[f"angular_velocity.{name}"] = np.asarray(sensors.angular_velocity)[axis]
     for i in range(6):
         expected[f"prev_action.thruster_{i}"] = np.asarray(prev)[i]
-    vector = np.asarray(observations.observation_vector(variant, sensors, waypoint, prev))
+    vector = np.asarray(observations.observation_vector(variant, sensors, waypoint, prev, start=start))
     names = observations.entry_names(variant)
     assert len(names) == vector.shape[0] == observations.observation_size(variant)
     np.testing.assert_allclose(vector, [expected[name] for name in names], rtol=1e-6, atol=1e-6)

@@ -10,7 +10,7 @@ from auvjax.config.checks import ConfigError, check_types
 # The observation variants by name (docs/task.md §4); auvjax.task.observations holds each one's parts.
 OBSERVATION_NAMES: tuple[str, ...] = ("full", "no_position", "no_euler", "no_angular_speed", "distance_only",
                                       "no_linear_speed", "no_yaw_error", "no_prev_action", "pitch_instead_of_position",
-                                      "full_sin_cos")
+                                      "full_sin_cos", "full_sin_cos_cross_track")
 
 # The vehicles by name: auvjax/dynamics/<name>.json each (docs/vehicles.md); auvjax.dynamics.vehicle reads them.
 VEHICLE_NAMES: tuple[str, ...] = ("rexrov2", "bluerov2_heavy")

@@ -112,7 +112,8 @@ def controller_sensors(state: EnvState) -> Sensors:
 def observe(state: EnvState, params: EnvParams) -> Observation:
     """The observation of a state: its sensors, waypoint and previous command, and their vector."""
     vector = observations.observation_vector(
-        params.observation, state.sensors, state.waypoint, state.prev_command / params.max_command_rad_s
+        params.observation, state.sensors, state.waypoint, state.prev_command / params.max_command_rad_s,
+        start=state.start_position,
     )
     return Observation(vector=vector, sensors=controller_sensors(state), waypoint=state.waypoint,
                        prev_command=state.prev_command)

@@ -58,6 +58,8 @@ VARIANTS: dict[str, tuple[str, ...]] = {
     "pitch_instead_of_position": ("pitch_error", "yaw_error", "prev_action"),
     "full_sin_cos": ("position", "euler_sin_cos", "linear_velocity", "angular_velocity", "pitch_error", "yaw_error",
                      "position_error", "prev_action"),  # not the study's: the angles as (sin, cos)
+    "full_sin_cos_cross_track": ("position", "euler_sin_cos", "linear_velocity", "angular_velocity", "pitch_error",
+                                 "yaw_error", "position_error", "cross_track", "prev_action"),  # not the study's
 }
 # part -> (its entries' names in the order `observation_vector` writes them, unit, what it is). The
 # exported actor's input description (auvjax.host.export) is built from this table.
@@ -74,13 +76,16 @@ PARTS: dict[str, tuple[tuple[str, ...], str, str]] = {
                   "wrapped to [-pi, pi]"),
     "position_error": (("x", "y", "z"), "m", "waypoint minus measured position, world ENU"),
     "distance": (("distance",), "m", "norm of the position error"),
+    "cross_track": (("x", "y", "z"), "m", "measured position minus its projection onto the line from the episode's "
+                    "start to the waypoint (the trajectory PID's guidance line), world ENU"),
     "prev_action": (tuple(f"thruster_{i}" for i in range(6)), "1",  # the RexROV 2's six; `part_entries`: n
                     "previous step's command (after the env's clip to the thrusters' limit, before actuator noise) "
                     "divided by max_command_rad_s"),
 }
 if tuple(VARIANTS) != OBSERVATION_NAMES:  # the config's list of names and this table must be the same
     raise RuntimeError(f"observation variants {tuple(VARIANTS)} differ from the config's {OBSERVATION_NAMES}")
-LENGTH_PARTS = ("position", "position_error", "distance")  # in metres; the others are O(1) (rad, m/s, rad/s, [-1, 1])
+# the parts in metres; the others are O(1) (rad, m/s, rad/s, [-1, 1])
+LENGTH_PARTS = ("position", "position_error", "distance", "cross_track")
 
 
 def _check_name(name: str) -> None:
@@ -139,9 +144,28 @@ def pointing_errors(position: Array, euler: Array, waypoint: Array) -> tuple[Arr
     return wrap_angle(pitch_ref - euler[1]), wrap_angle(yaw_ref - euler[2])
 
 
-def observation_vector(name: str, sensors: Sensors, waypoint: Array, prev_action: Array) -> Array:
-    """(observation_size(name, n),) vector of variant `name` from `Sensors`, waypoint (3,) and prev action (n,)."""
+def cross_track_error(position: Array, start: Array, waypoint: Array) -> Array:
+    """(3,) [m]: `position` minus its orthogonal projection onto the line through `start` and `waypoint`.
+
+    Zero on the line (anywhere along it, before the start or past the waypoint too); where the
+    start and the waypoint coincide the line is a point and the error is position - start.
+    """
+    line = waypoint - start
+    length_sq = jnp.dot(line, line)
+    offset = position - start
+    along = jnp.where(length_sq > 0, jnp.dot(offset, line) / jnp.where(length_sq > 0, length_sq, 1.0), 0.0)
+    return offset - along * line
+
+
+def observation_vector(name: str, sensors: Sensors, waypoint: Array, prev_action: Array,
+                       start: Array | None = None) -> Array:
+    """(observation_size(name, n),) vector of variant `name` from `Sensors`, waypoint (3,) and prev action (n,).
+
+    `start` (3,), the episode's start position [m], is needed by the variants with `cross_track` only.
+    """
     _check_name(name)
+    if "cross_track" in VARIANTS[name] and start is None:
+        raise ValueError(f"observation variant {name!r} has the cross-track error: pass the episode's start position")
     pitch_error, yaw_error = pointing_errors(sensors.position, sensors.euler, waypoint)
     position_error = waypoint - sensors.position
     parts = {
@@ -156,4 +180,6 @@ def observation_vector(name: str, sensors: Sensors, waypoint: Array, prev_action
         "distance": jnp.linalg.norm(position_error)[None],
         "prev_action": prev_action,
     }
+    if start is not None:
+        parts["cross_track"] = cross_track_error(sensors.position, start, waypoint)
     return jnp.concatenate([parts[part] for part in VARIANTS[name]])
