@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
 import shutil
 import sys
@@ -82,10 +83,36 @@ def reached(row: dict | None, compile_s: float) -> dict | None:
             "mean_sum_u": row["mean_sum_u"]}
 
 
-def measure(name: str, config: TrainConfig, out_dir: str) -> dict:
-    """Train `config` in `out_dir` (replaced) and read its time to parity per seed."""
+STOP_RATIOS = {"parity": 1.0, "minus_25": 0.75}
+
+
+def stop_when_all_reach(energy_ratio: float | None, out_dir: str):
+    """A `run_training` on_validation callback: True once every member has had a row at `energy_ratio` (None: never).
+
+    The PID's row is the run folder's validation_pid.json, written before the first validation.
+    """
+    reached_members: set[int] = set()
+
+    def on_validation(rows: list[dict]) -> bool:
+        if energy_ratio is None:
+            return False
+        with open(os.path.join(out_dir, selection.PID_VALIDATION_FILE), encoding="utf-8") as f:
+            pid = json.load(f)["row"]
+        reached_members.update(row["member"] for row in rows if first_row([row], pid, energy_ratio) is not None)
+        return len(reached_members) == len(rows)
+
+    return on_validation
+
+
+def measure(name: str, config: TrainConfig, out_dir: str, stop_at: str = "never") -> dict:
+    """Train `config` in `out_dir` (replaced) and read its time to parity per seed.
+
+    stop_at: "parity" or "minus_25" ends the training at the first validation by which every seed has
+    been there once (the rows after it would not change this benchmark's figures); "never": at the limits.
+    """
     shutil.rmtree(out_dir, ignore_errors=True)
-    summary = run_training(config, progress=False, log=lambda line: print(f"  [{name}] {line}", flush=True))
+    summary = run_training(config, progress=False, log=lambda line: print(f"  [{name}] {line}", flush=True),
+                           on_validation=stop_when_all_reach(STOP_RATIOS.get(stop_at), out_dir))
     rows = selection.read_rows(os.path.join(out_dir, selection.VALIDATION_FILE))
     pid = summary["validation"]["pid"]
     compile_s = summary["compile_s"] + summary["validation_compile_s"]
@@ -139,6 +166,9 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=50, help="validate (checkpoint) every this many episodes")
     parser.add_argument("--max-episodes", type=int, default=5000, help="episodes per seed at most")
     parser.add_argument("--out-dir", default="runs/time_to_parity", help="run folders (replaced)")
+    parser.add_argument("--stop-at", choices=("never", *STOP_RATIOS), default="never",
+                        help="end a configuration once every seed has reached parity (or -25 %%) once; never: "
+                             "train to --max-minutes / --max-episodes")
     parser.add_argument("--json", default=os.path.join(RESULTS, "time_to_parity.json"))
     args = parser.parse_args()
     measurements = []
@@ -151,7 +181,7 @@ def main() -> None:
                                      total_episodes=args.max_episodes, max_minutes=args.max_minutes,
                                      checkpoint_episodes=tuple(range(args.every, args.max_episodes + 1, args.every)))
         print(f"{label}: {args.seeds} seed(s), at most {args.max_minutes} min", flush=True)
-        m = measure(label, config, out_dir)
+        m = measure(label, config, out_dir, args.stop_at)
         measurements.append(m)
         for seed in m["seeds"]:
             show = lambda r: ("not reached" if r is None else
