@@ -1,0 +1,33 @@
+"""benchmarks/time_to_parity.py's reading of validation rows: parity, -25 %, and --stop-at."""
+
+import json
+
+import pytest
+
+PID = {"success": 100.0, "mean_sum_u": 1000.0}
+
+
+def row(model, member, success, mean_sum_u):
+    return {"model": model, "member": member, "success": success, "mean_sum_u": mean_sum_u}
+
+
+@pytest.fixture(scope="module")
+def ttp(load_script):
+    return load_script("benchmarks/time_to_parity.py")
+
+
+def test_time_to_parity__the_first_row_at_the_pids_success_with_less_energy(ttp):
+    rows = [row(300, 0, 100.0, 700.0), row(100, 0, 99.5, 500.0), row(200, 0, 100.0, 1000.0), row(250, 0, 100.0, 900.0)]
+    assert ttp.first_row(rows, PID, 1.0)["model"] == 250  # by model; 99.5 % and equal energy are not parity
+    assert ttp.first_row(rows, PID, 0.75)["model"] == 300
+    assert ttp.first_row(rows, PID, 0.5) is None
+
+
+def test_time_to_parity__stop_at_ends_once_every_member_has_been_there_once(ttp, tmp_path):
+    (tmp_path / "validation_pid.json").write_text(json.dumps({"row": PID}))
+    stop = ttp.stop_when_all_reach(1.0, str(tmp_path))
+    assert not stop([row(1, 0, 100.0, 900.0), row(1, 1, 99.0, 900.0)])  # member 1 not yet
+    assert not stop([row(2, 0, 98.0, 900.0), row(2, 1, 100.0, 1100.0)])  # member 0 was; member 1 too costly
+    assert stop([row(3, 0, 97.0, 900.0), row(3, 1, 100.0, 950.0)])  # member 0 earlier, member 1 now
+    never = ttp.stop_when_all_reach(None, str(tmp_path))
+    assert not never([row(1, 0, 100.0, 1.0)])
