@@ -72,7 +72,7 @@ import jax.numpy as jnp
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # time_to_parity, a sibling script
-from time_to_parity import first_row, named_config, reached  # noqa: E402
+from time_to_parity import STOP_RATIOS, first_row, named_config, reached  # noqa: E402
 
 from auvjax import gym as gym_lib
 from auvjax import metrics
@@ -83,7 +83,6 @@ from auvjax.task import env as env_lib
 from auvjax.task import observations
 
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
-STOP_RATIOS = {"parity": 1.0, "minus_25": 0.75, "never": None}
 
 
 def input_scale(config: TrainConfig) -> np.ndarray:
@@ -293,7 +292,7 @@ def train_peer(kind: str, config: TrainConfig, args: argparse.Namespace, check: 
     model = make_model(kind, env, config, args)
     setup_s = time.perf_counter() - started
     block = -(-args.every_env_steps // config.num_envs) * config.num_envs
-    budget, ratio = args.max_minutes * 60.0, STOP_RATIOS[args.stop_at]
+    budget, ratio = args.max_minutes * 60.0, STOP_RATIOS.get(args.stop_at)
     rows: list[dict] = []
     train_s = validation_s = 0.0
     while train_s < budget:
@@ -327,7 +326,7 @@ def train_project(config: TrainConfig, args: argparse.Namespace, pid: dict) -> d
     config = dataclasses.replace(config, num_seeds=1, seed=args.seed, out_dir=out_dir, resume=False,
                                  max_minutes=args.max_minutes, validation_seed=0,
                                  checkpoint_episodes=tuple(range(args.project_every, episodes + 1, args.project_every)))
-    ratio = STOP_RATIOS[args.stop_at]
+    ratio = STOP_RATIOS.get(args.stop_at)
     validated_at: dict[int, float] = {}  # model -> seconds since the start when its validation ended
     started = time.perf_counter()
 
@@ -411,7 +410,7 @@ def main(argv: list[str] | None = None) -> None:
                         help="SB3's torch threads (default: every core; 1 on a busy machine, see the docstring)")
     parser.add_argument("--num-envs", type=int, default=default.num_envs)
     parser.add_argument("--validation-episodes", type=int, default=default.validation_episodes)
-    parser.add_argument("--stop-at", choices=tuple(STOP_RATIOS), default="parity",
+    parser.add_argument("--stop-at", choices=("never", *STOP_RATIOS), default="parity",
                         help="stop a learner at its first parity (or -25 %%) model; never: run the time out")
     parser.add_argument("--json", default=os.path.join(RESULTS, "peer_sac.json"))
     parser.add_argument("--out-dir", default="runs/peer_sac", help="the project's run folder goes in OUT_DIR/project")

@@ -92,12 +92,14 @@ def stop_when_all_reach(energy_ratio: float | None, out_dir: str):
     The PID's row is the run folder's validation_pid.json, written before the first validation.
     """
     reached_members: set[int] = set()
+    pid: dict = {}
 
     def on_validation(rows: list[dict]) -> bool:
         if energy_ratio is None:
             return False
-        with open(os.path.join(out_dir, selection.PID_VALIDATION_FILE), encoding="utf-8") as f:
-            pid = json.load(f)["row"]
+        if not pid:  # read once: the file is written before the first validation and not after
+            with open(os.path.join(out_dir, selection.PID_VALIDATION_FILE), encoding="utf-8") as f:
+                pid.update(json.load(f)["row"])
         reached_members.update(row["member"] for row in rows if first_row([row], pid, energy_ratio) is not None)
         return len(reached_members) == len(rows)
 

@@ -153,7 +153,7 @@ def cross_track_error(position: Array, start: Array, waypoint: Array) -> Array:
     line = waypoint - start
     length_sq = jnp.dot(line, line)
     offset = position - start
-    along = jnp.where(length_sq > 0, jnp.dot(offset, line) / jnp.where(length_sq > 0, length_sq, 1.0), 0.0)
+    along = jnp.dot(offset, line) / jnp.where(length_sq > 0, length_sq, 1.0)  # a point line: 0 / 1
     return offset - along * line
 
 
