@@ -1,11 +1,13 @@
 """The PID's table on both tasks for every guidance, noise and rate variant (the study's PID as it ran).
 
 Each variant runs `evaluate.py --policy pid`'s rollout and metrics on the same paired episodes
-(`--episodes`, `--seed`): the guidance (the study's trajectory or the earlier setpoint), the
-noise (the study's code: Gaussian per sample, the PID reading its odometry; or the project's
-earlier uniform channel noise redrawn every 100 steps), the controller rate (10 Hz or the study's
-20 Hz) and the actuator noise (the env's on every command, or none on the PID's, as in the
-study's code where the PID's commands bypassed the env). Writes pid_table.json and pid_table.md
+(`--episodes`, `--seed`), on both tasks with the default waypoint box (the published code's, the
+one the thesis's tables came from) and with the thesis text's box (`env.waypoint_box: text`):
+the guidance (the study's trajectory or the earlier setpoint), the noise (the study's code:
+Gaussian per sample, the PID reading its odometry; or the project's earlier uniform channel noise
+redrawn every 100 steps), the controller rate (10 Hz or the study's 20 Hz) and the actuator
+noise (the env's on every command, or none on the PID's, as in the study's code where the PID's
+commands bypassed the env). Writes pid_table.json and pid_table.md
 into --out-dir. Not a speed benchmark: a quality table, quoted in the docs.
 
     python benchmarks/pid_table.py --episodes 500 --seed 0 --out-dir benchmarks/results/pid_table
@@ -38,13 +40,15 @@ VARIANTS = {
     "trajectory, study noise, PID without actuator noise": (NO_ACTUATOR_NOISE, {}),
     "trajectory, study noise, 20 Hz, PID without actuator noise": (NO_ACTUATOR_NOISE, {"ticks_per_step": 2}),
 }
-TASKS = ("simple", "hard", "published_box")
-PUBLISHED_BOX_VARIANTS = ("trajectory, study noise (default)",
-                          "trajectory, study noise, 20 Hz, PID without actuator noise")
+# (label, task, waypoint box): the default boxes (the published code's, which the thesis's tables
+# came from) and the thesis text's, for both tasks
+TASKS = (("simple", "simple", "code"), ("hard", "hard", "code"),
+         ("simple, text box", "simple", "text"), ("hard, text box", "hard", "text"))
 
 
-def run_variant(task: str, env_changes: dict, pid_changes: dict, episodes: int, seed: int, chunk: int) -> dict:
-    env_params = make_env_params(EnvConfig(task=task, **env_changes))
+def run_variant(task: str, box: str, env_changes: dict, pid_changes: dict, episodes: int, seed: int,
+                chunk: int) -> dict:
+    env_params = make_env_params(EnvConfig(task=task, waypoint_box=box, **env_changes))
     pid_config = PidConfig(**pid_changes)
     params = env_pid_params(env_params, pid_config)
     tic = time.perf_counter()
@@ -81,19 +85,18 @@ def main() -> None:
     parser.add_argument("--out-dir", default="benchmarks/results/pid_table")
     args = parser.parse_args()
     table: dict[str, dict] = {}
-    for task in TASKS:
+    for label, task, box in TASKS:
         for name, (env_changes, pid_changes) in VARIANTS.items():
-            if task == "published_box" and name not in PUBLISHED_BOX_VARIANTS:
-                continue
-            row = run_variant(task, env_changes, pid_changes, args.episodes, args.seed, args.chunk)
-            table.setdefault(task, {})[name] = row
+            row = run_variant(task, box, env_changes, pid_changes, args.episodes, args.seed, args.chunk)
+            table.setdefault(label, {})[name] = row
             m = row["metrics"]
-            print(f"{task:13s} {name:58s} success {m['success rate (%)']:5.1f} %  "
+            print(f"{label:16s} {name:58s} success {m['success rate (%)']:5.1f} %  "
                   f"timeout {m['timeout rate (%)']:4.1f} %  d_delta {m['mean d_delta (m)']:5.2f} m  "
                   f"steps {m['mean steps']:6.1f}  "
                   f"sum||u|| {m['mean sum ||u|| (1e5 rad/s)']:.3f}e5  ({row['seconds']:.1f} s)", flush=True)
     os.makedirs(args.out_dir, exist_ok=True)
     meta = {"episodes": args.episodes, "seed": args.seed, "versions": results.package_versions(),
+            "tasks_env": {label: {"task": task, "waypoint_box": box} for label, task, box in TASKS},
             "variants": {name: {"env": e, "pid": p} for name, (e, p) in VARIANTS.items()}}
     results.write_json_atomic(os.path.join(args.out_dir, "pid_table.json"), {**meta, "tasks": table})
     results.write_text_atomic(os.path.join(args.out_dir, "pid_table.md"), markdown(table, args.episodes, args.seed))

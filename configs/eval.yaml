@@ -8,7 +8,8 @@ chunk: 100             # episodes per jitted call
 example_episode: 0     # episode drawn in the figures
 animate: 0             # episode_N.gif for this many episodes from example_episode on (0: none)
 env:
-  task: simple                  # simple: x,y in [-20, 20] m, |x|,|y| > 30 m is a collision; hard: x,y in [-50, 50] m; published_box: simple with the published code's integer waypoints
+  task: simple                  # simple: x,y within 20 m, |x|,|y| > 30 m is a collision; hard: within 50 m
+  waypoint_box: code            # code: the published code's integer waypoints (the thesis tables' box); text: the thesis text's uniform box, z in [-60, -1] m
   observation: full_sin_cos     # observation variant (docs/task.md §4; full_sin_cos: full with each angle as sin, cos)
   reward: potential             # potential (+500 arrival, -550 failure, shaping by Phi = -c d; arrives) | v1 | v2 (docs/task.md §3; v2 pays loitering, docs/rewards.md)
   potential_scale: 50.0         # potential reward: c of Phi = -c d [reward per m] (c x success_radius < 500)

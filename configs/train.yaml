@@ -25,7 +25,8 @@ out_dir: runs/train         # run folder
 resume: false               # continue out_dir from its latest checkpoint
 tensorboard: false          # also write TensorBoard event files to out_dir/tensorboard (extra [tensorboard])
 env:
-  task: simple                  # simple: x,y in [-20, 20] m; hard: x,y in [-50, 50] m; published_box: the published code's integer waypoints
+  task: simple                  # simple: x,y within 20 m, |x|,|y| > 30 m is a collision; hard: within 50 m
+  waypoint_box: code            # code: the published code's integer waypoints (the thesis tables' box); text: the thesis text's uniform box, z in [-60, -1] m
   observation: full_sin_cos     # observation variant (docs/task.md §4; full_sin_cos: full with each angle as sin, cos)
   reward: potential             # potential (+500 arrival, -550 failure, shaping by Phi = -c d; arrives) | v1 | v2 (docs/task.md §3; v2 pays loitering, docs/rewards.md)
   potential_scale: 50.0         # potential reward: c of Phi = -c d [reward per m] (c x success_radius < 500)

@@ -17,6 +17,7 @@ SIMPLE = env.make_env_params(EnvConfig(reward="v2", observation="full"))  # the 
 CALM = env.make_env_params(EnvConfig(reward="v2", sensor_noise_low=0.0, sensor_noise_high=0.0, action_noise_low=0.0,
                                      action_noise_high=0.0, current_model="none"))
 PAIRED = env.make_env_params(EnvConfig(max_steps=40))
+TEXT_BOX = env.make_env_params(EnvConfig(max_steps=40, waypoint_box="text"))  # uniform in the whole depth range
 STEP = jax.jit(env.step)
 
 
@@ -30,12 +31,12 @@ def test_env__edge_waypoint_fraction_puts_that_share_of_waypoints_next_to_the_pl
     uniforms = jax.vmap(random_numbers.uniform, (0, None))(keys, random_numbers.RESET_DRAWS)
     uniforms = jax.vmap(random_numbers.odometry_draws, (0, 0, None))(keys, uniforms, True)  # the PID's odometry draws
     reset = jax.jit(jax.vmap(env.reset_from_uniforms, (0, None)))
-    _, nominal = reset(uniforms, PAIRED)
-    low, high = np.asarray(PAIRED.waypoint_low), np.asarray(PAIRED.waypoint_high)
+    _, nominal = reset(uniforms, TEXT_BOX)
+    low, high = np.asarray(TEXT_BOX.waypoint_low), np.asarray(TEXT_BOX.waypoint_high)
     # one episode by hand: low + (high - low) u
     unit = np.asarray(random_numbers.split_reset_draws(uniforms[0, :random_numbers.RESET_DRAWS]).waypoint)
     np.testing.assert_array_equal(np.asarray(nominal.waypoint[0]), (low + (high - low) * unit).astype(np.float32))
-    edged = PAIRED.replace(edge_waypoint_fraction=jnp.float32(0.5))
+    edged = TEXT_BOX.replace(edge_waypoint_fraction=jnp.float32(0.5))
     _, weighted = reset(uniforms, edged)
     a, b = np.asarray(nominal.waypoint), np.asarray(weighted.waypoint)
     np.testing.assert_array_equal(a[:, :2], b[:, :2])  # x, y and every other draw unchanged
@@ -58,7 +59,7 @@ def test_env__reset_draws_waypoints_in_the_box_and_starts_level_at_20m():
         _, states = jax.vmap(env.reset, (0, None))(keys, params)
         w = np.asarray(states.waypoint)
         assert np.all(np.abs(w[:, :2]) <= half) and np.abs(w[:, :2]).max() > 0.9 * half
-        assert np.all((w[:, 2] >= -60) & (w[:, 2] <= -1))
+        assert np.all((w[:, 2] >= -40) & (w[:, 2] <= -10))  # the code box (the text's: test_odometry)
         eta, nu, prop = (np.asarray(x) for x in states.vehicle.arrays())
         np.testing.assert_allclose(eta[:, :3], np.tile([0, 0, -20], (2000, 1)))
         np.testing.assert_allclose(eta[:, 3:5], 0.0)

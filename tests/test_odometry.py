@@ -119,15 +119,32 @@ def test_odometry__noise_is_redrawn_at_every_step_and_the_channels_keep_their_ow
     assert np.all(np.abs(np.diff(np.array(positions), axis=0)) > 1e-4)  # fresh noise each step
 
 
-def test_odometry__published_box_draws_the_codes_integer_waypoints():
-    params = env.make_env_params(EnvConfig(task="published_box"))
-    keys = jax.random.split(jax.random.key(2), 6000)
+@pytest.mark.parametrize("task, half", [("simple", 20), ("hard", 50)])
+def test_odometry__the_code_box_draws_the_published_codes_integer_waypoints(task, half):
+    params = env.make_env_params(EnvConfig(task=task))  # waypoint_box: code, the default
+    keys = jax.random.split(jax.random.key(2), 6000 if task == "simple" else 20000)
     _, states = jax.jit(jax.vmap(env.reset, (0, None)))(keys, params)
     waypoint = np.asarray(states.waypoint)
     np.testing.assert_array_equal(waypoint, np.round(waypoint))  # randint: integers
     x, y, z = waypoint.T
-    assert set(x.astype(int)) == set(range(-20, 21))
-    assert set(y.astype(int)) == set(range(-20, -4)) | set(range(5, 21))  # never within 5 m of y = 0
+    assert set(x.astype(int)) == set(range(-half, half + 1))  # randint's ends both included
+    assert set(y.astype(int)) == set(range(-half, -4)) | set(range(5, half + 1))  # never within 5 m of y = 0
     assert set(z.astype(int)) == set(range(-40, -9))
     assert abs((y < 0).mean() - 0.5) < 0.03  # the two bands equally often (the code alternates them)
-    assert float(params.xy_limit) == 30.0  # the simple task's envelope
+    # every grid point equally likely: x's 2 * half + 1 values within sampling noise of their share
+    counts = np.bincount(x.astype(int) + half, minlength=2 * half + 1) / len(x)
+    assert np.all(np.abs(counts - 1 / (2 * half + 1)) < 5 * np.sqrt(1 / (2 * half + 1) / len(x)))
+    assert float(params.xy_limit) == (30.0 if task == "simple" else np.inf)  # the text's collision envelopes
+    assert (float(params.z_min), float(params.z_max)) == (-60.0, -1.0)
+
+
+def test_odometry__the_text_box_is_uniform_in_the_depth_range_and_a_u_near_1_stays_in_the_code_box():
+    text = env.make_env_params(EnvConfig(waypoint_box="text"))
+    keys = jax.random.split(jax.random.key(3), 4000)
+    _, states = jax.jit(jax.vmap(env.reset, (0, None)))(keys, text)
+    z = np.asarray(states.waypoint)[:, 2]
+    assert z.min() < -55 and z.max() > -6 and not np.all(z == np.round(z))  # continuous, the whole depth range
+    code = env.make_env_params(EnvConfig())
+    top = np.nextafter(np.float32(1.0), np.float32(0.0))  # the largest float32 below 1: 41 * top rounds to 41
+    waypoint = np.asarray(env._code_box_waypoint(jnp.full(3, top), code))
+    np.testing.assert_array_equal(waypoint, [20.0, 20.0, -10.0])

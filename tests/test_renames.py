@@ -5,7 +5,16 @@ from pathlib import Path
 
 import pytest
 
-from auvjax.config import ConfigError, EvalConfig, TrainConfig, from_dict, load_yaml, preset_path, renamed_flags
+from auvjax.config import (
+    ConfigError,
+    EvalConfig,
+    TrainConfig,
+    from_dict,
+    load_yaml,
+    preset_path,
+    renamed_flags,
+    run_config_from_dict,
+)
 from auvjax.config.loading import RENAMED_PRESETS
 from auvjax.host.cli import parse_config
 
@@ -48,3 +57,21 @@ def test_member__the_old_flag_and_key_read_as_member():
         assert from_dict(EvalConfig, {"model_seed": 1}).member == 1
     with pytest.raises(ConfigError, match="model_seed and member are the same setting"):
         from_dict(EvalConfig, {"model_seed": 1, "member": 2})
+
+
+def test_published_box__the_old_task_reads_as_the_simple_task_on_the_code_box():
+    with pytest.warns(FutureWarning, match="task published_box is now task simple, waypoint_box code"):
+        config = from_dict(TrainConfig, {"env": {"task": "published_box"}})
+    assert (config.env.task, config.env.waypoint_box) == ("simple", "code")
+    with pytest.raises(ConfigError, match="contradicts"):
+        from_dict(TrainConfig, {"env": {"task": "published_box", "waypoint_box": "text"}})
+
+
+def test_waypoint_box__an_old_run_folder_keeps_the_box_it_was_trained_on():
+    # a config.json from before the code box was the default: the thesis text's box, as it trained on
+    assert run_config_from_dict({"env": {"task": "hard"}}, "old run").env.waypoint_box == "text"
+    with pytest.warns(FutureWarning):  # its published_box runs trained on the code box
+        old = run_config_from_dict({"env": {"task": "published_box"}}, "old run")
+    assert (old.env.task, old.env.waypoint_box) == ("simple", "code")
+    assert run_config_from_dict({"env": {"waypoint_box": "code"}}, "new run").env.waypoint_box == "code"
+    assert from_dict(TrainConfig, {}).env.waypoint_box == "code"  # a preset or a new run: today's default

@@ -1,5 +1,7 @@
 """`env.vehicle`: the command lines' vehicle defaults, the task scaled to the vehicle, n thrusters everywhere."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -39,8 +41,6 @@ def test_vehicle_choice__an_unknown_vehicle_is_named():
         EnvConfig(vehicle="bluerov3")
     with pytest.raises(SystemExit):
         parse_config(TrainConfig, ["--vehicle", "bluerov3"])
-    with pytest.raises(ConfigError, match="published_box"):
-        env_lib.make_env_params(EnvConfig(vehicle="bluerov2_heavy", task="published_box"))
 
 
 def test_vehicle_choice__the_bluerov2_task_is_its_box_and_its_eight_thrusters():
@@ -48,9 +48,14 @@ def test_vehicle_choice__the_bluerov2_task_is_its_box_and_its_eight_thrusters():
     assert params.num_thrusters == 8 and params.obs_dim == 20 + 8
     keys = jax.random.split(jax.random.key(0), 256)
     obs, state = jax.vmap(env_lib.reset, in_axes=(0, None))(keys, params)
-    waypoints = np.asarray(state.waypoint)
-    assert np.all(np.abs(waypoints[:, :2]) <= 10.0) and np.all((waypoints[:, 2] >= -20.0) & (waypoints[:, 2] <= -1.0))
-    assert np.ptp(waypoints[:, 0]) > 15.0  # it fills the box
+    waypoints = np.asarray(state.waypoint)  # the code box at half the RexROV 2's scale (docs/vehicles.md §3)
+    np.testing.assert_array_equal(waypoints * 2.0, np.round(waypoints * 2.0))  # a 0.5 m grid
+    assert np.all(np.abs(waypoints[:, :2]) <= 10.0) and np.all(np.abs(waypoints[:, 1]) >= 2.5)
+    assert np.all((waypoints[:, 2] >= -15.0) & (waypoints[:, 2] <= -5.0))
+    assert np.ptp(waypoints[:, 0]) > 15.0 and np.ptp(waypoints[:, 2]) > 8.0  # it fills the box
+    text = env_lib.make_env_params(dataclasses.replace(BLUE, waypoint_box="text"))
+    _, uniform = jax.vmap(env_lib.reset, in_axes=(0, None))(keys, text)
+    assert np.all((np.asarray(uniform.waypoint)[:, 2] >= -20.0) & (np.asarray(uniform.waypoint)[:, 2] <= -1.0))
     np.testing.assert_array_equal(np.asarray(state.vehicle.eta[2]), -10.0)
     assert obs.vector.shape == (256, 28) and state.prev_command.shape == (256, 8)
     step = env_lib.step(jax.random.key(1), jax.tree.map(lambda x: x[0], state), jnp.full(8, 100.0), params)

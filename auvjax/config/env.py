@@ -34,8 +34,10 @@ class EnvConfig:
 
     vehicle: str = "rexrov2"
     """Vehicle by name, one of auvjax.config.VEHICLE_NAMES (rexrov2: the study's; bluerov2_heavy: docs/vehicles.md); its file sets the task's geometry, and on the command line its other defaults (success radius, currents, PID limits)."""  # noqa: E501 (one-line --help text)
-    task: Literal["simple", "hard", "published_box"] = "simple"
-    """Waypoint box: simple = x,y in [-20, 20] (plus |x|,|y| > 30 collision); hard = x,y in [-50, 50]; published_box = simple with the published code's integer waypoints (x -20..20, |y| 5..20, z -40..-10)."""  # noqa: E501 (one-line --help text)
+    task: Literal["simple", "hard"] = "simple"
+    """Task: simple = waypoints within 20 m in x and y, |x| or |y| > 30 m a collision; hard = within 50 m, collisions on depth only (the RexROV 2's lengths; docs/task.md §2)."""  # noqa: E501 (one-line --help text)
+    waypoint_box: Literal["code", "text"] = "code"
+    """How the task draws its waypoints: code = the published code's box, the one the thesis's tables came from (integer x, |y| at least 5 m, z -40..-10 m); text = the thesis text's (uniform x, y, z in -60..-1 m); docs/task.md §2."""  # noqa: E501 (one-line --help text)
     observation: str = "full_sin_cos"
     """Observation variant by name: one of auvjax.task.observations.OBSERVATION_NAMES (docs/task.md §4; full_sin_cos: full, angles as sin, cos)."""  # noqa: E501 (one-line --help text)
     reward: Literal["v1", "v2", "potential"] = "potential"

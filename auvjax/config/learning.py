@@ -142,9 +142,9 @@ class TrainConfig:
                 raise ConfigError(f"train.{name} must be >= 1, got {getattr(self, name)}")
         if not 0 <= self.edge_waypoint_fraction < 1:
             raise ConfigError(f"train.edge_waypoint_fraction must be in [0, 1), got {self.edge_waypoint_fraction}")
-        if self.edge_waypoint_fraction > 0 and self.env.task == "published_box":
-            raise ConfigError("train.edge_waypoint_fraction weights the uniform box's depths; the published_box task "
-                              "draws its own integer waypoints (use 0)")
+        if self.edge_waypoint_fraction > 0 and self.env.waypoint_box == "code":
+            raise ConfigError("train.edge_waypoint_fraction weights the uniform box's depths; env.waypoint_box code "
+                              "draws the published code's integer waypoints (use 0, or env.waypoint_box text)")
         if not self.demonstration_max_thrust > 0:
             raise ConfigError(f"train.demonstration_max_thrust must be > 0 [N], got {self.demonstration_max_thrust}")
         if self.learning_starts < self.sac.batch_size:

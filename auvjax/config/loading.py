@@ -25,6 +25,7 @@ def from_dict(cls: type, data: dict[str, Any], where: str = "config"):
         raise ConfigError(f"{where} must be a mapping, got {type(data).__name__}")
     data = _without_retired_fields(cls, data, where)
     data = _renamed_keys(cls, data, where)
+    data = _renamed_values(cls, data, where)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
     if unknown:
@@ -54,7 +55,8 @@ _RETIRED_FIELDS = {"TrainConfig": {"alpha_per_seed": "sac.alpha", "learning_rate
 # Fields added after run folders were first written, with the value the older runs trained with:
 # a run's config.json without one reads as that value, not today's default (a preset reads the default).
 _ADDED_FIELDS: dict[str, dict[str, Any]] = {"sac": {"input_length_scale": 1.0},
-                                            "env": {"controller_sensors": "channels", "vehicle": "rexrov2"}}
+                                            "env": {"controller_sensors": "channels", "vehicle": "rexrov2",
+                                                    "waypoint_box": "text"}}
 
 
 def run_config_from_dict(data: dict[str, Any], where: str) -> TrainConfig:
@@ -64,6 +66,8 @@ def run_config_from_dict(data: dict[str, Any], where: str) -> TrainConfig:
         for section, added in _ADDED_FIELDS.items():
             stored = data.get(section, {})
             if isinstance(stored, dict):  # anything else: from_dict names the problem
+                if section == "env" and stored.get("task") == "published_box":
+                    added = {key: value for key, value in added.items() if key != "waypoint_box"}  # the code box
                 data[section] = {**added, **stored}
     return from_dict(TrainConfig, data, where=where)
 
@@ -157,6 +161,27 @@ def _renamed_keys(cls: type, data: dict[str, Any], where: str) -> dict[str, Any]
                 raise ConfigError(f"{where}: {old} and {new} are the same setting ({old} is its old name); give one")
             _renamed(old, new, where)
             data = {(new if key == old else key): value for key, value in data.items()}
+    return data
+
+
+# Values that were renamed, still read: {class: {key: {old value: {key: new value, ...}}}}. The
+# task `published_box` (the simpler task on the published code's box) is `task: simple` with
+# `waypoint_box: code`, today's default.
+RENAMED_VALUES = {"EnvConfig": {"task": {"published_box": {"task": "simple", "waypoint_box": "code"}}}}
+
+
+def _renamed_values(cls: type, data: dict[str, Any], where: str) -> dict[str, Any]:
+    for key, values in RENAMED_VALUES.get(cls.__name__, {}).items():
+        value = data.get(key)
+        new = values.get(value) if isinstance(value, str) else None
+        if new is None:
+            continue
+        clash = {k: data[k] for k in new if k != key and k in data and data[k] != new[k]}
+        if clash:
+            raise ConfigError(f"{where}: {key} {data[key]} is {new}, which contradicts {clash}; give {key} {new[key]} "
+                              "and the other keys")
+        _renamed(f"{key} {data[key]}", ", ".join(f"{k} {v}" for k, v in new.items()), where)
+        data = {**data, **new}
     return data
 
 

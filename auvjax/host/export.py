@@ -226,7 +226,8 @@ def sidecar(model: SacModel, onnx_path: str) -> dict[str, Any]:
             "note": "the actor knows only the episodes it trained on: the world ENU frame of the task, this start, "
                     "waypoints in this box (the observation's position entries are absolute)",
             "start_position_m": env_params.start_position, "waypoint_low_m": env_params.waypoint_low,
-            "waypoint_high_m": env_params.waypoint_high, "success_radius_m": env.success_radius, "task": env.task},
+            "waypoint_high_m": env_params.waypoint_high, "success_radius_m": env.success_radius, "task": env.task,
+            "waypoint_box": env.waypoint_box},
         "network": {"hidden_sizes": list(sac.hidden_sizes), "activation": "leaky_relu",
                     "leaky_relu_slope": sac.leaky_relu_slope, "batch_norm": sac.batch_norm,
                     "batch_norm_epsilon": BATCH_NORM_EPSILON if sac.batch_norm else None,

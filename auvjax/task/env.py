@@ -27,11 +27,11 @@ from auvjax.dynamics import hydrodynamics, kinematics
 from auvjax.dynamics.vehicle import VehicleParams, VehicleState, step_vehicle
 from auvjax.task import observations, random_numbers, randomization, rewards, sensors
 from auvjax.task.observations import Observation, Sensors
-from auvjax.task.params import PUBLISHED_BOX, EnvParams, make_env_params
+from auvjax.task.params import EnvParams, make_env_params
 from auvjax.task.random_numbers import NUM_SENSORS
 from auvjax.types import Array, Key
 
-__all__ = ["NUM_SENSORS", "PUBLISHED_BOX", "EnvParams", "EnvState", "Observation", "Sensors",
+__all__ = ["NUM_SENSORS", "EnvParams", "EnvState", "Observation", "Sensors",
            "StepInfo", "StepResult", "check_termination", "controller_sensors", "make_env_params", "observe", "reset",
            "reset_from_uniforms", "scale_action", "step", "step_from_uniforms", "step_ticked"]
 
@@ -135,12 +135,23 @@ def _edge_weighted(u: Array, params: EnvParams) -> Array:
     return jnp.where(u < half, bottom, jnp.where(u >= 1.0 - half, top, middle))
 
 
-def _published_waypoint(u: Array) -> Array:
-    """A waypoint (3,) [m] of PUBLISHED_BOX from three uniforms: x in -20..20, y in -20..-5 or 5..20, z in -40..-10."""
-    x = jnp.floor(u[0] * 41.0) - 20.0
-    k = jnp.floor(u[1] * 32.0)  # 16 values in each band
-    y = jnp.where(k < 16.0, k - 20.0, k - 11.0)
-    z = jnp.floor(u[2] * 31.0) - 40.0
+def _code_box_waypoint(u: Array, params: EnvParams) -> Array:
+    """A waypoint (3,) [m] of the published code's box from three uniforms u in [0, 1).
+
+    As the code's `randint`s (docs/task.md §2): x and z uniform on the grid of `waypoint_step` from
+    the box's low to its high end, both included; y uniform on that grid in the two bands
+    [-high, -y_min_abs] and [y_min_abs, high], each band with probability 1/2 (the code alternates
+    them goal by goal; one episode's draw has the same distribution either way).
+    """
+    step, low, high = params.waypoint_step, params.waypoint_low, params.waypoint_high
+    count = lambda a, b: jnp.floor((b - a) / step + 0.5) + 1.0  # grid points from a to b
+    # the index of u's point among n; the minimum keeps a u that float32 rounds up to n * u = n in range
+    index = lambda u, n: jnp.minimum(jnp.floor(u * n), n - 1.0)
+    x = low[0] + step * index(u[0], count(low[0], high[0]))
+    band = count(params.waypoint_y_min_abs, high[1])
+    k = index(u[1], 2.0 * band)
+    y = jnp.where(k < band, -high[1] + step * k, params.waypoint_y_min_abs + step * (k - band))
+    z = low[2] + step * index(u[2], count(low[2], high[2]))
     return jnp.stack([x, y, z])
 
 
@@ -148,8 +159,8 @@ def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation
     """`reset` with its random numbers given: (layout(n).reset,) uniforms in [0, 1), plus the odometry's."""
     n, draws = params.num_thrusters, random_numbers.layout(params.num_thrusters).reset
     drawn = random_numbers.split_reset_draws(uniforms[:draws], n)
-    if params.waypoint_box == "published":
-        waypoint = _published_waypoint(drawn.waypoint)
+    if params.waypoint_box == "code":
+        waypoint = _code_box_waypoint(drawn.waypoint, params)
     else:
         unit = drawn.waypoint.at[2].set(_edge_weighted(drawn.waypoint[2], params))
         waypoint = params.waypoint_low + (params.waypoint_high - params.waypoint_low) * unit
@@ -179,7 +190,7 @@ def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation
 
 
 def reset(key: Key, params: EnvParams) -> tuple[Observation, EnvState]:
-    """Start an episode: waypoint uniform in the task box, start yaw uniform, fresh noise and current."""
+    """Start an episode: a waypoint of the task's box, start yaw uniform, fresh noise and current."""
     uniforms = random_numbers.reset_uniforms(key, params.controller_sensors == "odometry", params.num_thrusters)
     return reset_from_uniforms(uniforms, params)
 

@@ -26,6 +26,8 @@ class EnvParams:
     start_position: Array  # (3,) world ENU [m]
     waypoint_low: Array  # (3,) lower corner of the waypoint box [m]
     waypoint_high: Array  # (3,) upper corner [m]
+    waypoint_step: Array  # () the code box's grid [m] (the text box is continuous)
+    waypoint_y_min_abs: Array  # () the code box's |y| >= this [m]
     z_min: Array  # () collision below this depth [m]
     z_max: Array  # () collision above this [m]
     xy_limit: Array  # () collision if |x| or |y| exceeds this (inf on the hard task) [m]
@@ -63,7 +65,7 @@ class EnvParams:
     current_period: int = struct.field(pytree_node=False)
     randomize_vehicle: bool = struct.field(pytree_node=False)  # any range > 0: every episode draws its vehicle
     controller_sensors: str = struct.field(pytree_node=False, default="channels")  # "odometry" | "channels"
-    waypoint_box: str = struct.field(pytree_node=False, default="uniform")  # "uniform" | "published" (integers)
+    waypoint_box: str = struct.field(pytree_node=False, default="code")  # EnvConfig.waypoint_box: "code" | "text"
     vehicle_name: str = struct.field(pytree_node=False, default="rexrov2")  # EnvConfig.vehicle (its data file)
 
     @property
@@ -78,18 +80,13 @@ class EnvParams:
 
 
 
-# The published code's waypoint box (rl_control_uuv/scripts/multiStageRespawn.py, getPosition):
-# integer coordinates, x = randint(-20, 20), y = randint(-20, -5) or randint(5, 20) (alternating
-# between goals; here each band with probability 1/2), z = randint(-40, -10) [m]. The thesis text's
-# box, x, y in [-20, 20] and z in [-60, -1] uniformly, is the task; this one is a variant.
-PUBLISHED_BOX = ([-20.0, -20.0, -40.0], [20.0, 20.0, -10.0])
-
 def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> EnvParams:
     """EnvParams of a config; `vehicle` defaults to `config.vehicle`'s nominal parameters.
 
     The task's geometry is the vehicle file's `task` block: the start, the waypoint box's half
     width (simple, hard) and depth range (also the collision planes), the simple task's x/y
-    collision limit (the hard task has none) and whether the published code's box applies.
+    collision limit (the hard task has none) and the published code's box (`code_box`), which
+    `config.waypoint_box` picks ("code") over the thesis text's uniform box ("text").
     """
     f32 = lambda x: jnp.asarray(x, jnp.float32)
     vehicle = vehicle_params(config.vehicle) if vehicle is None else vehicle
@@ -98,17 +95,20 @@ def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> 
         raise ConfigError(f"env.max_command_rad_s must be at most the thrusters' limit {limit:.2f} rad/s "
                           f"(the {config.vehicle}'s max_thrust), got {config.max_command_rad_s}")
     task = load_vehicle_data(config.vehicle)["task"]
-    if config.task == "published_box" and not task["published_box"]:
-        raise ConfigError(f"env.task published_box is the RexROV 2 study's box; the {config.vehicle} has simple and "
-                          "hard only")
-    half = task["half_width"]["hard" if config.task == "hard" else "simple"]
+    half = task["half_width"][config.task]
     z_min, z_max = task["depth_range"]
-    low, high = ([-half, -half, z_min], [half, half, z_max]) if config.task != "published_box" else PUBLISHED_BOX
+    box = task["code_box"]
+    if config.waypoint_box == "code":  # the published code's box (docs/task.md §2): the tables' box
+        low, high = [-half, -half, box["z_range"][0]], [half, half, box["z_range"][1]]
+    else:  # the thesis text's: uniform in x, y and the whole depth range
+        low, high = [-half, -half, z_min], [half, half, z_max]
     return EnvParams(
         vehicle=vehicle,
         start_position=f32(task["start_position"]),
         waypoint_low=f32(low),
         waypoint_high=f32(high),
+        waypoint_step=f32(box["step"]),
+        waypoint_y_min_abs=f32(box["y_min_abs"]),
         z_min=f32(z_min),
         z_max=f32(z_max),
         xy_limit=f32(math.inf if config.task == "hard" else task["xy_limit_simple"]),
@@ -145,7 +145,7 @@ def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> 
         current_period=int(config.current_period),
         randomize_vehicle=any(getattr(config, name) > 0 for name in RANDOMIZE_FIELDS),
         controller_sensors=config.controller_sensors,
-        waypoint_box="published" if config.task == "published_box" else "uniform",
+        waypoint_box=config.waypoint_box,
         vehicle_name=config.vehicle,
     )
 

@@ -100,7 +100,7 @@ def test_train__a_members_reward_weights_reach_its_envs_and_nothing_else_differs
 
 def test_train__edge_waypoints_change_the_training_envs_only_not_the_validation_env():
     config = TrainConfig(num_envs=400, edge_waypoint_fraction=0.6, learning_starts=TINY.learning_starts,
-                         env=TINY.env, sac=TINY.sac)
+                         env=dataclasses.replace(TINY.env, waypoint_box="text"), sac=TINY.sac)  # the uniform box
     trainer = make_study_trainer(config)
     assert float(trainer.env_params.edge_waypoint_fraction) == 0.0  # validation and the PID's row: the task's box
     z = np.asarray(jax.jit(trainer.init)(jnp.int32(0)).env_state.waypoint[:, 2])
