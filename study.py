@@ -6,6 +6,9 @@ OUT_DIR/report.md (+ .csv, .json, .png): one row per experiment, mean and 95 % b
 interval over seeds of every metric, the PID's value beside it. The run folders are the cache:
 a rerun skips finished trainings and evaluations and resumes an interrupted training.
 `--list` shows the presets and what each asks; `--dry-run` what a run would do.
+`--presets-dir configs/thesis --all` runs the thesis's experiments with its test protocol: a
+preset's `test_models` are also tested, model N of every seed in OUT_DIR/<preset>/test_<N>, one
+report row each ("<preset> @ N").
 """
 
 from __future__ import annotations
@@ -47,14 +50,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         width = max((len(preset.name) for preset in presets), default=0)
         if args.list:
             for preset in presets:
-                print(f"{preset.name:<{width}}  {preset.question}")
+                models = ", ".join(preset.model_label(n) for n in preset.test_models)
+                tested = f" [tests models {models}]" if models else ""
+                print(f"{preset.name:<{width}}  {preset.question}{tested}")
             return 0
         if args.dry_run:
             rows = plan(presets, args.seeds, args.episodes, args.seed, args.out_dir, args.total_episodes)
             train_width = max((len(row["train"]) for row in rows), default=0)
-            for row in rows:
+            for preset, row in zip(presets, rows, strict=True):
+                tests = "".join(f", model {preset.model_label(n)} {status}" for n, status in row["tests"].items())
                 print(f"{row['preset']:<{width}}  train {row['train']:<{train_width}}  ({row['seeds']} seeds x "
-                      f"{row['episodes']} episodes), evaluate {row['evaluate']}")
+                      f"{row['episodes']} episodes), evaluate {row['evaluate']}{tests}")
             return 0
         report = run_study(presets, args.seeds, args.episodes, args.seed, args.out_dir,
                            total_episodes=args.total_episodes)
@@ -65,7 +71,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"stopped; the same command resumes the study in {args.out_dir}")
         return 130
-    print(f"{len(report['rows'])} experiment(s); wrote {args.out_dir}/report.md, report.csv, report.json, report.png")
+    print(f"{len(presets)} preset(s), {len(report['rows'])} report row(s); wrote {args.out_dir}/report.md, report.csv, "
+          "report.json, report.png")
     return 0
 
 

@@ -23,7 +23,16 @@ from typing import Any, Generic, NoReturn, TypeVar
 import tyro
 import yaml
 
-from auvjax.config import ConfigError, from_dict, merge_nested, read_yaml, renamed_flags, with_vehicle_defaults
+from auvjax.config import (
+    ConfigError,
+    TrainConfig,
+    from_dict,
+    merge_nested,
+    read_yaml,
+    renamed_flags,
+    with_vehicle_defaults,
+)
+from auvjax.host.study_presets import without_metadata
 
 ConfigT = TypeVar("ConfigT")
 
@@ -107,6 +116,8 @@ def parse_config(cls: type[ConfigT], argv: Sequence[str] | None = None, prog: st
     path = pre.config
     try:
         data = read_yaml(path) if path is not None else {}
+        if cls is TrainConfig:  # a study preset's test_models and thesis block change no training
+            data = without_metadata(data)
         preset = from_dict(cls, _layered(cls, base or {}, data, pre.vehicle), where=path or "config")
     except ConfigError as error:
         fail(str(error))

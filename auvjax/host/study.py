@@ -17,6 +17,12 @@ A preset may also test another preset's training in another way (the study's §6
 EvalConfig fields of its test, e.g. `mission: decompose`, `leg_length: 25`, `env: {task: hard}`;
 the test env is the training env with those fields over it). Such a preset has no training keys
 of its own and is not a train.py config.
+
+The thesis's test protocol (`configs/thesis/`): a preset's `test_models: [600, 1300, 2500]` also
+tests model N of every seed (`evaluate.py --model RUN:N --all-seeds`) for each N, on the same paired
+episodes, in `OUT_DIR/<preset>/test_<N>`, one report row each ("<preset> @ N"); its `thesis:`
+block (section, tables, run length, curve) labels those rows and changes nothing else
+(`auvjax.host.study_presets`).
 """
 
 from __future__ import annotations
@@ -25,93 +31,49 @@ import dataclasses
 import json
 import os
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from auvjax.config import ConfigError, EvalConfig, TrainConfig, from_dict, read_yaml, to_dict, with_vehicle_defaults
+from auvjax.config import ConfigError, EvalConfig, TrainConfig, from_dict, to_dict, with_vehicle_defaults  # noqa: F401
 from auvjax.host import checkpoints, results
+from auvjax.host.study_presets import (  # noqa: F401 (re-exported: study.py and the tests import this module)
+    STUDY_KEYS,
+    Preset,
+    check_test_models,
+    find_presets,
+    preset_train_config,
+)
 
 REPORT_METRICS = ("success rate (%)", "collision rate (%)", "timeout rate (%)", "mean d_delta (m)",
                   "mean sum ||u|| (1e5 rad/s)", "mean steps")
-
-
-STUDY_KEYS = ("train_from", "evaluate")  # a preset's keys that are not TrainConfig fields
-
-
-@dataclasses.dataclass(frozen=True)
-class Preset:
-    name: str
-    path: str
-    question: str  # the preset's first comment line
-    train_from: str | None = None  # the preset whose training this one tests (None: its own)
-    evaluate: tuple[tuple[str, Any], ...] = ()  # EvalConfig fields of its test, as (key, value) pairs
-
-    @property
-    def training_name(self) -> str:
-        """The preset whose training folder holds this preset's models."""
-        return self.train_from or self.name
-
-
-def _read_preset(path: Path) -> Preset:
-    data = read_yaml(str(path))
-    first = path.read_text(encoding="utf-8").splitlines()[:1]
-    question = first[0].lstrip("# ").strip() if first and first[0].startswith("#") else ""
-    evaluate = data.get("evaluate", {})
-    if not isinstance(evaluate, dict):
-        raise ConfigError(f"{path}: evaluate must be a mapping of EvalConfig fields, got {evaluate!r}")
-    train_from = data.get("train_from")
-    if train_from is not None:
-        training_keys = sorted(set(data) - {*STUDY_KEYS, "out_dir"})
-        if training_keys:
-            raise ConfigError(f"{path}: a preset with train_from has no training keys of its own, got "
-                              f"{', '.join(training_keys)}")
-        source = path.with_name(f"{train_from}.yaml")
-        if not source.is_file():
-            raise ConfigError(f"{path}: train_from {train_from!r} names no preset ({source} does not exist)")
-        if "train_from" in read_yaml(str(source)):
-            raise ConfigError(f"{path}: train_from {train_from!r} must name a preset that trains itself")
-    return Preset(name=path.stem, path=str(path), question=question, train_from=train_from,
-                  evaluate=tuple(evaluate.items()))
-
-
-def find_presets(names: Sequence[str], folder: str, all_presets: bool = False) -> list[Preset]:
-    """Presets by name (a stem in `folder`) or path; all of `folder` with `all_presets`."""
-    paths = sorted(Path(folder).glob("*.yaml")) if all_presets else []
-    for name in names:
-        path = Path(name) if name.endswith(".yaml") else Path(folder, f"{name}.yaml")
-        if not path.is_file():
-            known = ", ".join(sorted(p.stem for p in Path(folder).glob("*.yaml")))
-            raise ConfigError(f"unknown preset {name!r}: no {path}; presets in {folder}: {known}")
-        paths.append(path)
-    if not paths:
-        raise ConfigError("name one or more presets, or pass --all")
-    return [_read_preset(path) for path in dict.fromkeys(paths)]
 
 
 def train_config(preset: Preset, seeds: int, out_dir: str, total_episodes: int | None = None) -> TrainConfig:
     """The training of a preset (of its train_from preset if it names one), in OUT_DIR/<that preset>/train.
 
     `total_episodes` (None: the preset's own) trains every preset for that many episodes per seed; a finished
-    shorter training in the same folder then resumes to the longer one."""
-    path = Path(preset.path).with_name(f"{preset.train_from}.yaml") if preset.train_from else Path(preset.path)
-    data = {key: value for key, value in read_yaml(str(path)).items() if key not in STUDY_KEYS}
-    config = from_dict(TrainConfig, with_vehicle_defaults(TrainConfig, data), where=str(path))
-    if config.grid:
-        raise ConfigError(f"{path}: a study preset trains one setting over its seeds; its grid {list(config.grid)} "
-                          "belongs in a train.py run (train.py --grid) or a sweep")
+    shorter training in the same folder then resumes to the longer one. A test model beyond it is a ConfigError."""
+    config = preset_train_config(preset.training_path)
     if total_episodes is not None:
         config = dataclasses.replace(config, total_episodes=total_episodes)
+        check_test_models(preset, config, f" (--total-episodes {total_episodes})")
     return dataclasses.replace(config, num_seeds=seeds, out_dir=os.path.join(out_dir, preset.training_name, "train"))
 
 
-def eval_config(preset: Preset, config: TrainConfig, episodes: int, seed: int, out_dir: str) -> EvalConfig:
-    """Every seed's best model on the paired test episodes, in the training env with the preset's `evaluate` over it."""
+def evaluation_folder(preset: Preset, out_dir: str, model: int | None = None) -> str:
+    """OUT_DIR/<preset>/test (the validated choice, model None) or OUT_DIR/<preset>/test_<N>."""
+    return os.path.join(out_dir, preset.name, "test" if model is None else f"test_{model}")
+
+
+def eval_config(preset: Preset, config: TrainConfig, episodes: int, seed: int, out_dir: str,
+                model: int | None = None) -> EvalConfig:
+    """Every seed's best model (or model N of every seed) on the paired test episodes, in the training env with
+    the preset's `evaluate` over it."""
     evaluate = dict(preset.evaluate)
     env = {**to_dict(config.env), **evaluate.pop("env", {})}
-    data = {**evaluate, "episodes": episodes, "seed": seed, "out_dir": os.path.join(out_dir, preset.name, "test"),
-            "model": config.out_dir, "all_seeds": True, "env": env}
+    data = {**evaluate, "episodes": episodes, "seed": seed, "out_dir": evaluation_folder(preset, out_dir, model),
+            "model": config.out_dir if model is None else f"{config.out_dir}:{model}", "all_seeds": True, "env": env}
     return from_dict(EvalConfig, with_vehicle_defaults(EvalConfig, data), where=f"{preset.path} evaluate")
 
 
@@ -131,30 +93,46 @@ def training_status(config: TrainConfig) -> str:
     return "resume" if has_models else "new"
 
 
+def _models_to_test(model: str) -> list[int]:
+    """The checkpoint of every member that `model` (RUN_DIR: the validated choices; RUN_DIR:N: model N) names."""
+    run_dir, _, suffix = model.rpartition(":")
+    chosen = [b["model"] for b in _read_json(run_dir if suffix.isdigit() else model, "summary.json")["validation"]
+              ["best"]]
+    return [checkpoints.resolve(run_dir, int(suffix))] * len(chosen) if suffix.isdigit() else chosen
+
+
 def evaluation_done(config: EvalConfig) -> bool:
     """The test folder holds an all-seeds evaluation with the same config (the env and the mission included)
-    of the models its training chose last (a longer training may have chosen others)."""
+    of the models its training chose last (a longer training may have chosen others), or of model N."""
     try:
         stored = _read_json(config.out_dir, "config.json")
         tested = [m["model"] for m in _read_json(config.out_dir, "seeds.json")["models"]]
-        chosen = [b["model"] for b in _read_json(str(config.model), "summary.json")["validation"]["best"]]
-    except (OSError, json.JSONDecodeError, KeyError, TypeError):
+        chosen = _models_to_test(str(config.model))
+    except (OSError, json.JSONDecodeError, KeyError, TypeError, checkpoints.CheckpointError):
         return False
     return stored == json.loads(json.dumps(to_dict(config))) and tested == chosen
 
 
+def evaluations(preset: Preset, config: TrainConfig, episodes: int, seed: int,
+                out_dir: str) -> list[tuple[int | None, EvalConfig]]:
+    """(None, the validated choices' test), then (N, model N's test) for each of the preset's test models."""
+    return [(model, eval_config(preset, config, episodes, seed, out_dir, model))
+            for model in (None, *preset.test_models)]
+
+
 def plan(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, out_dir: str,
          total_episodes: int | None = None) -> list[dict[str, Any]]:
-    """What a run would do for each preset: train (new / resume / done) and evaluate (run / done)."""
+    """What a run would do for each preset: train (new / resume / done) and evaluate (run / done), and each
+    test model's evaluation ("tests": {N: run / done})."""
     rows = []
     for preset in presets:
         config = train_config(preset, seeds, out_dir, total_episodes)
-        evaluation = eval_config(preset, config, episodes, seed, out_dir)
         status = training_status(config)
         shown = f"{status} ({preset.train_from}'s)" if preset.train_from else status
-        rows.append({"preset": preset.name, "question": preset.question, "train": shown,
-                     "evaluate": "done" if status == "done" and evaluation_done(evaluation) else "run",
-                     "episodes": config.total_episodes, "seeds": seeds})
+        done = {model: "done" if status == "done" and evaluation_done(evaluation) else "run"
+                for model, evaluation in evaluations(preset, config, episodes, seed, out_dir)}
+        rows.append({"preset": preset.name, "question": preset.question, "train": shown, "evaluate": done.pop(None),
+                     "tests": done, "episodes": config.total_episodes, "seeds": seeds})
     return rows
 
 
@@ -176,30 +154,45 @@ def run_study(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, o
             summary = run_training(dataclasses.replace(config, resume=status == "resume"), progress=progress)
             if not summary["finished"]:
                 raise KeyboardInterrupt  # Ctrl-C inside the training: the rerun resumes it
-        evaluation = eval_config(preset, config, episodes, seed, out_dir)
-        if evaluation_done(evaluation):
-            log(f"{preset.name}: evaluation done ({evaluation.out_dir}), skipped")
-        else:
-            log(f"{preset.name}: testing each seed's best model on {episodes} paired episodes")
-            run_evaluation(evaluation, progress=progress)
+        for model, evaluation in evaluations(preset, config, episodes, seed, out_dir):
+            if evaluation_done(evaluation):
+                log(f"{preset.name}: evaluation done ({evaluation.out_dir}), skipped")
+            else:
+                which = "each seed's best model" if model is None else f"model {model} of each seed"
+                log(f"{preset.name}: testing {which} on {episodes} paired episodes")
+                run_evaluation(evaluation, progress=progress)
     return write_report(presets, seeds, episodes, seed, out_dir)
 
 
+def row_label(preset: Preset, model: int | None) -> str:
+    """A report row's experiment: the preset's name, "<preset> @ N" for its test model N."""
+    return preset.name if model is None else f"{preset.name} @ {model}"
+
+
+def _report_row(preset: Preset, model: int | None, out_dir: str) -> dict[str, Any]:
+    data = _read_json(evaluation_folder(preset, out_dir, model), "seeds.json")
+    summary = _read_json(out_dir, preset.training_name, "train", "summary.json")
+    thesis = preset.thesis
+    row: dict[str, Any] = {"experiment": row_label(preset, model), "preset": preset.name, "question": preset.question,
+                           "test model": model, "seeds": len(data["models"]),
+                           "models": [m["model"] for m in data["models"]],
+                           "training episodes": min(summary["episodes"]),
+                           "training minutes": round(summary["wall_time_s"] / 60, 2),
+                           "thesis section": thesis.section if thesis else None,
+                           "thesis model": model - thesis.model_offset if thesis and model is not None else None,
+                           "thesis table": thesis.table(model) if thesis and model is not None else None}
+    for metric in REPORT_METRICS:
+        values = data["metrics"][metric]
+        row.update({f"{metric} mean": values["mean"], f"{metric} low": values["low"],
+                    f"{metric} high": values["high"], f"{metric} PID": values["PID"]})
+    return row
+
+
 def write_report(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, out_dir: str) -> dict[str, Any]:
-    """report.json/.csv/.md and report.png from each preset's test/seeds.json."""
-    rows = []
-    for preset in presets:
-        data = _read_json(out_dir, preset.name, "test", "seeds.json")
-        summary = _read_json(out_dir, preset.training_name, "train", "summary.json")
-        row: dict[str, Any] = {"preset": preset.name, "question": preset.question, "seeds": len(data["models"]),
-                               "models": [m["model"] for m in data["models"]],
-                               "training episodes": min(summary["episodes"]),
-                               "training minutes": round(summary["wall_time_s"] / 60, 2)}
-        for metric in REPORT_METRICS:
-            values = data["metrics"][metric]
-            row.update({f"{metric} mean": values["mean"], f"{metric} low": values["low"],
-                        f"{metric} high": values["high"], f"{metric} PID": values["PID"]})
-        rows.append(row)
+    """report.json/.csv/.md and report.png from each preset's test/seeds.json and test_<N>/seeds.json.
+
+    One row per preset (its validated choices) and one per test model N ("<preset> @ N")."""
+    rows = [_report_row(preset, model, out_dir) for preset in presets for model in (None, *preset.test_models)]
     report = {"episodes": episodes, "test_seed": seed, "seeds": seeds, "rows": rows}
     os.makedirs(out_dir, exist_ok=True)
     results.write_json_atomic(os.path.join(out_dir, "report.json"), report)
@@ -212,15 +205,28 @@ def write_report(presets: Sequence[Preset], seeds: int, episodes: int, seed: int
 
 def _markdown(rows: Sequence[dict[str, Any]], episodes: int, seed: int) -> str:
     cell = lambda r, m: f"{r[f'{m} mean']:.3g} [{r[f'{m} low']:.3g}, {r[f'{m} high']:.3g}] (PID {r[f'{m} PID']:.3g})"
+    thesis = any(r["thesis section"] for r in rows)  # the thesis's presets: its section, model and table
     lines = [f"# The study: each experiment's SAC (mean over seeds [95 % bootstrap]) against the PID, "
              f"{episodes} paired test episodes of seed {seed}", "",
-             "| experiment | seeds | episodes | training min | " + " | ".join(REPORT_METRICS) + " |",
-             "|---|---:|---:|---:|" + "---:|" * len(REPORT_METRICS)]
+             "`<preset>` tests each seed's best validated model; `<preset> @ N` tests model N of every seed.", "",
+             "| experiment | seeds | episodes | training min | " + " | ".join(REPORT_METRICS) + " |"
+             + (" thesis |" if thesis else ""),
+             "|---|---:|---:|---:|" + "---:|" * len(REPORT_METRICS) + ("---|" if thesis else "")]
     for r in rows:
-        lines.append(f"| {r['preset']} | {r['seeds']} | {r['training episodes']} | {r['training minutes']:.1f} | "
-                     + " | ".join(cell(r, m) for m in REPORT_METRICS) + " |")
-    lines += ["", "What each experiment asks:", ""] + [f"- `{r['preset']}`: {r['question']}" for r in rows]
+        lines.append(f"| {r['experiment']} | {r['seeds']} | {r['training episodes']} | {r['training minutes']:.1f} | "
+                     + " | ".join(cell(r, m) for m in REPORT_METRICS) + " |"
+                     + (f" {_thesis_cell(r)} |" if thesis else ""))
+    questions = {r["preset"]: r["question"] for r in rows}
+    lines += ["", "What each experiment asks:", ""] + [f"- `{name}`: {q}" for name, q in questions.items()]
     return "\n".join(lines) + "\n"
+
+
+def _thesis_cell(row: dict[str, Any]) -> str:
+    """"§6.3.2.1, model 600, Table 6.2" (what the thesis has of the row), "" for a preset without a thesis block."""
+    if not row["thesis section"]:
+        return ""
+    model = f", model {row['thesis model']}" if row["thesis model"] is not None else ""
+    return f"§{row['thesis section']}{model}" + (f", Table {row['thesis table']}" if row["thesis table"] else "")
 
 
 def _figure(rows: Sequence[dict[str, Any]], path: str) -> str:
@@ -237,7 +243,7 @@ def _figure(rows: Sequence[dict[str, Any]], path: str) -> str:
         ax.set_ylabel(metric)
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8)
-    axes[1].set_xticks(x, [r["preset"] for r in rows], rotation=45, ha="right")
+    axes[1].set_xticks(x, [r["experiment"] for r in rows], rotation=45, ha="right")
     fig.tight_layout()
     with results.atomic_write(path, binary=True) as f:  # a temporary file of its own, as the sweep's figures
         fig.savefig(f, format="png", dpi=110)
