@@ -1,0 +1,280 @@
+"""benchmarks/study_reproduced.py: the thesis's tables beside a (tiny, fake) thesis study, and the findings' rules.
+
+The fake study folder is written with the project's own writers where they are cheap (the seeds.json
+metrics by `evaluation.seed_intervals`, the metric CSVs by `run_files.MetricFile`, the configs by
+`to_dict`, every file by `results.write_json_atomic`), in the layout study.py writes.
+"""
+
+import importlib
+import json
+import os
+import re
+
+import numpy as np
+import pytest
+
+from auvjax.config import EvalConfig, SacConfig, TrainConfig, to_dict
+from auvjax.host import results, selection
+from auvjax.host.evaluation import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, CONFIDENCE, seed_intervals
+from auvjax.host.run_files import EPISODE_FIELDS, MetricFile, successes_per_block
+from auvjax.host.selection import VALIDATION_FIELDS, VALIDATION_FILE
+
+# The metric names of a real `evaluate.py --all-seeds` (a committed evaluation folder).
+TEMPLATE = "benchmarks/results/default4_study_pid/seeds.json"
+
+
+@pytest.fixture(scope="module")
+def builder(load_script):
+    return load_script("benchmarks/study_reproduced.py")
+
+
+@pytest.fixture(scope="module")
+def study_files(builder):
+    """benchmarks/thesis/study_files.py, as the builder imported it (it puts benchmarks/ on sys.path)."""
+    return importlib.import_module("thesis.study_files")
+
+
+@pytest.fixture(scope="module")
+def findings(load_script):
+    return load_script("benchmarks/thesis/findings.py")
+
+
+def summary(success, sum_u=1.0, **values):
+    """A `metrics.summary` dict: every metric of the template at 1.0, then the named ones."""
+    with open(TEMPLATE, encoding="utf-8") as f:
+        names = list(json.load(f)["metrics"])
+    row = {"episodes": 500.0, **{name: 1.0 for name in names}}
+    row.update({"success rate (%)": success, "collision rate (%)": 100.0 - success, "timeout rate (%)": 0.0,
+                "diverged rate (%)": 0.0, "mean sum ||u|| (1e5 rad/s)": sum_u, **values})
+    return row
+
+
+def write_evaluation(folder, run_dir, models, pid, seeds):
+    """An all-seeds evaluation folder as run_evaluation writes it: seeds.json and config.json."""
+    sources = [{"run_dir": run_dir, "model": n, "selected_by": f"{n}", "seed_index": i, "seed": i, "setting": {},
+                "episodes": n, "stochastic": False} for i, n in enumerate(models)]
+    intervals = seed_intervals(pid, seeds)
+    results.write_json_atomic(folder / "seeds.json", {
+        "confidence": CONFIDENCE, "num_resamples": BOOTSTRAP_RESAMPLES, "bootstrap_seed": BOOTSTRAP_SEED,
+        "models": sources, "metrics": intervals,
+        "settings": [{"setting": {}, "members": list(range(len(models))), "metrics": intervals}]})
+    results.write_json_atomic(folder / "config.json", to_dict(EvalConfig(episodes=500, seed=0)))
+
+
+def write_training(folder, config, successes, validation_rows):
+    """A training folder: config.json, episodes.csv, validation.csv and summary.json (successes: per member)."""
+    folder.mkdir(parents=True)
+    results.write_json_atomic(folder / "config.json", to_dict(config))
+    episodes = MetricFile(str(folder / "episodes.csv"), EPISODE_FIELDS)
+    episodes.create()
+    episodes.append([{"member": m, "seed": m, "episode": e, "return": 1.0, "length": 200, "success": s,
+                      "cause": "success" if s else "timeout", "chunk": 1 + e // 250, "env_steps": 200 * (e + 1)}
+                     for m, member in enumerate(successes) for e, s in enumerate(member)])
+    validation = MetricFile(str(folder / VALIDATION_FILE), VALIDATION_FIELDS)
+    validation.create()
+    validation.append([{"success": 100.0, "collision": 0.0, "diverged": 0.0, "timeout": 0.0, "mean_steps": 200.0,
+                        "mean_sum_u": 1.0e5, "wall_time_s": 1.0, **row} for row in validation_rows])
+    results.write_json_atomic(folder / "summary.json", {
+        "seeds": list(range(len(successes))), "episodes": [len(s) for s in successes],
+        "successes_per_100": [successes_per_block(s) for s in successes], "finished": True})
+
+
+PRESET = """# {question}
+total_episodes: {total}
+checkpoint_episodes: {models}
+test_models: {models}
+thesis: {{section: "{section}", tables: {tables}, run_length: {run_length}, curve: {curve}{offset}}}
+"""
+
+
+def make_study(tmp_path):
+    """A presets folder of three thesis presets and one without a thesis block, and a study of two of them.
+
+    simple_full (§6.3.2.1): 2 seeds trained 1302 episodes, models 600 and 1300 (saved as 1302) tested, 2500 not;
+    bootstrap_soft (§6.4.2.4): 1 seed, 400 PID episodes then the SAC, its model 1400 (the thesis's 1000) tested;
+    batch_norm (§6.4.3): not run.
+    """
+    presets = tmp_path / "presets"
+    presets.mkdir()
+    (presets / "simple_full.yaml").write_text(PRESET.format(
+        question="plain SAC, simpler task", section="6.3.2.1", tables='{600: "6.2", 1300: "6.3", 2500: "6.4"}',
+        run_length=2700, curve='"6.3.2.1"', models="[600, 1300, 2500]", total=2700, offset=""))
+    (presets / "bootstrap_soft.yaml").write_text(PRESET.format(
+        question="bootstrap", section="6.4.2.4", tables='{1000: "6.21", 1750: "6.22"}', run_length=3000,
+        curve='"6.4.2.4"', models="[1400, 2150]", total=2150, offset=", model_offset: 400"))
+    (presets / "batch_norm.yaml").write_text(PRESET.format(
+        question="batch norm", section="6.4.3", tables='{1300: "6.23", 3750: "6.24"}', run_length=5000,
+        curve='"6.4.3"', models="[1300, 3750]", total=5000, offset=""))
+    (presets / "base.yaml").write_text("num_envs: 1\n")
+    out = tmp_path / "study"
+    simple = TrainConfig(num_envs=1, updates_per_iteration=1, learning_starts=256, sac=SacConfig(batch_size=256))
+    successes = [[int(e % 100 < 90) for e in range(1302)], [int(e % 100 < 80) for e in range(1302)]]
+    counters = [{"model": n, "member": m, "seed": m, "env_steps": 200 * n + m, "grad_steps": 200 * n + m - 255}
+                for n in (600, 1302) for m in (0, 1)]
+    write_training(out / "simple_full" / "train", simple, successes, counters)
+    run_dir = str(out / "simple_full" / "train")
+    write_evaluation(out / "simple_full" / "test_600", run_dir, [600, 600], summary(97.0, 1.59),
+                     [summary(98.2, 1.0), summary(99.4, 1.1)])
+    write_evaluation(out / "simple_full" / "test_1300", run_dir, [1302, 1302], summary(97.0, 1.59),
+                     [summary(100.0, 0.9, **{"mean d_delta (m) (S)": 3.0}), summary(100.0, 0.95)])
+    write_evaluation(out / "simple_full" / "test", run_dir, [1302, 600], summary(97.0, 1.59),
+                     [summary(100.0, 0.9), summary(99.4, 1.1)])
+    bootstrap = TrainConfig(num_envs=1, updates_per_iteration=1, learning_starts=256, sac=SacConfig(batch_size=256),
+                            demonstrations="bootstrap", demonstration_episodes=400)
+    write_training(out / "bootstrap_soft" / "train", bootstrap,
+                   [[1] * 400 + [int(e % 100 < 30) for e in range(1000)]],
+                   [{"model": 1400, "member": 0, "seed": 0, "env_steps": 300_000, "grad_steps": 280_000}])
+    write_evaluation(out / "bootstrap_soft" / "test_1400", str(out / "bootstrap_soft" / "train"), [1400],
+                     summary(92.0, 2.1), [summary(45.0, 2.5)])
+    return {"presets": str(presets), "study": str(out), "page": str(tmp_path / "docs" / "study-reproduced.md")}
+
+
+@pytest.fixture()
+def study(tmp_path):
+    return make_study(tmp_path)
+
+
+@pytest.fixture(scope="module")
+def built(builder, tmp_path_factory):
+    """The fake study, its page built once: (the study's paths, the page's text)."""
+    study = make_study(tmp_path_factory.mktemp("built"))
+    assert build(builder, study) == 0
+    with open(study["page"], encoding="utf-8") as f:
+        return study, f.read()
+
+
+def build(builder, study, *extra):
+    return builder.main(["--study-dir", study["study"], "--presets-dir", study["presets"], "--out", study["page"],
+                         *extra])
+
+
+def block(page, table):
+    """The lines of one table's section of the page."""
+    start = page.index(f"### Table {table} — ")
+    end = page.find("\n### ", start + 1)
+    return page[start:end if end > 0 else None].splitlines()
+
+
+def cells(lines, label):
+    """The cells after the label of the table row that starts with `label`."""
+    row = next(line for line in lines if line.startswith(f"| {label} |"))
+    return [cell.strip().replace("\\|", "|") for cell in re.split(r"(?<!\\)\|", row.strip("|"))][1:]
+
+
+def test_study_reproduced__every_table_with_the_fake_numbers_in_their_cells(built):
+    _, page = built
+    assert [line.split(" — ")[0] for line in page.splitlines() if line.startswith("### Table ")] == [
+        f"### Table 6.{n}" for n in range(1, 29)]
+    six_two = block(page, "6.2")
+    success = cells(six_two, "Success rate (%)")
+    assert success[0] == "`success rate (%)`"
+    # thesis PID, thesis SAC (as printed), auvjax's PID, seed 0, seed 1, their mean [scipy's percentile interval]
+    assert success[1:] == ["97.2", "97.0", "97.0", "98.2", "99.4", "98.8 [98.2, 99.4]"]
+    assert cells(six_two, "Mean of Σ‖u‖ (·10^5)")[1:] == ["1.065", "0.864", "1.590", "1.000", "1.100",
+                                                          "1.050 [1.000, 1.100]"]
+    assert cells(six_two, "(Success) Mean of dδ (m)")[0] == "`mean d_delta (m) (S)`"
+    six_three = block(page, "6.3")
+    assert cells(six_three, "model tested (training episodes)")[1:] == ["—", "1300", "—", "1,302", "1,302", ""]
+    assert cells(six_three, "gradient updates at that model")[4:] == ["260,145", "260,146", "260,146"]
+    assert cells(six_three, "env steps at that model")[2:] == ["not reported", "—", "260,400", "260,401", "260,400"]
+    assert cells(six_three, "(Success) Mean of dδ (m)")[4:6] == ["3.00", "1.00"]
+    six_21 = block(page, "6.21")
+    assert "each seed's model 1400 (the thesis's model 1000 + the 400 PID episodes it does not count)" in six_21[3]
+    assert cells(six_21, "Success rate (%)")[1:] == ["90.6", "42.6", "92.0", "45.0", "45.0"]  # one seed: no interval
+    assert cells(six_21, "gradient updates at that model")[4:] == ["280,000", "280,000"]
+    assert "**3 of 28 tables run.**" in page
+    for table, why in (("6.4", "not tested yet"), ("6.22", "not tested yet"), ("6.23", "not tested yet"),
+                       ("6.1", "no preset of the presets folder names this table")):
+        lines = block(page, table)
+        assert why in "\n".join(lines)
+        assert cells(lines, "Success rate (%)")[3:] == ["not run yet", "not run yet"]
+    findings = {line.split(" | ")[0].lstrip("| "): line.split(" | ")[-1] for line in page.splitlines()
+                if line.startswith("| ") and "(§" in line}
+    assert findings["With the full 23-value state the SAC matches the PID on the simpler task (§6.3.2.1)"] == \
+        "**reproduced** |"
+    assert findings["The SAC does without the global position x (§6.3.2.2)"] == "**not run yet** |"
+    assert "`base`" in page and "study_reproduced.py --study-dir" in page and "logical CPUs" in page
+
+
+def test_study_reproduced__one_figure_per_training_curve_a_bootstraps_after_its_pid_episodes(study_files, built):
+    study, _ = built
+    figures = sorted(os.listdir(study["page"][:-3]))
+    assert len(figures) == 16 and "training_6.3.2.1.png" in figures and "training_6.4.2.4.png" in figures
+    assert study_files.read_training(f"{study['study']}/bootstrap_soft/train").curves == [[30] * 10]
+    assert study_files.read_training(f"{study['study']}/simple_full/train").curves == [[90] * 13, [80] * 13]
+
+
+@pytest.mark.parametrize("damage", ["corrupt", "no models", "no seeds.json"])
+def test_study_reproduced__a_bad_seeds_json_is_one_error_line_and_exit_2(builder, study, capsys, damage):
+    folder = f"{study['study']}/simple_full/test_600"
+    if damage == "no seeds.json":
+        os.remove(f"{folder}/seeds.json")
+    else:
+        results.write_text_atomic(f"{folder}/seeds.json", "{not json" if damage == "corrupt" else '{"metrics": {}}')
+    with pytest.raises(SystemExit) as exit_info:
+        build(builder, study)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("error: ") and "test_600" in err
+
+
+def test_study_reproduced__a_missing_study_folder_is_exit_2_and_help_names_the_inputs(builder, study, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        build(builder, {**study, "study": study["study"] + "_missing"})
+    assert exit_info.value.code == 2 and "does not exist" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        builder.main(["--help"])
+    assert exit_info.value.code == 0 and "--presets-dir" in capsys.readouterr().out
+
+
+def test_study_reproduced__scipy_interval_agrees_with_the_projects_bootstrap(builder):
+    for values in ([2.665, 3.175, 2.690, 3.236], np.random.default_rng(5).normal(size=10).tolist()):
+        assert builder.seed_interval(values) == selection.bootstrap_interval(values, 0.95, 10_000, 0)
+    assert builder.seed_interval([100.0] * 4) == (100.0, 100.0, 100.0)
+    mean, low, high = builder.seed_interval([3.0, float("nan")])
+    assert mean == 3.0 and np.isnan(low) and np.isnan(high)
+
+
+def numbers(findings, tables=None, curves=None, pid=97.0):
+    """Numbers of tables given as {table: SAC success} (PID at `pid`) or {table: {row: (pid, sac)}}."""
+    rows = {t: v if isinstance(v, dict) else {findings.SUCCESS: (pid, v)} for t, v in (tables or {}).items()}
+    return findings.Numbers(tables=rows, curves=curves or {})
+
+
+def test_findings__each_rule_both_ways_and_not_run(findings):
+    n = lambda tables=None, curves=None: numbers(findings, tables, curves)
+    matches = findings.best_matches_pid("6.2", "6.3")
+    assert (matches(n({"6.2": 80.0, "6.3": 95.5})), matches(n({"6.2": 93.0})), matches(n({"6.3": 80.0})),
+            matches(n())) == ("yes", "partly", "no", None)
+    short = findings.best_short_of_pid("6.16")
+    assert (short(n({"6.16": 76.0})), short(n({"6.16": 97.0})), short(n())) == ("yes", "no", None)
+    fails = findings.every_fails("6.18", "6.19")
+    assert (fails(n({"6.18": 0.4, "6.19": 0.2})), fails(n({"6.18": 0.4, "6.19": 40.0})),
+            fails(n({"6.18": 60.0}))) == ("yes", "partly", "no")
+    never = findings.never_learns("6.3.2.5")
+    assert findings.learns([70, 70, 70]) and not findings.learns([70, 70, 69, 70, 70])
+    assert (never(n(curves={"6.3.2.5": [[40] * 20]})), never(n(curves={"6.3.2.5": [[40] * 20, [90] * 5]})),
+            never(n(curves={"6.3.2.5": [[90] * 5]})), never(n())) == ("yes", "partly", "no", None)
+    assert findings.smallest_vector(n({"6.14": 97.0, "6.15": 75.0})) == "yes"
+    assert findings.smallest_vector(n({"6.14": 97.0, "6.15": 97.0})) == "no"
+    assert findings.smallest_vector(n({"6.14": 97.0})) is None
+    assert findings.bootstrap_between(n({"6.21": 50.2, "6.16": 76.0})) == "yes"
+    assert findings.bootstrap_between(n({"6.21": 2.0, "6.16": 1.0})) == "no"
+    assert findings.longer_is_worse(n({"6.16": 76.0, "6.17": 35.2})) == "yes"
+    assert findings.longer_is_worse(n({"6.16": 76.0, "6.17": 80.0})) == "no"
+    steady, jumpy = [[80] * 10], [[80, 20] * 5]
+    assert findings.batch_norm_steadies(n({"6.23": 83.0, "6.16": 76.0}, {"6.4.3": steady, "6.4.1": jumpy})) == "yes"
+    assert findings.batch_norm_steadies(n({"6.23": 70.0, "6.16": 76.0}, {"6.4.3": jumpy, "6.4.1": steady})) == "no"
+    assert findings.batch_norm_steadies(n({"6.23": 83.0, "6.16": 76.0})) is None
+    saves = {findings.SUCCESS: (97.0, 98.0), findings.ENERGY_S: (1.08, 0.79), findings.DEVIATION_S: (1.37, 2.64)}
+    costs = {**saves, findings.ENERGY_S: (1.08, 1.50)}
+    assert findings.energy_for_deviation(n({"6.3": saves, "6.4": saves})) == "yes"
+    assert findings.energy_for_deviation(n({"6.3": costs, "6.4": costs})) == "no"
+    assert findings.energy_for_deviation(n({"6.3": {**saves, findings.SUCCESS: (97.0, 50.0)}})) is None
+
+
+def test_findings__every_rule_holds_on_the_thesiss_own_numbers_and_waits_on_no_numbers(builder):
+    thesis = builder.thesis_numbers(builder.load_thesis(builder.THESIS_FILE))
+    empty = builder.Numbers(tables={}, curves={})
+    assert [f.check(thesis) for f in builder.FINDINGS] == ["yes"] * len(builder.FINDINGS)
+    assert [f.check(empty) for f in builder.FINDINGS] == [None] * len(builder.FINDINGS)
