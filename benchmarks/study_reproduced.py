@@ -41,6 +41,7 @@ from thesis.study_files import (  # noqa: E402
     decimals_of,
     load_thesis,
     project_metric,
+    read_json,
     read_presets,
     read_study,
 )
@@ -113,7 +114,26 @@ def _printed(value: Any) -> str:
     return "X" if value is None else str(value)
 
 
-def table_lines(table: Mapping[str, Any], measured: Measured | None) -> list[str]:
+# The PID alone on the default boxes (benchmarks/pid_table.py): the same 500 paired test episodes of
+# seed 0 as the study's evaluations, so a table not run yet still has auvjax's PID beside the thesis's.
+PID_TABLE = os.path.join(REPO, "benchmarks", "results", "pid_table", "pid_table.json")
+PID_VARIANT = "trajectory, study noise (default)"
+PID_ALONE = "‡"
+
+
+def read_pid_alone(path: str) -> dict[str, dict[str, float]]:
+    """{task: the default PID's metrics} from a pid_table.json ({} where `path` does not exist)."""
+    if not os.path.isfile(path):
+        return {}
+    data = read_json(path, "the PID's table")
+    try:
+        return {task: data["tasks"][task][PID_VARIANT]["metrics"] for task in ("simple", "hard")}
+    except (KeyError, TypeError) as error:
+        raise InputError(f"{path}: no {PID_VARIANT!r} row for the simple and hard tasks ({error})") from None
+
+
+def table_lines(table: Mapping[str, Any], measured: Measured | None,
+                pid_alone: Mapping[str, Mapping[str, float]] | None = None) -> list[str]:
     """The page's block of one thesis table: its rows beside auvjax's, or "not run yet"."""
     model = table["model_episodes"]
     ours = measured.model_of(table["table"]) if measured else model
@@ -139,9 +159,11 @@ def table_lines(table: Mapping[str, Any], measured: Measured | None) -> list[str
     lines += ["| " + " | ".join(head) + " |", "|---|---|" + "---:|" * (len(head) - 2)]
     thesis_rows = [(r["metric"], project_metric(r["metric"]), _printed(r["pid"]), _printed(r["sac"]), decimals_of(
         r["metric"])) for r in table["rows"]] + [("(no thesis row)", DIVERGED, "—", "—", 1)]
+    alone = (pid_alone or {}).get("hard" if table["task"] == "harder" else "simple")
     for label, metric, pid, sac, decimals in thesis_rows:
         if tested is None:
-            cells = [NOT_RUN, NOT_RUN]
+            pid_cell = f"{_cell(alone[metric], decimals)} {PID_ALONE}" if alone and metric in alone else NOT_RUN
+            cells = [pid_cell, NOT_RUN]
         else:
             values = tested.per_seed(metric) if metric in tested.metrics else []
             pid_value = tested.pid(metric) if metric in tested.metrics else math.nan
@@ -273,7 +295,8 @@ def _commit() -> str:
 
 
 def build_page(thesis: Mapping[str, Any], study: Sequence[Measured], skipped: Sequence[str], page: str,
-               figures_dir: str, command: str, study_dir: str, presets_dir: str) -> str:
+               figures_dir: str, command: str, study_dir: str, presets_dir: str,
+               pid_alone: Mapping[str, Mapping[str, float]] | None = None) -> str:
     """The page's markdown (writing its figures into `figures_dir`)."""
     by_table = {t: m for m in study for t in m.experiment.tables.values()}
     run = sum(1 for t, m in by_table.items() if m.model_of(t) in m.tested)
@@ -301,9 +324,12 @@ def build_page(thesis: Mapping[str, Any], study: Sequence[Measured], skipped: Se
         "model and seed; the checkpoint's meta.json where a row is missing). The thesis made one gradient update per "
         "env step and reports neither count (only episodes), so its updates equal its env steps, unknown.", "",
         "## The experiments", "", *experiment_lines(study, skipped),
-        "## The tables", ""]
+        "## The tables", "",
+        f"{PID_ALONE} A table whose SAC is not run yet has auvjax's PID alone (`benchmarks/pid_table.py "
+        "--episodes 500 --seed 0`, its default variant on the table's task): the same paired test episodes as the "
+        "study's evaluations, whose PID column it equals.", ""]
     for table in thesis["tables"]:
-        lines += table_lines(table, by_table.get(table["table"]))
+        lines += table_lines(table, by_table.get(table["table"]), pid_alone)
     lines += ["## Training: successes per 100 episodes", "",
               "auvjax's seeds thin, their mean thick, the thesis's list dashed (one entry per block of 100 episodes). "
               "Where the PID drives the training (learning from demonstration) the successes are the PID's, in the "
@@ -325,6 +351,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--figures-dir", default=None, help="where the figures go (default: beside the page, "
                         "in a folder of its name: docs/results/study-reproduced/)")
     parser.add_argument("--thesis", default=THESIS_FILE, help="the thesis's numbers (benchmarks/thesis/chapter6.json)")
+    parser.add_argument("--pid-table", default=PID_TABLE, help="the PID alone on both tasks (benchmarks/pid_table.py's "
+                        "pid_table.json), for the tables not run yet; a missing file: none")
     args = parser.parse_args(argv)
     figures_dir = args.figures_dir or os.path.splitext(args.out)[0]
     command = "python benchmarks/study_reproduced.py" + "".join(
@@ -336,7 +364,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise InputError(f"study folder {args.study_dir!r} does not exist (study.py writes it; an empty folder "
                              "gives the thesis's numbers alone)")
         study = read_study(args.study_dir, experiments)
-        text = build_page(thesis, study, skipped, args.out, figures_dir, command, args.study_dir, args.presets_dir)
+        text = build_page(thesis, study, skipped, args.out, figures_dir, command, args.study_dir, args.presets_dir,
+                          read_pid_alone(args.pid_table))
         results.write_text_atomic(args.out, text)
     except (InputError, OSError) as error:
         fail(str(error))

@@ -144,8 +144,9 @@ def built(builder, tmp_path_factory):
 
 
 def build(builder, study, *extra):
+    pid_table = [] if "--pid-table" in extra else ["--pid-table", os.path.join(study["study"], "no_pid_table.json")]
     return builder.main(["--study-dir", study["study"], "--presets-dir", study["presets"], "--out", study["page"],
-                         *extra])
+                         *pid_table, *extra])
 
 
 def block(page, table):
@@ -194,6 +195,24 @@ def test_study_reproduced__every_table_with_the_fake_numbers_in_their_cells(buil
         "**reproduced** |"
     assert findings["The SAC does without the global position x (§6.3.2.2)"] == "**not run yet** |"
     assert "`base`" in page and "study_reproduced.py --study-dir" in page and "logical CPUs" in page
+
+
+def test_study_reproduced__a_table_not_run_has_the_pid_alone_of_its_task(builder, study, tmp_path):
+    variant = {"metrics": {"success rate (%)": 99.5, "mean steps": 204.6}}
+    table = {"tasks": {"simple": {builder.PID_VARIANT: variant},
+                       "hard": {builder.PID_VARIANT: {"metrics": {"success rate (%)": 98.5, "mean steps": 413.9}}}}}
+    path = tmp_path / "pid_table.json"
+    path.write_text(json.dumps(table))
+    assert build(builder, study, "--pid-table", str(path)) == 0
+    page = open(study["page"], encoding="utf-8").read()
+    assert cells(block(page, "6.4"), "Success rate (%)")[3:] == [f"99.5 {builder.PID_ALONE}", "not run yet"]
+    assert cells(block(page, "6.23"), "Mean number of steps")[3:] == [f"413.9 {builder.PID_ALONE}", "not run yet"]
+    assert cells(block(page, "6.1"), "Mean of dδ (m)")[3:] == ["not run yet", "not run yet"]  # not in the table
+    assert cells(block(page, "6.2"), "Success rate (%)")[3] == "97.0"  # a table run keeps its own PID
+    path.write_text(json.dumps({"tasks": {"simple": {}}}))
+    with pytest.raises(SystemExit) as exit_info:
+        build(builder, study, "--pid-table", str(path))
+    assert exit_info.value.code == 2
 
 
 def test_study_reproduced__one_figure_per_training_curve_a_bootstraps_after_its_pid_episodes(study_files, built):

@@ -50,7 +50,7 @@ def decimals_of(thesis_row: str) -> int:
     return PROJECT_METRICS[thesis_row.removeprefix(SUCCESS_PREFIX)][1]
 
 
-def _read_json(path: str, what: str, parse_float: Any = float) -> Any:
+def read_json(path: str, what: str, parse_float: Any = float) -> Any:
     try:
         with open(path, encoding="utf-8") as f:
             return json.load(f, parse_float=parse_float)
@@ -60,7 +60,7 @@ def _read_json(path: str, what: str, parse_float: Any = float) -> Any:
 
 def load_thesis(path: str) -> dict[str, Any]:
     """chapter6.json with its values as printed: Decimal("1.50") keeps the thesis's digits (float(...) for rules)."""
-    thesis = _read_json(path, "the thesis's numbers", parse_float=decimal.Decimal)
+    thesis = read_json(path, "the thesis's numbers", parse_float=decimal.Decimal)
     if not isinstance(thesis, dict) or not {"tables", "curves"} <= set(thesis):
         raise InputError(f"{path} is not the thesis's numbers (no tables and curves)")
     return thesis
@@ -158,7 +158,7 @@ def read_tested(folder: str) -> Tested | None:
     if not os.path.isfile(path):
         raise InputError(f"{folder} holds no seeds.json: not an evaluate.py --all-seeds folder (move it away, or "
                          "rerun study.py to test the model again)")
-    data = _read_json(path, "the evaluation")
+    data = read_json(path, "the evaluation")
     models = data.get("models") if isinstance(data, dict) else None
     metrics = data.get("metrics") if isinstance(data, dict) else None
     if not isinstance(models, list) or not models or not all(isinstance(m, dict) and "model" in m for m in models):
@@ -170,7 +170,7 @@ def read_tested(folder: str) -> Tested | None:
         if not isinstance(entry, dict) or "PID" not in entry or len(entry.get("per_seed") or []) != len(models):
             raise InputError(f"{path}: metric {metric!r} is missing or has no PID value and one value per seed")
     config = os.path.join(folder, "config.json")
-    episodes = _read_json(config, "the evaluation's config").get("episodes") if os.path.exists(config) else None
+    episodes = read_json(config, "the evaluation's config").get("episodes") if os.path.exists(config) else None
     return Tested(folder=folder, models=models, metrics=metrics, episodes=episodes)
 
 
@@ -197,7 +197,7 @@ class Training:
             return found
         meta = os.path.join(self.folder, "checkpoints", f"model_{int(model['model'])}", "meta.json")
         if os.path.exists(meta):
-            data = _read_json(meta, "the checkpoint's meta")
+            data = read_json(meta, "the checkpoint's meta")
             return int(data["grad_steps"][member]), int(data["env_steps"][member])
         return None, None
 
@@ -211,8 +211,8 @@ def read_training(folder: str) -> Training | None:
     """The training in `folder`, None if it has no summary.json yet; InputError if its files are unreadable."""
     if not os.path.exists(os.path.join(folder, "summary.json")):
         return None
-    summary = _read_json(os.path.join(folder, "summary.json"), "the training summary")
-    config = _read_json(os.path.join(folder, "config.json"), "the training config")
+    summary = read_json(os.path.join(folder, "summary.json"), "the training summary")
+    config = read_json(os.path.join(folder, "config.json"), "the training config")
     counters: dict[tuple[int, int], tuple[int, int]] = {}
     validation = os.path.join(folder, selection.VALIDATION_FILE)
     if os.path.exists(validation):
