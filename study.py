@@ -9,6 +9,10 @@ a rerun skips finished trainings and evaluations and resumes an interrupted trai
 `--presets-dir configs/thesis --all` runs the thesis's experiments with its test protocol: a
 preset's `test_models` are also tested, model N of every seed in OUT_DIR/<preset>/test_<N>, one
 report row each ("<preset> @ N").
+`--storage sqlite:///PATH.db | postgresql://USER:PASSWORD@HOST/DB` shares the experiments among
+every study.py started with the same presets, flags, --out-dir (a shared folder) and storage, on
+one machine or many: each claims the next experiment, a killed worker's is retried by the others,
+and the last one done writes the report (`--report-only` writes it later, from any machine).
 """
 
 from __future__ import annotations
@@ -32,6 +36,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=500, help="paired test episodes per evaluation")
     parser.add_argument("--seed", type=int, default=0, help="seed of the test episodes")
     parser.add_argument("--out-dir", default="runs/study", help="study folder (run folders and the report)")
+    parser.add_argument("--storage", default=None,
+                        help="share the experiments with every study.py on this Optuna storage: sqlite:///PATH.db "
+                             "(one machine) or postgresql://USER:PASSWORD@HOST/DB (several); default: this process "
+                             "runs them all")
+    parser.add_argument("--study-name", default="study", help="the study's name inside --storage")
+    parser.add_argument("--report-only", action="store_true",
+                        help="write the report from the run folders (with --storage: once every experiment is "
+                             "done), training and testing nothing")
     parser.add_argument("--list", action="store_true", help="list the presets and what each asks, then exit")
     parser.add_argument("--dry-run", action="store_true", help="print what a run would do, then exit")
     args = parser.parse_args(argv)
@@ -39,6 +51,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from auvjax.config import ConfigError
     from auvjax.host.checkpoints import CheckpointError
     from auvjax.host.study import find_presets, plan, run_study
+    from auvjax.host.study_jobs import ExperimentFailedError, report_only, run_worker
     from auvjax.host.training import TrainingDivergedError
 
     try:
@@ -62,14 +75,22 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"{row['preset']:<{width}}  train {row['train']:<{train_width}}  ({row['seeds']} seeds x "
                       f"{row['episodes']} episodes), evaluate {row['evaluate']}{tests}")
             return 0
-        report = run_study(presets, args.seeds, args.episodes, args.seed, args.out_dir,
-                           total_episodes=args.total_episodes)
+        if args.report_only:
+            report = report_only(presets, args.seeds, args.episodes, args.seed, args.out_dir, args.storage,
+                                 args.study_name, args.total_episodes)
+        elif args.storage is not None:
+            report = run_worker(presets, args.seeds, args.episodes, args.seed, args.out_dir, args.storage,
+                                args.study_name, total_episodes=args.total_episodes)
+        else:
+            report = run_study(presets, args.seeds, args.episodes, args.seed, args.out_dir,
+                               total_episodes=args.total_episodes)
     except (ConfigError, CheckpointError) as error:
         fail(str(error))
-    except TrainingDivergedError as error:
+    except (TrainingDivergedError, ExperimentFailedError) as error:
         fail(str(error), code=1)
     except KeyboardInterrupt:
-        print(f"stopped; the same command resumes the study in {args.out_dir}")
+        released = "; the experiment it ran is queued again for another worker" if args.storage else ""
+        print(f"stopped{released}; the same command resumes the study in {args.out_dir}")
         return 130
     print(f"{len(presets)} preset(s), {len(report['rows'])} report row(s); wrote {args.out_dir}/report.md, report.csv, "
           "report.json, report.png")

@@ -23,6 +23,9 @@ tests model N of every seed (`evaluate.py --model RUN:N --all-seeds`) for each N
 episodes, in `OUT_DIR/<preset>/test_<N>`, one report row each ("<preset> @ N"); its `thesis:`
 block (section, tables, run length, curve) labels those rows and changes nothing else
 (`auvjax.host.study_presets`).
+
+`study.py --storage URL` runs the same step per preset (`run_preset`) as jobs that workers on one
+machine or many share, each experiment claimed by one of them (`auvjax.host.study_jobs`).
 """
 
 from __future__ import annotations
@@ -140,28 +143,42 @@ def run_study(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, o
               log: Callable[[str], Any] = print, progress: bool = True,
               total_episodes: int | None = None) -> dict[str, Any]:
     """Train and test every preset (skipping what the run folders hold), then write the report."""
+    for preset in presets:
+        run_preset(preset, seeds, episodes, seed, out_dir, log, progress, total_episodes)
+    return write_report(presets, seeds, episodes, seed, out_dir)
+
+
+def run_preset(preset: Preset, seeds: int, episodes: int, seed: int, out_dir: str,
+               log: Callable[[str], Any] = print, progress: bool = True, total_episodes: int | None = None) -> None:
+    """Train the preset's training (resume it, or skip it when done) and run its tests that are not done.
+
+    A Ctrl-C inside the training (which stops at a checkpoint) is raised again as KeyboardInterrupt."""
     from auvjax.host.evaluation import run_evaluation
     from auvjax.host.training import run_training
 
-    for preset in presets:
-        config = train_config(preset, seeds, out_dir, total_episodes)
-        status = training_status(config)
-        if status == "done":
-            log(f"{preset.name}: training done ({config.out_dir}), skipped")
+    config = train_config(preset, seeds, out_dir, total_episodes)
+    status = training_status(config)
+    if status == "done":
+        log(f"{preset.name}: training done ({config.out_dir}), skipped")
+    else:
+        verb = "resuming" if status == "resume" else "training"
+        log(f"{preset.name}: {verb} {seeds} seed(s) in {config.out_dir}")
+        summary = run_training(dataclasses.replace(config, resume=status == "resume"), progress=progress)
+        if not summary["finished"]:
+            raise KeyboardInterrupt  # Ctrl-C inside the training: the rerun resumes it
+    for model, evaluation in evaluations(preset, config, episodes, seed, out_dir):
+        if evaluation_done(evaluation):
+            log(f"{preset.name}: evaluation done ({evaluation.out_dir}), skipped")
         else:
-            verb = "resuming" if status == "resume" else "training"
-            log(f"{preset.name}: {verb} {seeds} seed(s) in {config.out_dir}")
-            summary = run_training(dataclasses.replace(config, resume=status == "resume"), progress=progress)
-            if not summary["finished"]:
-                raise KeyboardInterrupt  # Ctrl-C inside the training: the rerun resumes it
-        for model, evaluation in evaluations(preset, config, episodes, seed, out_dir):
-            if evaluation_done(evaluation):
-                log(f"{preset.name}: evaluation done ({evaluation.out_dir}), skipped")
-            else:
-                which = "each seed's best model" if model is None else f"model {model} of each seed"
-                log(f"{preset.name}: testing {which} on {episodes} paired episodes")
-                run_evaluation(evaluation, progress=progress)
-    return write_report(presets, seeds, episodes, seed, out_dir)
+            which = "each seed's best model" if model is None else f"model {model} of each seed"
+            log(f"{preset.name}: testing {which} on {episodes} paired episodes")
+            run_evaluation(evaluation, progress=progress)
+
+
+def missing_tests(presets: Sequence[Preset], out_dir: str) -> list[str]:
+    """The test folders of the report's rows (OUT_DIR/<preset>/test, test_<N>) that hold no finished test."""
+    folders = [evaluation_folder(preset, out_dir, model) for preset in presets for model in (None, *preset.test_models)]
+    return [folder for folder in folders if not os.path.isfile(os.path.join(folder, "seeds.json"))]
 
 
 def row_label(preset: Preset, model: int | None) -> str:

@@ -19,43 +19,30 @@ documented way to distribute). `--trials N` is the number of finished trials the
 reach (complete, pruned or failed); each worker stops when it sees them, so with W workers the
 study can end with up to W - 1 more. Failures: a trial whose training diverges (non-finite losses
 or parameters) is recorded FAIL with the reason (user attr `fail_reason`) and not retried. A
-worker killed mid-trial leaves it RUNNING until its heartbeat is stale (`HEARTBEAT_S`, then
-`GRACE_S`); the next worker marks it FAIL and re-runs it once, resuming its run folder. Ctrl-C
+worker killed mid-trial leaves it RUNNING until its heartbeat is stale (`job_storage.HEARTBEAT_S`,
+then `GRACE_S`); the next worker marks it FAIL and re-runs it once, resuming its run folder. Ctrl-C
 stops the trial at its next chunk (a checkpoint; during the compile, at once), marks it FAIL with
 `interrupted`, and the next `sweep.py` on the study re-runs it first, resuming that folder.
 Neither an interrupted trial nor a retried one counts towards N: each training counts once, in
 the folder of the trial that started it (a retry or a requeue carries its `run_dir`). Several
 workers may share the default SQLite file on one machine as well (a worker that loses the race to
-create its tables retries).
+create its tables retries). The storage, its heartbeat and that race are `auvjax.host.job_storage`'s,
+which study.py's experiments share (`auvjax.host.study_jobs`).
 """
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import math
 import os
-import warnings
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from auvjax.config import ConfigError, TrainConfig, from_dict, read_yaml, to_dict, with_vehicle_defaults
 from auvjax.host import checkpoints, results
+from auvjax.host.job_storage import open_storage, quiet_experimental, retry_race
 
-
-@contextlib.contextmanager
-def _quiet_experimental():
-    """Optuna marks the heartbeat retry and its matplotlib figures experimental: say it once, in the docs."""
-    from optuna.exceptions import ExperimentalWarning
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ExperimentalWarning)
-        yield
-
-
-HEARTBEAT_S = 30
-GRACE_S = 90
 ENERGY_WEIGHT = 0.1  # points of success per PID's sum ||u|| (module docstring)
 TYPES = ("float", "int", "categorical")
 
@@ -124,35 +111,17 @@ def storage_url(out_dir: str, storage: str | None) -> str:
     return storage if storage else f"sqlite:///{os.path.abspath(os.path.join(out_dir, 'optuna.db'))}"
 
 
-def make_study(out_dir: str, storage: str | None, study_name: str, pruner: str, attempts: int = 6):
-    """Create or load the study. Workers started at once on a fresh database race to create its tables
-    (PostgreSQL: 'type studydirection already exists'; SQLite: 'table alembic_version already exists'
-    or 'database is locked'); the loser retries after a pause."""
-    import time
-
+def make_study(out_dir: str, storage: str | None, study_name: str, pruner: str):
+    """Create or load the study on its storage (`job_storage`: the heartbeat, one retry of a killed
+    worker's trial); workers started at once on a fresh database race to create it, the loser retries."""
     import optuna
-    import sqlalchemy.exc
-    from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 
     pruners = {"median": lambda: optuna.pruners.MedianPruner(n_startup_trials=2), "none": optuna.pruners.NopPruner}
     if pruner not in pruners:
         raise ConfigError(f"unknown pruner {pruner!r}; choose one of {', '.join(pruners)}")
-    for attempt in range(attempts):
-        try:
-            with _quiet_experimental():
-                rdb = RDBStorage(storage_url(out_dir, storage), heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S,
-                                 heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1))
-            return optuna.create_study(study_name=study_name, storage=rdb, direction="maximize",
-                                       load_if_exists=True, pruner=pruners[pruner]())
-        except (sqlalchemy.exc.IntegrityError, sqlalchemy.exc.ProgrammingError, sqlalchemy.exc.OperationalError,
-                optuna.exceptions.DuplicatedStudyError) as error:
-            # SQLite's side of the race: "table alembic_version already exists", "database is locked"
-            racing = not isinstance(error, sqlalchemy.exc.OperationalError) or any(
-                words in str(error) for words in ("already exists", "database is locked"))
-            if not racing or attempt == attempts - 1:
-                raise
-            time.sleep(0.5 * (attempt + 1))
-    raise AssertionError("unreachable")
+    rdb = open_storage(storage_url(out_dir, storage), max_retry=1)
+    return retry_race(lambda: optuna.create_study(study_name=study_name, storage=rdb, direction="maximize",
+                                                  load_if_exists=True, pruner=pruners[pruner]()))
 
 
 def finished_count(study) -> int:
@@ -162,7 +131,7 @@ def finished_count(study) -> int:
     from optuna.trial import TrialState
 
     trials = study.get_trials(deepcopy=False)
-    with _quiet_experimental():
+    with quiet_experimental():
         retried = {n for t in trials for n in RetryHeartbeatStaleTrialCallback.retry_history(t)}
     done = (TrialState.COMPLETE, TrialState.PRUNED)
     return sum(t.state in done or (t.state == TrialState.FAIL and not t.user_attrs.get("interrupted")
@@ -190,7 +159,7 @@ def trial_folder(out_dir: str, trial) -> tuple[str, bool]:
     training is restarted it goes on in the folder of the trial that started it."""
     from optuna.storages import RetryHeartbeatStaleTrialCallback
 
-    with _quiet_experimental():
+    with quiet_experimental():
         origin = trial.user_attrs.get("resume_of", RetryHeartbeatStaleTrialCallback.retried_trial_number(trial))
     folder = trial.user_attrs.get("run_dir") or os.path.join(
         out_dir, "trials", f"trial_{trial.number if origin is None else origin}")
@@ -302,7 +271,7 @@ def write_figures(study, out_dir: str) -> dict[str, str]:
                        ("success_vs_energy", _success_vs_energy)):
         path = os.path.join(folder, f"{name}.png")
         try:
-            with _quiet_experimental():
+            with quiet_experimental():
                 axes: Any = draw(study)
             figure: Any = axes.figure if hasattr(axes, "figure") else axes.flat[0].figure
             # A temporary file of its own (results.atomic_write): workers sharing a study write
