@@ -53,8 +53,10 @@ THESIS_FILE = os.path.join(REPO, "benchmarks", "thesis", "chapter6.json")
 DIVERGED = "diverged rate (%)"  # auvjax's fourth outcome, which the thesis has not: an extra row
 CONFIDENCE, RESAMPLES, BOOTSTRAP_SEED = 0.95, 10_000, 0
 NOT_RUN = "not run yet"
-STATUS_WORDS = {"auvjax": {"yes": "reproduced", "partly": "partly", "no": "not reproduced", None: NOT_RUN},
-                "thesis": {"yes": "holds", "partly": "partly", "no": "does not hold", None: "n/a"}}
+STATUS_WORDS = {"auvjax": {"yes": "reproduced", "partly": "partly", "no": "not reproduced", None: NOT_RUN,
+                           "untestable": "nothing to judge yet (no SAC run matches the PID)"},
+                "thesis": {"yes": "holds", "partly": "partly", "no": "does not hold", None: "n/a",
+                           "untestable": "nothing to judge"}}
 
 
 def seed_interval(values: Sequence[float]) -> tuple[float, float, float]:

@@ -289,7 +289,8 @@ def test_findings__each_rule_both_ways_and_not_run(findings):
     costs = {**saves, findings.ENERGY_S: (1.08, 1.50)}
     assert findings.energy_for_deviation(n({"6.3": saves, "6.4": saves})) == "yes"
     assert findings.energy_for_deviation(n({"6.3": costs, "6.4": costs})) == "no"
-    assert findings.energy_for_deviation(n({"6.3": {**saves, findings.SUCCESS: (97.0, 50.0)}})) is None
+    assert findings.energy_for_deviation(n({"6.3": {**saves, findings.SUCCESS: (97.0, 50.0)}})) == "untestable"
+    assert findings.energy_for_deviation(n({})) is None  # nothing run
 
 
 def test_findings__every_rule_holds_on_the_thesiss_own_numbers_and_waits_on_no_numbers(builder):

@@ -28,7 +28,7 @@ SUCCESS = "Success rate (%)"
 ENERGY_S = "(Success) Mean of Σ‖u‖ (·10^5)"
 DEVIATION_S = "(Success) Mean of dδ (m)"
 
-Status = str | None  # "yes", "partly", "no"; None: not run yet
+Status = str | None  # "yes", "partly", "no", "untestable" (run, but nothing to judge); None: not run yet
 
 
 @dataclasses.dataclass(frozen=True)
@@ -148,7 +148,7 @@ def energy_for_deviation(numbers: Numbers) -> Status:
              for (pid_u, sac_u), (pid_d, sac_d) in [(rows[ENERGY_S], rows[DEVIATION_S])]
              if np.all(np.isfinite([pid_u, sac_u, pid_d, sac_d]))]
     if not cases:
-        return None
+        return None if not numbers.tables else "untestable"  # tables run, none whose SAC matches the PID
     share = sum(cases) / len(cases)
     return "yes" if share >= MAJORITY else "no" if share <= MINORITY else "partly"
 
