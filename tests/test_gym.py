@@ -83,13 +83,13 @@ def test_gym__an_episode_equals_auvjax_rollout_for_the_same_seed_and_actions():
 
 @pytest.mark.slow
 def test_gym__vector_env_auto_resets_in_same_step_mode():
-    # Seed 0's episode 2 starts 2.86 m from its waypoint: hovering arrives on the first step there.
+    # Seed 0's episode 2 starts 2.86 m from its waypoint in the text box: hovering arrives on the first step there.
     num_envs = 4
     vec = gymnasium.make_vec(auvjax_gym.ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point",
-                             max_steps=3)
+                             max_steps=3, waypoint_box="text")
     assert vec.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.SAME_STEP
     obs, _ = vec.reset(seed=0)
-    single = auvjax_gym.WaypointEnv(max_steps=3)
+    single = auvjax_gym.WaypointEnv(max_steps=3, waypoint_box="text")
     single_obs, _ = single.reset(seed=0)
     np.testing.assert_allclose(obs[0], single_obs, rtol=1e-5, atol=1e-5)  # sub-env 0: episode 0, as the single env
     zero = np.zeros((num_envs, 6), np.float32)

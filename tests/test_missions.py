@@ -171,7 +171,7 @@ def test_mission_spec__decompose_pads_to_the_farthest_waypoint_of_the_box():
 @pytest.mark.slow
 def test_run_evaluation__missions_write_the_leg_table_and_every_waypoint_in_the_figures(tmp_path):
     config = EvalConfig(mission="decompose", leg_length=10.0, episodes=3, chunk=3, out_dir=str(tmp_path / "ev"),
-                        env=EnvConfig(max_steps=MAX_STEPS))
+                        env=EnvConfig(max_steps=MAX_STEPS, waypoint_box="text"))  # waypoints up to 5 legs away
     result = run_evaluation(config, progress=False)
     legs = result["legs"]["PID"]
     assert len(legs) == 5 and legs[0]["missions"] == 3.0
