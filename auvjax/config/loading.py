@@ -25,7 +25,7 @@ def from_dict(cls: type, data: dict[str, Any], where: str = "config"):
         raise ConfigError(f"{where} must be a mapping, got {type(data).__name__}")
     data = _without_retired_fields(cls, data, where)
     data = _renamed_keys(cls, data, where)
-    data = _renamed_values(cls, data, where)
+    data = _renamed_values(cls.__name__, data, where)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
     if unknown:
@@ -59,6 +59,9 @@ _ADDED_FIELDS: dict[str, dict[str, Any]] = {"sac": {"input_length_scale": 1.0},
                                                     "waypoint_box": "text"}}
 
 
+_SECTION_CLASSES = {"sac": "SacConfig", "env": "EnvConfig"}  # the config class of each _ADDED_FIELDS section
+
+
 def run_config_from_dict(data: dict[str, Any], where: str) -> TrainConfig:
     """The TrainConfig of a run folder's config.json; fields it predates take the value it trained with."""
     if isinstance(data, dict):
@@ -66,8 +69,8 @@ def run_config_from_dict(data: dict[str, Any], where: str) -> TrainConfig:
         for section, added in _ADDED_FIELDS.items():
             stored = data.get(section, {})
             if isinstance(stored, dict):  # anything else: from_dict names the problem
-                if section == "env" and stored.get("task") == "published_box":
-                    added = {key: value for key, value in added.items() if key != "waypoint_box"}  # the code box
+                # renamed values first: an old value may name a field it predates (published_box: the code box)
+                stored = _renamed_values(_SECTION_CLASSES[section], stored, f"{where}: {section}")
                 data[section] = {**added, **stored}
     return from_dict(TrainConfig, data, where=where)
 
@@ -170,8 +173,8 @@ def _renamed_keys(cls: type, data: dict[str, Any], where: str) -> dict[str, Any]
 RENAMED_VALUES = {"EnvConfig": {"task": {"published_box": {"task": "simple", "waypoint_box": "code"}}}}
 
 
-def _renamed_values(cls: type, data: dict[str, Any], where: str) -> dict[str, Any]:
-    for key, values in RENAMED_VALUES.get(cls.__name__, {}).items():
+def _renamed_values(class_name: str, data: dict[str, Any], where: str) -> dict[str, Any]:
+    for key, values in RENAMED_VALUES.get(class_name, {}).items():
         value = data.get(key)
         new = values.get(value) if isinstance(value, str) else None
         if new is None:
