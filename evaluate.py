@@ -23,8 +23,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from auvjax.cli import fail, parse_config, run_script
 from auvjax.config import ConfigError, EvalConfig
-from auvjax.host.cli import fail, parse_config, run_script
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -34,8 +34,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     model = _model_flag(argv)
     if model is not None and "-h" not in argv and "--help" not in argv:
         from auvjax.config import to_dict
-        from auvjax.host import checkpoints
-        from auvjax.host.controllers import parse_model_spec
+        from auvjax.evaluation.controllers import parse_model_spec
+        from auvjax.files import checkpoints
 
         try:  # the training env (the same for every model of a run) is the default env of the evaluation
             run_dir, selector = parse_model_spec(model)
@@ -44,8 +44,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         except (ConfigError, checkpoints.CheckpointError) as error:
             fail(str(error))
     config = parse_config(EvalConfig, argv, prog="evaluate.py", description=__doc__, base=base)
-    from auvjax.host.checkpoints import CheckpointError
-    from auvjax.host.evaluation import CONFIDENCE, run_evaluation  # after parsing, so --help does not wait for JAX
+    from auvjax.evaluation.paired import CONFIDENCE, run_evaluation  # after parsing, so --help does not wait for JAX
+    from auvjax.files.checkpoints import CheckpointError
 
     try:
         result = run_evaluation(config)

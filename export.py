@@ -21,8 +21,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from auvjax.cli import fail, run_script
 from auvjax.config import ConfigError
-from auvjax.host.cli import fail, run_script
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -47,29 +47,29 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 def main(argv: Sequence[str] | None = None) -> int:
     """Export, check and time; returns the exit code (2 with one line on bad input, 1 if the check fails)."""
     args = parse_args(argv)
-    from auvjax.host import export, export_check  # after parsing, so --help does not wait for JAX
-    from auvjax.host.checkpoints import CheckpointError
+    from auvjax.export import check, to_onnx  # after parsing, so --help does not wait for JAX
+    from auvjax.files.checkpoints import CheckpointError
 
     try:
-        export.require("onnxruntime")
-        model, onnx_path, json_path = export.export_actor(args.model, args.member, args.out)
+        to_onnx.require("onnxruntime")
+        model, onnx_path, json_path = to_onnx.export_actor(args.model, args.member, args.out)
     except (ConfigError, CheckpointError) as error:
         fail(str(error))
     source = model.source
     print(f"exported model {source['model']} of {source['run_dir']} (member {source['seed_index']}, seed "
           f"{source['seed']}, {source['episodes']} episodes; {model.config.env.observation}, obs_dim "
           f"{model.networks.obs_dim}) to {onnx_path} and {json_path}")
-    observations = export_check.check_observations(model, args.check_observations)
-    session = export_check.make_session(onnx_path)
+    observations = check.check_observations(model, args.check_observations)
+    session = check.make_session(onnx_path)
     max_command = model.config.env.max_command_rad_s
-    errors = export_check.command_errors(export_check.onnx_commands(session, observations),
-                                         export_check.jax_commands(model, observations), max_command)
-    passed = errors["full_scale"] <= export_check.TOLERANCE
+    errors = check.command_errors(check.onnx_commands(session, observations),
+                                         check.jax_commands(model, observations), max_command)
+    passed = errors["full_scale"] <= check.TOLERANCE
     print(f"onnxruntime vs JAX on {len(observations)} observations of the training env (half PID, half this actor): "
           f"max |u_onnx - u_jax| = {errors['max_abs_rad_s']:.2e} rad/s = {errors['full_scale']:.2e} of "
           f"max_command_rad_s {max_command:g} ({'ok' if passed else 'FAILED'}, tolerance "
-          f"{export_check.TOLERANCE:g}); relative to |u_jax| where |u_jax| >= 1 % of it: {errors['relative']:.2e}")
-    timing = export_check.time_inference(session, observations[0], calls=args.timing_calls)
+          f"{check.TOLERANCE:g}); relative to |u_jax| where |u_jax| >= 1 % of it: {errors['relative']:.2e}")
+    timing = check.time_inference(session, observations[0], calls=args.timing_calls)
     period_us = model.config.env.control_dt * 1e6
     print(f"one inference (1 observation, onnxruntime CPU, 1 thread): median {timing['median_us']:.1f} us, "
           f"99th percentile {timing['p99_us']:.1f} us over {timing['calls']} calls; "

@@ -20,7 +20,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 
-from auvjax.host.cli import fail, run_script
+from auvjax.cli import fail, run_script
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -49,10 +49,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from auvjax.config import ConfigError
-    from auvjax.host.checkpoints import CheckpointError
-    from auvjax.host.study import find_presets, plan, run_study
-    from auvjax.host.study_jobs import ExperimentFailedError, report_only, run_worker
-    from auvjax.host.training import TrainingDivergedError
+    from auvjax.experiments.jobs import ExperimentFailedError, report_only, run_worker
+    from auvjax.experiments.study import find_presets, plan, run_study
+    from auvjax.files.checkpoints import CheckpointError
+    from auvjax.training.loop import TrainingDivergedError
 
     try:
         presets = find_presets(args.presets, args.presets_dir, all_presets=args.all or args.list)

@@ -3,7 +3,7 @@
 Each trial trains K seeds of the base config (`--config PRESET.yaml`, default train.py's
 defaults) with the values Optuna samples from the search space, in one vmapped program, in
 OUT_DIR/trials/trial_<number>; its objective is taken from the run's own validation (success,
-then sum ||u||; auvjax/host/sweep.py says exactly how), and every validation is reported so the pruner
+then sum ||u||; auvjax/experiments/sweep.py says exactly how), and every validation is reported so the pruner
 (`--pruner median|none`) stops poor trials early. The study lives in OUT_DIR/optuna.db (SQLite)
 unless `--storage postgresql://USER@HOST/DB` names a shared one: then run this same command on
 as many machines as you like; each pulls the next trial. A rerun continues the study (a trial
@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 
-from auvjax.host.cli import fail, run_script
+from auvjax.cli import fail, run_script
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -34,8 +34,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from auvjax.config import ConfigError
-    from auvjax.host.checkpoints import CheckpointError
-    from auvjax.host.sweep import run_sweep
+    from auvjax.experiments.sweep import run_sweep
+    from auvjax.files.checkpoints import CheckpointError
 
     try:
         report = run_sweep(args.space, args.trials, args.seeds, args.out_dir, args.storage, args.study_name,

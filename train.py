@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from auvjax.host.cli import fail, run_script
+from auvjax.cli import fail, run_script
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -26,8 +26,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Ctrl-C, 2 on bad input (one line), 1 when training diverged (non-finite losses or parameters) or the disk filled
     (one line each)."""
     from auvjax.config import ConfigError
-    from auvjax.host.checkpoints import CheckpointError
-    from auvjax.host.training import DiskFullError, TrainingDivergedError, parse_train_config, run_training
+    from auvjax.files.checkpoints import CheckpointError
+    from auvjax.training.loop import DiskFullError, TrainingDivergedError, parse_train_config, run_training
 
     try:
         config = parse_train_config(argv, description=__doc__)

@@ -66,7 +66,7 @@ import numpy_reference  # noqa: E402
 
 from auvjax.config import EnvConfig  # noqa: E402
 from auvjax.dynamics import vehicle  # noqa: E402
-from auvjax.host import results  # noqa: E402
+from auvjax.files import results  # noqa: E402
 from auvjax.task import autoreset  # noqa: E402
 from auvjax.task import env as env_lib  # noqa: E402
 

@@ -268,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
 def _under_load(args: argparse.Namespace) -> int:
     from faults_under_load import DEFAULT_REFERENCE, check_all, run_under_load
 
-    from auvjax.host import results
+    from auvjax.files import results
 
     if args.load_config and not args.load_reference:
         raise SystemExit("--load-config needs --load-reference (the default reference is the default config's)")

@@ -1,4 +1,4 @@
-"""Faults under load: `python benchmarks/faults.py --under-load` (issue 27's long runs).
+"""Faults under load: `python benchmarks/faults.py --under-load` (the long runs).
 
 Three tracks share the machine's cores at once, each hit by faults, each then checked for
 nothing lost and nothing counted twice:
@@ -141,7 +141,7 @@ def _trial_lines(log: str) -> list[tuple[int, str, bool]]:
 
 def _models(folder: str) -> list[int]:
     """The finished checkpoints of a run folder (a model folder appears whole: it is renamed into place)."""
-    from auvjax.host.checkpoints import list_models
+    from auvjax.files.checkpoints import list_models
 
     return list_models(folder) if os.path.isdir(folder) else []
 
@@ -195,7 +195,7 @@ def sweep_track(work: str, rng: random.Random, training_done: threading.Event, r
 def check_sweep(work: str, report: dict[str, Any]) -> list[str]:
     import optuna
 
-    from auvjax.host.sweep import finished_count, storage_url
+    from auvjax.experiments.sweep import finished_count, storage_url
 
     out = os.path.join(work, "sweep")
     optuna.logging.set_verbosity(optuna.logging.WARNING)

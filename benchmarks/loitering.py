@@ -31,7 +31,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from auvjax import rollout  # noqa: E402
 from auvjax.config import EvalConfig  # noqa: E402
-from auvjax.host import checkpoints, controllers, episodes
+from auvjax.evaluation import controllers, episodes
+from auvjax.files import checkpoints
 from auvjax.task.env import make_env_params  # noqa: E402
 
 BEHAVIOURS = ("arrive", "loiter", "creep", "oscillate")

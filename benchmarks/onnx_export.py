@@ -4,7 +4,7 @@ Usage: .venv/bin/python benchmarks/onnx_export.py [--json benchmarks/results/onn
 
 For each network shape (hidden sizes, batch norm, algorithm) a run folder of random weights is
 built as tests/test_export.py builds it (`make_run`: N(0, 2/fan_in) weights, batch-norm statistics
-of the data, perturbed), exported with `auvjax.host.export`, and compared on 1000 observations the
+of the data, perturbed), exported with `auvjax.export.to_onnx`, and compared on 1000 observations the
 PID met in real episodes (4 envs, 1000 steps, every 4th) with evaluate.py's actor; beside it, how
 far a second XLA program of the same actor (export.py's batched call) is from evaluate.py's.
 Differences are fractions of max_command_rad_s (the tolerance's measure) and, elementwise, relative
@@ -26,7 +26,8 @@ import jax  # noqa: E402
 from test_export import ENV, evaluate_commands, make_run  # noqa: E402
 
 from auvjax.config import EnvConfig, SacConfig  # noqa: E402
-from auvjax.host import export, export_check, results  # noqa: E402
+from auvjax.export import check, to_onnx  # noqa: E402
+from auvjax.files import results  # noqa: E402
 from auvjax.task.env import make_env_params  # noqa: E402
 
 SHAPES = [((), False, "v1"), ((), True, "v1"), ((16,), False, "v1"), ((16,), True, "v1"), ((24, 24, 24), False, "v1"),
@@ -37,30 +38,30 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", default=None, help="also write the rows and the machine to this file")
     args = parser.parse_args()
-    obs = export_check.pid_observations(make_env_params(ENV), jax.random.key(7), 4, 1000, every=4)
+    obs = check.pid_observations(make_env_params(ENV), jax.random.key(7), 4, 1000, every=4)
     rows = []
     with tempfile.TemporaryDirectory() as folder:
         for i, (hidden, batch_norm, algorithm) in enumerate(SHAPES):
             run = os.path.join(folder, f"run{i}")
             env = EnvConfig() if hidden == (256, 256) else ENV
             make_run(run, SacConfig(hidden_sizes=hidden, batch_norm=batch_norm, algorithm=algorithm), obs, env=env)
-            model, path, _ = export.export_actor(f"{run}:8", 1, os.path.join(folder, f"actor{i}.onnx"))
-            session = export_check.make_session(path)
+            model, path, _ = to_onnx.export_actor(f"{run}:8", 1, os.path.join(folder, f"actor{i}.onnx"))
+            session = check.make_session(path)
             reference = evaluate_commands(f"{run}:8", 1, obs)
-            ours = export_check.command_errors(export_check.onnx_commands(session, obs), reference, 240.0)
-            jax_again = export_check.command_errors(export_check.jax_commands(model, obs), reference, 240.0)
+            ours = check.command_errors(check.onnx_commands(session, obs), reference, 240.0)
+            jax_again = check.command_errors(check.jax_commands(model, obs), reference, 240.0)
             row = {"hidden_sizes": list(hidden), "batch_norm": batch_norm, "algorithm": algorithm,
                    "onnx_full_scale": ours["full_scale"], "onnx_relative": ours["relative"],
                    "jax_program_full_scale": jax_again["full_scale"], "jax_program_relative": jax_again["relative"]}
             if hidden == (256, 256):
-                row["timing"] = export_check.time_inference(session, obs[0])
+                row["timing"] = check.time_inference(session, obs[0])
             rows.append(row)
             timing = f", median {row['timing']['median_us']:.1f} us" if "timing" in row else ""
             print(f"{list(hidden)!s:14} bn={batch_norm!s:5} {algorithm}: onnx {ours['full_scale']:.1e} of full scale "
                   f"(relative {ours['relative']:.1e}), second JAX program {jax_again['full_scale']:.1e} "
                   f"(relative {jax_again['relative']:.1e}){timing}")
     if args.json:
-        results.write_json_atomic(args.json, {"rows": rows, "versions": export.export_versions(),
+        results.write_json_atomic(args.json, {"rows": rows, "versions": to_onnx.export_versions(),
                                               "load_average": os.getloadavg()})
         print(f"wrote {args.json}")
 

@@ -39,7 +39,7 @@ The peers (`sb3`, and `sbx` with --sbx):
   the validations before it (its checkpoint writes stay in). --max-minutes bounds the peers'
   train s (a callback ends `learn` there) and the project's whole command (train.py --max-minutes).
 
-Validation: `GymPathValidation` rolls the validation episodes of `auvjax.host.validation`
+Validation: `GymPathValidation` rolls the validation episodes of `auvjax.training.validation`
 (`validation_keys(--validation-episodes, 0)`, 200 by default) through the gym adapter's own step
 (`auvjax.gym.start_envs` / `step_envs`: the gym episode numbered -1 - i as int32 is the fold-in of
 2**32 - 1 - i, validation episode i) with the policy's deterministic action and reduces the first
@@ -77,10 +77,12 @@ from time_to_parity import STOP_RATIOS, first_row, named_config, reached  # noqa
 from auvjax import gym as gym_lib
 from auvjax import metrics
 from auvjax.config import EnvConfig, TrainConfig
-from auvjax.host import results, selection, validation
+from auvjax.evaluation import selection
+from auvjax.files import results
 from auvjax.policies.pid import PID_POLICY, env_pid_params
 from auvjax.task import env as env_lib
 from auvjax.task import observations
+from auvjax.training import validation
 
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 
@@ -93,7 +95,7 @@ def input_scale(config: TrainConfig) -> np.ndarray:
 
 
 class GymPathValidation:
-    """The validation episodes of `auvjax.host.validation` stepped through the gym adapter's step (module docstring)."""
+    """The validation episodes of `training.validation` stepped through the gym adapter's step (module docstring)."""
 
     def __init__(self, config: EnvConfig, num_episodes: int, seed: int = 0):
         params = env_lib.make_env_params(config)
@@ -318,7 +320,7 @@ def train_peer(kind: str, config: TrainConfig, args: argparse.Namespace, check: 
 
 def train_project(config: TrainConfig, args: argparse.Namespace, pid: dict) -> dict:
     """train.py's default trainer, 1 seed, as time_to_parity.measure runs it, stopped like the peers."""
-    from auvjax.host.training import run_training
+    from auvjax.training.loop import run_training
 
     out_dir = os.path.join(args.out_dir, "project")
     shutil.rmtree(out_dir, ignore_errors=True)

@@ -22,8 +22,8 @@ import time
 
 from auvjax import metrics, rollout
 from auvjax.config import EnvConfig, PidConfig
-from auvjax.host import results
-from auvjax.host.episodes import HOST_FIELDS, evaluate_policy
+from auvjax.evaluation.episodes import HOST_FIELDS, evaluate_policy
+from auvjax.files import results
 from auvjax.policies.pid import env_pid_params, pid_policy
 from auvjax.task.env import make_env_params
 

@@ -23,7 +23,8 @@ import jax
 import numpy as np
 
 from auvjax import rollout, validation
-from auvjax.host import checkpoints, selection
+from auvjax.evaluation import selection
+from auvjax.files import checkpoints
 from auvjax.learning.demonstrations import make_study_trainer
 from auvjax.task.env import make_env_params
 

@@ -46,8 +46,8 @@ from thesis.study_files import (  # noqa: E402
     read_study,
 )
 
-from auvjax.host import results  # noqa: E402
-from auvjax.host.cli import fail, run_script  # noqa: E402
+from auvjax.cli import fail, run_script  # noqa: E402
+from auvjax.files import results  # noqa: E402
 
 THESIS_FILE = os.path.join(REPO, "benchmarks", "thesis", "chapter6.json")
 DIVERGED = "diverged rate (%)"  # auvjax's fourth outcome, which the thesis has not: an extra row
@@ -63,7 +63,7 @@ def seed_interval(values: Sequence[float]) -> tuple[float, float, float]:
     """(mean, low, high) of the finite `values`: the mean over seeds and its 95 % percentile-bootstrap interval.
 
     scipy.stats.bootstrap's percentile method with rng default_rng(0) draws the same resample indices and takes
-    the same percentiles as auvjax.host.selection.bootstrap_interval(seed=0), which evaluate.py --all-seeds
+    the same percentiles as auvjax.evaluation.selection.bootstrap_interval(seed=0), which evaluate.py --all-seeds
     uses: on the README's 4 seeds and on 10 normal draws (tests/test_study_reproduced.py) they agree to the last
     bit. Not BCa: it is NaN on constant data (every seed at 100 %), which these tables often hold. Fewer than 2
     values have no interval (NaN); none, no mean either.

@@ -33,7 +33,7 @@ def finished_trials(folder: str) -> int:
     """Trials of the folder's study that count towards --trials, as sweep.py counts them."""
     import optuna
 
-    from auvjax.host.sweep import finished_count, storage_url
+    from auvjax.experiments.sweep import finished_count, storage_url
 
     return finished_count(optuna.load_study(study_name="auvjax", storage=storage_url(folder, None)))
 

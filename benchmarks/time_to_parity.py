@@ -3,10 +3,10 @@
     .venv/bin/python benchmarks/time_to_parity.py --configs default previous study --seeds 4 --max-minutes 6
 
 For each configuration (a name below or a YAML preset of train.py) this trains K seeds in one
-program with `auvjax.host.training.run_training`, validating every `--every` episodes, and reads the run
+program with `auvjax.training.loop.run_training`, validating every `--every` episodes, and reads the run
 folder back. A seed reaches parity at the first model whose validation success is at least the
 PID's and whose mean sum ||u|| is lower than the PID's on the same validation episodes; "-25 %" is
-the stronger condition issue 26 asks of the default (sum ||u|| at most 0.75 x the PID's). For each
+the stronger condition asked of the default (sum ||u|| at most 0.75 x the PID's). For each
 seed it reports the wall clock of that model since the command started (compile included) and
 without the compile, and the env steps and gradient updates spent; for each configuration the
 machine's steady-state updates/s (all members' updates over the wall clock without compile and
@@ -36,8 +36,9 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 
 from auvjax.config import TrainConfig, load_yaml  # noqa: E402
-from auvjax.host import results, selection
-from auvjax.host.training import run_training  # noqa: E402
+from auvjax.evaluation import selection
+from auvjax.files import results
+from auvjax.training.loop import run_training  # noqa: E402
 
 REPO = os.path.join(os.path.dirname(__file__), "..")
 RESULTS = os.path.join(os.path.dirname(__file__), "results")

@@ -2,7 +2,7 @@
 
 The gains in the vehicle's file (its `pid` block) are the grid's centre. Every combination of a
 scale of the translational gains (kp, ki, kd of x, y, z) and one of the rotational gains (roll,
-pitch, yaw) flies the same `--episodes` validation episodes (`auvjax.host.validation.validation_keys`,
+pitch, yaw) flies the same `--episodes` validation episodes (`auvjax.training.validation.validation_keys`,
 disjoint from the test episodes of evaluate.py) with the vehicle's default PID settings
 (`auvjax.config.vehicle_pid_config`) and the vehicle's task defaults. The rule: the highest
 success rate; among those, the combinations within `--energy-tolerance` (1 %) of the lowest mean
@@ -27,10 +27,11 @@ import jax.numpy as jnp
 from auvjax import metrics
 from auvjax.config import VEHICLE_NAMES, TrainConfig, from_dict, vehicle_pid_config, with_vehicle_defaults
 from auvjax.dynamics.vehicle import load_vehicle_data
-from auvjax.host import results, validation
-from auvjax.host.episodes import HOST_FIELDS, evaluate_policy
+from auvjax.evaluation.episodes import HOST_FIELDS, evaluate_policy
+from auvjax.files import results
 from auvjax.policies.pid import env_pid_params, pid_policy
 from auvjax.task.env import make_env_params
+from auvjax.training import validation
 
 SCALES = (0.25, 0.5, 1.0, 2.0, 4.0)
 

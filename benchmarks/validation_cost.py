@@ -2,7 +2,7 @@
 
 Usage: .venv/bin/python benchmarks/validation_cost.py [--episodes 200] [--seeds 1 4] [--repeats 3]
 
-For each seed count S, the seed-vmapped validator (`auvjax.host.validation.make_sac_validate`, mean
+For each seed count S, the seed-vmapped validator (`auvjax.training.validation.make_sac_validate`, mean
 action, the default env's 1000-step episodes) is compiled ahead of time, then run `--repeats`
 times on freshly initialised SAC params of S seeds; compile and the median steady-state time are
 printed separately (block_until_ready through the host copy of the stats). The PID's row on the
@@ -22,9 +22,9 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import jax  # noqa: E402
 
 from auvjax.config import EnvConfig, SacConfig  # noqa: E402
-from auvjax.host import validation  # noqa: E402
 from auvjax.sac.networks import init_variables, make_networks  # noqa: E402
 from auvjax.task.env import make_env_params  # noqa: E402
+from auvjax.training import validation  # noqa: E402
 
 
 def main() -> None:

@@ -7,7 +7,7 @@ import pytest
 from PIL import Image
 
 from auvjax.config import EnvConfig, EvalConfig
-from auvjax.host import animation, evaluation
+from auvjax.evaluation import animation, paired
 
 
 @pytest.mark.parametrize("num_steps, max_frames", [(0, 5), (7, 10), (10, 5), (1000, 150), (761, 150)])
@@ -28,7 +28,7 @@ def test_evaluate__animate_writes_one_gif_per_episode_whose_frames_follow_the_ve
     # Two paired PID episodes of 40 steps; the GIFs of episodes 1 and 2 (from --example-episode 1).
     config = EvalConfig(episodes=3, chunk=3, example_episode=1, animate=2, out_dir=str(tmp_path / "eval"),
                         env=EnvConfig(max_steps=40))
-    result = evaluation.run_evaluation(config, progress=False)
+    result = paired.run_evaluation(config, progress=False)
     gifs = sorted(f for f in result["files"] if f.endswith(".gif"))
     assert [os.path.basename(f) for f in gifs] == ["episode_1.gif", "episode_2.gif"]
     assert not [name for name in os.listdir(tmp_path / "eval") if name.endswith(".tmp")]

@@ -1,9 +1,10 @@
 """The package's layers: no import climbs from a lower layer to a higher one, no import cycle, no module too long.
 
 The layers, lowest first (docs/architecture.md): shared types, the config schema (no physics), the
-vehicle's dynamics, the task (the pure environment), policies, the rollout and its metrics, the SAC
-algorithm, the learning that composes them (trainer, buffer, demonstrations), the host (files,
-loop, evaluation, reports) and the adapters. A module may import its own layer and those below.
+command lines over it, the vehicle's dynamics, the task (the pure environment), policies, the
+rollout and its metrics, the SAC algorithm, the learning that composes them (trainer, buffer,
+demonstrations), then the rooms by job: run folders on disk, paired evaluation, the training loop,
+export, experiments (study, sweeps), and the adapters. A module may import its own layer and those below.
 """
 
 from __future__ import annotations
@@ -14,18 +15,23 @@ import pathlib
 import pytest
 
 PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "auvjax"
-MAX_LINES = 350  # issue 25: no module of the package over about 350 lines
+MAX_LINES = 350  # no module of the package over about 350 lines
 
 LAYERS = (  # (layer, the modules or packages in it), lowest first
     ("types", ("auvjax.types", "auvjax.materialize")),
     ("config", ("auvjax.config",)),
+    ("cli", ("auvjax.cli",)),
     ("dynamics", ("auvjax.dynamics",)),
     ("task", ("auvjax.task",)),
     ("policies", ("auvjax.policies",)),
     ("rollout", ("auvjax.rollout", "auvjax.metrics")),
     ("sac", ("auvjax.sac",)),
     ("learning", ("auvjax.learning",)),
-    ("host", ("auvjax.host",)),
+    ("files", ("auvjax.files",)),
+    ("evaluation", ("auvjax.evaluation",)),
+    ("training", ("auvjax.training",)),
+    ("export", ("auvjax.export",)),
+    ("experiments", ("auvjax.experiments",)),
     ("adapters", ("auvjax.gym",)),
 )
 
@@ -108,8 +114,7 @@ def test_the_checks_see_a_climbing_import(tmp_path, monkeypatch):
     """The layer check fails on a module that imports a higher layer (a check that cannot fail is no check)."""
     bad = tmp_path / "auvjax" / "task" / "bad.py"
     bad.parent.mkdir(parents=True)
-    bad.write_text("from auvjax.host import training\n", encoding="utf-8")
+    bad.write_text("from auvjax.training import loop\n", encoding="utf-8")
     monkeypatch.setitem(MODULES, "auvjax.task.bad", bad)
-    monkeypatch.setitem(MODULES, "auvjax.host.training", PACKAGE / "host" / "training.py")
     with pytest.raises(AssertionError, match="imports a higher layer"):
         test_no_import_climbs_a_layer("auvjax.task.bad")

@@ -89,7 +89,7 @@ def test_bad_input__exits_2_with_one_line_and_writes_nothing(
         (tmp_path / name).write_text(text)
     for name, data in BINARY_PRESETS.items():
         (tmp_path / name).write_bytes(data)
-    monkeypatch.setattr("auvjax.host.resources.available_memory", lambda: MACHINE_MEMORY)
+    monkeypatch.setattr("auvjax.training.resources.available_memory", lambda: MACHINE_MEMORY)
     (tmp_path / "afile").write_text("keep")
     before = snapshot(tmp_path)
     out = [] if "--out-dir" in argv else ["--out-dir", "run"]

@@ -1,4 +1,4 @@
-"""evaluate.py and auvjax.host.evaluation: chunked paired rollouts, run-folder outputs, figures, CLI."""
+"""evaluate.py and auvjax.evaluation.paired: chunked paired rollouts, run-folder outputs, figures, CLI."""
 
 import csv
 import dataclasses
@@ -16,9 +16,10 @@ import numpy as np
 import pytest
 
 from auvjax import metrics, rollout
+from auvjax.cli import parse_config
 from auvjax.config import ConfigError, EnvConfig, EvalConfig, PidConfig, TrainConfig, from_dict, load_yaml
-from auvjax.host import episodes, evaluation, plots, results
-from auvjax.host.cli import parse_config
+from auvjax.evaluation import episodes, paired, plots
+from auvjax.files import results
 from auvjax.policies.pid import PID_POLICY, make_pid_params
 from auvjax.task.env import make_env_params
 
@@ -46,7 +47,7 @@ def run(tmp_path_factory):
     """One small evaluation run: 5 paired episodes of 50 steps in chunks of 2 (the last one padded)."""
     config = EvalConfig(episodes=5, chunk=CHUNK, example_episode=1, out_dir=str(tmp_path_factory.mktemp("run")),
                         env=SHORT_ENV)
-    return config, evaluation.run_evaluation(config, progress=False)
+    return config, paired.run_evaluation(config, progress=False)
 
 
 ROLLOUT_BATCH = jax.jit(rollout.rollout_batch, static_argnums=(1, 4, 5))  # shares the compile cache of evaluation's
@@ -338,15 +339,15 @@ def test_cli__help_documents_every_option():
 def test_run_evaluation__a_run_that_dies_while_writing_leaves_the_previous_set_whole(run, tmp_path, monkeypatch):
     config, _ = run
     out = tmp_path / "eval"
-    first = evaluation.run_evaluation(dataclasses.replace(config, out_dir=str(out), episodes=2), progress=False)
+    first = paired.run_evaluation(dataclasses.replace(config, out_dir=str(out), episodes=2), progress=False)
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     assert len(before) == len(first["files"]) + 1
 
     def die(*args, **kwargs):
         raise KeyboardInterrupt  # after config.json, metrics.json and episodes.csv of the new run were written
 
-    monkeypatch.setattr(evaluation, "write_example_figures", die)
+    monkeypatch.setattr(paired, "write_example_figures", die)
     with pytest.raises(KeyboardInterrupt):
-        evaluation.run_evaluation(dataclasses.replace(config, out_dir=str(out), episodes=3), progress=False)
+        paired.run_evaluation(dataclasses.replace(config, out_dir=str(out), episodes=3), progress=False)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # not one file of the new run
     assert os.listdir(tmp_path) == ["eval"]  # and no staging folder or temporary file

@@ -1,4 +1,4 @@
-"""export.py and auvjax.host.export: the ONNX actor under onnxruntime against the JAX actor, its JSON, bad input.
+"""export.py and auvjax.export.to_onnx: the ONNX actor under onnxruntime against the JAX actor, its JSON, bad input.
 
 A run folder here is the cheapest one evaluate.py reads: the trainer's state shape of a tiny config
 (zeros), its policy network replaced by random weights (N(0, 2/fan_in): commands spread over tens of
@@ -28,8 +28,10 @@ import pytest
 
 from auvjax import metrics, rollout
 from auvjax.config import ConfigError, EnvConfig, EvalConfig, SacConfig, TrainConfig
+from auvjax.evaluation import controllers, selection
+from auvjax.export import check, to_onnx
+from auvjax.files import checkpoints, results
 from auvjax.gym import observation_space
-from auvjax.host import checkpoints, controllers, export, export_check, results, selection
 from auvjax.learning.demonstrations import make_study_trainer
 from auvjax.task import env as env_lib
 from auvjax.task import observations
@@ -110,7 +112,7 @@ def make_run(out, sac, obs=None, env=ENV, seed=0):
 @pytest.fixture(scope="module")
 def recorded():
     """1000 observations the PID met in real episodes of ENV (4 envs, 1000 steps with auto-reset, every 4th)."""
-    return export_check.pid_observations(make_env_params(ENV), jax.random.key(7), 4, 1000, every=4)
+    return check.pid_observations(make_env_params(ENV), jax.random.key(7), 4, 1000, every=4)
 
 
 @pytest.fixture(scope="module")
@@ -148,33 +150,33 @@ def test_export__onnxruntime_matches_the_jax_actor_on_recorded_observations(tmp_
                                                                             batch_norm, algorithm):
     run = tmp_path / "run"
     make_run(run, SacConfig(hidden_sizes=hidden_sizes, batch_norm=batch_norm, algorithm=algorithm), recorded)
-    model, onnx_path, _ = export.export_actor(f"{run}:8", 1, str(tmp_path / "actor.onnx"))
-    session = export_check.make_session(onnx_path)
-    ours = export_check.onnx_commands(session, recorded)
+    model, onnx_path, _ = to_onnx.export_actor(f"{run}:8", 1, str(tmp_path / "actor.onnx"))
+    session = check.make_session(onnx_path)
+    ours = check.onnx_commands(session, recorded)
     reference = evaluate_commands(f"{run}:8", 1, recorded)
-    errors = export_check.command_errors(ours, reference, ENV.max_command_rad_s)
-    assert errors["full_scale"] <= export_check.TOLERANCE, errors
+    errors = check.command_errors(ours, reference, ENV.max_command_rad_s)
+    assert errors["full_scale"] <= check.TOLERANCE, errors
     # A comparison that means something: commands spread over tens of rad/s, some past half the limit.
     assert np.std(reference) > 20.0 and np.max(np.abs(reference)) > 120.0
     # export.py's reference (a batched call of the same `sac_policy_action`) is another XLA program: it
     # differs from evaluate.py's vmapped one by float32 rounding, of the size the tolerance allows ONNX.
-    own = export_check.command_errors(export_check.jax_commands(model, recorded), reference, ENV.max_command_rad_s)
-    assert own["full_scale"] <= export_check.TOLERANCE, own
+    own = check.command_errors(check.jax_commands(model, recorded), reference, ENV.max_command_rad_s)
+    assert own["full_scale"] <= check.TOLERANCE, own
 
 
 def test_export__an_eight_thruster_actor_of_the_bluerov2_heavy_matches_too(tmp_path):
     """The BlueROV2 Heavy's actor: 8 commands, its limit and thrusters in the contract, ONNX = JAX."""
     env = EnvConfig(vehicle="bluerov2_heavy", max_steps=200, success_radius=0.5, max_command_rad_s=370.0,
                     current_speed_max=0.3, substeps=5)
-    obs = export_check.pid_observations(make_env_params(env), jax.random.key(3), 4, 400, every=4)
+    obs = check.pid_observations(make_env_params(env), jax.random.key(3), 4, 400, every=4)
     run = tmp_path / "run"
     make_run(run, SacConfig(hidden_sizes=(16, 16), input_length_scale=5.0), obs, env=env)
-    _, onnx_path, json_path = export.export_actor(f"{run}:8", 0, str(tmp_path / "actor.onnx"))
+    _, onnx_path, json_path = to_onnx.export_actor(f"{run}:8", 0, str(tmp_path / "actor.onnx"))
     contract = json.loads(Path(json_path).read_text())
     reference = evaluate_commands(f"{run}:8", 0, obs, env)
     assert reference.shape == (400, 8) and np.max(np.abs(reference)) > 100.0
-    ours = export_check.onnx_commands(export_check.make_session(onnx_path), obs)
-    assert export_check.command_errors(ours, reference, 370.0)["full_scale"] <= export_check.TOLERANCE
+    ours = check.onnx_commands(check.make_session(onnx_path), obs)
+    assert check.command_errors(ours, reference, 370.0)["full_scale"] <= check.TOLERANCE
     output = contract["output"]
     assert output["shape"] == ["batch", 8] and len(output["thrusters"]) == 8 and output["vehicle"] == "bluerov2_heavy"
     assert output["thruster_limit_rad_s"] == pytest.approx(372.19, abs=0.01)
@@ -185,35 +187,35 @@ def test_export__an_eight_thruster_actor_of_the_bluerov2_heavy_matches_too(tmp_p
 def test_export__a_small_change_of_the_graph_exceeds_the_tolerance(tmp_path, default_run, recorded):
     """The check resolves a gain error of 2e-5 (the output's Mul constant), so it is no check that cannot fail."""
     model = controllers.load_sac_model(f"{default_run.out_dir}:8", 1)
-    proto = export.actor_graph(model)
+    proto = to_onnx.actor_graph(model)
     constant = next(t for t in proto.graph.initializer if t.name == "max_command_rad_s")
     constant.CopyFrom(onnx.numpy_helper.from_array(np.float32(240.0 * (1 + 2e-5)), "max_command_rad_s"))
     path = tmp_path / "tampered.onnx"
     path.write_bytes(proto.SerializeToString())
-    errors = export_check.command_errors(export_check.onnx_commands(export_check.make_session(str(path)), recorded),
-                                         export_check.jax_commands(model, recorded), 240.0)
-    assert errors["full_scale"] > export_check.TOLERANCE
+    errors = check.command_errors(check.onnx_commands(check.make_session(str(path)), recorded),
+                                         check.jax_commands(model, recorded), 240.0)
+    assert errors["full_scale"] > check.TOLERANCE
 
 
 def test_export__the_file_is_valid_onnx_with_a_dynamic_batch(tmp_path, default_run, recorded):
-    _, onnx_path, json_path = export.export_actor(default_run.out_dir, 0, str(tmp_path / "sub" / "actor.onnx"))
+    _, onnx_path, json_path = to_onnx.export_actor(default_run.out_dir, 0, str(tmp_path / "sub" / "actor.onnx"))
     proto = onnx.load(onnx_path)
     onnx.checker.check_model(proto, full_check=True)
     assert [i.name for i in proto.graph.input] == ["observation"]
     assert [o.name for o in proto.graph.output] == ["thruster_command"]
-    assert proto.opset_import[0].version == export.OPSET
+    assert proto.opset_import[0].version == to_onnx.OPSET
     assert [node.op_type for node in proto.graph.node] == [  # (16, 16) with batch norm, flax's order of its ops
         "Mul", *["Sub", "Mul", "Add"], *2 * ["Gemm", "Sub", "Mul", "Add", "LeakyRelu"], "Gemm", "Tanh", "Mul"]
-    session = export_check.make_session(onnx_path)
+    session = check.make_session(onnx_path)
     for batch in (1, 7):
-        assert export_check.onnx_commands(session, recorded[:batch]).shape == (batch, 6)
+        assert check.onnx_commands(session, recorded[:batch]).shape == (batch, 6)
     assert json_path == str(tmp_path / "sub" / "actor.json") and os.path.isfile(json_path)
     assert not [name for name in os.listdir(tmp_path / "sub") if name not in ("actor.onnx", "actor.json")]
 
 
 def test_export__best_model_per_member_and_the_default_out(default_run):
     for member, best in ((0, 4), (1, 8)):
-        model, onnx_path, json_path = export.export_actor(default_run.out_dir, member)
+        model, onnx_path, json_path = to_onnx.export_actor(default_run.out_dir, member)
         assert model.source["model"] == best and model.source["seed_index"] == member
         assert onnx_path == os.path.join(default_run.out_dir, "export", f"model_{best}_member_{member}.onnx")
         written = json.loads(open(json_path).read())["source"]
@@ -225,7 +227,7 @@ def test_sidecar__describes_the_envs_observation(tmp_path, variant):
     env = dataclasses.replace(ENV, observation=variant)
     run = tmp_path / "run"
     make_run(run, SacConfig(hidden_sizes=(8,), input_length_scale=5.0), env=env)  # no batch norm: no observations
-    _, _, json_path = export.export_actor(f"{run}:4", 0, str(tmp_path / "a.onnx"))
+    _, _, json_path = to_onnx.export_actor(f"{run}:4", 0, str(tmp_path / "a.onnx"))
     contract = json.loads(open(json_path).read())
     env_params = make_env_params(env)
     entries = contract["input"]["entries"]
@@ -280,16 +282,16 @@ def test_export__a_network_it_does_not_know_is_one_clear_error(default_run):
     model = controllers.load_sac_model(f"{default_run.out_dir}:4", 0)
     extra = {**model.params.policy, "hidden_9": model.params.policy["hidden_0"]}
     with pytest.raises(checkpoints.CheckpointError, match="cannot export .* layers"):
-        export.actor_graph(dataclasses.replace(model, params=model.params.replace(policy=extra)))
+        to_onnx.actor_graph(dataclasses.replace(model, params=model.params.replace(policy=extra)))
     no_stats = dataclasses.replace(model, batch_stats=model.batch_stats.replace(policy={}))
     with pytest.raises(checkpoints.CheckpointError, match="batch-norm statistics"):
-        export.actor_graph(no_stats)
+        to_onnx.actor_graph(no_stats)
 
 
 def test_export__a_missing_package_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "onnxruntime", None)  # `import onnxruntime` raises ImportError
     with pytest.raises(ConfigError, match=re.escape('pip install -e ".[export]"')):
-        export.require("onnxruntime")
+        to_onnx.require("onnxruntime")
 
 
 def run_cli(load_script, capsys, *argv):
@@ -326,7 +328,7 @@ def test_cli__exports_checks_and_times(load_script, capsys, default_run):
 
 def test_example__an_onnx_episode_flies_as_the_jax_actor_does(tmp_path, default_run):
     """examples/onnx_episode.py flies one episode: its outcome, steps and sum ||u|| are evaluate.py's rollout's."""
-    _, onnx_path, _ = export.export_actor(f"{default_run.out_dir}:8", 1, str(tmp_path / "actor.onnx"))
+    _, onnx_path, _ = to_onnx.export_actor(f"{default_run.out_dir}:8", 1, str(tmp_path / "actor.onnx"))
     steps = 40
     done = subprocess.run([sys.executable, str(REPO / "examples" / "onnx_episode.py"), onnx_path, "--seed", "3",
                            "--max-steps", str(steps)], capture_output=True, text=True, timeout=600, cwd=REPO)

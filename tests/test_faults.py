@@ -61,7 +61,7 @@ def _popen_with_ctrl_c(args, cwd, niceness=0):
 
 
 def test_run_script__a_ctrl_c_anywhere_is_one_line_and_exit_130(tmp_path):
-    code = ("import time\nfrom auvjax.host.cli import run_script\n"
+    code = ("import time\nfrom auvjax.cli import run_script\n"
             "def main():\n    print('ready', flush=True)\n    time.sleep(60)\n    return 0\n"
             "run_script(main, 'stopped (Ctrl-C): test')\n")
     process = _popen_with_ctrl_c(["-c", code], str(tmp_path))

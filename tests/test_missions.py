@@ -10,8 +10,8 @@ import pytest
 
 from auvjax import metrics, rollout
 from auvjax.config import ConfigError, EnvConfig, EvalConfig, PidConfig
-from auvjax.host.controllers import mission_spec
-from auvjax.host.evaluation import run_evaluation
+from auvjax.evaluation.controllers import mission_spec
+from auvjax.evaluation.paired import run_evaluation
 from auvjax.policies import pid
 from auvjax.policies.base import Policy
 from auvjax.task import env, missions

@@ -7,10 +7,10 @@ import pytest
 
 from auvjax import metrics
 from auvjax.config import TrainConfig
-from auvjax.host import validation
 from auvjax.policies.pid import PID_POLICY, env_pid_params
 from auvjax.task import env as env_lib
 from auvjax.task import observations
+from auvjax.training import validation
 
 EPISODES = 16
 

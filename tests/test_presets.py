@@ -5,8 +5,8 @@ from pathlib import Path
 import pytest
 
 from auvjax.config import TrainConfig, load_yaml
-from auvjax.host import study
-from auvjax.host.controllers import mission_spec
+from auvjax.evaluation.controllers import mission_spec
+from auvjax.experiments import study
 from auvjax.learning.demonstrations import make_study_trainer
 from auvjax.task.env import make_env_params
 

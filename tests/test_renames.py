@@ -1,10 +1,11 @@
-"""Names users type that were renamed (issue 25) still work, with a note naming the new one; clashes are errors."""
+"""Names users type that were renamed still work, with a note naming the new one; clashes are errors."""
 
 import os
 from pathlib import Path
 
 import pytest
 
+from auvjax.cli import parse_config
 from auvjax.config import (
     ConfigError,
     EvalConfig,
@@ -16,7 +17,6 @@ from auvjax.config import (
     run_config_from_dict,
 )
 from auvjax.config.loading import RENAMED_PRESETS
-from auvjax.host.cli import parse_config
 
 REPO = Path(__file__).resolve().parents[1]
 

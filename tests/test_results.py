@@ -9,7 +9,7 @@ import stat
 import numpy as np
 import pytest
 
-from auvjax.host import results
+from auvjax.files import results
 
 PID = {"episodes": 500.0, "success rate (%)": 91.4, "mean d_delta (m)": 1.23456, "mean steps (S)": float("nan")}
 SAC = {"episodes": 500.0, "success rate (%)": 75.0, "mean d_delta (m)": 0.5, "mean steps (S)": 312.25,

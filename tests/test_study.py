@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 
 from auvjax.config import ConfigError
-from auvjax.host import study, training
+from auvjax.experiments import study
+from auvjax.training import loop
 
 pytestmark = pytest.mark.slow  # two tiny trainings and evaluations
 
@@ -28,7 +29,7 @@ def test_study__report_equals_the_run_folders_a_rerun_skips_and_an_interrupted_t
     out = tmp_path / "study"
     # An interrupted study: the first preset's training stopped after two chunks (one checkpoint).
     first = study.train_config(presets[0], 2, str(out))
-    training.run_training(first, progress=False, stop_after_chunks=2, log=lambda message: None)
+    loop.run_training(first, progress=False, stop_after_chunks=2, log=lambda message: None)
     assert [row["train"] for row in study.plan(presets, 2, 4, 0, str(out))] == [
         "resume", "new", "resume (tiny_full's)"]
     messages = []

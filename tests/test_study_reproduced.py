@@ -14,10 +14,11 @@ import numpy as np
 import pytest
 
 from auvjax.config import EvalConfig, SacConfig, TrainConfig, to_dict
-from auvjax.host import results, selection
-from auvjax.host.evaluation import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, CONFIDENCE, seed_intervals
-from auvjax.host.run_files import EPISODE_FIELDS, MetricFile, successes_per_block
-from auvjax.host.selection import VALIDATION_FIELDS, VALIDATION_FILE
+from auvjax.evaluation import selection
+from auvjax.evaluation.paired import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, CONFIDENCE, seed_intervals
+from auvjax.evaluation.selection import VALIDATION_FIELDS, VALIDATION_FILE
+from auvjax.files import results
+from auvjax.training.run_files import EPISODE_FIELDS, MetricFile, successes_per_block
 
 # The metric names of a real `evaluate.py --all-seeds` (a committed evaluation folder).
 TEMPLATE = "benchmarks/results/default4_study_pid/seeds.json"

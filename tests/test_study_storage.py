@@ -1,4 +1,4 @@
-"""study.py --storage: the study's experiments as jobs on a shared Optuna storage (auvjax.host.study_jobs).
+"""study.py --storage: the study's experiments as jobs on a shared Optuna storage (auvjax.experiments.jobs).
 
 Fast: the claims (no job twice, however many workers look at once), the loop of two workers over
 stub experiments, a stale job retried, Ctrl-C releasing its job, a failed experiment stopping the
@@ -19,8 +19,10 @@ import optuna  # the sweep extra; the test extra installs it
 import pytest
 
 from auvjax.config import ConfigError
-from auvjax.host import job_storage, study, study_jobs
-from auvjax.host.training import TrainingDivergedError
+from auvjax.experiments import jobs as study_jobs
+from auvjax.experiments import storage as job_storage
+from auvjax.experiments import study
+from auvjax.training.loop import TrainingDivergedError
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = (REPO / "tests" / "tiny_train.yaml").read_text() + "env: {max_steps: 10}\n"
@@ -233,7 +235,7 @@ def test_study_cli__a_bad_storage_url_is_one_line_and_exit_2(tmp_path, capsys, l
 # and with AUVJAX_TEST_KILL_AT a path ending: the worker SIGKILLs itself just before a rename onto it.
 _WORKER = r"""
 import os, runpy, signal, sys
-from auvjax.host import job_storage, study_jobs
+from auvjax.experiments import jobs as study_jobs, storage as job_storage
 heartbeat_s, grace_s, poll_s = os.environ["AUVJAX_TEST_JOBS"].split(",")
 job_storage.HEARTBEAT_S, job_storage.GRACE_S, study_jobs.POLL_S = int(heartbeat_s), int(grace_s), float(poll_s)
 kill_at = os.environ.get("AUVJAX_TEST_KILL_AT")

@@ -14,7 +14,7 @@ import optuna  # the sweep extra; the test extra installs it
 import pytest
 
 from auvjax.config import ConfigError
-from auvjax.host import sweep
+from auvjax.experiments import sweep
 
 REPO = Path(__file__).resolve().parents[1]
 # A tiny training per trial (tests/tiny_train.yaml, 10-step episodes).
@@ -179,12 +179,12 @@ def test_sweep__a_killed_workers_trial_its_retry_and_its_resume_are_one_training
 
 
 def test_sweep__ctrl_c_during_the_compile_marks_the_trial_interrupted(tmp_path, monkeypatch):
-    from auvjax.host import training
+    from auvjax.training import loop
 
     def interrupted_compile(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(training, "run_training", interrupted_compile)
+    monkeypatch.setattr(loop, "run_training", interrupted_compile)
     space = sweep.load_space(_write(tmp_path, "space.yaml", SEED_SPACE))
     study = sweep.make_study(str(tmp_path), None, "auvjax", "none")
     objective = sweep.make_objective(str(tmp_path), space, {}, 1, log=lambda message: None)

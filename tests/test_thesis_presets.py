@@ -7,9 +7,10 @@ from pathlib import Path
 
 import pytest
 
+from auvjax.cli import parse_config
 from auvjax.config import ConfigError, TrainConfig, load_yaml
-from auvjax.host import checkpoints, study
-from auvjax.host.cli import parse_config
+from auvjax.experiments import study
+from auvjax.files import checkpoints
 from auvjax.learning.demonstrations import make_study_trainer
 from auvjax.task import observations
 

@@ -1,4 +1,4 @@
-"""train.py and auvjax.host.training/checkpoints: exact resume, atomic checkpoints, run folder, evaluate --model."""
+"""train.py and auvjax.training.loop/checkpoints: exact resume, atomic checkpoints, run folder, evaluate --model."""
 
 import csv
 import dataclasses
@@ -32,17 +32,10 @@ from auvjax.config import (
     program_key,
     resumable_fields,
 )
-from auvjax.host import (
-    checkpoints,
-    compile_cache,
-    controllers,
-    episodes,
-    run_files,
-    selection,
-    training,
-    training_report,
-)
+from auvjax.evaluation import controllers, episodes, selection
+from auvjax.files import checkpoints
 from auvjax.task.env import make_env_params
+from auvjax.training import compile_cache, loop, report, run_files
 
 # Whole train.py runs (the module fixture trains one): the slow path, which CI runs (--runslow).
 pytestmark = pytest.mark.slow
@@ -65,11 +58,11 @@ def read_rows(path):
 @pytest.fixture(scope="module")
 def full_run(tmp_path_factory):
     config = dataclasses.replace(TINY, out_dir=str(tmp_path_factory.mktemp("full") / "run"))
-    return config, training.run_training(config, progress=False, log=lambda message: None)
+    return config, loop.run_training(config, progress=False, log=lambda message: None)
 
 
 def template_of(config):
-    compiled = training.compiled_trainer(config)
+    compiled = loop.compiled_trainer(config)
     return jax.eval_shape(compiled.init, jnp.arange(config.num_seeds))
 
 
@@ -77,7 +70,7 @@ def test_resume__a_run_stopped_and_resumed_equals_the_uninterrupted_run(full_run
     config, full = full_run
     part = dataclasses.replace(config, out_dir=str(tmp_path / "part"))
     # Chunk 4 is no checkpoint of the schedule (chunk 3 is model 6): the stop makes an extra one.
-    stopped = training.run_training(part, progress=False, stop_after_chunks=4, log=lambda message: None)
+    stopped = loop.run_training(part, progress=False, stop_after_chunks=4, log=lambda message: None)
     assert not stopped["finished"] and stopped["chunks"] == 4 and min(stopped["episodes"]) < TINY.total_episodes
     stop_model, meta = checkpoints.load_meta(part.out_dir)
     assert meta["chunk"] == 4 and stop_model not in full["models"]  # the stop saved its state
@@ -89,7 +82,7 @@ def test_resume__a_run_stopped_and_resumed_equals_the_uninterrupted_run(full_run
     for name in ("episodes.csv", "losses.csv", "validation.csv"):
         with open(Path(part.out_dir, name), "a") as f:
             f.write("0,999,1.0,10,0,timeout,4,80\n")
-    resumed = training.run_training(dataclasses.replace(part, resume=True), progress=False, log=lambda message: None)
+    resumed = loop.run_training(dataclasses.replace(part, resume=True), progress=False, log=lambda message: None)
     assert resumed["finished"] and resumed["chunks"] == full["chunks"]
     chex.assert_trees_all_equal(resumed["state"], full["state"])  # params, optimisers, buffer, envs, keys, counters
     for name in ("episodes.csv", "losses.csv"):
@@ -129,18 +122,18 @@ def _tensorboard_scalars(run_dir, seed):
 
 def test_tensorboard__event_files_hold_the_csv_numbers_and_a_resume_drops_what_came_after_its_checkpoint(
         full_run, tmp_path):
-    from auvjax.host.tensorboard import TensorBoardLog
+    from auvjax.training.tensorboard import TensorBoardLog
 
     config, full = full_run
     run = dataclasses.replace(config, out_dir=str(tmp_path / "tb"), tensorboard=True)
-    training.run_training(run, progress=False, stop_after_chunks=4, log=lambda message: None)
+    loop.run_training(run, progress=False, stop_after_chunks=4, log=lambda message: None)
     _, meta = checkpoints.load_meta(run.out_dir)
     # What a command killed after its checkpoint would have logged: purged by the resume.
     stray = TensorBoardLog(run.out_dir, members(run))  # TINY: seeds 0 and 1
     stray.episodes([{"member": 0, "seed": 0, "return": 12345.0, "length": 3, "cause": "success",
                      "env_steps": meta["env_steps"][0] + 2}])
     stray.close()
-    training.run_training(dataclasses.replace(run, resume=True), progress=False, log=lambda message: None)
+    loop.run_training(dataclasses.replace(run, resume=True), progress=False, log=lambda message: None)
     episodes = [row for row in read_rows(Path(run.out_dir, "episodes.csv")) if row["seed"] == "0"]
     assert Path(run.out_dir, "episodes.csv").read_bytes() == Path(config.out_dir, "episodes.csv").read_bytes()
     events = _tensorboard_scalars(run.out_dir, 0)
@@ -228,7 +221,7 @@ def test_run__every_checkpoint_is_validated_for_every_seed_and_the_summary_names
 def test_run__figures_are_the_five_training_curves_as_pngs(full_run):
     config, summary = full_run
     figures = sorted(os.listdir(Path(config.out_dir, "figures")))
-    assert figures == sorted(f"{name}.png" for name in training_report.TRAINING_FIGURES)
+    assert figures == sorted(f"{name}.png" for name in report.TRAINING_FIGURES)
     for name in figures:
         path = Path(config.out_dir, "figures", name)
         assert path.read_bytes()[:8] == PNG_SIGNATURE
@@ -319,7 +312,7 @@ def test_run_dir__evaluate_into_a_training_run_and_train_into_an_evaluation_are_
     evaluation_dir.mkdir()
     (evaluation_dir / ".auvjax-run").write_text("evaluation\n")
     with pytest.raises(ConfigError, match="holds an evaluation run; a training run writes only into its own folder"):
-        training.run_training(dataclasses.replace(config, out_dir=str(evaluation_dir)), progress=False,
+        loop.run_training(dataclasses.replace(config, out_dir=str(evaluation_dir)), progress=False,
                               log=lambda message: None)
     assert os.listdir(evaluation_dir) == [".auvjax-run"]
 
@@ -354,11 +347,11 @@ def test_run__a_run_that_failed_before_its_first_checkpoint_does_not_block_a_pla
     config, _ = full_run
     out = str(tmp_path / "early")
     diverging = dataclasses.replace(config, out_dir=out, sac=dataclasses.replace(config.sac, learning_rate=1e30))
-    with pytest.raises(training.TrainingDivergedError, match="no checkpoint was written yet"):
-        training.run_training(diverging, progress=False, log=lambda message: None)
+    with pytest.raises(loop.TrainingDivergedError, match="no checkpoint was written yet"):
+        loop.run_training(diverging, progress=False, log=lambda message: None)
     assert checkpoints.list_models(out) == [] and Path(out, "episodes.csv").exists()
     messages = []
-    rerun = training.run_training(dataclasses.replace(config, out_dir=out), progress=False, stop_after_chunks=1,
+    rerun = loop.run_training(dataclasses.replace(config, out_dir=out), progress=False, stop_after_chunks=1,
                                   log=messages.append)
     assert rerun["chunks"] == 1 and any("starting it from scratch" in m for m in messages)
     assert {int(row["chunk"]) for row in read_rows(Path(out, "episodes.csv"))} == {1}  # the failed run's rows are gone
@@ -373,7 +366,7 @@ def test_run__a_second_train_py_on_a_folder_being_written_is_refused(full_run, t
     with open(out / run_files.LOCK_FILE, "a") as held:
         fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as a running train.py holds it
         with pytest.raises(ConfigError, match="another train.py is writing"):
-            training.run_training(dataclasses.replace(config, out_dir=str(out)), progress=False,
+            loop.run_training(dataclasses.replace(config, out_dir=str(out)), progress=False,
                                   log=lambda message: None)
     assert sorted(os.listdir(out)) == [".auvjax-run", run_files.LOCK_FILE]  # nothing else was written
 
@@ -434,15 +427,15 @@ def test_checkpoint__corrupt_partial_or_mismatched_checkpoints_never_load(full_r
 def test_resume__changing_the_run_config_is_refused_and_a_used_folder_needs_resume(full_run):
     config, _ = full_run
     with pytest.raises(ConfigError, match=r"num_envs \(2 -> 4\)"):
-        training.check_resume_config(config, dataclasses.replace(config, num_envs=4))
+        loop.check_resume_config(config, dataclasses.replace(config, num_envs=4))
     with pytest.raises(ConfigError, match="learning_rate"):
-        training.check_resume_config(config, dataclasses.replace(config, sac=dataclasses.replace(config.sac,
+        loop.check_resume_config(config, dataclasses.replace(config, sac=dataclasses.replace(config.sac,
                                                                                                  learning_rate=1.0)))
-    training.check_resume_config(config, dataclasses.replace(config, total_episodes=99, resume=True))
+    loop.check_resume_config(config, dataclasses.replace(config, total_episodes=99, resume=True))
     with pytest.raises(ConfigError, match="already holds a training run"):
-        training.run_training(config, progress=False, log=lambda message: None)
+        loop.run_training(config, progress=False, log=lambda message: None)
     # --resume reads the stored config as defaults: only the flags given change it.
-    resumed = training.parse_train_config(["--resume", "--out-dir", config.out_dir, "--total-episodes", "30"])
+    resumed = loop.parse_train_config(["--resume", "--out-dir", config.out_dir, "--total-episodes", "30"])
     assert resumed == dataclasses.replace(config, resume=True, total_episodes=30)
 
 
@@ -455,7 +448,7 @@ def test_resume__checks_every_metric_file_before_it_cuts_any_back(full_run, tmp_
     before = {p: p.read_bytes() for p in copy.rglob("*") if p.is_file()}
     resumed = dataclasses.replace(config, out_dir=str(copy), resume=True)
     with pytest.raises(checkpoints.CheckpointError, match="losses.csv is missing or shorter than the checkpoint"):
-        training.run_training(resumed, progress=False, log=lambda message: None)
+        loop.run_training(resumed, progress=False, log=lambda message: None)
     assert {p: p.read_bytes() for p in copy.rglob("*") if p.is_file()} == before  # episodes.csv not cut either
 
 
@@ -472,13 +465,13 @@ def test_config__every_train_field_has_a_role_and_run_fields_share_the_compiled_
     assert {name for name in roles if getattr(run_only, name) != getattr(TINY, name)} == {
         name for name, role in roles.items() if role != "program"}
     assert program_key(run_only) == program_key(TINY)
-    assert training.compiled_trainer(run_only) is training.compiled_trainer(TINY)
+    assert loop.compiled_trainer(run_only) is loop.compiled_trainer(TINY)
     for changed in (dataclasses.replace(TINY, num_envs=3), dataclasses.replace(TINY, env=EnvConfig(max_steps=11))):
         assert program_key(changed) != program_key(TINY)
 
 
 def test_cli__flags_without_prefixes_seeds_alias_and_presets():
-    config = training.parse_train_config(["--config", str(REPO / "configs" / "train_smoke.yaml"), "--seeds", "3",
+    config = loop.parse_train_config(["--config", str(REPO / "configs" / "train_smoke.yaml"), "--seeds", "3",
                                           "--learning-rate", "0.001", "--observation", "no_euler", "--task", "hard"])
     assert config.num_seeds == 3 and config.sac.learning_rate == 0.001 and config.env.task == "hard"
     assert config.env.observation == "no_euler" and config.num_envs == 4  # the rest from the preset
@@ -489,7 +482,7 @@ def test_cli__flags_without_prefixes_seeds_alias_and_presets():
 
 
 def test_config__a_grid_gives_settings_times_seeds_members_setting_major():
-    config = training.parse_train_config(["--seeds", "2", "--seed", "5", "--grid", "sac.alpha=0.01,0.1",
+    config = loop.parse_train_config(["--seeds", "2", "--seed", "5", "--grid", "sac.alpha=0.01,0.1",
                                           "env.energy_weight=0,0.001,0.003"])
     found = members(config)
     assert [(m.index, m.seed) for m in found] == [(i, 5 + i % 2) for i in range(12)]
@@ -599,7 +592,7 @@ def test_grid__a_grid_of_the_configs_own_values_trains_bit_identically_to_no_gri
     config, full = full_run
     grid = (f"sac.alpha={config.sac.alpha!r}", f"env.energy_weight={config.env.energy_weight!r}")
     own = dataclasses.replace(config, out_dir=str(tmp_path / "own"), grid=grid)
-    summary = training.run_training(own, progress=False, log=lambda message: None)
+    summary = loop.run_training(own, progress=False, log=lambda message: None)
     chex.assert_trees_all_equal(summary["state"], full["state"])
     for name in ("episodes.csv", "losses.csv"):
         assert Path(own.out_dir, name).read_bytes() == Path(config.out_dir, name).read_bytes(), name
@@ -610,7 +603,7 @@ def test_grid__settings_times_seeds_train_in_one_run_and_evaluate_with_intervals
     out = tmp_path / "grid"
     config = dataclasses.replace(TINY, out_dir=str(out), total_episodes=6, checkpoint_episodes=(6,),
                                  grid=("sac.alpha=0.01,0.2",))
-    summary = training.run_training(config, progress=False, log=lambda message: None)
+    summary = loop.run_training(config, progress=False, log=lambda message: None)
     assert summary["seeds"] == [0, 1, 0, 1]
     assert [(m["member"], m["seed"], m["setting"]) for m in summary["members"]] == [
         (0, 0, {"sac.alpha": 0.01}), (1, 1, {"sac.alpha": 0.01}), (2, 0, {"sac.alpha": 0.2}),
@@ -710,14 +703,14 @@ def test_disk_full__one_line_the_latest_checkpoint_intact_and_resume_equals_the_
         return real_save(*args, **kwargs)
 
     monkeypatch.setattr(checkpoints, "save", save_until_the_disk_fills)
-    with pytest.raises(training.DiskFullError) as error:
-        training.run_training(run, progress=False, log=lambda message: None)
+    with pytest.raises(loop.DiskFullError) as error:
+        loop.run_training(run, progress=False, log=lambda message: None)
     message = str(error.value)
     assert "\n" not in message and "no space left on device" in message
     assert "model 6, the latest, is intact" in message and f"--resume --out-dir {run.out_dir}" in message
     assert checkpoints.list_models(run.out_dir) == [6] and not any(
         name.startswith(".tmp") for name in os.listdir(os.path.join(run.out_dir, "checkpoints")))
     monkeypatch.setattr(checkpoints, "save", real_save)  # space freed
-    training.run_training(dataclasses.replace(run, resume=True), progress=False, log=lambda message: None)
+    loop.run_training(dataclasses.replace(run, resume=True), progress=False, log=lambda message: None)
     for name in ("episodes.csv", "losses.csv"):
         assert (tmp_path / "run" / name).read_bytes() == (Path(config.out_dir) / name).read_bytes(), name

@@ -1,4 +1,4 @@
-"""auvjax.host.validation: held-out episode keys, per-seed scores, the best-model rule, bootstrap intervals."""
+"""auvjax.training.validation: held-out episode keys, per-seed scores, the best-model rule, bootstrap intervals."""
 
 import jax
 import numpy as np
@@ -6,11 +6,12 @@ import pytest
 
 from auvjax import metrics, rollout
 from auvjax.config import EnvConfig, PidConfig, SacConfig
-from auvjax.host import selection, validation
+from auvjax.evaluation import selection
 from auvjax.policies.pid import PID_POLICY, make_pid_params
 from auvjax.sac.actor import make_sac_actor_params, make_sac_policy
 from auvjax.sac.networks import init_variables, make_networks
 from auvjax.task.env import make_env_params
+from auvjax.training import validation
 
 SHORT_ENV = EnvConfig(max_steps=30)
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from auvjax import metrics, rollout
+from auvjax.cli import parse_config
 from auvjax.config import ConfigError, EnvConfig, EvalConfig, TrainConfig, vehicle_pid_config
 from auvjax.dynamics.vehicle import vehicle_params
-from auvjax.host.cli import parse_config
-from auvjax.host.episodes import HOST_FIELDS, evaluate_policy
+from auvjax.evaluation.episodes import HOST_FIELDS, evaluate_policy
 from auvjax.policies.pid import make_pid_params, pid_policy
 from auvjax.task import env as env_lib
 from auvjax.task import random_numbers
@@ -98,7 +98,7 @@ def test_vehicle_choice__the_gym_spaces_follow_the_vehicle():
 
 def test_vehicle_choice__a_sweep_trial_or_study_preset_naming_a_vehicle_gets_its_defaults():
     from auvjax.config import with_vehicle_defaults
-    from auvjax.host import sweep
+    from auvjax.experiments import sweep
 
     for config in (sweep.trial_config({"env": {"vehicle": "bluerov2_heavy"}}, {}),
                    sweep.trial_config({}, {"env.vehicle": "bluerov2_heavy", "env.success_radius": 0.8})):

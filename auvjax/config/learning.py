@@ -117,7 +117,7 @@ class TrainConfig:
     validation_episodes: int = dataclasses.field(default=200, metadata=RUN)
     """Held-out episodes on which every checkpoint is validated (mean action, all seeds) for model selection."""
     validation_seed: int = dataclasses.field(default=0, metadata=RUN)
-    """Seed of the validation episodes (auvjax.host.validation.validation_keys: disjoint from every test episode)."""
+    """Seed of the validation episodes (training.validation.validation_keys: disjoint from every test episode)."""
     max_minutes: float | None = dataclasses.field(default=None, metadata=RESUMABLE)
     """Stop (checkpoint, validation, summary) after this many minutes of this command's wall clock (None: no limit)."""
     out_dir: str = dataclasses.field(default="runs/train", metadata=RESUMABLE)
@@ -125,7 +125,7 @@ class TrainConfig:
     resume: bool = dataclasses.field(default=False, metadata=RESUMABLE)
     """Continue the run in out_dir from its latest checkpoint."""
     check_resources: bool = dataclasses.field(default=True, metadata=RESUMABLE)
-    """Before compiling, estimate the run's memory and checkpoint disk and refuse one that would not fit (auvjax.host.resources); --no-check-resources skips it."""  # noqa: E501 (one-line --help text)
+    """Before compiling, estimate the run's memory and checkpoint disk and refuse one that would not fit (auvjax.training.resources); --no-check-resources skips it."""  # noqa: E501 (one-line --help text)
     tensorboard: bool = dataclasses.field(default=False, metadata=RESUMABLE)
     """Also write TensorBoard event files to out_dir/tensorboard, one run per seed (extra [tensorboard])."""
     env: EnvConfig = dataclasses.field(default_factory=EnvConfig, metadata=PROGRAM)

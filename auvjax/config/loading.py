@@ -87,7 +87,7 @@ def vehicle_config_defaults(vehicle: str, cls: type) -> dict[str, Any]:
 
     Its `config_defaults` block: `env`, `pid` and `sac` sections and TrainConfig's own fields
     under `train` (the RexROV 2's is empty: the dataclasses' defaults are its values). The command
-    lines put these under the preset and the flags (auvjax.host.cli.parse_config).
+    lines put these under the preset and the flags (auvjax.cli.parse_config).
     """
     block = json.loads(_config_defaults(vehicle))
     fields = {field.name for field in dataclasses.fields(cls)}
@@ -137,7 +137,7 @@ def _without_retired_fields(cls: type, data: dict[str, Any], where: str) -> dict
     return {key: value for key, value in data.items() if key not in retired}
 
 
-# Names users type that were renamed (issue 25), still read, with a note naming the new one.
+# Names users type that were renamed, still read, with a note naming the new one.
 RENAMED_KEYS = {"EvalConfig": {"model_seed": "member"}}  # {class: {old key: new key}}
 RENAMED_FLAGS = {"--model-seed": "--member"}
 RENAMED_PRESETS = {  # {old path: new path}, relative to the repository

@@ -62,7 +62,7 @@ VARIANTS: dict[str, tuple[str, ...]] = {
                                  "yaw_error", "position_error", "cross_track", "prev_action"),  # not the study's
 }
 # part -> (its entries' names in the order `observation_vector` writes them, unit, what it is). The
-# exported actor's input description (auvjax.host.export) is built from this table.
+# exported actor's input description (auvjax.export.to_onnx) is built from this table.
 PARTS: dict[str, tuple[tuple[str, ...], str, str]] = {
     "position": (("x", "y", "z"), "m", "measured position, world ENU (z up, depth negative)"),
     "euler": (("roll", "pitch", "yaw"), "rad", "measured ZYX Euler angles, body FLU w.r.t. world ENU"),

@@ -1,4 +1,4 @@
-# Issue 26 lever: fewer, larger updates: one update per vector step (one per 128 env steps) on twice
+# Lever: fewer, larger updates: one update per vector step (one per 128 env steps) on twice
 # the batch, learning rate doubled; everything else train.py's default.
 # benchmarks/time_to_parity.py --configs <this> --seeds 4.
 updates_per_iteration: 1

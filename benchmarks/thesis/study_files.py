@@ -21,7 +21,7 @@ import numpy as np
 import yaml
 
 from auvjax.config import ConfigError
-from auvjax.host import selection
+from auvjax.evaluation import selection
 
 # The thesis's row (without its "(Success) " prefix) -> the metric of metrics.summary / seeds.json, and the
 # decimals auvjax's values are shown with. The "(Success)" rows are the project's " (S)" metrics.
@@ -33,7 +33,7 @@ PROJECT_METRICS = {"Success rate (%)": ("success rate (%)", 1), "Collision rate 
 SUCCESS_PREFIX = "(Success) "
 RATES = ("Success rate (%)", "Collision rate (%)", "Timeout failure rate (%)")  # no "(Success)" row of these
 THESIS_ROWS = (*PROJECT_METRICS, *(SUCCESS_PREFIX + row for row in PROJECT_METRICS if row not in RATES))
-BLOCK = 100  # episodes per block of the training metric (auvjax.host.run_files.BLOCK; not imported: it loads jax)
+BLOCK = 100  # episodes per block of the training metric (auvjax.training.run_files.BLOCK; not imported: it loads jax)
 
 
 class InputError(ValueError):
@@ -72,7 +72,7 @@ def as_float(value: Any) -> float:
 
 @dataclasses.dataclass(frozen=True)
 class Experiment:
-    """A preset of the presets folder with its `thesis:` block (auvjax.host.study_presets.ThesisRef)."""
+    """A preset of the presets folder with its `thesis:` block (auvjax.experiments.presets.ThesisRef)."""
 
     preset: str
     training: str  # the preset whose training folder holds its models (its own, or its train_from)
@@ -90,7 +90,7 @@ def read_presets(folder: str, thesis: Mapping[str, Any]) -> tuple[list[Experimen
     table and curve must be one of the thesis's, of the preset's section, and named by one preset only.
     InputError on any problem.
     """
-    from auvjax.host.study_presets import find_presets
+    from auvjax.experiments.presets import find_presets
 
     if not os.path.isdir(folder):
         raise InputError(f"presets folder {folder!r} does not exist")

@@ -106,7 +106,7 @@ def main() -> int:
     parser.add_argument("--reference", type=Path, default=REFERENCE, help="the shared reference (default %(default)s)")
     parser.add_argument("--out", type=Path, default=OUT, help="the JSON written (default %(default)s)")
     args = parser.parse_args()
-    from auvjax.host.results import write_text_atomic
+    from auvjax.files.results import write_text_atomic
 
     parsed = parse_reference(args.reference.read_text(encoding="utf-8"))
     write_text_atomic(args.out, to_json_text({"source": SOURCE, "notes": NOTES, **parsed}))

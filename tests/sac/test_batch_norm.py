@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from auvjax.config import EnvConfig, SacConfig, TrainConfig
-from auvjax.host import checkpoints
+from auvjax.files import checkpoints
 from auvjax.learning.demonstrations import make_study_trainer
 from auvjax.learning.trainer import member_params
 from auvjax.sac.actor import make_sac_actor_params

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from auvjax.config import ConfigError, SacConfig, TrainConfig, from_dict, run_config_from_dict, to_dict
-from auvjax.host import checkpoints
+from auvjax.files import checkpoints
 from auvjax.learning.demonstrations import make_study_trainer
 from auvjax.sac.networks import init_params, make_networks
 from auvjax.task import observations

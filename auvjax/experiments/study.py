@@ -22,10 +22,10 @@ The thesis's test protocol (`configs/thesis/`): a preset's `test_models: [600, 1
 tests model N of every seed (`evaluate.py --model RUN:N --all-seeds`) for each N, on the same paired
 episodes, in `OUT_DIR/<preset>/test_<N>`, one report row each ("<preset> @ N"); its `thesis:`
 block (section, tables, run length, curve) labels those rows and changes nothing else
-(`auvjax.host.study_presets`).
+(`auvjax.experiments.presets`).
 
 `study.py --storage URL` runs the same step per preset (`run_preset`) as jobs that workers on one
-machine or many share, each experiment claimed by one of them (`auvjax.host.study_jobs`).
+machine or many share, each experiment claimed by one of them (`auvjax.experiments.jobs`).
 """
 
 from __future__ import annotations
@@ -39,14 +39,14 @@ from typing import Any
 import numpy as np
 
 from auvjax.config import ConfigError, EvalConfig, TrainConfig, from_dict, to_dict, with_vehicle_defaults  # noqa: F401
-from auvjax.host import checkpoints, results
-from auvjax.host.study_presets import (  # noqa: F401 (re-exported: study.py and the tests import this module)
+from auvjax.experiments.presets import (  # noqa: F401 (re-exported: study.py and the tests import this module)
     STUDY_KEYS,
     Preset,
     check_test_models,
     find_presets,
     preset_train_config,
 )
+from auvjax.files import checkpoints, results
 
 REPORT_METRICS = ("success rate (%)", "collision rate (%)", "timeout rate (%)", "mean d_delta (m)",
                   "mean sum ||u|| (1e5 rad/s)", "mean steps")
@@ -153,8 +153,8 @@ def run_preset(preset: Preset, seeds: int, episodes: int, seed: int, out_dir: st
     """Train the preset's training (resume it, or skip it when done) and run its tests that are not done.
 
     A Ctrl-C inside the training (which stops at a checkpoint) is raised again as KeyboardInterrupt."""
-    from auvjax.host.evaluation import run_evaluation
-    from auvjax.host.training import run_training
+    from auvjax.evaluation.paired import run_evaluation
+    from auvjax.training.loop import run_training
 
     config = train_config(preset, seeds, out_dir, total_episodes)
     status = training_status(config)

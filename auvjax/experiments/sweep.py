@@ -26,8 +26,8 @@ stops the trial at its next chunk (a checkpoint; during the compile, at once), m
 Neither an interrupted trial nor a retried one counts towards N: each training counts once, in
 the folder of the trial that started it (a retry or a requeue carries its `run_dir`). Several
 workers may share the default SQLite file on one machine as well (a worker that loses the race to
-create its tables retries). The storage, its heartbeat and that race are `auvjax.host.job_storage`'s,
-which study.py's experiments share (`auvjax.host.study_jobs`).
+create its tables retries). The storage, its heartbeat and that race are `auvjax.experiments.storage`'s,
+which study.py's experiments share (`auvjax.experiments.jobs`).
 """
 
 from __future__ import annotations
@@ -40,8 +40,8 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from auvjax.config import ConfigError, TrainConfig, from_dict, read_yaml, to_dict, with_vehicle_defaults
-from auvjax.host import checkpoints, results
-from auvjax.host.job_storage import open_storage, quiet_experimental, retry_race
+from auvjax.experiments.storage import open_storage, quiet_experimental, retry_race
+from auvjax.files import checkpoints, results
 
 ENERGY_WEIGHT = 0.1  # points of success per PID's sum ||u|| (module docstring)
 TYPES = ("float", "int", "categorical")
@@ -171,8 +171,8 @@ def make_objective(out_dir: str, space: Mapping[str, Mapping[str, Any]], base: M
     """Optuna's objective: one training of `seeds` seeds per trial (module docstring)."""
     import optuna
 
-    from auvjax.host.selection import PID_VALIDATION_FILE
-    from auvjax.host.training import TrainingDivergedError, run_training
+    from auvjax.evaluation.selection import PID_VALIDATION_FILE
+    from auvjax.training.loop import TrainingDivergedError, run_training
 
     def objective(trial) -> float:
         values = suggest(trial, space)
@@ -218,7 +218,7 @@ def run_sweep(space_path: str, trials: int, seeds: int, out_dir: str, storage: s
               study_name: str = "auvjax", base_config: str | None = None, pruner: str = "median",
               log: Callable[[str], Any] = print, progress: bool = False) -> dict[str, Any]:
     """Run trials until the study holds `trials` finished ones; write trials.csv, best.json, figures."""
-    from auvjax.host.training import TrainingDivergedError
+    from auvjax.training.loop import TrainingDivergedError
 
     space = load_space(space_path)
     base = to_dict(TrainConfig()) if base_config is None else to_dict(trial_config(read_yaml(base_config), {}))

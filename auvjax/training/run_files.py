@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from auvjax.host import checkpoints, results
+from auvjax.files import checkpoints, results
 from auvjax.learning.trainer import IterationMetrics
 from auvjax.metrics import outcome_name
 

@@ -16,7 +16,8 @@ import numpy as np
 import yaml
 
 from auvjax.config import ConfigError, EvalConfig, TrainConfig, members, read_yaml
-from auvjax.host import checkpoints, selection
+from auvjax.evaluation import selection
+from auvjax.files import checkpoints
 from auvjax.policies.base import Policy
 from auvjax.policies.pid import env_pid_params, pid_policy
 from auvjax.sac.actor import make_sac_actor_params, make_sac_policy

@@ -18,8 +18,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from auvjax.host.controllers import SacModel
-from auvjax.host.export import INPUT_NAME, require
+from auvjax.evaluation.controllers import SacModel
+from auvjax.export.to_onnx import INPUT_NAME, require
 from auvjax.policies.base import Policy
 from auvjax.policies.pid import PID_POLICY, env_pid_params
 from auvjax.sac.actor import make_sac_actor_params, make_sac_policy

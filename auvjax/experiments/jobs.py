@@ -38,8 +38,9 @@ from pathlib import Path
 from typing import Any
 
 from auvjax.config import ConfigError
-from auvjax.host import job_storage
-from auvjax.host.job_storage import (
+from auvjax.experiments import storage
+from auvjax.experiments.presets import Preset
+from auvjax.experiments.storage import (
     heartbeat,
     open_storage,
     quiet_experimental,
@@ -47,7 +48,6 @@ from auvjax.host.job_storage import (
     shown_url,
     transition_lock,
 )
-from auvjax.host.study_presets import Preset
 
 POLL_S = 10.0  # seconds an idle worker waits before it looks at the running jobs again
 ORDER = ("done", "running", "waiting", "failed", "orphaned")  # an experiment's state: its first trial's in this order
@@ -117,7 +117,7 @@ def differences(stored: Mapping[str, Any], wanted: Mapping[str, Any]) -> list[st
 
 def _wait_for_definition(study: Any, url: str) -> dict[str, Any]:
     """The definition its creator writes after the jobs; a study without one after GRACE_S is an error."""
-    deadline = time.monotonic() + job_storage.GRACE_S
+    deadline = time.monotonic() + storage.GRACE_S
     while "definition" not in study.user_attrs:
         if time.monotonic() > deadline:
             raise ConfigError(f"--storage {shown_url(url)}: study {study.study_name!r} holds no experiments (its "
@@ -278,7 +278,7 @@ def run_worker(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, 
                study_name: str, log: Callable[[str], Any] = print, progress: bool = True,
                total_episodes: int | None = None) -> dict[str, Any]:
     """Claim and run the study's experiments until every one is done, then write the report (module docstring)."""
-    from auvjax.host.study import evaluations, run_preset, train_config, write_report
+    from auvjax.experiments.study import evaluations, run_preset, train_config, write_report
 
     for preset in presets:  # a preset's bad config is an error here, not a failed job in the storage
         evaluations(preset, train_config(preset, seeds, out_dir, total_episodes), episodes, seed, out_dir)
@@ -320,7 +320,7 @@ def run_worker(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, 
 def report_only(presets: Sequence[Preset], seeds: int, episodes: int, seed: int, out_dir: str, url: str | None,
                 study_name: str, total_episodes: int | None = None) -> dict[str, Any]:
     """The report from the run folders, training and testing nothing; a ConfigError naming what is not done."""
-    from auvjax.host.study import missing_tests, write_report
+    from auvjax.experiments.study import missing_tests, write_report
 
     if url is not None:
         groups = experiments(presets)

@@ -34,8 +34,8 @@ import numpy as np
 import orbax.checkpoint as ocp
 
 from auvjax.config import ConfigError, TrainConfig, run_config_from_dict, to_dict
-from auvjax.host import results
-from auvjax.host.checkpoint_files import (
+from auvjax.files import results
+from auvjax.files.checkpoint_files import (
     CheckpointError,
     check_files,
     checksum,

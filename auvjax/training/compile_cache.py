@@ -21,9 +21,9 @@ from auvjax.config import (
     members,
     program_key,
 )
-from auvjax.host import validation
 from auvjax.learning.demonstrations import make_study_trainer
 from auvjax.learning.trainer import IterationMetrics, MemberParams, Trainer, TrainerState, member_params
+from auvjax.training import validation
 
 
 @dataclasses.dataclass(frozen=True, eq=False)  # hashed by identity: a key of the ahead-of-time caches

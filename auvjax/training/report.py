@@ -14,11 +14,12 @@ from auvjax.config import (
     members,
     run_config_from_dict,
 )
-from auvjax.host import checkpoints, plots, selection
-from auvjax.host.run_files import BLOCK, EPISODE_FIELDS, LOSS_FIELDS, MetricFile, successes_per_block
-from auvjax.host.run_state import Run
-from auvjax.host.selection import PID_VALIDATION_FILE, VALIDATION_FILE
+from auvjax.evaluation import plots, selection
+from auvjax.evaluation.selection import PID_VALIDATION_FILE, VALIDATION_FILE
+from auvjax.files import checkpoints
 from auvjax.learning.trainer import TrainerState
+from auvjax.training.run_files import BLOCK, EPISODE_FIELDS, LOSS_FIELDS, MetricFile, successes_per_block
+from auvjax.training.run_state import Run
 
 TRAINING_FIGURES = ("reward_per_episode", "q_loss", "value_loss", "policy_loss", "successes_per_100", "validation")
 

@@ -1,4 +1,4 @@
-"""A study preset read and checked: its question, its study keys and the training it names (`auvjax.host.study`).
+"""A study preset read and checked: its question, its study keys and the training it names (`auvjax.experiments.study`).
 
 A preset is a train.py YAML of its differences from the defaults. Its study keys are not
 TrainConfig fields: `train_from` and `evaluate` (it tests another preset's training in another
@@ -14,9 +14,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from auvjax.cli import METADATA_KEYS
 from auvjax.config import ConfigError, TrainConfig, from_dict, read_yaml, with_vehicle_defaults
 
-METADATA_KEYS = ("test_models", "thesis")  # study keys train.py ignores (they change no training)
 STUDY_KEYS = ("train_from", "evaluate", *METADATA_KEYS)  # a preset's keys that are not TrainConfig fields
 THESIS_KEYS = ("section", "tables", "run_length", "curve")  # every `thesis:` block gives these
 THESIS_OPTIONAL_KEYS = ("model_offset",)
@@ -166,8 +166,3 @@ def find_presets(names: Sequence[str], folder: str, all_presets: bool = False) -
     if not paths:
         raise ConfigError("name one or more presets, or pass --all")
     return [read_preset(path) for path in dict.fromkeys(paths)]
-
-
-def without_metadata(data: Mapping[str, Any]) -> dict[str, Any]:
-    """A preset's mapping without the study keys train.py ignores (`test_models`, `thesis`)."""
-    return {key: value for key, value in data.items() if key not in METADATA_KEYS}

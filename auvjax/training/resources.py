@@ -23,9 +23,9 @@ import jax
 import jax.numpy as jnp
 
 from auvjax.config import ConfigError, TrainConfig, grid_settings
-from auvjax.host import validation
-from auvjax.host.compile_cache import CompiledTrainer
 from auvjax.sac.actor import make_sac_policy
+from auvjax.training import validation
+from auvjax.training.compile_cache import CompiledTrainer
 
 STATE_COPIES = 4  # copies of the trainer state alive at the peak of a run (measured 3.8, module docstring)
 RUNTIME_BYTES = 1 << 30  # JAX, XLA and the compiled programs (measured 0.85 GiB for the smoke preset)
@@ -59,7 +59,7 @@ def _episode_record_bytes(compiled: CompiledTrainer) -> int:
     trainer = compiled.trainer
     env_params, policy = trainer.env_params, make_sac_policy(trainer.networks)
 
-    def validation_episode(member_state, key):  # the record host/validation.py makes of one episode
+    def validation_episode(member_state, key):  # the record training/validation.py makes of one episode
         actor = validation.mean_action_actor(env_params, member_state.sac.params, member_state.sac.batch_stats)
         return validation.validation_record(env_params, policy, actor, key[None])
 

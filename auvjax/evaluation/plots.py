@@ -2,7 +2,7 @@
 
 Each function takes named single-episode records, `{label: RolloutRecord}` with per-step
 fields of shape (T, ...) holding only the episode's valid steps (see
-`auvjax.host.evaluation.select_episode`), and draws every controller in the same axes (PID, and
+`auvjax.evaluation.paired.select_episode`), and draws every controller in the same axes (PID, and
 the SAC once it is added). The records of one figure must share their start and waypoint
 (paired episodes). Figures are built on `matplotlib.figure.Figure` with the Agg canvas, so
 no pyplot state or global backend is touched, and written with `results.atomic_write`.
@@ -17,7 +17,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from auvjax import metrics
-from auvjax.host.results import atomic_write
+from auvjax.files.results import atomic_write
 from auvjax.rollout import RolloutRecord
 
 FIGURE_NAMES = ("trajectory_3d", "trajectory_xy_xz", "command_norm", "cross_track_error")

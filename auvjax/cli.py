@@ -32,9 +32,9 @@ from auvjax.config import (
     renamed_flags,
     with_vehicle_defaults,
 )
-from auvjax.host.study_presets import without_metadata
 
 ConfigT = TypeVar("ConfigT")
+METADATA_KEYS = ("test_models", "thesis")  # study keys train.py ignores (they change no training)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -162,3 +162,8 @@ def _one_line(box: str) -> str:
             sections[-1].append(line)
     body = next((section for section in sections if section), [])
     return " ".join(body) or (lines[0] if lines else "invalid command line")
+
+
+def without_metadata(data: Mapping[str, Any]) -> dict[str, Any]:
+    """A preset's mapping without the study keys train.py ignores (`test_models`, `thesis`)."""
+    return {key: value for key, value in data.items() if key not in METADATA_KEYS}

@@ -26,12 +26,14 @@ from auvjax.config import (
     to_dict,
     vehicle_pid_config,
 )
-from auvjax.host import checkpoints, results, selection, validation
-from auvjax.host.compile_cache import CompiledTrainer, Executables
-from auvjax.host.run_files import EPISODE_FIELDS, LOSS_FIELDS, MetricFile
-from auvjax.host.selection import PID_VALIDATION_FILE, VALIDATION_FIELDS, VALIDATION_FILE
-from auvjax.host.tensorboard import TensorBoardLog
+from auvjax.evaluation import selection
+from auvjax.evaluation.selection import PID_VALIDATION_FILE, VALIDATION_FIELDS, VALIDATION_FILE
+from auvjax.files import checkpoints, results
 from auvjax.learning.trainer import Trainer, TrainerState
+from auvjax.training import validation
+from auvjax.training.compile_cache import CompiledTrainer, Executables
+from auvjax.training.run_files import EPISODE_FIELDS, LOSS_FIELDS, MetricFile
+from auvjax.training.tensorboard import TensorBoardLog
 
 
 @dataclasses.dataclass(frozen=True)

@@ -4,7 +4,7 @@ Left panel: each controller's world-frame path (ENU, z up) drawn up to the frame
 vehicle's position as a dot, the straight start-waypoint line (the PID's guidance line) and the
 waypoint's success sphere. Right panel: each controller's thruster commands at that time, one
 group of bars per thruster, on the thrusters' limit [rad/s]. The records are those of
-`auvjax.host.plots` (single episodes, valid steps only, paired). Frames are drawn on an Agg canvas
+`auvjax.evaluation.plots` (single episodes, valid steps only, paired). Frames are drawn on an Agg canvas
 (no pyplot state), at most `max_frames` of them (every `stride`-th step, the last step always
 included), and written as a looping GIF with Pillow (matplotlib's own dependency) through
 `results.atomic_write`: a reader never sees a partial file.
@@ -20,8 +20,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from auvjax.host.plots import check_records, controller_colours, path_with_start
-from auvjax.host.results import atomic_write
+from auvjax.evaluation.plots import check_records, controller_colours, path_with_start
+from auvjax.files.results import atomic_write
 from auvjax.rollout import RolloutRecord
 
 MAX_FRAMES = 150  # a 1000-step episode becomes about 150 frames: a GIF of a few MB at most

@@ -6,7 +6,7 @@ frozen policy (mean action) of every seed of a run is rolled out on them through
 (`rollout.rollout_batch`) in one jitted program, vmapped over the seed axis of the parameters,
 and reduced on the device to per-seed counts and means (`ValidationStats`); `stats_rows` turns
 those into the rows of `validation.csv`. Choosing a model from those rows, and the intervals
-across seeds, are `auvjax.host.selection`.
+across seeds, are `auvjax.evaluation.selection`.
 """
 
 from __future__ import annotations

@@ -26,14 +26,22 @@ from tqdm import tqdm
 
 from auvjax import metrics, rollout
 from auvjax.config import EvalConfig, format_setting, members, to_dict
-from auvjax.host import checkpoints, plots, results, selection
-from auvjax.host.controllers import (
+from auvjax.evaluation import plots, selection
+from auvjax.evaluation.controllers import (
     load_sac_controller,
     make_controllers,
     mission_spec,
     parse_model_spec,
 )
-from auvjax.host.episodes import HOST_FIELDS, episode_rows, evaluate_policy, metric_rows, outcome_names, select_episode
+from auvjax.evaluation.episodes import (
+    HOST_FIELDS,
+    episode_rows,
+    evaluate_policy,
+    metric_rows,
+    outcome_names,
+    select_episode,
+)
+from auvjax.files import checkpoints, results
 from auvjax.rollout import RolloutRecord
 from auvjax.task.env import make_env_params
 
@@ -71,8 +79,8 @@ def write_example_figures(records: Mapping[str, RolloutRecord], index: int, out_
 
 def write_animations(records: Mapping[str, RolloutRecord], first: int, count: int, out_dir: str,
                      control_dt: float, max_command: float, success_radius: float) -> list[str]:
-    """episode_N.gif of episodes first .. first + count - 1 (auvjax.host.animation)."""
-    from auvjax.host.animation import animate_episode
+    """episode_N.gif of episodes first .. first + count - 1 (auvjax.evaluation.animation)."""
+    from auvjax.evaluation.animation import animate_episode
 
     return [animate_episode(labelled_episode(records, index), os.path.join(out_dir, f"episode_{index}.gif"),
                             control_dt, max_command, success_radius, title=f"Episode {index}")

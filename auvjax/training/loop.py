@@ -7,7 +7,7 @@ is reported apart; then on the host appends each finished episode to `episodes.c
 chunk's mean losses to `losses.csv` (one `member` column, and its `seed`), prints every completed
 block of 100 episodes' success count per member (the study's training metric), updates a progress
 bar and saves checkpoints on the configured schedule, at the end and on Ctrl-C. Every checkpoint
-is first validated (`auvjax.host.validation`: all members at once, mean action, on
+is first validated (`auvjax.training.validation`: all members at once, mean action, on
 `validation_episodes` held-out episodes) and its rows appended to
 `validation.csv`; the PID's row on the same episodes is `validation_pid.json`, computed once per run.
 A checkpoint stores the metric files' sizes, so `--resume` cuts them back to that point: a resumed
@@ -28,6 +28,7 @@ import jax
 import numpy as np
 from tqdm import tqdm
 
+from auvjax.cli import parse_config
 from auvjax.config import (
     ConfigError,
     TrainConfig,
@@ -36,14 +37,14 @@ from auvjax.config import (
     resumable_fields,
     to_dict,
 )
-from auvjax.host import checkpoints, resources, results
-from auvjax.host.cli import parse_config
-from auvjax.host.compile_cache import Executables, compile_run, compiled_trainer, stacked_member_params
-from auvjax.host.run_files import BLOCK, LOSS_NAMES, chunk_rows, run_lock, stop_on_interrupt, successes_per_block
-from auvjax.host.run_state import Counters, Run, counters, start_run
-from auvjax.host.training_report import run_summary
+from auvjax.files import checkpoints, results
 from auvjax.learning.replay_buffer import buffer_bytes
 from auvjax.learning.trainer import IterationMetrics, TrainerState
+from auvjax.training import resources
+from auvjax.training.compile_cache import Executables, compile_run, compiled_trainer, stacked_member_params
+from auvjax.training.report import run_summary
+from auvjax.training.run_files import BLOCK, LOSS_NAMES, chunk_rows, run_lock, stop_on_interrupt, successes_per_block
+from auvjax.training.run_state import Counters, Run, counters, start_run
 
 
 def parse_train_config(argv: Sequence[str] | None = None, description: str | None = None) -> TrainConfig:

@@ -39,9 +39,9 @@ import numpy as np
 
 from auvjax.config import ConfigError, to_dict
 from auvjax.dynamics.vehicle import load_vehicle_data, max_propeller_command
-from auvjax.host import results
-from auvjax.host.checkpoints import CheckpointError
-from auvjax.host.controllers import SacModel, load_sac_model
+from auvjax.evaluation.controllers import SacModel, load_sac_model
+from auvjax.files import results
+from auvjax.files.checkpoints import CheckpointError
 from auvjax.sac.networks import BATCH_NORM_EPSILON
 from auvjax.task import observations
 from auvjax.task.env import make_env_params
