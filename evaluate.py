@@ -1,4 +1,4 @@
-"""Evaluate controllers on paired test episodes of the RexROV 2 waypoint task (docs/task.md §6).
+"""Evaluate controllers on paired test episodes of the waypoint task (any vehicle file) (docs/task.md §6).
 
 Runs the PID and, with `--model`, a SAC of a train.py run (seed `--member`, mean action unless
 `--stochastic`) on `--episodes` episodes sharing waypoints, start yaws, currents and noise, prints

@@ -49,8 +49,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from auvjax.config import ConfigError
-    from auvjax.experiments.jobs import ExperimentFailedError, report_only, run_worker
+    from auvjax.experiments.jobs import ExperimentFailedError
     from auvjax.experiments.study import find_presets, plan, run_study
+    from auvjax.experiments.workers import report_only, run_worker
     from auvjax.files.checkpoints import CheckpointError
     from auvjax.training.loop import TrainingDivergedError
 

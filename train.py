@@ -1,4 +1,4 @@
-"""Train SAC v1 on the RexROV 2 waypoint task on CPU (docs/task.md §5-§6).
+"""Train SAC v1 on the waypoint task (the RexROV 2 by default, `--vehicle` for another) on CPU (docs/task.md §5-§6).
 
 Defaults: the simple task, the full observation, the potential reward (docs/rewards.md), 128
 envs x 4 updates per vector step, 5000 episodes. Every 100 episodes the number of

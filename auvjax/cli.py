@@ -21,7 +21,6 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Generic, NoReturn, TypeVar
 
 import tyro
-import yaml
 
 from auvjax.config import (
     ConfigError,
@@ -121,7 +120,7 @@ def parse_config(cls: type[ConfigT], argv: Sequence[str] | None = None, prog: st
         preset = from_dict(cls, _layered(cls, base or {}, data, pre.vehicle), where=path or "config")
     except ConfigError as error:
         fail(str(error))
-    except (OSError, yaml.YAMLError) as error:
+    except OSError as error:
         fail(f"cannot read preset {path}: {error}".replace("\n", " "))
     except TypeError as error:  # a preset value of the wrong type, caught by a comparison in a check
         fail(f"invalid value in preset {path}: {error}")

@@ -1,12 +1,15 @@
 """Gymnasium adapter: the waypoint task as a `gymnasium.Env` and a jitted `gymnasium.vector.VectorEnv`.
 
-Install with `pip install -e ".[gym]"`; `import auvjax.gym` registers `auvjax/RexROV2Waypoint-v0`
-(`gymnasium.make` for one env, `gymnasium.make_vec(..., vectorization_mode="vector_entry_point")`
-for N envs stepped by one jitted call). Keyword arguments are `EnvConfig` fields (`task`,
+Install with `pip install -e ".[gym]"`; `import auvjax.gym` registers `auvjax/Waypoint-v0`, any
+vehicle (`vehicle="bluerov2_heavy"`: a file of auvjax/vehicles/, the RexROV 2 by default), and
+`auvjax/RexROV2Waypoint-v0`, the same env with the study's vehicle (`gymnasium.make` for one env,
+`gymnasium.make_vec(..., vectorization_mode="vector_entry_point")` for N envs stepped by one jitted
+call). Keyword arguments are `EnvConfig` fields (`task`,
 `observation`, `reward`, ...); an unknown one is a ConfigError naming it.
 
-- Action: six normalised propeller commands in [-1, 1], times `max_command_rad_s` (240 rad/s by
-  default) as the SAC's; the env clips every command to the thrusters' limit (about 240.85 rad/s).
+- Action: one normalised propeller command per thruster in [-1, 1], times `max_command_rad_s` (the
+  RexROV 2's 240 rad/s) as the SAC's; the env clips every command to the thrusters' limit (the
+  RexROV 2's 240.85 rad/s).
 - Observation: the chosen variant's vector (docs/task.md §4); its space is bounded where the
   quantity is (angles in [-pi, pi], their sines and cosines in [-1, 1], the previous action in
   the thrusters' limit over the action scale, distance >= 0) and unbounded otherwise (noisy
@@ -46,7 +49,8 @@ from auvjax.task import random_numbers
 from auvjax.task.observations import VARIANTS, part_entries
 from auvjax.types import Array, Key
 
-ENV_ID = "auvjax/RexROV2Waypoint-v0"
+ENV_ID = "auvjax/Waypoint-v0"  # any vehicle: gymnasium.make(ENV_ID, vehicle=NAME)
+REXROV2_ENV_ID = "auvjax/RexROV2Waypoint-v0"  # the study's vehicle
 INFO_KEYS = ("is_success", "is_collision", "is_diverged", "distance", "command_norm")
 
 
@@ -80,9 +84,9 @@ def observation_space(config: EnvConfig) -> spaces.Box:
 
 
 def action_space(config: EnvConfig | None = None) -> spaces.Box:
-    """One normalised propeller command per thruster of `config.vehicle` (default: the RexROV 2's six); times
+    """One normalised propeller command per thruster of `config.vehicle` (default: EnvConfig()'s vehicle); times
     max_command_rad_s they are rad/s."""
-    vehicle = "rexrov2" if config is None else config.vehicle
+    vehicle = (config or EnvConfig()).vehicle
     return spaces.Box(-1.0, 1.0, shape=(vehicle_thruster_count(vehicle),), dtype=np.float32)
 
 
@@ -171,7 +175,7 @@ def _begin_reset(env: Any, base: type, seed: Any, options: dict[str, Any] | None
 
 
 class WaypointEnv(gymnasium.Env):
-    """One RexROV 2 waypoint episode at a time through the Gymnasium API (module docstring)."""
+    """One waypoint episode at a time through the Gymnasium API (module docstring)."""
 
     metadata: dict[str, Any] = {"render_modes": []}
 
@@ -262,6 +266,7 @@ class WaypointVectorEnv(VectorEnv):
         return obs, reward, terminated, truncated, infos
 
 
-if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="auvjax.gym:WaypointEnv",
-                       vector_entry_point="auvjax.gym:WaypointVectorEnv")
+for _id, _fields in ((ENV_ID, {}), (REXROV2_ENV_ID, {"vehicle": "rexrov2"})):
+    if _id not in gymnasium.registry:
+        gymnasium.register(id=_id, entry_point="auvjax.gym:WaypointEnv",
+                           vector_entry_point="auvjax.gym:WaypointVectorEnv", kwargs=_fields)

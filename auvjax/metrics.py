@@ -68,7 +68,7 @@ def cross_track_error(record: RolloutRecord) -> Array:
 
 
 def command_norm(record: RolloutRecord) -> Array:
-    """||u|| (B, T) [rad/s]: Euclidean norm of the six thruster commands (of a step's ticks: their mean)."""
+    """||u|| (B, T) [rad/s]: Euclidean norm of the thruster commands (of a step's ticks: their mean)."""
     if record.tick_commands is not None:
         return jnp.mean(jnp.linalg.norm(record.tick_commands, axis=-1), axis=-1)
     return jnp.linalg.norm(record.command, axis=-1)

@@ -5,7 +5,8 @@
 Parts (1 device, default task config, fixed random actions):
 - full: `autoreset.step_autoreset_batch` (what env_throughput.py times);
 - step from uniforms: the vmapped `env.step_from_uniforms` on precomputed uniforms (no draws, no reset);
-- draws: the step's uniforms alone (`random_numbers.uniform`, 39 per env);
+- draws: the step's uniforms alone (`random_numbers.step_uniforms`: 39 per env, and the odometry's 26
+  more with the default controller_sensors "odometry");
 - physics: the vmapped `vehicle.step_vehicle` alone (rk4 x 1, 0.1 s, fixed current).
 Prints the median ms per control step of each part. Never asserts.
 """
@@ -13,6 +14,7 @@ Prints the median ms per control step of each part. Never asserts.
 from __future__ import annotations
 
 import argparse
+import functools
 import statistics
 import time
 
@@ -33,7 +35,10 @@ def main() -> None:
     n, params = args.envs, env.make_env_params(EnvConfig())
     obs, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(jax.random.key(0), n), params)
     actions = jax.random.uniform(jax.random.key(1), (n, 6), minval=-240.0, maxval=240.0)
-    uniforms = jax.random.uniform(jax.random.key(2), (n, random_numbers.STEP_DRAWS))
+    # A step's uniforms as env.step draws them: with the odometry's own when the controller reads it.
+    draw = jax.vmap(functools.partial(random_numbers.step_uniforms, is_odometry=params.controller_sensors == "odometry",
+                                      num_actions=params.num_thrusters))
+    uniforms = draw(jax.random.split(jax.random.key(2), n))
     current = jnp.array([0.3, 0.1, 0.0])
 
     # Each body returns a carry that depends on all of its work, so nothing is dead code.
@@ -46,7 +51,7 @@ def main() -> None:
         return (out.state, out.obs.vector, out.reward), None
 
     def draws_only(carry, keys):
-        u = jax.vmap(random_numbers.uniform, in_axes=(0, None))(keys, random_numbers.STEP_DRAWS)
+        u = draw(keys)
         return (carry[0], carry[1] + u[:, :carry[1].shape[1]], carry[2] + u[:, -1]), None
 
     def physics(carry, keys):

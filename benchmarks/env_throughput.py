@@ -57,12 +57,8 @@ import time  # noqa: E402
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
-
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
 import numpy_reference  # noqa: E402
+from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
 
 from auvjax.config import EnvConfig  # noqa: E402
 from auvjax.dynamics import vehicle  # noqa: E402
@@ -144,7 +140,7 @@ def bench_task(num_envs: int, num_devices: int, steps: int, repeats: int, per_en
 
 def bench_physics(num_envs: int, num_devices: int, steps: int, repeats: int) -> dict:
     """The physics alone: vmapped vehicle.step_vehicle (rk4 x 1, 0.1 s) with a fixed current."""
-    params = vehicle.rexrov2_params()
+    params = vehicle.vehicle_params("rexrov2")
     sharded, replicated = _shardings(num_devices)
     step = jax.vmap(vehicle.step_vehicle, in_axes=(None, 0, 0, None, None, None, None))
 
@@ -182,7 +178,7 @@ def _record(what, num_envs, num_devices, steps, compile_s, times) -> dict:
 
 def bench_numpy(steps: int, repeats: int = 3) -> dict:
     """The same physics in plain float64 NumPy, one vehicle per Python iteration."""
-    reference = numpy_reference.NumpyVehicle(vehicle.rexrov2_params())
+    reference = numpy_reference.NumpyVehicle(vehicle.vehicle_params("rexrov2"))
     rng = np.random.default_rng(0)
     commands = rng.uniform(-240.0, 240.0, (steps, 6))
     current = np.array([0.3, 0.1, 0.0])

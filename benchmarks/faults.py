@@ -9,7 +9,8 @@ before its k-th `os.rename`/`os.replace` (orbax's and auvjax's checkpoint rename
 JSON/CSV writers, the checkpoint pruning), with k drawn over about one checkpoint's worth of
 renames. The killed run must then end with exactly the reference's files and states: every
 checkpoint's state checksum (meta.json sha256 of every array), episodes.csv, losses.csv,
-validation.csv (its wall_time_s column aside) and summary.json's counts.
+validation.csv (its wall_time_s column aside) and summary.json's counts
+(`fault_checks.compare_training`, which the under-load tracks use too).
 
 Evaluation: a reference `evaluate.py`, then evaluations into another folder killed the same
 way; after every kill the folder must be absent or the complete reference set (never a mix),
@@ -30,8 +31,6 @@ compile (about 10-20 s) dominates its cost.
 from __future__ import annotations
 
 import argparse
-import csv
-import glob
 import json
 import os
 import random
@@ -42,7 +41,10 @@ import sys
 import time
 from typing import Any
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from fault_checks import REPO, checkpoint_sums, compare_training
+from faults_under_load import DEFAULT_REFERENCE, check_all, run_under_load
+
+from auvjax.files import results
 
 # Runs a script as __main__ after wrapping os.rename / os.replace: with AUVJAX_FAULT_AT_WRITE=k
 # the process SIGKILLs itself just before its k-th call; AUVJAX_FAULT_COUNT_FILE receives the
@@ -107,36 +109,6 @@ def _kill_once(script: str, args: list[str], mode: str, rng: random.Random, seco
     return {"mode": mode, "delay_s": delay, "kill_at_write": kill_at or None, "killed": killed}
 
 
-def _rows(path: str, drop: tuple[str, ...] = ()) -> list[dict[str, str]]:
-    with open(path, newline="") as f:
-        return [{k: v for k, v in row.items() if k not in drop} for row in csv.DictReader(f)]
-
-
-def _checkpoint_sums(run_dir: str) -> dict[str, Any]:
-    sums = {}
-    for meta_path in sorted(glob.glob(os.path.join(run_dir, "checkpoints", "model_*", "meta.json"))):
-        with open(meta_path) as f:
-            meta = json.load(f)
-        sums[os.path.basename(os.path.dirname(meta_path))] = (meta["sha256"], meta["leaf_sha256"])
-    return sums
-
-
-def compare_training(reference: str, run: str) -> list[str]:
-    """The differences between two training run folders that an exact resume must not have."""
-    problems = []
-    if _checkpoint_sums(reference) != _checkpoint_sums(run):
-        problems.append("checkpoint states differ (or their models do)")
-    for name, drop in (("episodes.csv", ()), ("losses.csv", ()), ("validation.csv", ("wall_time_s",))):
-        if _rows(os.path.join(reference, name), drop) != _rows(os.path.join(run, name), drop):
-            problems.append(f"{name} differs")
-    with open(os.path.join(reference, "summary.json")) as f, open(os.path.join(run, "summary.json")) as g:
-        a, b = json.load(f), json.load(g)
-    for key in ("successes_per_100", "episodes", "env_steps", "grad_steps", "chunks", "models", "finished"):
-        if a[key] != b[key]:
-            problems.append(f"summary.json {key} differs")
-    return problems
-
-
 def _eval_files(folder: str) -> dict[str, bytes]:
     files = {}
     for root, _, names in os.walk(folder):
@@ -159,7 +131,7 @@ def run_training_faults(work: str, kills: int, rng: random.Random) -> dict[str, 
     reference = os.path.join(work, "train_reference")
     ref_seconds, writes = _reference("train.py", [*TRAIN_ARGS, "--out-dir", reference],
                                      os.path.join(work, "train_writes"))
-    models = len(_checkpoint_sums(reference))
+    models = len(checkpoint_sums(reference))
     per_checkpoint = max(1, round(1.5 * writes / max(1, models)))
     log, copies, problems = [], [], []
     run = os.path.join(work, "train_faulted_0")
@@ -266,10 +238,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _under_load(args: argparse.Namespace) -> int:
-    from faults_under_load import DEFAULT_REFERENCE, check_all, run_under_load
-
-    from auvjax.files import results
-
     if args.load_config and not args.load_reference:
         raise SystemExit("--load-config needs --load-reference (the default reference is the default config's)")
     work = os.path.abspath(args.work_dir)

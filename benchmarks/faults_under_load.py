@@ -19,7 +19,7 @@ nothing lost and nothing counted twice:
   study. Then: no trial left RUNNING or WAITING; every FAIL trial is an interruption or a stale
   heartbeat with exactly one successor that finished in its folder; the study's finished count
   counts every training once; every killed or interrupted trial's folder equals an uninterrupted
-  train.py run of its config (benchmarks/faults.py's compare_training).
+  train.py run of its config (fault_checks.compare_training).
 - study: `study.py` over three small presets (two trainings, one preset testing another's
   models), uninterrupted once, then a copy stopped by Ctrl-C, relaunched, SIGKILLed, relaunched to
   the end. Its report.json (training minutes aside), every training folder and every test folder
@@ -41,7 +41,7 @@ import time
 from typing import Any
 
 import yaml
-from faults import REPO, _rows, compare_training
+from fault_checks import REPO, compare_training, read_rows
 
 DEFAULT_REFERENCE = "benchmarks/results/default4_study_pid/validation.csv"
 SWEEP_ARGS = ["--space", "configs/sweeps/lr_alpha_small.yaml", "--config", "configs/sweeps/bench_small.yaml",
@@ -99,15 +99,15 @@ def check_training(work: str, reference: str, reference_run: str | None) -> list
     run = os.path.join(work, "train_default4")
     problems = []
     drop = ("wall_time_s",)
-    rows = _rows(os.path.join(run, "validation.csv"), drop)
-    expected = {(r["model"], r["member"]): r for r in _rows(reference, drop)}
+    rows = read_rows(os.path.join(run, "validation.csv"), drop)
+    expected = {(r["model"], r["member"]): r for r in read_rows(reference, drop)}
     missing = [(r["model"], r["member"]) for r in rows if (r["model"], r["member"]) not in expected]
     if missing or not rows:
         problems.append(f"validation.csv models missing from the reference: {missing[:4]} ({len(rows)} rows)")
     differing = [(r["model"], r["member"]) for r in rows if expected.get((r["model"], r["member"]), r) != r]
     if differing:
         problems.append(f"validation.csv rows differ from the reference: {differing[:4]}")
-    episodes = _rows(os.path.join(run, "episodes.csv"))
+    episodes = read_rows(os.path.join(run, "episodes.csv"))
     keys = [(r["member"], r["episode"]) for r in episodes]
     if len(set(keys)) != len(keys):
         problems.append(f"episodes.csv counts {len(keys) - len(set(keys))} episode(s) twice")
@@ -119,7 +119,7 @@ def check_training(work: str, reference: str, reference_run: str | None) -> list
                         f"episodes.csv {per_member}")
     if reference_run:
         for name in ("episodes.csv", "losses.csv"):
-            ours, theirs = _rows(os.path.join(run, name)), _rows(os.path.join(reference_run, name))
+            ours, theirs = read_rows(os.path.join(run, name)), read_rows(os.path.join(reference_run, name))
             if ours != theirs[:len(ours)]:
                 problems.append(f"{name} is not the first {len(ours)} rows of {reference_run}'s")
     return problems

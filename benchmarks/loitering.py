@@ -16,24 +16,20 @@ Rolls the model out (mean action) on `--episodes` test episodes of `--seed`, and
 `--from-step`..999 of the episodes that time out, prints the mean distance to the waypoint,
 the fraction of steps that bring the vehicle closer, the mean reward per step, and the value of
 keeping that reward up forever at the trained gamma, next to the +500 success bonus. The
-README's reward v2 finding comes from this script. Never run by the tests.
+README's reward v2 finding comes from this script.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-
-from auvjax import rollout  # noqa: E402
-from auvjax.config import EvalConfig  # noqa: E402
+from auvjax import rollout
+from auvjax.config import EvalConfig
 from auvjax.evaluation import controllers, episodes
 from auvjax.files import checkpoints
-from auvjax.task.env import make_env_params  # noqa: E402
+from auvjax.task.env import make_env_params
 
 BEHAVIOURS = ("arrive", "loiter", "creep", "oscillate")
 

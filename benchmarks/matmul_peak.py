@@ -3,13 +3,14 @@
     .venv/bin/python benchmarks/matmul_peak.py
 
 Prints XLA's FLOP count of one SAC v1 update (batch 256, default networks) and the GFLOP/s of
-a chain of 200 float32 matmuls at the update's layer shape (256 x 256 @ 256 x 256), the same
-vmapped over 4 seeds (a batched matmul), and one large shape for reference. Median of 7 calls
-each. Never asserts.
+a chain of `--chain` (200) float32 matmuls at the update's layer shape (256 x 256 @ 256 x 256),
+the same vmapped over 4 seeds (a batched matmul), and one large shape for reference (a tenth of
+the chain). Median of `--repeats` (7) calls each. Never asserts.
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import time
 
@@ -21,17 +22,21 @@ from auvjax.learning.replay_buffer import example_transition
 from auvjax.sac.networks import make_networks
 from auvjax.sac.update import default_hyperparams, init_sac_state, make_update
 
+ACTION_DIM = 6  # the RexROV 2's thrusters: train.py's default vehicle
+
 
 def update_flops(obs_dim: int = 23) -> float:
     config = TrainConfig().sac
-    update = make_update(config, make_networks(config, obs_dim))
-    state = init_sac_state(jax.random.key(0), config, obs_dim)
-    batch = jax.tree.map(lambda x: jnp.zeros((config.batch_size, *x.shape), x.dtype), example_transition(obs_dim))
+    update = make_update(config, make_networks(config, obs_dim, ACTION_DIM))
+    state = init_sac_state(jax.random.key(0), config, obs_dim, ACTION_DIM)
+    batch = jax.tree.map(lambda x: jnp.zeros((config.batch_size, *x.shape), x.dtype),
+                         example_transition(obs_dim, ACTION_DIM))
     cost = jax.jit(update).lower(state, batch, jax.random.key(1), default_hyperparams(config)).compile().cost_analysis()
     return (cost[0] if isinstance(cost, list) else cost)["flops"]
 
 
-def matmul_gflops(rows: int, inner: int, cols: int, seeds: int | None = None, chain: int = 200) -> float:
+def matmul_gflops(rows: int, inner: int, cols: int, seeds: int | None = None, chain: int = 200,
+                  repeats: int = 7) -> float:
     """GFLOP/s of `chain` dependent (rows x inner) @ (inner x cols) matmuls (inner == cols), per seed if batched."""
     shape = (rows, inner) if seeds is None else (seeds, rows, inner)
     # Entries 1 / inner keep every product at exactly 1.0 (no underflow to slow denormals).
@@ -41,7 +46,7 @@ def matmul_gflops(rows: int, inner: int, cols: int, seeds: int | None = None, ch
     a = jnp.ones(shape)
     fn(a, w).block_until_ready()
     times = []
-    for _ in range(7):
+    for _ in range(repeats):
         start = time.perf_counter()
         fn(a, w).block_until_ready()
         times.append(time.perf_counter() - start)
@@ -49,10 +54,16 @@ def matmul_gflops(rows: int, inner: int, cols: int, seeds: int | None = None, ch
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--chain", type=int, default=200, help="dependent matmuls per timed call")
+    parser.add_argument("--repeats", type=int, default=7, help="timed calls per shape (median reported)")
+    args = parser.parse_args()
+    chain, repeats = args.chain, args.repeats
     print(f"SAC v1 update, batch 256: {update_flops() / 1e6:.0f} MFLOP (XLA cost analysis)")
-    print(f"256x256 @ 256x256:              {matmul_gflops(256, 256, 256):6.0f} GFLOP/s")
-    print(f"4 seeds x (256x256 @ 256x256):  {matmul_gflops(256, 256, 256, seeds=4):6.0f} GFLOP/s")
-    print(f"2048x1024 @ 1024x1024:          {matmul_gflops(2048, 1024, 1024, chain=20):6.0f} GFLOP/s")
+    print(f"256x256 @ 256x256:              {matmul_gflops(256, 256, 256, None, chain, repeats):6.0f} GFLOP/s")
+    print(f"4 seeds x (256x256 @ 256x256):  {matmul_gflops(256, 256, 256, 4, chain, repeats):6.0f} GFLOP/s")
+    print(f"2048x1024 @ 1024x1024:          {matmul_gflops(2048, 1024, 1024, None, max(1, chain // 10), repeats):6.0f} "
+          "GFLOP/s")
 
 
 if __name__ == "__main__":

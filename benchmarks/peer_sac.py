@@ -63,16 +63,13 @@ import importlib.util
 import math
 import os
 import shutil
-import sys
 import time
 from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # time_to_parity, a sibling script
-from time_to_parity import STOP_RATIOS, first_row, named_config, reached  # noqa: E402
+from time_to_parity import STOP_RATIOS, first_row, named_config, reached  # a sibling script
 
 from auvjax import gym as gym_lib
 from auvjax import metrics

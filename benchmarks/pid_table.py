@@ -8,7 +8,8 @@ Gaussian per sample, the PID reading its odometry; or the project's earlier unif
 redrawn every 100 steps), the controller rate (10 Hz or the study's 20 Hz) and the actuator
 noise (the env's on every command, or none on the PID's, as in the study's code where the PID's
 commands bypassed the env). Writes pid_table.json and pid_table.md
-into --out-dir. Not a speed benchmark: a quality table, quoted in the docs.
+into --out-dir. Not a speed benchmark: a quality table, quoted in the docs. `--tasks` and
+`--variants` (the letters of pid_table.md's legend) run a part of the table.
 
     python benchmarks/pid_table.py --episodes 500 --seed 0 --out-dir benchmarks/results/pid_table
 """
@@ -40,6 +41,7 @@ VARIANTS = {
     "trajectory, study noise, PID without actuator noise": (NO_ACTUATOR_NOISE, {}),
     "trajectory, study noise, 20 Hz, PID without actuator noise": (NO_ACTUATOR_NOISE, {"ticks_per_step": 2}),
 }
+LETTERS = {name: chr(ord("A") + i) for i, name in enumerate(VARIANTS)}  # pid_table.md's legend
 # (label, task, waypoint box): the default boxes (the published code's, which the thesis's tables
 # came from) and the thesis text's, for both tasks
 TASKS = (("simple", "simple", "code"), ("hard", "hard", "code"),
@@ -63,12 +65,12 @@ ROWS = ("success rate (%)", "collision rate (%)", "timeout rate (%)", "mean d_de
 
 def markdown(table: dict[str, dict], episodes: int, seed: int) -> str:
     """One markdown table per task: a column per variant (lettered, with a legend), a row per metric."""
-    letters = {name: chr(ord("A") + i) for i, name in enumerate(VARIANTS)}
+    names_run = {name for rows in table.values() for name in rows}
     lines = [f"Variants ({episodes} paired episodes of seed {seed} per task):", ""]
-    lines += [f"- {letters[name]}: {name}" for name in VARIANTS] + [""]
+    lines += [f"- {LETTERS[name]}: {name}" for name in VARIANTS if name in names_run] + [""]
     for task, rows in table.items():
         names = list(rows)
-        lines += [f"### {task}", "", "| metric | " + " | ".join(letters[n] for n in names) + " |",
+        lines += [f"### {task}", "", "| metric | " + " | ".join(LETTERS[n] for n in names) + " |",
                   "|---|" + "---:|" * len(names)]
         for row in ROWS:
             cells = " | ".join(results.format_value(row, rows[n]["metrics"][row]) for n in names)
@@ -83,10 +85,18 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--chunk", type=int, default=100)
     parser.add_argument("--out-dir", default="benchmarks/results/pid_table")
+    parser.add_argument("--tasks", nargs="+", choices=[label for label, _, _ in TASKS], default=None,
+                        help="the tasks run (default all)")
+    parser.add_argument("--variants", nargs="+", choices=list(LETTERS.values()), default=None,
+                        help="the variants run, by their letters in pid_table.md's legend (default all)")
     args = parser.parse_args()
     table: dict[str, dict] = {}
     for label, task, box in TASKS:
+        if args.tasks and label not in args.tasks:
+            continue
         for name, (env_changes, pid_changes) in VARIANTS.items():
+            if args.variants and LETTERS[name] not in args.variants:
+                continue
             row = run_variant(task, box, env_changes, pid_changes, args.episodes, args.seed, args.chunk)
             table.setdefault(label, {})[name] = row
             m = row["metrics"]

@@ -13,7 +13,7 @@ Measures, each with compile time reported apart and the median of `--repeats` ti
   the default TrainConfig via `run_chunk`, vmapped over seeds.
 All configurations of a kind are compiled first, then their timed calls take turns (round
 robin), so the ratios between them are measured at the same moments of a noisy machine.
-Writes `benchmarks/results/sac_throughput.json`. Never asserts; never run by the tests.
+Writes `benchmarks/results/sac_throughput.json` (`--out`). Never asserts.
 """
 
 from __future__ import annotations
@@ -29,19 +29,17 @@ import time
 
 import jax
 import jax.numpy as jnp
+import minimal_sac  # benchmarks/minimal_sac.py, a sibling
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-sys.path.insert(0, os.path.dirname(__file__))
+from auvjax.config import TrainConfig
+from auvjax.learning.demonstrations import make_study_trainer
+from auvjax.learning.replay_buffer import example_transition
+from auvjax.learning.trainer import member_params
+from auvjax.sac.networks import make_networks
+from auvjax.sac.update import default_hyperparams, init_sac_state, make_update
+from auvjax.task.observations import observation_size
 
-import minimal_sac  # noqa: E402  (benchmarks/minimal_sac.py)
-
-from auvjax.config import TrainConfig  # noqa: E402
-from auvjax.learning.demonstrations import make_study_trainer  # noqa: E402
-from auvjax.learning.replay_buffer import example_transition  # noqa: E402
-from auvjax.learning.trainer import member_params  # noqa: E402
-from auvjax.sac.networks import make_networks  # noqa: E402
-from auvjax.sac.update import default_hyperparams, init_sac_state, make_update  # noqa: E402
-from auvjax.task.observations import observation_size  # noqa: E402
+ACTION_DIM = 6  # the RexROV 2's thrusters: train.py's default vehicle
 
 
 def _compile(fn, args):
@@ -72,14 +70,14 @@ def prepare_update(config: TrainConfig, seeds: int, updates: int, minimal: bool 
     key = jax.random.key(0)
     batch = jax.tree.map(
         lambda x: jax.random.uniform(key, (config.sac.batch_size, *x.shape), minval=-1, maxval=1).astype(x.dtype),
-        example_transition(obs_dim),
+        example_transition(obs_dim, ACTION_DIM),
     )
     if minimal:
         init, step = (lambda k: minimal_sac.init(k, obs_dim)), minimal_sac.update
     else:
-        networks = make_networks(config.sac, obs_dim)
+        networks = make_networks(config.sac, obs_dim, ACTION_DIM)
         update, hyperparams = make_update(config.sac, networks), default_hyperparams(config.sac)
-        init = lambda k: init_sac_state(k, config.sac, obs_dim)  # noqa: E731
+        init = lambda k: init_sac_state(k, config.sac, obs_dim, ACTION_DIM)  # noqa: E731
 
         def step(state, batch, key):  # same outputs as minimal_sac.update: (state, J_Q)
             state, metrics = update(state, batch, key, hyperparams)

@@ -22,11 +22,12 @@ import time
 import jax
 import numpy as np
 
-from auvjax import rollout, validation
+from auvjax import rollout
 from auvjax.evaluation import selection
 from auvjax.files import checkpoints
 from auvjax.learning.demonstrations import make_study_trainer
 from auvjax.task.env import make_env_params
+from auvjax.training import validation
 
 
 def score_models(run_dir: str, models: list[int], keys_by_set: dict[str, jax.Array]) -> dict[str, list[dict]]:

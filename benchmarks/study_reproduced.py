@@ -15,8 +15,6 @@ Exit 0 when written; 2, with one line, on a missing or unreadable input.
     .venv/bin/python benchmarks/study_reproduced.py --study-dir runs/thesis
 """
 
-# No `from __future__ import annotations`: tests load this file as a module outside sys.modules, where
-# dataclasses cannot resolve string annotations.
 import argparse
 import math
 import os
@@ -27,12 +25,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, REPO)
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # benchmarks/thesis/: findings.py, study_files.py
-from thesis.findings import FINDINGS, LEARNED_SUCCESS, Numbers, Status  # noqa: E402
-from thesis.study_files import (  # noqa: E402
+from thesis.findings import FINDINGS, LEARNED_SUCCESS, Numbers, Status
+from thesis.study_files import (
     BLOCK,
     THESIS_ROWS,
     InputError,
@@ -46,9 +40,10 @@ from thesis.study_files import (  # noqa: E402
     read_study,
 )
 
-from auvjax.cli import fail, run_script  # noqa: E402
-from auvjax.files import results  # noqa: E402
+from auvjax.cli import fail, run_script
+from auvjax.files import results
 
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 THESIS_FILE = os.path.join(REPO, "benchmarks", "thesis", "chapter6.json")
 DIVERGED = "diverged rate (%)"  # auvjax's fourth outcome, which the thesis has not: an extra row
 CONFIDENCE, RESAMPLES, BOOTSTRAP_SEED = 0.95, 10_000, 0

@@ -30,15 +30,11 @@ import dataclasses
 import json
 import os
 import shutil
-import sys
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-
-
-from auvjax.config import TrainConfig, load_yaml  # noqa: E402
+from auvjax.config import TrainConfig, load_yaml
 from auvjax.evaluation import selection
 from auvjax.files import results
-from auvjax.training.loop import run_training  # noqa: E402
+from auvjax.training.loop import run_training
 
 REPO = os.path.join(os.path.dirname(__file__), "..")
 RESULTS = os.path.join(os.path.dirname(__file__), "results")

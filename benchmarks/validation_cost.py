@@ -6,25 +6,21 @@ For each seed count S, the seed-vmapped validator (`auvjax.training.validation.m
 action, the default env's 1000-step episodes) is compiled ahead of time, then run `--repeats`
 times on freshly initialised SAC params of S seeds; compile and the median steady-state time are
 printed separately (block_until_ready through the host copy of the stats). The PID's row on the
-same episodes is timed once (compile included). Never run by the tests; never asserts.
+same episodes is timed once (compile included). Never asserts.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
-import sys
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import jax
 
-import jax  # noqa: E402
-
-from auvjax.config import EnvConfig, SacConfig  # noqa: E402
-from auvjax.sac.networks import init_variables, make_networks  # noqa: E402
-from auvjax.task.env import make_env_params  # noqa: E402
-from auvjax.training import validation  # noqa: E402
+from auvjax.config import EnvConfig, SacConfig
+from auvjax.sac.networks import init_variables, make_networks
+from auvjax.task.env import make_env_params
+from auvjax.training import validation
 
 
 def main() -> None:
@@ -34,7 +30,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     env_params = make_env_params(EnvConfig())
-    networks = make_networks(SacConfig(), env_params.obs_dim)
+    networks = make_networks(SacConfig(), env_params.obs_dim, env_params.num_thrusters)
     keys = validation.validation_keys(args.episodes)
     print(f"jax {jax.__version__}, {jax.devices()}, {args.episodes} episodes of {env_params.max_steps} steps")
     tic = time.perf_counter()

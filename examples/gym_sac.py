@@ -2,7 +2,7 @@
 
 Nothing here uses auvjax's own trainer: it is the loop a user of the Gymnasium API writes
 (numpy replay buffer, `env.step` from Python, SAME_STEP auto-reset with `final_obs`), run on
-`auvjax/RexROV2Waypoint-v0`. It prints the mean return and success of the episodes that ended
+`auvjax/Waypoint-v0`. It prints the mean return and success of the episodes that ended
 in each block of steps.
 
     .venv/bin/python examples/gym_sac.py --num-envs 32 --total-steps 200000
@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-import auvjax.gym  # noqa: F401  (registers auvjax/RexROV2Waypoint-v0)
+import auvjax.gym  # noqa: F401  (registers auvjax/Waypoint-v0)
 
 
 class Critic(nn.Module):
@@ -76,7 +76,7 @@ def update(state, batch, key, optimizer, gamma=0.99, alpha=0.025, tau=0.005):
 
 
 def main(args) -> None:
-    envs = gymnasium.make_vec("auvjax/RexROV2Waypoint-v0", num_envs=args.num_envs,
+    envs = gymnasium.make_vec("auvjax/Waypoint-v0", num_envs=args.num_envs,
                               vectorization_mode="vector_entry_point")
     obs_dim = envs.single_observation_space.shape[0]
     key = jax.random.key(args.seed)

@@ -1,7 +1,7 @@
 """One episode of the Gymnasium env flown by an exported actor alone: onnxruntime and numpy in the control loop.
 
 `export.py --model RUN_DIR` writes the ONNX file and its JSON (docs/deploy.md). This script reads
-both, builds `auvjax/RexROV2Waypoint-v0` with the training run's env (the JSON's source.env, so
+both, builds `auvjax/Waypoint-v0` with the training run's env (the JSON's source.env, so
 the observation variant is the one the actor expects), and runs one episode: at every step the
 observation goes into the ONNX session, its `thruster_command` [rad/s] divided by the JSON's
 max_command_rad_s is the env's normalised action. Nothing in the loop calls JAX; constructing and
@@ -24,7 +24,7 @@ import gymnasium
 import numpy as np
 import onnxruntime
 
-import auvjax.gym  # noqa: F401  (registers auvjax/RexROV2Waypoint-v0; builds the env with JAX)
+import auvjax.gym  # noqa: F401  (registers auvjax/Waypoint-v0; builds the env with JAX)
 
 
 def outcome(info: dict, terminated: bool, truncated: bool) -> str:
@@ -49,7 +49,7 @@ def main() -> None:
     env_fields = dict(contract["source"]["env"])
     if args.max_steps is not None:
         env_fields["max_steps"] = args.max_steps
-    env = gymnasium.make("auvjax/RexROV2Waypoint-v0", **env_fields)
+    env = gymnasium.make("auvjax/Waypoint-v0", **env_fields)
     options = onnxruntime.SessionOptions()
     options.intra_op_num_threads = 1
     session = onnxruntime.InferenceSession(args.onnx, sess_options=options, providers=["CPUExecutionProvider"])

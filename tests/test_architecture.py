@@ -15,10 +15,11 @@ import pathlib
 import pytest
 
 PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "auvjax"
-MAX_LINES = 350  # no module of the package over about 350 lines
+MAX_LINES = 300  # no module of the package over 300 lines
+MAX_PACKAGE_LINES = 1500  # no package (a folder of modules) over about 1,500
 
 LAYERS = (  # (layer, the modules or packages in it), lowest first
-    ("types", ("auvjax.types", "auvjax.materialize")),
+    ("types", ("auvjax.types", "auvjax.materialize", "auvjax.vehicles")),
     ("config", ("auvjax.config",)),
     ("cli", ("auvjax.cli",)),
     ("dynamics", ("auvjax.dynamics",)),
@@ -108,6 +109,16 @@ def test_no_module_is_too_long():
     long = {module: n for module, path in MODULES.items()
             if (n := len(path.read_text(encoding="utf-8").splitlines())) > MAX_LINES}
     assert not long, f"modules over {MAX_LINES} lines (split them by what they hold): {long}"
+
+
+def test_no_package_is_too_large():
+    sizes: dict[str, int] = {}
+    for module, path in MODULES.items():
+        if path.parent != PACKAGE:  # a module of a package folder (auvjax/task/env.py), not auvjax/rollout.py
+            package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+            sizes[package] = sizes.get(package, 0) + len(path.read_text(encoding="utf-8").splitlines())
+    large = {package: n for package, n in sizes.items() if n > MAX_PACKAGE_LINES}
+    assert not large, f"packages over {MAX_PACKAGE_LINES} lines (split them by job): {large}"
 
 
 def test_the_checks_see_a_climbing_import(tmp_path, monkeypatch):

@@ -18,6 +18,7 @@ PRESETS = {
     "typo.yaml": "sac:\n  learning_rat: 1e-3\n",
     "pid_typo.yaml": "pid:\n  max_thurst: 1000\n",
     "smoke.yaml": (REPO / "configs" / "train_smoke.yaml").read_text(),
+    "unclosed.yaml": "total_episodes: [1,\n",  # not YAML: the list is never closed
 }
 BINARY_PRESETS = {"binary.yaml": b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR"}  # a PNG given as --config
 MACHINE_MEMORY = 16 * 2**30  # the memory the resource check is told the machine has, whatever runs the tests
@@ -51,6 +52,8 @@ TRAIN_CASES = [
     (["--config", "typo.yaml"], "learning_rat"),
     (["--resume"], "--resume: run folder"),
     (["--config", "binary.yaml"], "binary.yaml is not a YAML text file (it is not UTF-8"),
+    (["--config", "unclosed.yaml"],
+     "unclosed.yaml is not valid YAML: expected the node content, but found '<stream end>' (line 2, column 1)"),
     (["--hidden-sizes", "0", "16"], "sac.hidden_sizes must all be >= 1"),
     (["--config", "smoke.yaml", "--seeds", "100000"],
      "this run needs about 84.5 GiB of memory (state 14.55 GiB for 100000 member(s)"),
@@ -75,6 +78,7 @@ STUDY_CASES = [
     (["sac_v1", *STUDY_PRESETS, "--total-episodes", "0"], "--total-episodes must be >= 1, got 0"),
     (["sac_v1", *STUDY_PRESETS, "--seeds", "0"], "--seeds and --episodes must be >= 1, got 0 and 500"),
     (["nope", *STUDY_PRESETS], "unknown preset 'nope'"),
+    (["unclosed", "--presets-dir", "."], "unclosed.yaml is not valid YAML"),
 ]
 
 

@@ -19,6 +19,7 @@ CALM = env.make_env_params(EnvConfig(reward="v2", sensor_noise_low=0.0, sensor_n
 PAIRED = env.make_env_params(EnvConfig(max_steps=40))
 TEXT_BOX = env.make_env_params(EnvConfig(max_steps=40, waypoint_box="text"))  # uniform in the whole depth range
 STEP = jax.jit(env.step)
+LAYOUT = random_numbers.layout(SIMPLE.num_thrusters)  # the RexROV 2's six thrusters
 
 
 def _place(state, eta, nu=None):
@@ -28,13 +29,13 @@ def _place(state, eta, nu=None):
 
 def test_env__edge_waypoint_fraction_puts_that_share_of_waypoints_next_to_the_planes_and_zero_is_the_task():
     keys = jax.random.split(jax.random.key(1), 4000)
-    uniforms = jax.vmap(random_numbers.uniform, (0, None))(keys, random_numbers.RESET_DRAWS)
+    uniforms = jax.vmap(random_numbers.uniform, (0, None))(keys, LAYOUT.reset)
     uniforms = jax.vmap(random_numbers.odometry_draws, (0, 0, None))(keys, uniforms, True)  # the PID's odometry draws
     reset = jax.jit(jax.vmap(env.reset_from_uniforms, (0, None)))
     _, nominal = reset(uniforms, TEXT_BOX)
     low, high = np.asarray(TEXT_BOX.waypoint_low), np.asarray(TEXT_BOX.waypoint_high)
     # one episode by hand: low + (high - low) u
-    unit = np.asarray(random_numbers.split_reset_draws(uniforms[0, :random_numbers.RESET_DRAWS]).waypoint)
+    unit = np.asarray(random_numbers.split_reset_draws(uniforms[0, :LAYOUT.reset], SIMPLE.num_thrusters).waypoint)
     np.testing.assert_array_equal(np.asarray(nominal.waypoint[0]), (low + (high - low) * unit).astype(np.float32))
     edged = TEXT_BOX.replace(edge_waypoint_fraction=jnp.float32(0.5))
     _, weighted = reset(uniforms, edged)
@@ -47,7 +48,7 @@ def test_env__edge_waypoint_fraction_puts_that_share_of_waypoints_next_to_the_pl
     assert abs((b[:, 2] > -4.0).mean() - (b[:, 2] < -57.0).mean()) < 0.04  # half each
     assert np.all((b[:, 2] >= -60.0) & (b[:, 2] <= -1.0))
     # The other half spreads uniformly over the whole height: its mean depth is the box's middle.
-    u = np.asarray(uniforms)[:, random_numbers.NUM_NOISE_SCALES + 3 + 2]  # the z draw
+    u = np.asarray(uniforms)[:, LAYOUT.noise_scales + 3 + 2]  # the z draw
     middle = (u >= 0.25) & (u < 0.75)
     assert abs(b[middle, 2].mean() - (-30.5)) < 1.5 and b[middle, 2].min() < -58 and b[middle, 2].max() > -3
 
@@ -358,7 +359,7 @@ def test_env__same_key_same_result_different_key_different_result():
 
 def test_env__uniform_draws_match_jax_random_uniform_bit_for_bit_and_look_uniform():
     keys = jax.random.split(jax.random.key(21), 8)
-    for n in (1, 7, random_numbers.AUTORESET_DRAWS):
+    for n in (1, 7, LAYOUT.autoreset):
         ours = jax.jit(jax.vmap(lambda k, n=n: random_numbers.uniform(k, n)))(keys)
         reference = jax.vmap(lambda k, n=n: jax.random.uniform(k, (n,)))(keys)
         np.testing.assert_array_equal(np.asarray(ours), np.asarray(reference))

@@ -39,7 +39,7 @@ def nan_equal(a, b):
 @pytest.fixture(scope="module")
 def env_and_pid():
     env_params = make_env_params(SHORT_ENV)
-    return env_params, make_pid_params(PidConfig(), env_params.vehicle, env_params.control_dt)
+    return env_params, make_pid_params(PidConfig(), env_params.vehicle, env_params.control_dt, env_params.vehicle_name)
 
 
 @pytest.fixture(scope="module")
@@ -165,7 +165,7 @@ def test_run_evaluation__episodes_csv_matches_the_metrics(run):
     mean_sum = np.mean([float(row["sum_command_norm_rad_s"]) for row in rows]) / 1e5
     assert mean_sum == pytest.approx(result["metrics"]["PID"]["mean sum ||u|| (1e5 rad/s)"], rel=1e-5)
     env_params = make_env_params(config.env)
-    pid_params = make_pid_params(config.pid, env_params.vehicle, env_params.control_dt)
+    pid_params = make_pid_params(config.pid, env_params.vehicle, env_params.control_dt, env_params.vehicle_name)
     record = episodes.evaluate_policy(env_params, PID_POLICY, pid_params,
                                         rollout.episode_keys(config.seed, config.episodes), CHUNK)
     waypoints = np.array([[float(row[f"waypoint_{axis}_m"]) for axis in "xyz"] for row in rows], np.float32)
@@ -351,3 +351,15 @@ def test_run_evaluation__a_run_that_dies_while_writing_leaves_the_previous_set_w
         paired.run_evaluation(dataclasses.replace(config, out_dir=str(out), episodes=3), progress=False)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # not one file of the new run
     assert os.listdir(tmp_path) == ["eval"]  # and no staging folder or temporary file
+
+
+def test_evaluate__measures_without_writing_and_its_files_are_run_evaluations(run, tmp_path):
+    config, published = run
+    out = tmp_path / "later"
+    evaluation = paired.evaluate(dataclasses.replace(config, out_dir=str(out)), progress=False)
+    assert not out.exists()  # the records and the table, and not one file yet
+    assert evaluation.result["metrics"] == published["metrics"]  # the same paired episodes, the same table
+    files = paired.write_evaluation(dataclasses.replace(config, out_dir=str(out)), evaluation)
+    assert sorted(os.path.basename(f) for f in files) == sorted(os.path.basename(f) for f in published["files"])
+    for name in ("metrics.json", "metrics.csv", "episodes.csv"):
+        assert (out / name).read_bytes() == (Path(config.out_dir) / name).read_bytes(), name

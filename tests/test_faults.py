@@ -2,15 +2,17 @@
 
 import json
 
+import fault_checks  # benchmarks/ is on the tests' path (pyproject.toml's pythonpath)
+import faults
 import pytest
 
 
 @pytest.mark.slow
-def test_faults__killed_training_and_evaluation_end_identical_to_uninterrupted_runs(load_script, tmp_path):
+def test_faults__killed_training_and_evaluation_end_identical_to_uninterrupted_runs(tmp_path):
     # One kill from outside at a random moment and one inside a rename, for each command.
     report_path = tmp_path / "faults.json"
-    code = load_script("benchmarks/faults.py").main(["--kills", "2", "--eval-kills", "2", "--seed", "3",
-                               "--work-dir", str(tmp_path / "work"), "--json", str(report_path)])
+    code = faults.main(["--kills", "2", "--eval-kills", "2", "--seed", "3", "--work-dir", str(tmp_path / "work"),
+                        "--json", str(report_path)])
     report = json.loads(report_path.read_text())
     for part in ("training", "evaluation"):
         assert report[part]["problems"] == [] and report[part]["identical"], part
@@ -19,8 +21,7 @@ def test_faults__killed_training_and_evaluation_end_identical_to_uninterrupted_r
     assert report["training"]["copies_compared"] >= 1 and code == 0
 
 
-def test_faults__the_comparison_sees_a_changed_file_or_state(load_script, tmp_path):
-    faults = load_script("benchmarks/faults.py")
+def test_faults__the_comparison_sees_a_changed_file_or_state(tmp_path):
     for name in ("a", "b"):
         folder = tmp_path / name / "checkpoints" / "model_10"
         folder.mkdir(parents=True)
@@ -32,11 +33,11 @@ def test_faults__the_comparison_sees_a_changed_file_or_state(load_script, tmp_pa
             {key: 1 for key in ("successes_per_100", "episodes", "env_steps", "grad_steps", "chunks", "models",
                                 "finished")}))
     (tmp_path / "b" / "validation.csv").write_text("model,wall_time_s\n10,9.9\n")  # only the wall clock differs
-    assert faults.compare_training(str(tmp_path / "a"), str(tmp_path / "b")) == []
+    assert fault_checks.compare_training(str(tmp_path / "a"), str(tmp_path / "b")) == []
     (tmp_path / "b" / "episodes.csv").write_text("seed,episode\n0,2\n")
     (tmp_path / "b" / "checkpoints" / "model_10" / "meta.json").write_text(
         json.dumps({"sha256": "y", "leaf_sha256": ["y"]}))
-    assert faults.compare_training(str(tmp_path / "a"), str(tmp_path / "b")) == [
+    assert fault_checks.compare_training(str(tmp_path / "a"), str(tmp_path / "b")) == [
         "checkpoint states differ (or their models do)", "episodes.csv differs"]
 
 

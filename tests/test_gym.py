@@ -31,6 +31,17 @@ def test_gym__check_env_passes_on_the_registered_env():
     assert env.unwrapped.config.reward == "v1"
 
 
+def test_gym__the_vehicle_is_an_argument_of_the_generic_id_and_the_study_has_its_own():
+    blue = gymnasium.make(auvjax_gym.ENV_ID, vehicle="bluerov2_heavy").unwrapped
+    assert blue.config.vehicle == "bluerov2_heavy" and blue.action_space.shape == (8,)  # its eight T200s
+    assert blue.config.success_radius == 0.5  # that vehicle's env defaults come with it (docs/vehicles.md §1)
+    rexrov = gymnasium.make(auvjax_gym.REXROV2_ENV_ID).unwrapped
+    assert rexrov.config == gymnasium.make(auvjax_gym.ENV_ID).unwrapped.config == EnvConfig()
+    assert rexrov.action_space.shape == (6,)
+    with pytest.raises(ConfigError, match="unknown vehicle 'bluerov3'"):
+        gymnasium.make(auvjax_gym.ENV_ID, vehicle="bluerov3")
+
+
 def test_gym__spaces_have_the_real_bounds():
     space = auvjax_gym.observation_space(EnvConfig(observation="full"))
     # full = position 3, euler 3, linear 3, angular 3, pitch error, yaw error, position error 3, prev action 6

@@ -16,7 +16,7 @@ import pytest
 from auvjax.config import EnvConfig
 from auvjax.dynamics import kinematics
 from auvjax.dynamics.vehicle import VehicleState
-from auvjax.task import env, random_numbers, sensors
+from auvjax.task import env, random_numbers, sampling, sensors
 
 ODOMETRY = env.make_env_params(EnvConfig())  # the default: the PID reads the study's odometry
 ETA = np.array([3.0, -4.0, -25.0, 0.2, -0.1, 2.5])  # world ENU [m], ZYX Euler [rad]
@@ -146,5 +146,5 @@ def test_odometry__the_text_box_is_uniform_in_the_depth_range_and_a_u_near_1_sta
     assert z.min() < -55 and z.max() > -6 and not np.all(z == np.round(z))  # continuous, the whole depth range
     code = env.make_env_params(EnvConfig())
     top = np.nextafter(np.float32(1.0), np.float32(0.0))  # the largest float32 below 1: 41 * top rounds to 41
-    waypoint = np.asarray(env._code_box_waypoint(jnp.full(3, top), code))
+    waypoint = np.asarray(sampling.code_box_waypoint(jnp.full(3, top), code))
     np.testing.assert_array_equal(waypoint, [20.0, 20.0, -10.0])

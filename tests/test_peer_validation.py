@@ -1,5 +1,7 @@
 """benchmarks/peer_sac.py validates a peer through the gym adapter on exactly the project's validation episodes."""
 
+import importlib
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -16,8 +18,8 @@ EPISODES = 16
 
 
 @pytest.fixture(scope="module")
-def peer(load_script):
-    return load_script("benchmarks/peer_sac.py")
+def peer():
+    return importlib.import_module("peer_sac")  # benchmarks/ is on the tests' path (pyproject.toml)
 
 
 def test_peer_validation__gym_episode_minus_one_minus_i_is_validation_episode_i():

@@ -104,7 +104,7 @@ def test_randomization__bad_ranges_are_named_and_a_perturbed_pid_run_goes_throug
     from auvjax.config import PidConfig
     from auvjax.policies.pid import PID_POLICY, make_pid_params
 
-    pid = make_pid_params(PidConfig(), NOMINAL.vehicle, NOMINAL.control_dt)
+    pid = make_pid_params(PidConfig(), NOMINAL.vehicle, NOMINAL.control_dt, NOMINAL.vehicle_name)
     keys = rollout.episode_keys(0, 2)
     run = jax.jit(rollout.rollout_batch, static_argnums=(1, 4))
     nominal = run(NOMINAL, PID_POLICY, pid, keys, 60)

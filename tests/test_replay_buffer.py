@@ -9,7 +9,7 @@ import pytest
 from auvjax.learning.replay_buffer import buffer_bytes, emptied, example_transition, make_replay_buffer
 from auvjax.types import Transition
 
-OBS_DIM = 3
+OBS_DIM, ACTION_DIM = 3, 6  # any sizes: the buffer knows no vehicle
 
 
 def jitted(buffer):
@@ -23,7 +23,7 @@ def numbered_transitions(start, count):
     ids = np.arange(start, start + count, dtype=np.float32)
     return Transition(
         obs=np.repeat(ids[:, None], OBS_DIM, axis=1),
-        action=np.repeat(ids[:, None], 6, axis=1) / np.float32(100.0),
+        action=np.repeat(ids[:, None], ACTION_DIM, axis=1) / np.float32(100.0),
         reward=ids,
         next_obs=jnp.repeat(ids[:, None], OBS_DIM, axis=1) + 0.5,
         terminated=ids % 2 == 1,
@@ -33,7 +33,7 @@ def numbered_transitions(start, count):
 
 def test_replay_buffer__write_index_wraps_around_and_overwrites_oldest():
     init, add, _ = jitted(make_replay_buffer(capacity=5, batch_size=2))
-    state = add(init(example_transition(OBS_DIM)), numbered_transitions(0, 3))
+    state = add(init(example_transition(OBS_DIM, ACTION_DIM)), numbered_transitions(0, 3))
     assert int(state.write_index) == 3 and int(state.size) == 3 and not bool(state.is_full)
     state = add(state, numbered_transitions(3, 4))  # items 5 and 6 wrap to slots 0 and 1
     assert int(state.write_index) == 2 and int(state.size) == 5 and bool(state.is_full)
@@ -48,21 +48,21 @@ def test_replay_buffer__write_index_wraps_around_and_overwrites_oldest():
 def test_replay_buffer__can_sample_threshold():
     buffer = make_replay_buffer(capacity=10, batch_size=3, min_size=4)
     init, add, _ = jitted(buffer)
-    state = init(example_transition(OBS_DIM))
+    state = init(example_transition(OBS_DIM, ACTION_DIM))
     assert not bool(buffer.can_sample(state))
     state = add(state, numbered_transitions(0, 3))
     assert not bool(buffer.can_sample(state))
     state = add(state, numbered_transitions(3, 1))
     assert bool(buffer.can_sample(state))
     default = make_replay_buffer(capacity=10, batch_size=3)  # min_size defaults to batch_size
-    state = add(init(example_transition(OBS_DIM)), numbered_transitions(0, 2))
+    state = add(init(example_transition(OBS_DIM, ACTION_DIM)), numbered_transitions(0, 2))
     assert not bool(default.can_sample(state))
     assert bool(default.can_sample(add(state, numbered_transitions(2, 1))))
 
 
 def test_replay_buffer__samples_only_written_items_and_keeps_them_whole():
     init, add, sample_fn = jitted(make_replay_buffer(capacity=256, batch_size=256))
-    state = add(init(example_transition(OBS_DIM)), numbered_transitions(0, 7))
+    state = add(init(example_transition(OBS_DIM, ACTION_DIM)), numbered_transitions(0, 7))
     sample = sample_fn(state, jax.random.key(0))
     chex.assert_shape(sample.obs, (256, OBS_DIM))
     ids = np.asarray(sample.reward)
@@ -77,7 +77,7 @@ def test_replay_buffer__samples_only_written_items_and_keeps_them_whole():
 def test_replay_buffer__sampling_is_uniform_over_written_slots():
     buffer = make_replay_buffer(capacity=8, batch_size=4)
     init, add, _ = jitted(buffer)
-    state = add(init(example_transition(OBS_DIM)), numbered_transitions(0, 4))
+    state = add(init(example_transition(OBS_DIM, ACTION_DIM)), numbered_transitions(0, 4))
     sample_many = jax.jit(jax.vmap(buffer.sample, in_axes=(None, 0)))
     draws = sample_many(state, jax.random.split(jax.random.key(1), 2000))
     counts = np.bincount(np.asarray(draws.reward, int).ravel(), minlength=8)
@@ -89,7 +89,7 @@ def test_replay_buffer__jit_vmap_over_seeds_keeps_buffers_separate():
     buffer = make_replay_buffer(capacity=6, batch_size=5)
 
     def fill_and_sample(offset, key):
-        state = buffer.init(example_transition(OBS_DIM))
+        state = buffer.init(example_transition(OBS_DIM, ACTION_DIM))
         for start in (0, 4):  # the second add wraps: 8 items into 6 slots
             batch = numbered_transitions(start, 4)
             state = buffer.add(state, batch.replace(reward=batch.reward + offset))
@@ -106,7 +106,7 @@ def test_replay_buffer__jit_vmap_over_seeds_keeps_buffers_separate():
 
 def test_replay_buffer__add_rejects_batches_larger_than_capacity():
     buffer = make_replay_buffer(capacity=4, batch_size=2)
-    state = buffer.init(example_transition(OBS_DIM))
+    state = buffer.init(example_transition(OBS_DIM, ACTION_DIM))
     with pytest.raises(ValueError, match="capacity 4"):
         buffer.add(state, numbered_transitions(0, 5))
 
@@ -130,17 +130,18 @@ def test_replay_buffer__factory_checks_arguments(kwargs, message):
 
 def test_replay_buffer__buffer_bytes_matches_allocated_storage():
     buffer = make_replay_buffer(capacity=7, batch_size=1)
-    state = buffer.init(example_transition(OBS_DIM))
+    state = buffer.init(example_transition(OBS_DIM, ACTION_DIM))
     allocated = sum(leaf.nbytes for leaf in jax.tree.leaves(state.storage))
-    assert buffer_bytes(7, OBS_DIM) == allocated
+    assert buffer_bytes(7, OBS_DIM, ACTION_DIM) == allocated
     # 4 * (2 * obs_dim + action_dim + 1) float32 bytes + 2 bool bytes per transition.
-    assert buffer_bytes(1_000_000, 20) == 1_000_000 * (4 * (2 * 20 + 6 + 1) + 2)
+    assert buffer_bytes(1_000_000, 20, 6) == 1_000_000 * (4 * (2 * 20 + 6 + 1) + 2)
 
 
 def test_replay_buffer__emptied_forgets_every_item_only_when_told():
     buffer = make_replay_buffer(capacity=8, batch_size=2, min_size=4)
     init, add, sample = jitted(buffer)
-    state = add(add(init(example_transition(OBS_DIM)), numbered_transitions(0, 6)), numbered_transitions(6, 4))
+    state = init(example_transition(OBS_DIM, ACTION_DIM))
+    state = add(add(state, numbered_transitions(0, 6)), numbered_transitions(6, 4))
     assert int(state.size) == 8 and bool(state.is_full)
     chex.assert_trees_all_equal(emptied(state, jnp.asarray(False)), state)
     empty = emptied(state, jnp.asarray(True))

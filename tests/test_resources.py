@@ -30,7 +30,8 @@ def test_estimate__the_state_and_buffers_are_the_bytes_the_trainer_allocates():
     state = compiled.init(jnp.arange(SMALL.num_seeds, dtype=jnp.int32))
     assert need.members == 2
     assert need.state_bytes == nbytes(state) and need.buffer_bytes == nbytes(state.buffer)
-    assert nbytes(state.buffer.storage) == 2 * buffer_bytes(256, compiled.trainer.env_params.obs_dim)  # + counters
+    assert nbytes(state.buffer.storage) == 2 * buffer_bytes(256, compiled.trainer.env_params.obs_dim,
+                                                        compiled.trainer.env_params.num_thrusters)  # + counters
     assert need.memory_bytes == (resources.STATE_COPIES * need.state_bytes + need.validation_bytes
                                  + resources.RUNTIME_BYTES)
     # The validation's records: members x episodes x one episode, which grows with the episode's steps.

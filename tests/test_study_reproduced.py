@@ -24,20 +24,21 @@ from auvjax.training.run_files import EPISODE_FIELDS, MetricFile, successes_per_
 TEMPLATE = "benchmarks/results/default4_study_pid/seeds.json"
 
 
+# benchmarks/ is on the tests' path (pyproject.toml's pythonpath): its scripts import by name, as they
+# import each other (study_reproduced.py: `from thesis.study_files import ...`).
 @pytest.fixture(scope="module")
-def builder(load_script):
-    return load_script("benchmarks/study_reproduced.py")
+def builder():
+    return importlib.import_module("study_reproduced")
 
 
 @pytest.fixture(scope="module")
-def study_files(builder):
-    """benchmarks/thesis/study_files.py, as the builder imported it (it puts benchmarks/ on sys.path)."""
+def study_files():
     return importlib.import_module("thesis.study_files")
 
 
 @pytest.fixture(scope="module")
-def findings(load_script):
-    return load_script("benchmarks/thesis/findings.py")
+def findings():
+    return importlib.import_module("thesis.findings")
 
 
 def summary(success, sum_u=1.0, **values):

@@ -17,11 +17,12 @@ from pathlib import Path
 
 import optuna  # the sweep extra; the test extra installs it
 import pytest
+from fault_checks import compare_training  # benchmarks/ is on the tests' path (pyproject.toml's pythonpath)
 
 from auvjax.config import ConfigError
 from auvjax.experiments import jobs as study_jobs
 from auvjax.experiments import storage as job_storage
-from auvjax.experiments import study
+from auvjax.experiments import study, workers
 from auvjax.training.loop import TrainingDivergedError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -67,7 +68,7 @@ def stub_experiments(monkeypatch):
 
 
 def _worker(presets, tmp_path, **kwargs):
-    return study_jobs.run_worker(presets, FLAGS["seeds"], FLAGS["episodes"], FLAGS["seed"], str(tmp_path / "study"),
+    return workers.run_worker(presets, FLAGS["seeds"], FLAGS["episodes"], FLAGS["seed"], str(tmp_path / "study"),
                                  _url(tmp_path), "study", log=lambda message: None, progress=False, **kwargs)
 
 
@@ -197,11 +198,11 @@ def test_study_jobs__a_storage_of_other_presets_seeds_or_episodes_is_refused_nam
         _jobs(tmp_path, presets[:2])
     # --report-only on a study not done, and on a storage without the study.
     with pytest.raises(ConfigError, match=r"not every experiment is done: tiny_a \(waiting\)"):
-        study_jobs.report_only(presets, 2, 4, 0, str(tmp_path / "study"), _url(tmp_path), "study")
+        workers.report_only(presets, 2, 4, 0, str(tmp_path / "study"), _url(tmp_path), "study")
     with pytest.raises(ConfigError, match="holds no study 'other'"):
-        study_jobs.report_only(presets, 2, 4, 0, str(tmp_path / "study"), _url(tmp_path), "other")
+        workers.report_only(presets, 2, 4, 0, str(tmp_path / "study"), _url(tmp_path), "other")
     with pytest.raises(ConfigError, match="no finished test in"):
-        study_jobs.report_only(presets, 2, 4, 0, str(tmp_path / "study"), None, "study")
+        workers.report_only(presets, 2, 4, 0, str(tmp_path / "study"), None, "study")
     (tmp_path / "presets" / "tiny_b.yaml").write_text((tmp_path / "presets" / "tiny_b.yaml").read_text()
                                                       + "num_envs: 4\n")
     edited = study.find_presets([], str(tmp_path / "presets"), all_presets=True)
@@ -300,13 +301,13 @@ def test_study_storage__two_workers_share_three_experiments_each_trained_once_th
     # Later, from anywhere: the report alone, equal to the workers'.
     before = (out / "report.json").read_text()
     (out / "report.json").unlink()
-    study_jobs.report_only(presets, 2, 4, 0, str(out), _url(tmp_path), "study")
+    workers.report_only(presets, 2, 4, 0, str(out), _url(tmp_path), "study")
     assert (out / "report.json").read_text() == before
 
 
 @pytest.mark.slow
 def test_study_storage__a_worker_killed_mid_training_is_retried_by_the_other_as_an_uninterrupted_run(
-        tmp_path, single_process, load_script):
+        tmp_path, single_process):
     presets = _write_presets(tmp_path / "presets", names=("tiny_a", "tiny_b"))
     out, logs = tmp_path / "study", [tmp_path / "killed.log", tmp_path / "survivor.log"]
     # The first worker dies just before its training's second checkpoint lands (model_4 saved, model_8 not).
@@ -327,7 +328,6 @@ def test_study_storage__a_worker_killed_mid_training_is_retried_by_the_other_as_
     trials = {(t.user_attrs["experiment"], t.state.name) for t in jobs.study.get_trials()}
     assert trials == {("tiny_a", "FAIL"), ("tiny_a", "COMPLETE"), ("tiny_b", "COMPLETE")}
     assert len(jobs.study.get_trials()) == 3
-    faults = load_script("benchmarks/faults.py")
     for name in ("tiny_a", "tiny_b"):
-        assert faults.compare_training(str(single_process / name / "train"), str(out / name / "train")) == [], name
+        assert compare_training(str(single_process / name / "train"), str(out / name / "train")) == [], name
     assert _rows(out) == [row for row in _rows(single_process) if row["preset"] in ("tiny_a", "tiny_b")]

@@ -1,5 +1,6 @@
-"""sweep.py on Optuna: the search space, trials that are trainings, resuming a study from a second
-process (SQLite), two workers sharing one PostgreSQL study, and a diverging trial recorded as failed."""
+"""sweep.py on Optuna: the search space, a bad storage or YAML file (one line, exit 2), trials that are trainings,
+resuming a study from a second process (SQLite), two workers sharing one PostgreSQL study, and a diverging trial
+recorded as failed."""
 
 import csv
 import json
@@ -54,6 +55,28 @@ def test_sweep__search_space_errors_name_the_entry(tmp_path):
     # The score: success first, energy (relative to the PID's) only as a tie-break of < 0.5 points.
     rows = [{"success": 100.0, "mean_sum_u": 1.2e5}, {"success": 99.5, "mean_sum_u": 1.0e5}]
     assert sweep.score(rows, 1.0e5) == pytest.approx((100.0 - 0.12 + 99.5 - 0.1) / 2)
+
+
+@pytest.mark.parametrize("flags, expected", [
+    (["--storage", "postgresql://user:secret@127.0.0.1:1/db"],
+     "cannot open --storage postgresql://user:***@127.0.0.1:1/db: "),
+    (["--storage", "sqlite:////nonexistent/dir/x.db"],
+     "the folder of the SQLite file, /nonexistent/dir, does not exist"),
+    (["--space", "{tmp}/bad.yaml"],
+     "--space {tmp}/bad.yaml is not valid YAML: expected ',' or ']', but got '<stream end>' (line 2, column 1)"),
+    (["--config", "{tmp}/bad.yaml"], "--config {tmp}/bad.yaml is not valid YAML: expected ',' or ']'"),
+], ids=["postgresql_unreachable", "sqlite_folder_missing", "space_not_yaml", "config_not_yaml"])
+def test_sweep_cli__a_bad_storage_or_yaml_file_is_one_line_and_exit_2_before_any_training(
+        tmp_path, capsys, load_script, flags, expected):
+    _write(tmp_path, "bad.yaml", "sac: {alpha: [0.1, 0.2\n")
+    space = _write(tmp_path, "space.yaml", SEED_SPACE)
+    flags = [flag.format(tmp=tmp_path) for flag in flags]
+    with pytest.raises(SystemExit) as exit_:
+        load_script("sweep.py").main(["--space", space, "--trials", "1", "--out-dir", str(tmp_path / "sweep"), *flags])
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2 and err.startswith("error: ") and "\n" not in err, err
+    assert expected.format(tmp=tmp_path) in err and "secret" not in err
+    assert not (tmp_path / "sweep").exists()  # nothing written, nothing trained
 
 
 @pytest.mark.slow

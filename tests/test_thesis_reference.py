@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 
 import pytest
+from thesis import transcribe  # benchmarks/ is on the tests' path (pyproject.toml's pythonpath)
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = REPO / "benchmarks" / "thesis" / "chapter6.json"
@@ -39,10 +40,10 @@ def rows(table):
     return {r["metric"]: r for r in table["rows"]}
 
 
-def test_thesis_reference__shipped_json_equals_the_shared_reference_table_by_table(shipped, load_script):
+def test_thesis_reference__shipped_json_equals_the_shared_reference_table_by_table(shipped):
     if not REFERENCE.is_file():
         pytest.skip(f"the shared reference {REFERENCE} is absent (this test compares the shipped file with it)")
-    parsed = load_script("benchmarks/thesis/transcribe.py").parse_reference(REFERENCE.read_text(encoding="utf-8"))
+    parsed = transcribe.parse_reference(REFERENCE.read_text(encoding="utf-8"))
     assert [t["table"] for t in shipped["tables"]] == [t["table"] for t in parsed["tables"]]
     for ours, theirs in zip(shipped["tables"], parsed["tables"], strict=True):
         assert ours == theirs, f"Table {theirs['table']} differs from the reference"

@@ -1,5 +1,6 @@
 """benchmarks/time_to_parity.py's reading of validation rows: parity, -25 %, and --stop-at."""
 
+import importlib
 import json
 
 import pytest
@@ -12,8 +13,8 @@ def row(model, member, success, mean_sum_u):
 
 
 @pytest.fixture(scope="module")
-def ttp(load_script):
-    return load_script("benchmarks/time_to_parity.py")
+def ttp():
+    return importlib.import_module("time_to_parity")  # benchmarks/ is on the tests' path (pyproject.toml)
 
 
 def test_time_to_parity__the_first_row_at_the_pids_success_with_less_energy(ttp):

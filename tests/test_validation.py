@@ -36,7 +36,7 @@ def test_validation_keys__give_other_waypoints_than_the_test_episodes():
     # the text box's continuous draws: two episodes share a waypoint only if they share the draw (the code box's
     # integer grid of 40,672 points lets independent draws coincide)
     env_params = make_env_params(EnvConfig(max_steps=30, waypoint_box="text"))
-    pid = make_pid_params(PidConfig(), env_params.vehicle, env_params.control_dt)
+    pid = make_pid_params(PidConfig(), env_params.vehicle, env_params.control_dt, env_params.vehicle_name)
     start = jax.jit(rollout.rollout_batch, static_argnums=(1, 4))
     test = np.asarray(start(env_params, PID_POLICY, pid, rollout.episode_keys(0, 500), 1).waypoint)
     held_out = np.asarray(start(env_params, PID_POLICY, pid, validation.validation_keys(200), 1).waypoint)
@@ -48,7 +48,7 @@ def test_validation_keys__give_other_waypoints_than_the_test_episodes():
 @pytest.mark.slow
 def test_validate_policy__per_seed_stats_equal_the_metrics_of_each_seed_alone():
     env_params = make_env_params(SHORT_ENV)
-    networks = make_networks(SacConfig(hidden_sizes=(8, 8)), env_params.obs_dim)
+    networks = make_networks(SacConfig(hidden_sizes=(8, 8)), env_params.obs_dim, env_params.num_thrusters)
     params, stats = jax.vmap(lambda key: init_variables(key, networks))(jax.random.split(jax.random.key(3), 2))
     keys = validation.validation_keys(4)
     rows = validation.stats_rows(jax.jit(validation.make_sac_validate(env_params, networks, keys))(params, stats))

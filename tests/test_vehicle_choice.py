@@ -37,7 +37,7 @@ def test_vehicle_choice__an_evaluation_of_a_runs_env_takes_that_vehicles_pid():
 
 
 def test_vehicle_choice__an_unknown_vehicle_is_named():
-    with pytest.raises(ConfigError, match="unknown vehicle 'bluerov3'.*rexrov2, bluerov2_heavy"):
+    with pytest.raises(ConfigError, match="unknown vehicle 'bluerov3'.*bluerov2_heavy, rexrov2"):
         EnvConfig(vehicle="bluerov3")
     with pytest.raises(SystemExit):
         parse_config(TrainConfig, ["--vehicle", "bluerov3"])

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Literal
 
+from auvjax import vehicles
 from auvjax.config.checks import ConfigError, check_types
 
 # The observation variants by name (docs/task.md §4); auvjax.task.observations holds each one's parts.
@@ -12,8 +13,8 @@ OBSERVATION_NAMES: tuple[str, ...] = ("full", "no_position", "no_euler", "no_ang
                                       "no_linear_speed", "no_yaw_error", "no_prev_action", "pitch_instead_of_position",
                                       "full_sin_cos", "full_sin_cos_cross_track")
 
-# The vehicles by name: auvjax/dynamics/<name>.json each (docs/vehicles.md); auvjax.dynamics.vehicle reads them.
-VEHICLE_NAMES: tuple[str, ...] = ("rexrov2", "bluerov2_heavy")
+# The vehicles by name: the files of auvjax/vehicles/, <name>.json each (docs/vehicles.md).
+VEHICLE_NAMES: tuple[str, ...] = vehicles.names()
 
 
 

@@ -9,11 +9,11 @@ import os
 import typing
 import warnings
 from collections.abc import Mapping
-from importlib import resources
 from typing import Any
 
 import yaml
 
+from auvjax import vehicles
 from auvjax.config.checks import ConfigError, type_hints
 from auvjax.config.env import PidConfig, check_vehicle_name
 from auvjax.config.learning import TrainConfig
@@ -78,8 +78,7 @@ def run_config_from_dict(data: dict[str, Any], where: str) -> TrainConfig:
 @functools.cache
 def _config_defaults(vehicle: str) -> str:
     check_vehicle_name(vehicle)
-    text = resources.files("auvjax").joinpath("dynamics", f"{vehicle}.json").read_text()
-    return json.dumps(json.loads(text)["config_defaults"])
+    return json.dumps(vehicles.load(vehicle)["config_defaults"])
 
 
 def vehicle_config_defaults(vehicle: str, cls: type) -> dict[str, Any]:
@@ -142,14 +141,6 @@ RENAMED_KEYS = {"EvalConfig": {"model_seed": "member"}}  # {class: {old key: new
 RENAMED_FLAGS = {"--model-seed": "--member"}
 RENAMED_PRESETS = {  # {old path: new path}, relative to the repository
     "configs/study_sac_v1.yaml": "configs/thesis_protocol.yaml",
-    "benchmarks/probes/e1.yaml": "benchmarks/probes/potential_gamma1_64envs.yaml",
-    "benchmarks/probes/e2.yaml": "benchmarks/probes/potential_gamma1_16envs_batch256.yaml",
-    "benchmarks/probes/e3a.yaml": "benchmarks/probes/energy_cost_64envs.yaml",
-    "benchmarks/probes/e3b.yaml": "benchmarks/probes/energy_cost_128envs.yaml",
-    "benchmarks/probes/e4.yaml": "benchmarks/probes/energy_cost_c150.yaml",
-    "benchmarks/probes/e5.yaml": "benchmarks/probes/energy_cost_256envs.yaml",
-    "benchmarks/probes/e6.yaml": "benchmarks/probes/no_energy_cost_128envs.yaml",
-    "benchmarks/probes/e7.yaml": "benchmarks/probes/energy_weight_0p01.yaml",
 }
 
 
@@ -223,12 +214,16 @@ def _number(text: str) -> float | str:
 
 
 def read_yaml(path: str) -> dict[str, Any]:
-    """The mapping in a YAML preset file (empty file: {}); OSError / yaml.YAMLError if unreadable."""
+    """The mapping in a YAML preset file (empty file: {}); OSError if unreadable, ConfigError if it is not YAML."""
     with open(preset_path(path), encoding="utf-8") as f:
         try:
             data = yaml.safe_load(f) or {}
         except UnicodeDecodeError as error:
             raise ConfigError(f"{path} is not a YAML text file (it is not UTF-8: {error.reason})") from None
+        except yaml.YAMLError as error:
+            mark, problem = getattr(error, "problem_mark", None), getattr(error, "problem", None)
+            at = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
+            raise ConfigError(f"{path} is not valid YAML: {problem or ' '.join(str(error).split())}{at}") from None
     if not isinstance(data, Mapping):
         raise ConfigError(f"{path} must be a mapping, got {type(data).__name__}")
     return dict(data)

@@ -1,10 +1,10 @@
-"""Fossen's 6-DOF model of the RexROV 2 as pure JAX functions.
+"""Fossen's 6-DOF model of an underwater vehicle (any file of auvjax/vehicles/) as pure JAX functions.
 
 Frame convention (one for the whole package, as in the UUV Simulator's Gazebo world):
 - world frame: ENU, x East, y North, z **up** (depth is negative z), gravity along -z;
 - body frame: FLU (x forward, y left, z up), origin at the centre of gravity (CoG).
 The source gives added mass and damping in the FRD (SNAME) body frame; they are converted to
-FLU once, in `rexrov2_params()`, by conjugation with T = diag(1, -1, -1, 1, -1, -1).
+FLU once, in `vehicle.vehicle_params(name)`, by conjugation with T = diag(1, -1, -1, 1, -1, -1).
 
 Glossary (Fossen 2021, Ch. 2-8):
 - `eta`  (6,) [x, y, z, roll, pitch, yaw]: world position [m] and ZYX Euler angles [rad].

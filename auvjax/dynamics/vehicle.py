@@ -1,7 +1,7 @@
 """Vehicle parameters from a vehicle's data file, the state derivative and one integration step.
 
-A vehicle is one JSON file in this package, `<name>.json` (`VEHICLE_NAMES`: the RexROV 2 and the
-BlueROV2 Heavy), every number with its source; `vehicle_params(name)` builds its `VehicleParams`.
+A vehicle is one JSON file of `auvjax/vehicles/`, `<name>.json` (`VEHICLE_NAMES`: the files present),
+every number with its source; `vehicle_params(name)` builds its `VehicleParams`.
 The number of thrusters is the TAM's column count (`num_thrusters`). Frames: world ENU (z up),
 body FLU, see `auvjax.dynamics`. All constants are traced pytree fields so `vmap` over
 `VehicleParams` randomises the vehicle without recompiling.
@@ -10,15 +10,14 @@ body FLU, see `auvjax.dynamics`. All constants are traced pytree fields so `vmap
 from __future__ import annotations
 
 import functools
-import json
 from collections.abc import Callable
-from importlib import resources
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from auvjax import vehicles
 from auvjax.config import check_vehicle_name
 from auvjax.dynamics import actuators, hydrodynamics, kinematics, rigid_body
 from auvjax.dynamics.kinematics import Vec
@@ -82,20 +81,10 @@ class VehicleState:
         return (jnp.stack(self.eta, axis=-1), jnp.stack(self.nu, axis=-1), jnp.stack(self.propeller_speed, axis=-1))
 
 
-@functools.cache  # package data: read once
-def _vehicle_text(name: str) -> str:
-    check_vehicle_name(name)
-    return resources.files("auvjax.dynamics").joinpath(f"{name}.json").read_text()
-
-
 def load_vehicle_data(name: str) -> dict:
-    """The numbers of vehicle `name` shipped with auvjax (a fresh dict; sources cited inside the file)."""
-    return json.loads(_vehicle_text(name))
-
-
-def load_rexrov2_data() -> dict:
-    """The RexROV 2 numbers shipped with auvjax (sources cited inside the file)."""
-    return load_vehicle_data("rexrov2")
+    """The numbers of vehicle `name` (`auvjax.vehicles.load`: a fresh dict, every number's source inside)."""
+    check_vehicle_name(name)
+    return vehicles.load(name)
 
 
 def vehicle_params(name: str, neutrally_buoyant: bool = False) -> VehicleParams:
@@ -141,11 +130,6 @@ def vehicle_params(name: str, neutrally_buoyant: bool = False) -> VehicleParams:
     )
 
 
-def rexrov2_params(neutrally_buoyant: bool = False) -> VehicleParams:
-    """The RexROV 2 (the UUV Simulator's, docs/vehicle.md): `vehicle_params("rexrov2")`."""
-    return vehicle_params("rexrov2", neutrally_buoyant)
-
-
 def num_thrusters(vehicle: VehicleParams) -> int:
     """The vehicle's thruster count n, the TAM's columns (the action dimension of every controller)."""
     return int(vehicle.tam.shape[-1])
@@ -157,7 +141,7 @@ def vehicle_thruster_count(name: str) -> int:
 
 
 @functools.cache  # package data: read once, not at every EnvConfig built
-def max_propeller_command(name: str = "rexrov2") -> float:
+def max_propeller_command(name: str) -> float:
     """The thrusters' limit on a propeller-speed command, sqrt(max_thrust / k_r) [rad/s].
 
     The RexROV 2 (about 240.85): the UUV Simulator's only limit on its thrusters is its thruster

@@ -87,6 +87,17 @@ def write_animations(records: Mapping[str, RolloutRecord], first: int, count: in
             for index in range(first, first + count)]
 
 
+@dataclasses.dataclass(frozen=True)
+class Evaluation:
+    """What `evaluate` measured: each controller's episodes and the table, before any file is written."""
+
+    records: dict[str, RolloutRecord]  # {controller label: its paired episodes (host arrays)}
+    sources: list[dict[str, Any]]  # each SAC's source (run folder, model N, seed)
+    result: dict[str, Any]  # what run_evaluation returns, but "files"
+    control_dt: float
+    max_command_rad_s: float
+
+
 def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
     """Evaluate the configured controllers on paired episodes and publish the run folder.
 
@@ -105,6 +116,13 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
     cannot be created, or holds another kind of run (a training run folder).
     """
     results.check_run_dir(config.out_dir, "evaluation")
+    evaluation = evaluate(config, progress)
+    files = write_evaluation(config, evaluation)
+    return {**evaluation.result, "files": files}
+
+
+def evaluate(config: EvalConfig, progress: bool = True) -> Evaluation:
+    """The controllers of `config` on its paired episodes: records, tables and intervals (run_evaluation's)."""
     env_params = make_env_params(config.env)
     controllers = make_controllers(dataclasses.replace(config, model=None, all_seeds=False), env_params)
     sources = []
@@ -149,6 +167,13 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
     if mission is not None:
         legs = {label: metrics.leg_table(record) for label, record in records.items()}
         result.update(legs=legs, legs_table=leg_text(legs))
+    return Evaluation(records, sources, result, env_params.control_dt, float(env_params.max_command_rad_s))
+
+
+def write_evaluation(config: EvalConfig, evaluation: Evaluation) -> list[str]:
+    """Publish an evaluation's files into `config.out_dir` as a whole (run_evaluation's docstring); their paths."""
+    records, sources, result = evaluation.records, evaluation.sources, evaluation.result
+    columns, has_legs = result["metrics"], "legs" in result
     with results.published_folder(config.out_dir, "evaluation") as folder:
         path = lambda name: os.path.join(folder, name)
         files = [
@@ -161,7 +186,7 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
         ]
         if sources and not config.all_seeds:
             files.append(results.write_json_atomic(path("sac_model.json"), sources[0]))
-        if mission is not None:
+        if has_legs:
             files.append(results.write_csv_atomic(path("legs.csv"), [
                 {"controller": label, **row} for label, rows in result["legs"].items() for row in rows]))
         if config.all_seeds:
@@ -173,12 +198,11 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
                     row for group in result["settings"]
                     for row in seed_rows(group["metrics"], [sources[i] for i in group["members"]])]),
             ]
-        files += write_example_figures(records, config.example_episode, folder, env_params.control_dt,
+        files += write_example_figures(records, config.example_episode, folder, evaluation.control_dt,
                                        config.env.success_radius)
-        files += write_animations(records, config.example_episode, config.animate, folder, env_params.control_dt,
-                                  float(env_params.max_command_rad_s), config.env.success_radius)
-    result["files"] = [os.path.join(config.out_dir, os.path.relpath(f, folder)) for f in files]
-    return result
+        files += write_animations(records, config.example_episode, config.animate, folder, evaluation.control_dt,
+                                  evaluation.max_command_rad_s, config.env.success_radius)
+    return [os.path.join(config.out_dir, os.path.relpath(f, folder)) for f in files]
 
 
 def seed_intervals(pid: Mapping[str, float], per_seed: list[Mapping[str, float]]) -> dict[str, dict[str, Any]]:

@@ -147,7 +147,7 @@ def _plot_over_time(records: Mapping[str, RolloutRecord], path: str | os.PathLik
 
 def plot_command_norm(records: Mapping[str, RolloutRecord], path: str | os.PathLike, control_dt: float,
                       title: str = "Thruster command norm") -> str:
-    """||u|| [rad/s] of the six propeller commands against time [s]; the command of step k is issued at k dt."""
+    """||u|| [rad/s] of the propeller commands against time [s]; the command of step k is issued at k dt."""
     return _plot_over_time(records, path, control_dt, metrics.command_norm, 0, "||u|| [rad/s]", title)
 
 

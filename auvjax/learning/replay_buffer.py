@@ -130,7 +130,7 @@ def _leading_size(batch: Any) -> int:
     return sizes.pop()
 
 
-def example_transition(obs_dim: int, action_dim: int = 6) -> Transition:
+def example_transition(obs_dim: int, action_dim: int) -> Transition:
     """A zero Transition with the stored dtypes: float32 obs/action/reward, bool flags."""
     return Transition(
         obs=jnp.zeros((obs_dim,), jnp.float32),
@@ -142,7 +142,7 @@ def example_transition(obs_dim: int, action_dim: int = 6) -> Transition:
     )
 
 
-def buffer_bytes(capacity: int, obs_dim: int, action_dim: int = 6) -> int:
+def buffer_bytes(capacity: int, obs_dim: int, action_dim: int) -> int:
     """Memory of the storage of a Transition buffer of `capacity` items [bytes].
 
     Per item: 4 * (2 * obs_dim + action_dim + 1) bytes of float32 plus two 1-byte flags

@@ -1,8 +1,8 @@
 """The Policy container: two pure functions and nothing else.
 
 `init_carry(policy_params, obs) -> carry` and `act(policy_params, carry, obs, key) ->
-(command, carry)`, where `obs` is an `auvjax.task.env.Observation` and `command` is the six
-propeller-speed commands [rad/s] the env expects. Deterministic policies ignore `key`.
+(command, carry)`, where `obs` is an `auvjax.task.env.Observation` and `command` is the vehicle's
+propeller-speed commands [rad/s], one per thruster, as the env expects. Deterministic policies ignore `key`.
 `ticks_per_step` > 1: the policy acts that many times per env step, each time on a fresh
 measurement (`auvjax.task.env.step_ticked`; the study's PID at 20 Hz).
 """

@@ -1,4 +1,4 @@
-"""The UUV Simulator's MIMO PID and thruster manager for the RexROV 2 as a jittable Policy.
+"""The UUV Simulator's MIMO PID and thruster manager, for any vehicle file's gains and thrusters, as a jittable Policy.
 
 Faithful to `dp_pid_controller_base.py`, `dp_controller_base.py` and the thruster manager
 (docs/vehicle.md §4-§5): body-frame pose errors, the velocity error (not the derivative of the
@@ -95,8 +95,7 @@ class Reference:
     yaw: Array  # () [rad]
 
 
-def make_pid_params(config: PidConfig, vehicle: VehicleParams, control_dt: float,
-                    vehicle_name: str = "rexrov2") -> PidParams:
+def make_pid_params(config: PidConfig, vehicle: VehicleParams, control_dt: float, vehicle_name: str) -> PidParams:
     """PidParams with the gains of vehicle `vehicle_name`'s file and the vehicle's TAM.
 
     The RexROV 2's gains are its start_pid_controller.launch's. The thruster manager allocates
@@ -279,7 +278,7 @@ def pid_policy(config: PidConfig) -> Policy:
 
 
 def pid_demonstrator(max_thrust: float, vehicle: VehicleParams, control_dt: float,
-                     vehicle_name: str = "rexrov2") -> tuple[Policy, PidParams]:
+                     vehicle_name: str) -> tuple[Policy, PidParams]:
     """The study's demonstrating PID (learning from demonstrations): the vehicle's default PID at `max_thrust` [N]."""
     config = dataclasses.replace(vehicle_pid_config(vehicle_name), max_thrust=max_thrust)
     return PID_POLICY, make_pid_params(config, vehicle, control_dt, vehicle_name)

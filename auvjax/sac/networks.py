@@ -153,7 +153,7 @@ class SacNetworks:
         return out, updates["batch_stats"]
 
 
-def make_networks(config: SacConfig, obs_dim: int, action_dim: int = 6,
+def make_networks(config: SacConfig, obs_dim: int, action_dim: int,
                   input_scale: tuple[float, ...] | None = None) -> SacNetworks:
     """Build the policy (2 * action_dim outputs), Q and V networks described by `config` (v2, v3: twin Q, no V).
 

@@ -84,7 +84,7 @@ def make_optimizer(learning_rate: Array | float) -> optax.GradientTransformation
     return optax.adam(learning_rate)
 
 
-def init_sac_state(key: Key, config: SacConfig, obs_dim: int, action_dim: int = 6) -> SacState:
+def init_sac_state(key: Key, config: SacConfig, obs_dim: int, action_dim: int) -> SacState:
     """Fresh networks (targets = their nets), zeroed optimiser states; v3: log alpha = log(config.alpha)."""
     networks = make_networks(config, obs_dim, action_dim)
     params, batch_stats = init_variables(key, networks)

@@ -25,7 +25,7 @@ from flax import struct
 
 from auvjax.dynamics import hydrodynamics, kinematics
 from auvjax.dynamics.vehicle import VehicleParams, VehicleState, step_vehicle
-from auvjax.task import observations, random_numbers, randomization, rewards, sensors
+from auvjax.task import observations, random_numbers, randomization, rewards, sampling, sensors
 from auvjax.task.observations import Observation, Sensors
 from auvjax.task.params import EnvParams, make_env_params
 from auvjax.task.random_numbers import NUM_SENSORS
@@ -83,26 +83,9 @@ class StepResult:
     info: StepInfo
 
 
-
 def scale_action(action: Array, max_command_rad_s: Array) -> Array:
     """Propeller-speed commands [rad/s] of a normalised action in [-1, 1] (the SAC's tanh output)."""
     return action * max_command_rad_s
-
-def _draw_current(uniforms: Array, params: EnvParams) -> Array:
-    """Piecewise current (docs/task.md §2): speed U[0, max], both angles U[-max, max]."""
-    angles = params.current_angle_max * (2.0 * uniforms[1:] - 1.0)
-    return jnp.concatenate([params.current_speed_max * uniforms[:1], angles])
-
-
-def _gauss_markov_current(current: Array, uniforms: Array, params: EnvParams) -> Array:
-    """One UUV Simulator Gauss-Markov update x <- (1 - dt mu) x + A (U - 0.5), clamped (GaussMarkovProcess.cc)."""
-    mu = jnp.stack([params.gm_speed_mu, params.gm_angle_mu, params.gm_angle_mu])
-    amplitude = jnp.stack([params.gm_speed_noise, params.gm_angle_noise, params.gm_angle_noise])
-    low = jnp.stack([0.0, -params.current_angle_max, -params.current_angle_max])
-    high = jnp.stack([params.current_speed_max, params.current_angle_max, params.current_angle_max])
-    updated = (1.0 - params.control_dt * mu) * current + amplitude * (uniforms - 0.5)
-    return jnp.clip(updated, low, high)
-
 
 def controller_sensors(state: EnvState) -> Sensors:
     """What a controller reads of a state (`Observation.sensors`): its odometry if measured, else the channels."""
@@ -119,54 +102,18 @@ def observe(state: EnvState, params: EnvParams) -> Observation:
                        prev_command=state.prev_command)
 
 
-def _edge_weighted(u: Array, params: EnvParams) -> Array:
-    """The waypoint's z as a fraction of the box's height, from its uniform draw u in [0, 1).
-
-    A share p = edge_waypoint_fraction of the draws lands within success_radius of the bottom
-    (u < p/2) or the top (u >= 1 - p/2), uniformly there; the rest spreads uniformly over the
-    whole height. u itself (bit for bit) when p = 0.
-    """
-    half = params.edge_waypoint_fraction / 2.0
-    band = params.success_radius / (params.waypoint_high[2] - params.waypoint_low[2])
-    safe_half = jnp.maximum(half, 1e-12)
-    bottom = u / safe_half * band
-    top = 1.0 - (1.0 - u) / safe_half * band
-    middle = (u - half) / (1.0 - params.edge_waypoint_fraction)
-    return jnp.where(u < half, bottom, jnp.where(u >= 1.0 - half, top, middle))
-
-
-def _code_box_waypoint(u: Array, params: EnvParams) -> Array:
-    """A waypoint (3,) [m] of the published code's box from three uniforms u in [0, 1).
-
-    As the code's `randint`s (docs/task.md §2): x and z uniform on the grid of `waypoint_step` from
-    the box's low to its high end, both included; y uniform on that grid in the two bands
-    [-high, -y_min_abs] and [y_min_abs, high], each band with probability 1/2 (the code alternates
-    them goal by goal; one episode's draw has the same distribution either way).
-    """
-    step, low, high = params.waypoint_step, params.waypoint_low, params.waypoint_high
-    count = lambda a, b: jnp.floor((b - a) / step + 0.5) + 1.0  # grid points from a to b
-    # the index of u's point among n; the minimum keeps a u that float32 rounds up to n * u = n in range
-    index = lambda u, n: jnp.minimum(jnp.floor(u * n), n - 1.0)
-    x = low[0] + step * index(u[0], count(low[0], high[0]))
-    band = count(params.waypoint_y_min_abs, high[1])
-    k = index(u[1], 2.0 * band)
-    y = jnp.where(k < band, -high[1] + step * k, params.waypoint_y_min_abs + step * (k - band))
-    z = low[2] + step * index(u[2], count(low[2], high[2]))
-    return jnp.stack([x, y, z])
-
-
 def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation, EnvState]:
     """`reset` with its random numbers given: (layout(n).reset,) uniforms in [0, 1), plus the odometry's."""
     n, draws = params.num_thrusters, random_numbers.layout(params.num_thrusters).reset
     drawn = random_numbers.split_reset_draws(uniforms[:draws], n)
     if params.waypoint_box == "code":
-        waypoint = _code_box_waypoint(drawn.waypoint, params)
+        waypoint = sampling.code_box_waypoint(drawn.waypoint, params)
     else:
-        unit = drawn.waypoint.at[2].set(_edge_weighted(drawn.waypoint[2], params))
+        unit = drawn.waypoint.at[2].set(sampling.edge_weighted(drawn.waypoint[2], params))
         waypoint = params.waypoint_low + (params.waypoint_high - params.waypoint_low) * unit
     yaw = kinematics.wrap_angle(2.0 * jnp.pi * drawn.yaw[0])
     sensor_scale, action_scale = sensors.draw_noise_scales(drawn.noise_scales, params)
-    current = _draw_current(drawn.current, params)
+    current = sampling.piecewise_current(drawn.current, params)
     zero = jnp.zeros((), jnp.float32)
     start = params.start_position
     vehicle = VehicleState(eta=(start[0], start[1], start[2], zero, zero, yaw), nu=(zero,) * 6,
@@ -244,9 +191,10 @@ def _finish_step(uniforms: Array, state: EnvState, vehicle: VehicleState, comman
     sensor_scale = jnp.where(is_new_noise_period, new_sensor_scale, state.sensor_noise_scale)
     action_scale = jnp.where(is_new_noise_period, new_action_scale, state.action_noise_scale)
     if params.current_model == "gauss_markov":
-        current = _gauss_markov_current(state.current, drawn.current, params)
+        current = sampling.gauss_markov_current(state.current, drawn.current, params)
     else:
-        current = jnp.where(step % params.current_period == 0, _draw_current(drawn.current, params), state.current)
+        redrawn = sampling.piecewise_current(drawn.current, params)
+        current = jnp.where(step % params.current_period == 0, redrawn, state.current)
     terminated = is_success | is_collision | is_diverged | is_invalid
     truncated = (step >= params.max_steps) & ~terminated
     reward = rewards.compute_reward(distance, state.distance, jnp.stack(nu[3:]), command, is_success,

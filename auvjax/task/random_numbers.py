@@ -9,11 +9,11 @@ and the auto-reset (`auvjax.task.autoreset`) gives the same uniforms to the fres
 initial noise scales and current. Every number any one episode uses is then still a distinct
 draw, at 55 uniforms per auto-reset step instead of 76.
 
-Layout of the uniforms drawn per step / per reset, for n thrusters (the RexROV 2's 6; `layout(n)`):
+Layout of the uniforms drawn per step / per reset, for a vehicle of n thrusters (`layout(n)`):
   step:  [sensor noise 12 | action noise n | noise scales 12 + n | current 3]
   reset:                                   [noise scales 12 + n | current 3 | waypoint 3 | yaw 1 | sensor noise 12]
-An auto-reset step draws STEP_DRAWS + RESET_OWN_DRAWS and the reset reads the tail from
-STEP_FRESH_START: the redraws for the following steps double as the fresh episode's first draws.
+An auto-reset step draws `layout(n).step + layout(n).reset_own` and the reset reads the tail from
+`layout(n).fresh_start`: the redraws for the following steps double as the fresh episode's first draws.
 
 With `env.controller_sensors = "odometry"` every measurement also draws the controller's
 odometry noise, ODOMETRY_DRAWS uniforms (a noise scale and a noise value for each of its 13
@@ -98,16 +98,6 @@ def layout(num_actions: int) -> Layout:
     return Layout(num_actions)
 
 
-# The RexROV 2's layout (six thrusters), as module constants.
-NUM_ACTIONS = 6
-NUM_NOISE_SCALES = layout(NUM_ACTIONS).noise_scales
-REDRAWS = layout(NUM_ACTIONS).redraws
-STEP_DRAWS = layout(NUM_ACTIONS).step
-RESET_DRAWS = layout(NUM_ACTIONS).reset
-STEP_FRESH_START = layout(NUM_ACTIONS).fresh_start
-RESET_OWN_DRAWS = layout(NUM_ACTIONS).reset_own
-AUTORESET_DRAWS = layout(NUM_ACTIONS).autoreset
-TICK_DRAWS = layout(NUM_ACTIONS).tick
 
 
 @struct.dataclass
@@ -131,14 +121,14 @@ class ResetDraws:
     sensor: Array  # (12,) noise of the first measurement
 
 
-def split_step_draws(uniforms: Array, num_actions: int = NUM_ACTIONS) -> StepDraws:
+def split_step_draws(uniforms: Array, num_actions: int) -> StepDraws:
     """The (layout(n).step,) uniforms of a step, by consumer."""
     n = NUM_SENSORS + num_actions
     sensor, action, scales, current = jnp.split(uniforms, [NUM_SENSORS, n, 2 * n])
     return StepDraws(sensor=sensor, action=action, noise_scales=scales, current=current)
 
 
-def split_reset_draws(uniforms: Array, num_actions: int = NUM_ACTIONS) -> ResetDraws:
+def split_reset_draws(uniforms: Array, num_actions: int) -> ResetDraws:
     """The (layout(n).reset,) uniforms of a reset, by consumer."""
     scales, current, waypoint, yaw, sensor = jnp.split(uniforms, np.cumsum([layout(num_actions).noise_scales, 3, 3,
                                                                             1]))
@@ -153,28 +143,28 @@ def odometry_draws(key: Key, uniforms: Array, is_odometry: bool, block: int = 0)
     return jnp.concatenate([uniforms, extra], axis=-1)
 
 
-def step_uniforms(key: Key, is_odometry: bool, num_actions: int = NUM_ACTIONS) -> Array:
+def step_uniforms(key: Key, is_odometry: bool, num_actions: int) -> Array:
     """The (layout(n).step,) uniforms of a step of `key`, with its odometry's if `is_odometry`."""
     return odometry_draws(key, uniform(key, layout(num_actions).step), is_odometry)
 
 
-def reset_uniforms(key: Key, is_odometry: bool, num_actions: int = NUM_ACTIONS) -> Array:
+def reset_uniforms(key: Key, is_odometry: bool, num_actions: int) -> Array:
     """The (layout(n).reset,) uniforms of a reset of `key`, with its odometry's if `is_odometry`."""
     return odometry_draws(key, uniform(key, layout(num_actions).reset), is_odometry)
 
 
-def tick_uniforms(key: Key, tick: int, num_actions: int = NUM_ACTIONS) -> Array:
+def tick_uniforms(key: Key, tick: int, num_actions: int) -> Array:
     """The (layout(n).tick,) uniforms of a step's controller tick `tick` >= 1 (env.step_ticked)."""
     draws = layout(num_actions).tick
     return uniform(key, draws, TICK_START + (tick - 1) * draws)
 
 
-def autoreset_step_part(uniforms: Array, num_actions: int = NUM_ACTIONS) -> Array:
+def autoreset_step_part(uniforms: Array, num_actions: int) -> Array:
     """The step's (layout(n).step,) uniforms of an auto-reset step's (layout(n).autoreset,) draw."""
     return uniforms[..., :layout(num_actions).step]
 
 
-def autoreset_reset_part(uniforms: Array, num_actions: int = NUM_ACTIONS) -> Array:
+def autoreset_reset_part(uniforms: Array, num_actions: int) -> Array:
     """The fresh episode's (layout(n).reset,) uniforms of an auto-reset step's draw: the step's redraws, then its
     own."""
     return uniforms[..., layout(num_actions).fresh_start:]

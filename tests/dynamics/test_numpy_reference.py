@@ -1,22 +1,15 @@
 """The JAX control step agrees with the independent NumPy one of benchmarks/numpy_reference.py."""
 
-import importlib.util
-from pathlib import Path
-
 import jax
 import jax.numpy as jnp
 import numpy as np
+import numpy_reference  # benchmarks/numpy_reference.py: benchmarks/ is on the tests' path (pyproject.toml)
 
 from auvjax.dynamics import vehicle
 
-_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "numpy_reference.py"
-_SPEC = importlib.util.spec_from_file_location("numpy_reference", _PATH)
-numpy_reference = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(numpy_reference)
-
 
 def test_numpy_reference__matches_the_jax_step_over_50_steps():
-    params = vehicle.rexrov2_params()
+    params = vehicle.vehicle_params("rexrov2")
     reference = numpy_reference.NumpyVehicle(params)
     t = np.arange(50) * 0.1
     commands = np.stack([200.0 * np.sin(0.4 * t + i) for i in range(6)], 1)

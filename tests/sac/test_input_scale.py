@@ -40,7 +40,7 @@ def test_input_scale__divides_exactly_the_metre_parts_of_every_variant():
 
 def test_input_scale__the_scaled_nets_are_the_plain_nets_on_the_scaled_observation():
     scale = observations.input_scale("full", 10.0)
-    scaled, plain = make_networks(CONFIG, 23, input_scale=scale), make_networks(CONFIG, 23)
+    scaled, plain = make_networks(CONFIG, 23, 6, input_scale=scale), make_networks(CONFIG, 23, 6)
     params = init_params(jax.random.key(0), plain)
     obs = jax.random.normal(jax.random.key(1), (5, 23)) * 20.0
     action = jax.random.uniform(jax.random.key(2), (5, 6), minval=-1, maxval=1)
@@ -58,7 +58,7 @@ def test_input_scale__the_scaled_nets_are_the_plain_nets_on_the_scaled_observati
     unscaled_mean = plain.policy_apply(params.policy, {}, obs, False)[0][0]
     assert np.abs(np.asarray(pairs[0][0] - unscaled_mean)).max() > 1e-3  # it does change what the net sees
     with pytest.raises(ValueError, match="input_scale has 22 entries, the observation 23"):
-        make_networks(CONFIG, 23, input_scale=scale[:-1])
+        make_networks(CONFIG, 23, 6, input_scale=scale[:-1])
 
 
 def test_input_scale__the_trainer_takes_the_config_s_scale_and_bad_scales_are_errors():

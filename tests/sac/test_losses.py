@@ -262,21 +262,21 @@ def test_update__hyperparams_act_as_a_config_with_those_values_and_vmap_over_set
         np.testing.assert_allclose(float(metrics.q_loss), float(reference), rtol=1e-5)
 
 
-def test_init__default_config_is_uniform_six_dim_and_target_copies_value():
-    config = SacConfig(hidden_sizes=(8, 8), batch_size=4, buffer_size=16)  # default init scale, action dim
-    networks = make_networks(config, OBS_DIM)
-    state = init_sac_state(jax.random.key(9), config, OBS_DIM)
+def test_init__default_config_is_uniform_one_mean_and_log_std_per_action_and_target_copies_value():
+    config = SacConfig(hidden_sizes=(8, 8), batch_size=4, buffer_size=16)  # the default init scale
+    networks = make_networks(config, OBS_DIM, ACTION_DIM)
+    state = init_sac_state(jax.random.key(9), config, OBS_DIM, ACTION_DIM)
     params = state.params
     chex.assert_trees_all_equal(params.target_value, params.value)
     leaves = jax.tree.leaves(params)
     assert all(leaf.dtype == jnp.float32 for leaf in leaves)
     assert max(float(jnp.max(jnp.abs(leaf))) for leaf in leaves) <= config.init_scale
     assert min(float(jnp.min(leaf)) for leaf in leaves) < -0.5 * config.init_scale  # symmetric, not [0, s)
-    assert params.policy["output"]["kernel"].shape == (8, 2 * 6)
-    assert params.q["hidden_0"]["kernel"].shape == (OBS_DIM + 6, 8)
+    assert params.policy["output"]["kernel"].shape == (8, 2 * ACTION_DIM)  # mean and log-std per action
+    assert params.q["hidden_0"]["kernel"].shape == (OBS_DIM + ACTION_DIM, 8)
     chex.assert_trees_all_equal(init_params(jax.random.key(9), networks), params)
     action = sac_policy_action(networks, params, state.batch_stats, jnp.zeros(OBS_DIM), jax.random.key(24), False)
-    assert action.shape == (6,) and action.dtype == jnp.float32
+    assert action.shape == (ACTION_DIM,) and action.dtype == jnp.float32
 
 
 def test_sac_policy_action__deterministic_is_tanh_mean_and_sample_in_range(setup):
