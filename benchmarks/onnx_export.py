@@ -16,7 +16,7 @@ config (zeros), its policy network replaced by random weights (N(0, 2/fan_in): c
 tens of rad/s, some near the limit) and, with batch norm, running statistics as training leaves them
 (each norm's input mean and variance over the recorded observations, perturbed a little), saved by
 `checkpoints.save` as models 4 and 8 with a validation.csv that makes model 4 member 0's best and
-model 8 member 1's. tests/test_export.py builds its run folders with it, and `evaluate_commands`
+model 8 member 1's. tests/export/test_export.py builds its run folders with it, and `evaluate_commands`
 is the reference there too.
 """
 

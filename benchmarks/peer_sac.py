@@ -47,7 +47,7 @@ episode of each env as `validation.episode_stats` does: success, collision, dive
 (first in metrics.OUTCOMES order), mean steps, and mean over episodes of the sum of
 info["command_norm"] (||u|| of the command as the thrusters took it: `metrics.command_norm`, the
 project's mean_sum_u). The PID on this path matches `validation.pid_stats_row` up to float32
-rounding (this run's "pid_gym_path"; tests/test_peer_validation.py): the same outcome in every
+rounding (this run's "pid_gym_path"; tests/training/test_peer_validation.py): the same outcome in every
 episode, but the gym path is another XLA program (one jitted step per call, not the rollout's
 scan), and the rounding, grown over hundreds of steps, moves a few episodes' arrival by a step or
 three (200 default episodes: 100 % both, mean sum ||u|| 158807.844 against 158861.587, +3.4e-4).

@@ -59,7 +59,7 @@ def seed_interval(values: Sequence[float]) -> tuple[float, float, float]:
 
     scipy.stats.bootstrap's percentile method with rng default_rng(0) draws the same resample indices and takes
     the same percentiles as auvjax.evaluation.selection.bootstrap_interval(seed=0), which evaluate.py --all-seeds
-    uses: on the README's 4 seeds and on 10 normal draws (tests/test_study_reproduced.py) they agree to the last
+    uses: on the README's 4 seeds and on 10 normal draws (tests/scripts/test_study_reproduced.py) they agree to the last
     bit. Not BCa: it is NaN on constant data (every seed at 100 %), which these tables often hold. Fewer than 2
     values have no interval (NaN); none, no mean either.
     """

@@ -4,7 +4,7 @@ The reference is the thesis's chapter 6 (Y. Sola, ENSTA Bretagne) copied by scri
 file; this reads its index, its 28 tables and its 16 training-curve lists and writes them, values
 as printed (JSON number literals with the printed digits, "X" as null, Σ‖u‖ in units of 1e5), to
 benchmarks/thesis/chapter6.json, which the project reads at run time (never the shared folder).
-`parse_reference` is also what tests/test_thesis_reference.py re-parses the reference with.
+`parse_reference` is also what tests/scripts/test_thesis_reference.py re-parses the reference with.
 Run: .venv/bin/python benchmarks/thesis/transcribe.py [--reference PATH] [--out PATH]
 """
 

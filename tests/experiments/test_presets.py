@@ -10,7 +10,7 @@ from auvjax.experiments import study
 from auvjax.learning.demonstrations import make_study_trainer
 from auvjax.task.env import make_env_params
 
-STUDY = sorted((Path(__file__).resolve().parents[1] / "configs" / "study").glob("*.yaml"))
+STUDY = sorted((Path(__file__).resolve().parents[2] / "configs" / "study").glob("*.yaml"))
 
 
 def test_presets__the_study_has_one_preset_per_experiment():

@@ -17,7 +17,7 @@ import pytest
 from auvjax.config import ConfigError
 from auvjax.experiments import sweep
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 # A tiny training per trial (tests/tiny_train.yaml, 10-step episodes).
 TINY_BASE = (REPO / "tests" / "tiny_train.yaml").read_text() + "env: {max_steps: 10}\n"
 # The seed shapes no program, so every trial reuses one compile.

@@ -39,7 +39,7 @@ from auvjax.training import compile_cache, loop, report, run_files
 
 # Whole train.py runs (the module fixture trains one): the slow path, which CI runs (--runslow).
 pytestmark = pytest.mark.slow
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 # Two seeds, two envs, 10-step episodes, 10 iterations per chunk: about two episodes per seed per chunk.
 TINY = TrainConfig(

@@ -25,7 +25,7 @@ from auvjax.experiments import storage as job_storage
 from auvjax.experiments import study, workers
 from auvjax.training.loop import TrainingDivergedError
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 TINY = (REPO / "tests" / "tiny_train.yaml").read_text() + "env: {max_steps: 10}\n"
 TINY_SEEDS = {"tiny_a": 0, "tiny_b": 10, "tiny_c": 20}  # the base seed shapes no program: one compile for all
 DECOMPOSED = "# tiny_a's models on legs of 4 m?\ntrain_from: tiny_a\nevaluate: {mission: decompose, leg_length: 4.0}\n"

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from thesis import transcribe  # benchmarks/ is on the tests' path (pyproject.toml's pythonpath)
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SHIPPED = REPO / "benchmarks" / "thesis" / "chapter6.json"
 REFERENCE = REPO.parent / "shared" / "reference" / "study-tables.md"
 RATES = ("Success rate (%)", "Collision rate (%)", "Timeout failure rate (%)")

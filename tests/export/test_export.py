@@ -35,7 +35,7 @@ from auvjax.task import observations
 from auvjax.task.env import make_env_params
 from auvjax.task.observations import Sensors
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

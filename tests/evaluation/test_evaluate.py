@@ -23,7 +23,7 @@ from auvjax.files import results
 from auvjax.policies.pid import PID_POLICY, make_pid_params
 from auvjax.task.env import make_env_params
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 MAX_STEPS = 50  # short episodes keep every test in seconds (all of them time out)
 CHUNK = 2  # one chunk size for most tests here, so the chunked rollout compiles once
 SHORT_ENV = EnvConfig(max_steps=MAX_STEPS)

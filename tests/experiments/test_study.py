@@ -12,7 +12,8 @@ from auvjax.training import loop
 
 pytestmark = pytest.mark.slow  # two tiny trainings and evaluations
 
-TINY = ("# Study §test: QUESTION\n" + Path(__file__).with_name("tiny_train.yaml").read_text()
+TESTS = Path(__file__).resolve().parents[1]  # tests/
+TINY = ("# Study §test: QUESTION\n" + (TESTS / "tiny_train.yaml").read_text()
         + "env: {max_steps: 10, observation: OBSERVATION}\n")
 
 

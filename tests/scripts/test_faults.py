@@ -77,7 +77,7 @@ def test_train__ctrl_c_during_the_compile_is_one_line_and_exit_130_not_a_traceba
     # Measured before run_script: a KeyboardInterrupt traceback, then SIGSEGV in the interpreter's teardown.
     from pathlib import Path
 
-    repo = Path(__file__).resolve().parents[1]
+    repo = Path(__file__).resolve().parents[2]
     out = tmp_path / "run"
     # Niced, so that on loaded cores this process reads the memory line and signals while the child still
     # compiles (a fresh-clone CI run beside a 4-seed benchmark once saw the child run to its end, exit 0).

@@ -18,7 +18,7 @@ from auvjax.config import (
 )
 from auvjax.config.loading import RENAMED_PRESETS
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize("old", sorted(RENAMED_PRESETS))

@@ -19,7 +19,7 @@ import pytest
 
 pytestmark = pytest.mark.slow
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 BENCHMARKS = REPO / "benchmarks"
 # tests/tiny_train.yaml with 10-step episodes: the trainings below (a sweep trial, time_to_parity's run).
 TINY = (REPO / "tests" / "tiny_train.yaml").read_text() + "env: {max_steps: 10}\n"
@@ -28,9 +28,9 @@ SHARED_REFERENCE = REPO.parent / "shared" / "reference" / "study-tables.md"
 
 NOT_RUN = {
     "peer_sac.py": "its peers (stable-baselines3, sbx-rl: the peer extra) are not in the test extra; "
-                   "tests/test_peer_validation.py imports it and checks its validation path",
+                   "tests/training/test_peer_validation.py imports it and checks its validation path",
     "faults.py": "even with --kills 0 it trains and evaluates three times from scratch (minutes); "
-                 "tests/test_faults.py runs its short form (slow) and its comparison",
+                 "tests/scripts/test_faults.py runs its short form (slow) and its comparison",
 }
 MODULES = {"fault_checks.py", "faults_under_load.py", "minimal_sac.py", "numpy_reference.py", "thesis/findings.py",
            "thesis/study_files.py"}

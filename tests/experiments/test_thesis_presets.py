@@ -14,7 +14,7 @@ from auvjax.files import checkpoints
 from auvjax.learning.demonstrations import make_study_trainer
 from auvjax.task import observations
 
-THESIS = sorted((Path(__file__).resolve().parents[1] / "configs" / "thesis").glob("*.yaml"))
+THESIS = sorted((Path(__file__).resolve().parents[2] / "configs" / "thesis").glob("*.yaml"))
 PRESETS = {preset.name: preset for preset in study.find_presets([], str(THESIS[0].parent), all_presets=True)}
 
 # The thesis's checkpoints: every 100 training episodes to 1500, then every 250 to 5000 (chapter 6's protocol).
@@ -140,7 +140,8 @@ def _write(path: Path, text: str) -> Path:
     return path
 
 
-TINY = ("# Thesis §test, Table T: QUESTION\n" + Path(__file__).with_name("tiny_train.yaml").read_text()
+TESTS = Path(__file__).resolve().parents[1]  # tests/
+TINY = ("# Thesis §test, Table T: QUESTION\n" + (TESTS / "tiny_train.yaml").read_text()
         + "env: {max_steps: 10, observation: full}\n")
 
 
