@@ -100,24 +100,36 @@ def disk_full_message(out_dir: str) -> str:
 
 
 class TrainingDivergedError(RuntimeError):
-    """A chunk gave non-finite losses or parameters; the run folder is as the last good chunk left it."""
+    """A chunk gave non-finite or blown-up losses, or non-finite parameters; the run folder is as the last good chunk
+    left it."""
+
+
+# A critic beyond any return the task's rewards can give (each step's reward is of order 1, an
+# episode's end +500 or -550: |Q| stays below about 1e4) has blown up, though its numbers are finite.
+BLOWN_UP_Q = 1e6  # |mean_q| of a chunk above this [reward units]
+BLOWN_UP_LOSS = BLOWN_UP_Q**2  # a Q or V loss (a squared error) above this
 
 
 def non_finite_report(metrics: IterationMetrics, params: Any, labels: Sequence[str]) -> str | None:
     """'<what> of <member label>' for the first member whose chunk losses (where it learned) or parameters are not
-    finite.
+    finite, or whose critic blew up (finite losses beyond any return the rewards give: BLOWN_UP_Q).
 
     labels: each member's label (`Member.label`: "seed 3", "seed 3, sac.alpha=0.1").
     """
     for s, label in enumerate(labels):
         learned = np.asarray(metrics.did_learn[s], bool)
-        bad = [name for name in LOSS_NAMES if not np.all(np.isfinite(getattr(metrics.losses, name)[s][learned]))]
+        losses = {name: np.asarray(getattr(metrics.losses, name)[s])[learned] for name in LOSS_NAMES}
+        bad = [name for name, values in losses.items() if not np.all(np.isfinite(values))]
         nets = [net for net in ("policy", "q", "value", "target_value", "target_q", "log_alpha")
                 if not all(np.all(np.isfinite(np.asarray(leaf)[s])) for leaf in jax.tree.leaves(getattr(params, net)))]
         if nets:
             bad.append(f"{'/'.join(nets)} parameters")
         if bad:
-            return f"{', '.join(bad)} of {label}"
+            return f"non-finite {', '.join(bad)} of {label}"
+        peaks = {name: float(np.max(np.abs(values))) if values.size else 0.0 for name, values in losses.items()}
+        if peaks["mean_q"] > BLOWN_UP_Q or max(peaks["q_loss"], peaks["value_loss"]) > BLOWN_UP_LOSS:
+            return (f"blown-up losses of {label} (q_loss {peaks['q_loss']:.1e}, value_loss {peaks['value_loss']:.1e}, "
+                    f"|mean_q| {peaks['mean_q']:.1e}: beyond any return the rewards give, |Q| > {BLOWN_UP_Q:.0e})")
     return None
 
 
@@ -276,6 +288,6 @@ def _check_finite(run: Run, metrics: IterationMetrics, state: TrainerState) -> N
     kept = (f"the last checkpoint, model {last}, is intact (evaluate.py --model {run.config.out_dir}:{last})"
             if last is not None else "no checkpoint was written yet, so a plain rerun may reuse the folder")
     raise TrainingDivergedError(
-        f"training stopped: non-finite {report} in chunk {run.chunk + 1} (episodes per "
+        f"training stopped: {report} in chunk {run.chunk + 1} (episodes per "
         f"{member_word(run.config)} before it {run.counts}); nothing of that chunk was written and {kept}; "
         "lower the learning rate or change the run's settings in a new --out-dir")

@@ -329,10 +329,11 @@ def test_run__non_finite_training_stops_naming_the_chunk_and_seed_and_keeps_the_
                                       "--out-dir", str(out)])
         code = 0
     err = capsys.readouterr().err.strip().splitlines()[-1]  # after the progress bar: the one-line error
-    assert code is None and exit_.value.code == 1 and err.startswith("error: training stopped: non-finite")
+    assert code is None and exit_.value.code == 1 and err.startswith("error: training stopped: ")
     failed = int(re.search(r"in chunk (\d+)", err).group(1))
-    assert re.search(r"non-finite .*q_loss.* of seed 0, sac.learning_rate=1e\+30 in chunk \d+ .*the last checkpoint, "
-                     r"model 6, is intact", err)
+    # non-finite numbers, or finite ones beyond any return the rewards give (the chunk that gets there first)
+    assert re.search(r"(non-finite .*q_loss.* of seed 0, sac.learning_rate=1e\+30|blown-up losses of seed 0, "
+                     r"sac.learning_rate=1e\+30 \(.*\)) in chunk \d+ .*the last checkpoint, model 6, is intact", err)
     assert checkpoints.list_models(str(out)) == [6]
     model, meta = checkpoints.load_meta(str(out))
     assert model == 6 and meta["chunk"] < failed
