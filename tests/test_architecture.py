@@ -1,4 +1,4 @@
-"""The package's layers: no import climbs from a lower layer to a higher one, no import cycle, no module too long.
+"""The layers: no import climbs from a lower layer to a higher one, no import cycle (benchmarks included), no module too long.
 
 The layers, lowest first (docs/architecture.md): shared types, the config schema (no physics), the
 command lines over it, the vehicle's dynamics, the task (the pure environment), policies, the
@@ -129,3 +129,54 @@ def test_the_checks_see_a_climbing_import(tmp_path, monkeypatch):
     monkeypatch.setitem(MODULES, "auvjax.task.bad", bad)
     with pytest.raises(AssertionError, match="imports a higher layer"):
         test_no_import_climbs_a_layer("auvjax.task.bad")
+
+
+REPO = PACKAGE.parent
+SCRIPTS = {path.relative_to(REPO / "benchmarks").with_suffix("").as_posix().replace("/", "."): path
+           for path in sorted((REPO / "benchmarks").rglob("*.py"))}  # the benchmarks by their import name
+
+
+def _script_imports(path: pathlib.Path) -> set[str]:
+    """The names a script imports (every `import a.b` and `from a.b import c` as a.b and a.b.c)."""
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            found.add(node.module)
+            found.update(f"{node.module}.{alias.name}" for alias in node.names)
+    return found
+
+
+def test_benchmarks_import_no_test_and_no_cycle():
+    graph = {name: {other for other in _script_imports(path) if other in SCRIPTS and other != name}
+             for name, path in SCRIPTS.items()}
+    is_test = lambda name: name.split(".")[0].startswith(("test_", "tests", "conftest"))  # noqa: E731
+    tests = {name: sorted(filter(is_test, _script_imports(path))) for name, path in SCRIPTS.items()}
+    assert not any(tests.values()), f"benchmarks importing tests: { {k: v for k, v in tests.items() if v} }"
+    state: dict[str, str] = {}
+
+    def visit(name: str, path: list[str]) -> None:
+        state[name] = "open"
+        for other in sorted(graph[name]):
+            if state.get(other) == "open":
+                raise AssertionError(f"import cycle among benchmarks: {' -> '.join(path + [name, other])}")
+            if other not in state:
+                visit(other, path + [name])
+        state[name] = "done"
+
+    for name in sorted(graph):
+        if name not in state:
+            visit(name, [])
+
+
+def test_no_python_file_of_the_repository_edits_sys_path():
+    folders = ("auvjax", "benchmarks", "tests", "examples")
+    files = [*REPO.glob("*.py"), *(path for folder in folders for path in (REPO / folder).rglob("*.py"))]
+    editing = []
+    for path in files:
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Attribute) and node.attr == "path" and getattr(node.value, "id", None) == "sys":
+                editing.append(str(path.relative_to(REPO)))
+                break
+    assert not editing, f"sys.path used (the editable install and pytest's pythonpath provide imports): {editing}"
