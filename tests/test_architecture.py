@@ -1,4 +1,4 @@
-"""The layers: no import climbs from a lower layer to a higher one, no import cycle (benchmarks included), no module too long.
+"""The layers: no import climbs to a higher layer, no import cycle (benchmarks included), no module too long.
 
 The layers, lowest first (docs/architecture.md): shared types, the config schema (no physics), the
 command lines over it, the vehicle's dynamics, the task (the pure environment), policies, the
