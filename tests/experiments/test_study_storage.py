@@ -22,7 +22,8 @@ from fault_checks import compare_training  # benchmarks/ is on the tests' path (
 from auvjax.config import ConfigError
 from auvjax.experiments import jobs as study_jobs
 from auvjax.experiments import storage as job_storage
-from auvjax.experiments import study, workers
+from auvjax.experiments import study
+from auvjax.experiments import workers as study_workers
 from auvjax.training.loop import TrainingDivergedError
 
 REPO = Path(__file__).resolve().parents[2]
@@ -68,7 +69,7 @@ def stub_experiments(monkeypatch):
 
 
 def _worker(presets, tmp_path, **kwargs):
-    return workers.run_worker(presets, FLAGS["seeds"], FLAGS["episodes"], FLAGS["seed"], str(tmp_path / "study"),
+    return study_workers.run_worker(presets, FLAGS["seeds"], FLAGS["episodes"], FLAGS["seed"], str(tmp_path / "study"),
                                  _url(tmp_path), "study", log=lambda message: None, progress=False, **kwargs)
 
 
@@ -198,11 +199,11 @@ def test_study_jobs__a_storage_of_other_presets_seeds_or_episodes_is_refused_nam
         _jobs(tmp_path, presets[:2])
     # --report-only on a study not done, and on a storage without the study.
     with pytest.raises(ConfigError, match=r"not every experiment is done: tiny_a \(waiting\)"):
-        workers.report_only(presets, 2, 4, 0, str(tmp_path / "study"), _url(tmp_path), "study")
+        study_workers.report_only(presets, 2, 4, 0, str(tmp_path / "study"), _url(tmp_path), "study")
     with pytest.raises(ConfigError, match="holds no study 'other'"):
-        workers.report_only(presets, 2, 4, 0, str(tmp_path / "study"), _url(tmp_path), "other")
+        study_workers.report_only(presets, 2, 4, 0, str(tmp_path / "study"), _url(tmp_path), "other")
     with pytest.raises(ConfigError, match="no finished test in"):
-        workers.report_only(presets, 2, 4, 0, str(tmp_path / "study"), None, "study")
+        study_workers.report_only(presets, 2, 4, 0, str(tmp_path / "study"), None, "study")
     (tmp_path / "presets" / "tiny_b.yaml").write_text((tmp_path / "presets" / "tiny_b.yaml").read_text()
                                                       + "num_envs: 4\n")
     edited = study.find_presets([], str(tmp_path / "presets"), all_presets=True)
@@ -301,7 +302,7 @@ def test_study_storage__two_workers_share_three_experiments_each_trained_once_th
     # Later, from anywhere: the report alone, equal to the workers'.
     before = (out / "report.json").read_text()
     (out / "report.json").unlink()
-    workers.report_only(presets, 2, 4, 0, str(out), _url(tmp_path), "study")
+    study_workers.report_only(presets, 2, 4, 0, str(out), _url(tmp_path), "study")
     assert (out / "report.json").read_text() == before
 
 
