@@ -80,22 +80,26 @@ def test_no_import_climbs_a_layer(module):
     assert not climbing, f"{module} (layer {LAYERS[layer_of(module)][0]}) imports a higher layer: {climbing}"
 
 
-def test_no_import_cycle_between_modules():
-    graph = {module: imported_modules(module) - {"auvjax"} for module in MODULES}
+def assert_no_cycle(graph: dict[str, set[str]], what: str) -> None:
+    """AssertionError naming the first import cycle of `graph` ({name: the names it imports}), depth first."""
     state: dict[str, str] = {}
 
-    def visit(module: str, path: list[str]) -> None:
-        state[module] = "open"
-        for other in sorted(graph[module]):
+    def visit(name: str, path: list[str]) -> None:
+        state[name] = "open"
+        for other in sorted(graph[name]):
             if state.get(other) == "open":
-                raise AssertionError(f"import cycle: {' -> '.join(path + [module, other])}")
+                raise AssertionError(f"import cycle{what}: {' -> '.join(path + [name, other])}")
             if other not in state:
-                visit(other, path + [module])
-        state[module] = "done"
+                visit(other, path + [name])
+        state[name] = "done"
 
-    for module in sorted(graph):
-        if module not in state:
-            visit(module, [])
+    for name in sorted(graph):
+        if name not in state:
+            visit(name, [])
+
+
+def test_no_import_cycle_between_modules():
+    assert_no_cycle({module: imported_modules(module) - {"auvjax"} for module in MODULES}, "")
 
 
 def test_no_two_packages_import_each_other():
@@ -154,20 +158,7 @@ def test_benchmarks_import_no_test_and_no_cycle():
     is_test = lambda name: name.split(".")[0].startswith(("test_", "tests", "conftest"))  # noqa: E731
     tests = {name: sorted(filter(is_test, _script_imports(path))) for name, path in SCRIPTS.items()}
     assert not any(tests.values()), f"benchmarks importing tests: { {k: v for k, v in tests.items() if v} }"
-    state: dict[str, str] = {}
-
-    def visit(name: str, path: list[str]) -> None:
-        state[name] = "open"
-        for other in sorted(graph[name]):
-            if state.get(other) == "open":
-                raise AssertionError(f"import cycle among benchmarks: {' -> '.join(path + [name, other])}")
-            if other not in state:
-                visit(other, path + [name])
-        state[name] = "done"
-
-    for name in sorted(graph):
-        if name not in state:
-            visit(name, [])
+    assert_no_cycle(graph, " among benchmarks")
 
 
 def test_no_python_file_of_the_repository_edits_sys_path():

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
-import json
 import os
 import typing
 import warnings
@@ -75,10 +73,10 @@ def run_config_from_dict(data: dict[str, Any], where: str) -> TrainConfig:
     return from_dict(TrainConfig, data, where=where)
 
 
-@functools.cache
-def _config_defaults(vehicle: str) -> str:
+def _config_defaults(vehicle: str) -> dict[str, Any]:
+    """A fresh copy of vehicle `vehicle`'s `config_defaults` block (`vehicles.load` reads the file once)."""
     check_vehicle_name(vehicle)
-    return json.dumps(vehicles.load(vehicle)["config_defaults"])
+    return vehicles.load(vehicle)["config_defaults"]
 
 
 def vehicle_config_defaults(vehicle: str, cls: type) -> dict[str, Any]:
@@ -88,7 +86,7 @@ def vehicle_config_defaults(vehicle: str, cls: type) -> dict[str, Any]:
     under `train` (the RexROV 2's is empty: the dataclasses' defaults are its values). The command
     lines put these under the preset and the flags (auvjax.cli.parse_config).
     """
-    block = json.loads(_config_defaults(vehicle))
+    block = _config_defaults(vehicle)
     fields = {field.name for field in dataclasses.fields(cls)}
     out: dict[str, Any] = {key: dict(block[key]) for key in ("env", "pid", "sac") if key in fields and block.get(key)}
     if cls is TrainConfig:
@@ -124,7 +122,7 @@ def vehicle_pid_config(vehicle: str) -> PidConfig:
 
     The reference every training validates against and the demonstrator start from this one.
     """
-    return from_dict(PidConfig, json.loads(_config_defaults(vehicle)).get("pid", {}), where=f"{vehicle}: pid")
+    return from_dict(PidConfig, _config_defaults(vehicle).get("pid", {}), where=f"{vehicle}: pid")
 
 
 def _without_retired_fields(cls: type, data: dict[str, Any], where: str) -> dict[str, Any]:

@@ -110,7 +110,7 @@ BLOWN_UP_Q = 1e6  # |mean_q| of a chunk above this [reward units]
 BLOWN_UP_LOSS = BLOWN_UP_Q**2  # a Q or V loss (a squared error) above this
 
 
-def non_finite_report(metrics: IterationMetrics, params: Any, labels: Sequence[str]) -> str | None:
+def divergence_report(metrics: IterationMetrics, params: Any, labels: Sequence[str]) -> str | None:
     """'<what> of <member label>' for the first member whose chunk losses (where it learned) or parameters are not
     finite, or whose critic blew up (finite losses beyond any return the rewards give: BLOWN_UP_Q).
 
@@ -257,7 +257,7 @@ def _train_chunks(run: Run, state: TrainerState, executables: Executables, stop_
             state, metrics = executables.run_chunk(state, member_values)
             metrics = jax.device_get(metrics)
             seconds = time.perf_counter() - tic
-            _check_finite(run, metrics, state)
+            _check_divergence(run, metrics, state)
             host = counters(state)
             chunks_this_call += 1
             _record_chunk(run, metrics, before, host, seconds)
@@ -279,9 +279,9 @@ def _train_chunks(run: Run, state: TrainerState, executables: Executables, stop_
     return state, interrupted, stopped_by_time_limit
 
 
-def _check_finite(run: Run, metrics: IterationMetrics, state: TrainerState) -> None:
+def _check_divergence(run: Run, metrics: IterationMetrics, state: TrainerState) -> None:
     """Raise TrainingDivergedError naming the chunk, the episodes and the last good checkpoint."""
-    report = non_finite_report(metrics, jax.device_get(state.sac.params), [m.label for m in run.members])
+    report = divergence_report(metrics, jax.device_get(state.sac.params), [m.label for m in run.members])
     if report is None:
         return
     last = checkpoints.latest(run.config.out_dir)
