@@ -2,15 +2,24 @@
 
 Every function respects the `valid` mask; `successful_only=True` restricts it to the
 episodes that reached the waypoint (the study's "(S)" rows). SAC and PID are scored by
-exactly these functions.
+exactly these functions. A vehicle whose file publishes its thrusters' power curve
+(`power_curve_16V`, the BlueROV2 Heavy's T200) also has its energy per episode in Wh
+(docs/vehicles.md); the tables of the others are as they were.
 """
 
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
+from flax import struct
 
+from auvjax import vehicles
+from auvjax.dynamics import actuators
 from auvjax.rollout import RolloutRecord
+from auvjax.task.params import EnvParams
 from auvjax.types import Array
+
+SECONDS_PER_HOUR = 3600.0
 
 # How an episode can end, in the priority that names it when several flags are set (success first).
 # A record's is_diverged holds env.StepInfo.is_failed (divergence or an invalid action).
@@ -74,6 +83,60 @@ def command_norm(record: RolloutRecord) -> Array:
     return jnp.linalg.norm(record.command, axis=-1)
 
 
+@struct.dataclass
+class PowerCurve:
+    """Electrical power of one thruster against its steady thrust (a vehicle file's `power_curve_16V`)."""
+
+    force: Array  # (N,) thrust along the thruster axis, strictly ascending [N]
+    power: Array  # (N,) electrical power drawn at that thrust [W]
+
+
+def power_curve(vehicle_name: str) -> PowerCurve | None:
+    """The thruster power curve of the vehicle's file (`power_curve_16V`), None if the file has none.
+
+    Sorted by force; rows of equal force (the dead band's zero-thrust rows) become one point, and
+    ValueError if they disagree on power.
+    """
+    data = vehicles.load(vehicle_name).get("power_curve_16V")
+    if data is None:
+        return None
+    table = np.asarray(data["value"], np.float64)
+    force, power = (table[:, data["columns"].index(column)] for column in ("force_N", "power_W"))
+    unique, first, inverse = np.unique(force, return_index=True, return_inverse=True)
+    if not np.array_equal(power[first][inverse], power):
+        raise ValueError(f"{vehicle_name}: power_curve_16V has rows of equal force_N with different power_W")
+    return PowerCurve(force=jnp.asarray(unique, jnp.float32), power=jnp.asarray(power[first], jnp.float32))
+
+
+def power_at_thrust(force: Array, curve: PowerCurve) -> Array:
+    """Electrical power (...) [W] at thrust `force` (...) [N]: linear between the curve's points, held past its ends."""
+    return jnp.interp(force, curve.force, curve.power)
+
+
+def thruster_power(record: RolloutRecord, env_params: EnvParams, curve: PowerCurve) -> Array:
+    """P (B, T) [W]: the thrusters' summed power at the steady thrust of their commands (of a step's ticks: the mean).
+
+    Thrust k_r |x| x of each propeller-speed command x (auvjax.dynamics.actuators.thrust, the nominal
+    vehicle's k_r: an episode's randomised thruster gain is not in the record), no propeller lag.
+    """
+    vehicle = env_params.vehicle
+    power = lambda command: jnp.sum(power_at_thrust(actuators.thrust(
+        vehicle.rotor_constant, vehicle.reverse_rotor_constant, command), curve), axis=-1)
+    if record.tick_commands is not None:
+        return jnp.mean(power(record.tick_commands), axis=-1)
+    return power(record.command)
+
+
+def step_energy(record: RolloutRecord, env_params: EnvParams, curve: PowerCurve) -> Array:
+    """(B, T) [Wh]: each step's thruster power P held for the control step, P x control_dt / (3600 s/h)."""
+    return thruster_power(record, env_params, curve) * (env_params.control_dt / SECONDS_PER_HOUR)
+
+
+def episode_energy(record: RolloutRecord, env_params: EnvParams, curve: PowerCurve) -> Array:
+    """E (B,) [Wh]: the thrusters' electrical energy over each episode's valid steps (`step_energy` summed)."""
+    return jnp.sum(jnp.where(record.valid, step_energy(record, env_params, curve), 0.0), axis=-1)
+
+
 def _episode_mask(record: RolloutRecord, successful_only: bool) -> Array:
     mask = jnp.ones(record.valid.shape[:-1], bool)
     return mask & episode_outcomes(record)["success"] if successful_only else mask
@@ -103,11 +166,22 @@ def rate(record: RolloutRecord, outcome: str) -> Array:
     return 100.0 * jnp.mean(episode_outcomes(record)[outcome])
 
 
-def summary(record: RolloutRecord) -> dict[str, float]:
-    """The study's table as {row name: value}; "(S)" rows are over successful episodes."""
+def _power_curve_of(env_params: EnvParams | None) -> PowerCurve | None:
+    """The power curve of `env_params`' vehicle; None without env_params or without a curve."""
+    return None if env_params is None else power_curve(env_params.vehicle_name)
+
+
+def summary(record: RolloutRecord, env_params: EnvParams | None = None) -> dict[str, float]:
+    """The study's table as {row name: value}; "(S)" rows are over successful episodes.
+
+    Given the episodes' `env_params` and their vehicle has a power curve (`power_curve`), the mean
+    energy (Wh) follows each mean sum ||u||; otherwise the table has no energy rows.
+    """
     u = command_norm(record)
     d_delta = cross_track_error(record)
     u_sum = jnp.sum(jnp.where(record.valid, u, 0.0), axis=-1)
+    curve = _power_curve_of(env_params)
+    energy = None if curve is None or env_params is None else episode_energy(record, env_params, curve)
     length = episode_length(record)
     rows = {
         "episodes": record.valid.shape[0],
@@ -123,6 +197,8 @@ def summary(record: RolloutRecord) -> dict[str, float]:
         rows[f"mean ||u|| (rad/s){tag}"] = _step_mean_std(u, record, successful_only)[0]
         rows[f"mean steps{tag}"] = _episode_mean(length, record, successful_only)
         rows[f"mean sum ||u|| (1e5 rad/s){tag}"] = _episode_mean(u_sum, record, successful_only) / 1e5
+        if energy is not None:
+            rows[f"mean energy (Wh){tag}"] = _episode_mean(energy, record, successful_only)
     return {name: float(value) for name, value in rows.items()}  # type: ignore[arg-type]
 
 
@@ -131,14 +207,17 @@ def _percent_of(mask: Array, among: Array) -> Array:
     return 100.0 * jnp.sum(mask & among) / jnp.maximum(jnp.sum(among), 1)
 
 
-def leg_table(record: RolloutRecord) -> list[dict[str, float]]:
+def leg_table(record: RolloutRecord, env_params: EnvParams | None = None) -> list[dict[str, float]]:
     """One row per leg i of a batch of missions (B episodes of M padded legs).
 
     missions: episodes whose mission has leg i; reached (%): of those, how many reached its
     waypoint; collision or divergence / timeout (%): of those, how many ended during leg i that
-    way; mean steps and mean sum ||u|| of the leg over the missions that reached it (NaN if none).
+    way; mean steps and mean sum ||u|| (and mean energy, as in `summary`) of the leg over the
+    missions that reached it (NaN if none).
     """
     u = command_norm(record)
+    curve = _power_curve_of(env_params)
+    energy = None if curve is None or env_params is None else step_energy(record, env_params, curve)  # (B, T) [Wh]
     outcomes = episode_outcomes(record)
     crashed = outcomes["collision"] | outcomes["diverged"]
     rows = []
@@ -147,7 +226,7 @@ def leg_table(record: RolloutRecord) -> list[dict[str, float]]:
         has_leg = record.num_legs > i  # (B,)
         reached = jnp.any(in_leg & record.is_success, axis=-1)
         ended_here = jnp.any(in_leg, axis=-1) & ~reached
-        rows.append({
+        row = {
             "leg": i + 1,
             "missions": jnp.sum(has_leg),
             "reached (%)": _percent_of(reached, has_leg),
@@ -155,7 +234,10 @@ def leg_table(record: RolloutRecord) -> list[dict[str, float]]:
             "timeout (%)": _percent_of(ended_here & outcomes["timeout"], has_leg),
             "mean steps": _mean_where(jnp.sum(in_leg, axis=-1), reached),
             "mean sum ||u|| (1e5 rad/s)": _mean_where(jnp.sum(jnp.where(in_leg, u, 0.0), axis=-1), reached) / 1e5,
-        })
+        }
+        if energy is not None:
+            row["mean energy (Wh)"] = _mean_where(jnp.sum(jnp.where(in_leg, energy, 0.0), axis=-1), reached)
+        rows.append(row)
     return [{name: float(value) for name, value in row.items()} for row in rows]  # type: ignore[arg-type]
 
 

@@ -30,6 +30,7 @@ LAYERS = (  # (layer, the modules or packages in it), lowest first
     ("learning", ("auvjax.learning",)),
     ("files", ("auvjax.files",)),
     ("evaluation", ("auvjax.evaluation",)),
+    ("identification", ("auvjax.identification",)),
     ("training", ("auvjax.training",)),
     ("export", ("auvjax.export",)),
     ("experiments", ("auvjax.experiments",)),

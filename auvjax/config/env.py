@@ -19,9 +19,12 @@ VEHICLE_NAMES: tuple[str, ...] = vehicles.names()
 
 
 def check_vehicle_name(name: str) -> None:
-    """ConfigError naming the choices unless `name` is one of VEHICLE_NAMES."""
-    if name not in VEHICLE_NAMES:
-        raise ConfigError(f"unknown vehicle {name!r}; choose one of {', '.join(VEHICLE_NAMES)}")
+    """ConfigError naming the choices unless `name` is one of VEHICLE_NAMES or a vehicle file's path (.json)."""
+    try:
+        vehicles.check(name)
+    except ValueError as error:
+        hint = "" if vehicles.is_path(name) else " or a vehicle file's path (.json)"
+        raise ConfigError(f"{error}{hint}") from None
 
 
 # EnvConfig's domain-randomisation ranges, in auvjax.task.randomization.GROUPS order.
@@ -34,7 +37,7 @@ class EnvConfig:
     """The waypoint task of the study (docs/task.md §2-§4)."""
 
     vehicle: str = "rexrov2"
-    """Vehicle by name, one of auvjax.config.VEHICLE_NAMES (rexrov2: the study's; bluerov2_heavy: docs/vehicles.md); its file sets the task's geometry, and on the command line its other defaults (success radius, currents, PID limits)."""  # noqa: E501 (one-line --help text)
+    """Vehicle by name, one of auvjax.config.VEHICLE_NAMES, or a vehicle file's path ending in .json (rexrov2: the study's; bluerov2_heavy: docs/vehicles.md); its file sets the task's geometry, and on the command line its other defaults (success radius, currents, PID limits)."""  # noqa: E501 (one-line --help text)
     task: Literal["simple", "hard"] = "simple"
     """Task: simple = waypoints within 20 m in x and y, |x| or |y| > 30 m a collision; hard = within 50 m, collisions on depth only (the RexROV 2's lengths; docs/task.md §2)."""  # noqa: E501 (one-line --help text)
     waypoint_box: Literal["code", "text"] = "code"

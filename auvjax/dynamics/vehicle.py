@@ -95,7 +95,11 @@ def vehicle_params(name: str, neutrally_buoyant: bool = False) -> VehicleParams:
     (N, w) = 10.775, and a symmetric M_A is what Fossen's energy arguments need.
     `neutrally_buoyant` sets B = W.
     """
-    data = load_vehicle_data(name)
+    return vehicle_params_from_data(load_vehicle_data(name), name, neutrally_buoyant)
+
+
+def vehicle_params_from_data(data: dict, name: str = "vehicle", neutrally_buoyant: bool = False) -> VehicleParams:
+    """`vehicle_params` of a vehicle file's numbers `data` (`vehicles.load`'s dict), `name` for errors."""
     value = lambda field: np.asarray(data[field]["value"], dtype=np.float64)
     mass, inertia = float(value("mass")), value("inertia")
     if np.any(value("center_of_gravity") != 0.0):
@@ -126,7 +130,7 @@ def vehicle_params(name: str, neutrally_buoyant: bool = False) -> VehicleParams:
         rotor_constant=f32(rotor["value"]),
         reverse_rotor_constant=f32(rotor.get("reverse_value", rotor["value"])),
         thruster_time_constant=f32(value("thruster_time_constant")),
-        max_propeller_command=f32(max_propeller_command(name)),
+        max_propeller_command=f32(np.sqrt(data["max_thrust"]["value"] / rotor["value"])),
     )
 
 
@@ -159,16 +163,18 @@ def mass_matrix(params: VehicleParams) -> Array:
 
 
 def hull_derivative(params: VehicleParams, eta: Vec, nu: Vec, propeller_speed: Vec,
-                    current_world: Vec) -> tuple[Vec, Vec]:
+                    current_world: Vec, keep: Callable[[tuple], tuple] = materialize) -> tuple[Vec, Vec]:
     """(eta_dot, nu_dot) as component tuples; the propeller speeds [rad/s] set the thrust.
 
     Solves M nu_dot = tau - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g(eta)
     - M_A [S(w) R^T v_c; 0], where the last term is d(nu_r)/dt - d(nu)/dt for a current that is
     constant in the world frame (docs/vehicle.md §2.2). `current_world` is ENU [m/s].
     The values many outputs read (angle sines/cosines, the right-hand side) are materialised:
-    XLA would otherwise recompute them inside every output's fused loop (see `auvjax.materialize`).
+    XLA would otherwise recompute them inside every output's fused loop (see `auvjax.materialize`);
+    `keep` does it, and `plain_hull_derivative` leaves it to XLA (the same numbers, for transformations
+    that nest vmap inside forward-mode derivatives, where materialize's batching rule recurses).
     """
-    cos_r, cos_p, cos_y, sin_r, sin_p, sin_y = materialize(
+    cos_r, cos_p, cos_y, sin_r, sin_p, sin_y = keep(
         tuple(jnp.cos(a) for a in eta[3:]) + tuple(jnp.sin(a) for a in eta[3:]))
     rotation = kinematics.rotation_rows_from_trig(cos_r, sin_r, cos_p, sin_p, cos_y, sin_y)
     current_body = kinematics.matvec(kinematics.transpose(rotation), current_world)
@@ -184,10 +190,16 @@ def hull_derivative(params: VehicleParams, eta: Vec, nu: Vec, propeller_speed: V
     g = rigid_body.restoring_forces(params.weight, buoyancy, params.center_of_buoyancy, rotation)
     current_turning = kinematics.matvec(params.added_mass[:, :3], kinematics.cross(omega, current_body))
     terms = zip(tau, c_rb, c_a, d, g, current_turning, strict=True)
-    rhs = materialize(tuple(t - a - b - c - e - f for t, a, b, c, e, f in terms))
+    rhs = keep(tuple(t - a - b - c - e - f for t, a, b, c, e, f in terms))
     nu_dot = kinematics.matvec(params.mass_matrix_inv, rhs)
     eta_dot = kinematics.matvec(rotation, v) + kinematics.euler_rates_from_trig(cos_r, sin_r, cos_p, sin_p, omega)
     return eta_dot, nu_dot
+
+
+def plain_hull_derivative(params: VehicleParams, eta: Vec, nu: Vec, propeller_speed: Vec,
+                          current_world: Vec) -> tuple[Vec, Vec]:
+    """`hull_derivative` without materialised intermediates (bit for bit the same derivative)."""
+    return hull_derivative(params, eta, nu, propeller_speed, current_world, keep=lambda values: values)
 
 
 def state_derivative(params: VehicleParams, state: VehicleState, current_world: Array) -> tuple[Array, Array]:

@@ -95,10 +95,15 @@ def outcome_names(record: RolloutRecord) -> np.ndarray:
     return np.array([metrics.outcome_name(*map(bool, episode)) for episode in flags], dtype=object)
 
 
-def episode_rows(label: str, record: RolloutRecord) -> list[dict[str, Any]]:
-    """Rows of episodes.csv for one controller: outcome, steps, sum ||u||, final distance, waypoint."""
+def episode_rows(label: str, record: RolloutRecord, env_params: EnvParams) -> list[dict[str, Any]]:
+    """Rows of episodes.csv for one controller: outcome, steps, sum ||u||, final distance, waypoint.
+
+    A vehicle with a thruster power curve (`metrics.power_curve`) also has each episode's energy_wh [Wh].
+    """
     steps = np.asarray(metrics.episode_length(record))
     command_sum = np.sum(np.where(record.valid, np.asarray(metrics.command_norm(record)), 0.0), axis=-1)
+    curve = metrics.power_curve(env_params.vehicle_name)
+    energy = None if curve is None else np.asarray(metrics.episode_energy(record, env_params, curve))
     final_distance = record.distance[np.arange(steps.shape[0]), np.maximum(steps - 1, 0)]
     reached = np.asarray(metrics.legs_reached(record))
     return [
@@ -108,6 +113,7 @@ def episode_rows(label: str, record: RolloutRecord) -> list[dict[str, Any]]:
             "outcome": outcome,
             "steps": int(steps[i]),
             "sum_command_norm_rad_s": float(command_sum[i]),
+            **({} if energy is None else {"energy_wh": float(energy[i])}),
             "final_distance_m": float(final_distance[i]),
             "waypoint_x_m": float(record.waypoint[i, 0]),
             "waypoint_y_m": float(record.waypoint[i, 1]),

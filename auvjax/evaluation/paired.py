@@ -43,7 +43,7 @@ from auvjax.evaluation.episodes import (
 )
 from auvjax.files import checkpoints, results
 from auvjax.rollout import RolloutRecord
-from auvjax.task.env import make_env_params
+from auvjax.task.env import EnvParams, make_env_params
 
 CONFIDENCE = 0.95  # of the across-seed bootstrap intervals of --all-seeds
 BOOTSTRAP_RESAMPLES = 10_000
@@ -94,8 +94,7 @@ class Evaluation:
     records: dict[str, RolloutRecord]  # {controller label: its paired episodes (host arrays)}
     sources: list[dict[str, Any]]  # each SAC's source (run folder, model N, seed)
     result: dict[str, Any]  # what run_evaluation returns, but "files"
-    control_dt: float
-    max_command_rad_s: float
+    env_params: EnvParams  # the env the episodes flew (control step, command scale, vehicle's power curve)
 
 
 def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
@@ -149,7 +148,7 @@ def evaluate(config: EvalConfig, progress: bool = True) -> Evaluation:
                                                         config.chunk, fields=HOST_FIELDS, progress=bar.update,
                                                         mission=mission)
         seconds[controller.label] = time.perf_counter() - started
-    columns = {label: metrics.summary(record) for label, record in records.items()}
+    columns = {label: metrics.summary(record, env_params) for label, record in records.items()}
     if mission is not None:
         for label, record in records.items():
             columns[label]["mean legs reached"] = float(np.mean(metrics.legs_reached(record)))
@@ -165,9 +164,9 @@ def evaluate(config: EvalConfig, progress: bool = True) -> Evaluation:
         result.update(seeds=settings[0]["metrics"] if len(settings) == 1 else None, settings=settings,
                       seeds_table="\n\n".join(tables))
     if mission is not None:
-        legs = {label: metrics.leg_table(record) for label, record in records.items()}
+        legs = {label: metrics.leg_table(record, env_params) for label, record in records.items()}
         result.update(legs=legs, legs_table=leg_text(legs))
-    return Evaluation(records, sources, result, env_params.control_dt, float(env_params.max_command_rad_s))
+    return Evaluation(records, sources, result, env_params)
 
 
 def write_evaluation(config: EvalConfig, evaluation: Evaluation) -> list[str]:
@@ -182,7 +181,8 @@ def write_evaluation(config: EvalConfig, evaluation: Evaluation) -> list[str]:
             results.write_json_atomic(path("metrics.json"), columns),
             results.write_csv_atomic(path("metrics.csv"), metric_rows(columns)),
             results.write_csv_atomic(path("episodes.csv"),
-                                     [row for label, record in records.items() for row in episode_rows(label, record)]),
+                                     [row for label, record in records.items()
+                                      for row in episode_rows(label, record, evaluation.env_params)]),
         ]
         if sources and not config.all_seeds:
             files.append(results.write_json_atomic(path("sac_model.json"), sources[0]))
@@ -198,10 +198,10 @@ def write_evaluation(config: EvalConfig, evaluation: Evaluation) -> list[str]:
                     row for group in result["settings"]
                     for row in seed_rows(group["metrics"], [sources[i] for i in group["members"]])]),
             ]
-        files += write_example_figures(records, config.example_episode, folder, evaluation.control_dt,
-                                       config.env.success_radius)
-        files += write_animations(records, config.example_episode, config.animate, folder, evaluation.control_dt,
-                                  evaluation.max_command_rad_s, config.env.success_radius)
+        control_dt = evaluation.env_params.control_dt
+        files += write_example_figures(records, config.example_episode, folder, control_dt, config.env.success_radius)
+        files += write_animations(records, config.example_episode, config.animate, folder, control_dt,
+                                  float(evaluation.env_params.max_command_rad_s), config.env.success_radius)
     return [os.path.join(config.out_dir, os.path.relpath(f, folder)) for f in files]
 
 

@@ -5,7 +5,8 @@ added mass, damping, buoyancy, thrusters and rotor constants: auvjax.dynamics.ve
 gains (`pid`: auvjax.policies.pid), its task's geometry (`task`: auvjax.task.params) and its
 command-line defaults (`config_defaults`: auvjax.config). This module is the only reader of
 those files; every layer asks it. A vehicle is added by adding its file here: `names()` lists
-the files present.
+the files present. A vehicle file elsewhere (one that `identify.py` wrote, say) is named by its
+path, ending in `.json`, wherever a name is asked for.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import copy
 import functools
 import json
+import os
 from importlib import resources
 from typing import Any
 
@@ -31,6 +33,34 @@ def _data(name: str) -> dict[str, Any]:
     return json.loads(resources.files(__name__).joinpath(f"{name}.json").read_text(encoding="utf-8"))
 
 
+def is_path(name: str) -> bool:
+    """Whether `name` names a vehicle file by its path (it ends in .json) rather than a shipped vehicle."""
+    return name.endswith(".json")
+
+
+def _file_data(path: str) -> dict[str, Any]:
+    if not os.path.isfile(path):
+        raise ValueError(f"vehicle file {path} does not exist")
+    try:
+        with open(path, encoding="utf-8") as handle:
+            data = json.load(handle)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ValueError(f"vehicle file {path} is not readable JSON: {error}") from None
+    missing = [key for key in ("mass", "thrusters", "rotor_constant", "task", "pid") if key not in data]
+    if missing:
+        raise ValueError(f"vehicle file {path} lacks {', '.join(missing)}; start from a shipped vehicle's file")
+    return data
+
+
 def load(name: str) -> dict[str, Any]:
-    """The numbers of vehicle `name` as a fresh dict (the caller may change it); ValueError naming the choices."""
-    return copy.deepcopy(_data(name))
+    """The numbers of vehicle `name` (a shipped vehicle, or a file's path ending in .json) as a fresh dict
+    (the caller may change it); ValueError naming the choices, or the file's problem."""
+    return _file_data(name) if is_path(name) else copy.deepcopy(_data(name))
+
+
+def check(name: str) -> None:
+    """ValueError unless `name` is a shipped vehicle or a readable vehicle file (`load`'s errors)."""
+    if is_path(name):
+        _file_data(name)
+    else:
+        _data(name)

@@ -17,7 +17,16 @@ import pytest
 
 from auvjax import metrics, rollout
 from auvjax.cli import parse_config
-from auvjax.config import ConfigError, EnvConfig, EvalConfig, PidConfig, TrainConfig, from_dict, load_yaml
+from auvjax.config import (
+    ConfigError,
+    EnvConfig,
+    EvalConfig,
+    PidConfig,
+    TrainConfig,
+    from_dict,
+    load_yaml,
+    with_vehicle_defaults,
+)
 from auvjax.evaluation import episodes, paired, plots
 from auvjax.files import results
 from auvjax.policies.pid import PID_POLICY, make_pid_params
@@ -175,6 +184,41 @@ def test_run_evaluation__episodes_csv_matches_the_metrics(run):
     np.testing.assert_array_equal(np.asarray(final, np.float32), record.distance[np.arange(5), last])
     for outcome, distance in zip(outcomes, final, strict=True):
         assert (distance < config.env.success_radius) == (outcome == "success")
+
+
+def _energy_fields(out_dir):
+    """The Wh fields of an evaluation folder: metrics.json's rows, metrics.csv's rows, episodes.csv's columns."""
+    written = json.loads(Path(out_dir, "metrics.json").read_text())
+    with open(Path(out_dir, "metrics.csv"), newline="") as f:
+        csv_metrics = [row["metric"] for row in csv.DictReader(f)]
+    with open(Path(out_dir, "episodes.csv"), newline="") as f:
+        columns = list(csv.DictReader(f).fieldnames or [])
+    return ([name for name in written["PID"] if "Wh" in name], [name for name in csv_metrics if "Wh" in name],
+            [name for name in columns if "wh" in name.lower()])
+
+
+def test_run_evaluation__the_rexrov2_without_a_power_curve_has_no_energy_field(run):
+    config, result = run
+    assert _energy_fields(config.out_dir) == ([], [], [])
+    assert "Wh" not in result["table"]
+
+
+def test_run_evaluation__the_bluerov2s_pid_has_its_energy_in_wh_in_every_output(tmp_path):
+    config = from_dict(EvalConfig, with_vehicle_defaults(EvalConfig, {
+        "env": {"vehicle": "bluerov2_heavy", "max_steps": MAX_STEPS}, "episodes": 3, "chunk": 3,
+        "out_dir": str(tmp_path / "blue")}))
+    result = paired.run_evaluation(config, progress=False)
+    rows = ["mean energy (Wh)", "mean energy (Wh) (S)"]
+    assert _energy_fields(config.out_dir) == (rows, rows, ["energy_wh"])
+    summary = result["metrics"]["PID"]
+    names = list(summary)
+    assert names.index("mean energy (Wh)") == names.index("mean sum ||u|| (1e5 rad/s)") + 1
+    assert "mean energy (Wh)" in result["table"]
+    with open(Path(config.out_dir, "episodes.csv"), newline="") as f:
+        energy = np.array([float(row["energy_wh"]) for row in csv.DictReader(f)])
+    # 50 steps (5 s) of eight T200s: well above zero, well below 8 x 388 W x 5 s = 4.3 Wh.
+    assert np.all(np.isfinite(energy)) and np.all(energy > 0.0) and np.all(energy < 4.4)
+    assert np.mean(energy) == pytest.approx(summary["mean energy (Wh)"], rel=1e-5)
 
 
 def test_run_evaluation__figures_are_valid_non_empty_pngs(run):
