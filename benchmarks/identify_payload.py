@@ -97,7 +97,7 @@ def main() -> int:
         rows.append(f"| {entry['name']} | {true_by_label[entry['name']]:.4g} | {entry['file']:.4g} | "
                     f"{entry['fitted']:.4g} | {entry['std']:.2g} | {'yes' if entry['excited'] else 'no'} |")
     before, after = report["held_out_rms"]["before"], report["held_out_rms"]["after"]
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    commit = results.git_commit()
     summary = {"command": f"python benchmarks/identify_payload.py --seconds {args.seconds:g}", "commit": commit,
                "machine": f"{results.cpu_info().get('model') or 'unknown CPU'}, {os.cpu_count()} cores",
                "identify_wall_s": wall, "fit_seconds_with_compile": report["seconds"],

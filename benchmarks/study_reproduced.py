@@ -19,7 +19,6 @@ import argparse
 import math
 import os
 import shlex
-import subprocess
 import sys
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -281,16 +280,6 @@ def finding_lines(thesis: Mapping[str, Any], study: Sequence[Measured]) -> list[
     return lines + [""]
 
 
-def _commit() -> str:
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True,
-                              check=True).stdout.strip()
-        dirty = subprocess.run(["git", "diff", "--quiet", "HEAD"], cwd=REPO, capture_output=True).returncode != 0
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return head + (" with uncommitted changes" if dirty else "")
-
-
 def build_page(thesis: Mapping[str, Any], study: Sequence[Measured], skipped: Sequence[str], page: str,
                figures_dir: str, command: str, study_dir: str, presets_dir: str,
                pid_alone: Mapping[str, Mapping[str, float]] | None = None) -> str:
@@ -301,7 +290,8 @@ def build_page(thesis: Mapping[str, Any], study: Sequence[Measured], skipped: Se
     mapping = [f"| {row} | {_code(project_metric(row))} |" for row in THESIS_ROWS]
     lines = [
         "# The thesis's chapter 6 beside auvjax", "",
-        f"Written by `{command}` at commit `{_commit()}` on {cpu.get('model') or cpu.get('processor') or 'unknown'} "
+        f"Written by `{command}` at commit `{results.git_commit(REPO)}` on "
+        f"{cpu.get('model') or cpu.get('processor') or 'unknown'} "
         f"({cpu.get('logical_cpus')} logical CPUs, {cpu.get('machine')}), from the study folder `{study_dir}` and "
         f"the presets `{presets_dir}`. The thesis's numbers (Y. Sola, ENSTA Bretagne, chapter 6) are "
         "`benchmarks/thesis/chapter6.json`, as printed: \"X\" where the thesis has no value, Σ‖u‖ in units of 1e5.",

@@ -16,6 +16,7 @@ import math
 import os
 import platform
 import shutil
+import subprocess
 import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from typing import IO, Any
@@ -242,6 +243,20 @@ def cpu_info() -> dict[str, Any]:
     except OSError:  # not Linux: the platform fields above are all there is
         pass
     return info
+
+
+def git_commit(folder: str | os.PathLike = ".") -> str:
+    """The short commit of the git checkout holding `folder`, "<commit> with uncommitted changes" when its tracked
+    files differ from it, "unknown" outside a checkout (a result page names the code that produced it)."""
+    try:
+        run = lambda *args: subprocess.run(["git", *args], cwd=folder, capture_output=True, text=True)
+        head = run("rev-parse", "--short", "HEAD")
+        if head.returncode != 0:
+            return "unknown"
+        dirty = run("diff", "--quiet", "HEAD").returncode != 0
+    except OSError:  # no git
+        return "unknown"
+    return head.stdout.strip() + (" with uncommitted changes" if dirty else "")
 
 
 def package_versions() -> dict[str, Any]:

@@ -4,7 +4,9 @@ import csv
 import json
 import math
 import os
+import shutil
 import stat
+import subprocess
 
 import numpy as np
 import pytest
@@ -148,3 +150,19 @@ def test_published_folder__a_file_or_another_kind_is_refused_before_anything_is_
             str(tmp_path / "train"), "evaluation"):
         pass
     assert sorted(os.listdir(tmp_path)) == ["file", "train"]
+
+
+def test_git_commit_names_the_commit_and_says_when_the_tree_differs_from_it(tmp_path):
+    if shutil.which("git") is None:
+        pytest.skip("git is not installed")
+    assert results.git_commit(tmp_path) == "unknown"  # not a checkout
+    git = lambda *args: subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=tmp_path,
+                                       check=True, capture_output=True, text=True).stdout.strip()
+    git("init", "-q")
+    (tmp_path / "a.txt").write_text("1\n")
+    git("add", "a.txt")
+    git("commit", "-q", "-m", "one")
+    head = git("rev-parse", "--short", "HEAD")
+    assert results.git_commit(tmp_path) == head
+    (tmp_path / "a.txt").write_text("2\n")
+    assert results.git_commit(tmp_path) == f"{head} with uncommitted changes"
