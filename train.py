@@ -10,6 +10,8 @@ every 100 episodes (the study's schedule: configs/thesis_protocol.yaml); every c
 validated on `--validation-episodes` held-out episodes for all seeds (validation.csv; the PID's
 row in validation_pid.json), and summary.json names each seed's best model (`evaluate.py
 --model RUN_DIR` loads it). `--resume` continues the run from its latest checkpoint exactly.
+`--stop-energy-ratio R` ends the training once every seed's validation has had the PID's success
+with at most R times its sum||u||, `--stop-patience` validations in a row (docs/configuration.md).
 Ctrl-C saves a checkpoint after the running chunk and exits. Defaults come from `--config
 PRESET.yaml` when given (configs/train.yaml, configs/train_smoke.yaml); flags override it.
 """
@@ -39,6 +41,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"successes per 100 episodes, per seed: {summary['successes_per_100']}")
     print(f"{summary['episodes']} episodes, {summary['env_steps']} env steps, {summary['grad_steps']} gradient "
           f"steps in {summary['wall_time_s']:.1f} s; models {summary['models']} in {config.out_dir}")
+    if summary["stopped_when_done"]:
+        done_at = summary["stop_rule"]["done_at"] if summary["stop_rule"] else "of an earlier command"
+        print(f"ended when done (--stop-energy-ratio; each seed done at model {done_at}): "
+              "--resume with a larger --total-episodes trains on")
     if not summary["finished"]:
         print(f"stopped early; continue with: python train.py --resume --out-dir {config.out_dir}")
         return 0 if summary["stopped_by_time_limit"] else 130

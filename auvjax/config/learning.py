@@ -120,6 +120,10 @@ class TrainConfig:
     """Seed of the validation episodes (training.validation.validation_keys: disjoint from every test episode)."""
     max_minutes: float | None = dataclasses.field(default=None, metadata=RESUMABLE)
     """Stop (checkpoint, validation, summary) after this many minutes of this command's wall clock (None: no limit)."""
+    stop_energy_ratio: float | None = dataclasses.field(default=None, metadata=RESUMABLE)
+    """Stop when done: end the training once every member has had stop_patience validations in a row at the PID's validation success with at most this fraction of its mean sum ||u|| (e.g. 0.75; None: train all total_episodes) (auvjax.training.stopping)."""  # noqa: E501 (one-line --help text)
+    stop_patience: int = dataclasses.field(default=2, metadata=RESUMABLE)
+    """Stop when done: the validations in a row a member must pass (one per checkpoint)."""
     out_dir: str = dataclasses.field(default="runs/train", metadata=RESUMABLE)
     """Run folder: config, versions, metrics, validation, figures, checkpoints."""
     resume: bool = dataclasses.field(default=False, metadata=RESUMABLE)
@@ -136,8 +140,11 @@ class TrainConfig:
         if self.max_minutes is not None and not 0 < self.max_minutes < math.inf:
             raise ConfigError(f"train.max_minutes must be a finite number of minutes > 0 or null (no limit), "
                               f"got {self.max_minutes}")
+        if self.stop_energy_ratio is not None and not 0 < self.stop_energy_ratio < math.inf:
+            raise ConfigError(f"train.stop_energy_ratio must be a finite fraction > 0 of the PID's mean sum ||u|| "
+                              f"(e.g. 0.75) or null (no stop), got {self.stop_energy_ratio}")
         for name in ("num_seeds", "num_envs", "updates_per_iteration", "total_episodes", "iterations_per_chunk",
-                     "validation_episodes", "demonstration_episodes"):
+                     "validation_episodes", "demonstration_episodes", "stop_patience"):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"train.{name} must be >= 1, got {getattr(self, name)}")
         if not 0 <= self.edge_waypoint_fraction < 1:

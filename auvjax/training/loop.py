@@ -45,6 +45,7 @@ from auvjax.training.compile_cache import Executables, compile_run, compiled_tra
 from auvjax.training.report import run_summary
 from auvjax.training.run_files import BLOCK, LOSS_NAMES, chunk_rows, run_lock, stop_on_interrupt, successes_per_block
 from auvjax.training.run_state import Counters, Run, counters, start_run
+from auvjax.training.stopping import StopRule
 
 
 def parse_train_config(argv: Sequence[str] | None = None, description: str | None = None) -> TrainConfig:
@@ -212,6 +213,9 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
         with run_lock(config.out_dir):
             run, state = start_run(config, compiled, executables, log, started)
             run.on_validation = on_validation
+            if config.stop_energy_ratio is not None and not run.done:
+                run.stop_rule = StopRule(config.stop_energy_ratio, config.stop_patience, run.pid_row,
+                                         [m.label for m in run.members])
             try:
                 state, interrupted, stopped_by_time_limit = _train_chunks(run, state, executables, stop_after_chunks,
                                                                           progress)
@@ -251,7 +255,7 @@ def _train_chunks(run: Run, state: TrainerState, executables: Executables, stop_
     bar = tqdm(total=config.total_episodes, initial=min(min(run.counts), config.total_episodes), unit="episode",
                desc="train", disable=not progress, dynamic_ncols=True)
     with bar, stop_on_interrupt() as stop_requested:
-        while min(run.counts) < config.total_episodes:
+        while min(run.counts) < config.total_episodes and not run.done:
             before = counters(state)
             tic = time.perf_counter()
             state, metrics = executables.run_chunk(state, member_values)
@@ -269,9 +273,9 @@ def _train_chunks(run: Run, state: TrainerState, executables: Executables, stop_
                 run.save(state, crossed)
             elapsed = time.perf_counter() - run.started
             out_of_time = config.max_minutes is not None and elapsed >= 60.0 * config.max_minutes
-            if stop_requested() or out_of_time or run.stop_after_validation or (
+            if stop_requested() or out_of_time or run.stop_after_validation or run.done or (
                     stop_after_chunks is not None and chunks_this_call >= stop_after_chunks):
-                interrupted = min(run.counts) < config.total_episodes
+                interrupted = min(run.counts) < config.total_episodes and not run.done
                 stopped_by_time_limit = out_of_time and not stop_requested()
                 if stopped_by_time_limit and interrupted:
                     log(f"time limit of {config.max_minutes:g} min reached; continue with --resume")

@@ -103,6 +103,8 @@ def run_summary(run: Run, state: TrainerState, compile_s: dict[str, float], fini
         "finished": finished,
         "stopped_by_time_limit": stopped_by_time_limit,
         "stopped_by_callback": run.stop_after_validation,
+        "stopped_when_done": run.done,
+        "stop_rule": run.stop_rule.summary() if run.stop_rule is not None else None,
         "models": checkpoints.list_models(config.out_dir),
         "figures": [os.path.relpath(path, config.out_dir) for path in figures],
     }

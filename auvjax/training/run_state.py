@@ -33,6 +33,7 @@ from auvjax.learning.trainer import Trainer, TrainerState
 from auvjax.training import validation
 from auvjax.training.compile_cache import CompiledTrainer, Executables
 from auvjax.training.run_files import EPISODE_FIELDS, LOSS_FIELDS, MetricFile
+from auvjax.training.stopping import StopRule
 from auvjax.training.tensorboard import TensorBoardLog
 
 
@@ -69,6 +70,8 @@ class Run:
     # Called with each kept validation's rows (one per seed); True stops the run there (a sweep's pruner).
     on_validation: Callable[[list[dict[str, Any]]], bool] | None = None
     stop_after_validation: bool = False
+    stop_rule: StopRule | None = None  # stop when done (config.stop_energy_ratio), over this command's validations
+    done: bool = False  # every member done: by this command's stop rule, or the resumed checkpoint's
 
     @property
     def seeds(self) -> list[int]:
@@ -98,6 +101,8 @@ class Run:
             self.tensorboard.validation(rows, self.pid_row)
             if self.on_validation is not None and self.on_validation(rows):
                 self.stop_after_validation = True
+            if self.stop_rule is not None and self.stop_rule.update(rows, self.log):
+                self.done = True
         self.log(f"validation of model {model} ({self.config.validation_episodes} episodes, {seconds:.1f} s): "
                  + "; ".join(f"{m.label} {selection.format_row(row)}"
                              for m, row in zip(self.members, rows, strict=True))
@@ -114,6 +119,7 @@ class Run:
             "episodes_min": min(self.counts), "env_steps": np.asarray(host.env_steps).tolist(),
             "grad_steps": np.asarray(host.grad_steps).tolist(), "wall_time_s": self.wall_time(),
             "validation_s": self.validation_s, "milestones": list(milestones),
+            "done": {"total_episodes": self.config.total_episodes} if self.done else None,
             "files": {"episodes.csv": self.episodes_file.position(), "losses.csv": self.losses_file.position(),
                       VALIDATION_FILE: before if is_resume_point else self.validation_file.position()},
         }
@@ -153,6 +159,11 @@ def start_run(config: TrainConfig, compiled: CompiledTrainer, executables: Execu
         run.chunk, run.counts, run.wall_time_before = meta["chunk"], list(meta["episodes"]), meta["wall_time_s"]
         run.validation_s = meta["validation_s"]
         run.pid_row = measure_pid_row(config, trainer, log)
+        done = meta.get("done")  # the run ended when done: only a larger --total-episodes trains on
+        if done is not None and config.total_episodes <= done["total_episodes"]:
+            run.done = True
+            log(f"{out} ended when done at model {meta['episodes_min']} (stop_energy_ratio); nothing to train: "
+                f"pass a --total-episodes above {done['total_episodes']} to train on")
         run.saved_chunk = run.chunk
         run.successes = [[] for _ in seeds]
         for row in run.episodes_file.read():

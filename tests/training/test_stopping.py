@@ -1,0 +1,60 @@
+"""Stop when done: the rule over validations, and a training that ends at it, resumes past it only when asked."""
+
+import dataclasses
+import os
+
+import pytest
+from tiny_run import TINY
+
+from auvjax.config import ConfigError, to_dict, vehicle_pid_config
+from auvjax.evaluation.selection import PID_VALIDATION_FILE
+from auvjax.files import results
+from auvjax.training import loop
+from auvjax.training.stopping import StopRule
+
+PID = {"success": 99.0, "mean_sum_u": 100.0}
+
+
+def _rows(model, *members):
+    return [{"model": model, "success": success, "mean_sum_u": sum_u} for success, sum_u in members]
+
+
+def test_a_member_is_done_after_patience_validations_in_a_row_and_the_rule_when_all_are():
+    said = []
+    rule = StopRule(energy_ratio=0.75, patience=2, pid_row=PID, labels=["seed 0", "seed 1"])
+    assert not rule.update(_rows(100, (99.0, 75.0), (100.0, 60.0)), said.append)  # both meet it once
+    assert not rule.update(_rows(200, (98.5, 70.0), (100.0, 74.0)), said.append)  # seed 0 below the PID's success
+    assert rule.done_at == [None, 200] and rule.streaks == [0, 2]
+    assert not rule.update(_rows(300, (99.5, 76.0), (0.0, 500.0)), said.append)  # 76 > 0.75 x 100; seed 1 stays done
+    assert not rule.update(_rows(400, (99.5, 74.0), (0.0, 500.0)), said.append)
+    assert rule.update(_rows(500, (100.0, 50.0), (0.0, 500.0)), said.append)
+    assert rule.done_at == [500, 200] and rule.summary()["all_done"]
+    assert said[0].startswith("seed 1 is done at model 200") and said[-1].startswith("every member is done")
+
+
+@pytest.mark.parametrize("ratio", [0.0, -1.0, float("inf"), float("nan")])
+def test_a_stop_ratio_outside_zero_to_infinity_is_refused(ratio):
+    with pytest.raises(ConfigError, match="stop_energy_ratio"):
+        dataclasses.replace(TINY, stop_energy_ratio=ratio)
+
+
+@pytest.mark.slow
+def test_a_training_ends_when_done_and_resumes_past_it_only_with_more_episodes(tmp_path):
+    # A PID row every validation beats (the stop's plumbing under test, not the learner): done at the first one.
+    easy = {"success": 0.0, "collision": 0.0, "diverged": 0.0, "timeout": 100.0, "mean_steps": 10.0,
+            "mean_sum_u": 1e12}
+    config = dataclasses.replace(TINY, out_dir=str(tmp_path / "run"), stop_energy_ratio=0.75, stop_patience=1)
+    os.makedirs(config.out_dir)  # the run reads the PID's row from its file when it names today's PID
+    results.write_json_atomic(os.path.join(config.out_dir, PID_VALIDATION_FILE),
+                              {"pid": to_dict(vehicle_pid_config(config.env.vehicle)), "row": easy})
+    said = []
+    first = loop.run_training(config, progress=False, log=said.append)
+    assert first["stopped_when_done"] and first["finished"] and first["stop_rule"]["done_at"] == [6, 6]
+    assert 6 <= min(first["episodes"]) < TINY.total_episodes and first["models"] == [6]
+    assert any(line.startswith("every member is done") for line in said)
+    again = loop.run_training(dataclasses.replace(config, resume=True), progress=False, log=said.append)
+    assert again["episodes"] == first["episodes"] and again["grad_steps"] == first["grad_steps"]  # nothing trained
+    assert again["stopped_when_done"] and any("nothing to train" in line for line in said)
+    more = loop.run_training(dataclasses.replace(config, resume=True, total_episodes=40), progress=False,
+                             log=said.append)
+    assert min(more["episodes"]) >= 12 and more["stop_rule"]["done_at"] == [12, 12] and more["models"] == [6, 12]
