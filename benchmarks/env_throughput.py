@@ -62,7 +62,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
 
 from auvjax.config import EnvConfig  # noqa: E402
 from auvjax.dynamics import vehicle  # noqa: E402
-from auvjax.files import results  # noqa: E402
+from auvjax.files import provenance  # noqa: E402
 from auvjax.task import autoreset  # noqa: E402
 from auvjax.task import env as env_lib  # noqa: E402
 
@@ -228,7 +228,7 @@ def main(args) -> None:
         "jax": jax.__version__, "jaxlib": getattr(jax.lib, "__version__", None) or jax.__version__,
         "backend": jax.default_backend(), "devices": [str(d) for d in jax.devices()],
         "dtype": str(jnp.zeros(()).dtype), "x64": bool(jax.config.jax_enable_x64),
-        "python": platform.python_version(), "numpy": np.__version__, "cpu": results.cpu_info(),
+        "python": platform.python_version(), "numpy": np.__version__, "cpu": provenance.cpu_info(),
         "xla_flags": os.environ.get("XLA_FLAGS", ""), "load_average_start": _load(),
         "integrator": "rk4", "substeps": 1, "control_dt": 0.1,
         "command": "python " + " ".join([os.path.relpath(__file__)] + sys.argv[1:]),

@@ -44,7 +44,7 @@ from typing import Any
 from fault_checks import REPO, checkpoint_sums, compare_training
 from faults_under_load import DEFAULT_REFERENCE, check_all, run_under_load
 
-from auvjax.files import results
+from auvjax.files import provenance
 
 # Runs a script as __main__ after wrapping os.rename / os.replace: with AUVJAX_FAULT_AT_WRITE=k
 # the process SIGKILLs itself just before its k-th call; AUVJAX_FAULT_COUNT_FILE receives the
@@ -250,7 +250,8 @@ def _under_load(args: argparse.Namespace) -> int:
         os.makedirs(work)
         tracks = run_under_load(work, random.Random(args.seed), args.load_episodes, reference,
                                 args.load_reference_run, args.load_config)
-    report = {"seed": args.seed, "cpu": results.cpu_info().get("model", "unknown"), "cores": os.cpu_count(), **tracks}
+    report = {"seed": args.seed, "cpu": provenance.cpu_info().get("model", "unknown"), "cores": os.cpu_count(),
+              **tracks}
     for name in ("training", "sweep", "study"):
         part = report[name]
         print(f"{name}: {'nothing lost or counted twice' if part['identical'] else 'PROBLEMS'}"

@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 from auvjax import vehicles
-from auvjax.files import results
+from auvjax.files import provenance, results
 
 PAYLOAD_KG, PAYLOAD_AT, FOAM_L = 2.0, np.array([0.10, 0.0, -0.15]), 2.0
 CURRENT = (0.1, -0.05, 0.0)  # the dive's constant current, world ENU [m/s]
@@ -97,9 +97,9 @@ def main() -> int:
         rows.append(f"| {entry['name']} | {true_by_label[entry['name']]:.4g} | {entry['file']:.4g} | "
                     f"{entry['fitted']:.4g} | {entry['std']:.2g} | {'yes' if entry['excited'] else 'no'} |")
     before, after = report["held_out_rms"]["before"], report["held_out_rms"]["after"]
-    commit = results.git_commit()
+    commit = provenance.git_commit()
     summary = {"command": f"python benchmarks/identify_payload.py --seconds {args.seconds:g}", "commit": commit,
-               "machine": f"{results.cpu_info().get('model') or 'unknown CPU'}, {os.cpu_count()} cores",
+               "machine": f"{provenance.cpu_info().get('model') or 'unknown CPU'}, {os.cpu_count()} cores",
                "identify_wall_s": wall, "fit_seconds_with_compile": report["seconds"],
                "solver_steps": report["solver_steps"], "residuals": report["residuals"],
                "held_out_rms": {"before": before, "after": after}, "parameters": report["parameters"],

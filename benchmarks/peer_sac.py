@@ -75,7 +75,7 @@ from auvjax import gym as gym_lib
 from auvjax import metrics
 from auvjax.config import EnvConfig, TrainConfig
 from auvjax.evaluation import selection
-from auvjax.files import results
+from auvjax.files import provenance, results
 from auvjax.policies.pid import PID_POLICY, env_pid_params
 from auvjax.task import env as env_lib
 from auvjax.task import observations
@@ -426,8 +426,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"PID on {args.validation_episodes} validation episodes: {selection.format_row(pid)}; "
           f"through the gym adapter: {selection.format_row(pid_gym)}", flush=True)
     out: dict[str, Any] = {"args": vars(args), "config": dataclasses.asdict(config), "pid": pid,
-                           "pid_gym_path": pid_gym, "learners": [], "cpu": results.cpu_info(),
-                           "versions": results.package_versions() | peer_versions()}
+                           "pid_gym_path": pid_gym, "learners": [], "cpu": provenance.cpu_info(),
+                           "versions": provenance.package_versions() | peer_versions()}
     for name in (["sb3"] if args.sb3 else []) + (["sbx"] if args.sbx else []) + (["project"] if args.project else []):
         print(f"{name}: {args.num_envs} envs, at most {args.max_minutes} min", flush=True)
         out["learners"].append(train_project(config, args, pid) if name == "project"

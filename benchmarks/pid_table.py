@@ -24,7 +24,7 @@ import time
 from auvjax import metrics, rollout
 from auvjax.config import EnvConfig, PidConfig
 from auvjax.evaluation.episodes import HOST_FIELDS, evaluate_policy
-from auvjax.files import results
+from auvjax.files import provenance, results
 from auvjax.policies.pid import env_pid_params, pid_policy
 from auvjax.task.env import make_env_params
 
@@ -105,7 +105,7 @@ def main() -> None:
                   f"steps {m['mean steps']:6.1f}  "
                   f"sum||u|| {m['mean sum ||u|| (1e5 rad/s)']:.3f}e5  ({row['seconds']:.1f} s)", flush=True)
     os.makedirs(args.out_dir, exist_ok=True)
-    meta = {"episodes": args.episodes, "seed": args.seed, "versions": results.package_versions(),
+    meta = {"episodes": args.episodes, "seed": args.seed, "versions": provenance.package_versions(),
             "tasks_env": {label: {"task": task, "waypoint_box": box} for label, task, box in TASKS},
             "variants": {name: {"env": e, "pid": p} for name, (e, p) in VARIANTS.items()}}
     results.write_json_atomic(os.path.join(args.out_dir, "pid_table.json"), {**meta, "tasks": table})

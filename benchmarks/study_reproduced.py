@@ -40,7 +40,7 @@ from thesis.study_files import (
 )
 
 from auvjax.cli import fail, run_script
-from auvjax.files import results
+from auvjax.files import provenance, results
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 THESIS_FILE = os.path.join(REPO, "benchmarks", "thesis", "chapter6.json")
@@ -286,11 +286,11 @@ def build_page(thesis: Mapping[str, Any], study: Sequence[Measured], skipped: Se
     """The page's markdown (writing its figures into `figures_dir`)."""
     by_table = {t: m for m in study for t in m.experiment.tables.values()}
     run = sum(1 for t, m in by_table.items() if m.model_of(t) in m.tested)
-    cpu = results.cpu_info()
+    cpu = provenance.cpu_info()
     mapping = [f"| {row} | {_code(project_metric(row))} |" for row in THESIS_ROWS]
     lines = [
         "# The thesis's chapter 6 beside auvjax", "",
-        f"Written by `{command}` at commit `{results.git_commit(REPO)}` on "
+        f"Written by `{command}` at commit `{provenance.git_commit(REPO)}` on "
         f"{cpu.get('model') or cpu.get('processor') or 'unknown'} "
         f"({cpu.get('logical_cpus')} logical CPUs, {cpu.get('machine')}), from the study folder `{study_dir}` and "
         f"the presets `{presets_dir}`. The thesis's numbers (Y. Sola, ENSTA Bretagne, chapter 6) are "

@@ -33,7 +33,7 @@ import shutil
 
 from auvjax.config import TrainConfig, load_yaml
 from auvjax.evaluation import selection
-from auvjax.files import results
+from auvjax.files import provenance, results
 from auvjax.training.loop import run_training
 
 REPO = os.path.join(os.path.dirname(__file__), "..")
@@ -171,7 +171,7 @@ def main() -> None:
     parser.add_argument("--json", default=os.path.join(RESULTS, "time_to_parity.json"))
     args = parser.parse_args()
     measurements = []
-    cpu = results.cpu_info()
+    cpu = provenance.cpu_info()
     for name in args.configs:
         config = named_config(name)
         label = os.path.splitext(os.path.basename(name))[0]
@@ -189,7 +189,7 @@ def main() -> None:
             print(f"  seed {seed['seed']}: parity {show(seed['parity'])}; -25 % {show(seed['minus_25'])}", flush=True)
         print(f"  machine: {m['updates_per_s']:.0f} updates/s, {m['env_steps_per_s']:.0f} env steps/s (steady state, "
               f"all members), {cpu.get('model') or cpu['processor']}", flush=True)
-        results.write_json_atomic(args.json, {"measurements": measurements, "versions": results.package_versions(),
+        results.write_json_atomic(args.json, {"measurements": measurements, "versions": provenance.package_versions(),
                                               "cpu": cpu})
     plot(measurements, os.path.splitext(args.json)[0] + ".png")
     print(f"wrote {args.json}")

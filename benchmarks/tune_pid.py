@@ -28,7 +28,7 @@ from auvjax import metrics
 from auvjax.config import VEHICLE_NAMES, TrainConfig, from_dict, vehicle_pid_config, with_vehicle_defaults
 from auvjax.dynamics.vehicle import load_vehicle_data
 from auvjax.evaluation.episodes import HOST_FIELDS, evaluate_policy
-from auvjax.files import results
+from auvjax.files import provenance, results
 from auvjax.policies.pid import env_pid_params, pid_policy
 from auvjax.task.env import make_env_params
 from auvjax.training import validation
@@ -89,7 +89,7 @@ def main() -> None:
                     "smallest mean d_delta",
             "centre_gains": load_vehicle_data(args.vehicle)["pid"], "pid_config": dataclasses.asdict(pid_config),
             "env": dataclasses.asdict(env), "rows": rows, "chosen": {**best, "gains": chosen},
-            "cpu": results.cpu_info(), "versions": results.package_versions()})
+            "cpu": provenance.cpu_info(), "versions": provenance.package_versions()})
 
 
 if __name__ == "__main__":

@@ -41,7 +41,7 @@ from auvjax.evaluation.episodes import (
     outcome_names,
     select_episode,
 )
-from auvjax.files import checkpoints, results
+from auvjax.files import checkpoints, provenance, results
 from auvjax.rollout import RolloutRecord
 from auvjax.task.env import EnvParams, make_env_params
 
@@ -177,7 +177,7 @@ def write_evaluation(config: EvalConfig, evaluation: Evaluation) -> list[str]:
         path = lambda name: os.path.join(folder, name)
         files = [
             results.write_json_atomic(path("config.json"), to_dict(config)),
-            results.write_json_atomic(path("versions.json"), results.package_versions()),
+            results.write_json_atomic(path("versions.json"), provenance.package_versions()),
             results.write_json_atomic(path("metrics.json"), columns),
             results.write_csv_atomic(path("metrics.csv"), metric_rows(columns)),
             results.write_csv_atomic(path("episodes.csv"),

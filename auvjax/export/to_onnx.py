@@ -40,7 +40,7 @@ import numpy as np
 from auvjax.config import ConfigError, to_dict
 from auvjax.dynamics.vehicle import load_vehicle_data, max_propeller_command
 from auvjax.evaluation.controllers import SacModel, load_sac_model
-from auvjax.files import results
+from auvjax.files import provenance, results
 from auvjax.files.checkpoints import CheckpointError
 from auvjax.sac.networks import BATCH_NORM_EPSILON
 from auvjax.task import observations
@@ -171,8 +171,8 @@ def input_entries(model: SacModel) -> list[dict[str, Any]]:
 
 
 def export_versions() -> dict[str, Any]:
-    """`results.package_versions()` plus the exporter's packages (onnx, onnxruntime)."""
-    versions = results.package_versions()
+    """`provenance.package_versions()` plus the exporter's packages (onnx, onnxruntime)."""
+    versions = provenance.package_versions()
     for name in ("onnx", "onnxruntime"):
         try:
             versions[name] = importlib.metadata.version(name)

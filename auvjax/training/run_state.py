@@ -28,7 +28,7 @@ from auvjax.config import (
 )
 from auvjax.evaluation import selection
 from auvjax.evaluation.selection import PID_VALIDATION_FILE, VALIDATION_FIELDS, VALIDATION_FILE
-from auvjax.files import checkpoints, results
+from auvjax.files import checkpoints, provenance, results
 from auvjax.learning.trainer import Trainer, TrainerState
 from auvjax.training import validation
 from auvjax.training.compile_cache import CompiledTrainer, Executables
@@ -175,7 +175,7 @@ def start_run(config: TrainConfig, compiled: CompiledTrainer, executables: Execu
     if os.path.exists(run.episodes_file.path):  # a run that stopped before its first checkpoint: nothing to keep
         log(f"{out} has no checkpoint yet (a run stopped before its first one): starting it from scratch")
     results.write_json_atomic(os.path.join(out, "config.json"), to_dict(config))
-    results.write_json_atomic(os.path.join(out, "versions.json"), results.package_versions())
+    results.write_json_atomic(os.path.join(out, "versions.json"), provenance.package_versions())
     run.episodes_file.create()
     run.losses_file.create()
     run.validation_file.create()

@@ -11,7 +11,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from auvjax.files import results
+from auvjax.files import provenance, results
 
 PID = {"episodes": 500.0, "success rate (%)": 91.4, "mean d_delta (m)": 1.23456, "mean steps (S)": float("nan")}
 SAC = {"episodes": 500.0, "success rate (%)": 75.0, "mean d_delta (m)": 0.5, "mean steps (S)": 312.25,
@@ -85,7 +85,7 @@ def test_atomic_write__binary_and_exception_in_body_keeps_old_content(tmp_path):
 
 
 def test_package_versions__names_python_jax_and_the_machine():
-    versions = results.package_versions()
+    versions = provenance.package_versions()
     for key in ("python", "jax", "jaxlib", "flax", "optax", "chex", "orbax-checkpoint", "numpy", "platform",
                 "cpu_count", "jax_backend"):
         assert key in versions
@@ -155,7 +155,7 @@ def test_published_folder__a_file_or_another_kind_is_refused_before_anything_is_
 def test_git_commit_names_the_commit_and_says_when_the_tree_differs_from_it(tmp_path):
     if shutil.which("git") is None:
         pytest.skip("git is not installed")
-    assert results.git_commit(tmp_path) == "unknown"  # not a checkout
+    assert provenance.git_commit(tmp_path) == "unknown"  # not a checkout
     git = lambda *args: subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=tmp_path,
                                        check=True, capture_output=True, text=True).stdout.strip()
     git("init", "-q")
@@ -163,6 +163,6 @@ def test_git_commit_names_the_commit_and_says_when_the_tree_differs_from_it(tmp_
     git("add", "a.txt")
     git("commit", "-q", "-m", "one")
     head = git("rev-parse", "--short", "HEAD")
-    assert results.git_commit(tmp_path) == head
+    assert provenance.git_commit(tmp_path) == head
     (tmp_path / "a.txt").write_text("2\n")
-    assert results.git_commit(tmp_path) == f"{head} with uncommitted changes"
+    assert provenance.git_commit(tmp_path) == f"{head} with uncommitted changes"
