@@ -24,7 +24,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from thesis.findings import FINDINGS, LEARNED_SUCCESS, Numbers, Status
+from thesis.findings import FINDINGS, LEARNED_SUCCESS, Numbers, Status, not_run
 from thesis.study_files import (
     BLOCK,
     THESIS_ROWS,
@@ -275,8 +275,12 @@ def finding_lines(thesis: Mapping[str, Any], study: Sequence[Measured]) -> list[
              "auvjax |", "|---|---|---|---|---|"]
     for finding in FINDINGS:
         status: dict[str, Status] = {"thesis": finding.check(theirs), "auvjax": finding.check(ours)}
+        missing = not_run(finding, ours)
+        partial = (f" (on {', '.join(t for t in finding.tables if t not in missing)}; {', '.join(missing)} not run yet)"
+                   if missing and status["auvjax"] is not None else "")
         lines.append(f"| {finding.text} | {finding.evidence} | {finding.rule} | "
-                     f"{STATUS_WORDS['thesis'][status['thesis']]} | **{STATUS_WORDS['auvjax'][status['auvjax']]}** |")
+                     f"{STATUS_WORDS['thesis'][status['thesis']]} | **{STATUS_WORDS['auvjax'][status['auvjax']]}**"
+                     f"{partial} |")
     return lines + [""]
 
 

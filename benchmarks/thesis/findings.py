@@ -159,6 +159,18 @@ class Finding:
     evidence: str  # the tables or curves it rests on
     rule: str  # the rule, with its thresholds
     check: Callable[[Numbers], Status]
+    tables: tuple[str, ...] = ()  # the tables the rule reads, where it judges what is run of them
+
+
+def _on_tables(text: str, evidence: str, rule: str, make: Callable[..., Callable[[Numbers], Status]],
+               *tables: str) -> Finding:
+    """A finding whose rule `make(*tables)` judges the tables of `tables` that are run."""
+    return Finding(text, evidence, rule, make(*tables), tables)
+
+
+def not_run(finding: Finding, numbers: Numbers) -> list[str]:
+    """The tables a finding's rule reads that `numbers` has not run (judged on the rest)."""
+    return [table for table in finding.tables if table not in numbers.tables]
 
 
 _MATCH = (f"the best tested model's success rate at most {MATCH_POINTS:g} points below the PID's "
@@ -166,16 +178,16 @@ _MATCH = (f"the best tested model's success rate at most {MATCH_POINTS:g} points
 _LEARN = (f"no seed has {LEARNED_RUN} blocks of 100 training episodes in a row with at least {LEARNED_SUCCESS} "
           "successes (partly: some seeds)")
 FINDINGS = (
-    Finding("With the full 23-value state the SAC matches the PID on the simpler task (§6.3.2.1)", "Tables 6.2-6.4",
-            _MATCH, best_matches_pid("6.2", "6.3", "6.4")),
-    Finding("The SAC does without the global position x (§6.3.2.2)", "Tables 6.5-6.7", _MATCH,
-            best_matches_pid("6.5", "6.6", "6.7")),
-    Finding("The SAC does without the Euler angles Θ and the pitch error θe (§6.3.2.3)", "Tables 6.8-6.10", _MATCH,
-            best_matches_pid("6.8", "6.9", "6.10")),
-    Finding("The SAC does without the angular speeds ω (§6.3.2.4)", "Tables 6.11-6.13", _MATCH,
-            best_matches_pid("6.11", "6.12", "6.13")),
-    Finding("The SAC does without the linear speeds v: [ψe, xe, u_{t-1}] is enough (§6.3.2.6)", "Table 6.14", _MATCH,
-            best_matches_pid("6.14")),
+    _on_tables("With the full 23-value state the SAC matches the PID on the simpler task (§6.3.2.1)", "Tables 6.2-6.4",
+            _MATCH, best_matches_pid, "6.2", "6.3", "6.4"),
+    _on_tables("The SAC does without the global position x (§6.3.2.2)", "Tables 6.5-6.7", _MATCH,
+            best_matches_pid, "6.5", "6.6", "6.7"),
+    _on_tables("The SAC does without the Euler angles Θ and the pitch error θe (§6.3.2.3)", "Tables 6.8-6.10", _MATCH,
+            best_matches_pid, "6.8", "6.9", "6.10"),
+    _on_tables("The SAC does without the angular speeds ω (§6.3.2.4)", "Tables 6.11-6.13", _MATCH,
+            best_matches_pid, "6.11", "6.12", "6.13"),
+    _on_tables("The SAC does without the linear speeds v: [ψe, xe, u_{t-1}] is enough (§6.3.2.6)", "Table 6.14", _MATCH,
+            best_matches_pid, "6.14"),
     Finding("[ψe, xe, u_{t-1}] (10 values) is the smallest state that matches the PID: without the past inputs "
             "([ψe, xe], 4 values) the SAC falls short (§6.3.2.8)", "Tables 6.14, 6.15",
             f"6.14 within {MATCH_POINTS:g} points of the PID's success and 6.15 more than {MATCH_POINTS:g} below "
@@ -186,18 +198,18 @@ FINDINGS = (
             never_learns("6.3.2.7")),
     Finding("The pitch error θe in place of xe does not learn (§6.3.2.9)", "training curve §6.3.2.9", _LEARN,
             never_learns("6.3.2.9")),
-    Finding("In the initial trial (reward eq. 6.10, 4x real time) the PID beats the SAC (§6.2)", "Table 6.1",
+    _on_tables("In the initial trial (reward eq. 6.10, 4x real time) the PID beats the SAC (§6.2)", "Table 6.1",
             f"the SAC's success rate more than {NEAR_POINTS:g} points below the PID's (partly: {MATCH_POINTS:g})",
-            best_short_of_pid("6.1")),
-    Finding("On the harder task the plain SAC falls short of the PID (§6.4.1)", "Tables 6.16-6.17",
+            best_short_of_pid, "6.1"),
+    _on_tables("On the harder task the plain SAC falls short of the PID (§6.4.1)", "Tables 6.16-6.17",
             f"the best tested model more than {NEAR_POINTS:g} points below the PID's success (partly: "
-            f"{MATCH_POINTS:g})", best_short_of_pid("6.16", "6.17")),
+            f"{MATCH_POINTS:g})", best_short_of_pid, "6.16", "6.17"),
     Finding("On the harder task training longer made the plain SAC worse (§6.4.1)", "Tables 6.16 vs 6.17",
             f"model 2500's success rate more than {MATCH_POINTS:g} points below model 1300's", longer_is_worse),
-    Finding("Learning only from the PID's episodes fails, with the PID or the softer PID as teacher "
+    _on_tables("Learning only from the PID's episodes fails, with the PID or the softer PID as teacher "
             "(§6.4.2.1, §6.4.2.3)", "Tables 6.18-6.20",
             f"every tested model's success rate at most {FAIL_SUCCESS:g} % (partly: some)",
-            every_fails("6.18", "6.19", "6.20")),
+            every_fails, "6.18", "6.19", "6.20"),
     Finding("A bootstrap of 600 PID episodes, then the SAC, does not converge (§6.4.2.2)", "training curve §6.4.2.2",
             _LEARN + "; the successes counted after the PID episodes", never_learns("6.4.2.2")),
     Finding("A bootstrap of 400 softer-PID episodes learns part of the task, less than the plain SAC (§6.4.2.4)",
@@ -209,9 +221,9 @@ FINDINGS = (
             "the best batch-norm model's success above the best plain model's, and the mean over seeds of the "
             "standard deviation of the successes per 100 over the second half of training below the plain SAC's "
             "(partly: one of the two)", batch_norm_steadies),
-    Finding("Batch normalization does not rescue learning only from PID episodes (§6.4.4)", "Tables 6.25-6.28",
+    _on_tables("Batch normalization does not rescue learning only from PID episodes (§6.4.4)", "Tables 6.25-6.28",
             f"every tested model's success rate at most {FAIL_SUCCESS:g} % (partly: some)",
-            every_fails("6.25", "6.26", "6.27", "6.28")),
+            every_fails, "6.25", "6.26", "6.27", "6.28"),
     Finding("Where the SAC matches the PID it saves energy at the cost of deviation (§6.3.3, §6.4.5)",
             "every table whose SAC matches the PID",
             f"of the tables whose SAC is within {MATCH_POINTS:g} points of the PID's success, at least "

@@ -194,7 +194,7 @@ def test_study_reproduced__every_table_with_the_fake_numbers_in_their_cells(buil
     findings = {line.split(" | ")[0].lstrip("| "): line.split(" | ")[-1] for line in page.splitlines()
                 if line.startswith("| ") and "(§" in line}
     assert findings["With the full 23-value state the SAC matches the PID on the simpler task (§6.3.2.1)"] == \
-        "**reproduced** |"
+        "**reproduced** (on 6.2, 6.3; 6.4 not run yet) |"  # a status on part of its tables says which
     assert findings["The SAC does without the global position x (§6.3.2.2)"] == "**not run yet** |"
     assert "`base`" in page and "study_reproduced.py --study-dir" in page and "logical CPUs" in page
 
