@@ -35,6 +35,8 @@ class EvalConfig:
     """With --model RUN_DIR: every member's model, one column each, and 95 % bootstrap intervals across seeds (per grid setting)."""  # noqa: E501 (one-line --help text)
     stochastic: bool = False
     """The SAC samples its actions instead of acting with its mean action."""
+    other_vehicle: bool = False
+    """Fly --model's SAC on --vehicle although it was trained on another vehicle file with as many thrusters (a controller trained on a fitted or a nominal file, flown on the true vehicle); off: such a model is refused."""  # noqa: E501 (one-line --help text)
     mission: Literal["none", "fixed", "random", "decompose"] = "none"
     """Episodes as waypoint missions (auvjax.task.missions): none = the direct task; fixed = --mission-waypoints or --mission-file in every episode; random = --mission-legs waypoints drawn in the task box; decompose = each episode's own waypoint through intermediate ones every --leg-length m (thesis §6.5, docs/task.md §7)."""  # noqa: E501 (one-line --help text)
     mission_waypoints: tuple[float, ...] = ()

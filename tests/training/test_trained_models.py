@@ -13,13 +13,14 @@ import numpy as np
 import pytest
 from tiny_run import TINY, read_rows
 
-from auvjax import rollout
+from auvjax import rollout, vehicles
 from auvjax.config import (
     ConfigError,
     EvalConfig,
 )
 from auvjax.evaluation import controllers, episodes, selection
 from auvjax.files import checkpoints
+from auvjax.files.results import write_json_atomic
 from auvjax.task.env import make_env_params
 from auvjax.training import loop
 
@@ -186,3 +187,24 @@ def test_evaluate__missing_model_is_one_line_exit_2(load_script, full_run, tmp_p
         load_script("evaluate.py").main(["--model", f"{config.out_dir}:7", "--out-dir", str(tmp_path / "x")])
     err = capsys.readouterr().err.strip()
     assert exit_.value.code == 2 and "no model 7; available models" in err and "\n" not in err
+
+
+def test_evaluate__a_model_of_another_vehicle_file_is_refused_unless_asked_and_never_with_other_thrusters(
+        full_run, tmp_path):
+    config, _ = full_run
+    heavier = vehicles.load("rexrov2")  # the same vehicle 10 % heavier: as many thrusters, another file
+    heavier["mass"]["value"] *= 1.1
+    path = str(tmp_path / "heavier.json")
+    write_json_atomic(path, heavier)
+    model = f"{config.out_dir}:latest"
+    for env, message in ((dataclasses.replace(config.env, vehicle=path), "was trained on the rexrov2.*--other-vehicle"),
+                         (dataclasses.replace(config.env, vehicle="bluerov2_heavy"), "commands 6 thrusters.* has 8")):
+        allowed = message.startswith("commands")
+        with pytest.raises(ConfigError, match=message):
+            controllers.load_sac_controller(EvalConfig(model=model, env=env, other_vehicle=allowed),
+                                            make_env_params(env))
+    env = dataclasses.replace(config.env, vehicle=path)
+    sac, source = controllers.load_sac_controller(EvalConfig(model=model, env=env, other_vehicle=True),
+                                                  make_env_params(env))
+    record = episodes.evaluate_policy(make_env_params(env), sac.policy, sac.params, rollout.episode_keys(0, 2), 3)
+    assert np.all(np.isfinite(record.command[record.valid])) and source["model"] == checkpoints.latest(config.out_dir)
