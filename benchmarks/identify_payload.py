@@ -29,6 +29,7 @@ from auvjax import vehicles
 from auvjax.files import provenance, results
 
 PAYLOAD_KG, PAYLOAD_AT, FOAM_L = 2.0, np.array([0.10, 0.0, -0.15]), 2.0
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CURRENT = (0.1, -0.05, 0.0)  # the dive's constant current, world ENU [m/s]
 GROUPS = ("linear_damping", "quadratic_damping", "added_mass", "center_of_buoyancy", "center_of_gravity", "buoyancy",
           "current")
@@ -74,7 +75,7 @@ def main() -> int:
     true, start = payload_vehicle()
     for name, data in (("payload_true.json", true), ("payload_start.json", start)):
         results.write_json_atomic(path(name), data)
-    identify = [sys.executable, "identify.py"]
+    identify = [sys.executable, os.path.join(REPO, "identify.py")]
     subprocess.run(identify + ["--make-log", path("dive.csv"), "--vehicle", path("payload_true.json"),
                                "--seconds", str(args.seconds), "--current", *map(str, CURRENT)], check=True)
     began = time.perf_counter()
@@ -97,7 +98,7 @@ def main() -> int:
         rows.append(f"| {entry['name']} | {true_by_label[entry['name']]:.4g} | {entry['file']:.4g} | "
                     f"{entry['fitted']:.4g} | {entry['std']:.2g} | {'yes' if entry['excited'] else 'no'} |")
     before, after = report["held_out_rms"]["before"], report["held_out_rms"]["after"]
-    commit = provenance.git_commit()
+    commit = provenance.git_commit(REPO)
     summary = {"command": f"python benchmarks/identify_payload.py --seconds {args.seconds:g}", "commit": commit,
                "machine": f"{provenance.cpu_info().get('model') or 'unknown CPU'}, {os.cpu_count()} cores",
                "identify_wall_s": wall, "fit_seconds_with_compile": report["seconds"],

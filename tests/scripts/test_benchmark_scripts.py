@@ -31,6 +31,8 @@ NOT_RUN = {
                    "tests/training/test_peer_validation.py imports it and checks its validation path",
     "faults.py": "even with --kills 0 it trains and evaluates three times from scratch (minutes); "
                  "tests/scripts/test_faults.py runs its short form (slow) and its comparison",
+    "identify_payload.py": "its fit of 28 parameters compiles for about 100 s whatever the dive's length; "
+                           "tests/identification/test_fit.py fits a 120 s dive through the same identify.py code",
 }
 MODULES = {"fault_checks.py", "faults_under_load.py", "minimal_sac.py", "numpy_reference.py", "thesis/findings.py",
            "thesis/study_files.py"}
