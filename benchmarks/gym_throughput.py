@@ -28,7 +28,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from auvjax import gym as auvjax_gym
-from auvjax.files.results import package_versions, write_json_atomic
+from auvjax.files.provenance import package_versions
+from auvjax.files.results import write_json_atomic
 
 
 def _parse_args(argv=None):
