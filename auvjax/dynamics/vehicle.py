@@ -130,7 +130,7 @@ def vehicle_params_from_data(data: dict, name: str = "vehicle", neutrally_buoyan
         rotor_constant=f32(rotor["value"]),
         reverse_rotor_constant=f32(rotor.get("reverse_value", rotor["value"])),
         thruster_time_constant=f32(value("thruster_time_constant")),
-        max_propeller_command=f32(np.sqrt(data["max_thrust"]["value"] / rotor["value"])),
+        max_propeller_command=f32(_max_propeller_command(data)),
     )
 
 
@@ -153,7 +153,11 @@ def max_propeller_command(name: str) -> float:
     clamps nothing); as a command that is the propeller speed whose steady thrust k_r x|x| is 1540 N.
     The BlueROV2 Heavy (about 372.2): the T200's forward thrust at full command (docs/vehicles.md).
     """
-    data = load_vehicle_data(name)
+    return _max_propeller_command(load_vehicle_data(name))
+
+
+def _max_propeller_command(data: dict) -> float:
+    """`max_propeller_command` of a vehicle file's numbers `data`."""
     return float(np.sqrt(data["max_thrust"]["value"] / data["rotor_constant"]["value"]))
 
 

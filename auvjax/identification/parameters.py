@@ -124,7 +124,8 @@ class Parametrisation:
     def vehicle(self, theta: Array) -> tuple[VehicleParams, Array]:
         """(the vehicle at theta, the world-frame current (3,) [m/s]) for the dynamics."""
         params, current = self.base, jnp.zeros(3, jnp.float32)
-        get = lambda group: self.values(theta)[self.slices[group]]
+        values = self.values(theta)
+        get = lambda group: values[self.slices[group]]
         for group in self.groups:
             if group == "linear_damping":
                 params = dataclasses.replace(params, linear_damping=get(group))

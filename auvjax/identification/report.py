@@ -48,10 +48,9 @@ def fitted_vehicle(data: dict, result: FitResult, log_path: str, today: datetime
             entry["value"] = new
         entry["source"] = (f"identified by auvjax identify.py from the dive log {where} on {day}"
                            + (" (about the fitted centre of gravity)" if "center_of_gravity" in groups else ""))
-        std_of = [q for group in groups for q in p.parameters[p.slices[group]]]
         entry["identification"] = {"previous": previous,
-                                   "std": [float(result.std[p.parameters.index(q)]) for q in std_of],
-                                   "std_of": [q.label for q in std_of]}
+                                   "std": [float(v) for group in groups for v in result.std[p.slices[group]]],
+                                   "std_of": [q.label for group in groups for q in p.parameters[p.slices[group]]]}
     out["_about"] = (f"{data.get('_about', '')} Fitted to the dive log {where} on {day}: "
                      f"{', '.join(kept) if kept else 'nothing (the log excites none of the groups asked for)'}.")
     return out

@@ -26,8 +26,8 @@ class StopRule:
     patience: int
     pid_row: dict[str, float]
     labels: Sequence[str]
-    streaks: list[int] = dataclasses.field(default_factory=list)
-    done_at: list[int | None] = dataclasses.field(default_factory=list)
+    streaks: list[int] = dataclasses.field(init=False)  # validations in a row that met the rule, per member
+    done_at: list[int | None] = dataclasses.field(init=False)  # the model at which each member was done
 
     def __post_init__(self):
         self.streaks = [0] * len(self.labels)
