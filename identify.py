@@ -108,6 +108,7 @@ def identify(args: argparse.Namespace, data: dict) -> int:
     plot_fit(result, f"{stem}.png")
     report = {"log": args.log, "vehicle": args.vehicle, "fit": list(parametrisation.groups),
               "written": kept_groups(result), "solver_steps": result.solver_steps, "seconds": result.seconds,
+              "compile_seconds": result.compile_seconds,
               "residuals": result.num_residuals,
               "parameters": [{"name": q.label, "file": q.file_value, "start": q.start, "fitted": float(v),
                               "std": float(s), "excited": bool(e)}
@@ -115,7 +116,8 @@ def identify(args: argparse.Namespace, data: dict) -> int:
                                                    result.is_excited, strict=True)],
               "held_out_rms": {"before": result.rmse_before.tolist(), "after": result.rmse_after.tolist()}}
     write_json(f"{stem}.report.json", report)
-    print(f"\n{result.solver_steps} solver steps, {result.seconds:.1f} s (compile included); wrote {args.out}, "
+    print(f"\n{result.solver_steps} solver steps, {result.seconds:.1f} s ({result.compile_seconds:.1f} s of it "
+          f"compiling); wrote {args.out}, "
           f"{stem}.png, {stem}.report.json")
     print(f"train on it: python train.py --vehicle {args.out}")
     return 0

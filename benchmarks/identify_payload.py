@@ -11,7 +11,7 @@ user weighs the vehicle (15.5 kg, written into the starting file) and fits the r
 task's sensor noise, a 0.1 m/s current); `identify.py --log` fits linear and quadratic damping, added
 mass, centre of buoyancy and of gravity, buoyancy and the current. Writes, in --out-dir: payload_true.json,
 payload_start.json, dive.csv, payload_fitted.json/.png/.report.json, and identify_payload.json and
-.md (each parameter's true, starting and fitted value, the held-out error, the seconds with compile).
+.md (each parameter's true, starting and fitted value, the held-out error, the seconds: compiling apart).
 """
 
 from __future__ import annotations
@@ -99,9 +99,11 @@ def main() -> int:
                     f"{entry['fitted']:.4g} | {entry['std']:.2g} | {'yes' if entry['excited'] else 'no'} |")
     before, after = report["held_out_rms"]["before"], report["held_out_rms"]["after"]
     commit = provenance.git_commit(REPO)
+    solve_seconds = report["seconds"] - report["compile_seconds"]
     summary = {"command": f"python benchmarks/identify_payload.py --seconds {args.seconds:g}", "commit": commit,
                "machine": f"{provenance.cpu_info().get('model') or 'unknown CPU'}, {os.cpu_count()} cores",
                "identify_wall_s": wall, "fit_seconds_with_compile": report["seconds"],
+               "compile_seconds": report["compile_seconds"], "solve_seconds": solve_seconds,
                "solver_steps": report["solver_steps"], "residuals": report["residuals"],
                "held_out_rms": {"before": before, "after": after}, "parameters": report["parameters"],
                "true": true_by_label}
@@ -109,7 +111,8 @@ def main() -> int:
     channels = ("u", "v", "w", "p", "q", "r")
     lines = [f"# The payload BlueROV2 Heavy fitted from a {args.seconds:g} s dive", "",
              f"`{summary['command']}` at `{commit}`; {summary['machine']}; identify.py {wall:.0f} s "
-             f"({report['seconds']:.0f} s in the fit, compile included), {report['solver_steps']} solver steps.", "",
+             f"({report['seconds']:.0f} s in the fit: {report['compile_seconds']:.0f} s compiling, "
+             f"{solve_seconds:.0f} s solving), {report['solver_steps']} solver steps.", "",
              *rows, "", "| held-out RMS | " + " | ".join(channels) + " |", "|---|" + "---:|" * 6,
              "| vehicle file | " + " | ".join(f"{v:.4f}" for v in before[:6]) + " |",
              "| fitted | " + " | ".join(f"{v:.4f}" for v in after[:6]) + " |", ""]

@@ -18,7 +18,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from typing import Any
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -111,7 +113,8 @@ class FitResult:
     rmse_before: np.ndarray  # (c,) held-out windows, the file's model, per channel [SI]
     rmse_after: np.ndarray  # (c,) held-out windows, the fitted model
     solver_steps: int
-    seconds: float  # compile included
+    seconds: float  # the whole fit, compile included
+    compile_seconds: float  # of which compiling the solver and the held-out prediction
     held_out: Windows
     predicted_before: np.ndarray  # (K, W, c) held-out windows, each from its best start
     predicted_after: np.ndarray
@@ -153,8 +156,8 @@ class WindowProblem:
     def starts(self, theta: Array) -> Array:
         """(K, c) each window's best start for the vehicle at theta."""
         def solve(propeller, commands, steps, measured):
-            residual = lambda start: self._one(theta, start, propeller, commands, steps, measured)[0]
-            step = lambda start, _: (start + _least_squares_step(jax.jacfwd(residual)(start), residual(start)), None)
+            residual = lambda start: (r := self._one(theta, start, propeller, commands, steps, measured)[0], r)
+            step = lambda start, _: (start + _least_squares_step(*jax.jacfwd(residual, has_aux=True)(start)), None)
             return jax.lax.scan(step, measured[0], None, length=INNER_STEPS)[0]
         return jax.vmap(solve)(*self.inputs)
 
@@ -174,8 +177,8 @@ class WindowProblem:
         (its Jacobian in the start) projected out.
         """
         starts = self.starts(theta)
-        value = self._at(theta, starts)
-        in_theta = jax.jacfwd(lambda t: self._at(t, starts), argnums=0)(theta)  # (K, m, p)
+        with_value = lambda t: (r := self._at(t, starts), r)
+        in_theta, value = jax.jacfwd(with_value, has_aux=True)(theta)  # (K, m, p), (K, m)
         in_start = jax.vmap(lambda start, *inputs: jax.jacfwd(
             lambda s: self._one(theta, s, *inputs)[0])(start))(starts, *self.inputs)  # (K, m, c)
         projected = jax.vmap(lambda js, jt: jt + js @ _least_squares_step(js, jt))(in_start, in_theta)
@@ -200,14 +203,26 @@ def fit(log: DiveLog, parametrisation: Parametrisation, window: int = 21, max_st
     began = time.perf_counter()
     fitted, held_out = make_windows(log, window)
     substeps = max(1, math.ceil(float(np.max(np.diff(log.time))) / MAX_SUBSTEP_S - 1e-9))
-    problem = WindowProblem(parametrisation, fitted, noise_scale(channels(log)), substeps)
-    residuals = problem.residuals
+    scale = noise_scale(channels(log))
+    residuals = WindowProblem(parametrisation, fitted, scale, substeps).residuals
     theta0 = jnp.zeros(parametrisation.size, jnp.float32)
     solver: optx.AbstractLeastSquaresSolver = optx.LevenbergMarquardt(rtol=1e-4, atol=1e-5)
-    solution: optx.Solution = optx.least_squares(residuals, solver, theta0, max_steps=max_steps, throw=False)
+
+    def least_squares(start: Array) -> optx.Solution:
+        return optx.least_squares(residuals, solver, start, max_steps=max_steps, throw=False)
+
+    solve_jit: Any = eqx.filter_jit(least_squares)  # equinox's wrapper, typed as a plain callable, has .lower
+    predict_jit = jax.jit(jax.vmap(WindowProblem(parametrisation, held_out, scale, substeps).simulated))
+    compile_began = time.perf_counter()
+    solve, predict = solve_jit.lower(theta0).compile(), predict_jit.lower(jnp.stack([theta0, theta0])).compile()
+    compile_seconds = time.perf_counter() - compile_began
+    solution: optx.Solution = solve(theta0)
     theta = solution.value
-    jacobian = np.asarray(jax.jit(jax.jacfwd(lambda t: residuals(t, None)))(theta), np.float64)
-    r = np.asarray(residuals(theta, None), np.float64)
+    # The residuals and their Jacobian at the optimum, as the solver's state keeps them for its last accepted
+    # step: the Jacobian is a linear operator whose matrix costs one product, not a second compile of the model.
+    at_optimum = solution.state.f_info  # an optx.FunctionInfo.ResidualJac
+    jacobian = np.asarray(at_optimum.jac.as_matrix(), np.float64)
+    r = np.asarray(at_optimum.residual, np.float64)
     dof = max(r.size - theta.size - fitted.measured.shape[0] * fitted.measured.shape[-1], 1)
     covariance_theta = np.linalg.pinv(jacobian.T @ jacobian) * float(r @ r) / dof
     to_values = np.asarray(jax.jacfwd(parametrisation.values)(theta), np.float64)
@@ -216,9 +231,9 @@ def fit(log: DiveLog, parametrisation: Parametrisation, window: int = 21, max_st
     groups = [parameter.group for parameter in parametrisation.parameters]
     limit = np.asarray([FREE_SCALE[g] if g in FREE_SCALE else RELATIVE_STD_LIMIT * abs(v)
                         for g, v in zip(groups, values, strict=True)])
-    predict = jax.jit(WindowProblem(parametrisation, held_out, noise_scale(channels(log)), substeps).simulated)
+    before, after = np.asarray(predict(jnp.stack([theta0, theta])))
     measured = jnp.asarray(held_out.measured)
     rms = lambda predicted: np.sqrt(np.mean(np.asarray(errors(predicted, measured)) ** 2, axis=(0, 1)))
-    before, after = np.asarray(predict(theta0)), np.asarray(predict(theta))
     return FitResult(parametrisation, np.asarray(theta), values, std, std < limit, rms(before), rms(after),
-                     int(solution.stats["num_steps"]), time.perf_counter() - began, held_out, before, after, r.size)
+                     int(solution.stats["num_steps"]), time.perf_counter() - began, compile_seconds, held_out,
+                     before, after, r.size)

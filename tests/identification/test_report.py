@@ -22,7 +22,7 @@ def made_up_result(parametrisation: Parametrisation, theta: np.ndarray, excited:
     empty = Windows(*(np.zeros((0, 1)) for _ in range(5)))
     values = np.asarray(parametrisation.values(theta), np.float64)
     return FitResult(parametrisation, theta, values, 0.01 * np.abs(values), excited, np.zeros(6), np.zeros(6), 3,
-                     1.0, empty, np.zeros((0, 1, 6)), np.zeros((0, 1, 6)), 10)
+                     1.0, 0.5, empty, np.zeros((0, 1, 6)), np.zeros((0, 1, 6)), 10)
 
 
 @pytest.fixture
