@@ -15,6 +15,7 @@ excite.
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import math
 import time
@@ -214,7 +215,10 @@ def fit(log: DiveLog, parametrisation: Parametrisation, window: int = 21, max_st
     solve_jit: Any = eqx.filter_jit(least_squares)  # equinox's wrapper, typed as a plain callable, has .lower
     predict_jit = jax.jit(jax.vmap(WindowProblem(parametrisation, held_out, scale, substeps).simulated))
     compile_began = time.perf_counter()
-    solve, predict = solve_jit.lower(theta0).compile(), predict_jit.lower(jnp.stack([theta0, theta0])).compile()
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:  # XLA compiles the solver while Python traces the prediction
+        solve_compiled = pool.submit(solve_jit.lower(theta0).compile)
+        predict = predict_jit.lower(jnp.stack([theta0, theta0])).compile()
+        solve = solve_compiled.result()
     compile_seconds = time.perf_counter() - compile_began
     solution: optx.Solution = solve(theta0)
     theta = solution.value
