@@ -199,6 +199,21 @@ class WindowProblem:
         return lambda theta, _=None: residuals(theta)
 
 
+def deviations(parametrisation: Parametrisation, theta: Array, jacobian: Array, residual: np.ndarray,
+               num_start_values: int) -> np.ndarray:
+    """(p,) each parameter's standard deviation from the Gauss-Newton curvature J^T J at the optimum theta.
+
+    The residuals' variance is their sum of squares over the degrees of freedom left once theta and
+    the windows' starts (`num_start_values`: c per fitted window) are fitted; theta's covariance maps
+    to the physical values through the parametrisation's derivative.
+    """
+    matrix = np.asarray(jacobian, np.float64)
+    dof = max(residual.size - theta.shape[0] - num_start_values, 1)
+    covariance_theta = np.linalg.pinv(matrix.T @ matrix) * float(residual @ residual) / dof
+    to_values = np.asarray(jax.jacfwd(parametrisation.values)(theta), np.float64)
+    return np.sqrt(np.maximum(np.diag(to_values @ covariance_theta @ to_values.T), 0.0))
+
+
 def fit(log: DiveLog, parametrisation: Parametrisation, window: int = 21, max_steps: int = 100) -> FitResult:
     """Fit `parametrisation`'s free parameters to `log` (see the module's docstring)."""
     began = time.perf_counter()
@@ -225,12 +240,9 @@ def fit(log: DiveLog, parametrisation: Parametrisation, window: int = 21, max_st
     # The residuals and their Jacobian at the optimum, as the solver's state keeps them for its last accepted
     # step: the Jacobian is a linear operator whose matrix costs one product, not a second compile of the model.
     at_optimum = solution.state.f_info  # an optx.FunctionInfo.ResidualJac
-    jacobian = np.asarray(at_optimum.jac.as_matrix(), np.float64)
     r = np.asarray(at_optimum.residual, np.float64)
-    dof = max(r.size - theta.size - fitted.measured.shape[0] * fitted.measured.shape[-1], 1)
-    covariance_theta = np.linalg.pinv(jacobian.T @ jacobian) * float(r @ r) / dof
-    to_values = np.asarray(jax.jacfwd(parametrisation.values)(theta), np.float64)
-    std = np.sqrt(np.maximum(np.diag(to_values @ covariance_theta @ to_values.T), 0.0))
+    std = deviations(parametrisation, theta, at_optimum.jac.as_matrix(), r,
+                     fitted.measured.shape[0] * fitted.measured.shape[-1])
     values = np.asarray(parametrisation.values(theta), np.float64)
     groups = [parameter.group for parameter in parametrisation.parameters]
     limit = np.asarray([FREE_SCALE[g] if g in FREE_SCALE else RELATIVE_STD_LIMIT * abs(v)

@@ -10,11 +10,13 @@ all but the weakly driven roll's quadratic damping, 11 %; |z| at most 2.0).
 
 from __future__ import annotations
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from auvjax import vehicles
-from auvjax.identification.fit import fit
+from auvjax.identification.fit import WindowProblem, channels, deviations, fit, make_windows, noise_scale
 from auvjax.identification.parameters import Parametrisation
 from auvjax.identification.synthetic import make_dive
 
@@ -79,3 +81,19 @@ def test_a_dive_without_sway_and_yaw_flags_them():
                if not excited}
     assert {"quadratic_damping[v]", "quadratic_damping[r]"} <= flagged
     assert not {"quadratic_damping[u]", "quadratic_damping[w]", "added_mass[u]", "added_mass[w]"} & flagged
+
+
+@pytest.mark.slow
+def test_the_deviations_are_the_curvature_at_the_optimum(full_fit):
+    """The solver's kept Jacobian and residuals are those at the optimum it returns: the same deviations as a
+    Jacobian computed afresh there (forward mode through the windows' residuals)."""
+    result, _, start = full_fit
+    log = make_dive(perturbed_vehicle(1), seconds=120.0, seed=0, current=CURRENT)
+    fitted, _ = make_windows(log, 21)
+    problem = WindowProblem(start, fitted, noise_scale(channels(log)), substeps=2)  # 10 Hz: two 0.05 s substeps
+    theta = jnp.asarray(result.theta, jnp.float32)
+    jacobian = jax.jit(jax.jacfwd(problem.residuals))(theta)
+    residual = np.asarray(problem.residuals(theta), np.float64)
+    assert residual.size == result.num_residuals
+    fresh = deviations(start, theta, jacobian, residual, fitted.measured.shape[0] * fitted.measured.shape[-1])
+    np.testing.assert_allclose(result.std, fresh, rtol=2e-3)
