@@ -17,6 +17,7 @@ after another in this process, so their figures are comparable. Writes
 Configurations: `default` = train.py's defaults; `unscaled` = the defaults before the nets'
 input was scaled (observation `full`, the study's, in raw metres: sac.input_length_scale 1);
 `narrow` = the defaults with 128 x 128 networks (about a quarter of the hidden-layer FLOPs);
+`layer_norm` = the defaults with layer-normalised Q and V nets (`sac.critic_layer_norm`);
 `previous` = the defaults before the "training that delivers" issue (reward v2, 16 envs, 4
 updates per vector step, batch 256, `full` in raw metres); `study` = configs/thesis_protocol.yaml (the
 study's protocol). All of them use the same validation schedule (`--every`) and time limit
@@ -51,6 +52,9 @@ def named_config(name: str) -> TrainConfig:
     if name == "narrow":
         default = TrainConfig()
         return dataclasses.replace(default, sac=dataclasses.replace(default.sac, hidden_sizes=(128, 128)))
+    if name == "layer_norm":
+        default = TrainConfig()
+        return dataclasses.replace(default, sac=dataclasses.replace(default.sac, critic_layer_norm=True))
     if name == "previous":
         unscaled = named_config("unscaled")
         return dataclasses.replace(

@@ -46,6 +46,8 @@ class SacConfig:
     """Upper clamp of the policy log standard deviation."""
     batch_norm: bool = False
     """Batch normalisation in all three networks (thesis §6.4.3, docs/task.md §5: eps 1e-5, scale 1, offset 0)."""
+    critic_layer_norm: bool = False
+    """Layer normalisation of each hidden pre-activation of the Q and V nets (eps 1e-5, learnt scale and offset)."""
     input_length_scale: float = 10.0
     """Every net divides the observation's positions, position errors and distance by this [m] (1: raw metres)."""
 

@@ -4,7 +4,10 @@ Each net is an MLP with leaky-ReLU hidden layers and a linear output; every weig
 starts uniform in [-init_scale, init_scale] (docs/task.md §5). With `config.batch_norm` the
 input of the net and every hidden pre-activation are batch-normalised (eps 1e-5, scale 1,
 offset 0 at start; thesis §6.4.3, docs/task.md §5). Running statistics live in flax's `batch_stats`
-collection, kept apart from the trainable params in `SacBatchStats`.
+collection, kept apart from the trainable params in `SacBatchStats`. With `config.critic_layer_norm`
+the Q and V nets layer-normalise every hidden pre-activation (a learnt scale from 1 and offset from 0,
+in `params`), the normalisation large-batch off-policy methods credit for stable critics (BRO,
+SimBa); the policy net is left as it is.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from auvjax.types import Array, Key
 
 BATCH_NORM_EPSILON = 1e-5
 BATCH_NORM_MOMENTUM = 0.99  # running average update rate; flax's default
+LAYER_NORM_EPSILON = 1e-5
 
 
 @struct.dataclass
@@ -63,13 +67,14 @@ def symmetric_uniform(scale: float) -> Callable:
 
 
 class Mlp(nn.Module):
-    """Leaky-ReLU MLP with a linear output and optional batch normalisation."""
+    """Leaky-ReLU MLP with a linear output, optional batch normalisation and optional layer normalisation."""
 
     hidden_sizes: tuple[int, ...]
     output_size: int
     leaky_relu_slope: float
     init_scale: float
     batch_norm: bool
+    layer_norm: bool = False
 
     @nn.compact
     def __call__(self, x: Array, is_training: bool) -> Array:
@@ -90,6 +95,8 @@ class Mlp(nn.Module):
         for i, width in enumerate(self.hidden_sizes):
             x = nn.Dense(width, kernel_init=init, bias_init=init, name=f"hidden_{i}")(x)
             x = normalise(x, f"hidden_norm_{i}")
+            if self.layer_norm:
+                x = nn.LayerNorm(epsilon=LAYER_NORM_EPSILON, name=f"hidden_layer_norm_{i}")(x)
             x = nn.leaky_relu(x, self.leaky_relu_slope)
         return nn.Dense(self.output_size, kernel_init=init, bias_init=init, name="output")(x)
 
@@ -165,13 +172,14 @@ def make_networks(config: SacConfig, obs_dim: int, action_dim: int,
     if input_scale is not None and len(input_scale) != obs_dim:
         raise ValueError(f"input_scale has {len(input_scale)} entries, the observation {obs_dim}")
 
-    def mlp(output_size: int) -> Mlp:
+    def mlp(output_size: int, layer_norm: bool = False) -> Mlp:
         return Mlp(
             hidden_sizes=tuple(config.hidden_sizes),
             output_size=output_size,
             leaky_relu_slope=config.leaky_relu_slope,
             init_scale=config.init_scale,
             batch_norm=config.batch_norm,
+            layer_norm=layer_norm,
         )
 
     return SacNetworks(
@@ -182,8 +190,8 @@ def make_networks(config: SacConfig, obs_dim: int, action_dim: int,
         log_std_min=config.log_std_min,
         log_std_max=config.log_std_max,
         policy_module=mlp(2 * action_dim),
-        q_module=mlp(1),
-        value_module=mlp(1),
+        q_module=mlp(1, config.critic_layer_norm),
+        value_module=mlp(1, config.critic_layer_norm),
         input_scale=None if input_scale is None else tuple(float(v) for v in input_scale),
     )
 
