@@ -163,7 +163,7 @@ def plot(measurements: list[dict], path: str) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--configs", nargs="+", default=["default", "previous", "study"],
-                        help="names (default, narrow, unscaled, previous, study) or train.py YAML presets")
+                        help="names (default, narrow, layer_norm, unscaled, previous, study) or train.py YAML presets")
     parser.add_argument("--seeds", type=int, default=4, help="seeds per configuration, in one program")
     parser.add_argument("--max-minutes", type=float, default=6.0, help="wall-clock limit per configuration")
     parser.add_argument("--every", type=int, default=50, help="validate (checkpoint) every this many episodes")
