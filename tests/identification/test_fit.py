@@ -46,12 +46,12 @@ def full_fit():
     truth = perturbed_vehicle(1)
     log = make_dive(truth, seconds=120.0, seed=0, current=CURRENT)
     start = Parametrisation(vehicles.load("bluerov2_heavy"), GROUPS)
-    return fit(log, start), true_values(truth), start
+    return fit(log, start), true_values(truth), start, log
 
 
 @pytest.mark.slow
 def test_the_fit_recovers_every_excited_parameter(full_fit):
-    result, truth, start = full_fit
+    result, truth, start, _ = full_fit
     moved = np.abs(start.starts[:12] - truth[:12]) / truth[:12]
     assert moved.max() > 0.2  # the start is far from the truth
     for parameter, value, std, true, excited in zip(start.parameters, result.values, result.std, truth,
@@ -66,7 +66,7 @@ def test_the_fit_recovers_every_excited_parameter(full_fit):
 
 @pytest.mark.slow
 def test_the_fit_predicts_held_out_windows_better(full_fit):
-    result, _, _ = full_fit
+    result, _, _, _ = full_fit
     assert np.all(result.rmse_after[:6] < result.rmse_before[:6])
     assert np.all(result.rmse_after[:6] < 1.35 * NOISE_RMS)  # near the noise, the floor no model can beat
 
@@ -87,8 +87,7 @@ def test_a_dive_without_sway_and_yaw_flags_them():
 def test_the_deviations_are_the_curvature_at_the_optimum(full_fit):
     """The solver's kept Jacobian and residuals are those at the optimum it returns: the same deviations as a
     Jacobian computed afresh there (forward mode through the windows' residuals)."""
-    result, _, start = full_fit
-    log = make_dive(perturbed_vehicle(1), seconds=120.0, seed=0, current=CURRENT)
+    result, _, start, log = full_fit
     fitted, _ = make_windows(log, 21)
     problem = WindowProblem(start, fitted, noise_scale(channels(log)), substeps=2)  # 10 Hz: two 0.05 s substeps
     theta = jnp.asarray(result.theta, jnp.float32)
