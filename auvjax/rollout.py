@@ -56,7 +56,11 @@ class _Carry:
 
 def rollout(env_params: env_lib.EnvParams, policy: Policy, policy_params: Any, key: Key,
             num_steps: int, mission: missions.MissionSpec | None = None) -> RolloutRecord:
-    """Run one episode of at most `num_steps` steps from `reset(key_reset)`; a mission if one is given."""
+    """Run one episode of at most `num_steps` steps from `reset(key_reset)`; a mission if one is given.
+
+    A policy that does not read `obs.sensors` runs without the controller's odometry (the same numbers, a
+    cheaper step: `env.without_unread_odometry`)."""
+    env_params = env_lib.without_unread_odometry(env_params, policy.reads_sensors)
     key_reset, key_steps = jax.random.split(key)
     obs, state = env_lib.reset(key_reset, env_params)
     if mission is None:

@@ -11,6 +11,8 @@ With 2 devices the env batch is split over a mesh of the host devices (`jax.shar
 device steps and resets its own envs; there is no communication). Compile time is reported apart;
 throughput is the median over `--repeats` calls, each ending with block_until_ready.
 
+Row "task_sac": the same step without the PID's odometry, as every rollout of a policy that reads only
+the observation vector runs it (the SAC's validation and test episodes; the same numbers).
 Also timed: the physics alone (vmapped `vehicle.step_vehicle`) and, as the in-process
 baseline, the same physics in plain NumPy one vehicle per Python iteration
 (benchmarks/numpy_reference.py).
@@ -95,9 +97,13 @@ def _time_calls(compiled, make_args, repeats: int) -> list[float]:
     return times
 
 
-def bench_task(num_envs: int, num_devices: int, steps: int, repeats: int, per_env_vmap: bool = False) -> dict:
-    """The full task step scanned over `steps` steps: autoreset.step_autoreset_batch, or the vmapped per-env one."""
-    params = env_lib.make_env_params(EnvConfig())
+def bench_task(num_envs: int, num_devices: int, steps: int, repeats: int, per_env_vmap: bool = False,
+               reads_sensors: bool = True) -> dict:
+    """The full task step scanned over `steps` steps: autoreset.step_autoreset_batch, or the vmapped per-env one.
+
+    `reads_sensors` False: the step as a policy that reads only the observation vector has it (the SAC's
+    rollouts: without the PID's odometry, `env.without_unread_odometry`; row "task_sac")."""
+    params = env_lib.without_unread_odometry(env_lib.make_env_params(EnvConfig()), reads_sensors)
     sharded, replicated = _shardings(num_devices)
     put = (lambda x: jax.device_put(x, sharded)) if sharded else (lambda x: x)
     vmapped = jax.vmap(autoreset.step_autoreset, in_axes=(0, 0, 0, None))
@@ -135,7 +141,8 @@ def bench_task(num_envs: int, num_devices: int, steps: int, repeats: int, per_en
     jax.block_until_ready(carry)
     keys = [step_keys(i + 1) for i in range(repeats)]
     times = _time_calls(compiled, lambda i: (carry, keys[i], actions, params), repeats)
-    return _record("task_vmap" if per_env_vmap else "task", num_envs, num_devices, steps, compile_s, times)
+    what = "task_vmap" if per_env_vmap else "task" if reads_sensors else "task_sac"
+    return _record(what, num_envs, num_devices, steps, compile_s, times)
 
 
 def bench_physics(num_envs: int, num_devices: int, steps: int, repeats: int) -> dict:
@@ -200,9 +207,11 @@ def _plot(rows, numpy_row, path):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    styles = {("task", 1): "o-", ("task", 2): "s-", ("task_vmap", 1): "o-.", ("task_vmap", 2): "s-.",
+    styles = {("task", 1): "o-", ("task", 2): "s-", ("task_sac", 1): "^-", ("task_sac", 2): "v-",
+              ("task_vmap", 1): "o-.", ("task_vmap", 2): "s-.",
               ("physics", 1): "o--", ("physics", 2): "s--"}
-    labels = {"task": "full task step", "task_vmap": "full task step, per-env vmap reset", "physics": "physics only"}
+    labels = {"task": "full task step", "task_sac": "full task step without the PID's odometry (the SAC's)",
+              "task_vmap": "full task step, per-env vmap reset", "physics": "physics only"}
     for (what, devices), style in styles.items():
         sel = sorted((r for r in rows if r["what"] == what and r["devices"] == devices), key=lambda r: r["num_envs"])
         if sel:
@@ -244,7 +253,8 @@ def main(args) -> None:
         for num_devices in args.devices:
             if num_envs % num_devices:
                 continue
-            kinds = [bench_task] + ([lambda *a: bench_task(*a, per_env_vmap=True)] if args.compare_vmap else [])
+            kinds = [bench_task, lambda *a: bench_task(*a, reads_sensors=False)]
+            kinds += [lambda *a: bench_task(*a, per_env_vmap=True)] if args.compare_vmap else []
             kinds += [] if args.no_physics else [bench_physics]
             for bench in kinds:
                 row = bench(num_envs, num_devices, args.steps, args.repeats)

@@ -5,6 +5,8 @@
 propeller-speed commands [rad/s], one per thruster, as the env expects. Deterministic policies ignore `key`.
 `ticks_per_step` > 1: the policy acts that many times per env step, each time on a fresh
 measurement (`auvjax.task.env.step_ticked`; the study's PID at 20 Hz).
+`reads_sensors` False: the policy reads only `obs.vector` (the SAC), never `obs.sensors`, so the
+rollout leaves out the controller's own odometry (`auvjax.task.env.without_unread_odometry`).
 """
 
 from __future__ import annotations
@@ -21,3 +23,4 @@ class Policy:
     init_carry: Callable[[Any, Any], Any]
     act: Callable[[Any, Any, Any, Any], tuple[Any, Any]]
     ticks_per_step: int = 1
+    reads_sensors: bool = True  # the policy reads obs.sensors (the PID); False: obs.vector only (the SAC)

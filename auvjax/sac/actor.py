@@ -55,4 +55,4 @@ def _act(networks: SacNetworks, params: SacActorParams, carry: Array, obs: Obser
 @functools.lru_cache(maxsize=8)
 def make_sac_policy(networks: SacNetworks) -> Policy:
     """The Policy of an actor network; cached so one network shape gives one (hashable) Policy and one compile."""
-    return Policy(init_carry=_init_carry, act=functools.partial(_act, networks))
+    return Policy(init_carry=_init_carry, act=functools.partial(_act, networks), reads_sensors=False)

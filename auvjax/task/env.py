@@ -92,6 +92,16 @@ def controller_sensors(state: EnvState) -> Sensors:
     return state.sensors if state.odometry is None else state.odometry
 
 
+def without_unread_odometry(params: EnvParams, reads_sensors: bool) -> EnvParams:
+    """`params` for a controller that reads `Observation.sensors` (`reads_sensors`), else without the odometry.
+
+    The odometry's draws come from counters of their own (`random_numbers`), so leaving it out
+    changes none of the task's numbers (observation vector, reward, state): a policy that reads
+    only the vector (the SAC) flies the same episodes at about two thirds of the step's cost.
+    """
+    return params if reads_sensors else dataclasses.replace(params, controller_sensors="channels")
+
+
 def observe(state: EnvState, params: EnvParams) -> Observation:
     """The observation of a state: its sensors, waypoint and previous command, and their vector."""
     vector = observations.observation_vector(

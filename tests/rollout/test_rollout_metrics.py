@@ -66,6 +66,25 @@ def test_rollout__vmapped_batch_equals_single_rollouts():
         np.testing.assert_allclose(one.euler, np.asarray(single.euler), rtol=0, atol=1e-5)
 
 
+def test_rollout__a_policy_that_reads_only_the_vector_flies_the_same_episodes_without_the_odometry():
+    # The default task measures the PID's odometry every step from counters of its own; a policy that
+    # never reads obs.sensors (the SAC) is rolled out without it, and every recorded number is unchanged.
+    seen = []
+
+    def act(weights, carry, obs, key):
+        seen.append(obs.sensors.quaternion is None)  # at trace time: was the odometry measured?
+        return 200.0 * jnp.tanh(weights @ obs.vector), carry
+
+    weights = jax.random.normal(jax.random.key(4), (6, PARAMS.obs_dim)) * 0.3
+    vector_only = Policy(init_carry=lambda p, obs: jnp.zeros(()), act=act, reads_sensors=False)
+    reading = Policy(init_carry=lambda p, obs: jnp.zeros(()), act=act)
+    assert PARAMS.controller_sensors == "odometry"
+    without, with_odometry = _batch(vector_only, weights), _batch(reading, weights)
+    assert seen == [True, False]
+    chex.assert_trees_all_equal(without, with_odometry)
+    assert np.ptp(np.asarray(without.command)) > 10.0  # the policy flew: its commands vary
+
+
 def test_rollout__episode_keys_do_not_depend_on_the_number_of_episodes():
     np.testing.assert_array_equal(jax.random.key_data(rollout.episode_keys(0, 3)),
                                   jax.random.key_data(rollout.episode_keys(0, 10)[:3]))

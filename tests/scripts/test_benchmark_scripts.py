@@ -68,7 +68,7 @@ def check_env_breakdown(out, tmp):
 def check_env_throughput(out, tmp):
     report = read_json(tmp / "env_throughput.json")
     assert {"meta", "rows", "numpy_baseline"} <= set(report) and (tmp / "env_throughput.png").is_file()
-    assert [row["what"] for row in report["rows"]] == ["task", "physics"]
+    assert [row["what"] for row in report["rows"]] == ["task", "task_sac", "physics"]
     assert all(row["env_steps_per_s"] > 0 and row["ratio_to_numpy"] > 0 for row in report["rows"])
 
 
