@@ -18,6 +18,8 @@ Configurations: `default` = train.py's defaults; `unscaled` = the defaults befor
 input was scaled (observation `full`, the study's, in raw metres: sac.input_length_scale 1);
 `narrow` = the defaults with 128 x 128 networks (about a quarter of the hidden-layer FLOPs);
 `layer_norm` = the defaults with layer-normalised Q and V nets (`sac.critic_layer_norm`);
+`actor_average` = the defaults validating (and saving) a Polyak average of the actor's weights at rate
+0.001 per update, a time constant of 1000 updates (`sac.actor_average`); `layer_norm_average` = both;
 `previous` = the defaults before the "training that delivers" issue (reward v2, 16 envs, 4
 updates per vector step, batch 256, `full` in raw metres); `study` = configs/thesis_protocol.yaml (the
 study's protocol). All of them use the same validation schedule (`--every`) and time limit
@@ -52,9 +54,11 @@ def named_config(name: str) -> TrainConfig:
     if name == "narrow":
         default = TrainConfig()
         return dataclasses.replace(default, sac=dataclasses.replace(default.sac, hidden_sizes=(128, 128)))
-    if name == "layer_norm":
+    if name in ("layer_norm", "actor_average", "layer_norm_average"):
         default = TrainConfig()
-        return dataclasses.replace(default, sac=dataclasses.replace(default.sac, critic_layer_norm=True))
+        average = 0.0 if name == "layer_norm" else 1e-3
+        return dataclasses.replace(default, sac=dataclasses.replace(
+            default.sac, critic_layer_norm=name != "actor_average", actor_average=average))
     if name == "previous":
         unscaled = named_config("unscaled")
         return dataclasses.replace(
@@ -163,7 +167,8 @@ def plot(measurements: list[dict], path: str) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--configs", nargs="+", default=["default", "previous", "study"],
-                        help="names (default, narrow, layer_norm, unscaled, previous, study) or train.py YAML presets")
+                        help="names (default, narrow, layer_norm, actor_average, layer_norm_average, unscaled, "
+                             "previous, study) or train.py YAML presets")
     parser.add_argument("--seeds", type=int, default=4, help="seeds per configuration, in one program")
     parser.add_argument("--max-minutes", type=float, default=6.0, help="wall-clock limit per configuration")
     parser.add_argument("--every", type=int, default=50, help="validate (checkpoint) every this many episodes")

@@ -48,6 +48,8 @@ class SacConfig:
     """Batch normalisation in all three networks (thesis §6.4.3, docs/task.md §5: eps 1e-5, scale 1, offset 0)."""
     critic_layer_norm: bool = False
     """Layer normalisation of each hidden pre-activation of the Q and V nets (eps 1e-5, learnt scale and offset)."""
+    actor_average: float = 0.0
+    """Polyak rate of an average of the actor's weights, updated after every update, that validation, the saved models and evaluation use (0: the last weights; exploration always uses them)."""  # noqa: E501 (one-line --help text)
     input_length_scale: float = 10.0
     """Every net divides the observation's positions, position errors and distance by this [m] (1: raw metres)."""
 
@@ -60,6 +62,8 @@ class SacConfig:
             raise ConfigError("sac.buffer_size must be >= sac.batch_size >= 1")
         if not 0 < self.tau <= 1 or not 0 <= self.gamma < 1:
             raise ConfigError("sac.tau must be in (0, 1] and sac.gamma in [0, 1)")
+        if not 0 <= self.actor_average <= 1:
+            raise ConfigError(f"sac.actor_average must be in [0, 1] (0: no average), got {self.actor_average}")
         if not self.input_length_scale > 0 or not math.isfinite(self.input_length_scale):
             raise ConfigError(f"sac.input_length_scale must be a finite number > 0 [m], got {self.input_length_scale}")
         if not self.learning_rate > 0 or not math.isfinite(self.learning_rate):

@@ -52,7 +52,8 @@ _RETIRED_FIELDS = {"TrainConfig": {"alpha_per_seed": "sac.alpha", "learning_rate
 
 # Fields added after run folders were first written, with the value the older runs trained with:
 # a run's config.json without one reads as that value, not today's default (a preset reads the default).
-_ADDED_FIELDS: dict[str, dict[str, Any]] = {"sac": {"input_length_scale": 1.0, "critic_layer_norm": False},
+_ADDED_FIELDS: dict[str, dict[str, Any]] = {"sac": {"input_length_scale": 1.0, "critic_layer_norm": False,
+                                                    "actor_average": 0.0},
                                             "env": {"controller_sensors": "channels", "vehicle": "rexrov2",
                                                     "waypoint_box": "text"}}
 

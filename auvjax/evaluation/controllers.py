@@ -22,6 +22,7 @@ from auvjax.policies.base import Policy
 from auvjax.policies.pid import env_pid_params, pid_policy
 from auvjax.sac.actor import make_sac_actor_params, make_sac_policy
 from auvjax.sac.networks import SacBatchStats, SacNetworks, SacParams
+from auvjax.sac.update import acting_params
 from auvjax.task import missions
 from auvjax.task.env import EnvParams
 
@@ -97,13 +98,15 @@ def load_sac_model(model: str, member: int) -> SacModel:
     trainer = make_study_trainer(train_config)
     template = jax.eval_shape(jax.vmap(trainer.init), jax.numpy.asarray(seeds))
     # Only the policy network (parameters, batch statistics) is read, not the replay buffer.
-    state, _ = checkpoints.restore_part(run_dir, number, template, (".sac.params.policy", ".sac.batch_stats.policy"))
+    # With sac.actor_average the policy acts with its average (`acting_params`), read as well.
+    state, _ = checkpoints.restore_part(run_dir, number, template,
+                                        (".sac.params.policy", ".sac.batch_stats.policy", ".sac.policy_average"))
     sac = jax.tree.map(lambda leaf: leaf[member], state.sac)
     source = {"run_dir": run_dir, "model": number, "selected_by": selector if selector != "best" else
               f"best validation ({selection.BEST_MODEL_RULE})", "seed_index": member,
               "seed": seeds[member], "setting": members(train_config)[member].setting,
               "episodes": meta["episodes"][member]}
-    return SacModel(trainer.networks, sac.params, sac.batch_stats, train_config, source)
+    return SacModel(trainer.networks, acting_params(sac), sac.batch_stats, train_config, source)
 
 
 def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Controller, dict[str, Any]]:

@@ -45,6 +45,7 @@ class SacState:
     value_opt_state: optax.OptState  # Adam moments of V (the target net is not optimised); v2, v3: ()
     batch_stats: SacBatchStats  # batch-norm running statistics; empty dicts when disabled
     alpha_opt_state: optax.OptState = ()  # v3: Adam moments of log alpha; v1, v2: () (no leaves)
+    policy_average: Any = None  # SacConfig.actor_average > 0: a Polyak average of the policy's params; else None
 
 
 @struct.dataclass
@@ -76,6 +77,17 @@ def default_hyperparams(config: SacConfig) -> SacHyperparams:
                           tau=value(config.tau), gamma=value(config.gamma), target_entropy=value(config.target_entropy))
 
 
+def acting_params(state: SacState) -> SacParams:
+    """The params a trained SAC acts with (validation, saved models, evaluation): the policy's average if kept."""
+    return state.params if state.policy_average is None else dataclasses.replace(state.params,
+                                                                                 policy=state.policy_average)
+
+
+def _average_policy(config: SacConfig, state: SacState, policy: Any) -> Any:
+    """The policy's running average after an update that gave `policy` (None unless config.actor_average > 0)."""
+    return None if state.policy_average is None else polyak_update(state.policy_average, policy, config.actor_average)
+
+
 def make_optimizer(learning_rate: Array | float) -> optax.GradientTransformation:
     """Adam with this learning rate (may be traced); each network gets its own state.
 
@@ -89,6 +101,7 @@ def init_sac_state(key: Key, config: SacConfig, obs_dim: int, action_dim: int) -
     networks = make_networks(config, obs_dim, action_dim)
     params, batch_stats = init_variables(key, networks)
     optimizer = make_optimizer(config.learning_rate)
+    average = jax.tree.map(jnp.copy, params.policy) if config.actor_average > 0 else None
     if config.algorithm != "v1":
         alpha_opt_state: optax.OptState = ()
         if config.algorithm == "v3":
@@ -96,13 +109,14 @@ def init_sac_state(key: Key, config: SacConfig, obs_dim: int, action_dim: int) -
             alpha_opt_state = optimizer.init(params.log_alpha)
         return SacState(params=params, policy_opt_state=optimizer.init(params.policy),
                         q_opt_state=optimizer.init(params.q), value_opt_state=(), batch_stats=batch_stats,
-                        alpha_opt_state=alpha_opt_state)
+                        alpha_opt_state=alpha_opt_state, policy_average=average)
     return SacState(
         params=params,
         policy_opt_state=optimizer.init(params.policy),
         q_opt_state=optimizer.init(params.q),
         value_opt_state=optimizer.init(params.value),
         batch_stats=batch_stats,
+        policy_average=average,
     )
 
 
@@ -163,6 +177,7 @@ def make_update(
             q_opt_state=q_opt_state,
             value_opt_state=value_opt_state,
             batch_stats=new_stats,
+            policy_average=_average_policy(config, state, policy),
         )
         metrics = SacMetrics(
             q_loss=q_value_loss,
@@ -206,7 +221,8 @@ def _make_twin_update(
         new_stats = dataclasses.replace(stats, policy=pi_aux.policy_stats, q=q_aux.batch_stats,
                                         target_q=polyak_update(stats.target_q, q_aux.batch_stats, hyperparams.tau))
         new_state = dataclasses.replace(state, params=new_params, policy_opt_state=policy_opt_state,
-                                        q_opt_state=q_opt_state, batch_stats=new_stats, alpha_opt_state=alpha_opt_state)
+                                        q_opt_state=q_opt_state, batch_stats=new_stats, alpha_opt_state=alpha_opt_state,
+                                        policy_average=_average_policy(config, state, policy))
         metrics = SacMetrics(q_loss=q_value_loss, value_loss=jnp.zeros((), jnp.float32), policy_loss=pi_loss,
                              mean_log_pi=pi_aux.mean_log_pi, mean_q=q_aux.mean_q)
         return new_state, metrics

@@ -24,6 +24,7 @@ import jax.numpy as jnp
 
 from auvjax.config import ConfigError, TrainConfig, grid_settings
 from auvjax.sac.actor import make_sac_policy
+from auvjax.sac.update import acting_params
 from auvjax.training import validation
 from auvjax.training.compile_cache import CompiledTrainer
 
@@ -60,7 +61,8 @@ def _episode_record_bytes(compiled: CompiledTrainer) -> int:
     env_params, policy = trainer.env_params, make_sac_policy(trainer.networks)
 
     def validation_episode(member_state, key):  # the record training/validation.py makes of one episode
-        actor = validation.mean_action_actor(env_params, member_state.sac.params, member_state.sac.batch_stats)
+        actor = validation.mean_action_actor(env_params, acting_params(member_state.sac),
+                                             member_state.sac.batch_stats)
         return validation.validation_record(env_params, policy, actor, key[None])
 
     member_state = jax.eval_shape(trainer.init, jax.ShapeDtypeStruct((), jnp.int32))

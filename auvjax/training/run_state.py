@@ -30,6 +30,7 @@ from auvjax.evaluation import selection
 from auvjax.evaluation.selection import PID_VALIDATION_FILE, VALIDATION_FIELDS, VALIDATION_FILE
 from auvjax.files import checkpoints, provenance, results
 from auvjax.learning.trainer import Trainer, TrainerState
+from auvjax.sac.update import acting_params
 from auvjax.training import validation
 from auvjax.training.compile_cache import CompiledTrainer, Executables
 from auvjax.training.run_files import EPISODE_FIELDS, LOSS_FIELDS, MetricFile
@@ -89,7 +90,7 @@ class Run:
         """
         wall_time = self.wall_time()
         tic = time.perf_counter()
-        stats = validation.stats_rows(self.validate(state.sac.params, state.sac.batch_stats))  # blocks
+        stats = validation.stats_rows(self.validate(acting_params(state.sac), state.sac.batch_stats))  # blocks
         seconds = time.perf_counter() - tic
         self.validation_s += seconds
         model = min(self.counts)
