@@ -153,8 +153,9 @@ RUNS = {
     "tune_pid.py": (["--episodes", "2", "--scales", "1", "--out", "{tmp}/tune.json"], check_tune_pid),
     "validation_cost.py": (["--episodes", "2", "--seeds", "1", "--repeats", "1"], check_validation_cost),
 }
-# Run by the tests below them: time_to_parity.py trains, and selection.py and loitering.py --model read its run.
-ON_A_TRAINING = {"time_to_parity.py", "selection.py", "loitering.py"}
+# Run by the tests below them: time_to_parity.py trains, and selection.py, loitering.py --model and last_weights.py
+# read its run (last_weights.py a second one, with an averaged actor).
+ON_A_TRAINING = {"time_to_parity.py", "selection.py", "loitering.py", "last_weights.py"}
 
 
 def test_benchmark_scripts__every_file_is_run_or_not_with_a_reason_or_is_a_module():
@@ -214,6 +215,26 @@ def test_loitering__a_models_timeouts(parity, tmp_path):
     out = run("loitering.py", "--model", f"{parity[1] / 'runs' / 'tiny'}:8", "--episodes", "2", "--from-step", "5",
               cwd=tmp_path)
     assert re.search(r"^model 8 of .*: [0-2] of 2 episodes time out$", out, re.MULTILINE), out
+
+
+def test_last_weights__validates_the_last_weights_beside_the_average(parity, tmp_path):
+    averaged = TINY.replace("buffer_size: 512}", "buffer_size: 512, actor_average: 0.1}")
+    assert averaged != TINY
+    (tmp_path / "averaged.yaml").write_text(averaged)
+    run("time_to_parity.py", "--configs", tmp_path / "averaged.yaml", "--seeds", "1", "--max-episodes", "8", "--every",
+        "4", "--max-minutes", "10", "--out-dir", tmp_path / "runs", "--json", tmp_path / "ttp.json", cwd=tmp_path)
+    run("last_weights.py", tmp_path / "runs" / "averaged", "--json", tmp_path / "last.json", cwd=tmp_path)
+    report = read_json(tmp_path / "last.json")
+    average, last = report["rows"]["average"], report["rows"]["last weights"]
+    assert [row["model"] for row in last] == [row["model"] for row in average] == [4, 8]
+    assert [row["grad_steps"] for row in last] == [row["grad_steps"] for row in average]
+    assert [row["mean_sum_u"] for row in last] != [row["mean_sum_u"] for row in average]  # two actors
+    assert set(report["per_seed"][0]) == {"member", "average", "last weights"}
+    # A run without the average is refused in one line.
+    plain = parity[1] / "runs" / "tiny"
+    done = subprocess.run([sys.executable, str(BENCHMARKS / "last_weights.py"), str(plain)], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=900)
+    assert done.returncode == 2 and "without sac.actor_average" in done.stderr
 
 
 def test_transcribe__the_shared_reference_gives_the_shipped_file(tmp_path):
