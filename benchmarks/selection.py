@@ -26,6 +26,7 @@ from auvjax import rollout
 from auvjax.evaluation import selection
 from auvjax.files import checkpoints
 from auvjax.learning.demonstrations import make_study_trainer
+from auvjax.sac.update import acting_params
 from auvjax.task.env import make_env_params
 from auvjax.training import validation
 
@@ -42,9 +43,9 @@ def score_models(run_dir: str, models: list[int], keys_by_set: dict[str, jax.Arr
     rows: dict[str, list[dict]] = {name: [] for name in keys_by_set}
     for model in models:
         state, _ = checkpoints.restore_part(run_dir, model, template,
-                                            (".sac.params.policy", ".sac.batch_stats.policy"))
-        for name, validate in validators.items():
-            stats = validation.stats_rows(validate(state.sac.params, state.sac.batch_stats))
+                                            (".sac.params.policy", ".sac.batch_stats.policy", ".sac.policy_average"))
+        for name, validate in validators.items():  # the actor the run validated (its average, if it kept one)
+            stats = validation.stats_rows(validate(acting_params(state.sac), state.sac.batch_stats))
             for member, (seed, row) in enumerate(zip(seeds, stats, strict=True)):
                 rows[name].append({"model": model, "member": member, "seed": seed, **row})
         print(f"model {model}: " + "; ".join(

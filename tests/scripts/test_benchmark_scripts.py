@@ -230,6 +230,11 @@ def test_last_weights__validates_the_last_weights_beside_the_average(parity, tmp
     assert [row["grad_steps"] for row in last] == [row["grad_steps"] for row in average]
     assert [row["mean_sum_u"] for row in last] != [row["mean_sum_u"] for row in average]  # two actors
     assert set(report["per_seed"][0]) == {"member", "average", "last weights"}
+    # selection.py scores the actor the run validated: on the run's own episodes, the average's rows.
+    run("selection.py", tmp_path / "runs" / "averaged", "--validation-episodes", "4", "--validation-seed", "0",
+        "--test-episodes", "2", "--json", tmp_path / "selection.json", cwd=tmp_path)
+    rescored = read_json(tmp_path / "selection.json")["rows"]["large_validation"]
+    assert [row["mean_sum_u"] for row in rescored] == [row["mean_sum_u"] for row in average]
     # A run without the average is refused in one line.
     plain = parity[1] / "runs" / "tiny"
     done = subprocess.run([sys.executable, str(BENCHMARKS / "last_weights.py"), str(plain)], cwd=tmp_path,
