@@ -19,34 +19,23 @@ import json
 import os
 import sys
 
-import jax
+from selection import score_models
 from time_to_parity import first_row
 
 from auvjax.evaluation import selection
 from auvjax.files import checkpoints, results
-from auvjax.learning.demonstrations import make_study_trainer
 from auvjax.training import validation
 
 
 def last_weight_rows(run_dir: str) -> list[dict]:
     """Validation rows (model, member, success, mean_sum_u, env_steps, grad_steps) of each model's last weights."""
     config = checkpoints.load_config(run_dir)
-    trainer = make_study_trainer(config)
-    seeds = checkpoints.load_meta(run_dir)[1]["seeds"]
-    template = jax.eval_shape(jax.vmap(trainer.init), jax.numpy.asarray(seeds))
     keys = validation.validation_keys(config.validation_episodes, config.validation_seed)
-    validate = jax.jit(validation.make_sac_validate(trainer.env_params, trainer.networks, keys))
+    scored = score_models(run_dir, checkpoints.list_models(run_dir), {"last weights": keys}, last_weights=True)
     own = {(row["model"], row["member"]): row
            for row in selection.read_rows(os.path.join(run_dir, selection.VALIDATION_FILE))}
-    rows = []
-    for model in checkpoints.list_models(run_dir):
-        state, _ = checkpoints.restore_part(run_dir, model, template, (".sac.params.policy", ".sac.batch_stats.policy"))
-        for member, row in enumerate(validation.stats_rows(validate(state.sac.params, state.sac.batch_stats))):
-            counts = {k: own[(model, member)][k] for k in ("env_steps", "grad_steps")}
-            rows.append({"model": model, "member": member, "seed": seeds[member], **row, **counts})
-        print(f"model {model}: last weights " + ", ".join(f"{r['success']:.1f}%" for r in rows[-len(seeds):]),
-              flush=True)
-    return rows
+    return [{**row, **{k: own[(row["model"], row["member"])][k] for k in ("env_steps", "grad_steps")}}
+            for row in scored["last weights"]]
 
 
 def main(argv: list[str] | None = None) -> int:

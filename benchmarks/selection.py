@@ -31,8 +31,12 @@ from auvjax.task.env import make_env_params
 from auvjax.training import validation
 
 
-def score_models(run_dir: str, models: list[int], keys_by_set: dict[str, jax.Array]) -> dict[str, list[dict]]:
-    """{set name: validation-style rows (model, member, seed, success, ..., mean_sum_u)} of every model and member."""
+def score_models(run_dir: str, models: list[int], keys_by_set: dict[str, jax.Array],
+                 last_weights: bool = False) -> dict[str, list[dict]]:
+    """{set name: validation-style rows (model, member, seed, success, ..., mean_sum_u)} of every model and member.
+
+    Each model acts as the run validated it (its actor's average with sac.actor_average), or with the
+    actor's last weights if `last_weights`."""
     config = checkpoints.load_config(run_dir)
     trainer = make_study_trainer(config)
     env_params = make_env_params(config.env)
@@ -44,8 +48,9 @@ def score_models(run_dir: str, models: list[int], keys_by_set: dict[str, jax.Arr
     for model in models:
         state, _ = checkpoints.restore_part(run_dir, model, template,
                                             (".sac.params.policy", ".sac.batch_stats.policy", ".sac.policy_average"))
-        for name, validate in validators.items():  # the actor the run validated (its average, if it kept one)
-            stats = validation.stats_rows(validate(acting_params(state.sac), state.sac.batch_stats))
+        params = state.sac.params if last_weights else acting_params(state.sac)
+        for name, validate in validators.items():
+            stats = validation.stats_rows(validate(params, state.sac.batch_stats))
             for member, (seed, row) in enumerate(zip(seeds, stats, strict=True)):
                 rows[name].append({"model": model, "member": member, "seed": seed, **row})
         print(f"model {model}: " + "; ".join(

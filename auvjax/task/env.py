@@ -97,7 +97,7 @@ def without_unread_odometry(params: EnvParams, reads_sensors: bool) -> EnvParams
 
     The odometry's draws come from counters of their own (`random_numbers`), so leaving it out
     changes none of the task's numbers (observation vector, reward, state): a policy that reads
-    only the vector (the SAC) flies the same episodes at about two thirds of the step's cost.
+    only the vector (the SAC) flies the same episodes at about 0.6 of the step's cost (4096 envs).
     """
     return params if reads_sensors else dataclasses.replace(params, controller_sensors="channels")
 
