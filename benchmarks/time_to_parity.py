@@ -14,16 +14,18 @@ validation) and its CPU, so that figures from different machines compare. The co
 after another in this process, so their figures are comparable. Writes
 `benchmarks/results/time_to_parity.json` and `.png` (validation success against wall clock).
 
-Configurations: `default` = train.py's defaults; `unscaled` = the defaults before the nets'
-input was scaled (observation `full`, the study's, in raw metres: sac.input_length_scale 1);
-`narrow` = the defaults with 128 x 128 networks (about a quarter of the hidden-layer FLOPs);
-`layer_norm` = the defaults with layer-normalised Q and V nets (`sac.critic_layer_norm`);
-`actor_average` = the defaults validating (and saving) a Polyak average of the actor's weights at rate
-0.001 per update, a time constant of 1000 updates (`sac.actor_average`); `layer_norm_average` = both;
-`previous` = the defaults before the "training that delivers" issue (reward v2, 16 envs, 4
-updates per vector step, batch 256, `full` in raw metres); `study` = configs/thesis_protocol.yaml (the
-study's protocol). All of them use the same validation schedule (`--every`) and time limit
-(`--max-minutes`), so a configuration that never gets there in the time given says "not reached".
+Configurations: `default` = train.py's defaults; `before` = the defaults before 256 envs, learning
+rate 1e-3, tau 0.02 and layer-normalised critics (128 envs, 3e-4, 0.005, plain critics), the baseline
+of the levers that follow, each `before` with one change: `unscaled` = the nets' input unscaled
+(observation `full`, the study's, in raw metres: sac.input_length_scale 1); `narrow` = 128 x 128
+networks (about a quarter of the hidden-layer FLOPs); `layer_norm` = layer-normalised Q and V nets
+(`sac.critic_layer_norm`); `actor_average` = validating (and saving) a Polyak average of the actor's
+weights at rate 0.001 per update, a time constant of 1000 updates (`sac.actor_average`);
+`layer_norm_average` = both; `previous` = reward v2, 16 envs, batch 256, `full` in raw metres (the
+defaults of an early version); `study` = configs/thesis_protocol.yaml (the study's protocol). Every
+configuration trains without train.py's stop when done (`--stop-at` ends it), with the same
+validation schedule (`--every`) and time limit (`--max-minutes`), so a configuration that never
+gets there in the time given says "not reached".
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ import json
 import os
 import shutil
 
-from auvjax.config import TrainConfig, load_yaml
+from auvjax.config import TrainConfig, from_dict, load_yaml, merge_nested, to_dict
 from auvjax.evaluation import selection
 from auvjax.files import provenance, results
 from auvjax.training.loop import run_training
@@ -43,29 +45,29 @@ REPO = os.path.join(os.path.dirname(__file__), "..")
 RESULTS = os.path.join(os.path.dirname(__file__), "results")
 
 
+# train.py's defaults before 256 envs, lr 1e-3, tau 0.02, layer-normalised critics and the stop when done:
+# the baseline the levers below were measured against (their names keep that meaning).
+BEFORE = {"num_envs": 128, "stop_energy_ratio": None,
+          "sac": {"learning_rate": 3e-4, "tau": 0.005, "critic_layer_norm": False}}
+# Each named configuration as overrides of train.py's defaults, field for field (nested for sac, env).
+NAMED: dict[str, dict] = {
+    "default": {},
+    "before": BEFORE,
+    "unscaled": merge_nested(BEFORE, {"env": {"observation": "full"}, "sac": {"input_length_scale": 1.0}}),
+    "narrow": merge_nested(BEFORE, {"sac": {"hidden_sizes": (128, 128)}}),
+    "layer_norm": merge_nested(BEFORE, {"sac": {"critic_layer_norm": True}}),
+    "actor_average": merge_nested(BEFORE, {"sac": {"actor_average": 1e-3}}),
+    "layer_norm_average": merge_nested(BEFORE, {"sac": {"critic_layer_norm": True, "actor_average": 1e-3}}),
+    "previous": merge_nested(BEFORE, {"num_envs": 16, "env": {"observation": "full", "reward": "v2"},
+                                      "sac": {"input_length_scale": 1.0, "batch_size": 256,
+                                              "buffer_size": 1_000_000}}),
+}
+
+
 def named_config(name: str) -> TrainConfig:
-    """A named benchmark configuration, or a YAML preset of train.py."""
-    if name == "default":
-        return TrainConfig()
-    if name == "unscaled":
-        default = TrainConfig()
-        return dataclasses.replace(default, env=dataclasses.replace(default.env, observation="full"),
-                                   sac=dataclasses.replace(default.sac, input_length_scale=1.0))
-    if name == "narrow":
-        default = TrainConfig()
-        return dataclasses.replace(default, sac=dataclasses.replace(default.sac, hidden_sizes=(128, 128)))
-    if name in ("layer_norm", "actor_average", "layer_norm_average"):
-        default = TrainConfig()
-        average = 0.0 if name == "layer_norm" else 1e-3
-        return dataclasses.replace(default, sac=dataclasses.replace(
-            default.sac, critic_layer_norm=name != "actor_average", actor_average=average))
-    if name == "previous":
-        unscaled = named_config("unscaled")
-        return dataclasses.replace(
-            unscaled, num_envs=16, updates_per_iteration=4, learning_starts=5000, random_steps=5000,
-            env=dataclasses.replace(unscaled.env, reward="v2"),
-            sac=dataclasses.replace(unscaled.sac, batch_size=256, learning_rate=3e-4, alpha=0.025,
-                                    buffer_size=1_000_000))
+    """A named benchmark configuration (NAMED), `study` (configs/thesis_protocol.yaml) or a YAML preset of train.py."""
+    if name in NAMED:
+        return from_dict(TrainConfig, merge_nested(to_dict(TrainConfig()), NAMED[name]), where=name)
     if name == "study":
         return load_yaml(TrainConfig, os.path.join(REPO, "configs", "thesis_protocol.yaml"))
     return load_yaml(TrainConfig, name)
@@ -167,8 +169,7 @@ def plot(measurements: list[dict], path: str) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--configs", nargs="+", default=["default", "previous", "study"],
-                        help="names (default, narrow, layer_norm, actor_average, layer_norm_average, unscaled, "
-                             "previous, study) or train.py YAML presets")
+                        help=f"names ({', '.join(NAMED)}, study) or train.py YAML presets")
     parser.add_argument("--seeds", type=int, default=4, help="seeds per configuration, in one program")
     parser.add_argument("--max-minutes", type=float, default=6.0, help="wall-clock limit per configuration")
     parser.add_argument("--every", type=int, default=50, help="validate (checkpoint) every this many episodes")
@@ -186,7 +187,8 @@ def main() -> None:
         label = os.path.splitext(os.path.basename(name))[0]
         out_dir = os.path.join(args.out_dir, label)
         config = dataclasses.replace(config, num_seeds=args.seeds, out_dir=out_dir, resume=False,
-                                     total_episodes=args.max_episodes, max_minutes=args.max_minutes,
+                                     stop_energy_ratio=None, total_episodes=args.max_episodes,
+                                     max_minutes=args.max_minutes,
                                      checkpoint_episodes=tuple(range(args.every, args.max_episodes + 1, args.every)))
         print(f"{label}: {args.seeds} seed(s), at most {args.max_minutes} min", flush=True)
         m = measure(label, config, out_dir, args.stop_at)

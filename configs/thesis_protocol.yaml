@@ -8,11 +8,14 @@ total_episodes: 5000
 checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1200, 1300, 1400, 1500,
                       1750, 2000, 2250, 2500, 2750, 3000, 3250, 3500, 3750, 4000, 4250, 4500, 4750, 5000]
 out_dir: runs/thesis_protocol
+stop_energy_ratio: null     # the whole run length (no stop when done)
 env:
   reward: v2                # the study's final reward (pays loitering: docs/rewards.md)
   observation: full         # the study's observation (the default is full_sin_cos)
 sac:
   batch_size: 256
   learning_rate: 0.0003
+  tau: 0.005
+  critic_layer_norm: false  # the study's plain MLP critics
   buffer_size: 1000000      # the study allows up to 5e6
   input_length_scale: 1.0   # the study's nets took the observation in raw metres

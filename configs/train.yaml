@@ -2,11 +2,11 @@
 # Use: python train.py --config configs/train.yaml [flags override any value]
 seed: 0                     # seed of the first run; run i of num_seeds uses seed + i
 num_seeds: 1                # seeds trained at once in one compiled program (also --seeds)
-num_envs: 128               # environments stepped in parallel per seed
+num_envs: 256               # environments stepped in parallel per seed
 updates_per_iteration: 4    # gradient updates after each vector step
 learning_starts: 5000       # transitions before the first update
 random_steps: 5000          # transitions with uniform random actions first
-total_episodes: 5000        # completed episodes per seed (as the study's 5000, configs/thesis_protocol.yaml)
+total_episodes: 5000        # completed episodes per seed at most (as the study's 5000, configs/thesis_protocol.yaml)
 iterations_per_chunk: 250   # iterations per jitted chunk (logging/checkpoint granularity)
 demonstrations: none        # learning from the PID: none | pid_only | bootstrap (thesis §6.4.2, §6.4.4, docs/task.md §5)
 demonstration_episodes: 600 # bootstrap: PID episodes before the buffer is emptied and the SAC drives
@@ -21,6 +21,9 @@ checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1
 validation_episodes: 200    # held-out episodes each checkpoint is validated on (model selection)
 validation_seed: 0          # seed of the validation episodes (disjoint from the test episodes)
 max_minutes: null           # stop (checkpoint, validate, summary) after this many minutes (null: no limit)
+stop_energy_ratio: 0.75     # stop when done: every seed stop_patience validations in a row at the PID's success
+                            # with at most 0.75 x its mean sum ||u|| (null: train all total_episodes)
+stop_patience: 2            # stop when done: validations in a row
 out_dir: runs/train         # run folder
 resume: false               # continue out_dir from its latest checkpoint
 tensorboard: false          # also write TensorBoard event files to out_dir/tensorboard (extra [tensorboard])
@@ -70,13 +73,15 @@ sac:
   hidden_sizes: [256, 256]      # two hidden layers of 256 (docs/task.md §5)
   leaky_relu_slope: 0.01
   init_scale: 0.003             # weights and biases uniform in [-3e-3, 3e-3]
-  learning_rate: 0.0003         # Adam, all three nets
+  learning_rate: 0.001          # Adam, all three nets (the study: 3e-4)
   gamma: 0.99
-  tau: 0.005                    # Polyak rate of the target V
+  tau: 0.02                     # Polyak rate of the target V (the study: 0.005)
   alpha: 0.025                  # 1 / reward range
   batch_size: 512               # the study: 256
   buffer_size: 500000           # [transitions] (the study: up to 5e6)
   log_std_min: -20.0
   log_std_max: 2.0
   batch_norm: false             # thesis §6.4.3 variant, docs/task.md §5
+  critic_layer_norm: true       # layer norm of the Q and V nets' hidden pre-activations (the study: none)
+  actor_average: 0.0            # Polyak rate of an averaged actor that validation and the models use (0: none)
   input_length_scale: 10.0      # every net divides the observation's positions, position errors, distance by this [m] (1: raw)

@@ -7,6 +7,7 @@ random_steps: 128
 total_episodes: 40
 iterations_per_chunk: 20
 checkpoint_episodes: [10, 20, 30, 40]
+stop_energy_ratio: null     # the whole pipeline to the last checkpoint (the PID succeeds in none of these 20-step episodes)
 out_dir: runs/train_smoke
 env:
   max_steps: 20

@@ -7,4 +7,5 @@ total_episodes: 12
 iterations_per_chunk: 10
 checkpoint_episodes: [4, 8, 12]
 validation_episodes: 4
+stop_energy_ratio: null  # every episode (the stop when done has its own tests)
 sac: {hidden_sizes: [16, 16], batch_size: 32, buffer_size: 512}

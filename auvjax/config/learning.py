@@ -28,12 +28,12 @@ class SacConfig:
     """Negative slope of the leaky ReLU activations."""
     init_scale: float = 3e-3
     """All weights and biases start uniform in [-init_scale, init_scale]."""
-    learning_rate: float = 3e-4
-    """Adam learning rate of the value, Q and policy networks."""
+    learning_rate: float = 1e-3
+    """Adam learning rate of the value, Q and policy networks (the study's: 3e-4)."""
     gamma: float = 0.99
     """Discount factor."""
-    tau: float = 0.005
-    """Polyak rate of the target value network."""
+    tau: float = 0.02
+    """Polyak rate of the target value network (the study's: 0.005)."""
     alpha: float = 0.025
     """Entropy temperature (1 / reward range = 1/40); v3: its initial value."""
     batch_size: int = 512
@@ -46,8 +46,8 @@ class SacConfig:
     """Upper clamp of the policy log standard deviation."""
     batch_norm: bool = False
     """Batch normalisation in all three networks (thesis §6.4.3, docs/task.md §5: eps 1e-5, scale 1, offset 0)."""
-    critic_layer_norm: bool = False
-    """Layer normalisation of each hidden pre-activation of the Q and V nets (eps 1e-5, learnt scale and offset)."""
+    critic_layer_norm: bool = True
+    """Layer normalisation of each hidden pre-activation of the Q and V nets (eps 1e-5, learnt scale and offset; the study's nets: none)."""  # noqa: E501 (one-line --help text)
     actor_average: float = 0.0
     """Polyak rate of an average of the actor's weights, updated after every update, that validation, the saved models and evaluation use (0: the last weights; exploration always uses them)."""  # noqa: E501 (one-line --help text)
     input_length_scale: float = 10.0
@@ -96,7 +96,7 @@ class TrainConfig:
     """Seed of the first training run; run i of --num-seeds uses seed + i."""
     num_seeds: Annotated[int, tyro.conf.arg(aliases=("--seeds",))] = dataclasses.field(default=1, metadata=RUN)
     """Independent seeds trained at once in one compiled program (vmap); also --seeds."""
-    num_envs: int = dataclasses.field(default=128, metadata=PROGRAM)
+    num_envs: int = dataclasses.field(default=256, metadata=PROGRAM)
     """Environments stepped in parallel per seed."""
     updates_per_iteration: int = dataclasses.field(default=4, metadata=PROGRAM)
     """Gradient updates after each vector step (num_envs transitions)."""
@@ -126,8 +126,8 @@ class TrainConfig:
     """Seed of the validation episodes (training.validation.validation_keys: disjoint from every test episode)."""
     max_minutes: float | None = dataclasses.field(default=None, metadata=RESUMABLE)
     """Stop (checkpoint, validation, summary) after this many minutes of this command's wall clock (None: no limit)."""
-    stop_energy_ratio: float | None = dataclasses.field(default=None, metadata=RESUMABLE)
-    """Stop when done: end the training once every member has had stop_patience validations in a row at the PID's validation success with at most this fraction of its mean sum ||u|| (e.g. 0.75; None: train all total_episodes) (auvjax.training.stopping)."""  # noqa: E501 (one-line --help text)
+    stop_energy_ratio: float | None = dataclasses.field(default=0.75, metadata=RESUMABLE)
+    """Stop when done: end the training once every member has had stop_patience validations in a row at the PID's validation success with at most this fraction of its mean sum ||u|| (None: train all total_episodes) (auvjax.training.stopping)."""  # noqa: E501 (one-line --help text)
     stop_patience: int = dataclasses.field(default=2, metadata=RESUMABLE)
     """Stop when done: the validations in a row a member must pass (one per checkpoint)."""
     out_dir: str = dataclasses.field(default="runs/train", metadata=RESUMABLE)

@@ -59,12 +59,14 @@ _ADDED_FIELDS: dict[str, dict[str, Any]] = {"sac": {"input_length_scale": 1.0, "
 
 
 _SECTION_CLASSES = {"sac": "SacConfig", "env": "EnvConfig"}  # the config class of each _ADDED_FIELDS section
+# TrainConfig's own fields added after run folders were first written (older runs trained every episode).
+_ADDED_TRAIN_FIELDS: dict[str, Any] = {"stop_energy_ratio": None}
 
 
 def run_config_from_dict(data: dict[str, Any], where: str) -> TrainConfig:
     """The TrainConfig of a run folder's config.json; fields it predates take the value it trained with."""
     if isinstance(data, dict):
-        data = dict(data)
+        data = {**_ADDED_TRAIN_FIELDS, **data}
         for section, added in _ADDED_FIELDS.items():
             stored = data.get(section, {})
             if isinstance(stored, dict):  # anything else: from_dict names the problem

@@ -1,7 +1,8 @@
 # Thesis §6.3.2.3, Tables 6.8-6.10: the simpler task without the Euler angles and the pitch error (16 values, eq. 6.15); models 600, 1300, 2500 tested.
 # The thesis's nets and hyperparameters (§6.1.3.2) and checkpoints (chapter 6: every 100 episodes to 1500, then
-# every 250, to the run length). The departure: auvjax's batched collection at train.py's defaults (128 envs x 4
-# updates per vector step, 5000 random warm-up transitions), not one episode at a time with one update per env step.
+# every 250, to the run length). The departure: auvjax's batched collection (128 envs x 4 updates per vector step,
+# 5000 random warm-up transitions), not one episode at a time with one update per env step; the whole run length
+# (no stop when done).
 # The buffer holds the whole run (1,000,000 transitions), as the thesis's 5e6 did.
 # Only the differences from train.py's defaults; study.py reads test_models.
 # Run length as stated (3400); its printed curve has 33 entries, i.e. 3300.
@@ -9,8 +10,11 @@ total_episodes: 2500
 checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1200, 1300, 1400, 1500, 1750, 2000, 2250, 2500, 2750, 3000, 3250]
 test_models: [600, 1300, 2500]
 out_dir: runs/thesis/s6_3_2_3_no_euler
+num_envs: 128
+stop_energy_ratio: null
 env: {task: simple, reward: v2, observation: no_euler}
 sac: {hidden_sizes: [256, 256], leaky_relu_slope: 0.01, init_scale: 3.0e-3, learning_rate: 3.0e-4,
       gamma: 0.99, tau: 0.005, alpha: 0.025, batch_size: 256, input_length_scale: 1.0,
+      critic_layer_norm: false,
       buffer_size: 1000000}
 thesis: {section: "6.3.2.3", tables: {600: "6.8", 1300: "6.9", 2500: "6.10"}, run_length: 3400, curve: "6.3.2.3"}

@@ -1,7 +1,8 @@
 # Thesis §6.4.2.1, Tables 6.18-6.19: the harder task, the SAC learns only from the default PID's episodes (max_thrust 1540); models 1300, 1750 tested.
 # The thesis's nets and hyperparameters (§6.1.3.2) and checkpoints (chapter 6: every 100 episodes to 1500, then
-# every 250, to the run length). The departure: auvjax's batched collection at train.py's defaults (128 envs x 4
-# updates per vector step, 5000 random warm-up transitions), not one episode at a time with one update per env step.
+# every 250, to the run length). The departure: auvjax's batched collection (128 envs x 4 updates per vector step,
+# 5000 random warm-up transitions), not one episode at a time with one update per env step; the whole run length
+# (no stop when done).
 # The buffer holds the whole run (2,000,000 transitions), as the thesis's 5e6 did.
 # Only the differences from train.py's defaults; study.py reads test_models.
 demonstrations: pid_only
@@ -9,8 +10,11 @@ total_episodes: 1750
 checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1200, 1300, 1400, 1500, 1750, 2000, 2250, 2500, 2750, 3000]
 test_models: [1300, 1750]
 out_dir: runs/thesis/s6_4_2_1_lfd_pid_only
+num_envs: 128
+stop_energy_ratio: null
 env: {task: hard, reward: v2, observation: full}
 sac: {hidden_sizes: [256, 256], leaky_relu_slope: 0.01, init_scale: 3.0e-3, learning_rate: 3.0e-4,
       gamma: 0.99, tau: 0.005, alpha: 0.025, batch_size: 256, input_length_scale: 1.0,
+      critic_layer_norm: false,
       buffer_size: 2000000}
 thesis: {section: "6.4.2.1", tables: {1300: "6.18", 1750: "6.19"}, run_length: 3000, curve: "6.4.2.1"}

@@ -80,9 +80,10 @@ def test_thesis_presets__each_has_the_thesis_set_up_nets_and_hyperparameters(nam
         "v1", batch_norm, (256, 256), 0.01, 3e-3)
     assert (sac.batch_size, sac.learning_rate, sac.alpha, sac.tau, sac.gamma, sac.input_length_scale) == (
         256, 3e-4, 0.025, 0.005, 0.99, 1.0)
-    # The one departure: train.py's batched collection.
-    defaults = TrainConfig()
-    assert (config.num_envs, config.updates_per_iteration) == (defaults.num_envs, defaults.updates_per_iteration)
+    assert not sac.critic_layer_norm and sac.actor_average == 0.0  # the thesis's plain nets and last weights
+    # The one departure: the batched collection the committed runs trained with (128 envs x 4 updates per
+    # vector step), the thesis's whole run length (no stop when done).
+    assert (config.num_envs, config.updates_per_iteration, config.stop_energy_ratio) == (128, 4, None)
     assert observations.VARIANTS[observation] == STATE_VECTORS[observation]
     assert observations.observation_size(observation) == SIZES[observation]
     trainer = make_study_trainer(config)

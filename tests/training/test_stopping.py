@@ -6,7 +6,7 @@ import os
 import pytest
 from tiny_run import TINY
 
-from auvjax.config import ConfigError, to_dict, vehicle_pid_config
+from auvjax.config import ConfigError, TrainConfig, from_dict, run_config_from_dict, to_dict, vehicle_pid_config
 from auvjax.evaluation.selection import PID_VALIDATION_FILE
 from auvjax.files import results
 from auvjax.training import loop
@@ -36,6 +36,15 @@ def test_a_member_is_done_after_patience_validations_in_a_row_and_the_rule_when_
 def test_a_stop_ratio_outside_zero_to_infinity_is_refused(ratio):
     with pytest.raises(ConfigError, match="stop_energy_ratio"):
         dataclasses.replace(TINY, stop_energy_ratio=ratio)
+
+
+def test_the_default_stops_when_done_and_a_run_folder_older_than_the_rule_reads_as_trained_to_its_end():
+    data = to_dict(TrainConfig())
+    assert data["stop_energy_ratio"] == 0.75 and data["stop_patience"] == 2
+    old = {key: value for key, value in data.items() if key != "stop_energy_ratio"}
+    assert run_config_from_dict(old, "old config.json").stop_energy_ratio is None
+    assert run_config_from_dict(data, "new config.json").stop_energy_ratio == 0.75
+    assert from_dict(TrainConfig, old, "a preset").stop_energy_ratio == 0.75  # a preset reads today's default
 
 
 @pytest.mark.slow
