@@ -14,7 +14,7 @@ updates/s and env steps/s, and the ratio of its seconds to the project's. Writes
 benchmarks/results/peer_sac.json.
 
 The peers (`sb3`, and `sbx` with --sbx):
-- Env: `auvjax.gym.WaypointVectorEnv` (train.py's defaults: `TrainConfig().env`, 128 envs) behind an
+- Env: `auvjax.gym.WaypointVectorEnv` (train.py's defaults: `TrainConfig().env`, 256 envs) behind an
   SB3 `VecEnv` (`make_vec_env`): SAME_STEP auto-reset as SB3 wants it, `final_obs` ->
   `infos[i]["terminal_observation"]`, truncated and not terminated -> `"TimeLimit.truncated"` (SB3
   then bootstraps a time-out, as auvjax does). Training episodes: the gym env's of `reset(seed=--seed)`
@@ -23,7 +23,8 @@ The peers (`sb3`, and `sbx` with --sbx):
   distance divided by sac.input_length_scale = 10 m), so the peer sees exactly what auvjax's nets
   see after their own input scaling.
 - SAC: auvjax's values wherever SB3 has the knob: hidden 256 x 256, leaky ReLU 0.01 (`--activation
-  relu`: SB3's default), batch 512, Adam 3e-4, gamma 0.99, tau 0.005, fixed entropy coefficient
+  relu`: SB3's default), batch 512, Adam 1e-3, gamma 0.99, tau 0.02, layer-normalised critics in SBX
+  (its `layer_norm`; SB3's SAC has no such knob), fixed entropy coefficient
   0.025 (auvjax's alpha; `--ent-coef auto`: SB3's learned one, target entropy -6), uniform random
   actions and no update for the first 5000 transitions, 500 000 transitions of replay, 4 gradient
   updates per vector step (train_freq 1, gradient_steps 4), torch threads = os.cpu_count()
@@ -265,7 +266,8 @@ def make_model(kind: str, env: Any, config: TrainConfig, args: argparse.Namespac
 
     jax_activation = nn.relu if args.activation == "relu" else (lambda x: nn.leaky_relu(x, slope))
     return SbxSAC("MlpPolicy", env, **kwargs,
-                  policy_kwargs={"net_arch": list(sac.hidden_sizes), "activation_fn": jax_activation})
+                  policy_kwargs={"net_arch": list(sac.hidden_sizes), "activation_fn": jax_activation,
+                                 "layer_norm": sac.critic_layer_norm})
 
 
 def summarize(name: str, rows: list[dict], pid: dict, train_s: float, extra: dict) -> dict:
@@ -323,7 +325,7 @@ def train_project(config: TrainConfig, args: argparse.Namespace, pid: dict) -> d
     shutil.rmtree(out_dir, ignore_errors=True)
     episodes = config.total_episodes
     config = dataclasses.replace(config, num_seeds=1, seed=args.seed, out_dir=out_dir, resume=False,
-                                 max_minutes=args.max_minutes, validation_seed=0,
+                                 max_minutes=args.max_minutes, validation_seed=0, stop_energy_ratio=None,
                                  checkpoint_episodes=tuple(range(args.project_every, episodes + 1, args.project_every)))
     ratio = STOP_RATIOS.get(args.stop_at)
     validated_at: dict[int, float] = {}  # model -> seconds since the start when its validation ended

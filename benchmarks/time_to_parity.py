@@ -36,7 +36,7 @@ import json
 import os
 import shutil
 
-from auvjax.config import TrainConfig, from_dict, load_yaml, merge_nested, to_dict
+from auvjax.config import TrainConfig, from_dict, load_yaml, merge_nested, read_yaml, to_dict
 from auvjax.evaluation import selection
 from auvjax.files import provenance, results
 from auvjax.training.loop import run_training
@@ -64,13 +64,14 @@ NAMED: dict[str, dict] = {
 }
 
 
-def named_config(name: str) -> TrainConfig:
-    """A named benchmark configuration (NAMED), `study` (configs/thesis_protocol.yaml) or a YAML preset of train.py."""
+def named_config(name: str, base: str = "default") -> TrainConfig:
+    """A named benchmark configuration (NAMED), `study` (configs/thesis_protocol.yaml) or a YAML preset of
+    train.py, laid over the named configuration `base` (the probes were written against `before`)."""
     if name in NAMED:
         return from_dict(TrainConfig, merge_nested(to_dict(TrainConfig()), NAMED[name]), where=name)
     if name == "study":
         return load_yaml(TrainConfig, os.path.join(REPO, "configs", "thesis_protocol.yaml"))
-    return load_yaml(TrainConfig, name)
+    return from_dict(TrainConfig, merge_nested(to_dict(named_config(base)), read_yaml(name)), where=name)
 
 
 def first_row(rows: list[dict], pid: dict, energy_ratio: float) -> dict | None:
@@ -170,6 +171,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--configs", nargs="+", default=["default", "previous", "study"],
                         help=f"names ({', '.join(NAMED)}, study) or train.py YAML presets")
+    parser.add_argument("--base", choices=tuple(NAMED), default="default",
+                        help="the named configuration a YAML preset's values are laid over (before: the defaults "
+                             "the probes in benchmarks/probes/ were written against)")
     parser.add_argument("--seeds", type=int, default=4, help="seeds per configuration, in one program")
     parser.add_argument("--max-minutes", type=float, default=6.0, help="wall-clock limit per configuration")
     parser.add_argument("--every", type=int, default=50, help="validate (checkpoint) every this many episodes")
@@ -183,7 +187,7 @@ def main() -> None:
     measurements = []
     cpu = provenance.cpu_info()
     for name in args.configs:
-        config = named_config(name)
+        config = named_config(name, args.base)
         label = os.path.splitext(os.path.basename(name))[0]
         out_dir = os.path.join(args.out_dir, label)
         config = dataclasses.replace(config, num_seeds=args.seeds, out_dir=out_dir, resume=False,

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -45,10 +46,14 @@ class TensorBoardLog:
         if out_dir is None:
             return
         writer_class = _summary_writer()
+        # The event file is named by the second it opens in: a resume opening within the same second as the
+        # run's writer would truncate its file. The nanoseconds make each name new, in the order they opened.
+        suffix = f".{time.time_ns()}"
         for member in members:
             purge = None if purge_steps is None else int(purge_steps[member.index])
             name = f"member_{member.index}" if member.setting else f"seed_{member.seed}"
-            self.writers[member.index] = writer_class(os.path.join(out_dir, TENSORBOARD_DIR, name), purge_step=purge)
+            self.writers[member.index] = writer_class(os.path.join(out_dir, TENSORBOARD_DIR, name), purge_step=purge,
+                                                      filename_suffix=suffix)
 
     def config(self, config: Mapping[str, Any]) -> None:
         text = "```\n" + json.dumps(config, indent=2, default=str) + "\n```"

@@ -19,7 +19,8 @@ from auvjax.sac.networks import BATCH_NORM_EPSILON, init_variables, make_network
 from auvjax.sac.update import sac_policy_action
 
 OBS_DIM = 5
-CONFIG = SacConfig(hidden_sizes=(8, 8), batch_size=4, buffer_size=16, batch_norm=True, init_scale=0.5)
+CONFIG = SacConfig(hidden_sizes=(8, 8), batch_size=4, buffer_size=16, batch_norm=True, init_scale=0.5,
+                   critic_layer_norm=False)
 
 
 @pytest.mark.parametrize("algorithm", ["v1", "v3"])

@@ -15,6 +15,7 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 TINY = TrainConfig(
     num_seeds=2, num_envs=2, updates_per_iteration=1, learning_starts=32, random_steps=32, total_episodes=20,
     iterations_per_chunk=10, checkpoint_episodes=(6, 12), resume=False, validation_episodes=4,
+    stop_energy_ratio=None,  # every episode (the stop when done: tests/training/test_stopping.py)
     env=EnvConfig(max_steps=10),
     sac=SacConfig(hidden_sizes=(16, 16), batch_size=32, buffer_size=512),
 )
