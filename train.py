@@ -44,7 +44,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if summary["stopped_when_done"]:
         done_at = summary["stop_rule"]["done_at"] if summary["stop_rule"] else "of an earlier command"
         print(f"ended when done (--stop-energy-ratio; each seed done at model {done_at}): "
-              "--resume with a larger --total-episodes trains on")
+              f"python train.py --resume --out-dir {config.out_dir} --stop-energy-ratio None --total-episodes N "
+              "trains on to N episodes")
     if not summary["finished"]:
         print(f"stopped early; continue with: python train.py --resume --out-dir {config.out_dir}")
         return 0 if summary["stopped_by_time_limit"] else 130

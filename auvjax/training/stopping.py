@@ -53,7 +53,7 @@ class StopRule:
                     f"mean sum||u|| ({row['success']:.1f} %, {row['mean_sum_u'] / self.pid_row['mean_sum_u']:.2f} x)")
         if self.all_done:
             log(f"every member is done (models {self.done_at}): the training ends here, before its "
-                "total episodes; --resume with a larger --total-episodes trains on")
+                "total episodes; --resume with --stop-energy-ratio None and a larger --total-episodes trains on")
         return self.all_done
 
     def summary(self) -> dict[str, Any]:
