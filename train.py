@@ -1,17 +1,18 @@
 """Train SAC v1 on the waypoint task (the RexROV 2 by default, `--vehicle` for another) on CPU (docs/task.md §5-§6).
 
-Defaults: the simple task, the full observation, the potential reward (docs/rewards.md), 128
-envs x 4 updates per vector step, 5000 episodes. Every 100 episodes the number of
-successes in that block (per seed) is printed; a progress bar shows episodes, the success rate
-of the last 100, env-steps/s, updates/s and elapsed time. `--seeds N` trains N seeds in one
-compiled program. The run folder (`--out-dir`) gets config.json, versions.json, episodes.csv,
-losses.csv, figures/*.png, summary.json and checkpoints/model_<N>/ (N = completed episodes)
-every 100 episodes (the study's schedule: configs/thesis_protocol.yaml); every checkpoint is
-validated on `--validation-episodes` held-out episodes for all seeds (validation.csv; the PID's
-row in validation_pid.json), and summary.json names each seed's best model (`evaluate.py
---model RUN_DIR` loads it). `--resume` continues the run from its latest checkpoint exactly.
-`--stop-energy-ratio R` ends the training once every seed's validation has had the PID's success
-with at most R times its sum||u||, `--stop-patience` validations in a row (docs/configuration.md).
+Defaults: the simple task, the full observation, the potential reward (docs/rewards.md), 256
+envs x 4 updates per vector step, layer-normalised critics, Adam 1e-3, at most 5000 episodes.
+Every 100 episodes the number of successes in that block (per seed) is printed; a progress bar
+shows episodes, the success rate of the last 100, env-steps/s, updates/s and elapsed time.
+`--seeds N` trains N seeds in one compiled program. The run folder (`--out-dir`) gets config.json,
+versions.json, episodes.csv, losses.csv, figures/*.png, summary.json and checkpoints/model_<N>/
+(N = completed episodes) at the first chunk end after every 100th episode (the study's schedule:
+configs/thesis_protocol.yaml); every checkpoint is validated on `--validation-episodes` held-out
+episodes for all seeds (validation.csv; the PID's row in validation_pid.json), and summary.json
+names each seed's best model (`evaluate.py --model RUN_DIR` loads it). `--resume` continues the
+run from its latest checkpoint exactly. Stop when done: the training ends once every seed's
+validation has had the PID's success with at most `--stop-energy-ratio` (0.75) times its sum||u||,
+`--stop-patience` (2) validations in a row (None: every episode; docs/configuration.md).
 Ctrl-C saves a checkpoint after the running chunk and exits. Defaults come from `--config
 PRESET.yaml` when given (configs/train.yaml, configs/train_smoke.yaml); flags override it.
 """
