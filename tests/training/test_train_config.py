@@ -72,7 +72,7 @@ def test_config__a_grid_gives_settings_times_seeds_members_setting_major():
     np.testing.assert_allclose(np.asarray(stacked.sac.alpha), [0.01] * 6 + [0.1] * 6)
     np.testing.assert_allclose(np.asarray(stacked.env["energy_weight"]), [0, 0, 0.001, 0.001, 0.003, 0.003] * 2)
     own = config.sac.learning_rate  # the config's own elsewhere
-    np.testing.assert_allclose(np.asarray(stacked.sac.learning_rate), [own] * 12, rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(stacked.sac.learning_rate), [own] * 12)
     # Without a grid the members are the seeds, as before.
     assert [(m.index, m.seed, m.setting, m.label) for m in members(TrainConfig(num_seeds=3, seed=2))] == [
         (i, 2 + i, {}, f"seed {2 + i}") for i in range(3)]
