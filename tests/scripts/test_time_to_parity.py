@@ -1,9 +1,12 @@
-"""benchmarks/time_to_parity.py's reading of validation rows: parity, -25 %, and --stop-at."""
+"""benchmarks/time_to_parity.py's reading of validation rows: parity, -25 %, and --stop-at; its named configurations."""
 
+import dataclasses
 import importlib
 import json
 
 import pytest
+
+from auvjax.config import TrainConfig
 
 PID = {"success": 100.0, "mean_sum_u": 1000.0}
 
@@ -32,3 +35,18 @@ def test_time_to_parity__stop_at_ends_once_every_member_has_been_there_once(ttp,
     assert stop([row(3, 0, 97.0, 900.0), row(3, 1, 100.0, 950.0)])  # member 0 earlier, member 1 now
     never = ttp.stop_when_all_reach(None, str(tmp_path))
     assert not never([row(1, 0, 100.0, 1.0)])
+
+
+def test_time_to_parity__named_levers_are_the_earlier_defaults_with_one_change_and_a_preset_lays_over_base(
+        ttp, tmp_path):
+    before = ttp.named_config("before")
+    assert (before.num_envs, before.sac.learning_rate, before.sac.tau, before.sac.critic_layer_norm,
+            before.stop_energy_ratio) == (128, 3e-4, 0.005, False, None)
+    assert ttp.named_config("default") == TrainConfig()
+    layer_norm = ttp.named_config("layer_norm")
+    assert layer_norm == dataclasses.replace(before, sac=dataclasses.replace(before.sac, critic_layer_norm=True))
+    preset = tmp_path / "envs256.yaml"
+    preset.write_text("num_envs: 256\n")
+    over_before = ttp.named_config(str(preset), "before")
+    assert over_before == dataclasses.replace(before, num_envs=256)
+    assert ttp.named_config(str(preset)) == dataclasses.replace(TrainConfig(), num_envs=256)
