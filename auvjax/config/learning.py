@@ -46,7 +46,7 @@ class SacConfig:
     """Upper clamp of the policy log standard deviation."""
     batch_norm: bool = False
     """Batch normalisation in all three networks (thesis §6.4.3, docs/task.md §5: eps 1e-5, scale 1, offset 0)."""
-    critic_layer_norm: bool = True
+    critic_layer_norm: bool = False
     """Layer normalisation of each hidden pre-activation of the Q and V nets (eps 1e-5, learnt scale and offset; the study's nets: none)."""  # noqa: E501 (one-line --help text)
     actor_average: float = 0.0
     """Polyak rate of an average of the actor's weights, updated after every update, that validation, the saved models and evaluation use (0: the last weights; exploration always uses them)."""  # noqa: E501 (one-line --help text)

@@ -265,20 +265,16 @@ def test_update__hyperparams_act_as_a_config_with_those_values_and_vmap_over_set
 
 
 def test_init__default_config_is_uniform_one_mean_and_log_std_per_action_and_target_copies_value():
-    config = SacConfig(hidden_sizes=(8, 8), batch_size=4, buffer_size=16)  # the default init scale, layer norm
+    config = SacConfig(hidden_sizes=(8, 8), batch_size=4, buffer_size=16)  # the default init scale, plain nets
     networks = make_networks(config, OBS_DIM, ACTION_DIM)
     state = init_sac_state(jax.random.key(9), config, OBS_DIM, ACTION_DIM)
     params = state.params
     chex.assert_trees_all_equal(params.target_value, params.value)
-    assert all(leaf.dtype == jnp.float32 for leaf in jax.tree.leaves(params))
-    # The dense layers' weights and biases uniform in [-s, s]; the critics' layer norms start at scale 1, offset 0.
-    layers = [layer for net in (params.policy, params.q, params.value) for layer in net.items()]
-    dense = [leaf for name, layer in layers if "layer_norm" not in name for leaf in jax.tree.leaves(layer)]
-    norms = [layer for name, layer in layers if "layer_norm" in name]
-    assert max(float(jnp.max(jnp.abs(leaf))) for leaf in dense) <= config.init_scale
-    assert min(float(jnp.min(leaf)) for leaf in dense) < -0.5 * config.init_scale  # symmetric, not [0, s)
-    assert len(norms) == 4 and "hidden_layer_norm_0" not in params.policy  # two per critic, none in the actor
-    assert all(np.all(np.asarray(n["scale"]) == 1.0) and np.all(np.asarray(n["bias"]) == 0.0) for n in norms)
+    leaves = jax.tree.leaves(params)
+    assert all(leaf.dtype == jnp.float32 for leaf in leaves)
+    assert max(float(jnp.max(jnp.abs(leaf))) for leaf in leaves) <= config.init_scale
+    assert min(float(jnp.min(leaf)) for leaf in leaves) < -0.5 * config.init_scale  # symmetric, not [0, s)
+    # (the layer-normalised critics' init: tests/sac/test_layer_norm.py)
     assert params.policy["output"]["kernel"].shape == (8, 2 * ACTION_DIM)  # mean and log-std per action
     assert params.q["hidden_0"]["kernel"].shape == (OBS_DIM + ACTION_DIM, 8)
     chex.assert_trees_all_equal(init_params(jax.random.key(9), networks), params)
