@@ -1,7 +1,7 @@
 """Train SAC v1 on the waypoint task (the RexROV 2 by default, `--vehicle` for another) on CPU (docs/task.md §5-§6).
 
 Defaults: the simple task, the full observation, the potential reward (docs/rewards.md), 256
-envs x 4 updates per vector step, layer-normalised critics, Adam 1e-3, at most 5000 episodes.
+envs x 4 updates per vector step, plain critics, Adam 1e-3, at most 5000 episodes.
 Every 100 episodes the number of successes in that block (per seed) is printed; a progress bar
 shows episodes, the success rate of the last 100, env-steps/s, updates/s and elapsed time.
 `--seeds N` trains N seeds in one compiled program. The run folder (`--out-dir`) gets config.json,

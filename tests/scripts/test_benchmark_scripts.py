@@ -103,6 +103,12 @@ def check_pid_table(out, tmp):
     assert "| success rate (%) |" in (tmp / "pid_table.md").read_text(encoding="utf-8")
 
 
+def check_failure_counts(out, tmp):
+    rows = {row["controller"]: row for row in read_json(tmp / "failures.json")}
+    assert (rows["PID"]["failures"], rows["SAC"]["failures"], rows["SAC"]["timeout"]) == (0, 1, 1)
+    assert "| eval | SAC | 2 | 0 | 1 | 0 | 50.00 [" in out, out
+
+
 def check_sac_throughput(out, tmp):
     report = read_json(tmp / "sac.json")
     assert [row["impl"] for row in report["update"]] == ["minimal", "auvjax v1"]
@@ -133,6 +139,7 @@ def check_validation_cost(out, tmp):
 # script -> (its tiny arguments, {tmp}: the test's folder; the check of what it printed and wrote)
 RUNS = {
     "env_breakdown.py": (["--envs", "4", "--steps", "2", "--repeats", "1"], check_env_breakdown),
+    "failure_counts.py": (["eval", "--json", "{tmp}/failures.json"], check_failure_counts),
     "env_throughput.py": (["--envs", "2", "--steps", "2", "--repeats", "1", "--devices", "1", "--numpy-steps", "2",
                            "--out", "{tmp}"], check_env_throughput),
     "gym_throughput.py": (["--envs", "1", "--steps", "2", "--repeats", "1", "--out", "{tmp}"], check_gym_throughput),
@@ -171,6 +178,9 @@ def test_benchmark_script__runs_at_a_tiny_size(script, tmp_path):
     (tmp_path / "tiny.yaml").write_text(TINY)
     (tmp_path / "space.yaml").write_text(SEED_SPACE)
     (tmp_path / "empty_study").mkdir()
+    (tmp_path / "eval").mkdir()  # an evaluate.py folder's per-episode outcomes
+    (tmp_path / "eval" / "episodes.csv").write_text(
+        "controller,episode,outcome\nPID,0,success\nPID,1,success\nSAC,0,success\nSAC,1,timeout\n")
     args, check = RUNS[script]
     out = run(script, *[str(a).format(tmp=tmp_path) for a in args], cwd=tmp_path)
     check(out, tmp_path)
