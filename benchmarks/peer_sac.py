@@ -23,8 +23,8 @@ The peers (`sb3`, and `sbx` with --sbx):
   distance divided by sac.input_length_scale = 10 m), so the peer sees exactly what auvjax's nets
   see after their own input scaling.
 - SAC: auvjax's values wherever SB3 has the knob: hidden 256 x 256, leaky ReLU 0.01 (`--activation
-  relu`: SB3's default), batch 512, Adam 1e-3, gamma 0.99, tau 0.02, layer-normalised critics in SBX
-  (its `layer_norm`; SB3's SAC has no such knob), fixed entropy coefficient
+  relu`: SB3's default), batch 512, Adam 1e-3, gamma 0.99, tau 0.02, SBX's critics layer-normalised
+  when the project's are (its `layer_norm`; SB3's SAC has no such knob), fixed entropy coefficient
   0.025 (auvjax's alpha; `--ent-coef auto`: SB3's learned one, target entropy -6), uniform random
   actions and no update for the first 5000 transitions, 500 000 transitions of replay, 4 gradient
   updates per vector step (train_freq 1, gradient_steps 4), torch threads = os.cpu_count()
