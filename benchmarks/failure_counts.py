@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import os
 
 from scipy import stats
 
-FAILURES = ("collision", "timeout", "diverged")
+from auvjax.files import results
+from auvjax.metrics import OUTCOMES
+
+FAILURES = tuple(name for name in OUTCOMES if name != "success")
 
 
 def clopper_pearson(failures: int, episodes: int, confidence: float = 0.95) -> tuple[float, float]:
@@ -39,7 +41,7 @@ def count(folder: str) -> list[dict]:
     outcomes: dict[str, dict[str, int]] = {}
     with open(path, newline="", encoding="utf-8") as f:
         for row in csv.DictReader(f):
-            tally = outcomes.setdefault(row["controller"], {"episodes": 0, "success": 0, **dict.fromkeys(FAILURES, 0)})
+            tally = outcomes.setdefault(row["controller"], {"episodes": 0, **dict.fromkeys(OUTCOMES, 0)})
             tally["episodes"] += 1
             tally[row["outcome"]] += 1
     rows = []
@@ -64,10 +66,7 @@ def main() -> None:
         print(f"| {row['folder']} | {row['controller']} | {row['episodes']} | {row['collision']} | {row['timeout']} "
               f"| {row['diverged']} | {row['failure_rate_pct']:.2f} [{row['low_pct']:.2f}, {row['high_pct']:.2f}] |")
     if args.json:
-        tmp = args.json + ".tmp"
-        with open(tmp, "w", encoding="utf-8") as f:
-            json.dump(rows, f, indent=1)
-        os.replace(tmp, args.json)
+        results.write_json_atomic(args.json, rows)
 
 
 if __name__ == "__main__":

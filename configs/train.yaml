@@ -82,6 +82,6 @@ sac:
   log_std_min: -20.0
   log_std_max: 2.0
   batch_norm: false             # thesis §6.4.3 variant, docs/task.md §5
-  critic_layer_norm: false      # layer norm of the Q and V nets' hidden pre-activations (the study: none; on: 3-4x the test failures)
+  critic_layer_norm: false      # layer norm of the Q and V nets' hidden pre-activations (the study: none; on: 5-10x the failures out of sample)
   actor_average: 0.0            # Polyak rate of an averaged actor that validation and the models use (0: none)
   input_length_scale: 10.0      # every net divides the observation's positions, position errors, distance by this [m] (1: raw)
