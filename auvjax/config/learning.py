@@ -52,6 +52,12 @@ class SacConfig:
     """Polyak rate of an average of the actor's weights, updated after every update, that validation, the saved models and evaluation use (0: the last weights; exploration always uses them)."""  # noqa: E501 (one-line --help text)
     input_length_scale: float = 10.0
     """Every net divides the observation's positions, position errors and distance by this [m] (1: raw metres)."""
+    policy_gradient: Literal["reparameterised", "likelihood_ratio"] = "reparameterised"
+    """v1's estimator of J_pi's gradient: reparameterised = through dQ/da (the SAC paper's); likelihood_ratio = grad log pi x (alpha log pi - Q + V) on actions drawn without a gradient path (the published code's; docs/task.md §5)."""  # noqa: E501 (one-line --help text)
+    policy_mean_penalty: float = 0.0
+    """Adds this x the mean of the policy's squared pre-tanh means to J_pi (the published code's mean_lambda: 1e-3)."""
+    policy_log_std_penalty: float = 0.0
+    """Adds this x the mean of the policy's squared clamped log standard deviations to J_pi (the published code's std_lambda: 1e-3)."""  # noqa: E501 (one-line --help text)
 
     def __post_init__(self):
         check_types(self, "sac")
@@ -66,6 +72,15 @@ class SacConfig:
             raise ConfigError(f"sac.actor_average must be in [0, 1] (0: no average), got {self.actor_average}")
         if not self.input_length_scale > 0 or not math.isfinite(self.input_length_scale):
             raise ConfigError(f"sac.input_length_scale must be a finite number > 0 [m], got {self.input_length_scale}")
+        if self.policy_gradient == "likelihood_ratio" and self.algorithm != "v1":
+            raise ConfigError(f"sac.policy_gradient likelihood_ratio needs the value network of v1 (its baseline V), "
+                              f"got sac.algorithm {self.algorithm}")
+        for name in ("policy_mean_penalty", "policy_log_std_penalty"):
+            if not 0 <= getattr(self, name) < math.inf:
+                raise ConfigError(f"sac.{name} must be a finite number >= 0, got {getattr(self, name)}")
+            if getattr(self, name) > 0 and self.algorithm != "v1":
+                raise ConfigError(f"sac.{name} is a term of v1's policy loss (the published code's), got sac.algorithm "
+                                  f"{self.algorithm}")
         if not self.learning_rate > 0 or not math.isfinite(self.learning_rate):
             raise ConfigError(f"sac.learning_rate must be a finite number > 0, got {self.learning_rate}")
         if not (self.alpha > 0 if self.algorithm == "v3" else self.alpha >= 0) or not math.isfinite(self.alpha):

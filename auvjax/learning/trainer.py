@@ -93,6 +93,19 @@ class MemberParams:
     env: dict[str, Array]  # MEMBER_ENV_FIELDS of the training envs' EnvParams; the rest stay compile-time constants
 
 
+def learner_terminated(terminated: Array, info: env_lib.StepInfo, params: env_lib.EnvParams) -> Array:
+    """() bool: a step with these `terminated` and `info` ends the learner's bootstrap (a Transition's `terminated`).
+
+    Every terminal step does, except a success where `params.success_end` is second_arrival: the
+    published code stores each arrival with done = 0 (`envRexRov.py`: `reached` never sets `done`),
+    so its Q bootstraps through the +500 steps and the episode's last state.
+    """
+    if params.success_end == "second_arrival":
+        return terminated & ~info.is_success
+    return terminated
+
+
+
 def training_env_params(config: TrainConfig) -> env_lib.EnvParams:
     """The training envs' parameters: the task's, with config.edge_waypoint_fraction of edge waypoints."""
     return dataclasses.replace(env_lib.make_env_params(config.env),
@@ -207,7 +220,8 @@ def make_trainer(config: TrainConfig, demonstrator: Demonstrator | None = None) 
                                                  dataclasses.replace(train_env_params, **member.env))  # type: ignore[arg-type]
         reward, terminated, truncated, info = stepped.reward, stepped.terminated, stepped.truncated, stepped.info
         transition = Transition(obs=state.obs.vector, action=action, reward=reward, next_obs=stepped.final_obs.vector,
-                                terminated=terminated, truncated=truncated)
+                                terminated=learner_terminated(terminated, info, train_env_params),
+                                truncated=truncated)
         buffer_state = buffer.add(state.buffer, transition)
         is_done = terminated | truncated
         episodes = state.episodes + jnp.sum(is_done)

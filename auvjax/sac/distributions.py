@@ -60,6 +60,20 @@ def sample(mean: Array, log_std: Array, key: Key, *, log_std_min: float, log_std
     return jnp.tanh(pre_tanh), log_prob(pre_tanh, mean, log_std)
 
 
+def sample_without_path(mean: Array, log_std: Array, key: Key, *, log_std_min: float,
+                        log_std_max: float) -> tuple[Array, Array]:
+    """A draw a = tanh(x) that carries no gradient, and its log-prob, whose gradient is the score.
+
+    x = mean + std * eps is held constant (PyTorch's `Normal.sample()`, not `rsample()`: the
+    published code's `PolicyNetwork.evaluate`), so grad log pi(a|s) flows to mean and log_std only
+    through the density, as the likelihood-ratio estimator needs. Same shapes as `sample`.
+    """
+    log_std = clip_log_std(log_std, log_std_min, log_std_max)
+    noise = jax.random.normal(key, mean.shape, mean.dtype)
+    pre_tanh = jax.lax.stop_gradient(mean + jnp.exp(log_std) * noise)
+    return jnp.tanh(pre_tanh), log_prob(pre_tanh, mean, log_std)
+
+
 def mode(mean: Array) -> Array:
     """The deterministic action tanh(mean) used for evaluation, in [-1, 1]: (..., d) -> (..., d)."""
     return jnp.tanh(mean)

@@ -54,6 +54,28 @@ class ActorValueAux:
     mean_log_pi: Array  # () mean log pi of the fresh policy actions
 
 
+@struct.dataclass
+class PolicyObjective:
+    """How J_pi's gradient is estimated (SacConfig.policy_gradient and its two penalties); static."""
+
+    gradient: str = struct.field(pytree_node=False, default="reparameterised")  # or "likelihood_ratio"
+    mean_penalty: float = struct.field(pytree_node=False, default=0.0)  # x mean(mu^2)
+    log_std_penalty: float = struct.field(pytree_node=False, default=0.0)  # x mean(log sigma^2), clamped
+
+
+REPARAMETERISED = PolicyObjective()  # the SAC paper's estimator, no penalties: the default
+
+
+def policy_penalty(mean: Array, log_std: Array, networks: SacNetworks, objective: PolicyObjective) -> Array:
+    """() lambda_mu mean(mu^2) + lambda_sigma mean(log sigma^2), over the batch and the action's entries.
+
+    The published code's regularisers (`mainRexRov.py` `soft_q_update`: `mean_lambda` and
+    `std_lambda`, 1e-3 each, on the pre-tanh mean and the clamped log std); zero by default.
+    """
+    clamped = distributions.clip_log_std(log_std, networks.log_std_min, networks.log_std_max)
+    return objective.mean_penalty * jnp.mean(mean**2) + objective.log_std_penalty * jnp.mean(clamped**2)
+
+
 def policy_and_value_loss(
     policy_params: Any,
     value_params: Any,
@@ -63,6 +85,7 @@ def policy_and_value_loss(
     key: Key,
     networks: SacNetworks,
     alpha: Array | float,
+    objective: PolicyObjective = REPARAMETERISED,
 ) -> tuple[Array, ActorValueAux]:
     """J_pi(theta) + J_V(psi) on one shared fresh action per state (eqs. 5 and 11-12).
 
@@ -73,18 +96,26 @@ def policy_and_value_loss(
     J_V does not depend on theta (its target is held constant) and J_pi not on psi, so the
     gradient of the sum with respect to (theta, psi) is each net's own gradient. Q's params
     are an input only (wrapped in stop_gradient): Q is trained by `q_loss`.
+    objective.gradient likelihood_ratio (the published code's `soft_q_update`): a is drawn without
+    a gradient path and J_pi is replaced by its score-function surrogate
+      E_s[log pi(a|s) stop_grad(alpha log pi(a|s) - Q(s, a) + V(s))],
+    whose gradient is an unbiased estimate of J_pi's (V(s) a baseline: E[grad log pi] = 0).
+    objective's penalties add `policy_penalty` to J_pi under either estimator.
     obs: (B, obs_dim); key draws eps; alpha: the temperature (may be traced, to vmap over it).
     Returns the summed loss and `ActorValueAux`.
     """
     (mean, log_std), policy_stats = networks.policy_apply(policy_params, batch_stats.policy, obs, True)
-    action, log_pi = distributions.sample(
-        mean, log_std, key, log_std_min=networks.log_std_min, log_std_max=networks.log_std_max
-    )
+    draw = distributions.sample if objective.gradient == "reparameterised" else distributions.sample_without_path
+    action, log_pi = draw(mean, log_std, key, log_std_min=networks.log_std_min, log_std_max=networks.log_std_max)
     q, _ = networks.q_apply(jax.lax.stop_gradient(q_params), batch_stats.q, obs, action, False)
     soft_q = q - alpha * log_pi
     value, value_stats = networks.value_apply(value_params, batch_stats.value, obs, True)
     v_loss = 0.5 * jnp.mean((value - jax.lax.stop_gradient(soft_q)) ** 2)
-    pi_loss = -jnp.mean(soft_q)
+    if objective.gradient == "reparameterised":
+        pi_loss = -jnp.mean(soft_q)
+    else:
+        pi_loss = jnp.mean(log_pi * jax.lax.stop_gradient(value - soft_q))
+    pi_loss = pi_loss + policy_penalty(mean, log_std, networks, objective)
     aux = ActorValueAux(value_loss=v_loss, policy_loss=pi_loss, policy_stats=policy_stats,
                         value_stats=value_stats, mean_log_pi=jnp.mean(log_pi))
     return v_loss + pi_loss, aux

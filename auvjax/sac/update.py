@@ -13,6 +13,7 @@ metric is 0.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -24,6 +25,7 @@ from flax import struct
 from auvjax.config import SacConfig
 from auvjax.sac import distributions
 from auvjax.sac.losses import (
+    PolicyObjective,
     policy_and_value_loss,
     polyak_update,
     q_loss,
@@ -143,7 +145,10 @@ def make_update(
     """
     if config.algorithm != "v1":
         return _make_twin_update(config, networks)
-    actor_value_grad = jax.value_and_grad(policy_and_value_loss, argnums=(0, 1), has_aux=True)
+    objective = PolicyObjective(gradient=config.policy_gradient, mean_penalty=config.policy_mean_penalty,
+                                log_std_penalty=config.policy_log_std_penalty)
+    actor_value_grad = jax.value_and_grad(functools.partial(policy_and_value_loss, objective=objective),
+                                          argnums=(0, 1), has_aux=True)
     q_grad = jax.value_and_grad(q_loss, has_aux=True)
 
     def update(state: SacState, batch: Transition, key: Key,

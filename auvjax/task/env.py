@@ -52,6 +52,7 @@ class EnvState:
     step: Array  # () int32, steps taken in this episode
     vehicle_params: VehicleParams | None = None  # this episode's vehicle (domain randomisation), else None: nominal
     odometry: Sensors | None = None  # the controller's odometry of the current state; None: it reads `sensors`
+    arrivals: Array | None = None  # () int32 steps ended inside the success sphere (success_end second_arrival)
 
 
 @struct.dataclass
@@ -78,7 +79,8 @@ class StepResult:
     obs: Observation  # observation after the step
     state: EnvState  # state after the step (never reset here)
     reward: Array  # ()
-    terminated: Array  # () bool: success, collision, divergence or invalid action (no bootstrap)
+    terminated: Array  # () bool: success, collision, divergence or invalid action (no bootstrap; but see
+    # auvjax.learning.trainer.learner_terminated)
     truncated: Array  # () bool: time limit, and not terminated (bootstrap through it)
     info: StepInfo
 
@@ -142,6 +144,7 @@ def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation
         vehicle_params=(randomization.perturbed_vehicle(params.vehicle, randomization.draw_factors(
             drawn.waypoint[:2], params.vehicle_ranges)) if params.randomize_vehicle else None),
         odometry=sensors.odometry(vehicle, uniforms, draws, params),
+        arrivals=jnp.zeros((), jnp.int32) if params.success_end == "second_arrival" else None,
     )
     return observe(state, params), state
 
@@ -193,9 +196,12 @@ def _finish_step(uniforms: Array, state: EnvState, vehicle: VehicleState, comman
     drawn = random_numbers.split_step_draws(uniforms[:draws], params.num_thrusters)
     eta, nu = vehicle.eta, vehicle.nu
     distance = jnp.sqrt(sum((state.waypoint[i] - eta[i]) ** 2 for i in range(3)))
-    is_success, is_collision, is_diverged = check_termination(eta, nu, distance, params)
+    is_arrival, is_collision, is_diverged = check_termination(eta, nu, distance, params)
+    arrivals = None if state.arrivals is None else state.arrivals + is_arrival.astype(jnp.int32)
+    is_success = is_arrival if arrivals is None else is_arrival & (arrivals >= 2)
+    measured = sensors.measure_channels(vehicle, state.sensor_noise_scale, drawn.sensor, params)
     step = state.step + 1
-    # Redraws for the steps from `step` on (the measurement below still uses the old scales).
+    # Redraws for the steps from `step` on (the measurement above used the old scales).
     is_new_noise_period = step % params.noise_period == 0
     new_sensor_scale, new_action_scale = sensors.draw_noise_scales(drawn.noise_scales, params)
     sensor_scale = jnp.where(is_new_noise_period, new_sensor_scale, state.sensor_noise_scale)
@@ -207,23 +213,16 @@ def _finish_step(uniforms: Array, state: EnvState, vehicle: VehicleState, comman
         current = jnp.where(step % params.current_period == 0, redrawn, state.current)
     terminated = is_success | is_collision | is_diverged | is_invalid
     truncated = (step >= params.max_steps) & ~terminated
-    reward = rewards.compute_reward(distance, state.distance, jnp.stack(nu[3:]), command, is_success,
+    reward_distance, reward_prev_distance = rewards.reward_distances(
+        distance, state.distance, measured.position, state.sensors.position, state.waypoint, state.step, params)
+    reward = rewards.compute_reward(reward_distance, reward_prev_distance, jnp.stack(nu[3:]), command, is_arrival,
                                     is_collision | is_diverged | is_invalid, params,
                                     depth=eta[2], prev_depth=state.vehicle.eta[2])
-    next_state = EnvState(
-        vehicle=vehicle,
-        waypoint=state.waypoint,
-        start_position=state.start_position,
-        distance=distance,
-        prev_command=command,
-        current=current,
-        sensor_noise_scale=sensor_scale,
-        action_noise_scale=action_scale,
-        sensors=sensors.measure_channels(vehicle, state.sensor_noise_scale, drawn.sensor, params),
-        step=step,
-        vehicle_params=state.vehicle_params,
-        odometry=sensors.odometry(vehicle, uniforms, draws, params),
-    )
+    next_state = EnvState(vehicle=vehicle, waypoint=state.waypoint, start_position=state.start_position,
+                          distance=distance, prev_command=command, current=current, sensor_noise_scale=sensor_scale,
+                          action_noise_scale=action_scale, sensors=measured, step=step,
+                          vehicle_params=state.vehicle_params, arrivals=arrivals,
+                          odometry=sensors.odometry(vehicle, uniforms, draws, params))
     info = StepInfo(is_success=is_success, is_collision=is_collision, is_diverged=is_diverged,
                     is_invalid_action=is_invalid, command=command, applied_command=applied)
     return StepResult(obs=observe(next_state, params), state=next_state, reward=reward, terminated=terminated,

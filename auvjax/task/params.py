@@ -67,6 +67,8 @@ class EnvParams:
     controller_sensors: str = struct.field(pytree_node=False, default="channels")  # "odometry" | "channels"
     waypoint_box: str = struct.field(pytree_node=False, default="code")  # EnvConfig.waypoint_box: "code" | "text"
     vehicle_name: str = struct.field(pytree_node=False, default="rexrov2")  # EnvConfig.vehicle (its data file)
+    success_end: str = struct.field(pytree_node=False, default="terminal")  # EnvConfig.success_end
+    reward_distance: str = struct.field(pytree_node=False, default="true")  # EnvConfig.reward_distance
 
     @property
     def num_thrusters(self) -> int:
@@ -76,8 +78,6 @@ class EnvParams:
     @property
     def obs_dim(self) -> int:
         return observations.observation_size(self.observation, self.num_thrusters)
-
-
 
 
 def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> EnvParams:
@@ -111,7 +111,7 @@ def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> 
         waypoint_y_min_abs=f32(box["y_min_abs"]),
         z_min=f32(z_min),
         z_max=f32(z_max),
-        xy_limit=f32(math.inf if config.task == "hard" else task["xy_limit_simple"]),
+        xy_limit=f32(math.inf if config.task == "hard" or not config.xy_collisions else task["xy_limit_simple"]),
         success_radius=f32(config.success_radius),
         sensor_noise_low=f32(config.sensor_noise_low),
         sensor_noise_high=f32(config.sensor_noise_high),
@@ -147,5 +147,7 @@ def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> 
         controller_sensors=config.controller_sensors,
         waypoint_box=config.waypoint_box,
         vehicle_name=config.vehicle,
+        success_end=config.success_end,
+        reward_distance=config.reward_distance,
     )
 

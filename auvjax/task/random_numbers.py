@@ -98,8 +98,6 @@ def layout(num_actions: int) -> Layout:
     return Layout(num_actions)
 
 
-
-
 @struct.dataclass
 class StepDraws:
     """The uniforms in [0, 1) of one step, by consumer."""

@@ -53,6 +53,19 @@ def depth_potential(depth: Array, params) -> Array:
     return -params.boundary_scale * jnp.maximum(0.0, params.boundary_margin - clearance)
 
 
+def reward_distances(distance: Array, prev_distance: Array, position: Array, prev_position: Array, waypoint: Array,
+                     step: Array, params) -> tuple[Array, Array]:
+    """(after, before) the step: the distances the reward reads [m]: true (the vehicle's) or observed.
+
+    observed: the norms of waypoint minus the measured `position` and `prev_position`, as the published
+    code's `setReward` reads `state[-3:]`; at `step` 0 it holds the reset's true distance, as that code does.
+    """
+    if params.reward_distance == "true":
+        return distance, prev_distance
+    observed_prev = jnp.where(step == 0, prev_distance, jnp.linalg.norm(waypoint - prev_position))
+    return jnp.linalg.norm(waypoint - position), observed_prev
+
+
 def compute_reward(distance: Array, prev_distance: Array, angular_velocity: Array, command: Array,
                    is_success: Array, is_failure: Array, params, *, depth: Array, prev_depth: Array) -> Array:
     """The reward `params.reward` names for one step.

@@ -46,8 +46,6 @@ def draw_noise_scales(uniforms: Array, params: EnvParams) -> tuple[Array, Array]
     return sensor, action
 
 
-
-
 def measure_channels(vehicle: VehicleState, scale: Array, uniforms: Array, params: EnvParams) -> Sensors:
     """Noisy sensors of the true state: additive noise on each of the 12 channels."""
     added = noise(uniforms, scale, params)
