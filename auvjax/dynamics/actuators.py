@@ -1,4 +1,4 @@
-"""Thrusters: geometry and allocation matrix, thrust curve, first-order propeller lag.
+"""Thrusters: thrust curve, first-order propeller lag (their geometry: `auvjax.vehicles.geometry`).
 
 A thruster command is a propeller angular-velocity setpoint [rad/s]; the propeller speed x
 follows it through a first-order lag (the RexROV 2's time constant 0.05 s) and produces thrust
@@ -10,25 +10,8 @@ ThrusterConversionFcn.cc), with its own k_r for x < 0 where a propeller is weake
 from __future__ import annotations
 
 import jax.numpy as jnp
-import numpy as np
-from numpy.typing import ArrayLike
 
 from auvjax.types import Array
-
-
-def thruster_axis(rpy: np.ndarray) -> np.ndarray:
-    """Body-frame unit thrust axis: first column of Rz(yaw) Ry(pitch) Rx(roll) (URDF rpy)."""
-    _, pitch, yaw = rpy
-    return np.array([np.cos(yaw) * np.cos(pitch), np.sin(yaw) * np.cos(pitch), -np.sin(pitch)])
-
-
-def allocation_matrix(positions: ArrayLike, rpys: ArrayLike) -> np.ndarray:
-    """TAM (6, n): column i = [a_i ; p_i x a_i], the body wrench of 1 N of thruster i."""
-    columns = []
-    for position, rpy in zip(np.asarray(positions, float), np.asarray(rpys, float), strict=True):
-        axis = thruster_axis(rpy)
-        columns.append(np.concatenate([axis, np.cross(position, axis)]))
-    return np.stack(columns, axis=1)
 
 
 def thrust(rotor_constant: Array, reverse_rotor_constant: Array, propeller_speed: Array) -> Array:

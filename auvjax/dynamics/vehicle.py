@@ -23,6 +23,7 @@ from auvjax.dynamics import actuators, hydrodynamics, kinematics, rigid_body
 from auvjax.dynamics.kinematics import Vec
 from auvjax.materialize import materialize
 from auvjax.types import Array
+from auvjax.vehicles.geometry import allocation_matrix
 
 # FRD (SNAME) <-> FLU conversion of a 6-vector: y and z axes flip (docs/vehicle.md §0).
 FRD_TO_FLU = np.diag([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
@@ -111,7 +112,7 @@ def vehicle_params_from_data(data: dict, name: str = "vehicle", neutrally_buoyan
     weight = mass * gravity
     buoyancy = weight if neutrally_buoyant else float(value("fluid_density")) * gravity * float(value("volume"))
     thrusters = data["thrusters"]["value"]
-    tam = actuators.allocation_matrix([t["position"] for t in thrusters], [t["rpy_rad"] for t in thrusters])
+    tam = allocation_matrix([t["position"] for t in thrusters], [t["rpy_rad"] for t in thrusters])
     rotor = data["rotor_constant"]
     f32 = lambda x: jnp.asarray(x, dtype=jnp.float32)
     return VehicleParams(

@@ -6,7 +6,9 @@ gains (`pid`: auvjax.policies.pid), its task's geometry (`task`: auvjax.task.par
 command-line defaults (`config_defaults`: auvjax.config). This module is the only reader of
 those files; every layer asks it. A vehicle is added by adding its file here: `names()` lists
 the files present. A vehicle file elsewhere (one that `identify.py` wrote, say) is named by its
-path, ending in `.json`, wherever a name is asked for.
+path, ending in `.json`, wherever a name is asked for. Every file is checked as it is read (`schema`:
+the published `vehicle.schema.json` and the physical rules; docs/vehicle-file.md), a bad one refused with a
+`VehicleFileError` of one line.
 """
 
 from __future__ import annotations
@@ -18,19 +20,26 @@ import os
 from importlib import resources
 from typing import Any
 
+from auvjax.vehicles.schema import SCHEMA_FILE, VehicleFileError, VehicleFileWarning, check_data
+
+__all__ = ["VehicleFileError", "VehicleFileWarning", "check", "is_path", "load", "names"]
+
 
 @functools.cache  # the files present: package data, listed once
 def names() -> tuple[str, ...]:
     """The vehicles shipped with auvjax, by name (the stems of this folder's JSON files), sorted."""
     folder = resources.files(__name__)
-    return tuple(sorted(entry.name[: -len(".json")] for entry in folder.iterdir() if entry.name.endswith(".json")))
+    return tuple(sorted(entry.name[: -len(".json")] for entry in folder.iterdir()
+                         if entry.name.endswith(".json") and entry.name != SCHEMA_FILE))
 
 
 @functools.cache  # package data: read and parsed once
 def _data(name: str) -> dict[str, Any]:
     if name not in names():
         raise ValueError(f"unknown vehicle {name!r}; choose one of {', '.join(names())}")
-    return json.loads(resources.files(__name__).joinpath(f"{name}.json").read_text(encoding="utf-8"))
+    data = json.loads(resources.files(__name__).joinpath(f"{name}.json").read_text(encoding="utf-8"))
+    check_data(data, f"vehicle {name}")
+    return data
 
 
 def is_path(name: str) -> bool:
@@ -40,21 +49,19 @@ def is_path(name: str) -> bool:
 
 def _file_data(path: str) -> dict[str, Any]:
     if not os.path.isfile(path):
-        raise ValueError(f"vehicle file {path} does not exist")
+        raise VehicleFileError(f"vehicle file {path} does not exist")
     try:
         with open(path, encoding="utf-8") as handle:
             data = json.load(handle)
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise ValueError(f"vehicle file {path} is not readable JSON: {error}") from None
-    missing = [key for key in ("mass", "thrusters", "rotor_constant", "task", "pid") if key not in data]
-    if missing:
-        raise ValueError(f"vehicle file {path} lacks {', '.join(missing)}; start from a shipped vehicle's file")
+        raise VehicleFileError(f"vehicle file {path} is not readable JSON: {error}") from None
+    check_data(data, f"vehicle file {path}")
     return data
 
 
 def load(name: str) -> dict[str, Any]:
     """The numbers of vehicle `name` (a shipped vehicle, or a file's path ending in .json) as a fresh dict
-    (the caller may change it); ValueError naming the choices, or the file's problem."""
+    (the caller may change it); ValueError naming the choices, or VehicleFileError the file's problem."""
     return _file_data(name) if is_path(name) else copy.deepcopy(_data(name))
 
 

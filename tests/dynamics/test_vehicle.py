@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from auvjax.dynamics import actuators, hydrodynamics, rigid_body, vehicle
+from auvjax.vehicles import geometry
 
 PARAMS = vehicle.vehicle_params("rexrov2")
 ZERO3 = jnp.zeros(3)
@@ -139,7 +140,7 @@ def test_vehicle__propeller_reaches_63_percent_after_one_time_constant():
 def test_vehicle__tam_from_geometry_matches_the_reference_tam():
     data = vehicle.load_vehicle_data("rexrov2")
     thrusters = data["thrusters"]["value"]
-    tam = actuators.allocation_matrix([t["position"] for t in thrusters], [t["rpy_rad"] for t in thrusters])
+    tam = geometry.allocation_matrix([t["position"] for t in thrusters], [t["rpy_rad"] for t in thrusters])
     np.testing.assert_allclose(tam, np.asarray(data["tam_reference"]["value"]), atol=1e-6)
     np.testing.assert_allclose(np.asarray(PARAMS.tam), tam, atol=1e-7)
 

@@ -13,8 +13,9 @@ from auvjax.config import ConfigError, EnvConfig
 from auvjax.dynamics.vehicle import vehicle_params
 from auvjax.files.results import write_json_atomic as write_json
 from auvjax.identification.fit import FitResult, Windows
-from auvjax.identification.parameters import Parametrisation
+from auvjax.identification.parameters import GROUPS, Parametrisation
 from auvjax.identification.report import fitted_vehicle, kept_groups
+from auvjax.vehicles.schema import check_data
 
 
 def made_up_result(parametrisation: Parametrisation, theta: np.ndarray, excited: np.ndarray) -> FitResult:
@@ -69,8 +70,19 @@ def test_a_missing_or_broken_vehicle_file_is_named(tmp_path):
     with pytest.raises(ConfigError, match="broken.json is not readable JSON"):
         EnvConfig(vehicle=str(tmp_path / "broken.json"))
     (tmp_path / "partial.json").write_text("{}")
-    with pytest.raises(ConfigError, match="partial.json lacks mass, thrusters"):
+    with pytest.raises(ConfigError, match="partial.json: lacks mass, inertia, volume"):
         EnvConfig(vehicle=str(tmp_path / "partial.json"))
+
+
+@pytest.mark.parametrize("name", vehicles.names())
+def test_every_group_fitted_far_from_the_file_still_passes_the_vehicle_files_checks(name, tmp_path):
+    data = vehicles.load(name)
+    p = Parametrisation(data, GROUPS)
+    log = tmp_path / "dive.csv"
+    log.write_text("time\n0\n")
+    for theta in np.random.default_rng(0).normal(0.0, 1.5, (5, p.size)).astype(np.float32):
+        fitted = fitted_vehicle(data, made_up_result(p, theta, np.ones(p.size, bool)), str(log))
+        check_data(json.loads(json.dumps(fitted)), "fitted")  # as identify.py writes it and train.py reads it
 
 
 def test_a_fitted_center_of_gravity_moves_the_thrusters_and_the_buoyancy_in_the_file(tmp_path):
