@@ -165,6 +165,10 @@ def start_run(config: TrainConfig, compiled: CompiledTrainer, executables: Execu
             run.done = True
             log(f"{out} ended when done at model {meta['episodes_min']} (stop_energy_ratio); nothing to train: "
                 f"pass a --total-episodes above {done['total_episodes']} to train on")
+        elif min(run.counts) >= config.total_episodes:  # asked for no more than it has: exit 0, saying so
+            at = min(run.counts)
+            log(f"the run is at {at} episodes, {'past' if at > config.total_episodes else 'at'} --total-episodes "
+                f"{config.total_episodes}; nothing to train: pass a --total-episodes above {at} to train on")
         run.saved_chunk = run.chunk
         run.successes = [[] for _ in seeds]
         for row in run.episodes_file.read():

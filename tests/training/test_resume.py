@@ -142,6 +142,18 @@ def test_resume__changing_the_run_config_is_refused_and_a_used_folder_needs_resu
     assert resumed == dataclasses.replace(config, resume=True, total_episodes=30)
 
 
+def test_resume__to_fewer_episodes_than_the_run_has_says_there_is_nothing_to_train(full_run, tmp_path):
+    config, full = full_run
+    out = tmp_path / "copy"
+    shutil.copytree(config.out_dir, out)
+    said = []
+    again = loop.run_training(dataclasses.replace(config, out_dir=str(out), resume=True, total_episodes=5),
+                              progress=False, log=said.append)
+    at = min(full["episodes"])
+    assert again["episodes"] == full["episodes"] and again["grad_steps"] == full["grad_steps"]  # nothing trained
+    assert f"the run is at {at} episodes, past --total-episodes 5; nothing to train" in "\n".join(said)
+
+
 def test_resume__checks_every_metric_file_before_it_cuts_any_back(full_run, tmp_path):
     config, _ = full_run
     copy = tmp_path / "copy"
