@@ -18,6 +18,7 @@ current, for trying the fit on a vehicle whose numbers are known. Exit 2 on a ba
 from __future__ import annotations
 
 import argparse
+import math
 import os
 from collections.abc import Sequence
 
@@ -54,7 +55,36 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         parser.error("a fit needs --fit GROUP ... and --out NEW.json")
     if args.out is not None and not args.out.endswith(".json"):
         parser.error(f"--out {args.out}: a vehicle file ends in .json")
+    problem = option_problem(args)
+    if problem:
+        fail(problem)
     return args
+
+
+MAX_CURRENT_M_S = 5.0  # --current's speed at most: the fastest tidal streams
+
+
+def option_problem(args: argparse.Namespace) -> str | None:
+    """The first option out of its range, as one line (None if all are in range)."""
+    finite = lambda *values: all(math.isfinite(v) for v in values)
+    if args.window < 3:
+        return f"--window must be >= 3 samples, got {args.window}"
+    if args.max_steps < 1:
+        return f"--max-steps must be >= 1, got {args.max_steps}"
+    if not (finite(args.rate) and args.rate > 0):
+        return f"--rate must be a finite number of samples per second > 0, got {args.rate}"
+    if not (finite(args.seconds) and args.seconds * args.rate >= 1):
+        return (f"--seconds must be finite and give at least 2 samples at --rate {args.rate} "
+                f"(>= {1 / args.rate:g} s), got {args.seconds}")
+    ranges = (("--sensor-noise", args.sensor_noise, math.inf), ("--action-noise", args.action_noise, 1.0))
+    for flag, (low, high), top in ranges:
+        if not (finite(low, high) and 0 <= low <= high <= top):
+            bound = "" if top == math.inf else f" <= {top:g}"
+            return f"{flag} LOW HIGH must be finite with 0 <= LOW <= HIGH{bound}, got {low} {high}"
+    if not finite(*args.current) or math.hypot(*args.current) > MAX_CURRENT_M_S:
+        return (f"--current X Y Z must be finite, at most {MAX_CURRENT_M_S:g} m/s in speed, "
+                f"got {' '.join(map(str, args.current))}")
+    return None
 
 
 def main(argv: Sequence[str] | None = None) -> int:

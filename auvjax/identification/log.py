@@ -62,10 +62,13 @@ def read_log(path: str, num_thrusters: int) -> DiveLog:
     """The dive of `path` for a vehicle of `num_thrusters` thrusters; LogError naming what is wrong."""
     if not os.path.isfile(path):
         raise LogError(f"dive log {path} does not exist")
-    with open(path, newline="", encoding="utf-8") as handle:
-        reader = csv.reader(handle)
-        header = [name.strip() for name in next(reader, [])]
-        body = [row for row in reader if row]
+    try:
+        with open(path, newline="", encoding="utf-8") as handle:
+            reader = csv.reader(handle)
+            header = [name.strip() for name in next(reader, [])]
+            body = [row for row in reader if row]
+    except UnicodeDecodeError:
+        raise LogError(f"dive log {path} is not a text CSV file (it is not UTF-8)") from None
     found = [name for name in header if name.startswith("thruster_")]
     if found and len(found) != num_thrusters:
         raise LogError(f"dive log {path} has {len(found)} thruster columns ({found[0]} ..); the vehicle has "
