@@ -46,10 +46,10 @@ def _url(tmp_path) -> str:
     return f"sqlite:///{tmp_path / 'jobs.db'}"
 
 
-def _jobs(tmp_path, presets, **flags):
+def _jobs(tmp_path, presets, url=None, **flags):
     flags = {**FLAGS, **flags}
     wanted = study_jobs.definition(presets, flags["seeds"], flags["episodes"], flags["seed"], None)
-    return study_jobs.open_jobs(_url(tmp_path), "study", wanted, list(study_jobs.experiments(presets)))
+    return study_jobs.open_jobs(url or _url(tmp_path), "study", wanted, list(study_jobs.experiments(presets)))
 
 
 @pytest.fixture
@@ -107,7 +107,7 @@ def test_study_jobs__two_workers_share_the_experiments_and_each_writes_the_repor
     by_worker = {name: worker for name, worker in stub_experiments}
     assert by_worker["tiny_a"] == by_worker["tiny_a_decomposed"] and len(set(by_worker.values())) == 2
     assert reports[0] == reports[1] == {"rows": ["tiny_a", "tiny_a_decomposed", "tiny_b", "tiny_c"]}
-    jobs = _jobs(tmp_path, presets)
+    jobs = _jobs(tmp_path, presets, storage)
     assert [t.state.name for t in jobs.study.get_trials()] == ["COMPLETE"] * 3
     stub_experiments.clear()
     assert _worker(presets, tmp_path) == reports[0] and stub_experiments == []  # all done: the report alone
@@ -279,12 +279,18 @@ def single_process(tmp_path_factory):
     return root / "study"
 
 
+@pytest.fixture(params=["sqlite", "postgresql"])
+def storage(request, tmp_path):
+    """The jobs' storage: a SQLite file, or a fresh database on the suite's throwaway PostgreSQL server."""
+    return _url(tmp_path) if request.param == "sqlite" else request.getfixturevalue("postgresql").database()
+
+
 @pytest.mark.slow
 def test_study_storage__two_workers_share_three_experiments_each_trained_once_the_report_a_single_processs(
-        tmp_path, single_process):
+        tmp_path, single_process, storage):
     presets = _write_presets(tmp_path / "presets", decomposed=True)
     out, logs = tmp_path / "study", [tmp_path / f"worker_{i}.log" for i in range(2)]
-    workers = [_start_worker(tmp_path / "presets", out, _url(tmp_path), log) for log in logs]
+    workers = [_start_worker(tmp_path / "presets", out, storage, log) for log in logs]
     codes = [worker.wait(timeout=900) for worker in workers]
     texts = [log.read_text() for log in logs]
     assert codes == [0, 0], [text[-2000:] for text in texts]
@@ -293,7 +299,7 @@ def test_study_storage__two_workers_share_three_experiments_each_trained_once_th
     assert sorted(claimed) == ["tiny_a", "tiny_b", "tiny_c"] and all(": claimed by " in text for text in texts)
     trainings = [line.split(":")[0] for text in texts for line in text.splitlines() if ": training 2 seed(s)" in line]
     assert sorted(trainings) == ["tiny_a", "tiny_b", "tiny_c"] and "resuming" not in "".join(texts)
-    jobs = _jobs(tmp_path, presets)
+    jobs = _jobs(tmp_path, presets, storage)
     assert [t.state.name for t in jobs.study.get_trials()] == ["COMPLETE"] * 3
     for name in TINY_SEEDS:
         episodes = (out / name / "train" / "episodes.csv").read_text().splitlines()[1:]
@@ -302,22 +308,22 @@ def test_study_storage__two_workers_share_three_experiments_each_trained_once_th
     # Later, from anywhere: the report alone, equal to the workers'.
     before = (out / "report.json").read_text()
     (out / "report.json").unlink()
-    study_workers.report_only(presets, 2, 4, 0, str(out), _url(tmp_path), "study")
+    study_workers.report_only(presets, 2, 4, 0, str(out), storage, "study")
     assert (out / "report.json").read_text() == before
 
 
 @pytest.mark.slow
 def test_study_storage__a_worker_killed_mid_training_is_retried_by_the_other_as_an_uninterrupted_run(
-        tmp_path, single_process):
+        tmp_path, single_process, storage):
     presets = _write_presets(tmp_path / "presets", names=("tiny_a", "tiny_b"))
     out, logs = tmp_path / "study", [tmp_path / "killed.log", tmp_path / "survivor.log"]
     # The first worker dies just before its training's second checkpoint lands (model_4 saved, model_8 not).
-    killed = _start_worker(tmp_path / "presets", out, _url(tmp_path), logs[0], jobs="1,6,0.5",
+    killed = _start_worker(tmp_path / "presets", out, storage, logs[0], jobs="1,6,0.5",
                            kill_at=os.path.join("checkpoints", "model_8"))
     deadline = time.monotonic() + 600
     while ": claimed by " not in logs[0].read_text() and killed.poll() is None and time.monotonic() < deadline:
         time.sleep(0.5)
-    survivor = _start_worker(tmp_path / "presets", out, _url(tmp_path), logs[1], jobs="1,6,0.5")
+    survivor = _start_worker(tmp_path / "presets", out, storage, logs[1], jobs="1,6,0.5")
     assert killed.wait(timeout=600) == -signal.SIGKILL, logs[0].read_text()[-2000:]
     assert survivor.wait(timeout=900) == 0, logs[1].read_text()[-2000:]
     first = logs[0].read_text().split(": claimed by ")[0].splitlines()[-1]
@@ -325,7 +331,7 @@ def test_study_storage__a_worker_killed_mid_training_is_retried_by_the_other_as_
     survivor_log = logs[1].read_text()
     assert "tiny_b: training 2 seed(s)" in survivor_log and "tiny_a: resuming 2 seed(s)" in survivor_log
     # The storage: the killed worker's job failed by its stale heartbeat, its retry done; tiny_b's done once.
-    jobs = _jobs(tmp_path, presets)
+    jobs = _jobs(tmp_path, presets, storage)
     trials = {(t.user_attrs["experiment"], t.state.name) for t in jobs.study.get_trials()}
     assert trials == {("tiny_a", "FAIL"), ("tiny_a", "COMPLETE"), ("tiny_b", "COMPLETE")}
     assert len(jobs.study.get_trials()) == 3

@@ -5,10 +5,8 @@ recorded as failed."""
 import csv
 import json
 import os
-import shutil
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import optuna  # the sweep extra; the test extra installs it
@@ -122,55 +120,24 @@ def test_sweep__a_diverging_trial_is_failed_with_its_reason_and_not_retried(tmp_
     assert sweep.finished_count(study) == 1  # the interrupted trial does not count
 
 
-def _postgres_bin():
-    for version in ("15", "16", "14"):
-        folder = Path(f"/usr/lib/postgresql/{version}/bin")
-        if (folder / "initdb").exists():
-            return folder
-    return None
-
-
 @pytest.mark.slow
-def test_sweep__two_workers_share_one_postgresql_study_and_no_trial_runs_twice(tmp_path):
-    binaries = _postgres_bin()
-    if binaries is None:
-        pytest.skip("PostgreSQL is not installed (the project's machines have PostgreSQL 15)")
-    # A throwaway cluster, run as a non-root user where the test runs as root (postgres refuses root).
-    as_user = ["runuser", "-u", "nobody", "--"] if os.geteuid() == 0 else []
-    cluster = Path(tempfile.mkdtemp(prefix="auvjax-pg-"))  # outside pytest's root-only tmp folder
-    data, sockets = cluster / "data", cluster / "sock"
-    for folder in (data, sockets):
-        folder.mkdir()
-    if as_user:
-        for folder in (cluster, data, sockets):
-            shutil.chown(folder, "nobody")
-    port = str(20000 + os.getpid() % 10000)
-    run = lambda *cmd: subprocess.run([*as_user, *cmd], check=True, capture_output=True, text=True, timeout=120,
-                                      cwd=cluster)
-    run(str(binaries / "initdb"), "-D", str(data), "-A", "trust", "-U", "postgres")
-    run(str(binaries / "pg_ctl"), "-D", str(data), "-w", "-l", str(cluster / "pg.log"), "-o",
-        f"-p {port} -k {sockets} -c listen_addresses=''", "start")
-    try:
-        run(str(binaries / "createdb"), "-h", str(sockets), "-p", port, "-U", "postgres", "optuna")
-        url = f"postgresql://postgres@/optuna?host={sockets}&port={port}"
-        space, base = _write(tmp_path, "space.yaml", SEED_SPACE), _write(tmp_path, "base.yaml", TINY_BASE)
-        out = tmp_path / "sweep"
-        workers = [subprocess.Popen(_sweep_command(space, base, out, 4, "--storage", url), stdout=subprocess.PIPE,
-                                    stderr=subprocess.STDOUT, text=True) for _ in range(2)]
-        outputs = [w.communicate(timeout=900)[0] for w in workers]
-        assert [w.returncode for w in workers] == [0, 0], [o[-2000:] for o in outputs]
-        trials = optuna.load_study(study_name="auvjax", storage=url).get_trials()
-        complete = [t for t in trials if t.state.name == "COMPLETE"]
-        # Both workers pulled trials (each ran at least one), no trial ran twice, no folder was shared.
-        assert 4 <= len(complete) <= 5 and len(trials) == len(complete)
-        ran = [line for o in outputs for line in o.splitlines() if line.startswith("trial ") and " -> " in line]
-        assert all(any(line.startswith("trial ") and " -> " in line for line in o.splitlines()) for o in outputs)
-        numbers = [int(line.split(":")[0].split()[1]) for line in ran]
-        assert sorted(numbers) == sorted(t.number for t in trials) and len(set(numbers)) == len(numbers)
-        assert len({t.user_attrs["run_dir"] for t in complete}) == len(complete)
-    finally:
-        run(str(binaries / "pg_ctl"), "-D", str(data), "-w", "-m", "fast", "stop")
-        shutil.rmtree(cluster, ignore_errors=True)
+def test_sweep__two_workers_share_one_postgresql_study_and_no_trial_runs_twice(tmp_path, postgresql):
+    url = postgresql.database()  # a throwaway server (tests/conftest.py), as root or not
+    space, base = _write(tmp_path, "space.yaml", SEED_SPACE), _write(tmp_path, "base.yaml", TINY_BASE)
+    out = tmp_path / "sweep"
+    workers = [subprocess.Popen(_sweep_command(space, base, out, 4, "--storage", url), stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True) for _ in range(2)]
+    outputs = [w.communicate(timeout=900)[0] for w in workers]
+    assert [w.returncode for w in workers] == [0, 0], [o[-2000:] for o in outputs]
+    trials = optuna.load_study(study_name="auvjax", storage=url).get_trials()
+    complete = [t for t in trials if t.state.name == "COMPLETE"]
+    # Both workers pulled trials (each ran at least one), no trial ran twice, no folder was shared.
+    assert 4 <= len(complete) <= 5 and len(trials) == len(complete)
+    ran = [line for o in outputs for line in o.splitlines() if line.startswith("trial ") and " -> " in line]
+    assert all(any(line.startswith("trial ") and " -> " in line for line in o.splitlines()) for o in outputs)
+    numbers = [int(line.split(":")[0].split()[1]) for line in ran]
+    assert sorted(numbers) == sorted(t.number for t in trials) and len(set(numbers)) == len(numbers)
+    assert len({t.user_attrs["run_dir"] for t in complete}) == len(complete)
 
 
 @pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning", "ignore:Heartbeat of storage")
