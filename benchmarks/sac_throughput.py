@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/sac_throughput.py --seeds 1 4 --updates 200 --repeats 7
     .venv/bin/python benchmarks/sac_throughput.py --seeds 1 --algorithms v1 v2 v3 --no-train
+    .venv/bin/python benchmarks/sac_throughput.py --config configs/thesis_code/s6_3_2_1_full.yaml --seeds 1 4
 
 Measures, each with compile time reported apart and the median of `--repeats` timed calls:
 - `update`: `--updates` jitted SAC v1 updates (value, Q, policy, Polyak) in one `lax.scan`
@@ -13,6 +14,9 @@ Measures, each with compile time reported apart and the median of `--repeats` ti
   the default TrainConfig via `run_chunk`, vmapped over seeds.
 All configurations of a kind are compiled first, then their timed calls take turns (round
 robin), so the ratios between them are measured at the same moments of a noisy machine.
+`--config` times another training config (a train.py YAML or a study preset) instead of the defaults:
+its nets, batch, SAC options and, for `train`, its envs and updates per iteration (the published
+code's SAC of `configs/thesis_code/`: 1 env x 1 update per iteration, batch 256).
 Writes `benchmarks/results/sac_throughput.json` (`--out`). Never asserts.
 """
 
@@ -26,12 +30,14 @@ import platform
 import statistics
 import sys
 import time
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import minimal_sac  # benchmarks/minimal_sac.py, a sibling
 
 from auvjax.config import TrainConfig
+from auvjax.experiments.presets import preset_train_config
 from auvjax.learning.demonstrations import make_study_trainer
 from auvjax.learning.replay_buffer import example_transition
 from auvjax.learning.trainer import member_params
@@ -90,7 +96,9 @@ def prepare_update(config: TrainConfig, seeds: int, updates: int, minimal: bool 
     keys = jax.vmap(lambda k: jax.random.split(k, updates))(jax.random.split(jax.random.key(1), seeds))
     compiled, compile_s = _compile(jax.jit(jax.vmap(run)), (states, keys))
     row = {"impl": "minimal" if minimal else f"auvjax {algorithm}", "algorithm": algorithm, "seeds": seeds,
-           "updates_per_call": updates, "compile_s": compile_s}
+           "updates_per_call": updates, "batch_size": config.sac.batch_size, "compile_s": compile_s}
+    if not minimal:
+        row.update(hidden_sizes=list(config.sac.hidden_sizes), policy_gradient=config.sac.policy_gradient)
     return compiled, (states, keys), row
 
 
@@ -134,13 +142,16 @@ def main() -> None:
     parser.add_argument("--algorithms", nargs="+", default=["v1"], choices=["v1", "v2", "v3"],
                         help="auvjax SAC variants whose updates are timed (sac.algorithm)")
     parser.add_argument("--no-train", action="store_true", help="skip the training-iteration rows")
+    parser.add_argument("--config", default=None, help="a train.py YAML or study preset to time instead of the "
+                        "defaults (e.g. configs/thesis_code/s6_3_2_1_full.yaml)")
     parser.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "sac_throughput.json"))
     args = parser.parse_args()
-    base = TrainConfig()
+    base = TrainConfig() if args.config is None else preset_train_config(Path(args.config))
     train_config = dataclasses.replace(base, iterations_per_chunk=args.iterations,
                                        sac=dataclasses.replace(base.sac, buffer_size=100_000))
     results = {"jax": jax.__version__, "device": str(jax.devices()[0]), "platform": platform.platform(),
                "cpu_count": os.cpu_count(), "dtype": "float32", "batch_size": base.sac.batch_size,
+               "config": args.config,
                "command": "python " + " ".join([os.path.relpath(__file__)] + sys.argv[1:]),
                "load_average_start": list(os.getloadavg()), "update": [], "train": []}
     # All configurations of a kind are compiled first and then timed in turn (round robin), so

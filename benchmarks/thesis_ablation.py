@@ -1,0 +1,134 @@
+"""The published code's SAC, one difference at a time: §6.3.2.1's Tables 6.2 and 6.3, per ablation preset.
+
+Reads a study folder of `configs/thesis_ablation/` (study.py's layout: OUT/<preset>/test_<N>/seeds.json, each seed's
+model N against the PID on the same paired test episodes; OUT/<preset>/train/validation.csv, the updates and env steps
+at each model) and writes one page (default docs/results/thesis-ablation.md): per tested model, one row per preset
+with every seed's success, collision and timeout rates, steps, mean ||u|| and sum ||u||, the mean over seeds with its
+95 % bootstrap interval (study.py's), the PID's value on the same episodes, the updates and env steps per seed at that
+model and the training's minutes; the thesis's own SAC and PID of the table beside them
+(benchmarks/thesis/chapter6.json). A preset not run yet is listed as such. Exit 0 when written; 2, with one line, on
+an unreadable input.
+
+    .venv/bin/python benchmarks/thesis_ablation.py --study-dir runs/thesis_ablation
+"""
+
+import argparse
+import csv
+import json
+import os
+import shlex
+import sys
+
+from auvjax.cli import fail, run_script
+from auvjax.files import provenance, results
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# preset -> what it switches to the published code's (docs/task.md §5's numbers), in the page's order
+PRESETS = {
+    "text": "none (configs/thesis, the text's SAC)",
+    "alpha_1": "2: alpha 1",
+    "likelihood_ratio": "3: likelihood-ratio gradient + penalties",
+    "second_arrival": "4: bootstrapped second-arrival success",
+    "observed_distance": "5: reward on the observed distance",
+    "sampled_test": "6: sampled test actions (text's models)",
+    "code_batched": "2-6 together",
+}
+MODELS = {600: "6.2", 1300: "6.3"}
+COLUMNS = (("success rate (%)", "Success rate (%)", 1), ("collision rate (%)", "Collision rate (%)", 1),
+           ("timeout rate (%)", "Timeout failure rate (%)", 1), ("mean steps", "Mean number of steps", 0),
+           ("mean ||u|| (rad/s)", "Mean of ‖u‖", 0), ("mean sum ||u|| (1e5 rad/s)", "Mean of Σ‖u‖ (·10^5)", 3))
+
+
+def read_json(path: str):
+    try:
+        with open(path, encoding="utf-8") as f:
+            return json.load(f)
+    except (OSError, ValueError) as error:
+        raise ValueError(f"cannot read {path}: {error}") from None
+
+
+def counters(train_dir: str, tested_models: list[dict]) -> tuple[list[int], list[int]]:
+    """(updates, env steps) per seed at each seed's tested model, from the training's validation.csv."""
+    path = os.path.join(train_dir, "validation.csv")
+    try:
+        with open(path, encoding="utf-8", newline="") as f:
+            rows = {(int(r["model"]), int(r["member"])): r for r in csv.DictReader(f)}
+    except (OSError, KeyError, ValueError) as error:
+        raise ValueError(f"cannot read {path}: {error}") from None
+    keys = [(int(m["model"]), int(m["seed_index"])) for m in tested_models]
+    if any(key not in rows for key in keys):
+        raise ValueError(f"{path} has no row for a tested model: {[m['model'] for m in tested_models]}")
+    picked = [rows[key] for key in keys]
+    return [int(r["grad_steps"]) for r in picked], [int(r["env_steps"]) for r in picked]
+
+
+def cell(entry: dict, decimals: int) -> str:
+    seeds = " / ".join(f"{v:.{decimals}f}" for v in entry["per_seed"])
+    return f"{seeds}; **{entry['mean']:.{decimals}f}** [{entry['low']:.{decimals}f}, {entry['high']:.{decimals}f}]"
+
+
+def table(study_dir: str, model: int, thesis: dict) -> list[str]:
+    rows = {r["metric"]: r for r in thesis["rows"]}
+    head = ["preset", "the code's", *(label for _, label, _ in COLUMNS), "updates per seed", "env steps per seed",
+            "training min"]
+    lines = [f"### Model {model} (Table {MODELS[model]})", "",
+             "Each cell: the 4 seeds; **mean** [95 % bootstrap interval over seeds].", "",
+             "| " + " | ".join(head) + " |", "|---|---|" + "---:|" * (len(head) - 2)]
+    pid_values: dict[str, float] = {}
+    for name, switched in PRESETS.items():
+        folder = os.path.join(study_dir, name, f"test_{model}")
+        if not os.path.isfile(os.path.join(folder, "seeds.json")):
+            lines.append(f"| `{name}` | {switched} | " + " | ".join(["not run yet"] * (len(head) - 2)) + " |")
+            continue
+        tested = read_json(os.path.join(folder, "seeds.json"))
+        metrics = tested["metrics"]
+        pid_values.update({metric: metrics[metric]["PID"] for metric, _, _ in COLUMNS})
+        train = os.path.join(study_dir, "text" if name == "sampled_test" else name, "train")
+        updates, env_steps = counters(train, tested["models"])
+        summary = read_json(os.path.join(train, "summary.json"))
+        minutes = summary.get("wall_time_s", float("nan")) / 60
+        values = [cell(metrics[metric], decimals) for metric, _, decimals in COLUMNS]
+        lines.append(f"| `{name}` | {switched} | " + " | ".join(values) + " | "
+                     + " / ".join(f"{u:,}" for u in updates) + " | " + " / ".join(f"{s:,}" for s in env_steps)
+                     + f" | {minutes:.1f} |")
+    if pid_values:
+        lines.append("| auvjax's PID (same episodes) | | " + " | ".join(
+            f"{pid_values[metric]:.{decimals}f}" for metric, _, decimals in COLUMNS) + " | | | |")
+    lines.append("| the thesis's SAC | | " + " | ".join(str(rows[label]["sac"]) for _, label, _ in COLUMNS)
+                 + " | = env steps | not reported | |")
+    lines.append("| the thesis's PID | | " + " | ".join(str(rows[label]["pid"]) for _, label, _ in COLUMNS)
+                 + " | | | |")
+    return lines + [""]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--study-dir", default="runs/thesis_ablation", help="study.py's folder of the presets")
+    parser.add_argument("--out", default=os.path.join(REPO, "docs", "results", "thesis-ablation.md"))
+    args = parser.parse_args()
+    thesis = {t["table"]: t for t in read_json(os.path.join(REPO, "benchmarks", "thesis", "chapter6.json"))["tables"]}
+    try:
+        body = [line for model in MODELS for line in table(args.study_dir, model, thesis[MODELS[model]])]
+    except (ValueError, KeyError) as error:
+        fail(str(error))
+    command = "python " + " ".join(shlex.quote(a) for a in [os.path.relpath(__file__, REPO), *sys.argv[1:]])
+    cpu = provenance.cpu_info()
+    machine = (f"{cpu.get('model') or cpu.get('processor') or 'unknown'} ({cpu.get('logical_cpus')} logical CPUs, "
+               f"{cpu.get('machine')})")
+    header = [
+        "# The published code's SAC, one difference at a time (§6.3.2.1)", "",
+        f"Written by `{command}` at commit `{provenance.git_commit(REPO)}` on {machine}, from "
+        f"the study folder `{args.study_dir}` and the presets `configs/thesis_ablation/` "
+        "(`python study.py --presets-dir configs/thesis_ablation PRESET --seeds 4 --out-dir DIR`).", "",
+        "Each preset is `configs/thesis/s6_3_2_1_full.yaml` (the text's SAC at auvjax's batched rate: 128 envs x 4 "
+        "updates per vector step, 5000 random warm-up transitions) with the published code's options named in its "
+        "row switched on (docs/task.md §5 gives each one's line of the code). 500 paired test episodes (seed 0) per "
+        "seed's model N against auvjax's PID; the thesis's numbers are its Tables 6.2 and 6.3.", "",
+    ]
+    results.write_text_atomic(args.out, "\n".join(header + body))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    run_script(main)

@@ -1,0 +1,37 @@
+# Thesis §6.4.2.2, no table: the harder task, 600 default-PID episodes, then the buffer emptied and 2600 SAC episodes; did not converge, no model tested. The published code's SAC.
+# The published code's SAC (YoannSOLA/Soft-Actor-Critic_for_RexROV2, rl_control_uuv/scripts/, docs/task.md §5): this
+# preset is configs/thesis/s6_4_2_2_lfd_bootstrap.yaml with only these changes, each a line of that code:
+# - one env, one update per env step from 2,000 transitions (mainRexRov.py: soft_q_update once per step once
+#   len(replay_buffer) >= 2 * MAX_STEPS), the policy acting from the first step (no random phase);
+# - no temperature (alpha 1 on the x40 reward: next_value = expected_new_q_value - log_prob);
+# - the likelihood-ratio policy gradient with its 1e-3 penalties on the mean and log std (models.py normal.sample(),
+#   policy_loss = mean(log_prob (log_prob - (Q - V)).detach()) + mean_lambda ... + std_lambda ...);
+# - a success that bootstraps and ends the episode on its second step inside the sphere (envRexRov.py: reached never
+#   sets done; mainRexRov.py: target_number > nb_target);
+# - the reward on the observed distance (envRexRov.py setReward: state[-3:]);
+# - no x/y collisions (envRexRov.py getState: the x/y test commented out);
+# - test actions sampled, as in training (is_training False runs the same loop).
+# Not modelled: the previous action in the state as a(t-1) noisy and mapped to [0, 1], the buffer's noisy action and
+# batch norm's all-training-mode updates with momentum 0.1 (docs/task.md §5 lists them). Training is bound by its
+# updates: one per env step, hours per experiment on 2 cores (docs/results/study-reproduced.md).
+demonstrations: bootstrap
+demonstration_episodes: 600
+total_episodes: 2100
+checkpoint_episodes: [700, 800, 900, 1000, 1100, 1200, 1300, 1400, 1500, 1600, 1700, 1800, 1900, 2000, 2100, 2350, 2600, 2850, 3100]
+test_models: []
+out_dir: runs/thesis_code/s6_4_2_2_lfd_bootstrap
+num_envs: 1
+updates_per_iteration: 1
+learning_starts: 2000
+random_steps: 0
+iterations_per_chunk: 1000
+stop_energy_ratio: null
+env: {task: hard, reward: v2, observation: full, success_end: second_arrival, reward_distance: observed,
+      xy_collisions: false}
+sac: {hidden_sizes: [256, 256], leaky_relu_slope: 0.01, init_scale: 3.0e-3, learning_rate: 3.0e-4,
+      gamma: 0.99, tau: 0.005, alpha: 1.0, policy_gradient: likelihood_ratio,
+      policy_mean_penalty: 1.0e-3, policy_log_std_penalty: 1.0e-3, batch_size: 256, input_length_scale: 1.0,
+      critic_layer_norm: false,
+      buffer_size: 2000000}
+thesis: {section: "6.4.2.2", tables: {}, run_length: 2600, curve: "6.4.2.2", model_offset: 600}
+evaluate: {stochastic: true}
