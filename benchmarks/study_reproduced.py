@@ -30,6 +30,7 @@ from thesis.study_files import (
     THESIS_ROWS,
     InputError,
     Measured,
+    Tested,
     as_float,
     decimals_of,
     load_thesis,
@@ -114,6 +115,8 @@ def _printed(value: Any) -> str:
 # seed 0 as the study's evaluations, so a table not run yet still has auvjax's PID beside the thesis's.
 PID_TABLE = os.path.join(REPO, "benchmarks", "results", "pid_table", "pid_table.json")
 PID_VARIANT = "trajectory, study noise (default)"
+# The published code's SAC (configs/thesis_code/, one update per env step): its study's summary files.
+CODE_STUDY = os.path.join(REPO, "benchmarks", "results", "thesis_code")
 PID_ALONE = "‡"
 
 
@@ -128,12 +131,19 @@ def read_pid_alone(path: str) -> dict[str, dict[str, float]]:
         raise InputError(f"{path}: no {PID_VARIANT!r} row for the simple and hard tasks ({error})") from None
 
 
+def _tested_of(table: Mapping[str, Any], measured: Measured | None) -> Tested | None:
+    """The evaluation of a table's model in one study (None: no preset names the table, or not tested yet)."""
+    return measured.tested.get(measured.model_of(table["table"])) if measured else None
+
+
 def table_lines(table: Mapping[str, Any], measured: Measured | None,
-                pid_alone: Mapping[str, Mapping[str, float]] | None = None) -> list[str]:
-    """The page's block of one thesis table: its rows beside auvjax's, or "not run yet"."""
+                pid_alone: Mapping[str, Mapping[str, float]] | None = None,
+                code: Measured | None = None) -> list[str]:
+    """The page's block of one thesis table: its rows beside auvjax's (the text's SAC, the code's), or "not run yet"."""
     model = table["model_episodes"]
     ours = measured.model_of(table["table"]) if measured else model
     tested = measured.tested.get(ours) if measured else None
+    code_tested = _tested_of(table, code)
     counted = f" (the thesis's model {model} + the {ours - model} PID episodes it does not count)" if ours != model \
         else ""
     lines = [f"### Table {table['table']} — {table['caption']}", "",
@@ -148,10 +158,15 @@ def table_lines(table: Mapping[str, Any], measured: Measured | None,
     else:
         lines += [f"auvjax: preset `{measured.experiment.preset}`, each seed's model {ours}{counted} "
                   f"(`{tested.folder}`), {tested.episodes or 'n/a'} paired test episodes per controller."]
+    code_preset = f"preset `{code.experiment.preset}`" if code else "no preset"
+    lines += [f"The published code's SAC ({code_preset} of the code's presets, one update per env step): "
+              + (f"each seed's model (`{code_tested.folder}`), mean [95 %] in the last column." if code_tested
+                 else f"{NOT_RUN}.")]
     lines.append("")
     seeds = [f"seed {m.get('seed', i)}" for i, m in enumerate(tested.models)] if tested else []
     head = ["thesis row", "auvjax metric", "thesis PID", "thesis SAC", "auvjax PID"]
     head += [f"auvjax SAC {s}" for s in seeds] + ["auvjax SAC mean [95 %]"] if tested else ["auvjax SAC"]
+    head += ["auvjax code's SAC mean [95 %]"]
     lines += ["| " + " | ".join(head) + " |", "|---|---|" + "---:|" * (len(head) - 2)]
     thesis_rows = [(r["metric"], project_metric(r["metric"]), _printed(r["pid"]), _printed(r["sac"]), decimals_of(
         r["metric"])) for r in table["rows"]] + [("(no thesis row)", DIVERGED, "—", "—", 1)]
@@ -165,19 +180,31 @@ def table_lines(table: Mapping[str, Any], measured: Measured | None,
             pid_value = tested.pid(metric) if metric in tested.metrics else math.nan
             cells = [_cell(pid_value, decimals)] + [_cell(v, decimals) for v in values] + [
                 _interval_cell(values, decimals)]
+        code_values = code_tested.per_seed(metric) if code_tested and metric in code_tested.metrics else []
+        cells.append(_interval_cell(code_values, decimals) if code_tested else NOT_RUN)
         lines.append(f"| {label} | {_code(metric)} | {pid} | {sac} | " + " | ".join(cells) + " |")
     if tested is not None and measured is not None:
         counters = [measured.training.model_counters(m) if measured.training else (None, None) for m in tested.models]
         rows = [("model tested (training episodes)", str(model), [float(m["model"]) for m in tested.models]),
                 ("gradient updates at that model", "= its env steps", [as_float(c[0]) for c in counters]),
                 ("env steps at that model", "not reported", [as_float(c[1]) for c in counters])]
-        for label, thesis_value, values in rows:
+        code_rows = _counter_means(code, code_tested)
+        for (label, thesis_value, values), code_mean in zip(rows, code_rows, strict=True):
             mean = "" if label.startswith("model") else _cell(seed_interval(values)[0], 0)
             lines.append(f"| {label} | | — | {thesis_value} | — | " + " | ".join(_cell(v, 0) for v in values)
-                         + f" | {mean} |")
+                         + f" | {mean} | {code_mean} |")
     else:
-        lines.append(f"| model tested (training episodes) | | — | {model} | — | {NOT_RUN} |")
+        lines.append(f"| model tested (training episodes) | | — | {model} | — | {NOT_RUN} | |")
     return lines + [""]
+
+
+def _counter_means(code: Measured | None, tested: Tested | None) -> list[str]:
+    """The code's SAC's cells of the three counter rows: models tested, mean updates and env steps ("" if none)."""
+    if code is None or tested is None:
+        return ["", "", ""]
+    counters = [code.training.model_counters(m) if code.training else (None, None) for m in tested.models]
+    models = ", ".join(f"{int(m['model']):,}" for m in tested.models)
+    return [models] + [_cell(seed_interval([as_float(c[i]) for c in counters])[0], 0) for i in (0, 1)]
 
 
 def experiment_lines(study: Sequence[Measured], skipped: Sequence[str]) -> list[str]:
@@ -269,26 +296,32 @@ def curve_lines(thesis: Mapping[str, Any], study: Sequence[Measured], page: str,
     return lines
 
 
-def finding_lines(thesis: Mapping[str, Any], study: Sequence[Measured]) -> list[str]:
-    ours, theirs = auvjax_numbers(thesis, study), thesis_numbers(thesis)
+def _status_cell(finding: Any, numbers: Numbers) -> str:
+    """auvjax's status of a finding on one study's numbers, and the tables it could not use yet."""
+    status: Status = finding.check(numbers)
+    missing = not_run(finding, numbers)
+    partial = (f" (on {', '.join(t for t in finding.tables if t not in missing)}; {', '.join(missing)} not run yet)"
+               if missing and status is not None else "")
+    return f"**{STATUS_WORDS['auvjax'][status]}**{partial}"
+
+
+def finding_lines(thesis: Mapping[str, Any], study: Sequence[Measured], code: Sequence[Measured] = ()) -> list[str]:
+    ours, theirs, code_numbers = auvjax_numbers(thesis, study), thesis_numbers(thesis), auvjax_numbers(thesis, code)
     lines = ["| thesis's finding | evidence | rule (status \"yes\" when it holds) | the rule on the thesis's numbers | "
-             "auvjax |", "|---|---|---|---|---|"]
+             "auvjax, the text's SAC | auvjax, the code's SAC |", "|---|---|---|---|---|---|"]
     for finding in FINDINGS:
-        status: dict[str, Status] = {"thesis": finding.check(theirs), "auvjax": finding.check(ours)}
-        missing = not_run(finding, ours)
-        partial = (f" (on {', '.join(t for t in finding.tables if t not in missing)}; {', '.join(missing)} not run yet)"
-                   if missing and status["auvjax"] is not None else "")
         lines.append(f"| {finding.text} | {finding.evidence} | {finding.rule} | "
-                     f"{STATUS_WORDS['thesis'][status['thesis']]} | **{STATUS_WORDS['auvjax'][status['auvjax']]}**"
-                     f"{partial} |")
+                     f"{STATUS_WORDS['thesis'][finding.check(theirs)]} | {_status_cell(finding, ours)} | "
+                     f"{_status_cell(finding, code_numbers)} |")
     return lines + [""]
 
 
 def build_page(thesis: Mapping[str, Any], study: Sequence[Measured], skipped: Sequence[str], page: str,
                figures_dir: str, command: str, study_dir: str, presets_dir: str,
-               pid_alone: Mapping[str, Mapping[str, float]] | None = None) -> str:
-    """The page's markdown (writing its figures into `figures_dir`)."""
+               pid_alone: Mapping[str, Mapping[str, float]] | None = None, code: Sequence[Measured] = ()) -> str:
+    """The page's markdown (writing its figures into `figures_dir`); `code`: the code's SAC's study, if run."""
     by_table = {t: m for m in study for t in m.experiment.tables.values()}
+    code_by_table = {t: m for m in code for t in m.experiment.tables.values()}
     run = sum(1 for t, m in by_table.items() if m.model_of(t) in m.tested)
     cpu = provenance.cpu_info()
     mapping = [f"| {row} | {_code(project_metric(row))} |" for row in THESIS_ROWS]
@@ -320,7 +353,7 @@ def build_page(thesis: Mapping[str, Any], study: Sequence[Measured], skipped: Se
         "--episodes 500 --seed 0`, its default variant on the table's task): the same paired test episodes as the "
         "study's evaluations, whose PID column it equals.", ""]
     for table in thesis["tables"]:
-        lines += table_lines(table, by_table.get(table["table"]), pid_alone)
+        lines += table_lines(table, by_table.get(table["table"]), pid_alone, code_by_table.get(table["table"]))
     lines += ["## Training: successes per 100 episodes", "",
               "auvjax's seeds thin, their mean thick, the thesis's list dashed (one entry per block of 100 episodes). "
               "Where the PID drives the training (learning from demonstration) the successes are the PID's, in the "
@@ -328,7 +361,9 @@ def build_page(thesis: Mapping[str, Any], study: Sequence[Measured], skipped: Se
               "## Findings", "",
               "Each status is computed from the numbers above by the rule beside it (benchmarks/thesis/findings.py); "
               "the rule is also applied to the thesis's own numbers, where every rule should hold. A rule that needs "
-              "an experiment not run yet says so.", "", *finding_lines(thesis, study)]
+              "an experiment not run yet says so. Each finding is judged on both of auvjax's SACs: the thesis text's "
+              "(the presets above) and the published code's (its presets, at one update per env step).", "",
+              *finding_lines(thesis, study, code)]
     return "\n".join(lines)
 
 
@@ -342,6 +377,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--figures-dir", default=None, help="where the figures go (default: beside the page, "
                         "in a folder of its name: docs/results/study-reproduced/)")
     parser.add_argument("--thesis", default=THESIS_FILE, help="the thesis's numbers (benchmarks/thesis/chapter6.json)")
+    parser.add_argument("--code-study-dir", default=CODE_STUDY, help="the study folder of the published code's SAC "
+                        "(study.py on --code-presets-dir); a missing folder: its column says not run yet")
+    parser.add_argument("--code-presets-dir", default="configs/thesis_code", help="the code's SAC's presets")
     parser.add_argument("--pid-table", default=PID_TABLE, help="the PID alone on both tasks (benchmarks/pid_table.py's "
                         "pid_table.json), for the tables not run yet; a missing file: none")
     args = parser.parse_args(argv)
@@ -355,8 +393,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise InputError(f"study folder {args.study_dir!r} does not exist (study.py writes it; an empty folder "
                              "gives the thesis's numbers alone)")
         study = read_study(args.study_dir, experiments)
+        code: list[Measured] = []
+        if os.path.isdir(args.code_study_dir):
+            code = read_study(args.code_study_dir, read_presets(args.code_presets_dir, thesis)[0])
         text = build_page(thesis, study, skipped, args.out, figures_dir, command, args.study_dir, args.presets_dir,
-                          read_pid_alone(args.pid_table))
+                          read_pid_alone(args.pid_table), code)
         results.write_text_atomic(args.out, text)
     except (InputError, OSError) as error:
         fail(str(error))

@@ -172,30 +172,32 @@ def test_study_reproduced__every_table_with_the_fake_numbers_in_their_cells(buil
     success = cells(six_two, "Success rate (%)")
     assert success[0] == "`success rate (%)`"
     # thesis PID, thesis SAC (as printed), auvjax's PID, seed 0, seed 1, their mean [scipy's percentile interval]
-    assert success[1:] == ["97.2", "97.0", "97.0", "98.2", "99.4", "98.8 [98.2, 99.4]"]
-    assert cells(six_two, "Mean of Σ‖u‖ (·10^5)")[1:] == ["1.065", "0.864", "1.590", "1.000", "1.100",
+    # ... and the published code's SAC, whose study is not run here
+    assert success[1:] == ["97.2", "97.0", "97.0", "98.2", "99.4", "98.8 [98.2, 99.4]", "not run yet"]
+    assert cells(six_two, "Mean of Σ‖u‖ (·10^5)")[1:-1] == ["1.065", "0.864", "1.590", "1.000", "1.100",
                                                           "1.050 [1.000, 1.100]"]
     assert cells(six_two, "(Success) Mean of dδ (m)")[0] == "`mean d_delta (m) (S)`"
     six_three = block(page, "6.3")
-    assert cells(six_three, "model tested (training episodes)")[1:] == ["—", "1300", "—", "1,302", "1,302", ""]
-    assert cells(six_three, "gradient updates at that model")[4:] == ["260,145", "260,146", "260,146"]
-    assert cells(six_three, "env steps at that model")[2:] == ["not reported", "—", "260,400", "260,401", "260,400"]
+    assert cells(six_three, "model tested (training episodes)")[1:] == ["—", "1300", "—", "1,302", "1,302", "", ""]
+    assert cells(six_three, "gradient updates at that model")[4:] == ["260,145", "260,146", "260,146", ""]
+    assert cells(six_three, "env steps at that model")[2:] == ["not reported", "—", "260,400", "260,401", "260,400",
+                                                               ""]
     assert cells(six_three, "(Success) Mean of dδ (m)")[4:6] == ["3.00", "1.00"]
     six_21 = block(page, "6.21")
     assert "each seed's model 1400 (the thesis's model 1000 + the 400 PID episodes it does not count)" in six_21[3]
-    assert cells(six_21, "Success rate (%)")[1:] == ["90.6", "42.6", "92.0", "45.0", "45.0"]  # one seed: no interval
-    assert cells(six_21, "gradient updates at that model")[4:] == ["280,000", "280,000"]
+    assert cells(six_21, "Success rate (%)")[1:-1] == ["90.6", "42.6", "92.0", "45.0", "45.0"]  # one seed: no interval
+    assert cells(six_21, "gradient updates at that model")[4:] == ["280,000", "280,000", ""]
     assert "**3 of 28 tables run.**" in page
     for table, why in (("6.4", "not tested yet"), ("6.22", "not tested yet"), ("6.23", "not tested yet"),
                        ("6.1", "no preset of the presets folder names this table")):
         lines = block(page, table)
         assert why in "\n".join(lines)
-        assert cells(lines, "Success rate (%)")[3:] == ["not run yet", "not run yet"]
-    findings = {line.split(" | ")[0].lstrip("| "): line.split(" | ")[-1] for line in page.splitlines()
+        assert cells(lines, "Success rate (%)")[3:] == ["not run yet", "not run yet", "not run yet"]
+    findings = {line.split(" | ")[0].lstrip("| "): line.split(" | ")[-2] for line in page.splitlines()
                 if line.startswith("| ") and "(§" in line}
     assert findings["With the full 23-value state the SAC matches the PID on the simpler task (§6.3.2.1)"] == \
-        "**reproduced** (on 6.2, 6.3; 6.4 not run yet) |"  # a status on part of its tables says which
-    assert findings["The SAC does without the global position x (§6.3.2.2)"] == "**not run yet** |"
+        "**reproduced** (on 6.2, 6.3; 6.4 not run yet)"  # a status on part of its tables says which
+    assert findings["The SAC does without the global position x (§6.3.2.2)"] == "**not run yet**"
     assert "`base`" in page and "study_reproduced.py --study-dir" in page and "logical CPUs" in page
 
 
@@ -207,9 +209,9 @@ def test_study_reproduced__a_table_not_run_has_the_pid_alone_of_its_task(builder
     path.write_text(json.dumps(table))
     assert build(builder, study, "--pid-table", str(path)) == 0
     page = open(study["page"], encoding="utf-8").read()
-    assert cells(block(page, "6.4"), "Success rate (%)")[3:] == [f"99.5 {builder.PID_ALONE}", "not run yet"]
-    assert cells(block(page, "6.23"), "Mean number of steps")[3:] == [f"413.9 {builder.PID_ALONE}", "not run yet"]
-    assert cells(block(page, "6.1"), "Mean of dδ (m)")[3:] == ["not run yet", "not run yet"]  # not in the table
+    assert cells(block(page, "6.4"), "Success rate (%)")[3:5] == [f"99.5 {builder.PID_ALONE}", "not run yet"]
+    assert cells(block(page, "6.23"), "Mean number of steps")[3:5] == [f"413.9 {builder.PID_ALONE}", "not run yet"]
+    assert cells(block(page, "6.1"), "Mean of dδ (m)")[3:5] == ["not run yet", "not run yet"]  # not in the table
     assert cells(block(page, "6.2"), "Success rate (%)")[3] == "97.0"  # a table run keeps its own PID
     path.write_text(json.dumps({"tasks": {"simple": {}}}))
     with pytest.raises(SystemExit) as exit_info:
@@ -300,3 +302,31 @@ def test_findings__every_rule_holds_on_the_thesiss_own_numbers_and_waits_on_no_n
     empty = builder.Numbers(tables={}, curves={})
     assert [f.check(thesis) for f in builder.FINDINGS] == ["yes"] * len(builder.FINDINGS)
     assert [f.check(empty) for f in builder.FINDINGS] == [None] * len(builder.FINDINGS)
+
+
+def test_study_reproduced__the_published_codes_sac_gets_its_column_and_its_findings(builder, study, tmp_path):
+    code_presets, code_study = tmp_path / "code_presets", tmp_path / "code_study"
+    code_presets.mkdir()
+    (code_presets / "simple_full.yaml").write_text((tmp_path / "presets" / "simple_full.yaml").read_text())
+    config = TrainConfig(num_envs=1, updates_per_iteration=1, learning_starts=2000, random_steps=0,
+                         sac=SacConfig(batch_size=256, alpha=1.0, policy_gradient="likelihood_ratio"))
+    counters = [{"model": 600, "member": m, "seed": m, "env_steps": 500_000 + m, "grad_steps": 498_001 + m}
+                for m in (0, 1)]
+    write_training(code_study / "simple_full" / "train", config, [[1] * 600, [0] * 600], counters)
+    write_evaluation(code_study / "simple_full" / "test_600", str(code_study / "simple_full" / "train"), [600, 600],
+                     summary(97.0, 1.59), [summary(90.0, 1.3), summary(96.0, 1.2)])
+    assert build(builder, study, "--code-study-dir", str(code_study), "--code-presets-dir", str(code_presets)) == 0
+    page = open(study["page"], encoding="utf-8").read()
+    six_two, six_three = block(page, "6.2"), block(page, "6.3")
+    assert cells(six_two, "Success rate (%)")[-1] == "93.0 [90.0, 96.0]"
+    assert cells(six_two, "model tested (training episodes)")[-1] == "600, 600"
+    assert cells(six_two, "gradient updates at that model")[-1] == "498,002"
+    assert cells(six_three, "Success rate (%)")[-1] == "not run yet"
+    assert "The published code's SAC (preset `simple_full` of the code's presets" in "\n".join(six_two)
+    findings = {line.split(" | ")[0].lstrip("| "): line.split(" | ")[-2:] for line in page.splitlines()
+                if line.startswith("| ") and "(§" in line}
+    text, code = findings["With the full 23-value state the SAC matches the PID on the simpler task (§6.3.2.1)"]
+    # The text's SAC at 98.8 % beside the PID's 97 matches it; the code's tested model, 93 %, is 4 points below: within
+    # the rule's 5 for "partly", beyond its 2 for "reproduced".
+    assert text == "**reproduced** (on 6.2, 6.3; 6.4 not run yet)"
+    assert code == "**partly** (on 6.2; 6.3, 6.4 not run yet) |"

@@ -1,0 +1,63 @@
+"""benchmarks/thesis_ablation.py: the ablation's table from a small fake study folder in study.py's layout."""
+
+import csv
+import os
+import sys
+
+import pytest
+
+from auvjax.files import results
+
+METRICS = ("success rate (%)", "collision rate (%)", "timeout rate (%)", "mean steps", "mean ||u|| (rad/s)",
+           "mean sum ||u|| (1e5 rad/s)")
+
+
+def _write_preset(study, name, per_seed_success, model=646, trained=True):
+    test = study / name / "test_600"
+    metrics = {metric: {"PID": 100.0 if metric == "success rate (%)" else 1.0, "mean": 50.0, "low": 40.0,
+                        "high": 60.0, "seeds": 2, "per_seed": [1.0, 2.0]} for metric in METRICS}
+    metrics["success rate (%)"].update(per_seed=per_seed_success, mean=sum(per_seed_success) / 2, low=80.5,
+                                       high=95.25)
+    models = [{"model": model, "seed_index": i, "seed": i} for i in range(2)]
+    results.write_json_atomic(test / "seeds.json", {"models": models, "metrics": metrics})
+    if trained:
+        train = study / name / "train"
+        train.mkdir(parents=True)
+        with open(train / "validation.csv", "w", newline="") as f:
+            writer = csv.DictWriter(f, ["model", "member", "grad_steps", "env_steps"])
+            writer.writeheader()
+            writer.writerows([{"model": model, "member": i, "grad_steps": 13844 + i, "env_steps": 443000}
+                              for i in range(2)])
+        results.write_json_atomic(train / "summary.json", {"wall_time_s": 600.0})
+
+
+def test_thesis_ablation__writes_each_presets_seeds_interval_counters_and_the_thesiss_rows(tmp_path, load_script,
+                                                                                           monkeypatch):
+    _write_preset(tmp_path, "text", [81.0, 94.5])
+    _write_preset(tmp_path, "sampled_test", [70.0, 90.0], trained=False)  # tests the text preset's training
+    out = tmp_path / "page.md"
+    monkeypatch.setattr(sys, "argv", ["thesis_ablation.py", "--study-dir", str(tmp_path), "--out", str(out)])
+    assert load_script("benchmarks/thesis_ablation.py").main() == 0
+    page = out.read_text()
+    text_row = next(line for line in page.splitlines() if line.startswith("| `text`"))
+    assert "81.0 / 94.5; **87.8** [80.5, 95.2]" in text_row  # the seeds, the mean and the interval
+    assert "13,844 / 13,845" in text_row and "443,000 / 443,000" in text_row and "| 10.0 |" in text_row
+    sampled = next(line for line in page.splitlines() if line.startswith("| `sampled_test`"))
+    assert "70.0 / 90.0" in sampled and "13,844 / 13,845" in sampled  # the text training's counters
+    not_run = next(line for line in page.splitlines() if line.startswith("| `alpha_1`"))
+    assert not_run.count("not run yet") == 1 and not_run.count("|") == text_row.count("|")
+    thesis_sac = next(line for line in page.splitlines() if line.startswith("| the thesis's SAC"))
+    assert thesis_sac.startswith("| the thesis's SAC | | 97.0 | 3.0 | 0.0 |")  # Table 6.2 as printed
+    assert "### Model 1300 (Table 6.3)" in page and "at commit `" in page
+
+
+def test_thesis_ablation__an_unreadable_evaluation_is_one_line_and_exit_2(tmp_path, load_script, capsys, monkeypatch):
+    (tmp_path / "text" / "test_600").mkdir(parents=True)
+    (tmp_path / "text" / "test_600" / "seeds.json").write_text("{not json")
+    monkeypatch.setattr(sys, "argv", ["thesis_ablation.py", "--study-dir", str(tmp_path), "--out",
+                                      str(tmp_path / "p.md")])
+    with pytest.raises(SystemExit) as exit_info:
+        load_script("benchmarks/thesis_ablation.py").main()
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "seeds.json" in err[0] and not os.path.exists(tmp_path / "p.md")
