@@ -158,8 +158,8 @@ def table_lines(table: Mapping[str, Any], measured: Measured | None,
     else:
         lines += [f"auvjax: preset `{measured.experiment.preset}`, each seed's model {ours}{counted} "
                   f"(`{tested.folder}`), {tested.episodes or 'n/a'} paired test episodes per controller."]
-    code_preset = f"preset `{code.experiment.preset}`" if code else "no preset"
-    lines += [f"The published code's SAC ({code_preset} of the code's presets, one update per env step): "
+    code_preset = f"preset `{code.experiment.preset}` of the code's presets, " if code else ""
+    lines += [f"The published code's SAC ({code_preset}one update per env step): "
               + (f"each seed's model (`{code_tested.folder}`), mean [95 %] in the last column." if code_tested
                  else f"{NOT_RUN}.")]
     lines.append("")

@@ -78,7 +78,7 @@ def table(study_dir: str, model: int, thesis: dict) -> list[str]:
     for name, switched in PRESETS.items():
         folder = os.path.join(study_dir, name, f"test_{model}")
         if not os.path.isfile(os.path.join(folder, "seeds.json")):
-            lines.append(f"| `{name}` | {switched} | " + " | ".join(["not run yet"] * (len(head) - 2)) + " |")
+            lines.append(f"| `{name}` | {switched} | not run yet |" + " |" * (len(head) - 3))
             continue
         tested = read_json(os.path.join(folder, "seeds.json"))
         metrics = tested["metrics"]

@@ -322,7 +322,7 @@ def test_study_reproduced__the_published_codes_sac_gets_its_column_and_its_findi
     assert cells(six_two, "model tested (training episodes)")[-1] == "600, 600"
     assert cells(six_two, "gradient updates at that model")[-1] == "498,002"
     assert cells(six_three, "Success rate (%)")[-1] == "not run yet"
-    assert "The published code's SAC (preset `simple_full` of the code's presets" in "\n".join(six_two)
+    assert "The published code's SAC (preset `simple_full` of the code's presets, one update" in "\n".join(six_two)
     findings = {line.split(" | ")[0].lstrip("| "): line.split(" | ")[-2:] for line in page.splitlines()
                 if line.startswith("| ") and "(§" in line}
     text, code = findings["With the full 23-value state the SAC matches the PID on the simpler task (§6.3.2.1)"]
