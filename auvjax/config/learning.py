@@ -129,6 +129,8 @@ class TrainConfig:
     """bootstrap: PID episodes (per seed) before the buffer is emptied and the SAC drives, keeping its parameters."""
     demonstration_max_thrust: float = dataclasses.field(default=1540.0, metadata=PROGRAM)
     """The demonstrating PID's per-thruster clip [N]; the study's softer PID trains at 1000 (tests at 1540)."""
+    stored_action: Literal["policy", "applied"] = dataclasses.field(default="policy", metadata=PROGRAM)
+    """The action the replay buffer stores: policy = the one chosen, before the env's actuator noise; applied = the command the thrusters took after it, over max_command_rad_s (the published code's: it pushes the action after adding the noise)."""  # noqa: E501 (one-line --help text)
     edge_waypoint_fraction: float = dataclasses.field(default=0.0, metadata=PROGRAM)
     """Share of training episodes whose waypoint lies within success_radius of the box's top or bottom (half each), where the sphere crosses a collision plane; validation and tests keep the uniform box."""  # noqa: E501 (one-line --help text)
     grid: tuple[str, ...] = dataclasses.field(default=(), metadata=RUN)

@@ -219,7 +219,8 @@ def make_trainer(config: TrainConfig, demonstrator: Demonstrator | None = None) 
                                                  env_lib.scale_action(action, max_command),
                                                  dataclasses.replace(train_env_params, **member.env))  # type: ignore[arg-type]
         reward, terminated, truncated, info = stepped.reward, stepped.terminated, stepped.truncated, stepped.info
-        transition = Transition(obs=state.obs.vector, action=action, reward=reward, next_obs=stepped.final_obs.vector,
+        stored = info.applied_command / max_command if config.stored_action == "applied" else action
+        transition = Transition(obs=state.obs.vector, action=stored, reward=reward, next_obs=stepped.final_obs.vector,
                                 terminated=learner_terminated(terminated, info, train_env_params),
                                 truncated=truncated)
         buffer_state = buffer.add(state.buffer, transition)

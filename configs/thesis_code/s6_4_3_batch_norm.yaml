@@ -10,9 +10,10 @@
 #   sets done; mainRexRov.py: target_number > nb_target);
 # - the reward on the observed distance (envRexRov.py setReward: state[-3:]);
 # - no x/y collisions (envRexRov.py getState: the x/y test commented out);
+# - the buffer stores the action after the actuator noise (replay_buffer.push after action[i] += noise);
 # - test actions sampled, as in training (is_training False runs the same loop).
-# Not modelled: the previous action in the state as a(t-1) noisy and mapped to [0, 1], the buffer's noisy action and
-# batch norm's all-training-mode updates with momentum 0.1 (docs/task.md §5 lists them). Training is bound by its
+# Not modelled: the previous action in the state as a(t-1) noisy and mapped to [0, 1], and batch norm's
+# all-training-mode updates with momentum 0.1 (docs/task.md §5 lists them). Training is bound by its
 # updates: one per env step, hours per experiment on 2 cores (docs/results/study-reproduced.md).
 total_episodes: 3750
 checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1200, 1300, 1400, 1500, 1750, 2000, 2250, 2500, 2750, 3000, 3250, 3500, 3750, 4000, 4250, 4500, 4750, 5000]
@@ -23,6 +24,7 @@ updates_per_iteration: 1
 learning_starts: 2000
 random_steps: 0
 iterations_per_chunk: 1000
+stored_action: applied
 stop_energy_ratio: null
 env: {task: hard, reward: v2, observation: full, success_end: second_arrival, reward_distance: observed,
       xy_collisions: false}

@@ -14,7 +14,8 @@ CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 THESIS = sorted((CONFIGS / "thesis").glob("*.yaml"))
 CODE_ENV = dict(success_end="second_arrival", reward_distance="observed", xy_collisions=False)
 CODE_SAC = dict(alpha=1.0, policy_gradient="likelihood_ratio", policy_mean_penalty=1e-3, policy_log_std_penalty=1e-3)
-CODE_RATE = dict(num_envs=1, updates_per_iteration=1, learning_starts=2000, random_steps=0, iterations_per_chunk=1000)
+CODE_RATE = dict(num_envs=1, updates_per_iteration=1, learning_starts=2000, random_steps=0, iterations_per_chunk=1000,
+                 stored_action="applied")
 
 
 def _with_code(config: TrainConfig) -> TrainConfig:

@@ -236,3 +236,18 @@ def test_trainer__one_update_per_env_step_from_2000_transitions_with_the_policy_
     nodes, weights = np.polynomial.hermite.hermgauss(100)
     expected = float(np.sum(weights * np.tanh(np.sqrt(2.0) * nodes) ** 2) / np.sqrt(np.pi))
     assert abs(float(np.mean(actions**2)) - expected) < 0.01 and abs(expected - 1 / 3) > 0.05
+
+
+def test_trainer__stores_the_applied_command_where_the_published_code_stores_its_noisy_action():
+    config = _tiny(iterations_per_chunk=16)  # 32 transitions, all before the first update
+    policy, _ = _run(config)
+    applied, _ = _run(dataclasses.replace(config, stored_action="applied"))
+    # The same episodes (nothing has learned yet); the stored actions differ by the actuator noise,
+    # N(0, s^2) with s ~ U[0.01, 0.05] of the command range per thruster and step (the env's, the code's).
+    difference = np.asarray(applied.buffer.storage.action - policy.buffer.storage.action)[:32]
+    np.testing.assert_array_equal(np.asarray(applied.buffer.storage.obs), np.asarray(policy.buffer.storage.obs))
+    assert 0.01 < float(np.std(difference)) < 0.05 and abs(float(np.mean(difference))) < 0.01
+    quiet = dataclasses.replace(config.env, action_noise_low=0.0, action_noise_high=0.0)
+    a, _ = _run(dataclasses.replace(config, env=quiet))
+    b, _ = _run(dataclasses.replace(config, env=quiet, stored_action="applied"))
+    np.testing.assert_allclose(np.asarray(a.buffer.storage.action), np.asarray(b.buffer.storage.action), atol=1e-6)
