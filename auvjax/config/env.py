@@ -72,6 +72,8 @@ class EnvConfig:
     """How an arrival ends the episode: terminal = its first step inside the success sphere, +500 once, no bootstrap (the thesis text); second_arrival = every step inside pays +500 and bootstraps, the second one ends the episode (the published code; docs/task.md §3)."""  # noqa: E501 (one-line --help text)
     reward_distance: Literal["true", "observed"] = "true"
     """The distance the reward is computed from: true = the vehicle's; observed = the norm of the observation's noisy position error (the published code's setReward); the arrival test always uses the true one (docs/task.md §3)."""  # noqa: E501 (one-line --help text)
+    prev_action: Literal["command", "delayed_applied"] = "command"
+    """The observation's previous action: command = the last command over max_command_rad_s, before noise (the text); delayed_applied = (a + 1) / 2 of the applied command a (after noise) of the step before it (the published code: its state holds a(t-1); docs/task.md §5)."""  # noqa: E501 (one-line --help text)
     xy_collisions: bool = True
     """Simple task: |x| or |y| beyond the vehicle's x/y limit is a collision (the thesis text); false = depth only (the published code comments its x/y test out; docs/task.md §2)."""  # noqa: E501 (one-line --help text)
     sensor_noise_low: float = 0.05

@@ -53,6 +53,7 @@ class EnvState:
     vehicle_params: VehicleParams | None = None  # this episode's vehicle (domain randomisation), else None: nominal
     odometry: Sensors | None = None  # the controller's odometry of the current state; None: it reads `sensors`
     arrivals: Array | None = None  # () int32 steps ended inside the success sphere (success_end second_arrival)
+    applied_history: Array | None = None  # (2, n) the last two applied commands / max_command (prev_action delayed)
 
 
 @struct.dataclass
@@ -106,10 +107,10 @@ def without_unread_odometry(params: EnvParams, reads_sensors: bool) -> EnvParams
 
 def observe(state: EnvState, params: EnvParams) -> Observation:
     """The observation of a state: its sensors, waypoint and previous command, and their vector."""
-    vector = observations.observation_vector(
-        params.observation, state.sensors, state.waypoint, state.prev_command / params.max_command_rad_s,
-        start=state.start_position,
-    )
+    prev = (state.prev_command / params.max_command_rad_s if state.applied_history is None
+            else (state.applied_history[1] + 1.0) / 2.0)  # the published code's (pa + 1) / 2 of a(t-1)
+    vector = observations.observation_vector(params.observation, state.sensors, state.waypoint, prev,
+                                             start=state.start_position)
     return Observation(vector=vector, sensors=controller_sensors(state), waypoint=state.waypoint,
                        prev_command=state.prev_command)
 
@@ -145,6 +146,7 @@ def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation
             drawn.waypoint[:2], params.vehicle_ranges)) if params.randomize_vehicle else None),
         odometry=sensors.odometry(vehicle, uniforms, draws, params),
         arrivals=jnp.zeros((), jnp.int32) if params.success_end == "second_arrival" else None,
+        applied_history=jnp.zeros((2, n), jnp.float32) if params.prev_action == "delayed_applied" else None,
     )
     return observe(state, params), state
 
@@ -221,7 +223,9 @@ def _finish_step(uniforms: Array, state: EnvState, vehicle: VehicleState, comman
     next_state = EnvState(vehicle=vehicle, waypoint=state.waypoint, start_position=state.start_position,
                           distance=distance, prev_command=command, current=current, sensor_noise_scale=sensor_scale,
                           action_noise_scale=action_scale, sensors=measured, step=step,
-                          vehicle_params=state.vehicle_params, arrivals=arrivals,
+                          vehicle_params=state.vehicle_params, arrivals=arrivals, applied_history=None if
+                          state.applied_history is None else jnp.stack([applied / params.max_command_rad_s,
+                                                                        state.applied_history[0]]),
                           odometry=sensors.odometry(vehicle, uniforms, draws, params))
     info = StepInfo(is_success=is_success, is_collision=is_collision, is_diverged=is_diverged,
                     is_invalid_action=is_invalid, command=command, applied_command=applied)

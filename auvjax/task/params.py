@@ -69,6 +69,7 @@ class EnvParams:
     vehicle_name: str = struct.field(pytree_node=False, default="rexrov2")  # EnvConfig.vehicle (its data file)
     success_end: str = struct.field(pytree_node=False, default="terminal")  # EnvConfig.success_end
     reward_distance: str = struct.field(pytree_node=False, default="true")  # EnvConfig.reward_distance
+    prev_action: str = struct.field(pytree_node=False, default="command")  # EnvConfig.prev_action
 
     @property
     def num_thrusters(self) -> int:
@@ -149,5 +150,6 @@ def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> 
         vehicle_name=config.vehicle,
         success_end=config.success_end,
         reward_distance=config.reward_distance,
+        prev_action=config.prev_action,
     )
 

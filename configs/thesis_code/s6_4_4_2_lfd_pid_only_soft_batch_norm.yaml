@@ -10,10 +10,10 @@
 #   sets done; mainRexRov.py: target_number > nb_target);
 # - the reward on the observed distance (envRexRov.py setReward: state[-3:]);
 # - no x/y collisions (envRexRov.py getState: the x/y test commented out);
-# - the buffer stores the action after the actuator noise (replay_buffer.push after action[i] += noise);
+# - the buffer stores the action after the actuator noise (replay_buffer.push after action[i] += noise), and the
+#   state's previous action is (a + 1) / 2 of that noisy action one step late, a(t-1) (getState, past_action);
 # - test actions sampled, as in training (is_training False runs the same loop).
-# Not modelled: the previous action in the state as a(t-1) noisy and mapped to [0, 1], and batch norm's
-# all-training-mode updates with momentum 0.1 (docs/task.md §5 lists them). Training is bound by its
+# Not modelled: batch norm's all-training-mode updates with momentum 0.1 (docs/task.md §5). Training is bound by its
 # updates: one per env step, hours per experiment on 2 cores (docs/results/study-reproduced.md).
 demonstrations: pid_only
 demonstration_max_thrust: 1000.0
@@ -29,7 +29,7 @@ iterations_per_chunk: 1000
 stored_action: applied
 stop_energy_ratio: null
 env: {task: hard, reward: v2, observation: full, success_end: second_arrival, reward_distance: observed,
-      xy_collisions: false}
+      xy_collisions: false, prev_action: delayed_applied}
 sac: {hidden_sizes: [256, 256], leaky_relu_slope: 0.01, init_scale: 3.0e-3, learning_rate: 3.0e-4,
       gamma: 0.99, tau: 0.005, alpha: 1.0, policy_gradient: likelihood_ratio,
       policy_mean_penalty: 1.0e-3, policy_log_std_penalty: 1.0e-3, batch_size: 256, input_length_scale: 1.0,

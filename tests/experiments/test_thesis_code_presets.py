@@ -12,7 +12,8 @@ from auvjax.experiments.presets import preset_train_config
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 THESIS = sorted((CONFIGS / "thesis").glob("*.yaml"))
-CODE_ENV = dict(success_end="second_arrival", reward_distance="observed", xy_collisions=False)
+CODE_ENV = dict(success_end="second_arrival", reward_distance="observed", xy_collisions=False,
+                prev_action="delayed_applied")
 CODE_SAC = dict(alpha=1.0, policy_gradient="likelihood_ratio", policy_mean_penalty=1e-3, policy_log_std_penalty=1e-3)
 CODE_RATE = dict(num_envs=1, updates_per_iteration=1, learning_starts=2000, random_steps=0, iterations_per_chunk=1000,
                  stored_action="applied")
@@ -47,7 +48,7 @@ ABLATION = {  # preset: (env changes, sac changes, tested with sampled actions)
     "likelihood_ratio": ({}, {k: v for k, v in CODE_SAC.items() if k != "alpha"}, False),
     "second_arrival": ({"success_end": "second_arrival"}, {}, False),
     "observed_distance": ({"reward_distance": "observed"}, {}, False),
-    "code_batched": ({k: v for k, v in CODE_ENV.items() if k != "xy_collisions"}, CODE_SAC, True),
+    "code_batched": ({"success_end": "second_arrival", "reward_distance": "observed"}, CODE_SAC, True),
 }
 
 

@@ -192,6 +192,23 @@ def test_xy_collisions__off_leaves_only_the_depth_planes():
         assert bool(STEP(jax.random.key(4), state, jnp.zeros(6), params).info.is_collision) == collides
 
 
+def test_delayed_applied_prev_action__the_state_holds_a_t_minus_1_after_noise_mapped_to_0_1():
+    params = env.make_env_params(EnvConfig(reward="v2", observation="full", prev_action="delayed_applied"))
+    obs, state = env.reset(jax.random.key(1), params)
+    prev = lambda o: np.asarray(o.vector[-6:])  # the full variant ends with the previous action
+    np.testing.assert_array_equal(prev(obs), 0.5)  # the code's first past_action, zeros, as (0 + 1) / 2
+    first = STEP(jax.random.key(2), state, jnp.full(6, 120.0), params)
+    np.testing.assert_array_equal(prev(first.obs), 0.5)  # s(1) still holds the action before a(0)
+    second = STEP(jax.random.key(3), first.state, jnp.full(6, -60.0), params)
+    applied = np.asarray(first.info.applied_command) / 240.0
+    assert np.std(applied) > 1e-3  # a(0) = 0.5 plus each thruster's own noise
+    np.testing.assert_allclose(prev(second.obs), (applied + 1.0) / 2.0, rtol=1e-6)
+    # The text's: the last command over max_command_rad_s, before noise.
+    text = env.make_env_params(EnvConfig(reward="v2", observation="full"))
+    _, text_state = env.reset(jax.random.key(1), text)
+    np.testing.assert_allclose(prev(STEP(jax.random.key(2), text_state, jnp.full(6, 60.0), text).obs), 0.25)
+
+
 # ---- the trainer: the bootstrapped success, the update rate ------------------------------------------
 
 def _tiny(**changes) -> TrainConfig:
