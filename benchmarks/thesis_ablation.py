@@ -74,7 +74,7 @@ def table(study_dir: str, model: int, thesis: dict) -> list[str]:
     lines = [f"### Model {model} (Table {MODELS[model]})", "",
              "Each cell: the 4 seeds; **mean** [95 % bootstrap interval over seeds].", "",
              "| " + " | ".join(head) + " |", "|---|---|" + "---:|" * (len(head) - 2)]
-    pid_values: dict[str, float] = {}
+    pids: dict[tuple[str, ...], list[str]] = {}  # the PID's cells on a preset's episodes -> the presets with them
     for name, switched in PRESETS.items():
         folder = os.path.join(study_dir, name, f"test_{model}")
         if not os.path.isfile(os.path.join(folder, "seeds.json")):
@@ -82,7 +82,8 @@ def table(study_dir: str, model: int, thesis: dict) -> list[str]:
             continue
         tested = read_json(os.path.join(folder, "seeds.json"))
         metrics = tested["metrics"]
-        pid_values.update({metric: metrics[metric]["PID"] for metric, _, _ in COLUMNS})
+        pid = tuple(f"{metrics[metric]['PID']:.{decimals}f}" for metric, _, decimals in COLUMNS)
+        pids.setdefault(pid, []).append(f"`{name}`")
         train = os.path.join(study_dir, "text" if name == "sampled_test" else name, "train")
         updates, env_steps = counters(train, tested["models"])
         summary = read_json(os.path.join(train, "summary.json"))
@@ -91,9 +92,8 @@ def table(study_dir: str, model: int, thesis: dict) -> list[str]:
         lines.append(f"| `{name}` | {switched} | " + " | ".join(values) + " | "
                      + " / ".join(f"{u:,}" for u in updates) + " | " + " / ".join(f"{s:,}" for s in env_steps)
                      + f" | {minutes:.1f} |")
-    if pid_values:
-        lines.append("| auvjax's PID (same episodes) | | " + " | ".join(
-            f"{pid_values[metric]:.{decimals}f}" for metric, _, decimals in COLUMNS) + " | | | |")
+    for pid, names in pids.items():  # the second-arrival end adds the PID a step too: its episodes differ
+        lines.append(f"| auvjax's PID | on the episodes of {', '.join(names)} | " + " | ".join(pid) + " | | | |")
     lines.append("| the thesis's SAC | | " + " | ".join(str(rows[label]["sac"]) for _, label, _ in COLUMNS)
                  + " | = env steps | not reported | |")
     lines.append("| the thesis's PID | | " + " | ".join(str(rows[label]["pid"]) for _, label, _ in COLUMNS)

@@ -46,6 +46,8 @@ def test_thesis_ablation__writes_each_presets_seeds_interval_counters_and_the_th
     assert "70.0 / 90.0" in sampled and "13,844 / 13,845" in sampled  # the text training's counters
     not_run = next(line for line in page.splitlines() if line.startswith("| `alpha_1`"))
     assert not_run.count("not run yet") == 1 and not_run.count("|") == text_row.count("|")
+    pid = next(line for line in page.splitlines() if line.startswith("| auvjax's PID"))
+    assert pid.startswith("| auvjax's PID | on the episodes of `text`, `sampled_test` | 100.0 | 1.0 |")
     thesis_sac = next(line for line in page.splitlines() if line.startswith("| the thesis's SAC"))
     assert thesis_sac.startswith("| the thesis's SAC | | 97.0 | 3.0 | 0.0 |")  # Table 6.2 as printed
     assert "### Model 1300 (Table 6.3)" in page and "at commit `" in page
