@@ -21,8 +21,12 @@ import argparse
 import math
 import os
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from auvjax.cli import fail, run_script
+
+if TYPE_CHECKING:  # imported where used: --help answers before JAX loads
+    from auvjax.vehicles import Vehicle
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -89,30 +93,31 @@ def option_problem(args: argparse.Namespace) -> str | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Fit (or make a synthetic log); exit 0, or 2 on bad input (one line)."""
-    from auvjax import vehicles
+    from auvjax.vehicles import load_vehicle
 
     args = parse_args(argv)
     try:
-        data = vehicles.load(args.vehicle)
+        vehicle = load_vehicle(args.vehicle)
     except ValueError as error:
         fail(str(error))
     if args.make_log is not None:
-        return make_log(args, data)
-    return identify(args, data)
+        return make_log(args, vehicle)
+    return identify(args, vehicle)
 
 
-def make_log(args: argparse.Namespace, data: dict) -> int:
+def make_log(args: argparse.Namespace, vehicle: Vehicle) -> int:
     from auvjax.identification.log import write_log
     from auvjax.identification.synthetic import make_dive
 
-    log = make_dive(data, seconds=args.seconds, rate_hz=args.rate, seed=args.seed, current=tuple(args.current),
-                    sensor_noise=tuple(args.sensor_noise), action_noise=tuple(args.action_noise))
+    log = make_dive(vehicle.numbers(), seconds=args.seconds, rate_hz=args.rate, seed=args.seed,
+                    current=tuple(args.current), sensor_noise=tuple(args.sensor_noise),
+                    action_noise=tuple(args.action_noise))
     write_log(args.make_log, log)
     print(f"wrote {args.make_log}: {len(log.time)} samples over {log.time[-1]:.1f} s of {args.vehicle}")
     return 0
 
 
-def identify(args: argparse.Namespace, data: dict) -> int:
+def identify(args: argparse.Namespace, vehicle: Vehicle) -> int:
     from auvjax.files.results import write_json_atomic as write_json
     from auvjax.identification.fit import fit
     from auvjax.identification.log import LogError, read_log
@@ -120,7 +125,8 @@ def identify(args: argparse.Namespace, data: dict) -> int:
     from auvjax.identification.report import error_table, fitted_vehicle, kept_groups, parameter_table, plot_fit
 
     try:
-        log = read_log(args.log, len(data["thrusters"]["value"]))
+        data = vehicle.numbers()  # the file's numbers: the fit starts from them and writes a file of them
+        log = read_log(args.log, vehicle.actuators.count)
         parametrisation = Parametrisation(data, tuple(args.fit))
         result = fit(log, parametrisation, window=args.window, max_steps=args.max_steps)
     except (LogError, ValueError) as error:

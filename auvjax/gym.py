@@ -43,11 +43,11 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from auvjax.config import ConfigError, EnvConfig, TrainConfig, from_dict, with_vehicle_defaults
-from auvjax.dynamics.vehicle import max_propeller_command, vehicle_thruster_count
 from auvjax.task import env as env_lib
 from auvjax.task import random_numbers
 from auvjax.task.observations import VARIANTS, part_entries
 from auvjax.types import Array, Key
+from auvjax.vehicles import Vehicle
 
 ENV_ID = "auvjax/Waypoint-v0"  # any vehicle: gymnasium.make(ENV_ID, vehicle=NAME)
 REXROV2_ENV_ID = "auvjax/RexROV2Waypoint-v0"  # the study's vehicle
@@ -67,11 +67,11 @@ def make_env_config(config: EnvConfig | None, fields: dict[str, Any]) -> EnvConf
     return from_dict(EnvConfig, data, where="auvjax.gym keyword arguments")
 
 
-def observation_space(config: EnvConfig) -> spaces.Box:
-    """The Box of the observation vector of `config.observation`, part by part (module docstring)."""
+def observation_space(config: EnvConfig, vehicle: Vehicle) -> spaces.Box:
+    """The Box of the observation vector of `config.observation` on `vehicle`, part by part (module docstring)."""
     pi = np.float32(np.pi)
-    limit = max_propeller_command(config.vehicle) / config.max_command_rad_s
-    thrusters = vehicle_thruster_count(config.vehicle)
+    limit = vehicle.actuators.command_limit / config.max_command_rad_s
+    thrusters = vehicle.actuators.count
     bounds = {"euler": pi, "euler_sin_cos": np.float32(1.0), "pitch_error": pi, "yaw_error": pi,
               "prev_action": np.float32(limit)}
     low, high = [], []
@@ -83,11 +83,9 @@ def observation_space(config: EnvConfig) -> spaces.Box:
     return spaces.Box(np.asarray(low, np.float32), np.asarray(high, np.float32), dtype=np.float32)
 
 
-def action_space(config: EnvConfig | None = None) -> spaces.Box:
-    """One normalised propeller command per thruster of `config.vehicle` (default: EnvConfig()'s vehicle); times
-    max_command_rad_s they are rad/s."""
-    vehicle = (config or EnvConfig()).vehicle
-    return spaces.Box(-1.0, 1.0, shape=(vehicle_thruster_count(vehicle),), dtype=np.float32)
+def action_space(vehicle: Vehicle) -> spaces.Box:
+    """One normalised command per actuator of `vehicle`; times max_command_rad_s they are rad/s."""
+    return spaces.Box(-1.0, 1.0, shape=(vehicle.actuators.count,), dtype=np.float32)
 
 
 @struct.dataclass
@@ -184,8 +182,8 @@ class WaypointEnv(gymnasium.Env):
             raise ValueError(f"render_mode {render_mode!r} is not supported (evaluate.py draws the figures)")
         self.config = make_env_config(config, fields)
         self.params = env_lib.make_env_params(self.config)
-        self.observation_space = observation_space(self.config)
-        self.action_space = action_space(self.config)
+        self.observation_space = observation_space(self.config, self.params.vehicle)
+        self.action_space = action_space(self.params.vehicle)
         self._start, self._step = _jitted(self.params, 1, autoreset=False)
         self._envs: Envs | None = None
         self._episode = -1
@@ -227,8 +225,8 @@ class WaypointVectorEnv(VectorEnv):
         self.num_envs = int(num_envs)
         self.config = make_env_config(config, fields)
         self.params = env_lib.make_env_params(self.config)
-        self.single_observation_space = observation_space(self.config)
-        self.single_action_space = action_space(self.config)
+        self.single_observation_space = observation_space(self.config, self.params.vehicle)
+        self.single_action_space = action_space(self.params.vehicle)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._start, self._step = _jitted(self.params, self.num_envs, autoreset=True)

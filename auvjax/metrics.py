@@ -10,14 +10,12 @@ exactly these functions. A vehicle whose file publishes its thrusters' power cur
 from __future__ import annotations
 
 import jax.numpy as jnp
-import numpy as np
-from flax import struct
 
-from auvjax import vehicles
 from auvjax.dynamics import actuators
 from auvjax.rollout import RolloutRecord
 from auvjax.task.params import EnvParams
 from auvjax.types import Array
+from auvjax.vehicles import PowerCurve
 
 SECONDS_PER_HOUR = 3600.0
 
@@ -83,34 +81,9 @@ def command_norm(record: RolloutRecord) -> Array:
     return jnp.linalg.norm(record.command, axis=-1)
 
 
-@struct.dataclass
-class PowerCurve:
-    """Electrical power of one thruster against its steady thrust (a vehicle file's `power_curve_16V`)."""
-
-    force: Array  # (N,) thrust along the thruster axis, strictly ascending [N]
-    power: Array  # (N,) electrical power drawn at that thrust [W]
-
-
-def power_curve(vehicle_name: str) -> PowerCurve | None:
-    """The thruster power curve of the vehicle's file (`power_curve_16V`), None if the file has none.
-
-    Sorted by force; rows of equal force (the dead band's zero-thrust rows) become one point, and
-    ValueError if they disagree on power.
-    """
-    data = vehicles.load(vehicle_name).get("power_curve_16V")
-    if data is None:
-        return None
-    table = np.asarray(data["value"], np.float64)
-    force, power = (table[:, data["columns"].index(column)] for column in ("force_N", "power_W"))
-    unique, first, inverse = np.unique(force, return_index=True, return_inverse=True)
-    if not np.array_equal(power[first][inverse], power):
-        raise ValueError(f"{vehicle_name}: power_curve_16V has rows of equal force_N with different power_W")
-    return PowerCurve(force=jnp.asarray(unique, jnp.float32), power=jnp.asarray(power[first], jnp.float32))
-
-
 def power_at_thrust(force: Array, curve: PowerCurve) -> Array:
     """Electrical power (...) [W] at thrust `force` (...) [N]: linear between the curve's points, held past its ends."""
-    return jnp.interp(force, curve.force, curve.power)
+    return jnp.interp(force, jnp.asarray(curve.force, jnp.float32), jnp.asarray(curve.power, jnp.float32))
 
 
 def thruster_power(record: RolloutRecord, env_params: EnvParams, curve: PowerCurve) -> Array:
@@ -119,7 +92,7 @@ def thruster_power(record: RolloutRecord, env_params: EnvParams, curve: PowerCur
     Thrust k_r |x| x of each propeller-speed command x (auvjax.dynamics.actuators.thrust, the nominal
     vehicle's k_r: an episode's randomised thruster gain is not in the record), no propeller lag.
     """
-    vehicle = env_params.vehicle
+    vehicle = env_params.vehicle.physics
     power = lambda command: jnp.sum(power_at_thrust(actuators.thrust(
         vehicle.rotor_constant, vehicle.reverse_rotor_constant, command), curve), axis=-1)
     if record.tick_commands is not None:
@@ -168,7 +141,7 @@ def rate(record: RolloutRecord, outcome: str) -> Array:
 
 def _power_curve_of(env_params: EnvParams | None) -> PowerCurve | None:
     """The power curve of `env_params`' vehicle; None without env_params or without a curve."""
-    return None if env_params is None else power_curve(env_params.vehicle_name)
+    return None if env_params is None else env_params.vehicle.power_curve
 
 
 def summary(record: RolloutRecord, env_params: EnvParams | None = None) -> dict[str, float]:

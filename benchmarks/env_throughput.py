@@ -67,6 +67,7 @@ from auvjax.dynamics import vehicle  # noqa: E402
 from auvjax.files import provenance  # noqa: E402
 from auvjax.task import autoreset  # noqa: E402
 from auvjax.task import env as env_lib  # noqa: E402
+from auvjax.vehicles import load_vehicle  # noqa: E402
 
 TARGET = 2e6  # env-steps/s at 4096 envs on this 2-core machine (issue); aim 1e7
 
@@ -147,7 +148,7 @@ def bench_task(num_envs: int, num_devices: int, steps: int, repeats: int, per_en
 
 def bench_physics(num_envs: int, num_devices: int, steps: int, repeats: int) -> dict:
     """The physics alone: vmapped vehicle.step_vehicle (rk4 x 1, 0.1 s) with a fixed current."""
-    params = vehicle.vehicle_params("rexrov2")
+    params = load_vehicle("rexrov2").physics
     sharded, replicated = _shardings(num_devices)
     step = jax.vmap(vehicle.step_vehicle, in_axes=(None, 0, 0, None, None, None, None))
 
@@ -185,7 +186,7 @@ def _record(what, num_envs, num_devices, steps, compile_s, times) -> dict:
 
 def bench_numpy(steps: int, repeats: int = 3) -> dict:
     """The same physics in plain float64 NumPy, one vehicle per Python iteration."""
-    reference = numpy_reference.NumpyVehicle(vehicle.vehicle_params("rexrov2"))
+    reference = numpy_reference.NumpyVehicle(load_vehicle("rexrov2").physics)
     rng = np.random.default_rng(0)
     commands = rng.uniform(-240.0, 240.0, (steps, 6))
     current = np.array([0.3, 0.1, 0.0])

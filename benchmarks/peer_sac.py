@@ -183,7 +183,7 @@ def make_vec_env(num_envs: int, config: EnvConfig, seed: int, scale: np.ndarray)
     class WaypointSb3VecEnv(VecEnv):
         def __init__(self) -> None:
             self.gym_env = gym_lib.WaypointVectorEnv(num_envs, config)
-            single = gym_lib.observation_space(self.gym_env.config)
+            single = gym_lib.observation_space(self.gym_env.config, self.gym_env.params.vehicle)
             space = spaces.Box(single.low * scale, single.high * scale, dtype=np.float32)
             super().__init__(num_envs, space, self.gym_env.single_action_space)
             tic = time.perf_counter()  # compile the gym env's reset and step; the seeded reset below starts over

@@ -26,7 +26,6 @@ import jax.numpy as jnp
 
 from auvjax import metrics
 from auvjax.config import VEHICLE_NAMES, TrainConfig, from_dict, vehicle_pid_config, with_vehicle_defaults
-from auvjax.dynamics.vehicle import load_vehicle_data
 from auvjax.evaluation.episodes import HOST_FIELDS, evaluate_policy
 from auvjax.files import provenance, results
 from auvjax.policies.pid import env_pid_params, pid_policy
@@ -56,7 +55,7 @@ def main() -> None:
     env = from_dict(TrainConfig, with_vehicle_defaults(TrainConfig, {"env": {"vehicle": args.vehicle,
                                                                               "task": args.task}})).env
     env_params = make_env_params(env)
-    pid_config = vehicle_pid_config(args.vehicle)
+    pid_config = vehicle_pid_config(env_params.vehicle)
     centre = env_pid_params(env_params, pid_config)
     keys = validation.validation_keys(args.episodes, args.validation_seed)
     rows = []
@@ -87,7 +86,8 @@ def main() -> None:
             "validation_seed": args.validation_seed,
             "rule": f"highest success rate; within {args.energy_tolerance:g} of its lowest mean sum ||u||, the "
                     "smallest mean d_delta",
-            "centre_gains": load_vehicle_data(args.vehicle)["pid"], "pid_config": dataclasses.asdict(pid_config),
+            "centre_gains": dataclasses.asdict(env_params.vehicle.pid_gains),
+            "pid_config": dataclasses.asdict(pid_config),
             "env": dataclasses.asdict(env), "rows": rows, "chosen": {**best, "gains": chosen},
             "cpu": provenance.cpu_info(), "versions": provenance.package_versions()})
 

@@ -6,7 +6,7 @@ tools through tyro. YAML presets in `configs/` map field-for-field onto these cl
 the type checks), `env` (EnvConfig, PidConfig), `learning` (SacConfig, TrainConfig, members),
 `grid` (per-member settings), `evaluation` (EvalConfig), `loading` (dicts, YAML, old run
 folders); everything is importable from `auvjax.config` itself. It imports no other part of
-auvjax: every layer may use it.
+auvjax but the vehicle files' loader (`auvjax.vehicles`, the layer below): every layer may use it.
 """
 
 from auvjax.config.checks import ConfigError, choice_fields
@@ -16,7 +16,8 @@ from auvjax.config.env import (
     VEHICLE_NAMES,
     EnvConfig,
     PidConfig,
-    check_vehicle_name,
+    check_vehicle,
+    config_vehicle,
 )
 from auvjax.config.evaluation import EvalConfig
 from auvjax.config.grid import GRID_FIELDS, format_setting, grid_settings, parse_grid, with_values
@@ -49,7 +50,7 @@ from auvjax.config.loading import (
 
 __all__ = ["DEFAULT_CHECKPOINTS", "FIELD_ROLES", "GRID_FIELDS", "OBSERVATION_NAMES", "PROGRAM", "RANDOMIZE_FIELDS",
            "RESUMABLE", "RUN", "ConfigError", "EnvConfig", "EvalConfig", "Member", "PidConfig", "SacConfig",
-           "TrainConfig", "VEHICLE_NAMES", "check_vehicle_name", "choice_fields", "format_setting", "from_dict",
-           "grid_settings", "load_yaml", "members", "merge_nested", "parse_grid", "preset_path", "program_key",
-           "read_yaml", "renamed_flags", "resumable_fields", "run_config_from_dict", "to_dict",
+           "TrainConfig", "VEHICLE_NAMES", "check_vehicle", "choice_fields", "config_vehicle", "format_setting",
+           "from_dict", "grid_settings", "load_yaml", "members", "merge_nested", "parse_grid", "preset_path",
+           "program_key", "read_yaml", "renamed_flags", "resumable_fields", "run_config_from_dict", "to_dict",
            "vehicle_config_defaults", "vehicle_pid_config", "with_values", "with_vehicle_defaults"]

@@ -18,13 +18,25 @@ VEHICLE_NAMES: tuple[str, ...] = vehicles.names()
 
 
 
-def check_vehicle_name(name: str) -> None:
+def check_vehicle(name: str) -> None:
     """ConfigError naming the choices unless `name` is one of VEHICLE_NAMES or a vehicle file's path (.json)."""
     try:
         vehicles.check(name)
     except ValueError as error:
-        hint = "" if vehicles.is_path(name) else " or a vehicle file's path (.json)"
-        raise ConfigError(f"{error}{hint}") from None
+        raise _vehicle_error(name, error) from None
+
+
+def config_vehicle(name: str) -> vehicles.Vehicle:
+    """The `Vehicle` a config's `env.vehicle` names (`vehicles.load_vehicle`); `check_vehicle`'s ConfigError."""
+    try:
+        return vehicles.load_vehicle(name)
+    except ValueError as error:
+        raise _vehicle_error(name, error) from None
+
+
+def _vehicle_error(name: str, error: ValueError) -> ConfigError:
+    hint = "" if vehicles.is_path(name) else " or a vehicle file's path (.json)"
+    return ConfigError(f"{error}{hint}")
 
 
 # EnvConfig's domain-randomisation ranges, in auvjax.task.randomization.GROUPS order.
@@ -129,7 +141,7 @@ class EnvConfig:
 
     def __post_init__(self):
         check_types(self, "env")
-        check_vehicle_name(self.vehicle)
+        check_vehicle(self.vehicle)
         if self.observation not in OBSERVATION_NAMES:
             raise ConfigError(
                 f"unknown observation variant {self.observation!r}; choose one of {', '.join(OBSERVATION_NAMES)}"

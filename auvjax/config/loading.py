@@ -11,10 +11,10 @@ from typing import Any
 
 import yaml
 
-from auvjax import vehicles
 from auvjax.config.checks import ConfigError, type_hints
-from auvjax.config.env import PidConfig, check_vehicle_name
+from auvjax.config.env import PidConfig, config_vehicle
 from auvjax.config.learning import TrainConfig
+from auvjax.vehicles import Vehicle
 
 
 def from_dict(cls: type, data: dict[str, Any], where: str = "config"):
@@ -76,24 +76,18 @@ def run_config_from_dict(data: dict[str, Any], where: str) -> TrainConfig:
     return from_dict(TrainConfig, data, where=where)
 
 
-def _config_defaults(vehicle: str) -> dict[str, Any]:
-    """A fresh copy of vehicle `vehicle`'s `config_defaults` block (`vehicles.load` reads the file once)."""
-    check_vehicle_name(vehicle)
-    return vehicles.load(vehicle)["config_defaults"]
+def vehicle_config_defaults(vehicle: Vehicle, cls: type) -> dict[str, Any]:
+    """The settings `vehicle` gives a `cls` config (TrainConfig, EvalConfig) as defaults, as a fresh dict.
 
-
-def vehicle_config_defaults(vehicle: str, cls: type) -> dict[str, Any]:
-    """The settings vehicle `vehicle`'s file gives a `cls` config (TrainConfig, EvalConfig) as defaults, as a dict.
-
-    Its `config_defaults` block: `env`, `pid` and `sac` sections and TrainConfig's own fields
-    under `train` (the RexROV 2's is empty: the dataclasses' defaults are its values). The command
-    lines put these under the preset and the flags (auvjax.cli.parse_config).
+    Its `config_defaults`: `env`, `pid` and `sac` sections and TrainConfig's own fields under
+    `train`. `with_vehicle_defaults` puts these under a preset and the flags.
     """
-    block = _config_defaults(vehicle)
+    block = vehicle.config_defaults
     fields = {field.name for field in dataclasses.fields(cls)}
-    out: dict[str, Any] = {key: dict(block[key]) for key in ("env", "pid", "sac") if key in fields and block.get(key)}
+    out: dict[str, Any] = {key: block.section(key) for key in ("env", "pid", "sac")
+                           if key in fields and block.section(key)}
     if cls is TrainConfig:
-        out.update(block.get("train", {}))
+        out.update(block.section("train"))
     return out
 
 
@@ -111,21 +105,22 @@ def merge_nested(base: Mapping[str, Any], data: Mapping[str, Any]) -> dict[str, 
 def with_vehicle_defaults(cls: type, data: Mapping[str, Any]) -> dict[str, Any]:
     """`data` (a partial `cls` config as a dict) over the defaults of the vehicle its `env.vehicle` names, if any.
 
-    What study.py's presets and sweep.py's trials get, as `--vehicle` gives a command line its vehicle's.
+    The one place a vehicle's defaults are applied: the command lines (auvjax.cli.parse_config, under
+    the preset and the flags), study.py's presets, sweep.py's trials and the Gymnasium adapter.
     """
     env = data.get("env")
     vehicle = env.get("vehicle") if isinstance(env, Mapping) else None
     if not isinstance(vehicle, str):
         return dict(data)
-    return merge_nested(vehicle_config_defaults(vehicle, cls), data)
+    return merge_nested(vehicle_config_defaults(config_vehicle(vehicle), cls), data)
 
 
-def vehicle_pid_config(vehicle: str) -> PidConfig:
-    """The PID of vehicle `vehicle` at its defaults: PidConfig's own, under its file's `config_defaults.pid`.
+def vehicle_pid_config(vehicle: Vehicle) -> PidConfig:
+    """The PID of `vehicle` at its defaults: its `config_defaults.pid` over PidConfig's own.
 
     The reference every training validates against and the demonstrator start from this one.
     """
-    return from_dict(PidConfig, _config_defaults(vehicle).get("pid", {}), where=f"{vehicle}: pid")
+    return from_dict(PidConfig, vehicle.config_defaults.section("pid"), where=f"{vehicle.name}: pid")
 
 
 def _without_retired_fields(cls: type, data: dict[str, Any], where: str) -> dict[str, Any]:

@@ -4,7 +4,8 @@ Frame convention (one for the whole package, as in the UUV Simulator's Gazebo wo
 - world frame: ENU, x East, y North, z **up** (depth is negative z), gravity along -z;
 - body frame: FLU (x forward, y left, z up), origin at the centre of gravity (CoG).
 The source gives added mass and damping in the FRD (SNAME) body frame; they are converted to
-FLU once, in `vehicle.vehicle_params(name)`, by conjugation with T = diag(1, -1, -1, 1, -1, -1).
+FLU once, as the file is loaded (`auvjax.vehicles.physics.vehicle_params_from_data`), by
+conjugation with T = diag(1, -1, -1, 1, -1, -1).
 
 Glossary (Fossen 2021, Ch. 2-8):
 - `eta`  (6,) [x, y, z, roll, pitch, yaw]: world position [m] and ZYX Euler angles [rad].

@@ -1,32 +1,28 @@
-"""Vehicle parameters from a vehicle's data file, the state derivative and one integration step.
+"""The vehicle's state, its state derivative and one integration step.
 
-A vehicle is one JSON file of `auvjax/vehicles/`, `<name>.json` (`VEHICLE_NAMES`: the files present),
-every number with its source; `vehicle_params(name)` builds its `VehicleParams`.
-The number of thrusters is the TAM's column count (`num_thrusters`). Frames: world ENU (z up),
-body FLU, see `auvjax.dynamics`. All constants are traced pytree fields so `vmap` over
-`VehicleParams` randomises the vehicle without recompiling.
+The constants are a `VehicleParams` (auvjax.vehicles.physics), the physics of the `Vehicle` value
+that `auvjax.vehicles.load_vehicle` builds from a vehicle file. The number of thrusters is the
+TAM's column count (`num_thrusters`). Frames: world ENU (z up), body FLU, see `auvjax.dynamics`.
+All constants are traced pytree fields so `vmap` over `VehicleParams` randomises the vehicle
+without recompiling.
 """
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from flax import struct
 
-from auvjax import vehicles
-from auvjax.config import check_vehicle_name
 from auvjax.dynamics import actuators, hydrodynamics, kinematics, rigid_body
 from auvjax.dynamics.kinematics import Vec
 from auvjax.materialize import materialize
 from auvjax.types import Array
-from auvjax.vehicles.geometry import allocation_matrix
+from auvjax.vehicles.physics import VehicleParams
 
-# FRD (SNAME) <-> FLU conversion of a 6-vector: y and z axes flip (docs/vehicle.md §0).
-FRD_TO_FLU = np.diag([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
+__all__ = ["VehicleParams", "VehicleState", "hull_derivative", "integrate_step", "kinetic_energy", "mass_matrix",
+           "num_thrusters", "plain_hull_derivative", "state_derivative", "step_vehicle"]
 
 # Explicit Runge-Kutta schemes whose Butcher matrix is sub-diagonal (stage i uses only
 # slope i-1): (shift a_{i,i-1}, weight b_i, time c_i) per stage.
@@ -35,27 +31,6 @@ _TABLEAUS = {
     "rk2": ((0.0, 0.5), (0.0, 1.0), (0.0, 0.5)),  # explicit midpoint
     "rk4": ((0.0, 0.5, 0.5, 1.0), (1 / 6, 1 / 3, 1 / 3, 1 / 6), (0.0, 0.5, 0.5, 1.0)),  # classic
 }
-
-
-@struct.dataclass
-class VehicleParams:
-    """Physical constants of one vehicle (body frame FLU, SI units)."""
-
-    mass: Array  # () rigid-body mass [kg]
-    inertia: Array  # (3,3) inertia about the CoG [kg m^2]
-    added_mass: Array  # (6,6) M_A, symmetrised [kg, kg m, kg m^2]
-    mass_matrix_inv: Array  # (6,6) (M_RB + M_A)^-1
-    linear_damping: Array  # (6,) positive linear damping coefficients [N s/m, N m s/rad]
-    quadratic_damping: Array  # (6,) positive quadratic coefficients [N s^2/m^2, N m s^2/rad^2]
-    weight: Array  # () m g [N]
-    buoyancy: Array  # () rho g V when fully submerged [N]
-    center_of_buoyancy: Array  # (3,) r_b [m]
-    buoyancy_box_height: Array  # () height used for partial submergence [m]
-    tam: Array  # (6, n) thruster allocation matrix, per newton, n thrusters
-    rotor_constant: Array  # () k_r, thrust = k_r |x| x for x >= 0 [N/(rad/s)^2]
-    reverse_rotor_constant: Array  # () k_r for x < 0 (a propeller weaker in reverse; = rotor_constant if not)
-    thruster_time_constant: Array  # () first-order propeller lag [s]
-    max_propeller_command: Array  # () thrusters' limit on a propeller-speed command [rad/s]
 
 
 @struct.dataclass
@@ -82,84 +57,9 @@ class VehicleState:
         return (jnp.stack(self.eta, axis=-1), jnp.stack(self.nu, axis=-1), jnp.stack(self.propeller_speed, axis=-1))
 
 
-def load_vehicle_data(name: str) -> dict:
-    """The numbers of vehicle `name` (`auvjax.vehicles.load`: a fresh dict, every number's source inside)."""
-    check_vehicle_name(name)
-    return vehicles.load(name)
-
-
-def vehicle_params(name: str, neutrally_buoyant: bool = False) -> VehicleParams:
-    """`VehicleParams` of vehicle `name`'s data file, converted to the FLU body frame.
-
-    Added mass and damping are given in the FRD (SNAME) frame, damping with SNAME's negative sign
-    (docs/vehicles.md). M_A is symmetrised: the RexROV 2's source has (Z, r) = 10.774 against
-    (N, w) = 10.775, and a symmetric M_A is what Fossen's energy arguments need.
-    `neutrally_buoyant` sets B = W.
-    """
-    return vehicle_params_from_data(load_vehicle_data(name), name, neutrally_buoyant)
-
-
-def vehicle_params_from_data(data: dict, name: str = "vehicle", neutrally_buoyant: bool = False) -> VehicleParams:
-    """`vehicle_params` of a vehicle file's numbers `data` (`vehicles.load`'s dict), `name` for errors."""
-    value = lambda field: np.asarray(data[field]["value"], dtype=np.float64)
-    mass, inertia = float(value("mass")), value("inertia")
-    if np.any(value("center_of_gravity") != 0.0):
-        raise ValueError(f"{name}: the rigid-body terms assume the body origin at the CoG (r_g = 0)")
-    added_mass_frd = value("added_mass")
-    added_mass = FRD_TO_FLU @ (0.5 * (added_mass_frd + added_mass_frd.T)) @ FRD_TO_FLU
-    mass_matrix = rigid_body.rigid_body_mass_matrix(mass, inertia) + added_mass
-    gravity = float(value("gravity"))
-    weight = mass * gravity
-    buoyancy = weight if neutrally_buoyant else float(value("fluid_density")) * gravity * float(value("volume"))
-    thrusters = data["thrusters"]["value"]
-    tam = allocation_matrix([t["position"] for t in thrusters], [t["rpy_rad"] for t in thrusters])
-    rotor = data["rotor_constant"]
-    f32 = lambda x: jnp.asarray(x, dtype=jnp.float32)
-    return VehicleParams(
-        mass=f32(mass),
-        inertia=f32(inertia),
-        added_mass=f32(added_mass),
-        mass_matrix_inv=f32(np.linalg.inv(mass_matrix)),
-        # Source coefficients are stored negative (D = -D_lin - ...); diagonal, so T D T = D.
-        linear_damping=f32(-value("linear_damping")),
-        quadratic_damping=f32(-value("quadratic_damping")),
-        weight=f32(weight),
-        buoyancy=f32(buoyancy),
-        center_of_buoyancy=f32(value("center_of_buoyancy")),
-        buoyancy_box_height=f32(value("buoyancy_box_height")),
-        tam=f32(tam),
-        rotor_constant=f32(rotor["value"]),
-        reverse_rotor_constant=f32(rotor.get("reverse_value", rotor["value"])),
-        thruster_time_constant=f32(value("thruster_time_constant")),
-        max_propeller_command=f32(_max_propeller_command(data)),
-    )
-
-
 def num_thrusters(vehicle: VehicleParams) -> int:
     """The vehicle's thruster count n, the TAM's columns (the action dimension of every controller)."""
     return int(vehicle.tam.shape[-1])
-
-
-def vehicle_thruster_count(name: str) -> int:
-    """Vehicle `name`'s thruster count, from its data file (no params built)."""
-    return len(load_vehicle_data(name)["thrusters"]["value"])
-
-
-@functools.cache  # package data: read once, not at every EnvConfig built
-def max_propeller_command(name: str) -> float:
-    """The thrusters' limit on a propeller-speed command, sqrt(max_thrust / k_r) [rad/s].
-
-    The RexROV 2 (about 240.85): the UUV Simulator's only limit on its thrusters is its thruster
-    manager's per-thruster max_thrust of 1540 N (docs/vehicle.md §3-4: Gazebo's thruster plugin
-    clamps nothing); as a command that is the propeller speed whose steady thrust k_r x|x| is 1540 N.
-    The BlueROV2 Heavy (about 372.2): the T200's forward thrust at full command (docs/vehicles.md).
-    """
-    return _max_propeller_command(load_vehicle_data(name))
-
-
-def _max_propeller_command(data: dict) -> float:
-    """`max_propeller_command` of a vehicle file's numbers `data`."""
-    return float(np.sqrt(data["max_thrust"]["value"] / data["rotor_constant"]["value"]))
 
 
 def mass_matrix(params: VehicleParams) -> Array:

@@ -118,13 +118,13 @@ def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Cont
     if config.model is None:
         raise ConfigError("load_sac_controller needs config.model (--model RUN_DIR)")
     sac = load_sac_model(config.model, config.member)
-    if sac.config.env.vehicle != env_params.vehicle_name and not config.other_vehicle:
+    if sac.config.env.vehicle != env_params.vehicle.name and not config.other_vehicle:
         raise ConfigError(f"model {sac.source['model']} of {sac.source['run_dir']} was trained on the "
-                          f"{sac.config.env.vehicle}; the evaluation env flies the {env_params.vehicle_name} "
+                          f"{sac.config.env.vehicle}; the evaluation env flies the {env_params.vehicle.name} "
                           f"(--vehicle {sac.config.env.vehicle}, or --other-vehicle to fly it there)")
     if sac.networks.action_dim != env_params.num_thrusters:
         raise ConfigError(f"model {sac.source['model']} of {sac.source['run_dir']} commands "
-                          f"{sac.networks.action_dim} thrusters; the {env_params.vehicle_name} has "
+                          f"{sac.networks.action_dim} thrusters; the {env_params.vehicle.name} has "
                           f"{env_params.num_thrusters}")
     if sac.networks.obs_dim != env_params.obs_dim:
         raise ConfigError(f"model {sac.source['model']} of {sac.source['run_dir']} was trained on observation "

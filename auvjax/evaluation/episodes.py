@@ -98,11 +98,11 @@ def outcome_names(record: RolloutRecord) -> np.ndarray:
 def episode_rows(label: str, record: RolloutRecord, env_params: EnvParams) -> list[dict[str, Any]]:
     """Rows of episodes.csv for one controller: outcome, steps, sum ||u||, final distance, waypoint.
 
-    A vehicle with a thruster power curve (`metrics.power_curve`) also has each episode's energy_wh [Wh].
+    A vehicle with a thruster power curve (`Vehicle.power_curve`) also has each episode's energy_wh [Wh].
     """
     steps = np.asarray(metrics.episode_length(record))
     command_sum = np.sum(np.where(record.valid, np.asarray(metrics.command_norm(record)), 0.0), axis=-1)
-    curve = metrics.power_curve(env_params.vehicle_name)
+    curve = env_params.vehicle.power_curve
     energy = None if curve is None else np.asarray(metrics.episode_energy(record, env_params, curve))
     final_distance = record.distance[np.arange(steps.shape[0]), np.maximum(steps - 1, 0)]
     reached = np.asarray(metrics.legs_reached(record))

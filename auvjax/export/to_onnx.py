@@ -38,13 +38,13 @@ from typing import Any
 import numpy as np
 
 from auvjax.config import ConfigError, to_dict
-from auvjax.dynamics.vehicle import load_vehicle_data, max_propeller_command
 from auvjax.evaluation.controllers import SacModel, load_sac_model
 from auvjax.files import provenance, results
 from auvjax.files.checkpoints import CheckpointError
 from auvjax.sac.networks import BATCH_NORM_EPSILON
 from auvjax.task import observations
 from auvjax.task.env import make_env_params
+from auvjax.vehicles import ThrusterSet
 
 FORMAT = "auvjax-onnx-actor/1"  # the sidecar's format tag
 INPUT_NAME = "observation"
@@ -184,9 +184,12 @@ def export_versions() -> dict[str, Any]:
 def sidecar(model: SacModel, onnx_path: str) -> dict[str, Any]:
     """What the ONNX file's input and output are, the control period and where the actor came from (JSON-able)."""
     env, sac = model.config.env, model.config.sac
-    data = load_vehicle_data(env.vehicle)
-    thrusters = data["thrusters"]
     env_params = make_env_params(env)
+    vehicle = env_params.vehicle
+    thrusters = vehicle.actuators
+    if not isinstance(thrusters, ThrusterSet):
+        raise ConfigError(f"the ONNX contract describes propeller thrusters; the {vehicle.name} has "
+                          f"{thrusters.kind}")
     return {
         "format": FORMAT,
         "onnx_file": os.path.basename(onnx_path),
@@ -208,16 +211,16 @@ def sidecar(model: SacModel, onnx_path: str) -> dict[str, Any]:
                        "SAC's deterministic (mean) action; the propeller speed x follows it with a first-order lag "
                        "and gives the thrust k_r |x| x along the thruster's axis (k_r: reverse_rotor_constant_k_r for "
                        "x < 0)",
-            "vehicle": env.vehicle,
-            "rotor_constant_k_r": data["rotor_constant"]["value"],
-            "reverse_rotor_constant_k_r": data["rotor_constant"].get("reverse_value", data["rotor_constant"]["value"]),
-            "propeller_time_constant_s": data["thruster_time_constant"]["value"],
+            "vehicle": vehicle.name,
+            "rotor_constant_k_r": thrusters.rotor_constant,
+            "reverse_rotor_constant_k_r": thrusters.reverse_rotor_constant,
+            "propeller_time_constant_s": thrusters.time_constant,
             "max_command_rad_s": env.max_command_rad_s,
-            "thruster_limit_rad_s": max_propeller_command(env.vehicle),
+            "thruster_limit_rad_s": thrusters.command_limit,
             "limit": "|u| <= max_command_rad_s by construction; the env clips every command to thruster_limit_rad_s",
-            "thrusters": [{"index": i, "id": thruster["id"], "position_m": thruster["position"],
-                           "rpy_rad": thruster["rpy_rad"]} for i, thruster in enumerate(thrusters["value"])],
-            "thruster_frame": thrusters["frame"], "thruster_source": thrusters["source"],
+            "thrusters": [{"index": i, "id": thrusters.ids[i], "position_m": list(thrusters.positions[i]),
+                           "rpy_rad": list(thrusters.rpys[i])} for i in range(thrusters.count)],
+            "thruster_frame": thrusters.frame, "thruster_source": thrusters.source,
         },
         "control": {"control_dt_s": env.control_dt, "rate_hz": 1.0 / env.control_dt,
                     "note": "one inference per control step; the next observation's prev_action entries are this "

@@ -24,8 +24,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from auvjax.dynamics import rigid_body
-from auvjax.dynamics.vehicle import FRD_TO_FLU, VehicleParams, vehicle_params_from_data
 from auvjax.types import Array
+from auvjax.vehicles.physics import FRD_TO_FLU, VehicleParams, vehicle_params_from_data
 
 AXES = ("u", "v", "w", "p", "q", "r")
 GROUPS = ("linear_damping", "quadratic_damping", "added_mass", "rotor_constant", "center_of_buoyancy",

@@ -24,8 +24,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from auvjax.dynamics.actuators import command_for_thrust
-from auvjax.dynamics.vehicle import VehicleState, step_vehicle, vehicle_params_from_data
+from auvjax.dynamics.vehicle import VehicleState, step_vehicle
 from auvjax.identification.log import DiveLog
+from auvjax.vehicles.physics import vehicle_params_from_data
 
 FORCE_FRACTION = 0.4
 MOMENT_FRACTION = {"roll": 0.05, "pitch": 0.05, "yaw": 0.1}

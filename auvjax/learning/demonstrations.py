@@ -18,8 +18,7 @@ def demonstrator_for(config: TrainConfig) -> Demonstrator | None:
     if config.demonstrations == "none":
         return None
     env_params = make_env_params(config.env)
-    policy, params = pid_demonstrator(config.demonstration_max_thrust, env_params.vehicle, env_params.control_dt,
-                                      env_params.vehicle_name)
+    policy, params = pid_demonstrator(config.demonstration_max_thrust, env_params.vehicle, env_params.control_dt)
     return Demonstrator(policy=policy, params=params)
 
 

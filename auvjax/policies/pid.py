@@ -45,11 +45,11 @@ from flax import struct
 
 from auvjax.config import PidConfig, vehicle_pid_config
 from auvjax.dynamics import actuators, kinematics
-from auvjax.dynamics.vehicle import VehicleParams, load_vehicle_data
 from auvjax.policies.base import Policy
 from auvjax.task.observations import Observation, Sensors, pointing_angles
 from auvjax.task.params import EnvParams
 from auvjax.types import Array, Key
+from auvjax.vehicles import Vehicle
 
 MIN_HEADING_LENGTH = 1e-3  # [m] a line shorter than this horizontally keeps the start heading (a vertical line)
 
@@ -95,27 +95,27 @@ class Reference:
     yaw: Array  # () [rad]
 
 
-def make_pid_params(config: PidConfig, vehicle: VehicleParams, control_dt: float, vehicle_name: str) -> PidParams:
-    """PidParams with the gains of vehicle `vehicle_name`'s file and the vehicle's TAM.
+def make_pid_params(config: PidConfig, vehicle: Vehicle, control_dt: float) -> PidParams:
+    """PidParams with the vehicle's gains (`Vehicle.pid_gains`) and its nominal TAM and rotor constants.
 
     The RexROV 2's gains are its start_pid_controller.launch's. The thruster manager allocates
     with TAM^-1, or for a TAM that is not square (the BlueROV2 Heavy's 6 x 8) with its
     Moore-Penrose pseudo-inverse: the least-norm thrusts that give the wrench. The controller's
     period is control_dt / config.ticks_per_step (run it with `pid_policy(config)`).
     """
-    gains = load_vehicle_data(vehicle_name)["pid"]
-    tam = np.asarray(vehicle.tam, np.float64)
+    gains, physics = vehicle.pid_gains, vehicle.physics
+    tam = np.asarray(physics.tam, np.float64)
     tam_inverse = np.linalg.inv(tam) if tam.shape[0] == tam.shape[1] else np.linalg.pinv(tam)
     f32 = lambda x: jnp.asarray(x, jnp.float32)
     return PidParams(
-        kp=f32(gains["kp"]),
-        ki=f32(gains["ki"]),
-        kd=f32(gains["kd"]),
+        kp=f32(gains.kp),
+        ki=f32(gains.ki),
+        kd=f32(gains.kd),
         wrench_saturation=f32(config.wrench_saturation),
         max_thrust=f32(config.max_thrust),
         tam_inverse=f32(tam_inverse),
-        rotor_constant=vehicle.rotor_constant,
-        reverse_rotor_constant=vehicle.reverse_rotor_constant,
+        rotor_constant=physics.rotor_constant,
+        reverse_rotor_constant=physics.reverse_rotor_constant,
         dt=f32(control_dt / config.ticks_per_step),
         max_forward_speed=f32(config.max_forward_speed),
         pitch_error=config.pitch_error,
@@ -127,9 +127,8 @@ def make_pid_params(config: PidConfig, vehicle: VehicleParams, control_dt: float
 def env_pid_params(env_params: EnvParams, config: PidConfig | None = None) -> PidParams:
     """`make_pid_params` for the nominal vehicle of an env, with its gains; `config` defaults to the vehicle's
     default PID (`vehicle_pid_config`: the reference every validation and the export check fly)."""
-    name = env_params.vehicle_name
-    config = vehicle_pid_config(name) if config is None else config
-    return make_pid_params(config, env_params.vehicle, env_params.control_dt, name)
+    config = vehicle_pid_config(env_params.vehicle) if config is None else config
+    return make_pid_params(config, env_params.vehicle, env_params.control_dt)
 
 
 def _euler_error(r_e: Array, pitch_formula: str) -> Array:
@@ -277,8 +276,7 @@ def pid_policy(config: PidConfig) -> Policy:
     return PID_POLICY if config.ticks_per_step == 1 else Policy(_init_carry, _act, ticks_per_step=config.ticks_per_step)
 
 
-def pid_demonstrator(max_thrust: float, vehicle: VehicleParams, control_dt: float,
-                     vehicle_name: str) -> tuple[Policy, PidParams]:
+def pid_demonstrator(max_thrust: float, vehicle: Vehicle, control_dt: float) -> tuple[Policy, PidParams]:
     """The study's demonstrating PID (learning from demonstrations): the vehicle's default PID at `max_thrust` [N]."""
-    config = dataclasses.replace(vehicle_pid_config(vehicle_name), max_thrust=max_thrust)
-    return PID_POLICY, make_pid_params(config, vehicle, control_dt, vehicle_name)
+    config = dataclasses.replace(vehicle_pid_config(vehicle), max_thrust=max_thrust)
+    return PID_POLICY, make_pid_params(config, vehicle, control_dt)

@@ -1,10 +1,11 @@
 """The waypoint task of the study as pure functions (docs/task.md §2-§4): reset, step, termination.
 
 Action at the env boundary: one propeller angular-velocity command [rad/s] per thruster
-(`EnvParams.num_thrusters`: the RexROV 2's six, the BlueROV2 Heavy's eight): the SAC's tanh
-output times `max_command_rad_s` (see `scale_action`), the PID's thruster-manager output, any
-policy's. The env clips each to the thrusters' limit (`VehicleParams.max_propeller_command`, the
-RexROV 2's about 240.85 rad/s: the thruster manager's 1540 N), whoever sends it; actuator noise
+(`EnvParams.num_thrusters`, the vehicle's `actuators.count`: the RexROV 2's six, the BlueROV2
+Heavy's eight): the SAC's tanh output times `max_command_rad_s` (see `scale_action`), the PID's
+thruster-manager output, any policy's. The env clips each to the thrusters' limit
+(`VehicleParams.max_propeller_command`, the RexROV 2's about 240.85 rad/s: the thruster
+manager's 1540 N), whoever sends it; actuator noise
 is added to the clipped commands, then each propeller follows its command through its
 first-order lag (the RexROV 2's 0.05 s). `step` never resets: `auvjax.task.autoreset` does, and
 `auvjax.task.random_numbers` says which random numbers a step and a reset draw. The state is
@@ -142,7 +143,7 @@ def reset_from_uniforms(uniforms: Array, params: EnvParams) -> tuple[Observation
         action_noise_scale=action_scale,
         sensors=sensors.measure_channels(vehicle, sensor_scale, drawn.sensor, params),
         step=jnp.zeros((), jnp.int32),
-        vehicle_params=(randomization.perturbed_vehicle(params.vehicle, randomization.draw_factors(
+        vehicle_params=(randomization.perturbed_vehicle(params.vehicle.physics, randomization.draw_factors(
             drawn.waypoint[:2], params.vehicle_ranges)) if params.randomize_vehicle else None),
         odometry=sensors.odometry(vehicle, uniforms, draws, params),
         arrivals=jnp.zeros((), jnp.int32) if params.success_end == "second_arrival" else None,
@@ -172,13 +173,13 @@ def check_termination(eta: Array | kinematics.Vec, nu: Array | kinematics.Vec, d
 def _check_action(action: Array, params: EnvParams) -> None:
     if action.shape != (params.num_thrusters,):
         raise ValueError(f"action must have shape ({params.num_thrusters},) per env (one command per thruster of the "
-                         f"{params.vehicle_name}) [rad/s], got {action.shape}")
+                         f"{params.vehicle.name}) [rad/s], got {action.shape}")
 
 
 def _actuate(state: EnvState, action: Array, action_uniforms: Array, params: EnvParams) -> tuple[Array, Array, Array]:
     """(is_invalid, command, applied): the command clipped to the thrusters' limit (zero if not finite), plus noise."""
     is_invalid = ~jnp.all(jnp.isfinite(action))
-    limit = params.vehicle.max_propeller_command
+    limit = params.vehicle.physics.max_propeller_command
     command = jnp.clip(jnp.where(is_invalid, 0.0, action).astype(jnp.float32), -limit, limit)
     applied = command + sensors.noise(action_uniforms, state.action_noise_scale * params.max_command_rad_s, params)
     return is_invalid, command, applied
@@ -187,7 +188,7 @@ def _actuate(state: EnvState, action: Array, action_uniforms: Array, params: Env
 def _integrate(state: EnvState, vehicle: VehicleState, applied: Array, dt: float, params: EnvParams) -> VehicleState:
     """The hull and propellers `dt` [s] on from `vehicle` under the applied commands, in this step's current."""
     current_world = hydrodynamics.current_vector(state.current[0], state.current[1], state.current[2])
-    vehicle_params = params.vehicle if state.vehicle_params is None else state.vehicle_params
+    vehicle_params = params.vehicle.physics if state.vehicle_params is None else state.vehicle_params
     return step_vehicle(vehicle_params, vehicle, applied, current_world, dt, params.substeps, params.integrator)
 
 

@@ -13,16 +13,16 @@ import jax.numpy as jnp
 from flax import struct
 
 from auvjax.config import RANDOMIZE_FIELDS, ConfigError, EnvConfig
-from auvjax.dynamics.vehicle import VehicleParams, load_vehicle_data, num_thrusters, vehicle_params
 from auvjax.task import observations
 from auvjax.types import Array
+from auvjax.vehicles import Vehicle, load_vehicle
 
 
 @struct.dataclass
 class EnvParams:
     """Task parameters: traced numbers plus the static (shape- or branch-changing) choices."""
 
-    vehicle: VehicleParams
+    vehicle: Vehicle  # its physics traced (the randomisation replaces them per episode), the rest static
     start_position: Array  # (3,) world ENU [m]
     waypoint_low: Array  # (3,) lower corner of the waypoint box [m]
     waypoint_high: Array  # (3,) upper corner [m]
@@ -66,53 +66,51 @@ class EnvParams:
     randomize_vehicle: bool = struct.field(pytree_node=False)  # any range > 0: every episode draws its vehicle
     controller_sensors: str = struct.field(pytree_node=False, default="channels")  # "odometry" | "channels"
     waypoint_box: str = struct.field(pytree_node=False, default="code")  # EnvConfig.waypoint_box: "code" | "text"
-    vehicle_name: str = struct.field(pytree_node=False, default="rexrov2")  # EnvConfig.vehicle (its data file)
     success_end: str = struct.field(pytree_node=False, default="terminal")  # EnvConfig.success_end
     reward_distance: str = struct.field(pytree_node=False, default="true")  # EnvConfig.reward_distance
     prev_action: str = struct.field(pytree_node=False, default="command")  # EnvConfig.prev_action
 
     @property
     def num_thrusters(self) -> int:
-        """The vehicle's thruster count: the action dimension."""
-        return num_thrusters(self.vehicle)
+        """The vehicle's actuator count: the action dimension."""
+        return self.vehicle.actuators.count
 
     @property
     def obs_dim(self) -> int:
         return observations.observation_size(self.observation, self.num_thrusters)
 
 
-def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> EnvParams:
-    """EnvParams of a config; `vehicle` defaults to `config.vehicle`'s nominal parameters.
+def make_env_params(config: EnvConfig) -> EnvParams:
+    """EnvParams of a config, with the `Vehicle` its `vehicle` names (`auvjax.vehicles.load_vehicle`, built once).
 
-    The task's geometry is the vehicle file's `task` block: the start, the waypoint box's half
+    The task's geometry is the vehicle's (`Vehicle.task`): the start, the waypoint box's half
     width (simple, hard) and depth range (also the collision planes), the simple task's x/y
-    collision limit (the hard task has none) and the published code's box (`code_box`), which
+    collision limit (the hard task has none) and the published code's box, which
     `config.waypoint_box` picks ("code") over the thesis text's uniform box ("text").
     """
     f32 = lambda x: jnp.asarray(x, jnp.float32)
-    vehicle = vehicle_params(config.vehicle) if vehicle is None else vehicle
-    limit = float(vehicle.max_propeller_command)
+    vehicle = load_vehicle(config.vehicle)
+    limit = vehicle.actuators.command_limit
     if config.max_command_rad_s > limit * (1 + 1e-6):
         raise ConfigError(f"env.max_command_rad_s must be at most the thrusters' limit {limit:.2f} rad/s "
-                          f"(the {config.vehicle}'s max_thrust), got {config.max_command_rad_s}")
-    task = load_vehicle_data(config.vehicle)["task"]
-    half = task["half_width"][config.task]
-    z_min, z_max = task["depth_range"]
-    box = task["code_box"]
+                          f"(the {vehicle.name}'s max_thrust), got {config.max_command_rad_s}")
+    task = vehicle.task
+    half = task.half_width(config.task)
+    z_min, z_max = task.depth_range
     if config.waypoint_box == "code":  # the published code's box (docs/task.md §2): the tables' box
-        low, high = [-half, -half, box["z_range"][0]], [half, half, box["z_range"][1]]
+        low, high = [-half, -half, task.code_box_z_range[0]], [half, half, task.code_box_z_range[1]]
     else:  # the thesis text's: uniform in x, y and the whole depth range
         low, high = [-half, -half, z_min], [half, half, z_max]
     return EnvParams(
         vehicle=vehicle,
-        start_position=f32(task["start_position"]),
+        start_position=f32(task.start_position),
         waypoint_low=f32(low),
         waypoint_high=f32(high),
-        waypoint_step=f32(box["step"]),
-        waypoint_y_min_abs=f32(box["y_min_abs"]),
+        waypoint_step=f32(task.code_box_step),
+        waypoint_y_min_abs=f32(task.code_box_y_min_abs),
         z_min=f32(z_min),
         z_max=f32(z_max),
-        xy_limit=f32(math.inf if config.task == "hard" or not config.xy_collisions else task["xy_limit_simple"]),
+        xy_limit=f32(math.inf if config.task == "hard" or not config.xy_collisions else task.xy_limit_simple),
         success_radius=f32(config.success_radius),
         sensor_noise_low=f32(config.sensor_noise_low),
         sensor_noise_high=f32(config.sensor_noise_high),
@@ -147,7 +145,6 @@ def make_env_params(config: EnvConfig, vehicle: VehicleParams | None = None) -> 
         randomize_vehicle=any(getattr(config, name) > 0 for name in RANDOMIZE_FIELDS),
         controller_sensors=config.controller_sensors,
         waypoint_box=config.waypoint_box,
-        vehicle_name=config.vehicle,
         success_end=config.success_end,
         reward_distance=config.reward_distance,
         prev_action=config.prev_action,

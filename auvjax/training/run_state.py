@@ -199,7 +199,7 @@ def measure_pid_row(config: TrainConfig, trainer: Trainer, log: Callable[[str], 
     (a run folder from before the trajectory guidance, whose file names none) is measured again.
     """
     path = os.path.join(config.out_dir, PID_VALIDATION_FILE)
-    pid_config = to_dict(vehicle_pid_config(config.env.vehicle))
+    pid_config = to_dict(vehicle_pid_config(trainer.env_params.vehicle))
     if os.path.isfile(path):
         with open(path, encoding="utf-8") as f:
             stored = json.load(f)

@@ -22,10 +22,10 @@ from typing import Any
 import numpy as np
 
 from auvjax.vehicles.geometry import allocation_matrix
+from auvjax.vehicles.physics import FRD_TO_FLU, rigid_body_mass_matrix
 
 SCHEMA_FILE = "vehicle.schema.json"
 SYMMETRY_TOLERANCE = 1e-4  # of the matrix's largest entry: the RexROV 2's source rounds (Z, r) and (N, w) apart
-FRD_TO_FLU = np.diag([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
 _BOUNDS = {"exclusiveMinimum": (">", float.__gt__), "minimum": (">=", float.__ge__),
            "exclusiveMaximum": ("<", float.__lt__), "maximum": ("<=", float.__le__)}
 
@@ -127,9 +127,8 @@ def _check_physics(data: dict[str, Any], where: str) -> None:
     _check_symmetric(inertia, "inertia.value")
     _check_positive_definite(inertia, "inertia.value", "kg m^2")
     _check_symmetric(added_mass, "added_mass.value")
-    rigid = np.zeros((6, 6))
-    rigid[:3, :3], rigid[3:, 3:] = float(value("mass")) * np.eye(3), inertia
-    _check_positive_definite(rigid + FRD_TO_FLU @ added_mass @ FRD_TO_FLU,
+    mass_matrix = rigid_body_mass_matrix(float(value("mass")), inertia) + FRD_TO_FLU @ added_mass @ FRD_TO_FLU
+    _check_positive_definite(mass_matrix,
                              "added_mass.value: the mass matrix M_RB + M_A", "kg, kg m, kg m^2")
     thrusters = data["thrusters"]["value"]
     tam = allocation_matrix([t["position"] for t in thrusters], [t["rpy_rad"] for t in thrusters])

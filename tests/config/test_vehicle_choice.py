@@ -10,11 +10,11 @@ import pytest
 from auvjax import metrics, rollout
 from auvjax.cli import parse_config
 from auvjax.config import ConfigError, EnvConfig, EvalConfig, TrainConfig, vehicle_pid_config
-from auvjax.dynamics.vehicle import vehicle_params
 from auvjax.evaluation.episodes import HOST_FIELDS, evaluate_policy
 from auvjax.policies.pid import make_pid_params, pid_policy
 from auvjax.task import env as env_lib
 from auvjax.task import random_numbers
+from auvjax.vehicles import load_vehicle
 
 BLUE = EnvConfig(vehicle="bluerov2_heavy", success_radius=0.5, current_speed_max=0.3, max_command_rad_s=370.0,
                  potential_scale=100.0, substeps=5)
@@ -31,9 +31,9 @@ def test_vehicle_choice__the_flag_brings_the_vehicles_defaults_and_flags_still_w
 
 def test_vehicle_choice__an_evaluation_of_a_runs_env_takes_that_vehicles_pid():
     config = parse_config(EvalConfig, [], base={"env": {"vehicle": "bluerov2_heavy"}})
-    assert config.pid == vehicle_pid_config("bluerov2_heavy")
+    assert config.pid == vehicle_pid_config(load_vehicle("bluerov2_heavy"))
     assert (config.pid.max_thrust, config.pid.max_forward_speed) == (39.9, 0.5)
-    assert parse_config(EvalConfig, []).pid == vehicle_pid_config("rexrov2")
+    assert parse_config(EvalConfig, []).pid == vehicle_pid_config(load_vehicle("rexrov2"))
 
 
 def test_vehicle_choice__an_unknown_vehicle_is_named():
@@ -73,14 +73,15 @@ def test_vehicle_choice__the_rexrov2_layout_is_unchanged():
 
 def test_vehicle_choice__the_bluerov2s_own_pid_reaches_its_waypoints():
     params = env_lib.make_env_params(BLUE)
-    config = vehicle_pid_config("bluerov2_heavy")
-    pid_params = make_pid_params(config, params.vehicle, params.control_dt, "bluerov2_heavy")
+    config = vehicle_pid_config(params.vehicle)
+    pid_params = make_pid_params(config, params.vehicle, params.control_dt)
     record = evaluate_policy(params, pid_policy(config), pid_params, rollout.episode_keys(3, 8), 8, fields=HOST_FIELDS)
     summary = metrics.summary(record)
     assert summary["success rate (%)"] == 100.0
     assert summary["mean d_delta (m)"] < 0.5  # it follows its line (the success radius is 0.5 m)
     # The RexROV 2's gains on the 13.5 kg vehicle: wrenches of thousands of newtons, clipped, and no arrival.
-    rexrov_gains = make_pid_params(config, params.vehicle, params.control_dt, "rexrov2")
+    with_rexrov_gains = params.vehicle.replace(pid_gains=load_vehicle("rexrov2").pid_gains)
+    rexrov_gains = make_pid_params(config, with_rexrov_gains, params.control_dt)
     record = evaluate_policy(params, pid_policy(config), rexrov_gains, rollout.episode_keys(3, 8), 8,
                              fields=HOST_FIELDS)
     assert metrics.summary(record)["success rate (%)"] < 100.0
@@ -88,12 +89,13 @@ def test_vehicle_choice__the_bluerov2s_own_pid_reaches_its_waypoints():
 
 def test_vehicle_choice__the_gym_spaces_follow_the_vehicle():
     gym_module = pytest.importorskip("auvjax.gym")
-    assert gym_module.action_space(BLUE).shape == (8,)
-    assert gym_module.observation_space(BLUE).shape == (28,)
-    assert gym_module.action_space().shape == (6,)
+    blue, rexrov = load_vehicle("bluerov2_heavy"), load_vehicle("rexrov2")
+    assert gym_module.action_space(blue).shape == (8,)
+    assert gym_module.observation_space(BLUE, blue).shape == (28,)
+    assert gym_module.action_space(rexrov).shape == (6,)
     config = gym_module.make_env_config(None, {"vehicle": "bluerov2_heavy", "max_steps": 50})
     assert (config.success_radius, config.current_speed_max, config.max_steps) == (0.5, 0.3, 50)
-    assert vehicle_params("bluerov2_heavy").tam.shape == (6, 8)
+    assert blue.physics.tam.shape == (6, 8) and blue.actuators.count == 8
 
 
 def test_vehicle_choice__a_sweep_trial_or_study_preset_naming_a_vehicle_gets_its_defaults():

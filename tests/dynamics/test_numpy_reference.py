@@ -6,10 +6,11 @@ import numpy as np
 import numpy_reference  # benchmarks/numpy_reference.py: benchmarks/ is on the tests' path (pyproject.toml)
 
 from auvjax.dynamics import vehicle
+from auvjax.vehicles import load_vehicle
 
 
 def test_numpy_reference__matches_the_jax_step_over_50_steps():
-    params = vehicle.vehicle_params("rexrov2")
+    params = load_vehicle("rexrov2").physics
     reference = numpy_reference.NumpyVehicle(params)
     t = np.arange(50) * 0.1
     commands = np.stack([200.0 * np.sin(0.4 * t + i) for i in range(6)], 1)

@@ -10,10 +10,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from auvjax import vehicles
 from auvjax.dynamics import actuators, hydrodynamics, rigid_body, vehicle
-from auvjax.vehicles import geometry
+from auvjax.vehicles import geometry, load_vehicle
+from auvjax.vehicles.physics import neutrally_buoyant
 
-PARAMS = vehicle.vehicle_params("rexrov2")
+PARAMS = load_vehicle("rexrov2").physics
 ZERO3 = jnp.zeros(3)
 
 
@@ -30,7 +32,7 @@ def _decoupled_neutral_params():
     run is not an equilibrium: the Munk moment (sway added mass > surge) makes the real
     vehicle directionally unstable, and the inertia products couple yaw into roll and pitch.
     """
-    p = vehicle.vehicle_params("rexrov2", neutrally_buoyant=True)
+    p = neutrally_buoyant(load_vehicle("rexrov2").physics)
     diag = np.diag(np.asarray(p.added_mass))
     diag = np.concatenate([np.full(3, diag[:3].mean()), diag[3:]])
     p = p.replace(added_mass=jnp.diag(jnp.asarray(diag, jnp.float32)), center_of_buoyancy=jnp.zeros(3),
@@ -74,7 +76,7 @@ def test_vehicle__coriolis_terms_do_no_work():
 
 
 def test_vehicle__damping_alone_never_adds_kinetic_energy():
-    params = vehicle.vehicle_params("rexrov2", neutrally_buoyant=True).replace(center_of_buoyancy=jnp.zeros(3))
+    params = neutrally_buoyant(load_vehicle("rexrov2").physics).replace(center_of_buoyancy=jnp.zeros(3))
     nu0 = jnp.array([1.2, -0.8, 0.5, 0.3, -0.2, 0.6])
 
     def body(s, _):
@@ -96,7 +98,7 @@ def test_vehicle__at_rest_rises_with_the_net_buoyancy_acceleration():
 
 
 def test_vehicle__neutrally_buoyant_at_rest_stays_at_rest():
-    params = vehicle.vehicle_params("rexrov2", neutrally_buoyant=True)
+    params = neutrally_buoyant(load_vehicle("rexrov2").physics)
     eta_dot, nu_dot = vehicle.state_derivative(params, _state(), ZERO3)
     np.testing.assert_allclose(np.asarray(nu_dot), 0.0, atol=1e-6)
     np.testing.assert_allclose(np.asarray(eta_dot), 0.0, atol=1e-7)
@@ -138,7 +140,7 @@ def test_vehicle__propeller_reaches_63_percent_after_one_time_constant():
 
 
 def test_vehicle__tam_from_geometry_matches_the_reference_tam():
-    data = vehicle.load_vehicle_data("rexrov2")
+    data = vehicles.load("rexrov2")
     thrusters = data["thrusters"]["value"]
     tam = geometry.allocation_matrix([t["position"] for t in thrusters], [t["rpy_rad"] for t in thrusters])
     np.testing.assert_allclose(tam, np.asarray(data["tam_reference"]["value"]), atol=1e-6)
@@ -186,7 +188,7 @@ def _sheet_values(mass, volume, added_mass, quadratic_damping, tam, max_thrust, 
 
 def test_vehicle__reference_sheet_numbers_are_shipped_unchanged():
     """The shipped data file carries the numbers of the reference sheet, exactly."""
-    ours = vehicle.load_vehicle_data("rexrov2")
+    ours = vehicles.load("rexrov2")
     value = lambda name: ours[name]["value"]
     assert _sheet_values(value("mass"), value("volume"), value("added_mass"), value("quadratic_damping"),
                          value("tam_reference"), value("max_thrust"), ours["pid"]) == REFERENCE_SHEET_SHA256

@@ -9,15 +9,18 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from auvjax import vehicles
 from auvjax.config import VEHICLE_NAMES, vehicle_pid_config
 from auvjax.dynamics import actuators, vehicle
 from auvjax.policies import pid
+from auvjax.vehicles import load_vehicle
+from auvjax.vehicles.physics import neutrally_buoyant
 
 ZERO3 = jnp.zeros(3)
 
 
 def _state(name, eta=(0, 0, -20, 0, 0, 0), nu=(0,) * 6):
-    n = vehicle.vehicle_thruster_count(name)
+    n = load_vehicle(name).actuators.count
     return vehicle.VehicleState.from_arrays(jnp.array(eta, jnp.float32), jnp.array(nu, jnp.float32), jnp.zeros(n))
 
 
@@ -31,7 +34,7 @@ def _simulate(params, state, command, current, seconds, dt=0.1, substeps=1, reco
 
 @pytest.mark.parametrize("name", VEHICLE_NAMES)
 def test_vehicles__every_number_names_its_source(name):
-    data = vehicle.load_vehicle_data(name)
+    data = vehicles.load(name)
     for field, entry in data.items():
         if isinstance(entry, dict) and "value" in entry:
             assert entry.get("source"), f"{name}.json: {field} has no source"
@@ -40,7 +43,7 @@ def test_vehicles__every_number_names_its_source(name):
 
 @pytest.mark.parametrize("name", VEHICLE_NAMES)
 def test_vehicles__mass_matrix_is_symmetric_positive_definite(name):
-    params = vehicle.vehicle_params(name)
+    params = load_vehicle(name).physics
     m = np.asarray(vehicle.mass_matrix(params), np.float64)
     np.testing.assert_allclose(m, m.T, atol=1e-3 * np.abs(m).max())
     assert np.linalg.eigvalsh(m).min() > 0.0
@@ -50,13 +53,13 @@ def test_vehicles__mass_matrix_is_symmetric_positive_definite(name):
 @pytest.mark.parametrize("name", VEHICLE_NAMES)
 def test_vehicles__at_rest_the_net_buoyancy_alone_accelerates_it(name):
     """Upright and still, only B - W acts: nu_dot = M^-1 (B - W) e_z; with B = W nothing moves."""
-    params = vehicle.vehicle_params(name)
+    params = load_vehicle(name).physics
     depth = _state(name)
     _, nu_dot = vehicle.state_derivative(params, depth, ZERO3)
     net = float(params.buoyancy - params.weight)
     expected = np.asarray(params.mass_matrix_inv, np.float64) @ np.array([0, 0, net, 0, 0, 0])
     np.testing.assert_allclose(np.asarray(nu_dot), expected, rtol=1e-4, atol=1e-7)
-    neutral = vehicle.vehicle_params(name, neutrally_buoyant=True)
+    neutral = neutrally_buoyant(load_vehicle(name).physics)
     eta_dot, nu_dot = vehicle.state_derivative(neutral, depth, ZERO3)
     np.testing.assert_allclose(np.asarray(nu_dot), 0.0, atol=1e-6)
     np.testing.assert_allclose(np.asarray(eta_dot), 0.0, atol=1e-7)
@@ -65,7 +68,7 @@ def test_vehicles__at_rest_the_net_buoyancy_alone_accelerates_it(name):
 @pytest.mark.parametrize("name", VEHICLE_NAMES)
 def test_vehicles__the_centre_of_buoyancy_above_rights_roll_and_pitch(name):
     """Restoring moment K = -z_b B sin(phi) (roll), M = -z_b B sin(theta) (pitch) at rest (Fossen 2021, eq. 4.6)."""
-    params = vehicle.vehicle_params(name, neutrally_buoyant=True)
+    params = neutrally_buoyant(load_vehicle(name).physics)
     z_b, buoyancy = float(params.center_of_buoyancy[2]), float(params.buoyancy)
     assert z_b > 0.0
     for axis, angle in ((3, 0.2), (4, -0.15)):
@@ -82,7 +85,7 @@ def test_vehicles__the_centre_of_buoyancy_above_rights_roll_and_pitch(name):
 @pytest.mark.parametrize("name", VEHICLE_NAMES)
 def test_vehicles__damping_alone_only_takes_kinetic_energy(name):
     """Neutral, CoB at the CoG, no thrust: 1/2 nu^T M nu never grows and decays (Coriolis does no work)."""
-    params = vehicle.vehicle_params(name, neutrally_buoyant=True).replace(center_of_buoyancy=jnp.zeros(3))
+    params = neutrally_buoyant(load_vehicle(name).physics).replace(center_of_buoyancy=jnp.zeros(3))
     nu0 = jnp.array([0.6, -0.4, 0.3, 0.3, -0.2, 0.5])
     substeps = 10  # fine enough that the integrator's own error stays below the damping's decrease
 
@@ -99,9 +102,10 @@ def test_vehicles__damping_alone_only_takes_kinetic_energy(name):
 @pytest.mark.parametrize("name", VEHICLE_NAMES)
 def test_vehicles__the_pid_allocation_reproduces_a_wrench_within_the_limits(name):
     """Thruster manager: TAM (thrust of the commands of TAM^+ w) = w for a wrench its thrusters can give."""
-    params = vehicle.vehicle_params(name)
-    config = vehicle_pid_config(name)
-    pid_params = pid.make_pid_params(config, params, 0.1, name)
+    vehicle = load_vehicle(name)
+    params = vehicle.physics
+    config = vehicle_pid_config(vehicle)
+    pid_params = pid.make_pid_params(config, vehicle, 0.1)
     tam = np.asarray(params.tam, np.float64)
     rng = np.random.default_rng(0)
     for _ in range(20):
@@ -121,7 +125,7 @@ def test_vehicles__each_thruster_alone_pushes_the_way_its_geometry_says(name):
     Also its linear part along the thruster's axis (the TAM column's force), and the reverse
     command the opposite way.
     """
-    params = vehicle.vehicle_params(name, neutrally_buoyant=True)
+    params = neutrally_buoyant(load_vehicle(name).physics)
     n = vehicle.num_thrusters(params)
     tam = np.asarray(params.tam, np.float64)
     minv = np.asarray(params.mass_matrix_inv, np.float64)
@@ -140,7 +144,7 @@ def test_vehicles__each_thruster_alone_pushes_the_way_its_geometry_says(name):
 def test_vehicles__the_t200_is_weaker_in_reverse_as_its_curve_says():
     """BlueROV2 Heavy: thrust k_f x^2 forward, k_r x|x| in reverse (T200 16 V); at the command limit the
     forward thrust is the file's max_thrust (51.44 N), the reverse within 3 % of the measured -39.91 N."""
-    params = vehicle.vehicle_params("bluerov2_heavy")
+    params = load_vehicle("bluerov2_heavy").physics
     limit = float(params.max_propeller_command)
     forward, reverse = (float(actuators.thrust(params.rotor_constant, params.reverse_rotor_constant, jnp.float32(x)))
                         for x in (limit, -limit))
@@ -159,8 +163,8 @@ def test_vehicles__the_default_substeps_are_within_2cm_of_a_finer_reference(name
     """20 s of thrusting and turning at the vehicle's default substeps against 20 x as many (RK4)."""
     from auvjax.config import TrainConfig, vehicle_config_defaults
 
-    substeps = vehicle_config_defaults(name, TrainConfig).get("env", {}).get("substeps", 1)
-    params = vehicle.vehicle_params(name)
+    substeps = vehicle_config_defaults(load_vehicle(name), TrainConfig).get("env", {}).get("substeps", 1)
+    params = load_vehicle(name).physics
     n = vehicle.num_thrusters(params)
     limit = float(params.max_propeller_command)
     t = np.arange(200) * 0.1

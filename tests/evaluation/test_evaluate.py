@@ -48,7 +48,7 @@ def nan_equal(a, b):
 @pytest.fixture(scope="module")
 def env_and_pid():
     env_params = make_env_params(SHORT_ENV)
-    return env_params, make_pid_params(PidConfig(), env_params.vehicle, env_params.control_dt, env_params.vehicle_name)
+    return env_params, make_pid_params(PidConfig(), env_params.vehicle, env_params.control_dt)
 
 
 @pytest.fixture(scope="module")
@@ -174,7 +174,7 @@ def test_run_evaluation__episodes_csv_matches_the_metrics(run):
     mean_sum = np.mean([float(row["sum_command_norm_rad_s"]) for row in rows]) / 1e5
     assert mean_sum == pytest.approx(result["metrics"]["PID"]["mean sum ||u|| (1e5 rad/s)"], rel=1e-5)
     env_params = make_env_params(config.env)
-    pid_params = make_pid_params(config.pid, env_params.vehicle, env_params.control_dt, env_params.vehicle_name)
+    pid_params = make_pid_params(config.pid, env_params.vehicle, env_params.control_dt)
     record = episodes.evaluate_policy(env_params, PID_POLICY, pid_params,
                                         rollout.episode_keys(config.seed, config.episodes), CHUNK)
     waypoints = np.array([[float(row[f"waypoint_{axis}_m"]) for axis in "xyz"] for row in rows], np.float32)

@@ -152,7 +152,8 @@ def test_sidecar__describes_the_envs_observation(tmp_path, variant):
     env_params = make_env_params(env)
     entries = contract["input"]["entries"]
     assert contract["input"]["observation"] == variant
-    assert contract["input"]["obs_dim"] == env_params.obs_dim == len(entries) == observation_space(env).shape[0]
+    space = observation_space(env, env_params.vehicle)
+    assert contract["input"]["obs_dim"] == env_params.obs_dim == len(entries) == space.shape[0]
     assert [e["index"] for e in entries] == list(range(len(entries)))
     assert len({e["name"] for e in entries}) == len(entries)
     lengths = {e["name"] for e in entries if e["unit"] == "m"}

@@ -15,6 +15,9 @@ from auvjax import rollout
 from auvjax.config import ConfigError, EnvConfig
 from auvjax.policies.base import Policy
 from auvjax.task import env as env_lib
+from auvjax.vehicles import load_vehicle
+
+REXROV2 = load_vehicle("rexrov2")
 
 # Gymnasium's heuristics warn about unbounded Box limits (noisy positions and velocities have none).
 EXPECTED_WARNINGS = ("infinity",)
@@ -43,17 +46,17 @@ def test_gym__the_vehicle_is_an_argument_of_the_generic_id_and_the_study_has_its
 
 
 def test_gym__spaces_have_the_real_bounds():
-    space = auvjax_gym.observation_space(EnvConfig(observation="full"))
+    space = auvjax_gym.observation_space(EnvConfig(observation="full"), REXROV2)
     # full = position 3, euler 3, linear 3, angular 3, pitch error, yaw error, position error 3, prev action 6
     assert space.shape == (23,)
     assert np.all(space.high[3:6] == np.float32(np.pi)) and np.all(space.high[12:14] == np.float32(np.pi))
     assert np.all(np.isinf(space.high[:3])) and np.all(np.isinf(space.high[6:12]))
     assert space.high[-1] == pytest.approx(240.85 / 240.0, abs=1e-3)  # thrusters' limit over the action scale
-    sin_cos = auvjax_gym.observation_space(EnvConfig(observation="full_sin_cos"))
+    sin_cos = auvjax_gym.observation_space(EnvConfig(observation="full_sin_cos"), REXROV2)
     assert sin_cos.shape == (26,) and np.all(sin_cos.high[3:9] == 1.0) and np.all(sin_cos.low[3:9] == -1.0)
-    distance = auvjax_gym.observation_space(EnvConfig(observation="distance_only"))
+    distance = auvjax_gym.observation_space(EnvConfig(observation="distance_only"), REXROV2)
     assert distance.low[4] == 0.0 and np.isinf(distance.high[4])
-    action = auvjax_gym.action_space()
+    action = auvjax_gym.action_space(REXROV2)
     assert action.shape == (6,) and np.all(action.low == -1.0) and np.all(action.high == 1.0)
 
 

@@ -7,8 +7,10 @@ import numpy as np
 import pytest
 
 from auvjax import vehicles
-from auvjax.dynamics.vehicle import mass_matrix, vehicle_params, vehicle_params_from_data
+from auvjax.dynamics.vehicle import mass_matrix
 from auvjax.identification.parameters import GROUPS, Parametrisation
+from auvjax.vehicles import load_vehicle
+from auvjax.vehicles.physics import vehicle_params_from_data
 
 NAMES = ("rexrov2", "bluerov2_heavy")
 
@@ -17,7 +19,7 @@ NAMES = ("rexrov2", "bluerov2_heavy")
 def test_theta_zero_is_the_vehicle_file(name):
     p = Parametrisation(vehicles.load(name), GROUPS)
     params, current = p.vehicle(jnp.zeros(p.size))
-    shipped = vehicle_params(name)
+    shipped = load_vehicle(name).physics
     for field in ("linear_damping", "quadratic_damping", "center_of_buoyancy", "buoyancy", "mass", "weight",
                   "rotor_constant", "reverse_rotor_constant"):
         zeros = np.asarray(getattr(shipped, field)) == 0  # a zero starts at 1 % of its group (it cannot be scaled)
@@ -47,8 +49,8 @@ def test_the_rexrov2s_coupled_added_mass_keeps_its_couplings_at_theta_zero():
     p = Parametrisation(vehicles.load("rexrov2"), ("added_mass",))
     off = ~np.eye(6, dtype=bool)
     fitted = np.asarray(p.vehicle(jnp.zeros(p.size))[0].added_mass)
-    assert np.abs(np.asarray(vehicle_params("rexrov2").added_mass)[off]).max() > 1.0  # it has couplings
-    np.testing.assert_allclose(fitted[off], np.asarray(vehicle_params("rexrov2").added_mass)[off], atol=2e-3)
+    assert np.abs(np.asarray(load_vehicle("rexrov2").physics.added_mass)[off]).max() > 1.0  # it has couplings
+    np.testing.assert_allclose(fitted[off], np.asarray(load_vehicle("rexrov2").physics.added_mass)[off], atol=2e-3)
 
 
 def test_file_fields_at_theta_zero_are_the_files_values():

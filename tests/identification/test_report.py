@@ -10,7 +10,6 @@ import pytest
 
 from auvjax import vehicles
 from auvjax.config import ConfigError, EnvConfig
-from auvjax.dynamics.vehicle import vehicle_params
 from auvjax.files.results import write_json_atomic as write_json
 from auvjax.identification.fit import FitResult, Windows
 from auvjax.identification.parameters import GROUPS, Parametrisation
@@ -57,7 +56,7 @@ def test_the_excited_groups_are_written_and_cited_the_rest_kept(written):
 
 def test_train_and_the_dynamics_read_a_vehicle_file_by_its_path(written):
     data, _, path = written
-    params = vehicle_params(str(path))
+    params = vehicles.load_vehicle(str(path)).physics
     np.testing.assert_allclose(np.asarray(params.quadratic_damping),
                                -1.2 * np.asarray(data["quadratic_damping"]["value"]), rtol=1e-5)
     assert EnvConfig(vehicle=str(path)).vehicle == str(path)

@@ -18,8 +18,8 @@ CALM_CONFIG = EnvConfig(sensor_noise_low=0.0, sensor_noise_high=0.0, action_nois
                         current_model="none")
 CALM = env.make_env_params(CALM_CONFIG)
 # the study's: trajectory guidance at 1 m/s
-PID = pid.make_pid_params(PidConfig(), CALM.vehicle, 0.1, CALM.vehicle_name)
-SETPOINT = pid.make_pid_params(PidConfig(guidance="setpoint"), CALM.vehicle, 0.1, CALM.vehicle_name)
+PID = pid.make_pid_params(PidConfig(), CALM.vehicle, 0.1)
+SETPOINT = pid.make_pid_params(PidConfig(guidance="setpoint"), CALM.vehicle, 0.1)
 
 
 def _obs(position=(0, 0, -20), euler=(0, 0, 0), velocity=(0, 0, 0), omega=(0, 0, 0), waypoint=(10, 0, -20)):
@@ -61,11 +61,11 @@ def test_pid__allocation_reproduces_the_wrench_and_clips_each_thruster():
     wrench = jnp.array([300.0, -200.0, 150.0, 40.0, -30.0, 60.0])
     command = pid.allocate(PID, wrench)
     thrusts = actuators.thrust(PID.rotor_constant, PID.reverse_rotor_constant, command)
-    produced = np.asarray(CALM.vehicle.tam) @ np.asarray(thrusts)
+    produced = np.asarray(CALM.vehicle.physics.tam) @ np.asarray(thrusts)
     np.testing.assert_allclose(produced, np.asarray(wrench), rtol=1e-4, atol=1e-2)
     big = pid.allocate(PID, jnp.full(6, 5000.0))
     assert np.abs(np.asarray(big)).max() == pytest.approx(np.sqrt(1540.0 / float(PID.rotor_constant)), rel=1e-5)
-    soft = pid.make_pid_params(PidConfig(max_thrust=1000.0), CALM.vehicle, 0.1, CALM.vehicle_name)
+    soft = pid.make_pid_params(PidConfig(max_thrust=1000.0), CALM.vehicle, 0.1)
     assert np.abs(np.asarray(pid.allocate(soft, jnp.full(6, 5000.0)))).max() < 240.0  # inside the SAC's range
 
 
@@ -165,10 +165,10 @@ def test_kinematics__quaternions_match_the_rotation_matrices():
 @pytest.mark.slow
 def test_pid__without_its_thrust_clip_the_env_still_holds_every_command_to_the_thrusters_limit():
     params = env.make_env_params(EnvConfig(max_steps=60))
-    unclipped = pid.make_pid_params(PidConfig(max_thrust=1e7), params.vehicle, params.control_dt, params.vehicle_name)
+    unclipped = pid.make_pid_params(PidConfig(max_thrust=1e7), params.vehicle, params.control_dt)
     assert np.abs(np.asarray(pid.allocate(unclipped, jnp.full(6, 5000.0)))).max() > 300.0  # what it asks for
     record = rollout.rollout_batch(params, pid.PID_POLICY, unclipped, rollout.episode_keys(3, 4), 60)
-    limit = float(params.vehicle.max_propeller_command)
+    limit = float(params.vehicle.physics.max_propeller_command)
     command = np.asarray(record.command)[np.asarray(record.valid)]
     assert np.abs(command).max() == pytest.approx(limit, rel=1e-6)  # saturated, and never beyond
     norms = np.linalg.norm(command, axis=-1)
@@ -257,7 +257,7 @@ def test_pid__runs_through_the_rollout_with_noise_reaches_most_waypoints_and_the
     params = env.make_env_params(EnvConfig())
     cross_track = {}
     for guidance in ("trajectory", "setpoint"):
-        pid_params = pid.make_pid_params(PidConfig(guidance=guidance), params.vehicle, 0.1, params.vehicle_name)
+        pid_params = pid.make_pid_params(PidConfig(guidance=guidance), params.vehicle, 0.1)
         record = jax.jit(lambda k, p=pid_params: rollout.rollout_batch(params, pid.PID_POLICY, p, k, 1000))(
             rollout.episode_keys(0, 16))
         success = np.asarray(jnp.any(record.is_success & record.valid, axis=1))
@@ -292,7 +292,7 @@ def test_env__a_one_tick_step_ticked_is_step_and_two_ticks_measure_again_mid_ste
 def test_pid__at_20_hz_ticks_twice_a_step_and_flies_the_line_in_still_water():
     params = env.make_env_params(dataclasses.replace(CALM_CONFIG, success_radius=0.1, max_steps=600))
     config = PidConfig(ticks_per_step=2)
-    twenty = pid.make_pid_params(config, params.vehicle, params.control_dt, params.vehicle_name)
+    twenty = pid.make_pid_params(config, params.vehicle, params.control_dt)
     assert float(twenty.dt) == pytest.approx(0.05)  # the controller's period: the integral's trapezoid step
     record = jax.jit(lambda k: rollout.rollout_batch(params, pid.pid_policy(config), twenty, k, 600))(
         rollout.episode_keys(0, 2))

@@ -12,7 +12,7 @@ from auvjax.task import env
 
 BLUE = env.make_env_params(EnvConfig(vehicle="bluerov2_heavy", max_steps=20, substeps=5))
 REX = env.make_env_params(EnvConfig(max_steps=20))
-CURVE = metrics.power_curve("bluerov2_heavy")
+CURVE = BLUE.vehicle.power_curve
 ROTOR = vehicles.load("bluerov2_heavy")["rotor_constant"]
 HOVER = Policy(init_carry=lambda p, obs: jnp.zeros(()), act=lambda p, carry, obs, key: (jnp.zeros(8), carry))
 
@@ -42,8 +42,9 @@ def _record(command, valid, tick_commands=None):
 def test_energy__the_power_curve_is_the_files_table_with_the_dead_band_as_one_point():
     force, power = _table()
     assert force.shape == (45,) and np.sum(force == 0.0) == 5  # 1472..1528 us: five rows of zero thrust
-    assert np.all(np.diff(np.asarray(CURVE.force)) > 0) and CURVE.force.shape == (41,)
-    assert metrics.power_curve("rexrov2") is None  # the RexROV 2 publishes none
+    assert np.all(np.diff(np.asarray(CURVE.force)) > 0) and len(CURVE.force) == len(CURVE.power) == 41
+    np.testing.assert_array_equal(np.unique(force), CURVE.force)
+    assert REX.vehicle.power_curve is None  # the RexROV 2 publishes none
 
 
 def test_energy__power_equals_the_table_at_its_points_and_is_linear_between():

@@ -14,7 +14,7 @@ from auvjax.policies.base import Policy
 from auvjax.task import env
 
 PARAMS = env.make_env_params(EnvConfig(max_steps=40))
-PID_PARAMS = pid.make_pid_params(PidConfig(), PARAMS.vehicle, 0.1, PARAMS.vehicle_name)
+PID_PARAMS = pid.make_pid_params(PidConfig(), PARAMS.vehicle, 0.1)
 CONSTANT = Policy(init_carry=lambda p, obs: jnp.zeros(()),
                   act=lambda p, carry, obs, key: (jnp.full(6, p), carry + 1.0))
 

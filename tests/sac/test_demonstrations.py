@@ -23,7 +23,7 @@ def _config(**changes):
 def _pid_actions(trainer, config, state):
     """What the demonstrating PID does from this state: its command mapped to the SAC's actions, and its carry."""
     params = make_pid_params(PidConfig(max_thrust=config.demonstration_max_thrust), trainer.env_params.vehicle,
-                             trainer.env_params.control_dt, trainer.env_params.vehicle_name)
+                             trainer.env_params.control_dt)
     act = jax.vmap(PID_POLICY.act, in_axes=(None, 0, 0, None))
     command, carry = act(params, state.demonstrator_carry, state.obs, jax.random.key(0))
     return np.clip(np.asarray(command) / float(trainer.env_params.max_command_rad_s), -1.0, 1.0), carry

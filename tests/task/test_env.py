@@ -315,7 +315,7 @@ def test_env__wrong_action_shape_is_an_error_and_nan_action_ends_the_episode():
 
 
 def test_env__commands_beyond_the_thrusters_limit_act_as_the_limit_whoever_sends_them():
-    limit = float(SIMPLE.vehicle.max_propeller_command)
+    limit = float(SIMPLE.vehicle.physics.max_propeller_command)
     assert limit == pytest.approx(np.sqrt(1540.0 / 0.026546960744430276), rel=1e-6)  # 240.85 rad/s (1540 N)
     _, state = env.reset(jax.random.key(16), SIMPLE)
     key = jax.random.key(17)

@@ -18,7 +18,7 @@ from auvjax.task import env, missions
 
 MAX_STEPS = 30
 PARAMS = env.make_env_params(EnvConfig(max_steps=MAX_STEPS))
-PID_PARAMS = pid.make_pid_params(PidConfig(), PARAMS.vehicle, 0.1, PARAMS.vehicle_name)
+PID_PARAMS = pid.make_pid_params(PidConfig(), PARAMS.vehicle, 0.1)
 HOVER = Policy(init_carry=lambda p, obs: jnp.zeros(()), act=lambda p, carry, obs, key: (jnp.zeros(6), carry))
 START = np.array([0.0, 0.0, -20.0])
 ROLLOUT = jax.jit(rollout.rollout_batch, static_argnums=(1, 4, 5))

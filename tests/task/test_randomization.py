@@ -23,7 +23,7 @@ def _reset_many(params, n=512):
 
 def test_randomization__every_factor_stays_in_its_range_and_envs_fly_different_vehicles():
     _, states = _reset_many(RANDOM)
-    drawn, nominal = states.vehicle_params, NOMINAL.vehicle
+    drawn, nominal = states.vehicle_params, NOMINAL.vehicle.physics
     factors = {
         "mass": drawn.mass / nominal.mass,
         "added_mass": drawn.added_mass[:, 0, 0] / nominal.added_mass[0, 0],
@@ -68,7 +68,7 @@ def test_randomization__the_task_draws_are_unchanged_and_all_zero_ranges_are_the
     assert not NOMINAL.randomize_vehicle and nominal.vehicle_params is None
     assert [float(x) for x in NOMINAL.vehicle_ranges] == [0.0] * len(RANDOMIZE_FIELDS)
     # And a drawn vehicle with every factor 1 flies as the nominal one (up to float32 rounding of M^-1).
-    unit = randomization.perturbed_vehicle(NOMINAL.vehicle, jnp.ones(len(RANDOMIZE_FIELDS)))
+    unit = randomization.perturbed_vehicle(NOMINAL.vehicle.physics, jnp.ones(len(RANDOMIZE_FIELDS)))
     _, state = env.reset(jax.random.key(8), NOMINAL)
     command = jnp.full(6, 120.0)
     step = jax.jit(env.step)
@@ -82,7 +82,7 @@ def test_randomization__the_task_draws_are_unchanged_and_all_zero_ranges_are_the
 
 def test_randomization__a_perturbed_buoyancy_gives_the_analytic_heave_acceleration_at_rest():
     """At rest, level, deep: M nu_dot = [0, 0, B' - W, moments of r_b], so nu_dot = M^-1 g for the drawn B'."""
-    nominal = NOMINAL.vehicle
+    nominal = NOMINAL.vehicle.physics
     for buoyancy_factor in (0.995, 1.0, 1.008):
         factors = jnp.ones(len(RANDOMIZE_FIELDS)).at[randomization.GROUPS.index("buoyancy")].set(buoyancy_factor)
         drawn = randomization.perturbed_vehicle(nominal, factors)
@@ -104,7 +104,7 @@ def test_randomization__bad_ranges_are_named_and_a_perturbed_pid_run_goes_throug
     from auvjax.config import PidConfig
     from auvjax.policies.pid import PID_POLICY, make_pid_params
 
-    pid = make_pid_params(PidConfig(), NOMINAL.vehicle, NOMINAL.control_dt, NOMINAL.vehicle_name)
+    pid = make_pid_params(PidConfig(), NOMINAL.vehicle, NOMINAL.control_dt)
     keys = rollout.episode_keys(0, 2)
     run = jax.jit(rollout.rollout_batch, static_argnums=(1, 4))
     nominal = run(NOMINAL, PID_POLICY, pid, keys, 60)

@@ -11,6 +11,7 @@ from auvjax.evaluation.selection import PID_VALIDATION_FILE
 from auvjax.files import results
 from auvjax.training import loop
 from auvjax.training.stopping import StopRule
+from auvjax.vehicles import load_vehicle
 
 PID = {"success": 99.0, "mean_sum_u": 100.0}
 
@@ -55,7 +56,7 @@ def test_a_training_ends_when_done_and_resumes_past_it_only_with_more_episodes(t
     config = dataclasses.replace(TINY, out_dir=str(tmp_path / "run"), stop_energy_ratio=0.75, stop_patience=1)
     os.makedirs(config.out_dir)  # the run reads the PID's row from its file when it names today's PID
     results.write_json_atomic(os.path.join(config.out_dir, PID_VALIDATION_FILE),
-                              {"pid": to_dict(vehicle_pid_config(config.env.vehicle)), "row": easy})
+                              {"pid": to_dict(vehicle_pid_config(load_vehicle(config.env.vehicle))), "row": easy})
     said = []
     first = loop.run_training(config, progress=False, log=said.append)
     assert first["stopped_when_done"] and first["finished"] and first["stop_rule"]["done_at"] == [6, 6]

@@ -36,7 +36,7 @@ def test_validation_keys__give_other_waypoints_than_the_test_episodes():
     # the text box's continuous draws: two episodes share a waypoint only if they share the draw (the code box's
     # integer grid of 40,672 points lets independent draws coincide)
     env_params = make_env_params(EnvConfig(max_steps=30, waypoint_box="text"))
-    pid = make_pid_params(PidConfig(), env_params.vehicle, env_params.control_dt, env_params.vehicle_name)
+    pid = make_pid_params(PidConfig(), env_params.vehicle, env_params.control_dt)
     start = jax.jit(rollout.rollout_batch, static_argnums=(1, 4))
     test = np.asarray(start(env_params, PID_POLICY, pid, rollout.episode_keys(0, 500), 1).waypoint)
     held_out = np.asarray(start(env_params, PID_POLICY, pid, validation.validation_keys(200), 1).waypoint)
