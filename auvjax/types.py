@@ -14,7 +14,7 @@ class Transition:
     """One environment transition as stored in the replay buffer (leading batch axes allowed)."""
 
     obs: Array  # (obs_dim,) observation before the step
-    action: Array  # (6,) policy action, normalised to [-1, 1] (x max_command_rad_s at the env)
+    action: Array  # (n,) policy action, one per actuator, normalised to [-1, 1] (x max_command_rad_s at the env)
     reward: Array  # () reward of the step
     next_obs: Array  # (obs_dim,) observation after the step, before any auto-reset
     terminated: Array  # () bool: success, collision or divergence (no bootstrap)

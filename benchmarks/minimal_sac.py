@@ -39,7 +39,7 @@ def _mlp(layers, x):
     return x @ w + b
 
 
-def init(key, obs_dim: int, action_dim: int = 6) -> dict:
+def init(key, obs_dim: int, action_dim: int) -> dict:
     """Policy, Q, V, target V (= V) and three Adam states."""
     k_pi, k_q, k_v = jax.random.split(key, 3)
     pi = _mlp_init(k_pi, [obs_dim, HIDDEN, HIDDEN, 2 * action_dim])

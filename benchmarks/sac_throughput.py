@@ -43,9 +43,7 @@ from auvjax.learning.replay_buffer import example_transition
 from auvjax.learning.trainer import member_params
 from auvjax.sac.networks import make_networks
 from auvjax.sac.update import default_hyperparams, init_sac_state, make_update
-from auvjax.task.observations import observation_size
-
-ACTION_DIM = 6  # the RexROV 2's thrusters: train.py's default vehicle
+from auvjax.task.params import make_env_params
 
 
 def _compile(fn, args):
@@ -71,19 +69,20 @@ def _round_robin(prepared: list[tuple], repeats: int) -> list[list[float]]:
 def prepare_update(config: TrainConfig, seeds: int, updates: int, minimal: bool = False,
                    algorithm: str = "v1") -> tuple:
     """`updates` updates in one scan, vmapped over seeds; `minimal` uses benchmarks/minimal_sac.py instead."""
-    obs_dim = observation_size(config.env.observation)
+    env_params = make_env_params(config.env)  # the sizes of the config's vehicle
+    obs_dim, action_dim = env_params.obs_dim, env_params.num_thrusters
     config = dataclasses.replace(config, sac=dataclasses.replace(config.sac, algorithm=algorithm))
     key = jax.random.key(0)
     batch = jax.tree.map(
         lambda x: jax.random.uniform(key, (config.sac.batch_size, *x.shape), minval=-1, maxval=1).astype(x.dtype),
-        example_transition(obs_dim, ACTION_DIM),
+        example_transition(obs_dim, action_dim),
     )
     if minimal:
-        init, step = (lambda k: minimal_sac.init(k, obs_dim)), minimal_sac.update
+        init, step = (lambda k: minimal_sac.init(k, obs_dim, action_dim)), minimal_sac.update
     else:
-        networks = make_networks(config.sac, obs_dim, ACTION_DIM)
+        networks = make_networks(config.sac, obs_dim, action_dim)
         update, hyperparams = make_update(config.sac, networks), default_hyperparams(config.sac)
-        init = lambda k: init_sac_state(k, config.sac, obs_dim, ACTION_DIM)  # noqa: E731
+        init = lambda k: init_sac_state(k, config.sac, obs_dim, action_dim)  # noqa: E731
 
         def step(state, batch, key):  # same outputs as minimal_sac.update: (state, J_Q)
             state, metrics = update(state, batch, key, hyperparams)

@@ -78,7 +78,7 @@ PARTS: dict[str, tuple[tuple[str, ...], str, str]] = {
     "distance": (("distance",), "m", "norm of the position error"),
     "cross_track": (("x", "y", "z"), "m", "measured position minus its projection onto the line from the episode's "
                     "start to the waypoint (the trajectory PID's guidance line), world ENU"),
-    "prev_action": (tuple(f"thruster_{i}" for i in range(6)), "1",  # the RexROV 2's six; `part_entries`: n
+    "prev_action": ((), "1",  # one entry per actuator of the vehicle: `part_entries`
                     "previous step's command (after the env's clip to the thrusters' limit, before actuator noise) "
                     "divided by max_command_rad_s"),
 }
@@ -93,30 +93,30 @@ def _check_name(name: str) -> None:
         raise ValueError(f"unknown observation variant {name!r}; choose one of {', '.join(VARIANTS)}")
 
 
-def part_entries(part: str, num_thrusters: int = 6) -> tuple[str, ...]:
+def part_entries(part: str, num_thrusters: int) -> tuple[str, ...]:
     """The entries' names of `part` on a vehicle of `num_thrusters` thrusters (prev_action has one per thruster)."""
     return tuple(f"thruster_{i}" for i in range(num_thrusters)) if part == "prev_action" else PARTS[part][0]
 
 
-def observation_size(name: str, num_thrusters: int = 6) -> int:
+def observation_size(name: str, num_thrusters: int) -> int:
     """Length of the observation vector of a variant, on a vehicle of `num_thrusters` thrusters."""
     _check_name(name)
     return sum(len(part_entries(part, num_thrusters)) for part in VARIANTS[name])
 
 
-def entry_names(name: str, num_thrusters: int = 6) -> tuple[str, ...]:
+def entry_names(name: str, num_thrusters: int) -> tuple[str, ...]:
     """`part.entry` name of every value of variant `name`'s vector, in order (`position.x`, `euler_sin_cos.sin_yaw`)."""
     _check_name(name)
     return tuple(f"{part}.{entry}" for part in VARIANTS[name] for entry in part_entries(part, num_thrusters))
 
 
-def entry_parts(name: str, num_thrusters: int = 6) -> tuple[str, ...]:
+def entry_parts(name: str, num_thrusters: int) -> tuple[str, ...]:
     """The part of every value of variant `name`'s vector, in order."""
     _check_name(name)
     return tuple(part for part in VARIANTS[name] for _ in part_entries(part, num_thrusters))
 
 
-def input_scale(name: str, length_scale: float, num_thrusters: int = 6) -> tuple[float, ...]:
+def input_scale(name: str, length_scale: float, num_thrusters: int) -> tuple[float, ...]:
     """Per-entry factor a network applies to variant `name`'s vector: 1 / length_scale on the parts in metres.
 
     The lengths run to tens of metres (the simple task's positions have a std of about 10 m and its

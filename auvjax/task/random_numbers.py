@@ -7,7 +7,8 @@ every `noise_period` / `current_period` steps of the episode. Those redraws are 
 of a step, for the steps that follow; so when the episode ends at that step they are unused,
 and the auto-reset (`auvjax.task.autoreset`) gives the same uniforms to the fresh episode as its
 initial noise scales and current. Every number any one episode uses is then still a distinct
-draw, at 55 uniforms per auto-reset step instead of 76.
+draw, at 43 + 2n uniforms per auto-reset step instead of 58 + 3n for n thrusters (the RexROV 2's six:
+55 instead of 76).
 
 Layout of the uniforms drawn per step / per reset, for a vehicle of n thrusters (`layout(n)`):
   step:  [sensor noise 12 | action noise n | noise scales 12 + n | current 3]
@@ -48,7 +49,7 @@ class Layout:
     """How many uniforms a step and a reset draw, and where each consumer's are, on a vehicle of n thrusters.
 
     The action noise has one uniform per thruster (and one noise scale each), so the counts
-    depend on n; `layout(n)` builds it. The module's constants are the RexROV 2's (n = 6).
+    depend on n; `layout(n)` builds it from the vehicle's actuator count.
     """
 
     num_actions: int  # n, one per thruster

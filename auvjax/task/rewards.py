@@ -73,7 +73,7 @@ def compute_reward(distance: Array, prev_distance: Array, angular_velocity: Arra
     distance, prev_distance: () true distance to the waypoint after and before the step [m];
     depth, prev_depth: () true z after and before the step [m, up positive] (the depth potential);
     angular_velocity: (3,) body angular velocity after the step [rad/s] (v1);
-    command: (6,) commanded propeller speeds of the step [rad/s] (the potential reward's energy cost);
+    command: (n,) commanded propeller speeds of the step, one per thruster [rad/s] (the potential reward's energy cost);
     is_success, is_failure: () bool, the step ended the episode that way;
     params: EnvParams (reward, potential_scale, shaping_gamma, energy_weight, failure_penalty,
     boundary_scale, boundary_margin, z_min, z_max).

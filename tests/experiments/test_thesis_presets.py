@@ -85,7 +85,7 @@ def test_thesis_presets__each_has_the_thesis_set_up_nets_and_hyperparameters(nam
     # vector step), the thesis's whole run length (no stop when done).
     assert (config.num_envs, config.updates_per_iteration, config.stop_energy_ratio) == (128, 4, None)
     assert observations.VARIANTS[observation] == STATE_VECTORS[observation]
-    assert observations.observation_size(observation) == SIZES[observation]
+    assert observations.observation_size(observation, 6) == SIZES[observation]
     trainer = make_study_trainer(config)
     assert trainer.networks.obs_dim == SIZES[observation]
 

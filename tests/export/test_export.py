@@ -194,8 +194,8 @@ def test_sidecar__every_entry_name_says_which_value_it_is(variant):
     for i in range(6):
         expected[f"prev_action.thruster_{i}"] = np.asarray(prev)[i]
     vector = np.asarray(observations.observation_vector(variant, sensors, waypoint, prev, start=start))
-    names = observations.entry_names(variant)
-    assert len(names) == vector.shape[0] == observations.observation_size(variant)
+    names = observations.entry_names(variant, 6)
+    assert len(names) == vector.shape[0] == observations.observation_size(variant, 6)
     np.testing.assert_allclose(vector, [expected[name] for name in names], rtol=1e-6, atol=1e-6)
 
 

@@ -23,23 +23,23 @@ CONFIG = SacConfig(hidden_sizes=(16, 16), init_scale=0.3, batch_size=4, buffer_s
 
 
 def test_input_scale__divides_exactly_the_metre_parts_of_every_variant():
-    full = np.asarray(observations.input_scale("full", 10.0))
+    full = np.asarray(observations.input_scale("full", 10.0, 6))
     # full: position (0-2), euler, velocities, pitch and yaw errors, position error (14-16), previous action
     expected = np.ones(23)
     expected[0:3] = expected[14:17] = 0.1
     np.testing.assert_allclose(full, expected)
-    distance_only = np.asarray(observations.input_scale("distance_only", 4.0))
+    distance_only = np.asarray(observations.input_scale("distance_only", 4.0, 6))
     np.testing.assert_allclose(distance_only, [1, 1, 1, 1, 0.25, 1, 1, 1, 1, 1, 1])  # velocity, yaw error, distance
-    np.testing.assert_array_equal(observations.input_scale("pitch_instead_of_position", 10.0), 1.0)  # no lengths
+    np.testing.assert_array_equal(observations.input_scale("pitch_instead_of_position", 10.0, 6), 1.0)  # no lengths
     for name in OBSERVATION_NAMES:
-        assert len(observations.input_scale(name, 10.0)) == observations.observation_size(name)
-        np.testing.assert_array_equal(observations.input_scale(name, 1.0), 1.0)
+        assert len(observations.input_scale(name, 10.0, 6)) == observations.observation_size(name, 6)
+        np.testing.assert_array_equal(observations.input_scale(name, 1.0, 6), 1.0)
     with pytest.raises(ValueError, match="unknown observation variant 'sonar'"):
-        observations.input_scale("sonar", 10.0)
+        observations.input_scale("sonar", 10.0, 6)
 
 
 def test_input_scale__the_scaled_nets_are_the_plain_nets_on_the_scaled_observation():
-    scale = observations.input_scale("full", 10.0)
+    scale = observations.input_scale("full", 10.0, 6)
     scaled, plain = make_networks(CONFIG, 23, 6, input_scale=scale), make_networks(CONFIG, 23, 6)
     params = init_params(jax.random.key(0), plain)
     obs = jax.random.normal(jax.random.key(1), (5, 23)) * 20.0
@@ -64,7 +64,7 @@ def test_input_scale__the_scaled_nets_are_the_plain_nets_on_the_scaled_observati
 def test_input_scale__the_trainer_takes_the_config_s_scale_and_bad_scales_are_errors():
     sac = SacConfig(hidden_sizes=(8,), batch_size=4, buffer_size=16, input_length_scale=5.0)
     config = TrainConfig(num_envs=2, learning_starts=8, random_steps=8, sac=sac)
-    default = observations.input_scale("full_sin_cos", 5.0)  # the default variant
+    default = observations.input_scale("full_sin_cos", 5.0, 6)  # the default variant
     assert make_study_trainer(config).networks.input_scale == default
     for bad in (0.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(ConfigError, match="sac.input_length_scale must be a finite number"):

@@ -159,7 +159,7 @@ def test_env__the_cross_track_variant_is_full_sin_cos_plus_the_measured_offset_f
     obs, state = env.reset(jax.random.key(8), params)
     base = np.asarray(observations.observation_vector("full_sin_cos", state.sensors, state.waypoint, np.zeros(6)))
     vector = np.asarray(obs.vector)
-    assert vector.shape == (29,) == (observations.observation_size("full_sin_cos_cross_track"),)
+    assert vector.shape == (29,) == (observations.observation_size("full_sin_cos_cross_track", 6),)
     expected = observations.cross_track_error(state.sensors.position, state.start_position, state.waypoint)
     np.testing.assert_allclose(vector[:20], base[:20], rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(vector[20:23], expected, rtol=1e-6, atol=1e-6)
@@ -181,7 +181,7 @@ def test_env__unknown_observation_or_task_or_config_key_is_a_clear_error():
     with pytest.raises(ConfigError, match="unknown task"):
         EnvConfig(task="medium")
     with pytest.raises(ValueError, match="unknown observation variant"):
-        observations.observation_size("bogus")
+        observations.observation_size("bogus", 6)
     from auvjax.config import from_dict
     with pytest.raises(ConfigError, match="unknown key.*taks"):
         from_dict(EnvConfig, {"taks": "hard"})

@@ -68,7 +68,7 @@ def test_peer_validation__pid_through_the_gym_path_matches_the_projects_validati
 def test_peer_validation__scaled_observation_divides_the_lengths_by_the_input_length_scale(peer):
     config = TrainConfig()
     scale = peer.input_scale(config)
-    parts = observations.entry_parts(config.env.observation)
+    parts = observations.entry_parts(config.env.observation, 6)
     assert scale.shape == (env_lib.make_env_params(config.env).obs_dim,) == (len(parts),)
     for part, factor in zip(parts, scale, strict=True):
         expected = 1.0 / config.sac.input_length_scale if part in observations.LENGTH_PARTS else 1.0
