@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from auvjax import vehicles
-from auvjax.config import EnvConfig
+from auvjax.cli import parse_config
+from auvjax.config import EnvConfig, EvalConfig, TrainConfig, vehicle_pid_config
 from auvjax.task import env as env_lib
 from auvjax.vehicles import load_vehicle
 
@@ -82,6 +83,20 @@ def test_vehicle__a_power_curve_with_two_powers_at_one_force_is_refused(tmp_path
     rows[zero[0]][columns.index("power_W")] += 1.0
     with pytest.raises(ValueError, match="equal force_N with different power_W"):
         load_vehicle(written(tmp_path, data))
+
+
+def test_vehicle__the_rexrov2s_defaults_are_written_out_and_equal_the_dataclasses():
+    """rexrov2.json gives the same fields as the BlueROV2 Heavy's; each is the config's own default."""
+    rexrov, blue = load_vehicle("rexrov2").config_defaults, load_vehicle("bluerov2_heavy").config_defaults
+    train, evaluation = TrainConfig(), EvalConfig()
+    for section, config in (("env", train.env), ("sac", train.sac), ("pid", evaluation.pid), ("train", train)):
+        given = rexrov.section(section)
+        assert set(given) == set(blue.section(section)), section
+        for key, value in given.items():
+            assert getattr(config, key) == value and type(getattr(config, key)) is type(value), (section, key)
+    assert parse_config(TrainConfig, ["--vehicle", "rexrov2"]) == parse_config(TrainConfig, []) == train
+    assert parse_config(EvalConfig, ["--vehicle", "rexrov2"]) == evaluation
+    assert vehicle_pid_config(load_vehicle("rexrov2")) == evaluation.pid
 
 
 @dataclasses.dataclass(frozen=True)
