@@ -56,7 +56,7 @@ def main() -> None:
 
     def physics(carry, keys):
         moved = jax.vmap(vehicle.step_vehicle, in_axes=(None, 0, 0, None, None, None, None))(
-            params.vehicle, carry[0].vehicle, actions, current, params.control_dt, 1, "rk4")
+            params.vehicle.physics, carry[0].vehicle, actions, current, params.control_dt, 1, "rk4")
         return (carry[0].replace(vehicle=moved), carry[1], carry[2]), None
 
     parts = {"full": full, "step from uniforms": step_from_uniforms, "draws": draws_only, "physics": physics}
