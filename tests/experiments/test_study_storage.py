@@ -107,7 +107,7 @@ def test_study_jobs__two_workers_share_the_experiments_and_each_writes_the_repor
     by_worker = {name: worker for name, worker in stub_experiments}
     assert by_worker["tiny_a"] == by_worker["tiny_a_decomposed"] and len(set(by_worker.values())) == 2
     assert reports[0] == reports[1] == {"rows": ["tiny_a", "tiny_a_decomposed", "tiny_b", "tiny_c"]}
-    jobs = _jobs(tmp_path, presets, storage)
+    jobs = _jobs(tmp_path, presets)
     assert [t.state.name for t in jobs.study.get_trials()] == ["COMPLETE"] * 3
     stub_experiments.clear()
     assert _worker(presets, tmp_path) == reports[0] and stub_experiments == []  # all done: the report alone

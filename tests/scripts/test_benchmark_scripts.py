@@ -121,6 +121,11 @@ def check_study_reproduced(out, tmp):
     assert "**0 of 28 tables run.**" in page and "| Success rate (%) | `success rate (%)` |" in page
 
 
+def check_thesis_ablation(out, tmp):
+    page = (tmp / "ablation.md").read_text(encoding="utf-8")
+    assert page.count("| not run yet |") == 14 and "| the thesis's SAC | | 97.0 | 3.0 | 0.0 |" in page
+
+
 def check_sweep_throughput(out, tmp):
     report = read_json(tmp / "sweep.json")
     assert report["runs"][0]["finished_trials"] >= 1 and report["median_trials_per_hour"]["1"] > 0
@@ -157,6 +162,7 @@ RUNS = {
                              "{tmp}/page.md"], check_study_reproduced),
     "sweep_throughput.py": (["--trials", "1", "--processes", "1", "--space", "{tmp}/space.yaml", "--config",
                              "{tmp}/tiny.yaml", "--out", "{tmp}/sweep.json"], check_sweep_throughput),
+    "thesis_ablation.py": (["--study-dir", "{tmp}", "--out", "{tmp}/ablation.md"], check_thesis_ablation),
     "tune_pid.py": (["--episodes", "2", "--scales", "1", "--out", "{tmp}/tune.json"], check_tune_pid),
     "validation_cost.py": (["--episodes", "2", "--seeds", "1", "--repeats", "1"], check_validation_cost),
 }
