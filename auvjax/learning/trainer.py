@@ -105,7 +105,6 @@ def learner_terminated(terminated: Array, info: env_lib.StepInfo, params: env_li
     return terminated
 
 
-
 def training_env_params(config: TrainConfig) -> env_lib.EnvParams:
     """The training envs' parameters: the task's, with config.edge_waypoint_fraction of edge waypoints."""
     return dataclasses.replace(env_lib.make_env_params(config.env),

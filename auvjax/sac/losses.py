@@ -23,6 +23,7 @@ learned to 5.7 % success over 4 seeds.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import jax
@@ -54,13 +55,13 @@ class ActorValueAux:
     mean_log_pi: Array  # () mean log pi of the fresh policy actions
 
 
-@struct.dataclass
+@dataclasses.dataclass(frozen=True)
 class PolicyObjective:
-    """How J_pi's gradient is estimated (SacConfig.policy_gradient and its two penalties); static."""
+    """How J_pi's gradient is estimated (SacConfig.policy_gradient and its two penalties); static, not a pytree."""
 
-    gradient: str = struct.field(pytree_node=False, default="reparameterised")  # or "likelihood_ratio"
-    mean_penalty: float = struct.field(pytree_node=False, default=0.0)  # x mean(mu^2)
-    log_std_penalty: float = struct.field(pytree_node=False, default=0.0)  # x mean(log sigma^2), clamped
+    gradient: str = "reparameterised"  # or "likelihood_ratio"
+    mean_penalty: float = 0.0  # x mean(mu^2)
+    log_std_penalty: float = 0.0  # x mean(log sigma^2), clamped
 
 
 REPARAMETERISED = PolicyObjective()  # the SAC paper's estimator, no penalties: the default

@@ -70,11 +70,12 @@ def compute_reward(distance: Array, prev_distance: Array, angular_velocity: Arra
                    is_success: Array, is_failure: Array, params, *, depth: Array, prev_depth: Array) -> Array:
     """The reward `params.reward` names for one step.
 
-    distance, prev_distance: () true distance to the waypoint after and before the step [m];
+    distance, prev_distance: () distance to the waypoint after and before the step (`reward_distances`) [m];
     depth, prev_depth: () true z after and before the step [m, up positive] (the depth potential);
     angular_velocity: (3,) body angular velocity after the step [rad/s] (v1);
     command: (n,) commanded propeller speeds of the step, one per thruster [rad/s] (the potential reward's energy cost);
-    is_success, is_failure: () bool, the step ended the episode that way;
+    is_success: () bool, the step ended inside the success sphere (+500; it ends the episode unless
+    success_end is second_arrival); is_failure: () bool, the step ended the episode that way;
     params: EnvParams (reward, potential_scale, shaping_gamma, energy_weight, failure_penalty,
     boundary_scale, boundary_margin, z_min, z_max).
     """
