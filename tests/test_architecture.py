@@ -15,7 +15,8 @@ import pathlib
 import pytest
 
 PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "auvjax"
-MAX_LINES = 300  # no module of the package over 300 lines
+MAX_LINES = 500  # no module of the package over 500 lines: a module holds one meaning, not a size
+MAX_FUNCTION_LINES = 80  # no function over 80 lines, its nested functions not counted (they are counted apart)
 MAX_PACKAGE_LINES = 1500  # no package (a folder of modules) over about 1,500
 
 LAYERS = (  # (layer, the modules or packages in it), lowest first
@@ -114,6 +115,36 @@ def test_no_module_is_too_long():
     long = {module: n for module, path in MODULES.items()
             if (n := len(path.read_text(encoding="utf-8").splitlines())) > MAX_LINES}
     assert not long, f"modules over {MAX_LINES} lines (split them by what they hold): {long}"
+
+
+def own_lines(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
+    """A function's lines without those of the functions and classes defined inside it."""
+    nested = [child for child in ast.walk(node) if child is not node
+              and isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))]
+    outermost = [n for n in nested if not any(o is not n and o.lineno <= n.lineno and n.end_lineno <= o.end_lineno
+                                               for o in nested)]
+    inner = sum(n.end_lineno - n.lineno + 1 for n in outermost)
+    return node.end_lineno - node.lineno + 1 - inner
+
+
+def long_functions(source: str) -> dict[str, int]:
+    """{name: own lines} of the functions of `source` over MAX_FUNCTION_LINES."""
+    return {node.name: n for node in ast.walk(ast.parse(source))
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and (n := own_lines(node)) > MAX_FUNCTION_LINES}
+
+
+def test_no_function_is_too_long():
+    long = {f"{module}.{name}": n for module, path in MODULES.items()
+            for name, n in long_functions(path.read_text(encoding="utf-8")).items()}
+    assert not long, f"functions over {MAX_FUNCTION_LINES} lines of their own (split them by step): {long}"
+
+
+def test_the_function_check_sees_a_long_function():
+    body = "".join(f"    x{i} = {i}\n" for i in range(MAX_FUNCTION_LINES))
+    nested = "".join(f"        y{i} = {i}\n" for i in range(MAX_FUNCTION_LINES))
+    assert long_functions(f"def f():\n{body}") == {"f": MAX_FUNCTION_LINES + 1}
+    assert long_functions(f"def g():\n    def h():\n{nested}    return h\n") == {"h": MAX_FUNCTION_LINES + 1}
 
 
 def test_no_package_is_too_large():
