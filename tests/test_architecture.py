@@ -35,7 +35,7 @@ LAYERS = (  # (layer, the modules or packages in it), lowest first
     ("training", ("auvjax.training",)),
     ("export", ("auvjax.export",)),
     ("experiments", ("auvjax.experiments",)),
-    ("adapters", ("auvjax.gym",)),
+    ("adapters", ("auvjax.gym", "auvjax.api")),
 )
 
 
