@@ -53,7 +53,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from auvjax.experiments.study import find_presets, plan, run_study
     from auvjax.experiments.workers import report_only, run_worker
     from auvjax.files.checkpoints import CheckpointError
-    from auvjax.training.loop import TrainingDivergedError
+    from auvjax.training.failures import TrainingDivergedError
 
     try:
         presets = find_presets(args.presets, args.presets_dir, all_presets=args.all or args.list)

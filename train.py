@@ -28,9 +28,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Parse the command line and train; exit code 0 at the end or at --max-minutes, 130 when stopped by
     Ctrl-C, 2 on bad input (one line), 1 when training diverged (non-finite losses or parameters, or a critic
     beyond any return the rewards give) or the disk filled (one line each)."""
+    from auvjax.cli import parse_train_config
     from auvjax.config import ConfigError
     from auvjax.files.checkpoints import CheckpointError
-    from auvjax.training.loop import DiskFullError, TrainingDivergedError, parse_train_config, run_training
+    from auvjax.training.failures import DiskFullError, TrainingDivergedError
+    from auvjax.training.loop import run_training
 
     try:
         config = parse_train_config(argv, description=__doc__)

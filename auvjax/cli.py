@@ -29,8 +29,11 @@ from auvjax.config import (
     merge_nested,
     read_yaml,
     renamed_flags,
+    resumable_fields,
+    to_dict,
     with_vehicle_defaults,
 )
+from auvjax.files import checkpoints
 
 ConfigT = TypeVar("ConfigT")
 METADATA_KEYS = ("test_models", "thesis")  # study keys train.py ignores (they change no training)
@@ -166,3 +169,31 @@ def _one_line(box: str) -> str:
 def without_metadata(data: Mapping[str, Any]) -> dict[str, Any]:
     """A preset's mapping without the study keys train.py ignores (`test_models`, `thesis`)."""
     return {key: value for key, value in data.items() if key not in METADATA_KEYS}
+
+
+def parse_train_config(argv: Sequence[str] | None = None, description: str | None = None) -> TrainConfig:
+    """TrainConfig of a command line; with --resume the run's stored config is the base the flags override."""
+    config = parse_config(TrainConfig, argv, prog="train.py", description=description)
+    if not config.resume or not os.path.isdir(config.out_dir) or not checkpoints.list_models(config.out_dir):
+        return config
+    stored = checkpoints.load_config(config.out_dir)
+    resumed = parse_config(TrainConfig, argv, prog="train.py", description=description, base=to_dict(stored))
+    check_resume_config(stored, resumed)
+    return resumed
+
+
+def check_resume_config(stored: TrainConfig, config: TrainConfig) -> None:
+    """Raise ConfigError naming every field (other than `resumable_fields()`) that differs from the stored run."""
+    def flat(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for key, value in data.items():
+            out.update(flat(value, f"{prefix}{key}.") if isinstance(value, dict) else {f"{prefix}{key}": value})
+        return out
+
+    resumable = resumable_fields()
+    old, new = flat(to_dict(stored)), flat(to_dict(config))
+    changed = [f"{name} ({old[name]!r} -> {new[name]!r})" for name in old
+               if name not in resumable and old[name] != new[name]]
+    if changed:
+        raise ConfigError(f"--resume cannot change the run's config: {', '.join(changed)}; only "
+                          f"{', '.join(resumable[:2])} may change")

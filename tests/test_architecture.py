@@ -22,7 +22,6 @@ MAX_PACKAGE_LINES = 1500  # no package (a folder of modules) over about 1,500
 LAYERS = (  # (layer, the modules or packages in it), lowest first
     ("types", ("auvjax.types", "auvjax.materialize", "auvjax.vehicles")),
     ("config", ("auvjax.config",)),
-    ("cli", ("auvjax.cli",)),
     ("dynamics", ("auvjax.dynamics",)),
     ("task", ("auvjax.task",)),
     ("policies", ("auvjax.policies",)),
@@ -30,6 +29,7 @@ LAYERS = (  # (layer, the modules or packages in it), lowest first
     ("sac", ("auvjax.sac",)),
     ("learning", ("auvjax.learning",)),
     ("files", ("auvjax.files",)),
+    ("cli", ("auvjax.cli",)),
     ("evaluation", ("auvjax.evaluation",)),
     ("identification", ("auvjax.identification",)),
     ("training", ("auvjax.training",)),

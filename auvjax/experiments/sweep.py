@@ -180,7 +180,8 @@ def make_objective(out_dir: str, space: Mapping[str, Mapping[str, Any]], base: M
     import optuna
 
     from auvjax.evaluation.selection import PID_VALIDATION_FILE
-    from auvjax.training.loop import TrainingDivergedError, run_training
+    from auvjax.training.failures import TrainingDivergedError
+    from auvjax.training.loop import run_training
 
     def objective(trial) -> float:
         values = suggest(trial, space)
@@ -226,7 +227,7 @@ def run_sweep(space_path: str, trials: int, seeds: int, out_dir: str, storage: s
               study_name: str = "auvjax", base_config: str | None = None, pruner: str = "median",
               log: Callable[[str], Any] = print, progress: bool = False) -> dict[str, Any]:
     """Run trials until the study holds `trials` finished ones; write trials.csv, best.json, figures."""
-    from auvjax.training.loop import TrainingDivergedError
+    from auvjax.training.failures import TrainingDivergedError
 
     space = load_space(space_path)
     base = (to_dict(TrainConfig()) if base_config is None

@@ -24,7 +24,7 @@ from auvjax.experiments import jobs as study_jobs
 from auvjax.experiments import storage as job_storage
 from auvjax.experiments import study
 from auvjax.experiments import workers as study_workers
-from auvjax.training.loop import TrainingDivergedError
+from auvjax.training.failures import TrainingDivergedError
 
 REPO = Path(__file__).resolve().parents[2]
 TINY = (REPO / "tests" / "tiny_train.yaml").read_text() + "env: {max_steps: 10}\n"

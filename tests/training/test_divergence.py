@@ -4,7 +4,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from auvjax.training.loop import BLOWN_UP_Q, divergence_report
+from auvjax.training.failures import BLOWN_UP_Q, divergence_report
 
 
 def _chunk(mean_q, q_loss=1.0):

@@ -12,7 +12,7 @@ from auvjax.config import EnvConfig, SacConfig, TrainConfig
 from auvjax.learning.replay_buffer import buffer_bytes
 from auvjax.training import resources
 from auvjax.training.compile_cache import compiled_trainer
-from auvjax.training.loop import is_disk_full
+from auvjax.training.failures import is_disk_full
 
 GIB = 1 << 30
 SMALL = TrainConfig(num_seeds=2, num_envs=2, updates_per_iteration=1, learning_starts=32, random_steps=32,

@@ -13,6 +13,7 @@ import chex
 import pytest
 from tiny_run import REPO, TINY, read_rows
 
+from auvjax import cli
 from auvjax.config import (
     ConfigError,
     EnvConfig,
@@ -21,7 +22,7 @@ from auvjax.config import (
 from auvjax.evaluation import controllers
 from auvjax.files import checkpoints
 from auvjax.task.env import make_env_params
-from auvjax.training import loop, run_files
+from auvjax.training import failures, loop, run_files
 
 pytestmark = pytest.mark.slow  # whole train.py runs (the session's `full_run` trains one: conftest.py)
 
@@ -103,7 +104,7 @@ def test_run__a_run_that_failed_before_its_first_checkpoint_does_not_block_a_pla
     config, _ = full_run
     out = str(tmp_path / "early")
     diverging = dataclasses.replace(config, out_dir=out, sac=dataclasses.replace(config.sac, learning_rate=1e30))
-    with pytest.raises(loop.TrainingDivergedError, match="no checkpoint was written yet"):
+    with pytest.raises(failures.TrainingDivergedError, match="no checkpoint was written yet"):
         loop.run_training(diverging, progress=False, log=lambda message: None)
     assert checkpoints.list_models(out) == [] and Path(out, "episodes.csv").exists()
     messages = []
@@ -130,15 +131,15 @@ def test_run__a_second_train_py_on_a_folder_being_written_is_refused(full_run, t
 def test_resume__changing_the_run_config_is_refused_and_a_used_folder_needs_resume(full_run):
     config, _ = full_run
     with pytest.raises(ConfigError, match=r"num_envs \(2 -> 4\)"):
-        loop.check_resume_config(config, dataclasses.replace(config, num_envs=4))
+        cli.check_resume_config(config, dataclasses.replace(config, num_envs=4))
     with pytest.raises(ConfigError, match="learning_rate"):
-        loop.check_resume_config(config, dataclasses.replace(config, sac=dataclasses.replace(config.sac,
+        cli.check_resume_config(config, dataclasses.replace(config, sac=dataclasses.replace(config.sac,
                                                                                                  learning_rate=1.0)))
-    loop.check_resume_config(config, dataclasses.replace(config, total_episodes=99, resume=True))
+    cli.check_resume_config(config, dataclasses.replace(config, total_episodes=99, resume=True))
     with pytest.raises(ConfigError, match="already holds a training run"):
         loop.run_training(config, progress=False, log=lambda message: None)
     # --resume reads the stored config as defaults: only the flags given change it.
-    resumed = loop.parse_train_config(["--resume", "--out-dir", config.out_dir, "--total-episodes", "30"])
+    resumed = cli.parse_train_config(["--resume", "--out-dir", config.out_dir, "--total-episodes", "30"])
     assert resumed == dataclasses.replace(config, resume=True, total_episodes=30)
 
 
@@ -193,7 +194,7 @@ def test_disk_full__one_line_the_latest_checkpoint_intact_and_resume_equals_the_
         return real_save(*args, **kwargs)
 
     monkeypatch.setattr(checkpoints, "save", save_until_the_disk_fills)
-    with pytest.raises(loop.DiskFullError) as error:
+    with pytest.raises(failures.DiskFullError) as error:
         loop.run_training(run, progress=False, log=lambda message: None)
     message = str(error.value)
     assert "\n" not in message and "no space left on device" in message

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from tiny_run import REPO, TINY
 
+from auvjax import cli
 from auvjax.config import (
     FIELD_ROLES,
     ConfigError,
@@ -47,7 +48,7 @@ def test_config__every_train_field_has_a_role_and_run_fields_share_the_compiled_
 
 
 def test_cli__flags_without_prefixes_seeds_alias_and_presets():
-    config = loop.parse_train_config(["--config", str(REPO / "configs" / "train_smoke.yaml"), "--seeds", "3",
+    config = cli.parse_train_config(["--config", str(REPO / "configs" / "train_smoke.yaml"), "--seeds", "3",
                                           "--learning-rate", "0.001", "--observation", "no_euler", "--task", "hard"])
     assert config.num_seeds == 3 and config.sac.learning_rate == 0.001 and config.env.task == "hard"
     assert config.env.observation == "no_euler" and config.num_envs == 4  # the rest from the preset
@@ -58,7 +59,7 @@ def test_cli__flags_without_prefixes_seeds_alias_and_presets():
 
 
 def test_config__a_grid_gives_settings_times_seeds_members_setting_major():
-    config = loop.parse_train_config(["--seeds", "2", "--seed", "5", "--grid", "sac.alpha=0.01,0.1",
+    config = cli.parse_train_config(["--seeds", "2", "--seed", "5", "--grid", "sac.alpha=0.01,0.1",
                                           "env.energy_weight=0,0.001,0.003"])
     found = members(config)
     assert [(m.index, m.seed) for m in found] == [(i, 5 + i % 2) for i in range(12)]
