@@ -7,8 +7,9 @@ A test table's success rate of 99.8 % on 500 episodes is one failure; whether a 
 fails once in 500 or once in 5000 is what decides if "at the PID's success" holds on another
 500. This reads each folder's `episodes.csv` (evaluate.py's per-episode outcomes), and prints,
 per controller, the episodes, the collisions, timeouts and divergences, and the failure rate
-with its exact 95 % (Clopper-Pearson) interval: with 0 failures in n episodes the upper end
-is about 3.7 / n. `--json` writes the rows. Never asserts.
+with its exact 95 % (Clopper-Pearson) interval (`auvjax.evaluation.selection.clopper_pearson`, the
+one train.py's validation rows carry): with 0 failures in n episodes the upper end is about 3.7 / n.
+`--json` writes the rows. Never asserts.
 """
 
 from __future__ import annotations
@@ -17,20 +18,9 @@ import argparse
 import csv
 import os
 
-from scipy import stats
-
+from auvjax.evaluation.selection import failure_columns
 from auvjax.files import results
 from auvjax.metrics import OUTCOMES
-
-FAILURES = tuple(name for name in OUTCOMES if name != "success")
-
-
-def clopper_pearson(failures: int, episodes: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Exact two-sided interval [low, high] of a binomial rate from `failures` of `episodes`."""
-    alpha = 1.0 - confidence
-    low = 0.0 if failures == 0 else float(stats.beta.ppf(alpha / 2, failures, episodes - failures + 1))
-    high = 1.0 if failures == episodes else float(stats.beta.ppf(1 - alpha / 2, failures + 1, episodes - failures))
-    return low, high
 
 
 def count(folder: str) -> list[dict]:
@@ -46,11 +36,10 @@ def count(folder: str) -> list[dict]:
             tally[row["outcome"]] += 1
     rows = []
     for controller, tally in outcomes.items():
-        failed = sum(tally[name] for name in FAILURES)
-        low, high = clopper_pearson(failed, tally["episodes"])
-        rows.append({"folder": folder, "controller": controller, **tally, "failures": failed,
-                     "failure_rate_pct": 100.0 * failed / tally["episodes"], "low_pct": 100.0 * low,
-                     "high_pct": 100.0 * high})
+        columns = failure_columns(tally, tally["episodes"])
+        rows.append({"folder": folder, "controller": controller, **tally, "failures": columns["failures"],
+                     "failure_rate_pct": 100.0 * columns["failures"] / tally["episodes"],
+                     "low_pct": columns["failure_low_pct"], "high_pct": columns["failure_high_pct"]})
     return rows
 
 

@@ -9,6 +9,7 @@ checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1
                       1750, 2000, 2250, 2500, 2750, 3000, 3250, 3500, 3750, 4000, 4250, 4500, 4750, 5000]
 out_dir: runs/thesis_protocol
 stop_energy_ratio: null     # the whole run length (no stop when done)
+validation_episodes: 200    # the validation of the earlier versions (train.py: 2000)
 env:
   reward: v2                # the study's final reward (pays loitering: docs/rewards.md)
   observation: full         # the study's observation (the default is full_sin_cos)

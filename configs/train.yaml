@@ -18,11 +18,11 @@ checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1
                       1600, 1700, 1800, 1900, 2000, 2100, 2200, 2300, 2400, 2500, 2600, 2700, 2800,
                       2900, 3000, 3100, 3200, 3300, 3400, 3500, 3600, 3700, 3800, 3900, 4000, 4100,
                       4200, 4300, 4400, 4500, 4600, 4700, 4800, 4900, 5000]
-validation_episodes: 200    # held-out episodes each checkpoint is validated on (model selection)
+validation_episodes: 2000   # held-out episodes each checkpoint is validated on (model selection, the stop when done)
 validation_seed: 0          # seed of the validation episodes (disjoint from the test episodes)
 max_minutes: null           # stop (checkpoint, validate, summary) after this many minutes (null: no limit)
-stop_energy_ratio: 0.75     # stop when done: every seed stop_patience validations in a row at the PID's success
-                            # with at most 0.75 x its mean sum ||u|| (null: train all total_episodes)
+stop_energy_ratio: 0.75     # stop when done: every seed stop_patience validations in a row with no more failures
+                            # than the PID's and at most 0.75 x its mean sum ||u|| (null: train all total_episodes)
 stop_patience: 2            # stop when done: validations in a row
 out_dir: runs/train         # run folder
 resume: false               # continue out_dir from its latest checkpoint

@@ -137,14 +137,14 @@ class TrainConfig:
     """Per-member hyperparameters, FIELD=V1,V2,... (GRID_FIELDS: sac.alpha, sac.learning_rate, sac.tau, sac.gamma, sac.target_entropy, env reward weights): every combination of the lists, each with all --seeds seeds, trains in the one program."""  # noqa: E501 (one-line --help text)
     checkpoint_episodes: tuple[int, ...] = dataclasses.field(default=DEFAULT_CHECKPOINTS, metadata=RESUMABLE)
     """Save "model N" at the first chunk boundary after N completed episodes."""
-    validation_episodes: int = dataclasses.field(default=200, metadata=RUN)
-    """Held-out episodes on which every checkpoint is validated (mean action, all seeds) for model selection."""
+    validation_episodes: int = dataclasses.field(default=2000, metadata=RUN)
+    """Held-out episodes on which every checkpoint is validated (mean action, all seeds) for model selection and the stop when done; 2000 see a failure rate of 1 in 1000 (the thesis presets: 200)."""  # noqa: E501 (one-line --help text)
     validation_seed: int = dataclasses.field(default=0, metadata=RUN)
     """Seed of the validation episodes (training.validation.validation_keys: disjoint from every test episode)."""
     max_minutes: float | None = dataclasses.field(default=None, metadata=RESUMABLE)
     """Stop (checkpoint, validation, summary) after this many minutes of this command's wall clock (None: no limit)."""
     stop_energy_ratio: float | None = dataclasses.field(default=0.75, metadata=RESUMABLE)
-    """Stop when done: end the training once every member has had stop_patience validations in a row at the PID's validation success with at most this fraction of its mean sum ||u|| (None: train all total_episodes) (auvjax.training.stopping)."""  # noqa: E501 (one-line --help text)
+    """Stop when done: end the training once every member has had stop_patience validations in a row with no more failed validation episodes than the PID's and at most this fraction of its mean sum ||u|| (None: train all total_episodes) (auvjax.training.stopping)."""  # noqa: E501 (one-line --help text)
     stop_patience: int = dataclasses.field(default=2, metadata=RESUMABLE)
     """Stop when done: the validations in a row a member must pass (one per checkpoint)."""
     out_dir: str = dataclasses.field(default="runs/train", metadata=RESUMABLE)

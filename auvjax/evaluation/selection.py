@@ -3,7 +3,8 @@
 `validation.csv` (VALIDATION_FIELDS) holds one row per checkpoint and member; `best_model` is the
 one selection rule (BEST_MODEL_RULE), used by training's summary and by `evaluate.py --model
 RUN_DIR`; `bootstrap_interval` gives the across-seed confidence intervals of `evaluate.py
---all-seeds`.
+--all-seeds`; `clopper_pearson` the exact interval of a failure rate, and `failure_columns` a
+row's failure counts by kind with it.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from scipy import stats
 
 VALIDATION_FILE = "validation.csv"
 PID_VALIDATION_FILE = "validation_pid.json"
@@ -20,8 +22,16 @@ PID_VALIDATION_FILE = "validation_pid.json"
 # speed guard or invalid action) is its own outcome, as in the test table, so the four rates sum to 100.
 # "member" is the row's member of the training program (auvjax.config.members; without a grid member i
 # trains seed seed + i), "seed" that member's seed.
-VALIDATION_FIELDS = ("model", "member", "seed", "success", "collision", "diverged", "timeout", "mean_steps",
-                     "mean_sum_u", "env_steps", "grad_steps", "wall_time_s")
+# The failure counts follow: the episodes validated, the failures, each kind's count (FAILURE_KINDS) and the
+# failure rate's exact 95 % interval [%] (clopper_pearson).
+VALIDATION_FIELDS_BEFORE_COUNTS = ("model", "member", "seed", "success", "collision", "diverged", "timeout",
+                                   "mean_steps", "mean_sum_u", "env_steps", "grad_steps", "wall_time_s")
+FAILURE_KINDS = {"collision": "collisions", "diverged": "divergences", "timeout": "timeouts"}  # outcome: count column
+FAILURE_FIELDS = ("episodes", "failures", *FAILURE_KINDS.values(), "failure_low_pct", "failure_high_pct")
+VALIDATION_FIELDS = (*VALIDATION_FIELDS_BEFORE_COUNTS, *FAILURE_FIELDS)
+_INTEGER_FIELDS = ("model", "member", "seed", "env_steps", "grad_steps", "episodes", "failures",
+                   *FAILURE_KINDS.values())
+CONFIDENCE = 0.95  # of the failure rate's interval
 BEST_MODEL_RULE = ("highest validation success rate; ties broken by the lower mean sum ||u|| over all validation "
                    "episodes, then by the earlier model")
 
@@ -30,7 +40,8 @@ def read_rows(path: str) -> list[dict[str, Any]]:
 
     A checkpoint `model_<N>` saved again by a later chunk (same N) replaces the earlier state, so
     the later row is the one that describes the model on disk. A file of an older auvjax, without
-    the member column, gets member = the rank of the row's seed (its members were its seeds, in order).
+    the member column, gets member = the rank of the row's seed (its members were its seeds, in order);
+    one without the failure counts (FAILURE_FIELDS) gives rows without them.
     """
     with open(path, newline="", encoding="utf-8") as f:
         raw = list(csv.DictReader(f))
@@ -40,8 +51,8 @@ def read_rows(path: str) -> list[dict[str, Any]]:
     latest: dict[tuple[int, int], dict[str, Any]] = {}
     for row in raw:
         parsed: dict[str, Any] = {
-            name: int(row[name]) if name in ("model", "member", "seed", "env_steps", "grad_steps") else float(row[name])
-            for name in VALIDATION_FIELDS}
+            name: int(row[name]) if name in _INTEGER_FIELDS else float(row[name])
+            for name in VALIDATION_FIELDS if name in VALIDATION_FIELDS_BEFORE_COUNTS or name in row}
         latest.pop((parsed["model"], parsed["member"]), None)
         latest[(parsed["model"], parsed["member"])] = parsed
     return list(latest.values())
@@ -80,6 +91,49 @@ def bootstrap_interval(values: Sequence[float], confidence: float = 0.95, num_re
     return float(data.mean()), float(low), float(high)
 
 
+def clopper_pearson(failures: int, episodes: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """Exact two-sided interval [low, high] (fractions) of a binomial rate seen as `failures` of `episodes`.
+
+    Clopper and Pearson (1934): the beta quantiles of (1 - confidence) / 2 and (1 + confidence) / 2;
+    with no failure the upper end is 1 - ((1 - confidence) / 2) ** (1 / episodes), about 3.7 / n at 95 %.
+    """
+    if not 0 <= failures <= episodes or episodes < 1 or not 0 < confidence < 1:
+        raise ValueError(f"clopper_pearson needs 0 <= failures <= episodes, episodes >= 1 and 0 < confidence < 1, "
+                         f"got {failures}, {episodes}, {confidence}")
+    alpha = 1.0 - confidence
+    low = 0.0 if failures == 0 else float(stats.beta.ppf(alpha / 2, failures, episodes - failures + 1))
+    high = 1.0 if failures == episodes else float(stats.beta.ppf(1 - alpha / 2, failures + 1, episodes - failures))
+    return low, high
+
+
+def failure_columns(outcome_counts: Mapping[str, int], episodes: int) -> dict[str, Any]:
+    """A row's FAILURE_FIELDS from its episodes' counts per outcome (metrics.OUTCOMES names; success not read)."""
+    kinds = {column: int(outcome_counts[outcome]) for outcome, column in FAILURE_KINDS.items()}
+    failures = sum(kinds.values())
+    low, high = clopper_pearson(failures, episodes)
+    # Rounded so the value read back from validation.csv is the one in memory.
+    return {"episodes": int(episodes), "failures": failures, **kinds, "failure_low_pct": round(100.0 * low, 4),
+            "failure_high_pct": round(100.0 * high, 4)}
+
+
+def with_failure_columns(row: Mapping[str, Any], episodes: int) -> dict[str, Any]:
+    """`row` with its FAILURE_FIELDS; a row without them (an older file's) gets them from its rates [%] of `episodes`.
+
+    The rates were counts / episodes, so each count is the rate's nearest whole number of episodes.
+    """
+    if all(name in row for name in FAILURE_FIELDS):
+        return dict(row)
+    counts = {outcome: round(float(row[outcome]) * episodes / 100.0) for outcome in FAILURE_KINDS}
+    return {**row, **failure_columns(counts, episodes)}
+
+
+def format_failures(row: Mapping[str, Any]) -> str:
+    """Log text of a row's failures by kind, e.g. "3 failures (collision 2, timeout 1) of 2000"."""
+    kinds = ", ".join(f"{outcome} {row[column]}" for outcome, column in FAILURE_KINDS.items() if row[column])
+    return f"{row['failures']} failures{f' ({kinds})' if kinds else ''} of {row['episodes']}"
+
+
 def format_row(row: Mapping[str, Any]) -> str:
-    """Short log text of one validation row: success [%] and mean sum ||u|| [rad/s]."""
-    return f"{float(row['success']):.1f} % success, sum||u|| {float(row['mean_sum_u']):.3e}"
+    """Short log text of one validation row: success [%], the failures by kind when it has them, mean sum ||u||."""
+    failures = f" ({format_failures(row)})" if "failures" in row else ""
+    return f"{float(row['success']):.1f} % success{failures}, sum||u|| {float(row['mean_sum_u']):.3e}"

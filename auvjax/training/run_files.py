@@ -31,10 +31,13 @@ LOCK_FILE = ".auvjax-run.lock"  # held (flock) by the train.py writing a run fol
 
 
 class MetricFile:
-    """An append-only CSV whose size a checkpoint records, so a resume can cut it back."""
+    """An append-only CSV whose size a checkpoint records, so a resume can cut it back.
 
-    def __init__(self, path: str, fields: Sequence[str]):
-        self.path, self.fields = path, tuple(fields)
+    drop_extra: rows may hold keys beyond `fields` (an older run's file, written in its own columns).
+    """
+
+    def __init__(self, path: str, fields: Sequence[str], drop_extra: bool = False):
+        self.path, self.fields, self.drop_extra = path, tuple(fields), drop_extra
 
     def create(self) -> None:
         with results.atomic_write(self.path) as f:
@@ -42,7 +45,8 @@ class MetricFile:
 
     def append(self, rows: list[dict[str, Any]]) -> None:
         with open(self.path, "a", encoding="utf-8", newline="") as f:
-            csv.DictWriter(f, fieldnames=self.fields, lineterminator="\n").writerows(rows)
+            csv.DictWriter(f, fieldnames=self.fields, lineterminator="\n",
+                           extrasaction="ignore" if self.drop_extra else "raise").writerows(rows)
             f.flush()
             os.fsync(f.fileno())
 
@@ -51,13 +55,19 @@ class MetricFile:
             data = f.read()
         return {"bytes": len(data), "lines": data.count(b"\n")}
 
+    def header(self) -> list[str] | None:
+        """The file's columns, None when it does not exist."""
+        if not os.path.isfile(self.path):
+            return None
+        with open(self.path, encoding="utf-8") as f:
+            return f.readline().rstrip("\n").split(",")
+
     def check(self, position: dict[str, int]) -> None:
         """Raise CheckpointError unless the file begins with the `position` a checkpoint recorded; changes nothing."""
         if not os.path.isfile(self.path) or os.path.getsize(self.path) < position["bytes"]:
             raise checkpoints.CheckpointError(f"{self.path} is missing or shorter than the checkpoint recorded "
                                               f"({position['bytes']} bytes): cannot resume consistently")
-        with open(self.path, encoding="utf-8") as f:
-            header = f.readline().rstrip("\n").split(",")
+        header = self.header()
         if header != list(self.fields):
             raise checkpoints.CheckpointError(f"{self.path} has the columns {header}, this version writes "
                                               f"{list(self.fields)} (a run of an older auvjax): it cannot be resumed; "

@@ -27,7 +27,13 @@ from auvjax.config import (
     vehicle_pid_config,
 )
 from auvjax.evaluation import selection
-from auvjax.evaluation.selection import PID_VALIDATION_FILE, VALIDATION_FIELDS, VALIDATION_FILE
+from auvjax.evaluation.selection import (
+    PID_VALIDATION_FILE,
+    VALIDATION_FIELDS,
+    VALIDATION_FIELDS_BEFORE_COUNTS,
+    VALIDATION_FILE,
+    with_failure_columns,
+)
 from auvjax.files import checkpoints, provenance, results
 from auvjax.learning.trainer import Trainer, TrainerState
 from auvjax.sac.update import acting_params
@@ -151,6 +157,12 @@ def start_run(config: TrainConfig, compiled: CompiledTrainer, executables: Execu
         if VALIDATION_FILE not in meta["files"]:
             raise checkpoints.CheckpointError(f"--resume: the checkpoint of {out!r} predates validation.csv "
                                               f"and cannot be resumed exactly")
+        if run.validation_file.header() == list(VALIDATION_FIELDS_BEFORE_COUNTS):
+            # A run of before the failure counts keeps its file's columns (the counts are in the log), so the
+            # size its checkpoints recorded still holds.
+            run.validation_file = MetricFile(run.validation_file.path, VALIDATION_FIELDS_BEFORE_COUNTS,
+                                             drop_extra=True)
+            log(f"{VALIDATION_FILE} of {out} predates the failure counts: its new rows keep its columns")
         metric_files = ((run.episodes_file, "episodes.csv"), (run.losses_file, "losses.csv"),
                         (run.validation_file, VALIDATION_FILE))
         for metric_file, name in metric_files:  # every file checked before any is cut back
@@ -203,8 +215,8 @@ def measure_pid_row(config: TrainConfig, trainer: Trainer, log: Callable[[str], 
     if os.path.isfile(path):
         with open(path, encoding="utf-8") as f:
             stored = json.load(f)
-        if stored.get("pid") == pid_config:
-            return stored["row"]
+        if stored.get("pid") == pid_config:  # a file of before the failure counts gets them from its rates
+            return with_failure_columns(stored["row"], stored.get("episodes", config.validation_episodes))
         log(f"{PID_VALIDATION_FILE} holds another PID ({stored.get('pid', 'the setpoint PID of older runs')}): "
             "measuring today's")
     tic = time.perf_counter()

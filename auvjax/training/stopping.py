@@ -1,9 +1,12 @@
 """Stop when done: the rule that ends a training once every member's validated models match the PID.
 
 A member is done once `patience` validations in a row (train.py validates every checkpoint on the
-same held-out episodes) each have at least the PID's validation success with a mean sum ||u|| of at
-most `energy_ratio` times the PID's. The program ends at the validation where its last member is
-done: the members train in one vmapped program, so a done member's lanes would cost the same
+same held-out episodes, the PID's row is on those episodes too) each have no more failed episodes
+than the PID's, of any kind (collisions, divergences, timeouts: `selection.FAILURE_KINDS`), with a
+mean sum ||u|| of at most `energy_ratio` times the PID's. The episodes are paired, so the counts
+compare directly; the PID fails so rarely that only enough of them (train.validation_episodes,
+2000 by default) tell a rate of 1 in 1000 from none. The program ends at the validation where its
+last member is done: the members train in one vmapped program, so a done member's lanes would cost the same
 whether its results were kept or masked, and only ending the program saves time. Each member's
 model is still the one the validation chooses (auvjax.evaluation.selection), which may be an
 earlier model than the stop's.
@@ -17,6 +20,8 @@ import dataclasses
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from auvjax.evaluation.selection import format_failures
+
 
 @dataclasses.dataclass
 class StopRule:
@@ -24,7 +29,7 @@ class StopRule:
 
     energy_ratio: float
     patience: int
-    pid_row: dict[str, float]
+    pid_row: dict[str, Any]  # the PID's validation row, with its failure counts (selection.with_failure_columns)
     labels: Sequence[str]
     streaks: list[int] = dataclasses.field(init=False)  # validations in a row that met the rule, per member
     done_at: list[int | None] = dataclasses.field(init=False)  # the model at which each member was done
@@ -34,9 +39,12 @@ class StopRule:
         self.done_at = [None] * len(self.labels)
 
     def meets(self, row: dict[str, Any]) -> bool:
-        """Whether one validation row has the PID's success at most energy_ratio of its mean sum ||u||."""
+        """Whether one validation row has at most the PID's failures and energy_ratio of its mean sum ||u||."""
         pid = self.pid_row
-        return row["success"] >= pid["success"] and row["mean_sum_u"] <= self.energy_ratio * pid["mean_sum_u"]
+        if row["episodes"] != pid["episodes"]:
+            raise ValueError(f"the stop rule compares paired episodes: a row of {row['episodes']} validation episodes "
+                             f"against the PID's {pid['episodes']}")
+        return row["failures"] <= pid["failures"] and row["mean_sum_u"] <= self.energy_ratio * pid["mean_sum_u"]
 
     @property
     def all_done(self) -> bool:
@@ -49,8 +57,9 @@ class StopRule:
             if self.done_at[member] is None and self.streaks[member] >= self.patience:
                 self.done_at[member] = int(row["model"])
                 log(f"{self.labels[member]} is done at model {row['model']}: {self.patience} validation(s) in a row "
-                    f"at the PID's success ({self.pid_row['success']:.1f} %) with at most {self.energy_ratio:g} x its "
-                    f"mean sum||u|| ({row['success']:.1f} %, {row['mean_sum_u'] / self.pid_row['mean_sum_u']:.2f} x)")
+                    f"with at most the PID's failures ({format_failures(self.pid_row)}) and at most "
+                    f"{self.energy_ratio:g} x its mean sum||u|| ({format_failures(row)}, "
+                    f"{row['mean_sum_u'] / self.pid_row['mean_sum_u']:.2f} x)")
         if self.all_done:
             log(f"every member is done (models {self.done_at}): the training ends here, before its "
                 "total episodes; --resume with --stop-energy-ratio None and a larger --total-episodes trains on")

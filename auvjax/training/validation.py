@@ -20,6 +20,7 @@ import numpy as np
 from flax import struct
 
 from auvjax import metrics, rollout
+from auvjax.evaluation.selection import failure_columns
 from auvjax.policies.base import Policy
 from auvjax.policies.pid import PID_POLICY, env_pid_params
 from auvjax.sac.actor import make_sac_actor_params, make_sac_policy
@@ -115,14 +116,15 @@ def make_sac_validate(env_params: EnvParams, networks: SacNetworks,
 
 
 def stats_rows(stats: ValidationStats) -> list[dict[str, float]]:
-    """Host rows (one per seed) of batched stats: rates [%], mean_steps [steps], mean_sum_u [rad/s, 3 decimals]."""
+    """Host rows (one per seed) of batched stats: rates [%], mean_steps [steps], mean_sum_u [rad/s, 3 decimals],
+    and the failure counts by kind with their rate's exact interval (`selection.failure_columns`)."""
     host = jax.device_get(stats)
     rows = []
     for s in range(np.shape(host.episodes)[0]):
         n = int(host.episodes[s])
-        rates = {name: 100.0 * int(getattr(host, name)[s]) / n
-                 for name in ("success", "collision", "diverged", "timeout")}
+        counts = {name: int(getattr(host, name)[s]) for name in metrics.OUTCOMES}
+        rates = {name: 100.0 * count / n for name, count in counts.items()}
         rows.append({**rates, "mean_steps": int(host.steps[s]) / n,
                      # Rounded so the value read back from validation.csv is the one ranked in memory.
-                     "mean_sum_u": round(float(host.mean_sum_u[s]), 3)})
+                     "mean_sum_u": round(float(host.mean_sum_u[s]), 3), **failure_columns(counts, n)})
     return rows

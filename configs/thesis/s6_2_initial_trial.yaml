@@ -12,6 +12,7 @@ test_models: [1200]
 out_dir: runs/thesis/s6_2_initial_trial
 num_envs: 128
 stop_energy_ratio: null
+validation_episodes: 200
 env: {task: hard, reward: v1, observation: full}
 sac: {hidden_sizes: [256, 256], leaky_relu_slope: 0.01, init_scale: 3.0e-3, learning_rate: 3.0e-4,
       gamma: 0.99, tau: 0.005, alpha: 0.025, batch_size: 256, input_length_scale: 1.0,

@@ -11,6 +11,7 @@ test_models: [1300, 3750]
 out_dir: runs/thesis/s6_4_3_batch_norm
 num_envs: 128
 stop_energy_ratio: null
+validation_episodes: 200
 env: {task: hard, reward: v2, observation: full}
 sac: {hidden_sizes: [256, 256], leaky_relu_slope: 0.01, init_scale: 3.0e-3, learning_rate: 3.0e-4,
       gamma: 0.99, tau: 0.005, alpha: 0.025, batch_size: 256, input_length_scale: 1.0,

@@ -6,6 +6,7 @@ checkpoint_episodes: [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1
 test_models: [600, 1300]
 num_envs: 128
 stop_energy_ratio: null
+validation_episodes: 200
 thesis: {section: "6.3.2.1", tables: {600: "6.2", 1300: "6.3"}, run_length: 2700, curve: "6.3.2.1"}
 out_dir: runs/thesis_ablation/alpha_1
 env: {task: simple, reward: v2, observation: full}

@@ -26,6 +26,7 @@ random_steps: 0
 iterations_per_chunk: 1000
 stored_action: applied
 stop_energy_ratio: null
+validation_episodes: 200
 env: {task: simple, reward: v2, observation: no_linear_speed, success_end: second_arrival, reward_distance: observed,
       xy_collisions: false, prev_action: delayed_applied}
 sac: {hidden_sizes: [256, 256], leaky_relu_slope: 0.01, init_scale: 3.0e-3, learning_rate: 3.0e-4,

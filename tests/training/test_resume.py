@@ -18,8 +18,9 @@ from auvjax.config import (
     ConfigError,
     EnvConfig,
     EvalConfig,
+    run_config_from_dict,
 )
-from auvjax.evaluation import controllers
+from auvjax.evaluation import controllers, selection
 from auvjax.files import checkpoints
 from auvjax.task.env import make_env_params
 from auvjax.training import failures, loop, run_files
@@ -205,3 +206,25 @@ def test_disk_full__one_line_the_latest_checkpoint_intact_and_resume_equals_the_
     loop.run_training(dataclasses.replace(run, resume=True), progress=False, log=lambda message: None)
     for name in ("episodes.csv", "losses.csv"):
         assert (tmp_path / "run" / name).read_bytes() == (Path(config.out_dir) / name).read_bytes(), name
+
+
+def test_resume__a_run_folder_from_before_the_failure_counts_resumes_in_its_own_columns(tmp_path):
+    # tests/training/fixtures/run_before_failure_counts: TINY with one seed to model 6, written by auvjax before
+    # validation.csv had the failure counts (its validation_pid.json row has rates only).
+    out = tmp_path / "old"
+    shutil.copytree(Path(__file__).parent / "fixtures" / "run_before_failure_counts", out)
+    header = (out / "validation.csv").read_text().splitlines()[0]
+    with open(out / "config.json") as f:
+        stored = run_config_from_dict(json.load(f), "config.json")
+    config = dataclasses.replace(stored, out_dir=str(out), resume=True, total_episodes=12, checkpoint_episodes=(6, 12),
+                                 stop_energy_ratio=0.75, stop_patience=1)
+    said = []
+    resumed = loop.run_training(config, progress=False, log=said.append)
+    assert resumed["finished"] and resumed["models"] == [6, 12]
+    assert (out / "validation.csv").read_text().splitlines()[0] == header  # the file keeps its columns
+    rows = selection.read_rows(str(out / "validation.csv"))
+    assert [row["model"] for row in rows] == [6, 12] and "failures" not in rows[1]
+    assert resumed["validation"]["best"][0]["model"] in (6, 12)
+    # The stop rule reads the PID's failures from the old file's rates: 4 timeouts of its 4 episodes, as the SAC's.
+    assert any(line.startswith("seed 0 is done at model 12") and "4 failures (timeout 4) of 4" in line
+               for line in said), said

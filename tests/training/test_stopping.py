@@ -7,30 +7,62 @@ import pytest
 from tiny_run import TINY
 
 from auvjax.config import ConfigError, TrainConfig, from_dict, run_config_from_dict, to_dict, vehicle_pid_config
-from auvjax.evaluation.selection import PID_VALIDATION_FILE
+from auvjax.evaluation.selection import PID_VALIDATION_FILE, with_failure_columns
 from auvjax.files import results
 from auvjax.training import loop
 from auvjax.training.stopping import StopRule
 from auvjax.vehicles import load_vehicle
 
-PID = {"success": 99.0, "mean_sum_u": 100.0}
+EPISODES = 2000
+PID = {"success": 99.95, "mean_sum_u": 100.0, "episodes": EPISODES, "failures": 1, "collisions": 0,
+       "divergences": 0, "timeouts": 1}
+
+
+def _row(model, failures, sum_u, kind="collisions"):
+    return {"model": model, "success": 100.0 * (EPISODES - failures) / EPISODES, "mean_sum_u": sum_u,
+            "episodes": EPISODES, "failures": failures, "collisions": 0, "divergences": 0, "timeouts": 0,
+            kind: failures}
 
 
 def _rows(model, *members):
-    return [{"model": model, "success": success, "mean_sum_u": sum_u} for success, sum_u in members]
+    return [_row(model, failures, sum_u) for failures, sum_u in members]
 
 
 def test_a_member_is_done_after_patience_validations_in_a_row_and_the_rule_when_all_are():
     said = []
     rule = StopRule(energy_ratio=0.75, patience=2, pid_row=PID, labels=["seed 0", "seed 1"])
-    assert not rule.update(_rows(100, (99.0, 75.0), (100.0, 60.0)), said.append)  # both meet it once
-    assert not rule.update(_rows(200, (98.5, 70.0), (100.0, 74.0)), said.append)  # seed 0 below the PID's success
+    assert not rule.update(_rows(100, (1, 75.0), (0, 60.0)), said.append)  # both meet it once
+    assert not rule.update(_rows(200, (2, 70.0), (0, 74.0)), said.append)  # seed 0 fails more than the PID
     assert rule.done_at == [None, 200] and rule.streaks == [0, 2]
-    assert not rule.update(_rows(300, (99.5, 76.0), (0.0, 500.0)), said.append)  # 76 > 0.75 x 100; seed 1 stays done
-    assert not rule.update(_rows(400, (99.5, 74.0), (0.0, 500.0)), said.append)
-    assert rule.update(_rows(500, (100.0, 50.0), (0.0, 500.0)), said.append)
+    assert not rule.update(_rows(300, (1, 76.0), (40, 500.0)), said.append)  # 76 > 0.75 x 100; seed 1 stays done
+    assert not rule.update(_rows(400, (1, 74.0), (40, 500.0)), said.append)
+    assert rule.update(_rows(500, (0, 50.0), (40, 500.0)), said.append)
     assert rule.done_at == [500, 200] and rule.summary()["all_done"]
-    assert said[0].startswith("seed 1 is done at model 200") and said[-1].startswith("every member is done")
+    assert said[0].startswith("seed 1 is done at model 200") and "1 failures (timeout 1) of 2000" in said[0]
+    assert said[-1].startswith("every member is done")
+
+
+def test_a_model_that_fails_more_often_than_the_pid_is_refused_whatever_its_energy():
+    rule = StopRule(energy_ratio=0.75, patience=1, pid_row=PID, labels=["seed 0"])
+    for kind in ("collisions", "divergences", "timeouts"):  # 99.9 % success: one failure more than the PID's
+        assert not rule.meets(_row(100, 2, 1.0, kind)), kind
+    assert not rule.update([_row(100, 2, 1.0)], lambda line: None) and rule.done_at == [None]
+
+
+def test_a_model_with_the_pid_s_failures_and_energy_below_ratio_times_the_pid_s_is_accepted():
+    rule = StopRule(energy_ratio=0.75, patience=1, pid_row=PID, labels=["seed 0"])
+    assert rule.meets(_row(100, 1, 74.9, "collisions"))  # another kind of failure, as many: the same count
+    assert rule.meets(_row(100, 0, 75.0))
+    assert not rule.meets(_row(100, 1, 75.1))
+    with pytest.raises(ValueError, match="paired episodes"):
+        rule.meets({**_row(100, 0, 1.0), "episodes": 200})
+
+
+def test_an_older_pid_row_without_counts_gets_them_from_its_rates():
+    old = {"success": 99.5, "collision": 0.5, "diverged": 0.0, "timeout": 0.0, "mean_sum_u": 100.0}
+    row = with_failure_columns(old, 200)
+    assert (row["episodes"], row["failures"], row["collisions"], row["timeouts"]) == (200, 1, 1, 0)
+    assert with_failure_columns(row, 999) == row  # a row with counts keeps them
 
 
 @pytest.mark.parametrize("ratio", [0.0, -1.0, float("inf"), float("nan")])
@@ -41,7 +73,7 @@ def test_a_stop_ratio_outside_zero_to_infinity_is_refused(ratio):
 
 def test_the_default_stops_when_done_and_a_run_folder_older_than_the_rule_reads_as_trained_to_its_end():
     data = to_dict(TrainConfig())
-    assert data["stop_energy_ratio"] == 0.75 and data["stop_patience"] == 2
+    assert data["stop_energy_ratio"] == 0.75 and data["stop_patience"] == 2 and data["validation_episodes"] == 2000
     old = {key: value for key, value in data.items() if key != "stop_energy_ratio"}
     assert run_config_from_dict(old, "old config.json").stop_energy_ratio is None
     assert run_config_from_dict(data, "new config.json").stop_energy_ratio == 0.75

@@ -61,6 +61,10 @@ def test_validate_policy__per_seed_stats_equal_the_metrics_of_each_seed_alone():
         for name in ("success", "collision", "diverged", "timeout"):
             assert rows[s][name] == pytest.approx(table[f"{name} rate (%)"]), name
         assert rows[s]["mean_steps"] == pytest.approx(table["mean steps"])
+        outcomes = jax.device_get(metrics.episode_outcomes(record))
+        for name, column in selection.FAILURE_KINDS.items():
+            assert rows[s][column] == int(np.sum(outcomes[name])), column
+        assert rows[s]["failures"] == 4 - int(np.sum(outcomes["success"])) and rows[s]["episodes"] == 4
         assert rows[s]["mean_sum_u"] == pytest.approx(1e5 * table["mean sum ||u|| (1e5 rad/s)"], abs=1e-3)
 
 
@@ -96,3 +100,24 @@ def test_bootstrap_interval__matches_the_binomial_percentiles_of_a_known_sample(
     assert selection.bootstrap_interval(values, seed=7) == selection.bootstrap_interval(values, seed=7)
     with pytest.raises(ValueError, match="finite"):
         selection.bootstrap_interval([1.0, float("nan")])
+
+
+def test_clopper_pearson__matches_the_closed_forms_and_a_table_value():
+    for n in (1, 200, 2000):  # 0 of n: the upper end solves (1 - p)^n = alpha / 2; n of n mirrors it
+        assert selection.clopper_pearson(0, n) == (0.0, pytest.approx(1.0 - 0.025 ** (1.0 / n), rel=1e-9))
+        assert selection.clopper_pearson(n, n) == (pytest.approx(0.025 ** (1.0 / n), rel=1e-9), 1.0)
+    assert selection.clopper_pearson(0, 2000, confidence=0.9)[1] == pytest.approx(1.0 - 0.05 ** (1 / 2000))
+    # 1 of 10 at 95 %: [0.0025, 0.4450] (Clopper and Pearson's charts; e.g. the binom.test of R)
+    assert selection.clopper_pearson(1, 10) == (pytest.approx(0.002529, abs=1e-6), pytest.approx(0.445016, abs=1e-6))
+    with pytest.raises(ValueError, match="failures <= episodes"):
+        selection.clopper_pearson(3, 2)
+
+
+def test_failure_columns__count_each_kind_and_bound_the_rate():
+    columns = selection.failure_columns({"success": 1993, "collision": 5, "diverged": 0, "timeout": 2}, 2000)
+    assert {k: columns[k] for k in ("episodes", "failures", "collisions", "divergences", "timeouts")} == {
+        "episodes": 2000, "failures": 7, "collisions": 5, "divergences": 0, "timeouts": 2}
+    low, high = selection.clopper_pearson(7, 2000)
+    assert columns["failure_low_pct"] == round(100 * low, 4) < 0.35
+    assert columns["failure_high_pct"] == round(100 * high, 4) > 0.35
+    assert selection.format_failures(columns) == "7 failures (collision 5, timeout 2) of 2000"
