@@ -51,7 +51,8 @@ def path_with_start(record: RolloutRecord) -> np.ndarray:
     return np.concatenate([np.asarray(record.start_position)[None], np.asarray(record.position)], axis=0)
 
 
-def _save(fig: Figure, path: str | os.PathLike) -> str:
+def save_figure(fig: Figure, path: str | os.PathLike) -> str:
+    """Write `fig` as a PNG at `path` (atomically); the path."""
     with atomic_write(path, binary=True) as f:
         fig.savefig(f, format="png", dpi=120, bbox_inches="tight")
     return os.fspath(path)
@@ -89,7 +90,7 @@ def plot_trajectory_3d(records: Mapping[str, RolloutRecord], path: str | os.Path
     ax.set_aspect("equal")
     ax.set_title(title)
     ax.legend(loc="upper left", fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_projections(records: Mapping[str, RolloutRecord], path: str | os.PathLike, success_radius: float = 3.0,
@@ -121,7 +122,7 @@ def plot_projections(records: Mapping[str, RolloutRecord], path: str | os.PathLi
         ax.set_title(plane)
     axes[0].legend(fontsize=8)
     fig.suptitle(title)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _plot_over_time(records: Mapping[str, RolloutRecord], path: str | os.PathLike, control_dt: float,
@@ -142,7 +143,7 @@ def _plot_over_time(records: Mapping[str, RolloutRecord], path: str | os.PathLik
     ax.grid(True, alpha=0.3)
     ax.legend()
     ax.set_title(title)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_command_norm(records: Mapping[str, RolloutRecord], path: str | os.PathLike, control_dt: float,
@@ -198,7 +199,7 @@ def plot_training_curve(curves: Mapping[str, tuple[np.ndarray, np.ndarray]], pat
     if curves or shade is not None:
         ax.legend(fontsize=8)
     ax.set_title(title)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_validation(curves: Mapping[str, Mapping[str, np.ndarray]], reference: Mapping[str, float],
@@ -220,4 +221,4 @@ def plot_validation(curves: Mapping[str, Mapping[str, np.ndarray]], reference: M
         ax.legend(fontsize=8)
     axes[0].set_title("Validation success (mean action)")
     axes[1].set_title("Validation mean sum ||u||")
-    return _save(fig, path)
+    return save_figure(fig, path)

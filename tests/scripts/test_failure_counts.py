@@ -1,4 +1,4 @@
-"""benchmarks/failure_counts.py: outcome counts per controller and the exact binomial interval."""
+"""benchmarks/failure_counts.py: outcome counts per controller with their exact interval (selection.clopper_pearson)."""
 
 import csv
 import importlib
@@ -9,23 +9,6 @@ import pytest
 @pytest.fixture(scope="module")
 def fc():
     return importlib.import_module("failure_counts")  # benchmarks/ is on the tests' path (pyproject.toml)
-
-
-def test_failure_counts__zero_failures_give_the_rule_of_three_bound(fc):
-    # 0 of n: the upper end solves (1 - p)^n = 0.025 exactly, about 3.69 / n for large n.
-    low, high = fc.clopper_pearson(0, 2000)
-    assert low == 0.0
-    assert high == pytest.approx(1.0 - 0.025 ** (1 / 2000), rel=1e-9)
-    assert 3.6 / 2000 < high < 3.8 / 2000
-
-
-def test_failure_counts__the_interval_holds_the_rate_and_mirrors_for_successes(fc):
-    low, high = fc.clopper_pearson(5, 500)
-    assert low < 5 / 500 < high
-    # The interval of k failures is one minus the interval of k successes (the beta quantiles are symmetric).
-    mirror_low, mirror_high = fc.clopper_pearson(495, 500)
-    assert (low, high) == pytest.approx((1 - mirror_high, 1 - mirror_low), rel=1e-9)
-    assert fc.clopper_pearson(500, 500)[1] == 1.0
 
 
 def test_failure_counts__counts_each_controllers_outcomes(fc, tmp_path):

@@ -109,6 +109,11 @@ def test_clopper_pearson__matches_the_closed_forms_and_a_table_value():
     assert selection.clopper_pearson(0, 2000, confidence=0.9)[1] == pytest.approx(1.0 - 0.05 ** (1 / 2000))
     # 1 of 10 at 95 %: [0.0025, 0.4450] (Clopper and Pearson's charts; e.g. the binom.test of R)
     assert selection.clopper_pearson(1, 10) == (pytest.approx(0.002529, abs=1e-6), pytest.approx(0.445016, abs=1e-6))
+    low, high = selection.clopper_pearson(5, 500)
+    assert low < 5 / 500 < high
+    # The interval of k failures is one minus that of k successes (the beta quantiles are symmetric).
+    mirror_low, mirror_high = selection.clopper_pearson(495, 500)
+    assert (low, high) == pytest.approx((1 - mirror_high, 1 - mirror_low), rel=1e-9)
     with pytest.raises(ValueError, match="failures <= episodes"):
         selection.clopper_pearson(3, 2)
 

@@ -1,0 +1,167 @@
+"""Where and how a controller's test episodes fail: each failed episode's place and manner, and a figure of them.
+
+`rerun_episodes` rolls chosen test episodes of an evaluation again through the same chunked
+rollout (`episodes.evaluate_policy`), a whole chunk at a time, so every episode's record is the
+test's own (a record depends on its key, the chunk size and its place in the chunk, never on the
+other chunks). `classify` names where a failed episode ended (FAILURE_CLASSES: a wall, the
+surface, the floor, a timeout near or away from the waypoint's sphere, a divergence) and whether
+it came to the sphere first (an overshoot), from its recorded path; `plot_failures` draws the
+failed paths beside typical successes, with the box's collision planes.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import jax
+import numpy as np
+from matplotlib.figure import Figure
+
+from auvjax import rollout
+from auvjax.evaluation.episodes import HOST_FIELDS, evaluate_policy, outcome_names, select_episode
+from auvjax.evaluation.plots import path_with_start, save_figure
+from auvjax.policies.base import Policy
+from auvjax.rollout import RolloutRecord
+from auvjax.task import missions
+from auvjax.task.env import EnvParams
+
+# A path that came within this many success radii of the waypoint came to the sphere: a collision after
+# it is an overshoot, a timeout ending there one "near the sphere".
+NEAR_SPHERE_RADII = 2.0
+FAILURE_CLASSES = ("wall", "surface", "floor", "timeout near the sphere", "timeout away from the sphere", "diverged")
+CLASS_COLOURS = dict(zip(FAILURE_CLASSES, ("tab:red", "tab:blue", "tab:brown", "tab:orange", "tab:purple",
+                                           "black"), strict=True))
+
+
+def rerun_episodes(env_params: EnvParams, policy: Policy, policy_params: Any, seed: int, num_episodes: int,
+                   chunk: int, indices: Iterable[int],
+                   mission: missions.MissionSpec | None = None) -> dict[int, RolloutRecord]:
+    """{index: single-episode host record} of test episodes `indices` of (seed, num_episodes, chunk).
+
+    Only the chunks that hold an index are rolled out, each whole and padded as the test padded it.
+    """
+    wanted = sorted(set(int(i) for i in indices))
+    if any(not 0 <= i < num_episodes for i in wanted):
+        raise ValueError(f"episode indices must lie in [0, {num_episodes}), got {wanted}")
+    keys = rollout.episode_keys(seed, num_episodes)
+    episodes: dict[int, RolloutRecord] = {}
+    for start in sorted({i - i % chunk for i in wanted}):
+        stop = min(start + chunk, num_episodes)
+        record = evaluate_policy(env_params, policy, policy_params, keys[start:stop], chunk, fields=HOST_FIELDS,
+                                 mission=mission)
+        episodes.update({i: select_episode(record, i - start) for i in wanted if start <= i < stop})
+    return episodes
+
+
+def episode_outcome(episode: RolloutRecord) -> str:
+    """The outcome name (metrics.OUTCOMES, or 'unfinished') of a single-episode record."""
+    return str(outcome_names(jax.tree.map(lambda x: x[None], episode))[0])
+
+
+def _where(outcome: str, last: np.ndarray, final_distance: float, near: float, env_params: EnvParams) -> str:
+    if outcome == "collision":
+        if last[2] > float(env_params.z_max):
+            return "surface"
+        return "floor" if last[2] < float(env_params.z_min) else "wall"
+    if outcome == "timeout":
+        return "timeout near the sphere" if final_distance < near else "timeout away from the sphere"
+    return outcome
+
+
+def classify(episode: RolloutRecord, env_params: EnvParams) -> dict[str, Any]:
+    """Where and how one episode (a single-episode host record, valid steps only) ended, from its path.
+
+    Returns its outcome, `class` (FAILURE_CLASSES, or the outcome of a success), `overshoot` (a
+    collision after coming within NEAR_SPHERE_RADII success radii of the waypoint), its closest
+    approach [m] and step, final distance [m], last speed over ground [m/s], steps, and the
+    waypoint's clearance [m] to the surface, the floor and the nearest wall with the nearest of them.
+    """
+    position, distance = np.asarray(episode.position), np.asarray(episode.distance)
+    waypoint = np.asarray(episode.waypoint)
+    outcome = episode_outcome(episode)
+    near = NEAR_SPHERE_RADII * float(env_params.success_radius)
+    closest_step = int(np.argmin(distance))
+    path = path_with_start(episode)
+    clearance = {"surface": float(env_params.z_max) - float(waypoint[2]),
+                 "floor": float(waypoint[2]) - float(env_params.z_min),
+                 "wall": float(env_params.xy_limit) - float(np.max(np.abs(waypoint[:2])))}
+    return {
+        "outcome": outcome,
+        "class": _where(outcome, position[-1], float(distance[-1]), near, env_params),
+        "overshoot": outcome == "collision" and float(distance[closest_step]) < near,
+        "closest_m": float(distance[closest_step]), "closest_step": closest_step + 1,
+        "final_distance_m": float(distance[-1]),
+        "final_speed_m_s": float(np.linalg.norm(path[-1] - path[-2]) / float(env_params.control_dt)),
+        "steps": int(position.shape[0]),
+        **{f"waypoint_{bound}_clearance_m": value for bound, value in clearance.items()},
+        "nearest_bound": min(clearance, key=lambda bound: clearance[bound]),
+    }
+
+
+def _draw_bounds(ax: Any, env_params: EnvParams, vertical: bool) -> None:
+    """The collision planes in a panel: the walls at +-xy_limit; in the side view the surface and the floor."""
+    style = {"color": "grey", "linewidth": 1, "linestyle": ":"}
+    limit = float(env_params.xy_limit)
+    if np.isfinite(limit):
+        ax.axvline(-limit, **style)
+        ax.axvline(limit, **style)
+        if not vertical:
+            ax.axhline(-limit, **style)
+            ax.axhline(limit, **style)
+    if vertical:
+        ax.axhline(float(env_params.z_max), **style)
+        ax.axhline(float(env_params.z_min), **style)
+
+
+def plot_failures(failed: Mapping[int, tuple[RolloutRecord, str]], successes: Mapping[int, RolloutRecord],
+                  env_params: EnvParams, path: str | os.PathLike, title: str) -> str:
+    """Top view, side view and distance over time of the failed episodes (coloured by class) beside successes.
+
+    failed: {episode: (record, class)}; successes: {episode: record}; records as `rerun_episodes` gives them.
+    Each failed path ends in an x, its waypoint is a star of its colour; successes are grey.
+    """
+    fig = Figure(figsize=(16, 5.5))
+    top, side, over_time = fig.subplots(1, 3)
+    labelled: set[str] = set()
+    for episode in successes.values():
+        xyz = path_with_start(episode)
+        label = None if "success" in labelled else "typical successes"
+        labelled.add("success")
+        for ax, (i, j) in ((top, (0, 1)), (side, (0, 2))):
+            ax.plot(xyz[:, i], xyz[:, j], color="0.6", linewidth=0.8, label=label)
+        over_time.plot(np.arange(1, len(episode.distance) + 1) * float(env_params.control_dt),
+                       np.asarray(episode.distance), color="0.6", linewidth=0.8, label=label)
+    for index, (episode, where) in failed.items():
+        xyz, colour = path_with_start(episode), CLASS_COLOURS[where]
+        label = None if where in labelled else where
+        labelled.add(where)
+        for ax, (i, j) in ((top, (0, 1)), (side, (0, 2))):
+            ax.plot(xyz[:, i], xyz[:, j], color=colour, linewidth=1.4, label=label)
+            ax.plot(xyz[-1, i], xyz[-1, j], color=colour, marker="x", markersize=8)
+            ax.plot(episode.waypoint[i], episode.waypoint[j], color=colour, marker="*", markersize=11)
+            ax.annotate(str(index), (xyz[-1, i], xyz[-1, j]), fontsize=7, color=colour)
+        over_time.plot(np.arange(1, len(episode.distance) + 1) * float(env_params.control_dt),
+                       np.asarray(episode.distance), color=colour, linewidth=1.4, label=label)
+    for ax, vertical, name in ((top, False, "XY (top view)"), (side, True, "XZ (side view)")):
+        _draw_bounds(ax, env_params, vertical)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("z [m] (up)" if vertical else "y [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+        ax.set_title(f"{name}; dotted: collision planes")
+    over_time.axhline(float(env_params.success_radius), color="tab:green", linewidth=1, label="success radius")
+    over_time.set_xlabel("time [s]")
+    over_time.set_ylabel("distance to the waypoint [m]")
+    over_time.set_yscale("log")
+    over_time.grid(True, alpha=0.3)
+    over_time.legend(fontsize=8)
+    fig.suptitle(title)
+    return save_figure(fig, path)
+
+
+def class_counts(classes: Sequence[Mapping[str, Any]]) -> dict[str, int]:
+    """{class: episodes} over FAILURE_CLASSES (zeros kept), plus "overshoot" (collisions after the sphere)."""
+    counts = {name: sum(1 for row in classes if row["class"] == name) for name in FAILURE_CLASSES}
+    return {**counts, "overshoot": sum(1 for row in classes if row["overshoot"])}

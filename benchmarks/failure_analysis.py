@@ -1,0 +1,140 @@
+"""Where and how a held-out test's episodes fail: each failed episode re-rolled, classified, and drawn.
+
+    .venv/bin/python evaluate.py --model runs/train --episodes 2000 --seed 7 --out-dir runs/test_seed7
+    .venv/bin/python benchmarks/failure_analysis.py runs/test_seed7 [--out-dir runs/test_seed7/failures]
+
+Reads the evaluate.py folder's config.json, sac_model.json (the model it tested, pinned by number)
+and episodes.csv (each controller's outcome per episode), re-rolls every failed episode and a few
+typical successes through the same rollout on the same keys and chunks
+(`auvjax.evaluation.failures.rerun_episodes`; a re-rolled outcome that differs from episodes.csv
+is reported), and classifies where and how each failed (`failures.classify`: a wall, the surface,
+the floor, a timeout near or away from the sphere, a divergence; overshoots). Writes
+failures.json (per controller: the failure counts with their exact 95 % interval, the classes, one
+row per failed episode with the PID's outcome on it) and failures.png (the SAC's failed paths
+beside typical successes), and prints the table. Never asserts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import os
+
+import numpy as np
+
+from auvjax.config import EvalConfig, from_dict
+from auvjax.evaluation import failures, selection
+from auvjax.evaluation.controllers import make_controllers, mission_spec
+from auvjax.files import results
+from auvjax.metrics import OUTCOMES
+from auvjax.task.env import make_env_params
+
+
+def read_episodes(folder: str) -> dict[str, list[dict[str, str]]]:
+    """episodes.csv's rows per controller label, in episode order."""
+    path = os.path.join(folder, "episodes.csv")
+    if not os.path.isfile(path):
+        raise SystemExit(f"error: {path} not found (an evaluate.py --out-dir folder has an episodes.csv)")
+    rows: dict[str, list[dict[str, str]]] = {}
+    with open(path, newline="", encoding="utf-8") as f:
+        for row in csv.DictReader(f):
+            rows.setdefault(row["controller"], []).append(row)
+    return rows
+
+
+def eval_config(folder: str) -> EvalConfig:
+    """The folder's EvalConfig, its SAC pinned to the model number it tested (sac_model.json)."""
+    with open(os.path.join(folder, "config.json"), encoding="utf-8") as f:
+        config = from_dict(EvalConfig, json.load(f), where=f"{folder}/config.json")
+    if config.all_seeds:
+        raise SystemExit("error: an --all-seeds evaluation: run evaluate.py with one --member for this analysis")
+    source = os.path.join(folder, "sac_model.json")
+    if config.model is not None and os.path.isfile(source):
+        with open(source, encoding="utf-8") as f:
+            model = json.load(f)
+        config = dataclasses.replace(config, model=f"{model['run_dir']}:{model['model']}")
+    return config
+
+
+def typical_successes(rows: list[dict[str, str]], count: int) -> list[int]:
+    """`count` successful episodes spread over the quantiles of their length (10 % to 90 %)."""
+    done = sorted((int(row["steps"]), int(row["episode"])) for row in rows if row["outcome"] == "success")
+    if not done:
+        return []
+    picks = np.linspace(0.1, 0.9, count) * (len(done) - 1)
+    return sorted({done[int(round(q))][1] for q in picks})
+
+
+def analyse(folder: str, out_dir: str, successes: int) -> dict:
+    config = eval_config(folder)
+    env_params = make_env_params(config.env)
+    mission = mission_spec(config, env_params)
+    outcomes = read_episodes(folder)
+    report: dict = {"folder": folder, "model": config.model, "seed": config.seed, "episodes": config.episodes,
+                    "near_sphere_radii": failures.NEAR_SPHERE_RADII, "controllers": {}}
+    figure = None
+    for controller in make_controllers(config, env_params):
+        rows = outcomes[controller.label]
+        failed = [int(row["episode"]) for row in rows if row["outcome"] != "success"]
+        shown = typical_successes(rows, successes) if controller.label != "PID" else []
+        records = failures.rerun_episodes(env_params, controller.policy, controller.params, config.seed,
+                                          config.episodes, config.chunk, failed + shown, mission)
+        counts = {name: sum(1 for row in rows if row["outcome"] == name) for name in OUTCOMES}
+        classified = []
+        for index in failed:
+            row = {"episode": index, **failures.classify(records[index], env_params),
+                   "recorded_outcome": rows[index]["outcome"],
+                   **{f"pid_{k}": outcomes["PID"][index][k] for k in ("outcome", "steps")}}
+            classified.append(row)
+        mismatched = [row["episode"] for row in classified if row["outcome"] != row["recorded_outcome"]]
+        report["controllers"][controller.label] = {
+            **selection.failure_columns(counts, len(rows)), "classes": failures.class_counts(classified),
+            "rerun_outcome_differs": mismatched, "typical_successes": shown, "failed": classified}
+        if controller.label != "PID":
+            figure = failures.plot_failures(
+                {row["episode"]: (records[row["episode"]], row["class"]) for row in classified},
+                {index: records[index] for index in shown}, env_params, os.path.join(out_dir, "failures.png"),
+                f"{controller.label} ({config.model}): {len(failed)} failures of {len(rows)} test episodes "
+                f"(seed {config.seed}) beside {len(shown)} typical successes")
+    report["figure"] = figure
+    results.write_json_atomic(os.path.join(out_dir, "failures.json"), report)
+    return report
+
+
+def print_report(report: dict) -> None:
+    for label, entry in report["controllers"].items():
+        print(f"{label}: {selection.format_failures(entry)}, rate {100 * entry['failures'] / entry['episodes']:.2f} % "
+              f"[{entry['failure_low_pct']:.2f}, {entry['failure_high_pct']:.2f}] (exact 95 %); classes "
+              + ", ".join(f"{name} {n}" for name, n in entry["classes"].items() if n)
+              + (f"; re-rolled outcome differs in episodes {entry['rerun_outcome_differs']}"
+                 if entry["rerun_outcome_differs"] else ""))
+        if not entry["failed"]:
+            continue
+        print("| episode | class | overshoot | closest [m] (step) | final distance [m] | last speed [m/s] | steps "
+              "| waypoint clearance surface / floor / wall [m] | PID |")
+        print("|---:|---|---|---:|---:|---:|---:|---|---|")
+        for row in entry["failed"]:
+            print(f"| {row['episode']} | {row['class']} | {'yes' if row['overshoot'] else 'no'} "
+                  f"| {row['closest_m']:.1f} ({row['closest_step']}) | {row['final_distance_m']:.1f} "
+                  f"| {row['final_speed_m_s']:.2f} | {row['steps']} | {row['waypoint_surface_clearance_m']:.1f} / "
+                  f"{row['waypoint_floor_clearance_m']:.1f} / {row['waypoint_wall_clearance_m']:.1f} "
+                  f"| {row['pid_outcome']} ({row['pid_steps']} steps) |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("folder", help="an evaluate.py output folder (config.json, episodes.csv, sac_model.json)")
+    parser.add_argument("--out-dir", default=None, help="where failures.json and failures.png go (FOLDER/failures)")
+    parser.add_argument("--successes", type=int, default=8, help="typical successes drawn beside the failures")
+    args = parser.parse_args()
+    out_dir = args.out_dir or os.path.join(args.folder, "failures")
+    os.makedirs(out_dir, exist_ok=True)
+    report = analyse(args.folder, out_dir, args.successes)
+    print_report(report)
+    print(f"wrote {os.path.join(out_dir, 'failures.json')} and {report['figure']}")
+
+
+if __name__ == "__main__":
+    main()
