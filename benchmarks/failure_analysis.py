@@ -113,13 +113,14 @@ def print_report(report: dict) -> None:
         if not entry["failed"]:
             continue
         print("| episode | class | overshoot | closest [m] (step) | final distance [m] | last speed [m/s] | steps "
-              "| waypoint clearance surface / floor / wall [m] | PID |")
-        print("|---:|---|---|---:|---:|---:|---:|---|---|")
+              "| waypoint clearance surface / floor / wall [m] | from start / box edge [m] | PID |")
+        print("|---:|---|---|---:|---:|---:|---:|---|---|---|")
         for row in entry["failed"]:
             print(f"| {row['episode']} | {row['class']} | {'yes' if row['overshoot'] else 'no'} "
                   f"| {row['closest_m']:.1f} ({row['closest_step']}) | {row['final_distance_m']:.1f} "
                   f"| {row['final_speed_m_s']:.2f} | {row['steps']} | {row['waypoint_surface_clearance_m']:.1f} / "
                   f"{row['waypoint_floor_clearance_m']:.1f} / {row['waypoint_wall_clearance_m']:.1f} "
+                  f"| {row['start_distance_m']:.1f} / {row['waypoint_box_edge_m']:.1f} "
                   f"| {row['pid_outcome']} ({row['pid_steps']} steps) |")
 
 

@@ -28,7 +28,7 @@ from auvjax.task import missions
 from auvjax.task.env import EnvParams
 
 # A path that came within this many success radii of the waypoint came to the sphere: a collision after
-# it is an overshoot, a timeout ending there one "near the sphere".
+# it is an overshoot, a timeout after it one "near the sphere".
 NEAR_SPHERE_RADII = 2.0
 FAILURE_CLASSES = ("wall", "surface", "floor", "timeout near the sphere", "timeout away from the sphere", "diverged")
 CLASS_COLOURS = dict(zip(FAILURE_CLASSES, ("tab:red", "tab:blue", "tab:brown", "tab:orange", "tab:purple",
@@ -60,23 +60,25 @@ def episode_outcome(episode: RolloutRecord) -> str:
     return str(outcome_names(jax.tree.map(lambda x: x[None], episode))[0])
 
 
-def _where(outcome: str, last: np.ndarray, final_distance: float, near: float, env_params: EnvParams) -> str:
+def _where(outcome: str, last: np.ndarray, closest: float, near: float, env_params: EnvParams) -> str:
     if outcome == "collision":
         if last[2] > float(env_params.z_max):
             return "surface"
         return "floor" if last[2] < float(env_params.z_min) else "wall"
-    if outcome == "timeout":
-        return "timeout near the sphere" if final_distance < near else "timeout away from the sphere"
+    if outcome == "timeout":  # near: it came to the sphere and did not get in (loitered, orbited, was pushed off)
+        return "timeout near the sphere" if closest < near else "timeout away from the sphere"
     return outcome
 
 
 def classify(episode: RolloutRecord, env_params: EnvParams) -> dict[str, Any]:
     """Where and how one episode (a single-episode host record, valid steps only) ended, from its path.
 
-    Returns its outcome, `class` (FAILURE_CLASSES, or the outcome of a success), `overshoot` (a
-    collision after coming within NEAR_SPHERE_RADII success radii of the waypoint), its closest
-    approach [m] and step, final distance [m], last speed over ground [m/s], steps, and the
-    waypoint's clearance [m] to the surface, the floor and the nearest wall with the nearest of them.
+    Returns its outcome, `class` (FAILURE_CLASSES, or the outcome of a success; a timeout is near
+    the sphere when it came within NEAR_SPHERE_RADII success radii of the waypoint), `overshoot` (a
+    collision after coming that close), its closest
+    approach [m] and step, final distance [m], last speed over ground [m/s], steps, the waypoint's
+    clearance [m] to the surface, the floor and the nearest wall with the nearest of them, its
+    distance from the start [m] and from the nearest face of the waypoint box [m] (0: on its edge).
     """
     position, distance = np.asarray(episode.position), np.asarray(episode.distance)
     waypoint = np.asarray(episode.waypoint)
@@ -89,7 +91,7 @@ def classify(episode: RolloutRecord, env_params: EnvParams) -> dict[str, Any]:
                  "wall": float(env_params.xy_limit) - float(np.max(np.abs(waypoint[:2])))}
     return {
         "outcome": outcome,
-        "class": _where(outcome, position[-1], float(distance[-1]), near, env_params),
+        "class": _where(outcome, position[-1], float(distance[closest_step]), near, env_params),
         "overshoot": outcome == "collision" and float(distance[closest_step]) < near,
         "closest_m": float(distance[closest_step]), "closest_step": closest_step + 1,
         "final_distance_m": float(distance[-1]),
@@ -97,6 +99,9 @@ def classify(episode: RolloutRecord, env_params: EnvParams) -> dict[str, Any]:
         "steps": int(position.shape[0]),
         **{f"waypoint_{bound}_clearance_m": value for bound, value in clearance.items()},
         "nearest_bound": min(clearance, key=lambda bound: clearance[bound]),
+        "start_distance_m": float(np.linalg.norm(waypoint - np.asarray(episode.start_position))),
+        "waypoint_box_edge_m": float(np.min(np.minimum(waypoint - np.asarray(env_params.waypoint_low),
+                                                       np.asarray(env_params.waypoint_high) - waypoint))),
     }
 
 

@@ -37,6 +37,7 @@ def test_classify__a_path_past_the_sphere_through_the_surface_is_a_surface_overs
     assert (row["outcome"], row["class"], row["overshoot"]) == ("collision", "surface", True)
     assert row["closest_m"] == pytest.approx(np.hypot(0.5, 1.0), abs=1e-5) and row["closest_step"] == 41
     assert row["nearest_bound"] == "surface" and row["waypoint_surface_clearance_m"] == pytest.approx(2.0)
+    assert row["start_distance_m"] == pytest.approx(np.linalg.norm(np.subtract(waypoint, [0.0, 0.0, -30.0])))
     assert row["final_speed_m_s"] == pytest.approx(np.hypot(0.5, 3.2) / float(ENV.control_dt), rel=1e-5)
 
 
@@ -49,6 +50,9 @@ def test_classify__walls_floor_and_timeouts_by_where_the_path_ends():
     near = np.linspace([0.0, 0.0, -30.0], [10.0, 4.0, -30.0], 50)  # 4 m from the waypoint at the time limit
     assert failures.classify(_episode(near, [10.0, 0.0, -30.0], timeout=True), ENV)["class"] == \
         "timeout near the sphere"
+    orbit = np.concatenate([near, np.linspace([10.0, 4.0, -30.0], [10.0, 9.0, -30.0], 20)])  # came to 4 m, left
+    row = failures.classify(_episode(orbit, [10.0, 0.0, -30.0], timeout=True), ENV)
+    assert row["class"] == "timeout near the sphere" and row["final_distance_m"] == pytest.approx(9.0)
     assert failures.classify(_episode(near, [10.0, 20.0, -30.0], timeout=True), ENV)["class"] == \
         "timeout away from the sphere"
     counts = failures.class_counts([{"class": "wall", "overshoot": False}, {"class": "surface", "overshoot": True}])

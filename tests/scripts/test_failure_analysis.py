@@ -19,8 +19,8 @@ def test_failure_analysis__classifies_every_failed_episode_of_an_evaluation(tmp_
     pid = report["controllers"]["PID"]
     assert (pid["episodes"], pid["failures"], pid["timeouts"]) == (6, 6, 6)
     assert pid["rerun_outcome_differs"] == [] and [row["episode"] for row in pid["failed"]] == list(range(6))
-    for row in pid["failed"]:  # within 2 success radii (6 m) of the waypoint at the time limit: "near"
-        assert row["steps"] == 20 and row["class"] == ("timeout near the sphere" if row["final_distance_m"] < 6.0
+    for row in pid["failed"]:  # came within 2 success radii (6 m) of the waypoint: "near"
+        assert row["steps"] == 20 and row["class"] == ("timeout near the sphere" if row["closest_m"] < 6.0
                                                        else "timeout away from the sphere")
     assert pid["classes"]["timeout away from the sphere"] >= 3
     with open(tmp_path / "out" / "failures.json") as f:
