@@ -1,9 +1,10 @@
 """Wall-clock cost of one validation (train.py's per-checkpoint check) at the default network size.
 
-Usage: .venv/bin/python benchmarks/validation_cost.py [--episodes 200] [--seeds 1 4] [--repeats 3]
+Usage: .venv/bin/python benchmarks/validation_cost.py [--episodes 2000] [--seeds 1 4] [--repeats 3]
 
-For each seed count S, the seed-vmapped validator (`auvjax.training.validation.make_sac_validate`, mean
-action, the default env's 1000-step episodes) is compiled ahead of time, then run `--repeats`
+--episodes defaults to train.py's validation_episodes. For each seed count S, the seed-vmapped
+validator (`auvjax.training.validation.make_sac_validate`, mean action, the default env's 1000-step
+episodes, each scanned to its end whatever its outcome) is compiled ahead of time, then run `--repeats`
 times on freshly initialised SAC params of S seeds; compile and the median steady-state time are
 printed separately (block_until_ready through the host copy of the stats). The PID's row on the
 same episodes is timed once (compile included). Never asserts.
@@ -17,7 +18,7 @@ import time
 
 import jax
 
-from auvjax.config import EnvConfig, SacConfig
+from auvjax.config import EnvConfig, SacConfig, TrainConfig
 from auvjax.sac.networks import init_variables, make_networks
 from auvjax.task.env import make_env_params
 from auvjax.training import validation
@@ -25,7 +26,7 @@ from auvjax.training import validation
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--episodes", type=int, default=TrainConfig().validation_episodes)
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 4])
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()

@@ -41,7 +41,7 @@ def read_rows(path: str) -> list[dict[str, Any]]:
     A checkpoint `model_<N>` saved again by a later chunk (same N) replaces the earlier state, so
     the later row is the one that describes the model on disk. A file of an older auvjax, without
     the member column, gets member = the rank of the row's seed (its members were its seeds, in order);
-    one without the failure counts (FAILURE_FIELDS) gives rows without them.
+    one without the failure counts (FAILURE_FIELDS, or with them empty) gives rows without them.
     """
     with open(path, newline="", encoding="utf-8") as f:
         raw = list(csv.DictReader(f))
@@ -52,7 +52,7 @@ def read_rows(path: str) -> list[dict[str, Any]]:
     for row in raw:
         parsed: dict[str, Any] = {
             name: int(row[name]) if name in _INTEGER_FIELDS else float(row[name])
-            for name in VALIDATION_FIELDS if name in VALIDATION_FIELDS_BEFORE_COUNTS or name in row}
+            for name in VALIDATION_FIELDS if name in VALIDATION_FIELDS_BEFORE_COUNTS or row.get(name, "") != ""}
         latest.pop((parsed["model"], parsed["member"]), None)
         latest[(parsed["model"], parsed["member"])] = parsed
     return list(latest.values())

@@ -111,11 +111,18 @@ def test_run__every_checkpoint_is_validated_for_every_seed_and_the_summary_names
         assert (int(row["env_steps"]), int(row["grad_steps"])) == (meta["env_steps"][s], meta["grad_steps"][s])
         rates = [float(row[name]) for name in ("success", "collision", "diverged", "timeout")]
         assert sum(rates) == pytest.approx(100.0) and all(r % 25 == 0 for r in rates)  # counts of 4 episodes
+        kinds = [int(row[name]) for name in selection.FAILURE_KINDS.values()]
+        assert int(row["episodes"]) == 4 and int(row["failures"]) == sum(kinds) == round(4 - float(row["success"]) / 25)
+        assert kinds == [round(r / 25) for r in rates[1:]]  # collision, diverged, timeout
+        low, high = selection.clopper_pearson(int(row["failures"]), 4)
+        assert (float(row["failure_low_pct"]), float(row["failure_high_pct"])) == (round(100 * low, 4),
+                                                                                    round(100 * high, 4))
         assert 1 <= float(row["mean_steps"]) <= 10 and float(row["mean_sum_u"]) > 0
         assert 0 < float(row["wall_time_s"]) <= summary["wall_time_s"]
     assert len({row["mean_sum_u"] for row in rows}) == len(rows)  # each model and seed its own policy
     pid = json.loads((out / "validation_pid.json").read_text())
     assert pid["episodes"] == 4 and sum(pid["row"][k] for k in ("success", "collision", "diverged", "timeout")) == 100
+    assert pid["row"]["episodes"] == 4 and pid["row"]["failures"] == round(4 - pid["row"]["success"] / 25)
     written = json.loads((out / "summary.json").read_text())
     parsed = selection.read_rows(str(out / "validation.csv"))
     for s, seed in enumerate((0, 1)):
