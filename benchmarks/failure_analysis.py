@@ -18,13 +18,10 @@ from __future__ import annotations
 
 import argparse
 import csv
-import dataclasses
-import json
 import os
 
 import numpy as np
 
-from auvjax.config import EvalConfig, from_dict
 from auvjax.evaluation import failures, selection
 from auvjax.evaluation.controllers import make_controllers, mission_spec
 from auvjax.files import results
@@ -44,20 +41,6 @@ def read_episodes(folder: str) -> dict[str, list[dict[str, str]]]:
     return rows
 
 
-def eval_config(folder: str) -> EvalConfig:
-    """The folder's EvalConfig, its SAC pinned to the model number it tested (sac_model.json)."""
-    with open(os.path.join(folder, "config.json"), encoding="utf-8") as f:
-        config = from_dict(EvalConfig, json.load(f), where=f"{folder}/config.json")
-    if config.all_seeds:
-        raise SystemExit("error: an --all-seeds evaluation: run evaluate.py with one --member for this analysis")
-    source = os.path.join(folder, "sac_model.json")
-    if config.model is not None and os.path.isfile(source):
-        with open(source, encoding="utf-8") as f:
-            model = json.load(f)
-        config = dataclasses.replace(config, model=f"{model['run_dir']}:{model['model']}")
-    return config
-
-
 def typical_successes(rows: list[dict[str, str]], count: int) -> list[int]:
     """`count` successful episodes spread over the quantiles of their length (10 % to 90 %)."""
     done = sorted((int(row["steps"]), int(row["episode"])) for row in rows if row["outcome"] == "success")
@@ -68,7 +51,7 @@ def typical_successes(rows: list[dict[str, str]], count: int) -> list[int]:
 
 
 def analyse(folder: str, out_dir: str, successes: int) -> dict:
-    config = eval_config(folder)
+    config = failures.folder_config(folder)
     env_params = make_env_params(config.env)
     mission = mission_spec(config, env_params)
     outcomes = read_episodes(folder)

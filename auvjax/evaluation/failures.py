@@ -11,6 +11,8 @@ failed paths beside typical successes, with the box's collision planes.
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
@@ -20,6 +22,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from auvjax import rollout
+from auvjax.config import ConfigError, EvalConfig, from_dict
 from auvjax.evaluation.episodes import HOST_FIELDS, evaluate_policy, outcome_names, select_episode
 from auvjax.evaluation.plots import path_with_start, save_figure
 from auvjax.policies.base import Policy
@@ -33,6 +36,20 @@ NEAR_SPHERE_RADII = 2.0
 FAILURE_CLASSES = ("wall", "surface", "floor", "timeout near the sphere", "timeout away from the sphere", "diverged")
 CLASS_COLOURS = dict(zip(FAILURE_CLASSES, ("tab:red", "tab:blue", "tab:brown", "tab:orange", "tab:purple",
                                            "black"), strict=True))
+
+
+def folder_config(folder: str) -> EvalConfig:
+    """The EvalConfig of an evaluate.py folder, its SAC pinned to the model number it tested (sac_model.json)."""
+    with open(os.path.join(folder, "config.json"), encoding="utf-8") as f:
+        config = from_dict(EvalConfig, json.load(f), where=f"{folder}/config.json")
+    if config.all_seeds:
+        raise ConfigError(f"{folder} is an --all-seeds evaluation: evaluate one --member to re-roll its episodes")
+    source = os.path.join(folder, "sac_model.json")
+    if config.model is not None and os.path.isfile(source):
+        with open(source, encoding="utf-8") as f:
+            model = json.load(f)
+        config = dataclasses.replace(config, model=f"{model['run_dir']}:{model['model']}")
+    return config
 
 
 def rerun_episodes(env_params: EnvParams, policy: Policy, policy_params: Any, seed: int, num_episodes: int,
