@@ -68,7 +68,7 @@ TRAIN_CASES = [
      "unclosed.yaml is not valid YAML: expected the node content, but found '<stream end>' (line 2, column 1)"),
     (["--hidden-sizes", "0", "16"], "sac.hidden_sizes must all be >= 1"),
     (["--config", "smoke.yaml", "--seeds", "100000"],
-     "this run needs about 84.5 GiB of memory (state 14.55 GiB for 100000 member(s)"),
+     "this run needs about 312.5 GiB of memory (state 14.55 GiB for 100000 member(s)"),
     (["--buffer-size", "2000000000"], "GiB of memory (state 443."),
     (["--batch-size", "0"], "sac.buffer_size must be >= sac.batch_size >= 1"),
     (["--actor-average", "1.5"], "sac.actor_average"),
