@@ -11,8 +11,9 @@ configs/thesis_protocol.yaml); every checkpoint is validated on `--validation-ep
 episodes for all seeds (validation.csv; the PID's row in validation_pid.json), and summary.json
 names each seed's best model (`evaluate.py --model RUN_DIR` loads it). `--resume` continues the
 run from its latest checkpoint exactly. Stop when done: the training ends once every seed's
-validation has had the PID's success with at most `--stop-energy-ratio` (0.75) times its sum||u||,
-`--stop-patience` (2) validations in a row (None: every episode; docs/configuration.md).
+validation (2000 episodes) has had no more failed episodes than the PID's on the same episodes with
+at most `--stop-energy-ratio` (0.75) times its sum||u||, `--stop-patience` (2) validations in a row
+(None: every episode; docs/configuration.md).
 Ctrl-C saves a checkpoint after the running chunk and exits. Defaults come from `--config
 PRESET.yaml` when given (configs/train.yaml, configs/train_smoke.yaml); flags override it.
 """
