@@ -15,13 +15,14 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from auvjax.dynamics import actuators, hydrodynamics, kinematics, rigid_body
+from auvjax.dynamics import actuators, fins, hydrodynamics, kinematics, rigid_body
 from auvjax.dynamics.kinematics import Vec
 from auvjax.materialize import materialize
 from auvjax.types import Array
 from auvjax.vehicles.physics import VehicleParams
 
-__all__ = ["VehicleParams", "VehicleState", "hull_derivative", "integrate_step", "kinetic_energy", "mass_matrix",
+__all__ = ["VehicleParams", "VehicleState", "derivative_of",
+           "hull_derivative", "integrate_step", "kinetic_energy", "mass_matrix",
            "num_thrusters", "plain_hull_derivative", "state_derivative", "step_vehicle"]
 
 # Explicit Runge-Kutta schemes whose Butcher matrix is sub-diagonal (stage i uses only
@@ -110,11 +111,17 @@ def plain_hull_derivative(params: VehicleParams, eta: Vec, nu: Vec, propeller_sp
 def state_derivative(params: VehicleParams, state: VehicleState, current_world: Array) -> tuple[Array, Array]:
     """(eta_dot (6,), nu_dot (6,)) of `hull_derivative` as arrays; `current_world` (3,) [m/s]."""
     current = kinematics.components(current_world)
-    eta_dot, nu_dot = hull_derivative(params, state.eta, state.nu, state.propeller_speed, current)
+    eta_dot, nu_dot = derivative_of(params)(params, state.eta, state.nu, state.propeller_speed, current)
     return jnp.stack(eta_dot), jnp.stack(nu_dot)
 
 
 DerivativeFn = Callable[[VehicleParams, Vec, Vec, Vec, Vec], tuple[Vec, Vec]]
+
+
+def derivative_of(params: VehicleParams) -> DerivativeFn:
+    """The state derivative of a vehicle's actuator model: thrusters (`hull_derivative`) or fins
+    (`auvjax.dynamics.fins.fin_vehicle_derivative`), by whether its params carry fins."""
+    return hull_derivative if params.fins is None else fins.fin_vehicle_derivative
 
 
 def integrate_step(
@@ -141,9 +148,12 @@ def integrate_step(
     as_components = lambda x: tuple(x) if isinstance(x, (tuple, list)) else kinematics.components(x)
     prop0, cmd, current = state.propeller_speed, as_components(command), as_components(current_world)
 
+    lags = ((params.thruster_time_constant,) * len(cmd) if params.fins is None
+            else kinematics.components(params.fins.time_constants))
+
     def prop_at(t):
-        return tuple(actuators.propeller_speed_after(x_i, c_i, params.thruster_time_constant, t)
-                     for x_i, c_i in zip(prop0, cmd, strict=True))
+        return tuple(actuators.propeller_speed_after(x_i, c_i, lag_i, t)
+                     for x_i, c_i, lag_i in zip(prop0, cmd, lags, strict=True))
 
     # Each stage of these tableaus needs only the previous slope, so a loop over stages with
     # carry (y, previous slope, weighted sum) integrates. The loop is deliberate: its carry is
@@ -174,8 +184,14 @@ def integrate_step(
 
 def step_vehicle(params: VehicleParams, state: VehicleState, command: Array | Vec, current_world: Array | Vec,
                  dt: float, substeps: int, scheme: str) -> VehicleState:
-    """`integrate_step` with `hull_derivative` (the default physics of the env)."""
-    return integrate_step(hull_derivative, params, state, command, current_world, dt, substeps, scheme)
+    """`integrate_step` with the vehicle's own derivative (`derivative_of`), the physics of the env.
+
+    A fin vehicle's command is fractions of each actuator's full scale; its setpoints are those times the scale.
+    """
+    if params.fins is not None:
+        as_components = command if isinstance(command, (tuple, list)) else kinematics.components(command)
+        command = fins.physical_command(params.fins, as_components)
+    return integrate_step(derivative_of(params), params, state, command, current_world, dt, substeps, scheme)
 
 
 def kinetic_energy(params: VehicleParams, nu: Array) -> Array:

@@ -104,6 +104,9 @@ def make_pid_params(config: PidConfig, vehicle: Vehicle, control_dt: float) -> P
     period is control_dt / config.ticks_per_step (run it with `pid_policy(config)`).
     """
     gains, physics = vehicle.pid_gains, vehicle.physics
+    if gains is None:
+        raise ValueError(f"the {vehicle.name} has no PID gains (its file has no `pid`; a fin vehicle's baseline is "
+                         "--policy autopilot)")
     tam = np.asarray(physics.tam, np.float64)
     tam_inverse = np.linalg.inv(tam) if tam.shape[0] == tam.shape[1] else np.linalg.pinv(tam)
     f32 = lambda x: jnp.asarray(x, jnp.float32)

@@ -15,6 +15,7 @@ import numpy as np
 from flax import struct
 
 from auvjax.types import Array
+from auvjax.vehicles.fins import FinParams, fin_params_from_data
 from auvjax.vehicles.geometry import allocation_matrix
 
 # FRD (SNAME) <-> FLU conversion of a 6-vector: y and z axes flip (docs/vehicle.md §0).
@@ -39,7 +40,8 @@ class VehicleParams:
     rotor_constant: Array  # () k_r, thrust = k_r |x| x for x >= 0 [N/(rad/s)^2]
     reverse_rotor_constant: Array  # () k_r for x < 0 (a propeller weaker in reverse; = rotor_constant if not)
     thruster_time_constant: Array  # () first-order propeller lag [s]
-    max_propeller_command: Array  # () thrusters' limit on a propeller-speed command [rad/s]
+    max_propeller_command: Array  # () thrusters' limit on a propeller-speed command [rad/s]; a fin vehicle's 1
+    fins: FinParams | None = None  # a fin vehicle's rudder, stern planes, propeller and hull lift; None: thrusters
 
 
 def rigid_body_mass_matrix(mass: float, inertia: np.ndarray) -> np.ndarray:
@@ -97,7 +99,9 @@ def vehicle_params_from_data(data: dict[str, Any], name: str = "vehicle") -> Veh
         rotor_constant=f32(rotor["value"]),
         reverse_rotor_constant=f32(rotor.get("reverse_value", rotor["value"])),
         thruster_time_constant=f32(value("thruster_time_constant")),
-        max_propeller_command=f32(max_propeller_command(data)),
+        # A fin vehicle's commands are fractions of each actuator's full scale (auvjax.vehicles.fins).
+        max_propeller_command=f32(1.0 if "fins" in data else max_propeller_command(data)),
+        fins=fin_params_from_data(data) if "fins" in data else None,
     )
 
 

@@ -6,7 +6,8 @@ Schema itself, a small subset of it (type, required, properties, items, minItems
 four bounds; `x-unit` names a number's unit), so the schema is the one statement of the types,
 shapes and bounds; every number must be finite. Then what a schema cannot say: inertia and the mass
 matrix M_RB + M_A symmetric positive definite, added mass symmetric, the body origin at the CoG,
-and an allocation matrix of rank 6 (a file with `"fully_actuated": false` gets a warning instead).
+and an allocation matrix of rank 6 (a file with `"fully_actuated": false` gets a warning instead); a
+fin vehicle (a `fins` group) has one thruster, its propeller, and says `"fully_actuated": false`.
 docs/vehicle-file.md describes every field.
 """
 
@@ -131,6 +132,11 @@ def _check_physics(data: dict[str, Any], where: str) -> None:
     _check_positive_definite(mass_matrix,
                              "added_mass.value: the mass matrix M_RB + M_A", "kg, kg m, kg m^2")
     thrusters = data["thrusters"]["value"]
+    if "fins" in data:  # steered by its fins (auvjax.vehicles.fins): the thrusters group is its propeller alone
+        if len(thrusters) != 1 or data.get("fully_actuated", True):
+            raise VehicleFileError("fins: a fin vehicle has one thruster, its propeller, and says "
+                                   "\"fully_actuated\": false")
+        return
     tam = allocation_matrix([t["position"] for t in thrusters], [t["rpy_rad"] for t in thrusters])
     rank = int(np.linalg.matrix_rank(tam))
     if rank < 6:

@@ -18,6 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 from flax import struct
 
+from auvjax.vehicles.fins import fin_set_from_data
 from auvjax.vehicles.physics import VehicleParams, max_propeller_command, vehicle_params_from_data
 
 CONFIG_SECTIONS = ("env", "pid", "sac", "train")  # the sections of a file's config_defaults
@@ -32,7 +33,7 @@ class Actuators(Protocol):
 
     @property
     def kind(self) -> str:
-        """The model's name ("thrusters")."""
+        """The model's name ("thrusters", "fins")."""
 
     @property
     def count(self) -> int:
@@ -121,11 +122,13 @@ class Vehicle:
     name: str = struct.field(pytree_node=False)  # for messages: a shipped vehicle's name or the file's path
     actuators: Actuators = struct.field(pytree_node=False)  # a `ThrusterSet` for every shipped vehicle
     task: TaskGeometry = struct.field(pytree_node=False)
-    pid_gains: PidGains = struct.field(pytree_node=False)
+    pid_gains: PidGains | None = struct.field(pytree_node=False)  # None: the file has no `pid` (a fin vehicle)
     config_defaults: ConfigDefaults = struct.field(pytree_node=False)
     power_curve: PowerCurve | None = struct.field(pytree_node=False)  # None: the file publishes none
     sources: tuple[tuple[str, str], ...] = struct.field(pytree_node=False)  # (field, its source) of every number
     document: str = struct.field(pytree_node=False, repr=False)  # the file's numbers as JSON text (`numbers`)
+    autopilot_gains: tuple[tuple[str, float], ...] | None = struct.field(pytree_node=False, default=None)
+    # (name, value) of a fin vehicle's depth and heading autopilot (auvjax.policies.autopilot); None: no autopilot
 
     def numbers(self) -> dict[str, Any]:
         """The file's parsed numbers as a fresh dict (the caller may change it)."""
@@ -175,11 +178,16 @@ def vehicle_from_data(data: dict[str, Any], name: str) -> Vehicle:
     block = data["config_defaults"]
     defaults = ConfigDefaults(**{section: tuple((key, _frozen(value)) for key, value in block.get(section, {}).items())
                                  for section in CONFIG_SECTIONS})
-    gains = data["pid"]
+    gains = data.get("pid")
+    autopilot = data.get("autopilot")
     sources = tuple((key, entry["source"]) for key, entry in data.items()
                     if isinstance(entry, dict) and isinstance(entry.get("source"), str))
-    return Vehicle(physics=vehicle_params_from_data(data, name), name=name, actuators=_thrusters(data),
-                   task=_task(data["task"]), pid_gains=PidGains(kp=_frozen(gains["kp"]), ki=_frozen(gains["ki"]),
-                                                                 kd=_frozen(gains["kd"])),
+    pid_gains = None if gains is None else PidGains(kp=_frozen(gains["kp"]), ki=_frozen(gains["ki"]),
+                                                    kd=_frozen(gains["kd"]))
+    actuators = fin_set_from_data(data) if "fins" in data else _thrusters(data)
+    return Vehicle(physics=vehicle_params_from_data(data, name), name=name, actuators=actuators,
+                   task=_task(data["task"]), pid_gains=pid_gains,
                    config_defaults=defaults, power_curve=_power_curve(data.get("power_curve_16V"), name),
-                   sources=sources, document=json.dumps(data))
+                   sources=sources, document=json.dumps(data),
+                   autopilot_gains=None if autopilot is None else tuple(
+                       (key, float(entry["value"])) for key, entry in autopilot.items() if isinstance(entry, dict)))

@@ -1,7 +1,8 @@
 """Every vehicle's data file, as physics: equilibria, energy, allocation, thruster geometry, accuracy.
 
-Parametrised over `auvjax.config.VEHICLE_NAMES` (the RexROV 2, the BlueROV2 Heavy), so a new
-vehicle file gets the same checks. The RexROV 2's own reference values are in test_vehicle.py.
+Parametrised over `auvjax.config.VEHICLE_NAMES` (every shipped file), so a new vehicle file gets
+the same checks; those of thrusters and their PID over the thruster vehicles (`THRUSTER_VEHICLES`),
+a fin vehicle's in tests/dynamics/test_fins.py. The RexROV 2's own reference values are in test_vehicle.py.
 """
 
 import jax
@@ -17,6 +18,7 @@ from auvjax.vehicles import load_vehicle
 from auvjax.vehicles.physics import neutrally_buoyant
 
 ZERO3 = jnp.zeros(3)
+THRUSTER_VEHICLES = tuple(name for name in VEHICLE_NAMES if load_vehicle(name).actuators.kind == "thrusters")
 
 
 def _state(name, eta=(0, 0, -20, 0, 0, 0), nu=(0,) * 6):
@@ -38,7 +40,11 @@ def test_vehicles__every_number_names_its_source(name):
     for field, entry in data.items():
         if isinstance(entry, dict) and "value" in entry:
             assert entry.get("source"), f"{name}.json: {field} has no source"
-    assert data["pid"].get("source") and data["task"].get("source")
+    for group in ("fins", "autopilot"):  # a fin vehicle's groups of groups
+        for key, entry in data.get(group, {}).items():
+            assert not isinstance(entry, dict) or entry.get("source"), f"{name}.json: {group}.{key} has no source"
+    assert "pid" not in data or data["pid"].get("source")
+    assert data["task"].get("source")
 
 
 @pytest.mark.parametrize("name", VEHICLE_NAMES)
@@ -82,7 +88,7 @@ def test_vehicles__the_centre_of_buoyancy_above_rights_roll_and_pitch(name):
         assert np.sign(nu_dot[axis]) == -np.sign(angle)
 
 
-@pytest.mark.parametrize("name", VEHICLE_NAMES)
+@pytest.mark.parametrize("name", THRUSTER_VEHICLES)
 def test_vehicles__damping_alone_only_takes_kinetic_energy(name):
     """Neutral, CoB at the CoG, no thrust: 1/2 nu^T M nu never grows and decays (Coriolis does no work)."""
     params = neutrally_buoyant(load_vehicle(name).physics).replace(center_of_buoyancy=jnp.zeros(3))
@@ -99,7 +105,7 @@ def test_vehicles__damping_alone_only_takes_kinetic_energy(name):
     assert energy[-1] < 0.2 * energy[0]
 
 
-@pytest.mark.parametrize("name", VEHICLE_NAMES)
+@pytest.mark.parametrize("name", THRUSTER_VEHICLES)
 def test_vehicles__the_pid_allocation_reproduces_a_wrench_within_the_limits(name):
     """Thruster manager: TAM (thrust of the commands of TAM^+ w) = w for a wrench its thrusters can give."""
     vehicle = load_vehicle(name)
@@ -118,7 +124,7 @@ def test_vehicles__the_pid_allocation_reproduces_a_wrench_within_the_limits(name
     assert np.linalg.matrix_rank(tam) == 6  # fully actuated: every wrench is reachable
 
 
-@pytest.mark.parametrize("name", VEHICLE_NAMES)
+@pytest.mark.parametrize("name", THRUSTER_VEHICLES)
 def test_vehicles__each_thruster_alone_pushes_the_way_its_geometry_says(name):
     """From rest (B = W), thruster i alone at +command: after 0.2 s the body velocity points along M^-1 TAM_i.
 
@@ -158,7 +164,7 @@ def test_vehicles__the_t200_is_weaker_in_reverse_as_its_curve_says():
         assert float(again) == pytest.approx(force, rel=1e-5)
 
 
-@pytest.mark.parametrize("name", VEHICLE_NAMES)
+@pytest.mark.parametrize("name", THRUSTER_VEHICLES)
 def test_vehicles__the_default_substeps_are_within_2cm_of_a_finer_reference(name):
     """20 s of thrusting and turning at the vehicle's default substeps against 20 x as many (RK4)."""
     from auvjax.config import TrainConfig, vehicle_config_defaults

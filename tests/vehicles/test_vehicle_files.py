@@ -35,7 +35,8 @@ def test_the_schema_ships_beside_the_files_and_is_no_vehicle():
     assert SCHEMA_FILE.removesuffix(".json") not in vehicles.names() and set(vehicles.names()) >= {"rexrov2"}
     assert schema()["$schema"].startswith("https://json-schema.org/")
     # every group the schema requires is in every shipped file, and it requires the groups the dynamics read
-    assert {"mass", "inertia", "added_mass", "linear_damping", "thrusters", "task", "pid"} <= set(schema()["required"])
+    assert {"mass", "inertia", "added_mass", "linear_damping", "thrusters", "task"} <= set(schema()["required"])
+    assert {"pid", "fins", "autopilot"} <= set(schema()["properties"])  # a thruster vehicle's PID, a fin vehicle's
 
 
 def _set(*keys_and_value):

@@ -23,7 +23,10 @@ def written(tmp_path, data, name="my.json"):
     return str(path)
 
 
-@pytest.mark.parametrize("name", vehicles.names())
+THRUSTER_VEHICLES = tuple(name for name in vehicles.names() if "fins" not in vehicles.load(name))
+
+
+@pytest.mark.parametrize("name", THRUSTER_VEHICLES)
 def test_vehicle__its_parts_are_the_files_numbers(name):
     data, vehicle = vehicles.load(name), load_vehicle(name)
     thrusters = data["thrusters"]["value"]
@@ -43,6 +46,20 @@ def test_vehicle__its_parts_are_the_files_numbers(name):
     assert numbers == data
     numbers["mass"]["value"] = -1.0  # a fresh copy: the value is untouched
     assert vehicle.numbers() == data
+
+
+def test_vehicle__a_fin_vehicle_has_three_commands_of_full_scale_fractions():
+    """The REMUS 100: rudder, stern planes, propeller, each command a fraction of its limit; no PID, an autopilot."""
+    data, vehicle = vehicles.load("remus100"), load_vehicle("remus100")
+    fins = vehicle.actuators
+    assert (fins.kind, fins.count, fins.command_limit, fins.names) == ("fins", 3, 1.0,
+                                                                       ("rudder", "stern_planes", "propeller"))
+    assert fins.full_scale == pytest.approx((np.radians(15), np.radians(15), 1525 * 2 * np.pi / 60))
+    assert fins.time_constants == (data["fins"]["fin_time_constant"]["value"],) * 2 + (
+        data["fins"]["propeller_time_constant"]["value"],)
+    assert float(vehicle.physics.max_propeller_command) == 1.0 and vehicle.physics.fins is not None
+    assert vehicle.pid_gains is None and dict(vehicle.autopilot_gains)["kp_theta"] == 5.0
+    assert load_vehicle("rexrov2").physics.fins is None and load_vehicle("rexrov2").autopilot_gains is None
 
 
 def test_vehicle__a_shipped_vehicle_is_built_once_and_a_file_once_per_version(tmp_path):

@@ -1,0 +1,98 @@
+"""Control surfaces and a propeller: the actuator model of a torpedo AUV (the REMUS 100), static and traced parts.
+
+A vehicle file with a `fins` group is steered by a rudder and stern planes and driven by one
+propeller (Fossen 2021, §8.4.2). Its action is three commands, each a fraction in [-1, 1] of its
+actuator's full scale: the rudder angle (of `rudder_max`), the stern-plane angle (of
+`stern_max`) and the propeller speed (of `propeller_max`). Every command therefore shares one
+limit (1) and one action scale, as a thruster's does; `FinSet.full_scale` turns an action into
+physical units (rad, rad, rad/s) and the dynamics (auvjax.dynamics.fins) do the same. Each
+actuator follows its command through a first-order lag (`time_constants`), so a deflection never
+leaves its +-limit. The traced constants are `FinParams`, which `VehicleParams.fins` carries.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from auvjax.types import Array
+
+ACTUATOR_NAMES = ("rudder", "stern_planes", "propeller")  # the order of a fin vehicle's commands
+ACTUATOR_UNITS = ("rad", "rad", "rad/s")  # each command times its full scale is in this unit
+
+
+@struct.dataclass
+class FinParams:
+    """A fin vehicle's actuator and hull-lift constants (body FRD as in Fossen 2021, SI units; all traced)."""
+
+    full_scale: Array  # (3,) rudder and stern-plane limits [rad], propeller speed limit [rad/s]
+    time_constants: Array  # (3,) first-order lags of rudder, stern planes, propeller [s]
+    fluid_density: Array  # () rho [kg/m^3]
+    rudder_area: Array  # () A_r, both rudder fins [m^2]
+    rudder_lift_slope: Array  # () CL_delta_r [1/rad]
+    rudder_x: Array  # () x of the rudder's centre of pressure, body [m]
+    stern_area: Array  # () A_s, both stern planes [m^2]
+    stern_lift_slope: Array  # () CL_delta_s [1/rad]
+    stern_x: Array  # () x of the stern planes [m]
+    hull_area: Array  # () S, the hull's lift and drag reference area [m^2]
+    hull_drag_coefficient: Array  # () CD_0 on S at zero angle of attack [-]
+    hull_lift_slope: Array  # () CL_alpha of the hull as a low-aspect wing [1/rad]
+    hull_induced_drag: Array  # () 1 / (pi e AR): induced drag CL^2 times this [-]
+    length: Array  # () L, the hull's length for the cross-flow strips [m]
+    crossflow_draft: Array  # () T, the strips' height (the diameter) [m]
+    crossflow_drag_coefficient: Array  # () the 2-D cross-flow drag coefficient Cd_2D [-]
+    damping_fade: Array  # () surge and sway linear damping scale by exp(-this * U_r) [s/m]
+    propeller_diameter: Array  # () D [m]
+    kt_zero: Array  # () K_T at advance ratio 0 [-]
+    kt_max: Array  # () K_T at advance_max [-]
+    kq_zero: Array  # () K_Q at advance ratio 0 [-]
+    kq_max: Array  # () K_Q at advance_max [-]
+    advance_max: Array  # () J_a at full speed, the end of the linear K_T, K_Q fit [-]
+    wake_fraction: Array  # () w: the advance speed is (1 - w) U_r [-]
+    thrust_deduction: Array  # () t: the hull feels (1 - t) of the thrust [-]
+    roll_torque_fraction: Array  # () the share of the shaft torque that rolls the hull [-]
+
+
+@dataclasses.dataclass(frozen=True)
+class FinSet:
+    """The static description of a rudder, stern planes and a propeller (the `Actuators` of a fin vehicle)."""
+
+    full_scale: tuple[float, float, float]  # command 1 is this: rudder, stern planes [rad], propeller [rad/s]
+    time_constants: tuple[float, float, float]  # their first-order lags [s]
+    source: str | None  # where the model comes from
+    names: tuple[str, ...] = ACTUATOR_NAMES
+    units: tuple[str, ...] = ACTUATOR_UNITS
+    kind: str = "fins"
+    command_limit: float = 1.0  # every command is a fraction of its full scale
+
+    @property
+    def count(self) -> int:
+        return len(self.names)
+
+
+def _number(group: dict[str, Any], key: str) -> float:
+    return float(group[key]["value"])
+
+
+def fin_set_from_data(data: dict[str, Any]) -> FinSet:
+    """The `FinSet` of a vehicle file's numbers `data` (it has a `fins` group)."""
+    fins = data["fins"]
+    full = (_number(fins, "rudder_max"), _number(fins, "stern_max"), _number(fins, "propeller_max"))
+    lags = (_number(fins, "fin_time_constant"),) * 2 + (_number(fins, "propeller_time_constant"),)
+    return FinSet(full_scale=full, time_constants=lags, source=fins.get("source"))
+
+
+def fin_params_from_data(data: dict[str, Any]) -> FinParams:
+    """The traced `FinParams` of a vehicle file's numbers `data` (it has a `fins` group)."""
+    fins, static = data["fins"], fin_set_from_data(data)
+    f32 = lambda x: jnp.asarray(x, dtype=jnp.float32)
+    keys = [field.name for field in dataclasses.fields(FinParams)
+            if field.name not in ("full_scale", "time_constants", "fluid_density")]
+    return FinParams(full_scale=f32(np.asarray(static.full_scale)),
+                     time_constants=f32(np.asarray(static.time_constants)),
+                     fluid_density=f32(data["fluid_density"]["value"]),
+                     **{key: f32(_number(fins, key)) for key in keys})
