@@ -4,14 +4,15 @@ Every function respects the `valid` mask; `successful_only=True` restricts it to
 episodes that reached the waypoint (the study's "(S)" rows). SAC and PID are scored by
 exactly these functions. A vehicle whose file publishes its thrusters' power curve
 (`power_curve_16V`, the BlueROV2 Heavy's T200) also has its energy per episode in Wh
-(docs/vehicles.md); the tables of the others are as they were.
+(docs/vehicles.md), and so does a fin vehicle, from its propeller's shaft power; the tables of the
+others are as they were.
 """
 
 from __future__ import annotations
 
 import jax.numpy as jnp
 
-from auvjax.dynamics import actuators
+from auvjax.dynamics import actuators, fins
 from auvjax.rollout import RolloutRecord
 from auvjax.task.params import EnvParams
 from auvjax.types import Array
@@ -86,13 +87,42 @@ def power_at_thrust(force: Array, curve: PowerCurve) -> Array:
     return jnp.interp(force, jnp.asarray(curve.force, jnp.float32), jnp.asarray(curve.power, jnp.float32))
 
 
-def thruster_power(record: RolloutRecord, env_params: EnvParams, curve: PowerCurve) -> Array:
+def shaft_power(record: RolloutRecord, env_params: EnvParams) -> Array:
+    """P (B, T) [W]: a fin vehicle's propeller shaft power Q n at its commanded speed n (no lag) and the step's speed.
+
+    Q from `auvjax.dynamics.fins.propeller_thrust_torque` with the advance speed from the speed over
+    ground of each step (the position's change over the control step; the current is not in the
+    record); a propeller turning astern draws |Q n| too. The fins' actuation is not counted (the
+    sources give no figure for it).
+    """
+    params = env_params.vehicle.physics.fins
+    assert params is not None
+    start = jnp.broadcast_to(record.start_position[..., None, :], record.position[..., :1, :].shape)
+    previous = jnp.concatenate([start, record.position[..., :-1, :]], axis=-2)
+    speed = jnp.sqrt(jnp.sum((record.position - previous) ** 2, axis=-1)) / env_params.control_dt
+    commands = record.command if record.tick_commands is None else record.tick_commands
+    shaft = commands[..., 2] * params.full_scale[2]  # [rad/s]
+    speed = speed if record.tick_commands is None else speed[..., None]
+    power = jnp.abs(fins.propeller_thrust_torque(params, shaft, speed)[1] * shaft)
+    return power if record.tick_commands is None else jnp.mean(power, axis=-1)
+
+
+def has_energy(env_params: EnvParams | None) -> bool:
+    """Whether the episodes of `env_params` have an energy in Wh: a thruster power curve, or a fin vehicle."""
+    return env_params is not None and (env_params.vehicle.power_curve is not None
+                                       or env_params.vehicle.physics.fins is not None)
+
+
+def thruster_power(record: RolloutRecord, env_params: EnvParams, curve: PowerCurve | None) -> Array:
     """P (B, T) [W]: the thrusters' summed power at the steady thrust of their commands (of a step's ticks: the mean).
 
     Thrust k_r |x| x of each propeller-speed command x (auvjax.dynamics.actuators.thrust, the nominal
     vehicle's k_r: an episode's randomised thruster gain is not in the record), no propeller lag.
     """
     vehicle = env_params.vehicle.physics
+    if vehicle.fins is not None:
+        return shaft_power(record, env_params)
+    assert curve is not None
     power = lambda command: jnp.sum(power_at_thrust(actuators.thrust(
         vehicle.rotor_constant, vehicle.reverse_rotor_constant, command), curve), axis=-1)
     if record.tick_commands is not None:
@@ -100,12 +130,12 @@ def thruster_power(record: RolloutRecord, env_params: EnvParams, curve: PowerCur
     return power(record.command)
 
 
-def step_energy(record: RolloutRecord, env_params: EnvParams, curve: PowerCurve) -> Array:
+def step_energy(record: RolloutRecord, env_params: EnvParams, curve: PowerCurve | None) -> Array:
     """(B, T) [Wh]: each step's thruster power P held for the control step, P x control_dt / (3600 s/h)."""
     return thruster_power(record, env_params, curve) * (env_params.control_dt / SECONDS_PER_HOUR)
 
 
-def episode_energy(record: RolloutRecord, env_params: EnvParams, curve: PowerCurve) -> Array:
+def episode_energy(record: RolloutRecord, env_params: EnvParams, curve: PowerCurve | None) -> Array:
     """E (B,) [Wh]: the thrusters' electrical energy over each episode's valid steps (`step_energy` summed)."""
     return jnp.sum(jnp.where(record.valid, step_energy(record, env_params, curve), 0.0), axis=-1)
 
@@ -154,7 +184,7 @@ def summary(record: RolloutRecord, env_params: EnvParams | None = None) -> dict[
     d_delta = cross_track_error(record)
     u_sum = jnp.sum(jnp.where(record.valid, u, 0.0), axis=-1)
     curve = _power_curve_of(env_params)
-    energy = None if curve is None or env_params is None else episode_energy(record, env_params, curve)
+    energy = episode_energy(record, env_params, curve) if env_params is not None and has_energy(env_params) else None
     length = episode_length(record)
     rows = {
         "episodes": record.valid.shape[0],
@@ -190,7 +220,7 @@ def leg_table(record: RolloutRecord, env_params: EnvParams | None = None) -> lis
     """
     u = command_norm(record)
     curve = _power_curve_of(env_params)
-    energy = None if curve is None or env_params is None else step_energy(record, env_params, curve)  # (B, T) [Wh]
+    energy = step_energy(record, env_params, curve) if env_params is not None and has_energy(env_params) else None
     outcomes = episode_outcomes(record)
     crashed = outcomes["collision"] | outcomes["diverged"]
     rows = []

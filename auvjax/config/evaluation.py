@@ -13,8 +13,8 @@ from auvjax.config.env import EnvConfig, PidConfig
 class EvalConfig:
     """`evaluate.py`: paired test episodes and their outputs."""
 
-    policy: Literal["pid"] = "pid"
-    """Controller to evaluate."""
+    policy: Literal["pid", "autopilot"] = "pid"
+    """Baseline controller: pid = the thruster vehicles' MIMO PID; autopilot = a fin vehicle's line-of-sight guidance with its heading and depth autopilots (docs/vehicles.md §9)."""  # noqa: E501 (one-line --help text)
     episodes: int = 500
     """Number of test episodes (paired across controllers)."""
     seed: int = 0

@@ -18,6 +18,7 @@ import yaml
 from auvjax.config import ConfigError, EvalConfig, TrainConfig, members, read_yaml
 from auvjax.evaluation import selection
 from auvjax.files import checkpoints
+from auvjax.policies.autopilot import autopilot_policy, make_autopilot_params
 from auvjax.policies.base import Policy
 from auvjax.policies.pid import env_pid_params, pid_policy
 from auvjax.sac.actor import make_sac_actor_params, make_sac_policy
@@ -137,11 +138,23 @@ def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Cont
 
 
 def make_controllers(config: EvalConfig, env_params: EnvParams) -> list[Controller]:
-    """The controllers `config.policy` names, in table-column order (PID, then the SAC of --model)."""
-    if config.policy != "pid":
-        raise ConfigError(f"unknown policy {config.policy!r}; choose pid")
-    params = env_pid_params(env_params, config.pid)
-    controllers = [Controller("PID", pid_policy(config.pid), params)]
+    """The controllers `config.policy` names, in table-column order (the baseline, then the SAC of --model).
+
+    The baseline is the thruster vehicles' PID ("pid") or a fin vehicle's autopilot ("autopilot").
+    """
+    if config.policy == "autopilot":
+        try:
+            autopilot = make_autopilot_params(env_params.vehicle, env_params.control_dt)
+        except ValueError as error:
+            raise ConfigError(f"--policy autopilot: {error}") from None
+        controllers = [Controller("autopilot", autopilot_policy(), autopilot)]
+    elif config.policy == "pid":
+        if env_params.vehicle.pid_gains is None:
+            raise ConfigError(f"--policy pid: the {env_params.vehicle.name} has no PID gains (its file has no `pid`); "
+                              "a fin vehicle's baseline is --policy autopilot")
+        controllers = [Controller("PID", pid_policy(config.pid), env_pid_params(env_params, config.pid))]
+    else:
+        raise ConfigError(f"unknown policy {config.policy!r}; choose pid or autopilot")
     if config.model is not None:
         controllers.append(load_sac_controller(config, env_params)[0])
     return controllers

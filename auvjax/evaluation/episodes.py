@@ -103,7 +103,7 @@ def episode_rows(label: str, record: RolloutRecord, env_params: EnvParams) -> li
     steps = np.asarray(metrics.episode_length(record))
     command_sum = np.sum(np.where(record.valid, np.asarray(metrics.command_norm(record)), 0.0), axis=-1)
     curve = env_params.vehicle.power_curve
-    energy = None if curve is None else np.asarray(metrics.episode_energy(record, env_params, curve))
+    energy = np.asarray(metrics.episode_energy(record, env_params, curve)) if metrics.has_energy(env_params) else None
     final_distance = record.distance[np.arange(steps.shape[0]), np.maximum(steps - 1, 0)]
     reached = np.asarray(metrics.legs_reached(record))
     return [

@@ -223,10 +223,11 @@ def measure_pid_row(config: TrainConfig, trainer: Trainer, log: Callable[[str], 
     keys = validation.validation_keys(config.validation_episodes, config.validation_seed)
     row = validation.pid_stats_row(trainer.env_params, keys)
     seconds = time.perf_counter() - tic
-    results.write_json_atomic(path, {"controller": "PID (the vehicle's defaults)", "pid": pid_config,
+    baseline = "PID" if trainer.env_params.vehicle.pid_gains is not None else "autopilot"
+    results.write_json_atomic(path, {"controller": f"{baseline} (the vehicle's defaults)", "pid": pid_config,
                                      "episodes": config.validation_episodes,
                                      "validation_seed": config.validation_seed, "seconds": seconds, "row": row})
-    log(f"validation of the PID ({config.validation_episodes} episodes, {seconds:.1f} s incl. compile): "
+    log(f"validation of the {baseline} ({config.validation_episodes} episodes, {seconds:.1f} s incl. compile): "
         f"{selection.format_row(row)}")
     return row
 

@@ -1,0 +1,40 @@
+"""The REMUS 100 from the command line: evaluate.py with its autopilot and a tiny train.py, as a user runs them."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, *args], cwd=REPO, capture_output=True, text=True, timeout=900)
+
+
+def test_evaluate__the_autopilot_flies_the_remus100_and_reports_its_energy(tmp_path):
+    done = _run("evaluate.py", "--policy", "autopilot", "--vehicle", "remus100", "--episodes", "2", "--chunk", "2",
+                "--max-steps", "50", "--out-dir", str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    row = json.loads((tmp_path / "metrics.json").read_text())["autopilot"]
+    assert row["episodes"] == 2 and row["timeout rate (%)"] == 100.0  # 5 s: no waypoint is that close
+    assert row["mean energy (Wh)"] > 0.0 and json.loads((tmp_path / "config.json").read_text())["env"][
+        "success_radius"] == 20.0
+
+
+def test_evaluate__the_pid_is_refused_on_a_fin_vehicle_in_one_line(tmp_path):
+    done = _run("evaluate.py", "--policy", "pid", "--vehicle", "remus100", "--episodes", "2", "--out-dir",
+                str(tmp_path / "out"))
+    assert done.returncode == 2 and "--policy autopilot" in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_train__a_tiny_sac_on_the_remus100_validates_against_its_autopilot(tmp_path):
+    done = _run("train.py", "--vehicle", "remus100", "--config", "tests/tiny_train.yaml", "--max-steps", "10",
+                "--out-dir", str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    reference = json.loads((tmp_path / "validation_pid.json").read_text())
+    assert reference["controller"].startswith("autopilot") and reference["row"]["mean_steps"] == 10.0
+    config = json.loads((tmp_path / "config.json").read_text())
+    assert config["env"]["vehicle"] == "remus100" and config["env"]["max_command_rad_s"] == 1.0
+    assert len(list((tmp_path / "checkpoints").iterdir())) >= 3
