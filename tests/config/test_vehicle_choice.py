@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from auvjax import metrics, rollout
+from auvjax import metrics, rollout, vehicles
 from auvjax.cli import parse_config
 from auvjax.config import ConfigError, EnvConfig, EvalConfig, TrainConfig, vehicle_pid_config
 from auvjax.evaluation.episodes import HOST_FIELDS, evaluate_policy
@@ -37,7 +37,7 @@ def test_vehicle_choice__an_evaluation_of_a_runs_env_takes_that_vehicles_pid():
 
 
 def test_vehicle_choice__an_unknown_vehicle_is_named():
-    with pytest.raises(ConfigError, match="unknown vehicle 'bluerov3'.*bluerov2_heavy, rexrov2"):
+    with pytest.raises(ConfigError, match="unknown vehicle 'bluerov3'.*" + ", ".join(vehicles.names())):
         EnvConfig(vehicle="bluerov3")
     with pytest.raises(SystemExit):
         parse_config(TrainConfig, ["--vehicle", "bluerov3"])
