@@ -134,3 +134,34 @@ def test_fins__the_jax_model_agrees_with_an_independent_numpy_model(name):
     np.testing.assert_allclose(kinematics.wrap_angle(eta[:, 3:] - reference[:, 3:6]), 0.0, atol=1e-3)
     np.testing.assert_allclose(nu, reference[:, 6:12], atol=1e-3)
     np.testing.assert_allclose(actuators, reference[:, 12:], rtol=1e-4, atol=1e-4)
+
+
+def test_fins__the_files_derived_numbers_follow_from_the_spheroid_and_the_time_constants():
+    """Mass, inertia, Lamb's k-factors, linear damping and hull lift constants, recomputed (Fossen 2021 §8.4.2)."""
+    data = vehicles.load(NAME)
+    f = {key: entry["value"] for key, entry in data["fins"].items() if isinstance(entry, dict)}
+    rho, length, diameter = data["fluid_density"]["value"], f["length"], f["crossflow_draft"]
+    a, b = length / 2, diameter / 2
+    mass = 4 / 3 * np.pi * rho * a * b**2
+    inertia = np.array([2 / 5 * mass * b**2, 1 / 5 * mass * (a**2 + b**2), 1 / 5 * mass * (a**2 + b**2)])
+    e = np.sqrt(1 - (b / a) ** 2)
+    log = np.log((1 + e) / (1 - e))
+    alpha0, beta0 = 2 * (1 - e**2) / e**3 * (0.5 * log - e), 1 / e**2 - (1 - e**2) / (2 * e**3) * log
+    k_prime = e**4 * (beta0 - alpha0) / ((2 - e**2) * (2 * e**2 - (2 - e**2) * (beta0 - alpha0)))
+    added = np.array([alpha0 / (2 - alpha0) * mass, beta0 / (2 - beta0) * mass, beta0 / (2 - beta0) * mass,
+                      0.3 * inertia[0], k_prime * inertia[1], k_prime * inertia[2]])
+    total = np.concatenate([[mass] * 3, inertia]) + added
+    weight_arm = mass * data["gravity"]["value"] * data["center_of_buoyancy"]["value"][2]
+    natural = np.sqrt(weight_arm / total[3:5])
+    damping = np.concatenate([total[:3] / 20.0, 2 * np.array([0.3, 0.8]) * natural * total[3:5], [total[5] / 1.0]])
+    assert data["mass"]["value"] == pytest.approx(mass, rel=1e-12)
+    np.testing.assert_allclose(np.diag(data["inertia"]["value"]), inertia, rtol=1e-12)
+    np.testing.assert_allclose(np.diag(data["added_mass"]["value"]), added, rtol=1e-12)
+    np.testing.assert_allclose(-np.asarray(data["linear_damping"]["value"]), damping, rtol=1e-12)
+    area = 0.7 * length * diameter
+    aspect = diameter**2 / area
+    assert f["hull_area"] == pytest.approx(area)
+    assert f["hull_drag_coefficient"] == pytest.approx(0.42 * np.pi * b**2 / area)
+    assert f["hull_lift_slope"] == pytest.approx(np.pi * aspect / (1 + np.sqrt(1 + (aspect / 2) ** 2)))
+    assert f["hull_induced_drag"] == pytest.approx(1 / (np.pi * 0.7 * aspect))
+    assert f["advance_max"] == pytest.approx(0.944 * 2.5 / (0.14 * 1525 / 60), abs=5e-5)
