@@ -19,7 +19,7 @@ from auvjax import rollout as rollout_lib
 from auvjax.cli import without_metadata
 from auvjax.config import EnvConfig, TrainConfig, from_dict, merge_nested, read_yaml, with_vehicle_defaults
 from auvjax.policies.base import Policy
-from auvjax.policies.pid import PID_POLICY, env_pid_params
+from auvjax.policies.baseline import vehicle_baseline
 from auvjax.rollout import RolloutRecord
 from auvjax.task import env as env_lib
 from auvjax.task.params import EnvParams, make_env_params
@@ -41,8 +41,9 @@ def make_env(vehicle: str = "rexrov2", **fields: Any) -> EnvParams:
 
 
 def baseline(params: EnvParams) -> tuple[Policy, Any]:
-    """The vehicle's classical controller at its file's gains, as (policy, policy params) for `run_episodes`."""
-    return PID_POLICY, env_pid_params(params)
+    """The vehicle's classical controller at its file's gains, as (policy, policy params) for `run_episodes`:
+    the study's PID for a vehicle with PID gains, a fin vehicle's autopilot otherwise."""
+    return vehicle_baseline(params)
 
 
 _rollout_batch = jax.jit(rollout_lib.rollout_batch, static_argnums=(1, 4))

@@ -66,3 +66,11 @@ def test_the_package__names_resolve_lazily_and_do_not_shadow_its_modules():
     assert set(auvjax.__all__) <= set(dir(auvjax))
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         auvjax.nope  # noqa: B018
+
+
+def test_baseline__a_fin_vehicle_gets_its_autopilot_a_rov_its_pid():
+    from auvjax.policies.autopilot import AUTOPILOT_POLICY
+    from auvjax.policies.pid import PID_POLICY
+
+    assert auvjax.baseline(auvjax.make_env("remus100"))[0] is AUTOPILOT_POLICY  # no PID gains in its file
+    assert auvjax.baseline(auvjax.make_env("bluerov2_heavy"))[0] is PID_POLICY

@@ -21,9 +21,8 @@ from flax import struct
 
 from auvjax import metrics, rollout
 from auvjax.evaluation.selection import failure_columns
-from auvjax.policies.autopilot import AUTOPILOT_POLICY, make_autopilot_params
 from auvjax.policies.base import Policy
-from auvjax.policies.pid import PID_POLICY, env_pid_params
+from auvjax.policies.baseline import vehicle_baseline
 from auvjax.sac.actor import make_sac_actor_params, make_sac_policy
 from auvjax.sac.networks import SacBatchStats, SacNetworks, SacParams
 from auvjax.task.env import EnvParams
@@ -97,11 +96,7 @@ _validate_policy_jit = jax.jit(validate_policy, static_argnums=1)
 def pid_stats_row(env_params: EnvParams, keys: Key) -> dict[str, float]:
     """The reference row of the vehicle's baseline on the validation episodes of `keys`: its default PID
     (`vehicle_pid_config`), or a fin vehicle's autopilot (a vehicle without PID gains)."""
-    params: Any
-    if env_params.vehicle.pid_gains is None:
-        policy, params = AUTOPILOT_POLICY, make_autopilot_params(env_params.vehicle, env_params.control_dt)
-    else:
-        policy, params = PID_POLICY, env_pid_params(env_params)
+    policy, params = vehicle_baseline(env_params)
     per_seed = jax.tree.map(lambda leaf: leaf[None], params)  # one "seed": the same reduction as the SAC's
     return stats_rows(_validate_policy_jit(env_params, policy, per_seed, keys))[0]
 
