@@ -13,9 +13,9 @@ throughput is the median over `--repeats` calls, each ending with block_until_re
 
 Row "task_sac": the same step without the PID's odometry, as every rollout of a policy that reads only
 the observation vector runs it (the SAC's validation and test episodes; the same numbers).
-Also timed: the physics alone (vmapped `vehicle.step_vehicle`) and, as the in-process
-baseline, the same physics in plain NumPy one vehicle per Python iteration
-(benchmarks/numpy_reference.py).
+Also timed: the physics alone (vmapped `vehicle.step_vehicle`) and, as the baseline, the same
+physics in plain NumPy one vehicle per Python iteration (the tests' oracle
+tests/oracles/numpy_reference.py, run as its own process between this one's measurements).
 
     .venv/bin/python benchmarks/env_throughput.py --envs 1 64 1024 4096 16384 --devices 1 2
 
@@ -59,7 +59,6 @@ import time  # noqa: E402
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-import numpy_reference  # noqa: E402
 from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
 
 from auvjax.config import EnvConfig  # noqa: E402
@@ -185,21 +184,11 @@ def _record(what, num_envs, num_devices, steps, compile_s, times) -> dict:
 
 
 def bench_numpy(steps: int, repeats: int = 3) -> dict:
-    """The same physics in plain float64 NumPy, one vehicle per Python iteration."""
-    reference = numpy_reference.NumpyVehicle(load_vehicle("rexrov2").physics)
-    rng = np.random.default_rng(0)
-    commands = rng.uniform(-240.0, 240.0, (steps, 6))
-    current = np.array([0.3, 0.1, 0.0])
-    times = []
-    for _ in range(repeats):
-        eta, nu, prop = np.array([0, 0, -20.0, 0, 0, 0]), np.zeros(6), np.zeros(6)
-        start = time.perf_counter()
-        for command in commands:
-            eta, nu, prop = reference.step(eta, nu, prop, command, current)
-        times.append(time.perf_counter() - start)
-    median = statistics.median(times)
-    return {"what": "numpy_physics", "num_envs": 1, "steps": steps, "median_s": median, "times_s": times,
-            "env_steps_per_s": steps / median, "dtype": "float64"}
+    """The same physics in plain float64 NumPy, one vehicle per Python iteration (the oracle's own timing)."""
+    oracle = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "oracles", "numpy_reference.py")
+    done = subprocess.run([sys.executable, oracle, "--steps", str(steps), "--repeats", str(repeats)],
+                          capture_output=True, text=True, check=True)
+    return json.loads(done.stdout)
 
 
 def _plot(rows, numpy_row, path):

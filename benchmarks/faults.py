@@ -10,7 +10,7 @@ JSON/CSV writers, the checkpoint pruning), with k drawn over about one checkpoin
 renames. The killed run must then end with exactly the reference's files and states: every
 checkpoint's state checksum (meta.json sha256 of every array), episodes.csv, losses.csv,
 validation.csv (its wall_time_s column aside) and summary.json's counts
-(`fault_checks.compare_training`, which the under-load tracks use too).
+(`auvjax.files.run_compare.compare_training`, which the under-load tracks use too).
 
 Evaluation: a reference `evaluate.py`, then evaluations into another folder killed the same
 way; after every kill the folder must be absent or the complete reference set (never a mix),
@@ -18,7 +18,7 @@ and the final rerun must equal the reference file for file (config.json's out_di
 
     python benchmarks/faults.py --kills 20 --json benchmarks/results/faults.json
 
-Under load (`--under-load`, benchmarks/faults_under_load.py): a 4-seed default training, a
+Under load (`--under-load` runs benchmarks/faults_under_load.py with the other options): a 4-seed default training, a
 2-worker sweep with a worker killed mid-trial, and a study.py run interrupted and restarted, all at
 once on the same cores; each checked for nothing lost and nothing counted twice.
 
@@ -41,10 +41,9 @@ import sys
 import time
 from typing import Any
 
-from fault_checks import REPO, checkpoint_sums, compare_training
-from faults_under_load import DEFAULT_REFERENCE, check_all, run_under_load
+from auvjax.files.run_compare import checkpoint_sums, compare_training
 
-from auvjax.files import provenance
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 # Runs a script as __main__ after wrapping os.rename / os.replace: with AUVJAX_FAULT_AT_WRITE=k
 # the process SIGKILLs itself just before its k-th call; AUVJAX_FAULT_COUNT_FILE receives the
@@ -197,21 +196,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--work-dir", default="runs/faults", help="scratch folder (emptied first)")
     parser.add_argument("--json", default=None, help="write the report here")
     parser.add_argument("--under-load", action="store_true",
-                        help="instead: the training, sweep and study faults at once (faults_under_load.py)")
-    parser.add_argument("--load-episodes", type=int, default=1000,
-                        help="--under-load: episodes per seed of the 4-seed default training (default 1000)")
-    parser.add_argument("--load-config", default=None,
-                        help="--under-load: the training's preset instead of the defaults (needs --load-reference)")
-    parser.add_argument("--load-reference", default=None,
-                        help="--under-load: validation.csv of an uninterrupted run of the same training "
-                             "(default: the committed 4-seed default run's)")
-    parser.add_argument("--load-reference-run", default=None,
-                        help="--under-load: that run's folder, to compare episodes.csv and losses.csv too")
-    parser.add_argument("--load-check-only", action="store_true",
-                        help="--under-load: only check the tracks already run in --work-dir")
-    args = parser.parse_args(argv)
-    if args.under_load:
-        return _under_load(args)
+                        help="instead: the training, sweep and study faults at once: benchmarks/faults_under_load.py "
+                             "with the other options (--seed, --work-dir, --json and its --load-* options)")
+    arguments = sys.argv[1:] if argv is None else list(argv)
+    if "--under-load" in arguments:  # its own script (a benchmark imports no other), in a process of its own
+        script = os.path.join(REPO, "benchmarks", "faults_under_load.py")
+        return subprocess.call([sys.executable, script, *(a for a in arguments if a != "--under-load")])
+    args = parser.parse_args(arguments)
     if args.kills < 0 or (args.eval_kills is not None and args.eval_kills < 0):
         parser.error("--kills and --eval-kills must be >= 0")
     work = os.path.abspath(args.work_dir)
@@ -235,33 +226,6 @@ def main(argv: list[str] | None = None) -> int:
         with open(args.json, "w") as f:
             json.dump(report, f, indent=1)
     return 0 if report["training"]["identical"] and report["evaluation"]["identical"] else 1
-
-
-def _under_load(args: argparse.Namespace) -> int:
-    if args.load_config and not args.load_reference:
-        raise SystemExit("--load-config needs --load-reference (the default reference is the default config's)")
-    work = os.path.abspath(args.work_dir)
-    reference = os.path.abspath(args.load_reference or os.path.join(REPO, DEFAULT_REFERENCE))
-    if args.load_check_only:
-        with open(os.path.join(work, "tracks.json")) as f:
-            tracks = check_all(work, json.load(f), reference, args.load_reference_run)
-    else:
-        shutil.rmtree(work, ignore_errors=True)
-        os.makedirs(work)
-        tracks = run_under_load(work, random.Random(args.seed), args.load_episodes, reference,
-                                args.load_reference_run, args.load_config)
-    report = {"seed": args.seed, "cpu": provenance.cpu_info().get("model", "unknown"), "cores": os.cpu_count(),
-              **tracks}
-    for name in ("training", "sweep", "study"):
-        part = report[name]
-        print(f"{name}: {'nothing lost or counted twice' if part['identical'] else 'PROBLEMS'}"
-              + "".join(f"\n  {p}" for p in part["problems"]))
-    print(f"under load: {report['wall_s'] / 60:.1f} min")
-    if args.json:
-        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-        with open(args.json, "w") as f:
-            json.dump(report, f, indent=1)
-    return 0 if all(report[name]["identical"] for name in ("training", "sweep", "study")) else 1
 
 
 if __name__ == "__main__":

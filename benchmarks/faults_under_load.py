@@ -1,4 +1,4 @@
-"""Faults under load: `python benchmarks/faults.py --under-load` (the long runs).
+"""Faults under load: `python benchmarks/faults_under_load.py` (or `faults.py --under-load`; the long runs).
 
 Three tracks share the machine's cores at once, each hit by faults, each then checked for
 nothing lost and nothing counted twice:
@@ -19,7 +19,7 @@ nothing lost and nothing counted twice:
   study. Then: no trial left RUNNING or WAITING; every FAIL trial is an interruption or a stale
   heartbeat with exactly one successor that finished in its folder; the study's finished count
   counts every training once; every killed or interrupted trial's folder equals an uninterrupted
-  train.py run of its config (fault_checks.compare_training).
+  train.py run of its config (auvjax.files.run_compare.compare_training).
 - study: `study.py` over three small presets (two trainings, one preset testing another's
   models), uninterrupted once, then a copy stopped by Ctrl-C, relaunched, SIGKILLed, relaunched to
   the end. Its report.json (training minutes aside), every training folder and every test folder
@@ -28,6 +28,7 @@ nothing lost and nothing counted twice:
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import os
@@ -41,7 +42,11 @@ import time
 from typing import Any
 
 import yaml
-from fault_checks import REPO, compare_training, read_rows
+
+from auvjax.files import provenance
+from auvjax.files.run_compare import compare_training, read_rows
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 DEFAULT_REFERENCE = "benchmarks/results/default4_study_pid/validation.csv"
 SWEEP_ARGS = ["--space", "configs/sweeps/lr_alpha_small.yaml", "--config", "configs/sweeps/bench_small.yaml",
@@ -370,3 +375,52 @@ def check_all(work: str, report: dict[str, Any], reference: str, reference_run: 
                 part["problems"] = [f"check failed: {error!r}"]
         part["identical"] = not part["problems"]
     return report
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seed", type=int, default=0, help="seed of the kill moments")
+    parser.add_argument("--work-dir", default="runs/faults", help="scratch folder (emptied first)")
+    parser.add_argument("--json", default=None, help="write the report here")
+    parser.add_argument("--load-episodes", type=int, default=1000,
+                        help="episodes per seed of the 4-seed default training (default 1000)")
+    parser.add_argument("--load-config", default=None,
+                        help="the training's preset instead of the defaults (needs --load-reference)")
+    parser.add_argument("--load-reference", default=None,
+                        help="validation.csv of an uninterrupted run of the same training "
+                             "(default: the committed 4-seed default run's)")
+    parser.add_argument("--load-reference-run", default=None,
+                        help="that run's folder, to compare episodes.csv and losses.csv too")
+    parser.add_argument("--load-check-only", action="store_true",
+                        help="only check the tracks already run in --work-dir")
+    return _under_load(parser.parse_args(argv))
+
+
+def _under_load(args: argparse.Namespace) -> int:
+    if args.load_config and not args.load_reference:
+        raise SystemExit("--load-config needs --load-reference (the default reference is the default config's)")
+    work = os.path.abspath(args.work_dir)
+    reference = os.path.abspath(args.load_reference or os.path.join(REPO, DEFAULT_REFERENCE))
+    if args.load_check_only:
+        with open(os.path.join(work, "tracks.json")) as f:
+            tracks = check_all(work, json.load(f), reference, args.load_reference_run)
+    else:
+        shutil.rmtree(work, ignore_errors=True)
+        os.makedirs(work)
+        tracks = run_under_load(work, random.Random(args.seed), args.load_episodes, reference,
+                                args.load_reference_run, args.load_config)
+    report = {"seed": args.seed, "cpu": provenance.cpu_info().get("model", "unknown"), "cores": os.cpu_count(),
+              **tracks}
+    for name in ("training", "sweep", "study"):
+        part = report[name]
+        print(f"{name}: {'nothing lost or counted twice' if part['identical'] else 'PROBLEMS'}"
+              + "".join(f"\n  {p}" for p in part["problems"]))
+    print(f"under load: {report['wall_s'] / 60:.1f} min")
+    if args.json:
+        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
+        with open(args.json, "w") as f:
+            json.dump(report, f, indent=1)
+    return 0 if all(report[name]["identical"] for name in ("training", "sweep", "study")) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -19,12 +19,11 @@ import json
 import os
 import sys
 
-from selection import score_models
-from time_to_parity import first_row
-
 from auvjax.evaluation import selection
+from auvjax.evaluation.parity import first_row
 from auvjax.files import checkpoints, results
 from auvjax.training import validation
+from auvjax.training.rescoring import score_models
 
 
 def last_weight_rows(run_dir: str) -> list[dict]:

@@ -7,7 +7,7 @@
 What a user with a Gymnasium environment would pick instead of auvjax's trainer, trained in this
 process on the same task, observation, reward and number of envs, and validated on the same
 episodes. Each learner stops at parity (the first validated model whose success is at least the
-PID's and whose mean sum ||u|| is lower, `time_to_parity.first_row`) or after --max-minutes;
+PID's and whose mean sum ||u|| is lower, `auvjax.evaluation.parity.first_row`) or after --max-minutes;
 "-25 %" is the first model at <= 0.75 x the PID's sum ||u||. For each it reports the env steps,
 gradient updates and seconds to parity (or "not reached" and its best validation row), its steady
 updates/s and env steps/s, and the ratio of its seconds to the project's. Writes
@@ -40,7 +40,7 @@ The peers (`sb3`, and `sbx` with --sbx):
   the validations before it (its checkpoint writes stay in). --max-minutes bounds the peers'
   train s (a callback ends `learn` there) and the project's whole command (train.py --max-minutes).
 
-Validation: `GymPathValidation` rolls the validation episodes of `auvjax.training.validation`
+Validation: `auvjax.gym_validation.GymPathValidation` rolls the validation episodes of `auvjax.training.validation`
 (`validation_keys(--validation-episodes, 0)`, 200 by default) through the gym adapter's own step
 (`auvjax.gym.start_envs` / `step_envs`: the gym episode numbered -1 - i as int32 is the fold-in of
 2**32 - 1 - i, validation episode i) with the policy's deterministic action and reduces the first
@@ -67,98 +67,18 @@ import shutil
 import time
 from typing import Any
 
-import jax
-import jax.numpy as jnp
 import numpy as np
-from time_to_parity import STOP_RATIOS, first_row, named_config, reached  # a sibling script
 
 from auvjax import gym as gym_lib
-from auvjax import metrics
 from auvjax.config import EnvConfig, TrainConfig
 from auvjax.evaluation import selection
+from auvjax.evaluation.parity import STOP_RATIOS, first_row, reached
 from auvjax.files import provenance, results
-from auvjax.policies.pid import PID_POLICY, env_pid_params
+from auvjax.gym_validation import GymPathValidation, PidActor, input_scale
 from auvjax.task import env as env_lib
-from auvjax.task import observations
 from auvjax.training import validation
 
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
-
-
-def input_scale(config: TrainConfig) -> np.ndarray:
-    """(obs_dim,) the factor auvjax's nets apply to the observation vector (1 / input_length_scale on the lengths)."""
-    params = env_lib.make_env_params(config.env)
-    return np.asarray(observations.input_scale(config.env.observation, config.sac.input_length_scale,
-                                               params.num_thrusters), np.float32)
-
-
-class GymPathValidation:
-    """The validation episodes of `training.validation` stepped through the gym adapter's step (module docstring)."""
-
-    def __init__(self, config: EnvConfig, num_episodes: int, seed: int = 0):
-        params = env_lib.make_env_params(config)
-        self.params, self.num_episodes, self.seed = params, num_episodes, seed
-        # Env j runs gym episode j - N of `seed`: fold_in data 2**32 - N + j, validation episode N - 1 - j.
-        self._start = jax.jit(lambda: gym_lib.start_envs(num_episodes, jnp.int32(seed), jnp.int32(-num_episodes),
-                                                         params))
-        self._step = jax.jit(lambda envs, action: gym_lib.step_envs(envs, action, params, autoreset=False)[:5])
-
-    def run(self, actor: Any) -> tuple[dict[str, float], dict[str, np.ndarray]]:
-        """(row as `validation.stats_rows` makes it, per-episode arrays in validation-episode order) of `actor`.
-
-        `actor.start(envs)` is called once, then `actor(envs) -> (N, 6)` normalised actions each step.
-        """
-        n = self.num_episodes
-        envs = self._start()
-        actor.start(envs)
-        alive = np.ones(n, bool)
-        flags = {name: np.zeros(n, bool) for name in metrics.OUTCOMES}
-        steps = np.zeros(n, np.int64)
-        sum_u = np.zeros(n, np.float64)
-        for _ in range(int(self.params.max_steps)):
-            envs, _, terminated, truncated, info = self._step(envs, np.asarray(actor(envs), np.float32))
-            terminated, truncated, info = jax.device_get((terminated, truncated, info))
-            steps += alive
-            sum_u += np.where(alive, info["command_norm"], 0.0)
-            for name, flag in (("success", info["is_success"]), ("collision", info["is_collision"]),
-                               ("diverged", info["is_diverged"]), ("timeout", truncated)):
-                flags[name] |= alive & flag
-            alive &= ~(terminated | truncated)
-            if not alive.any():
-                break
-        taken = np.zeros(n, bool)
-        per_episode: dict[str, np.ndarray] = {"steps": steps[::-1], "sum_u": sum_u[::-1]}
-        for name in metrics.OUTCOMES:  # one outcome per episode, the first in this order (metrics.episode_outcomes)
-            per_episode[name] = (flags[name] & ~taken)[::-1]
-            taken |= flags[name]
-        row = {name: 100.0 * int(per_episode[name].sum()) / n for name in metrics.OUTCOMES}
-        row.update(mean_steps=int(steps.sum()) / n, mean_sum_u=round(float(sum_u.mean()), 3))
-        return row, per_episode
-
-
-class PidActor:
-    """The vehicle's default PID (`env_pid_params`, as `validation.pid_stats_row`) on the gym path's env states."""
-
-    def __init__(self, params: env_lib.EnvParams):
-        pid = env_pid_params(params)
-        observe = jax.vmap(env_lib.observe, in_axes=(0, None))
-        init = jax.vmap(PID_POLICY.init_carry, in_axes=(None, 0))
-        self._init = jax.jit(lambda state: init(pid, observe(state, params)))
-
-        def act(carry: Any, state: Any) -> tuple[Any, Any]:
-            command, carry = jax.vmap(PID_POLICY.act, in_axes=(None, 0, 0, None))(
-                pid, carry, observe(state, params), jax.random.key(0))  # deterministic: the key is unused
-            return command / params.max_command_rad_s, carry  # normalised; the env scales it back
-
-        self._act = jax.jit(act)
-        self._carry: Any = None
-
-    def start(self, envs: gym_lib.Envs) -> None:
-        self._carry = self._init(envs.state)
-
-    def __call__(self, envs: gym_lib.Envs) -> Any:
-        action, self._carry = self._act(self._carry, envs.state)
-        return action
 
 
 class ModelActor:
@@ -419,7 +339,7 @@ def main(argv: list[str] | None = None) -> None:
     for wanted, module, package in ((args.sb3, "stable_baselines3", "stable-baselines3"), (args.sbx, "sbx", "sbx-rl")):
         if wanted and importlib.util.find_spec(module) is None:
             parser.error(f"{package} is not installed: pip install -e '.[peer]' (CPU torch first, module docstring)")
-    config = dataclasses.replace(named_config("default"), num_envs=args.num_envs,
+    config = dataclasses.replace(TrainConfig(), num_envs=args.num_envs,
                                  validation_episodes=args.validation_episodes)
     env_params = env_lib.make_env_params(config.env)
     pid = validation.pid_stats_row(env_params, validation.validation_keys(args.validation_episodes, 0))

@@ -9,7 +9,7 @@ Measures, each with compile time reported apart and the median of `--repeats` ti
   on a fixed replay batch of 256, for 1 seed and vmapped over `--seeds` seeds (aggregate
   updates/s = seeds x updates / time), for auvjax's update of each of `--algorithms` (v1: Q, V,
   policy; v2: twin Q, policy; v3: v2 plus the temperature) and for the minimal hand-written v1
-  in `minimal_sac.py` (the in-process baseline);
+  below (`minimal_update`, the in-process baseline);
 - `train`: full training iterations (env step of num_envs envs, buffer write, updates) of
   the default TrainConfig via `run_chunk`, vmapped over seeds.
 All configurations of a kind are compiled first, then their timed calls take turns (round
@@ -18,6 +18,13 @@ robin), so the ratios between them are measured at the same moments of a noisy m
 its nets, batch, SAC options and, for `train`, its envs and updates per iteration (the published
 code's SAC of `configs/thesis_code/`: 1 env x 1 update per iteration, batch 256).
 Writes `benchmarks/results/sac_throughput.json` (`--out`). Never asserts.
+
+The minimal SAC v1 update is plain jax.numpy: no flax, no config, no diagnostics: weights are (W, b)
+tuples, and the three gradients are taken separately, each loss drawing its own fresh policy action
+(the textbook reading of Haarnoja et al., 2018, Algorithm 1). Same sizes and hyperparameters as
+auvjax's defaults (2 x 256 leaky-ReLU hidden layers, Adam 3e-4, gamma 0.99,
+alpha 0.025, tau 0.005), so `updates/s(auvjax) / updates/s(minimal)` measured in one process is the
+overhead, or gain, of the library's update.
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import os
 import platform
 import statistics
@@ -34,7 +42,7 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import minimal_sac  # benchmarks/minimal_sac.py, a sibling
+import optax
 
 from auvjax.config import TrainConfig
 from auvjax.experiments.presets import preset_train_config
@@ -44,6 +52,86 @@ from auvjax.learning.trainer import member_params
 from auvjax.sac.networks import make_networks
 from auvjax.sac.update import default_hyperparams, init_sac_state, make_update
 from auvjax.task.params import make_env_params
+
+# -- the minimal hand-written SAC v1 (module docstring) --------------------------------------------
+
+HIDDEN, INIT, SLOPE = 256, 3e-3, 0.01
+LR, GAMMA, ALPHA, TAU = 3e-4, 0.99, 0.025, 0.005
+LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
+_LOG_SQRT_2PI, _LOG_2 = 0.5 * math.log(2 * math.pi), math.log(2.0)
+_adam = optax.adam(LR)
+
+
+def _mlp_init(key, sizes):
+    layers = []
+    for fan_in, fan_out in zip(sizes[:-1], sizes[1:], strict=True):
+        key, kw, kb = jax.random.split(key, 3)
+        layers.append((jax.random.uniform(kw, (fan_in, fan_out), minval=-INIT, maxval=INIT),
+                       jax.random.uniform(kb, (fan_out,), minval=-INIT, maxval=INIT)))
+    return layers
+
+
+def _mlp(layers, x):
+    for w, b in layers[:-1]:
+        x = jax.nn.leaky_relu(x @ w + b, SLOPE)
+    w, b = layers[-1]
+    return x @ w + b
+
+
+def minimal_init(key, obs_dim: int, action_dim: int) -> dict:
+    """Policy, Q, V, target V (= V) and three Adam states."""
+    k_pi, k_q, k_v = jax.random.split(key, 3)
+    pi = _mlp_init(k_pi, [obs_dim, HIDDEN, HIDDEN, 2 * action_dim])
+    q = _mlp_init(k_q, [obs_dim + action_dim, HIDDEN, HIDDEN, 1])
+    v = _mlp_init(k_v, [obs_dim, HIDDEN, HIDDEN, 1])
+    return {"pi": pi, "q": q, "v": v, "v_target": v,
+            "opt_pi": _adam.init(pi), "opt_q": _adam.init(q), "opt_v": _adam.init(v)}
+
+
+def _sample(pi, obs, key):
+    mean, log_std = jnp.split(_mlp(pi, obs), 2, axis=-1)
+    log_std = jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
+    x = mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape)
+    log_prob = jnp.sum(-0.5 * ((x - mean) * jnp.exp(-log_std)) ** 2 - log_std - _LOG_SQRT_2PI, -1)
+    log_prob -= jnp.sum(2.0 * (_LOG_2 - x - jax.nn.softplus(-2.0 * x)), -1)
+    return jnp.tanh(x), log_prob
+
+
+def _q(q, obs, action):
+    return _mlp(q, jnp.concatenate([obs, action], -1))[:, 0]
+
+
+def minimal_update(state: dict, batch, key) -> tuple[dict, jax.Array]:
+    """One SAC v1 step on a Transition batch; returns the new state and J_Q."""
+    key_v, key_pi = jax.random.split(key)
+
+    def value_loss(v):
+        action, log_pi = _sample(state["pi"], batch.obs, key_v)
+        target = jax.lax.stop_gradient(_q(state["q"], batch.obs, action) - ALPHA * log_pi)
+        return 0.5 * jnp.mean((_mlp(v, batch.obs)[:, 0] - target) ** 2)
+
+    def q_loss(q):
+        not_done = 1.0 - batch.terminated.astype(jnp.float32)
+        target = batch.reward + GAMMA * not_done * _mlp(state["v_target"], batch.next_obs)[:, 0]
+        return 0.5 * jnp.mean((_q(q, batch.obs, batch.action) - target) ** 2)
+
+    def policy_loss(pi):
+        action, log_pi = _sample(pi, batch.obs, key_pi)
+        return jnp.mean(ALPHA * log_pi - _q(state["q"], batch.obs, action))
+
+    def step(params, loss, opt_state):
+        value, grads = jax.value_and_grad(loss)(params)
+        updates, opt_state = _adam.update(grads, opt_state, params)
+        return optax.apply_updates(params, updates), opt_state, value
+
+    v, opt_v, _ = step(state["v"], value_loss, state["opt_v"])
+    q, opt_q, j_q = step(state["q"], q_loss, state["opt_q"])
+    pi, opt_pi, _ = step(state["pi"], policy_loss, state["opt_pi"])
+    v_target = optax.incremental_update(v, state["v_target"], TAU)
+    return {"pi": pi, "q": q, "v": v, "v_target": v_target, "opt_pi": opt_pi, "opt_q": opt_q, "opt_v": opt_v}, j_q
+
+
+# -- the measurements ------------------------------------------------------------------------------
 
 
 def _compile(fn, args):
@@ -68,7 +156,7 @@ def _round_robin(prepared: list[tuple], repeats: int) -> list[list[float]]:
 
 def prepare_update(config: TrainConfig, seeds: int, updates: int, minimal: bool = False,
                    algorithm: str = "v1") -> tuple:
-    """`updates` updates in one scan, vmapped over seeds; `minimal` uses benchmarks/minimal_sac.py instead."""
+    """`updates` updates in one scan, vmapped over seeds; `minimal` uses `minimal_update` instead."""
     env_params = make_env_params(config.env)  # the sizes of the config's vehicle
     obs_dim, action_dim = env_params.obs_dim, env_params.num_thrusters
     config = dataclasses.replace(config, sac=dataclasses.replace(config.sac, algorithm=algorithm))
@@ -78,13 +166,13 @@ def prepare_update(config: TrainConfig, seeds: int, updates: int, minimal: bool 
         example_transition(obs_dim, action_dim),
     )
     if minimal:
-        init, step = (lambda k: minimal_sac.init(k, obs_dim, action_dim)), minimal_sac.update
+        init, step = (lambda k: minimal_init(k, obs_dim, action_dim)), minimal_update
     else:
         networks = make_networks(config.sac, obs_dim, action_dim)
         update, hyperparams = make_update(config.sac, networks), default_hyperparams(config.sac)
         init = lambda k: init_sac_state(k, config.sac, obs_dim, action_dim)  # noqa: E731
 
-        def step(state, batch, key):  # same outputs as minimal_sac.update: (state, J_Q)
+        def step(state, batch, key):  # same outputs as minimal_update: (state, J_Q)
             state, metrics = update(state, batch, key, hyperparams)
             return state, metrics.q_loss
     states = jax.vmap(init)(jax.random.split(key, seeds))

@@ -6,8 +6,8 @@ at each model) and writes one page (default docs/results/thesis-ablation.md): pe
 with every seed's success, collision and timeout rates, steps, mean ||u|| and sum ||u||, the mean over seeds with its
 95 % bootstrap interval (study.py's), the PID's value on the same episodes, the updates and env steps per seed at that
 model and the training's minutes; the thesis's own SAC and PID of the table beside them
-(benchmarks/thesis/chapter6.json). A preset not run yet is listed as such. Exit 0 when written; 2, with one line, on
-an unreadable input.
+(auvjax/experiments/thesis/chapter6.json). A preset not run yet is listed as such. Exit 0 when written; 2, with
+one line, on an unreadable input.
 
     .venv/bin/python benchmarks/thesis_ablation.py --study-dir runs/thesis_ablation
 """
@@ -20,6 +20,7 @@ import shlex
 import sys
 
 from auvjax.cli import fail, run_script
+from auvjax.experiments.thesis.study_files import THESIS_FILE
 from auvjax.files import provenance, results
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -106,7 +107,7 @@ def main() -> int:
     parser.add_argument("--study-dir", default="runs/thesis_ablation", help="study.py's folder of the presets")
     parser.add_argument("--out", default=os.path.join(REPO, "docs", "results", "thesis-ablation.md"))
     args = parser.parse_args()
-    thesis = {t["table"]: t for t in read_json(os.path.join(REPO, "benchmarks", "thesis", "chapter6.json"))["tables"]}
+    thesis = {t["table"]: t for t in read_json(THESIS_FILE)["tables"]}
     try:
         body = [line for model in MODELS for line in table(args.study_dir, model, thesis[MODELS[model]])]
     except (ValueError, KeyError) as error:

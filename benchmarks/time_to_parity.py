@@ -32,12 +32,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import shutil
 
-from auvjax.config import TrainConfig, from_dict, load_yaml, merge_nested, read_yaml, to_dict
+from auvjax.config import TrainConfig, load_yaml
 from auvjax.evaluation import selection
+from auvjax.evaluation.parity import STOP_RATIOS, first_row, reached, stop_when_all_reach
+from auvjax.experiments.named_configs import NAMED, named_config
 from auvjax.files import provenance, results
 from auvjax.training.loop import run_training
 
@@ -45,73 +46,12 @@ REPO = os.path.join(os.path.dirname(__file__), "..")
 RESULTS = os.path.join(os.path.dirname(__file__), "results")
 
 
-# train.py's defaults before 256 envs, lr 1e-3, tau 0.02, layer-normalised critics and the stop when done:
-# the baseline the levers below were measured against (their names keep that meaning).
-BEFORE = {"num_envs": 128, "stop_energy_ratio": None,
-          "sac": {"learning_rate": 3e-4, "tau": 0.005, "critic_layer_norm": False}}
-# Each named configuration as overrides of train.py's defaults, field for field (nested for sac, env).
-NAMED: dict[str, dict] = {
-    "default": {},
-    "before": BEFORE,
-    "unscaled": merge_nested(BEFORE, {"env": {"observation": "full"}, "sac": {"input_length_scale": 1.0}}),
-    "narrow": merge_nested(BEFORE, {"sac": {"hidden_sizes": (128, 128)}}),
-    "layer_norm": merge_nested(BEFORE, {"sac": {"critic_layer_norm": True}}),
-    "actor_average": merge_nested(BEFORE, {"sac": {"actor_average": 1e-3}}),
-    "layer_norm_average": merge_nested(BEFORE, {"sac": {"critic_layer_norm": True, "actor_average": 1e-3}}),
-    "previous": merge_nested(BEFORE, {"num_envs": 16, "env": {"observation": "full", "reward": "v2"},
-                                      "sac": {"input_length_scale": 1.0, "batch_size": 256,
-                                              "buffer_size": 1_000_000}}),
-}
+STUDY_PRESET = os.path.join(REPO, "configs", "thesis_protocol.yaml")  # the configuration named `study`
 
 
-def named_config(name: str, base: str = "default") -> TrainConfig:
-    """A named benchmark configuration (NAMED), `study` (configs/thesis_protocol.yaml) or a YAML preset of
-    train.py, laid over the named configuration `base` (the probes were written against `before`)."""
-    if name in NAMED:
-        return from_dict(TrainConfig, merge_nested(to_dict(TrainConfig()), NAMED[name]), where=name)
-    if name == "study":
-        return load_yaml(TrainConfig, os.path.join(REPO, "configs", "thesis_protocol.yaml"))
-    return from_dict(TrainConfig, merge_nested(to_dict(named_config(base)), read_yaml(name)), where=name)
-
-
-def first_row(rows: list[dict], pid: dict, energy_ratio: float) -> dict | None:
-    """The first validation row (by model) with success >= the PID's and sum ||u|| < energy_ratio x the PID's."""
-    for row in sorted(rows, key=lambda r: r["model"]):
-        if row["success"] >= pid["success"] and row["mean_sum_u"] < energy_ratio * pid["mean_sum_u"]:
-            return row
-    return None
-
-
-def reached(row: dict | None, compile_s: float) -> dict | None:
-    if row is None:
-        return None
-    return {"model": row["model"], "wall_s": row["wall_time_s"],
-            "wall_s_without_compile": row["wall_time_s"] - compile_s, "env_steps": row["env_steps"],
-            "grad_steps": row["grad_steps"], "success": row["success"],
-            "mean_sum_u": row["mean_sum_u"]}
-
-
-STOP_RATIOS = {"parity": 1.0, "minus_25": 0.75}
-
-
-def stop_when_all_reach(energy_ratio: float | None, out_dir: str):
-    """A `run_training` on_validation callback: True once every member has had a row at `energy_ratio` (None: never).
-
-    The PID's row is the run folder's validation_pid.json, written before the first validation.
-    """
-    reached_members: set[int] = set()
-    pid: dict = {}
-
-    def on_validation(rows: list[dict]) -> bool:
-        if energy_ratio is None:
-            return False
-        if not pid:  # read once: the file is written before the first validation and not after
-            with open(os.path.join(out_dir, selection.PID_VALIDATION_FILE), encoding="utf-8") as f:
-                pid.update(json.load(f)["row"])
-        reached_members.update(row["member"] for row in rows if first_row([row], pid, energy_ratio) is not None)
-        return len(reached_members) == len(rows)
-
-    return on_validation
+def config_named(name: str, base: str) -> TrainConfig:
+    """`study` (configs/thesis_protocol.yaml), else a named configuration or a preset over `base` (named_configs)."""
+    return load_yaml(TrainConfig, STUDY_PRESET) if name == "study" else named_config(name, base)
 
 
 def measure(name: str, config: TrainConfig, out_dir: str, stop_at: str = "never") -> dict:
@@ -187,7 +127,7 @@ def main() -> None:
     measurements = []
     cpu = provenance.cpu_info()
     for name in args.configs:
-        config = named_config(name, args.base)
+        config = config_named(name, args.base)
         label = os.path.splitext(os.path.basename(name))[0]
         out_dir = os.path.join(args.out_dir, label)
         config = dataclasses.replace(config, num_seeds=args.seeds, out_dir=out_dir, resume=False,

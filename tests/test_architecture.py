@@ -1,10 +1,11 @@
-"""The layers: no import climbs to a higher layer, no import cycle (benchmarks included), no module too long.
+"""The layers: no import climbs to a higher layer, no import cycle, no module too long; benchmarks are leaves.
 
 The layers, lowest first (docs/architecture.md): shared types, the config schema (no physics), the
 command lines over it, the vehicle's dynamics, the task (the pure environment), policies, the
 rollout and its metrics, the SAC algorithm, the learning that composes them (trainer, buffer,
 demonstrations), then the rooms by job: run folders on disk, paired evaluation, the training loop,
 export, experiments (study, sweeps), and the adapters. A module may import its own layer and those below.
+A benchmark is a leaf: it imports the package, never another benchmark or a test, and no test imports it.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ LAYERS = (  # (layer, the modules or packages in it), lowest first
     ("training", ("auvjax.training",)),
     ("export", ("auvjax.export",)),
     ("experiments", ("auvjax.experiments",)),
-    ("adapters", ("auvjax.gym", "auvjax.api")),
+    ("adapters", ("auvjax.gym", "auvjax.gym_validation", "auvjax.api")),
 )
 
 
@@ -184,13 +185,56 @@ def _script_imports(path: pathlib.Path) -> set[str]:
     return found
 
 
-def test_benchmarks_import_no_test_and_no_cycle():
-    graph = {name: {other for other in _script_imports(path) if other in SCRIPTS and other != name}
-             for name, path in SCRIPTS.items()}
-    is_test = lambda name: name.split(".")[0].startswith(("test_", "tests", "conftest"))  # noqa: E731
-    tests = {name: sorted(filter(is_test, _script_imports(path))) for name, path in SCRIPTS.items()}
-    assert not any(tests.values()), f"benchmarks importing tests: { {k: v for k, v in tests.items() if v} }"
-    assert_no_cycle(graph, " among benchmarks")
+TESTS = sorted((REPO / "tests").rglob("*.py"))
+TEST_NAMES = {path.stem for path in TESTS} | {path.name for path in (REPO / "tests").iterdir() if path.is_dir()}
+LOADERS = {"import_module", "spec_from_file_location", "load_script", "run_path", "run_module"}  # import by name
+
+
+def _loaded_names(path: pathlib.Path) -> set[str]:
+    """What a file loads by a string: importlib.import_module("x"), spec_from_file_location(_, "benchmarks/x.py"),
+    load_script("benchmarks/x.py"), runpy's run_path / run_module (each string argument, as written)."""
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Call):
+            name = getattr(node.func, "attr", None) or getattr(node.func, "id", None)
+            if name in LOADERS:
+                found.update(arg.value for arg in ast.walk(node) if isinstance(arg, ast.Constant)
+                             and isinstance(arg.value, str))
+    return found
+
+
+def benchmark_edges(path: pathlib.Path) -> list[str]:
+    """The benchmarks and test modules a benchmark script imports or loads (a benchmark is a leaf: none)."""
+    names = _script_imports(path) | _loaded_names(path)
+    return sorted(n for n in names if n in SCRIPTS or n.split(".")[0] in TEST_NAMES | {"tests"}
+                  or "benchmarks/" in n or n.startswith("tests/"))
+
+
+def benchmarks_a_test_loads(path: pathlib.Path) -> list[str]:
+    """The benchmarks a test imports or loads by name (running one as a subprocess is no import)."""
+    names = _script_imports(path) | _loaded_names(path)
+    return sorted(n for n in names if n in SCRIPTS or ("benchmarks/" in n and n.endswith(".py")))
+
+
+def test_no_benchmark_imports_another_benchmark_or_a_test():
+    edges = {name: found for name, path in SCRIPTS.items() if (found := benchmark_edges(path))}
+    assert not edges, f"benchmarks importing a benchmark or a test (a benchmark imports the package only): {edges}"
+
+
+def test_no_test_imports_a_benchmark():
+    loads = {str(path.relative_to(REPO)): found for path in TESTS if (found := benchmarks_a_test_loads(path))}
+    assert not loads, f"tests importing a benchmark (run it as a subprocess, or test the package's code): {loads}"
+
+
+def test_the_benchmark_checks_see_an_import(tmp_path):
+    """Both checks fail on a benchmark importing a sibling or an oracle, and on a test loading a benchmark."""
+    script, test = tmp_path / "bench.py", tmp_path / "test_x.py"
+    script.write_text("import env_throughput\nfrom oracles import numpy_reference\n", encoding="utf-8")
+    assert benchmark_edges(script) == ["env_throughput", "oracles", "oracles.numpy_reference"]
+    test.write_text('import importlib\nimport faults\nm = importlib.import_module("selection")\n'
+                    'n = load_script("benchmarks/thesis_ablation.py")\n'
+                    'subprocess.run([sys.executable, "benchmarks/faults.py"])\n', encoding="utf-8")
+    assert benchmarks_a_test_loads(test) == ["benchmarks/thesis_ablation.py", "faults", "selection"]
 
 
 def test_no_python_file_of_the_repository_edits_sys_path():

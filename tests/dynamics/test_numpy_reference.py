@@ -1,9 +1,9 @@
-"""The JAX control step agrees with the independent NumPy one of benchmarks/numpy_reference.py."""
+"""The JAX control step agrees with the independent NumPy one of tests/oracles/numpy_reference.py."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-import numpy_reference  # benchmarks/numpy_reference.py: benchmarks/ is on the tests' path (pyproject.toml)
+from oracles import numpy_reference  # tests/oracles/: tests/ is on the tests' path (pyproject.toml)
 
 from auvjax.dynamics import vehicle
 from auvjax.vehicles import load_vehicle

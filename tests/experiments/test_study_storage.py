@@ -17,13 +17,13 @@ from pathlib import Path
 
 import optuna  # the sweep extra; the test extra installs it
 import pytest
-from fault_checks import compare_training  # benchmarks/ is on the tests' path (pyproject.toml's pythonpath)
 
 from auvjax.config import ConfigError
 from auvjax.experiments import jobs as study_jobs
 from auvjax.experiments import storage as job_storage
 from auvjax.experiments import study
 from auvjax.experiments import workers as study_workers
+from auvjax.files.run_compare import compare_training
 from auvjax.training.failures import TrainingDivergedError
 
 REPO = Path(__file__).resolve().parents[2]

@@ -1,6 +1,6 @@
 """export.py and auvjax.export.to_onnx: the ONNX actor under onnxruntime against the JAX actor, its JSON, bad input.
 
-A run folder here is benchmarks/onnx_export.py's `make_run` (the cheapest one evaluate.py reads:
+A run folder here is `auvjax.export.random_run.make_run` (the cheapest one evaluate.py reads:
 random weights, and with batch norm running statistics of the recorded observations, as models 4
 and 8; model 4 member 0's best, model 8 member 1's) and the reference is its `evaluate_commands`
 (evaluate.py's SAC, vmapped). Tolerance: |u_onnx - u_jax| <= 1e-5 x max_command_rad_s on every entry
@@ -22,12 +22,12 @@ import jax.numpy as jnp
 import numpy as np
 import onnx
 import pytest
-from onnx_export import ENV, evaluate_commands, make_run  # benchmarks/ is on the tests' path (pyproject.toml)
 
 from auvjax import metrics, rollout
 from auvjax.config import ConfigError, EnvConfig, EvalConfig, SacConfig
 from auvjax.evaluation import controllers
 from auvjax.export import check, to_onnx
+from auvjax.export.random_run import ENV, evaluate_commands, make_run
 from auvjax.files import checkpoints
 from auvjax.gym import observation_space
 from auvjax.task import env as env_lib

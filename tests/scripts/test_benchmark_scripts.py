@@ -3,8 +3,9 @@
 A script writes its files under tmp_path (never into benchmarks/results/), and each test reads back
 what it printed or wrote: its numbers, or a JSON with its keys. These runs measure nothing; they
 keep the scripts in step with the package. A script that is not run says why in NOT_RUN (its --help
-still runs); the modules the scripts import are in MODULES. The subprocesses share the suite's
-compile cache (tests/conftest.py), so a rerun compiles only what changed.
+still runs). Every file of benchmarks/ is a script (a benchmark imports the package, never another
+benchmark: tests/test_architecture.py). The subprocesses share the suite's compile cache
+(tests/conftest.py), so a rerun compiles only what changed.
 """
 
 import json
@@ -28,14 +29,14 @@ SHARED_REFERENCE = REPO.parent / "shared" / "reference" / "study-tables.md"
 
 NOT_RUN = {
     "peer_sac.py": "its peers (stable-baselines3, sbx-rl: the peer extra) are not in the test extra; "
-                   "tests/training/test_peer_validation.py imports it and checks its validation path",
+                   "tests/training/test_peer_validation.py checks its validation path (auvjax.gym_validation)",
     "faults.py": "even with --kills 0 it trains and evaluates three times from scratch (minutes); "
                  "tests/scripts/test_faults.py runs its short form (slow) and its comparison",
+    "faults_under_load.py": "a 4-seed training, a sweep and a study at once, each hit by faults (an hour or more); "
+                            "its comparison is auvjax.files.run_compare's, tested in tests/scripts/test_faults.py",
     "identify_payload.py": "its fit of 28 parameters compiles for about 100 s whatever the dive's length; "
                            "tests/identification/test_fit.py fits a 120 s dive through the same identify.py code",
 }
-MODULES = {"fault_checks.py", "faults_under_load.py", "minimal_sac.py", "numpy_reference.py", "thesis/findings.py",
-           "thesis/study_files.py"}
 
 
 def run(script, *args, cwd):
@@ -158,8 +159,6 @@ RUNS = {
     # more on 2 loaded cores; tests/sac/test_trainer.py runs the same run_chunk.
     "sac_throughput.py": (["--seeds", "1", "--updates", "2", "--repeats", "1", "--no-train", "--out",
                            "{tmp}/sac.json"], check_sac_throughput),
-    "study_reproduced.py": (["--study-dir", "{tmp}/empty_study", "--presets-dir", REPO / "configs" / "thesis", "--out",
-                             "{tmp}/page.md"], check_study_reproduced),
     "sweep_throughput.py": (["--trials", "1", "--processes", "1", "--space", "{tmp}/space.yaml", "--config",
                              "{tmp}/tiny.yaml", "--out", "{tmp}/sweep.json"], check_sweep_throughput),
     "thesis_ablation.py": (["--study-dir", "{tmp}", "--out", "{tmp}/ablation.md"], check_thesis_ablation),
@@ -171,12 +170,20 @@ RUNS = {
 ON_A_TRAINING = {"time_to_parity.py", "selection.py", "loitering.py", "last_weights.py"}
 
 
-def test_benchmark_scripts__every_file_is_run_or_not_with_a_reason_or_is_a_module():
-    found = {path.relative_to(BENCHMARKS).as_posix() for pattern in ("*.py", "thesis/*.py")
-             for path in BENCHMARKS.glob(pattern)}
-    assert found == set(RUNS) | ON_A_TRAINING | {"thesis/transcribe.py"} | set(NOT_RUN) | MODULES
-    for name in MODULES:
-        assert '__name__ == "__main__"' not in (BENCHMARKS / name).read_text(encoding="utf-8"), name
+def test_benchmark_scripts__every_file_is_a_script_run_or_not_with_a_reason():
+    found = {path.relative_to(BENCHMARKS).as_posix() for path in BENCHMARKS.rglob("*.py")}
+    assert found == set(RUNS) | ON_A_TRAINING | set(NOT_RUN)
+    for name in found:
+        assert '__name__ == "__main__"' in (BENCHMARKS / name).read_text(encoding="utf-8"), name
+
+
+def test_thesis_page__an_empty_study_gives_the_thesiss_numbers_alone(tmp_path):
+    (tmp_path / "empty_study").mkdir()
+    done = subprocess.run([sys.executable, "-m", "auvjax.experiments.thesis", "--study-dir", tmp_path / "empty_study",
+                           "--presets-dir", REPO / "configs" / "thesis", "--out", tmp_path / "page.md"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-3000:]
+    check_study_reproduced(done.stdout, tmp_path)
 
 
 @pytest.mark.parametrize("script", sorted(RUNS))
@@ -261,5 +268,9 @@ def test_last_weights__validates_the_last_weights_beside_the_average(parity, tmp
 def test_transcribe__the_shared_reference_gives_the_shipped_file(tmp_path):
     if not SHARED_REFERENCE.is_file():
         pytest.skip(f"the shared reference {SHARED_REFERENCE} is absent")
-    run("thesis/transcribe.py", "--out", tmp_path / "chapter6.json", cwd=tmp_path)
-    assert read_json(tmp_path / "chapter6.json") == read_json(BENCHMARKS / "thesis" / "chapter6.json")
+    command = [sys.executable, "-m", "auvjax.experiments.thesis.transcribe", "--reference", SHARED_REFERENCE, "--out",
+               tmp_path / "chapter6.json"]
+    done = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-3000:]
+    shipped = REPO / "auvjax" / "experiments" / "thesis" / "chapter6.json"
+    assert read_json(tmp_path / "chapter6.json") == read_json(shipped)

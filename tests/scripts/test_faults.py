@@ -1,18 +1,24 @@
 """Faults as a routine: the short form of benchmarks/faults.py (SIGKILLs at random moments and inside writes)."""
 
 import json
+import subprocess
+import sys
+from pathlib import Path
 
-import fault_checks  # benchmarks/ is on the tests' path (pyproject.toml's pythonpath)
-import faults
 import pytest
+
+from auvjax.files import run_compare
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.slow
 def test_faults__killed_training_and_evaluation_end_identical_to_uninterrupted_runs(tmp_path):
     # One kill from outside at a random moment and one inside a rename, for each command.
     report_path = tmp_path / "faults.json"
-    code = faults.main(["--kills", "2", "--eval-kills", "2", "--seed", "3", "--work-dir", str(tmp_path / "work"),
-                        "--json", str(report_path)])
+    code = subprocess.run([sys.executable, str(REPO / "benchmarks" / "faults.py"), "--kills", "2", "--eval-kills", "2",
+                           "--seed", "3", "--work-dir", str(tmp_path / "work"), "--json", str(report_path)],
+                          cwd=REPO, timeout=3600).returncode
     report = json.loads(report_path.read_text())
     for part in ("training", "evaluation"):
         assert report[part]["problems"] == [] and report[part]["identical"], part
@@ -33,11 +39,11 @@ def test_faults__the_comparison_sees_a_changed_file_or_state(tmp_path):
             {key: 1 for key in ("successes_per_100", "episodes", "env_steps", "grad_steps", "chunks", "models",
                                 "finished")}))
     (tmp_path / "b" / "validation.csv").write_text("model,wall_time_s\n10,9.9\n")  # only the wall clock differs
-    assert fault_checks.compare_training(str(tmp_path / "a"), str(tmp_path / "b")) == []
+    assert run_compare.compare_training(str(tmp_path / "a"), str(tmp_path / "b")) == []
     (tmp_path / "b" / "episodes.csv").write_text("seed,episode\n0,2\n")
     (tmp_path / "b" / "checkpoints" / "model_10" / "meta.json").write_text(
         json.dumps({"sha256": "y", "leaf_sha256": ["y"]}))
-    assert fault_checks.compare_training(str(tmp_path / "a"), str(tmp_path / "b")) == [
+    assert run_compare.compare_training(str(tmp_path / "a"), str(tmp_path / "b")) == [
         "checkpoint states differ (or their models do)", "episodes.csv differs"]
 
 

@@ -1,14 +1,14 @@
-"""benchmarks/study_reproduced.py: the thesis's tables beside a (tiny, fake) thesis study, and the findings' rules.
+"""auvjax.experiments.thesis: the thesis's tables beside a (tiny, fake) thesis study, and the findings' rules.
 
 The fake study folder is written with the project's own writers where they are cheap (the seeds.json
 metrics by `evaluation.seed_intervals`, the metric CSVs by `run_files.MetricFile`, the configs by
 `to_dict`, every file by `results.write_json_atomic`), in the layout study.py writes.
 """
 
-import importlib
 import json
 import os
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,34 +17,19 @@ from auvjax.config import EvalConfig, SacConfig, TrainConfig, to_dict
 from auvjax.evaluation import selection
 from auvjax.evaluation.paired import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, CONFIDENCE, seed_intervals
 from auvjax.evaluation.selection import VALIDATION_FIELDS, VALIDATION_FILE
+from auvjax.experiments.thesis import findings, study_files
+from auvjax.experiments.thesis import page as builder
 from auvjax.files import results
 from auvjax.training.run_files import EPISODE_FIELDS, MetricFile, successes_per_block
 
-# The metric names of a real `evaluate.py --all-seeds` (a committed evaluation folder).
-TEMPLATE = "benchmarks/results/default4_study_pid/seeds.json"
-
-
-# benchmarks/ is on the tests' path (pyproject.toml's pythonpath): its scripts import by name, as they
-# import each other (study_reproduced.py: `from thesis.study_files import ...`).
-@pytest.fixture(scope="module")
-def builder():
-    return importlib.import_module("study_reproduced")
-
-
-@pytest.fixture(scope="module")
-def study_files():
-    return importlib.import_module("thesis.study_files")
-
-
-@pytest.fixture(scope="module")
-def findings():
-    return importlib.import_module("thesis.findings")
+# The metric names of a real `evaluate.py --all-seeds` (the fixture says which).
+TEMPLATE = Path(__file__).resolve().parents[1] / "fixtures" / "all_seeds_metric_names.json"
 
 
 def summary(success, sum_u=1.0, **values):
     """A `metrics.summary` dict: every metric of the template at 1.0, then the named ones."""
     with open(TEMPLATE, encoding="utf-8") as f:
-        names = list(json.load(f)["metrics"])
+        names = json.load(f)["metrics"]
     row = {"episodes": 500.0, **{name: 1.0 for name in names}}
     row.update({"success rate (%)": success, "collision rate (%)": 100.0 - success, "timeout rate (%)": 0.0,
                 "diverged rate (%)": 0.0, "mean sum ||u|| (1e5 rad/s)": sum_u, **values})
@@ -137,7 +122,7 @@ def study(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def built(builder, tmp_path_factory):
+def built(tmp_path_factory):
     """The fake study, its page built once: (the study's paths, the page's text)."""
     study = make_study(tmp_path_factory.mktemp("built"))
     assert build(builder, study) == 0
@@ -198,10 +183,10 @@ def test_study_reproduced__every_table_with_the_fake_numbers_in_their_cells(buil
     assert findings["With the full 23-value state the SAC matches the PID on the simpler task (§6.3.2.1)"] == \
         "**reproduced** (on 6.2, 6.3; 6.4 not run yet)"  # a status on part of its tables says which
     assert findings["The SAC does without the global position x (§6.3.2.2)"] == "**not run yet**"
-    assert "`base`" in page and "study_reproduced.py --study-dir" in page and "logical CPUs" in page
+    assert "`base`" in page and "-m auvjax.experiments.thesis --study-dir" in page and "logical CPUs" in page
 
 
-def test_study_reproduced__a_table_not_run_has_the_pid_alone_of_its_task(builder, study, tmp_path):
+def test_study_reproduced__a_table_not_run_has_the_pid_alone_of_its_task(study, tmp_path):
     variant = {"metrics": {"success rate (%)": 99.5, "mean steps": 204.6}}
     table = {"tasks": {"simple": {builder.PID_VARIANT: variant},
                        "hard": {builder.PID_VARIANT: {"metrics": {"success rate (%)": 98.5, "mean steps": 413.9}}}}}
@@ -219,7 +204,7 @@ def test_study_reproduced__a_table_not_run_has_the_pid_alone_of_its_task(builder
     assert exit_info.value.code == 2
 
 
-def test_study_reproduced__one_figure_per_training_curve_a_bootstraps_after_its_pid_episodes(study_files, built):
+def test_study_reproduced__one_figure_per_training_curve_a_bootstraps_after_its_pid_episodes(built):
     study, _ = built
     figures = sorted(os.listdir(study["page"][:-3]))
     assert len(figures) == 16 and "training_6.3.2.1.png" in figures and "training_6.4.2.4.png" in figures
@@ -228,7 +213,7 @@ def test_study_reproduced__one_figure_per_training_curve_a_bootstraps_after_its_
 
 
 @pytest.mark.parametrize("damage", ["corrupt", "no models", "no seeds.json"])
-def test_study_reproduced__a_bad_seeds_json_is_one_error_line_and_exit_2(builder, study, capsys, damage):
+def test_study_reproduced__a_bad_seeds_json_is_one_error_line_and_exit_2(study, capsys, damage):
     folder = f"{study['study']}/simple_full/test_600"
     if damage == "no seeds.json":
         os.remove(f"{folder}/seeds.json")
@@ -241,7 +226,7 @@ def test_study_reproduced__a_bad_seeds_json_is_one_error_line_and_exit_2(builder
     assert len(err.splitlines()) == 1 and err.startswith("error: ") and "test_600" in err
 
 
-def test_study_reproduced__a_missing_study_folder_is_exit_2_and_help_names_the_inputs(builder, study, capsys):
+def test_study_reproduced__a_missing_study_folder_is_exit_2_and_help_names_the_inputs(study, capsys):
     with pytest.raises(SystemExit) as exit_info:
         build(builder, {**study, "study": study["study"] + "_missing"})
     assert exit_info.value.code == 2 and "does not exist" in capsys.readouterr().err
@@ -250,7 +235,7 @@ def test_study_reproduced__a_missing_study_folder_is_exit_2_and_help_names_the_i
     assert exit_info.value.code == 0 and "--presets-dir" in capsys.readouterr().out
 
 
-def test_study_reproduced__scipy_interval_agrees_with_the_projects_bootstrap(builder):
+def test_study_reproduced__scipy_interval_agrees_with_the_projects_bootstrap():
     for values in ([2.665, 3.175, 2.690, 3.236], np.random.default_rng(5).normal(size=10).tolist()):
         assert builder.seed_interval(values) == selection.bootstrap_interval(values, 0.95, 10_000, 0)
     assert builder.seed_interval([100.0] * 4) == (100.0, 100.0, 100.0)
@@ -264,7 +249,7 @@ def numbers(findings, tables=None, curves=None, pid=97.0):
     return findings.Numbers(tables=rows, curves=curves or {})
 
 
-def test_findings__each_rule_both_ways_and_not_run(findings):
+def test_findings__each_rule_both_ways_and_not_run():
     n = lambda tables=None, curves=None: numbers(findings, tables, curves)
     matches = findings.best_matches_pid("6.2", "6.3")
     assert (matches(n({"6.2": 80.0, "6.3": 95.5})), matches(n({"6.2": 93.0})), matches(n({"6.3": 80.0})),
@@ -297,14 +282,14 @@ def test_findings__each_rule_both_ways_and_not_run(findings):
     assert findings.energy_for_deviation(n({})) is None  # nothing run
 
 
-def test_findings__every_rule_holds_on_the_thesiss_own_numbers_and_waits_on_no_numbers(builder):
+def test_findings__every_rule_holds_on_the_thesiss_own_numbers_and_waits_on_no_numbers():
     thesis = builder.thesis_numbers(builder.load_thesis(builder.THESIS_FILE))
     empty = builder.Numbers(tables={}, curves={})
     assert [f.check(thesis) for f in builder.FINDINGS] == ["yes"] * len(builder.FINDINGS)
     assert [f.check(empty) for f in builder.FINDINGS] == [None] * len(builder.FINDINGS)
 
 
-def test_study_reproduced__the_published_codes_sac_gets_its_column_and_its_findings(builder, study, tmp_path):
+def test_study_reproduced__the_published_codes_sac_gets_its_column_and_its_findings(study, tmp_path):
     code_presets, code_study = tmp_path / "code_presets", tmp_path / "code_study"
     code_presets.mkdir()
     (code_presets / "simple_full.yaml").write_text((tmp_path / "presets" / "simple_full.yaml").read_text())

@@ -2,11 +2,20 @@
 
 import csv
 import os
+import subprocess
 import sys
-
-import pytest
+from pathlib import Path
 
 from auvjax.files import results
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def run_ablation(*args):
+    """`python benchmarks/thesis_ablation.py args` from the repository root: (exit code, stderr)."""
+    done = subprocess.run([sys.executable, str(REPO / "benchmarks" / "thesis_ablation.py"), *map(str, args)], cwd=REPO,
+                          capture_output=True, text=True, timeout=600)
+    return done.returncode, done.stderr
 
 METRICS = ("success rate (%)", "collision rate (%)", "timeout rate (%)", "mean steps", "mean ||u|| (rad/s)",
            "mean sum ||u|| (1e5 rad/s)")
@@ -31,13 +40,12 @@ def _write_preset(study, name, per_seed_success, model=646, trained=True):
         results.write_json_atomic(train / "summary.json", {"wall_time_s": 600.0})
 
 
-def test_thesis_ablation__writes_each_presets_seeds_interval_counters_and_the_thesiss_rows(tmp_path, load_script,
-                                                                                           monkeypatch):
+def test_thesis_ablation__writes_each_presets_seeds_interval_counters_and_the_thesiss_rows(tmp_path):
     _write_preset(tmp_path, "text", [81.0, 94.5])
     _write_preset(tmp_path, "sampled_test", [70.0, 90.0], trained=False)  # tests the text preset's training
     out = tmp_path / "page.md"
-    monkeypatch.setattr(sys, "argv", ["thesis_ablation.py", "--study-dir", str(tmp_path), "--out", str(out)])
-    assert load_script("benchmarks/thesis_ablation.py").main() == 0
+    code, err = run_ablation("--study-dir", tmp_path, "--out", out)
+    assert code == 0, err
     page = out.read_text()
     text_row = next(line for line in page.splitlines() if line.startswith("| `text`"))
     assert "81.0 / 94.5; **87.8** [80.5, 95.2]" in text_row  # the seeds, the mean and the interval
@@ -53,13 +61,10 @@ def test_thesis_ablation__writes_each_presets_seeds_interval_counters_and_the_th
     assert "### Model 1300 (Table 6.3)" in page and "at commit `" in page
 
 
-def test_thesis_ablation__an_unreadable_evaluation_is_one_line_and_exit_2(tmp_path, load_script, capsys, monkeypatch):
+def test_thesis_ablation__an_unreadable_evaluation_is_one_line_and_exit_2(tmp_path):
     (tmp_path / "text" / "test_600").mkdir(parents=True)
     (tmp_path / "text" / "test_600" / "seeds.json").write_text("{not json")
-    monkeypatch.setattr(sys, "argv", ["thesis_ablation.py", "--study-dir", str(tmp_path), "--out",
-                                      str(tmp_path / "p.md")])
-    with pytest.raises(SystemExit) as exit_info:
-        load_script("benchmarks/thesis_ablation.py").main()
-    assert exit_info.value.code == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    code, err = run_ablation("--study-dir", tmp_path, "--out", tmp_path / "p.md")
+    assert code == 2
+    err = err.strip().splitlines()
     assert len(err) == 1 and "seeds.json" in err[0] and not os.path.exists(tmp_path / "p.md")

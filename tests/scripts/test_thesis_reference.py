@@ -1,7 +1,8 @@
-"""benchmarks/thesis/chapter6.json, the thesis's chapter-6 numbers the project ships, against the shared reference.
+"""auvjax/experiments/thesis/chapter6.json, the thesis's chapter-6 numbers the package ships, against the shared
+reference.
 
 The first test is explicitly about the shared data: it re-parses ../shared/reference/study-tables.md
-(beside the repository root) with benchmarks/thesis/transcribe.py and asserts the shipped file equals
+(beside the repository root) with auvjax/experiments/thesis/transcribe.py and asserts the shipped file equals
 it table by table and curve by curve. The others need the shipped file alone.
 """
 
@@ -10,10 +11,11 @@ import json
 from pathlib import Path
 
 import pytest
-from thesis import transcribe  # benchmarks/ is on the tests' path (pyproject.toml's pythonpath)
+
+from auvjax.experiments.thesis import transcribe
 
 REPO = Path(__file__).resolve().parents[2]
-SHIPPED = REPO / "benchmarks" / "thesis" / "chapter6.json"
+SHIPPED = REPO / "auvjax" / "experiments" / "thesis" / "chapter6.json"
 REFERENCE = REPO.parent / "shared" / "reference" / "study-tables.md"
 RATES = ("Success rate (%)", "Collision rate (%)", "Timeout failure rate (%)")
 # Rates no count out of the table's test episodes gives (rounded to 0.1 %): Table 6.23's four odd tenths (the

@@ -1,12 +1,12 @@
-"""benchmarks/peer_sac.py validates a peer through the gym adapter on exactly the project's validation episodes."""
-
-import importlib
+"""auvjax.gym_validation (benchmarks/peer_sac.py's) validates a peer through the gym adapter on exactly the project's
+validation episodes."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from auvjax import gym_validation as peer
 from auvjax import metrics
 from auvjax.config import TrainConfig
 from auvjax.policies.pid import PID_POLICY, env_pid_params
@@ -17,11 +17,6 @@ from auvjax.training import validation
 EPISODES = 16
 
 
-@pytest.fixture(scope="module")
-def peer():
-    return importlib.import_module("peer_sac")  # benchmarks/ is on the tests' path (pyproject.toml)
-
-
 def test_peer_validation__gym_episode_minus_one_minus_i_is_validation_episode_i():
     n = 5
     base = jax.random.key(0)
@@ -30,7 +25,7 @@ def test_peer_validation__gym_episode_minus_one_minus_i_is_validation_episode_i(
                                   jax.random.key_data(validation.validation_keys(n, 0)))
 
 
-def test_peer_validation__pid_through_the_gym_path_matches_the_projects_validation(peer):
+def test_peer_validation__pid_through_the_gym_path_matches_the_projects_validation():
     """The same episodes and outcomes; lengths and sum ||u|| up to float32 rounding of two XLA programs.
 
     Exact equality is not possible: the project's validation is one scan-based program (`rollout`),
@@ -65,7 +60,7 @@ def test_peer_validation__pid_through_the_gym_path_matches_the_projects_validati
     assert row["mean_sum_u"] == pytest.approx(expected["mean_sum_u"], rel=1e-3)
 
 
-def test_peer_validation__scaled_observation_divides_the_lengths_by_the_input_length_scale(peer):
+def test_peer_validation__scaled_observation_divides_the_lengths_by_the_input_length_scale():
     config = TrainConfig()
     scale = peer.input_scale(config)
     parts = observations.entry_parts(config.env.observation, 6)

@@ -1,9 +1,10 @@
 """A plain NumPy re-implementation of the RexROV 2 control step, one vehicle at a time.
 
-Two uses: the in-process baseline of `env_throughput.py` (how fast the same physics runs as
-straightforward float64 NumPy in a Python loop, one vehicle per iteration), and an
-independent cross-check of `auvjax.dynamics.vehicle.step_vehicle`
-(tests/dynamics/test_numpy_reference.py). It is written from the equations, not from the
+Two uses: an independent cross-check of `auvjax.dynamics.vehicle.step_vehicle`
+(tests/dynamics/test_numpy_reference.py), and the baseline of `benchmarks/env_throughput.py`, which
+runs `python tests/oracles/numpy_reference.py --steps N` beside its own measurements (how fast the
+same physics runs as straightforward float64 NumPy in a Python loop, one vehicle per iteration:
+one JSON row on stdout). It is written from the equations, not from the
 JAX code: matrices and `@` instead of component tuples, a straight-line RK4.
 
 Same model as `auvjax.dynamics.vehicle.hull_derivative`:
@@ -14,6 +15,11 @@ first-order lag x(t) = c + (x0 - c) exp(-t / T_p) at every RK stage time.
 """
 
 from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
 
 import numpy as np
 
@@ -99,3 +105,31 @@ class NumpyVehicle:
         y = y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         y[3:6] = np.mod(y[3:6] + np.pi, 2.0 * np.pi) - np.pi
         return y[:6], y[6:], prop_at(dt)
+
+
+def time_steps(steps: int, repeats: int = 3) -> dict:
+    """The RexROV 2's physics in plain float64 NumPy, one vehicle per Python iteration: env_throughput's row."""
+    from auvjax.vehicles import load_vehicle
+
+    reference = NumpyVehicle(load_vehicle("rexrov2").physics)
+    rng = np.random.default_rng(0)
+    commands = rng.uniform(-240.0, 240.0, (steps, 6))
+    current = np.array([0.3, 0.1, 0.0])
+    times = []
+    for _ in range(repeats):
+        eta, nu, prop = np.array([0, 0, -20.0, 0, 0, 0]), np.zeros(6), np.zeros(6)
+        start = time.perf_counter()
+        for command in commands:
+            eta, nu, prop = reference.step(eta, nu, prop, command, current)
+        times.append(time.perf_counter() - start)
+    median = statistics.median(times)
+    return {"what": "numpy_physics", "num_envs": 1, "steps": steps, "median_s": median, "times_s": times,
+            "env_steps_per_s": steps / median, "dtype": "float64"}
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description="time the NumPy control step (one JSON row on stdout)")
+    parser.add_argument("--steps", type=int, default=300, help="control steps per timed run")
+    parser.add_argument("--repeats", type=int, default=3, help="timed runs (median reported)")
+    arguments = parser.parse_args()
+    print(json.dumps(time_steps(arguments.steps, arguments.repeats)))

@@ -3,9 +3,9 @@
 The reference is the thesis's chapter 6 (Y. Sola, ENSTA Bretagne) copied by script from its text
 file; this reads its index, its 28 tables and its 16 training-curve lists and writes them, values
 as printed (JSON number literals with the printed digits, "X" as null, Σ‖u‖ in units of 1e5), to
-benchmarks/thesis/chapter6.json, which the project reads at run time (never the shared folder).
+auvjax/experiments/thesis/chapter6.json, which the project reads at run time (never the shared folder).
 `parse_reference` is also what tests/scripts/test_thesis_reference.py re-parses the reference with.
-Run: .venv/bin/python benchmarks/thesis/transcribe.py [--reference PATH] [--out PATH]
+Run: .venv/bin/python -m auvjax.experiments.thesis.transcribe [--reference PATH] [--out PATH]
 """
 
 from __future__ import annotations
@@ -16,11 +16,10 @@ import re
 from pathlib import Path
 from typing import Any
 
-REPO = Path(__file__).resolve().parents[2]
-REFERENCE = REPO.parent / "shared" / "reference" / "study-tables.md"
-OUT = REPO / "benchmarks" / "thesis" / "chapter6.json"
+REFERENCE = Path("..") / "shared" / "reference" / "study-tables.md"  # beside the repository root (run from there)
+OUT = Path(__file__).resolve().parent / "chapter6.json"
 SOURCE = ("Y. Sola, PhD thesis (ENSTA Bretagne), chapter 6: Tables 6.1-6.28 and the training lists "
-          "'number of success for each 100 episodes'; transcribed by benchmarks/thesis/transcribe.py from the "
+          "'number of success for each 100 episodes'; transcribed by auvjax/experiments/thesis/transcribe.py from the "
           "shared reference study-tables.md (itself copied by script from the thesis's text file), values as printed")
 NOTES = {"(Success)": "a row computed over the successful test episodes only; the others over all test episodes",
          "Mean of Σ‖u‖ (·10^5)": "printed x 10^-5: the value in units of 1e5 (as the thesis prints it)",

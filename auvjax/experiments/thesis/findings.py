@@ -2,13 +2,11 @@
 
 Each rule reads a `Numbers` (every table's PID and SAC value per thesis row, every training curve's
 successes per 100 episodes, one list per seed) and returns a status: "yes" (the finding holds),
-"partly", "no", or None (an experiment the rule needs has not been run). benchmarks/study_reproduced.py
+"partly", "no", or None (an experiment the rule needs has not been run). auvjax.experiments.thesis.page
 applies every rule to the thesis's own numbers (each should hold there: tests) and to auvjax's. The
 thresholds are the constants below; `Finding.rule` states them in the page's words.
 """
 
-# No `from __future__ import annotations`: tests load this file as a module outside sys.modules, where
-# dataclasses cannot resolve string annotations.
 import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 

@@ -8,11 +8,11 @@ and writes one page (default docs/results/study-reproduced.md) with, per table, 
 SAC beside auvjax's PID (the same paired episodes) and SAC (each seed, the mean with a 95 % bootstrap
 interval over seeds), the updates and env steps of each tested model, one figure per experiment of
 the training successes per 100 episodes beside it (study-reproduced/*.png), and the thesis's findings
-with a status computed by the rules of benchmarks/thesis/findings.py. The thesis's numbers are
-benchmarks/thesis/chapter6.json. A table whose experiment has not been run is listed, "not run yet".
+with a status computed by the rules of auvjax/experiments/thesis/findings.py. The thesis's numbers are
+auvjax/experiments/thesis/chapter6.json. A table whose experiment has not been run is listed, "not run yet".
 Exit 0 when written; 2, with one line, on a missing or unreadable input.
 
-    .venv/bin/python benchmarks/study_reproduced.py --study-dir runs/thesis
+    .venv/bin/python -m auvjax.experiments.thesis --study-dir runs/thesis
 """
 
 import argparse
@@ -24,9 +24,12 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from thesis.findings import FINDINGS, LEARNED_SUCCESS, Numbers, Status, not_run
-from thesis.study_files import (
+
+from auvjax.cli import fail
+from auvjax.experiments.thesis.findings import FINDINGS, LEARNED_SUCCESS, Numbers, Status, not_run
+from auvjax.experiments.thesis.study_files import (
     BLOCK,
+    THESIS_FILE,
     THESIS_ROWS,
     InputError,
     Measured,
@@ -39,12 +42,8 @@ from thesis.study_files import (
     read_presets,
     read_study,
 )
-
-from auvjax.cli import fail, run_script
 from auvjax.files import provenance, results
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-THESIS_FILE = os.path.join(REPO, "benchmarks", "thesis", "chapter6.json")
 DIVERGED = "diverged rate (%)"  # auvjax's fourth outcome, which the thesis has not: an extra row
 CONFIDENCE, RESAMPLES, BOOTSTRAP_SEED = 0.95, 10_000, 0
 NOT_RUN = "not run yet"
@@ -113,10 +112,10 @@ def _printed(value: Any) -> str:
 
 # The PID alone on the default boxes (benchmarks/pid_table.py): the same 500 paired test episodes of
 # seed 0 as the study's evaluations, so a table not run yet still has auvjax's PID beside the thesis's.
-PID_TABLE = os.path.join(REPO, "benchmarks", "results", "pid_table", "pid_table.json")
+PID_TABLE = os.path.join("benchmarks", "results", "pid_table", "pid_table.json")  # from the repository root
 PID_VARIANT = "trajectory, study noise (default)"
 # The published code's SAC (configs/thesis_code/, one update per env step): its study's summary files.
-CODE_STUDY = os.path.join(REPO, "benchmarks", "results", "thesis_code")
+CODE_STUDY = os.path.join("benchmarks", "results", "thesis_code")
 PID_ALONE = "‡"
 
 
@@ -327,11 +326,12 @@ def build_page(thesis: Mapping[str, Any], study: Sequence[Measured], skipped: Se
     mapping = [f"| {row} | {_code(project_metric(row))} |" for row in THESIS_ROWS]
     lines = [
         "# The thesis's chapter 6 beside auvjax", "",
-        f"Written by `{command}` at commit `{provenance.git_commit(REPO)}` on "
+        f"Written by `{command}` at commit `{provenance.git_commit(os.path.dirname(os.path.abspath(__file__)))}` on "
         f"{cpu.get('model') or cpu.get('processor') or 'unknown'} "
         f"({cpu.get('logical_cpus')} logical CPUs, {cpu.get('machine')}), from the study folder `{study_dir}` and "
         f"the presets `{presets_dir}`. The thesis's numbers (Y. Sola, ENSTA Bretagne, chapter 6) are "
-        "`benchmarks/thesis/chapter6.json`, as printed: \"X\" where the thesis has no value, Σ‖u‖ in units of 1e5.",
+        "`auvjax/experiments/thesis/chapter6.json`, as printed: \"X\" where the thesis has no value, Σ‖u‖ in units "
+        "of 1e5.",
         "", f"**{run} of {len(thesis['tables'])} tables run.** Per table: the thesis's PID and SAC; auvjax's PID on "
         "the same paired test episodes as its SAC; auvjax's SAC per seed (each seed's model N, the thesis's tested "
         f"model N) and the mean over seeds with its 95 % percentile-bootstrap interval (scipy.stats.bootstrap, "
@@ -359,7 +359,8 @@ def build_page(thesis: Mapping[str, Any], study: Sequence[Measured], skipped: Se
               "Where the PID drives the training (learning from demonstration) the successes are the PID's, in the "
               "thesis as in auvjax.", "", *curve_lines(thesis, study, page, figures_dir),
               "## Findings", "",
-              "Each status is computed from the numbers above by the rule beside it (benchmarks/thesis/findings.py); "
+              "Each status is computed from the numbers above by the rule beside it "
+              "(auvjax/experiments/thesis/findings.py); "
               "the rule is also applied to the thesis's own numbers, where every rule should hold. A rule that needs "
               "an experiment not run yet says so. Each finding is judged on both of auvjax's SACs: the thesis text's "
               "(the presets above) and the published code's (its presets, at one update per env step).", "",
@@ -376,7 +377,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", default="docs/results/study-reproduced.md", help="the page written")
     parser.add_argument("--figures-dir", default=None, help="where the figures go (default: beside the page, "
                         "in a folder of its name: docs/results/study-reproduced/)")
-    parser.add_argument("--thesis", default=THESIS_FILE, help="the thesis's numbers (benchmarks/thesis/chapter6.json)")
+    parser.add_argument("--thesis", default=THESIS_FILE,
+                        help="the thesis's numbers (auvjax/experiments/thesis/chapter6.json)")
     parser.add_argument("--code-study-dir", default=CODE_STUDY, help="the study folder of the published code's SAC "
                         "(study.py on --code-presets-dir); a missing folder: its column says not run yet")
     parser.add_argument("--code-presets-dir", default="configs/thesis_code", help="the code's SAC's presets")
@@ -384,7 +386,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         "pid_table.json), for the tables not run yet; a missing file: none")
     args = parser.parse_args(argv)
     figures_dir = args.figures_dir or os.path.splitext(args.out)[0]
-    command = "python benchmarks/study_reproduced.py" + "".join(
+    command = "python -m auvjax.experiments.thesis" + "".join(
         f" {shlex.quote(a)}" for a in (sys.argv[1:] if argv is None else argv))
     try:
         thesis = load_thesis(args.thesis)
@@ -404,6 +406,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"wrote {args.out} and its figures in {figures_dir}")
     return 0
 
-
-if __name__ == "__main__":
-    run_script(main)

@@ -1,4 +1,4 @@
-"""A thesis study's files as the page builder (benchmarks/study_reproduced.py) reads them, and the metric mapping.
+"""A thesis study's files as the page builder (auvjax.experiments.thesis.page) reads them, and the metric mapping.
 
 study.py's layout: OUT/<preset>/train/ (config.json, summary.json, episodes.csv, validation.csv),
 OUT/<preset>/test/seeds.json (each seed's validation-chosen model) and OUT/<preset>/test_<N>/seeds.json
@@ -22,6 +22,8 @@ import yaml
 
 from auvjax.config import ConfigError
 from auvjax.evaluation import selection
+
+THESIS_FILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "chapter6.json")  # the thesis's numbers
 
 # The thesis's row (without its "(Success) " prefix) -> the metric of metrics.summary / seeds.json, and the
 # decimals auvjax's values are shown with. The "(Success)" rows are the project's " (S)" metrics.

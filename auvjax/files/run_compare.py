@@ -1,9 +1,8 @@
-"""What faults.py and faults_under_load.py compare: run folders that an exact resume must leave unchanged.
+"""Two run folders that an exact resume must leave equal: what a fault check compares.
 
 `compare_training(reference, run)` lists the differences between two train.py run folders
 (checkpoint state checksums, episodes.csv, losses.csv, validation.csv without its wall clock,
-summary.json's counts); `read_rows` reads a CSV without the named columns. A module of the two
-scripts, not a script.
+summary.json's counts); `read_rows` reads a CSV without the named columns.
 """
 
 from __future__ import annotations
@@ -13,8 +12,6 @@ import glob
 import json
 import os
 from typing import Any
-
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def read_rows(path: str, drop: tuple[str, ...] = ()) -> list[dict[str, str]]:
