@@ -315,3 +315,39 @@ def test_study_reproduced__the_published_codes_sac_gets_its_column_and_its_findi
     # the rule's 5 for "partly", beyond its 2 for "reproduced".
     assert text == "**reproduced** (on 6.2, 6.3; 6.4 not run yet)"
     assert code == "**partly** (on 6.2; 6.3, 6.4 not run yet) |"
+
+
+def test_study_summary__the_page_from_the_summary_alone_is_the_page_from_the_study_folder(study, tmp_path):
+    from auvjax.experiments.thesis import summary as summary_command
+
+    assert build(builder, study) == 0
+    full = open(study["page"], encoding="utf-8").read()
+    alone = tmp_path / "summary_alone"
+    assert summary_command.main(["--study-dir", study["study"], "--presets-dir", study["presets"], "--out",
+                                 str(alone / study_files.SUMMARY_FILE)]) == 0
+    assert sorted(os.listdir(alone)) == [study_files.SUMMARY_FILE]  # the one file, no episodes.csv beside it
+    page = {**study, "study": str(alone), "page": str(tmp_path / "alone" / "study-reproduced.md")}
+    # No validation.csv, episodes.csv or checkpoint beside it: the counters and curves come from the summary.
+    assert build(builder, page) == 0
+    rebuilt = open(page["page"], encoding="utf-8").read()
+    assert rebuilt.replace(str(alone), study["study"]).splitlines()[3:] == full.splitlines()[3:]
+    assert "| 280,000 | 280,000 |" in rebuilt and "**3 of 28 tables run.**" in rebuilt  # bootstrap_soft's updates
+    figures = lambda path: sorted(os.listdir(os.path.splitext(path)[0]))
+    assert figures(page["page"]) == figures(study["page"])
+
+
+WRITTEN_BY = re.compile(r"Written by `[^`]*` at commit `[^`]*`")
+
+
+def test_results_page__the_committed_study_reproduced_page_is_what_the_committed_summaries_give(tmp_path,
+                                                                                               monkeypatch):
+    """docs/results/study-reproduced.md from benchmarks/results/thesis (its study_summary.json) and the PID's
+    table, regenerated: the same page, its command and commit aside, and the same figures."""
+    repo = Path(__file__).resolve().parents[2]
+    monkeypatch.chdir(repo)  # the page names its inputs as the command did: relative to the repository
+    out = tmp_path / "study-reproduced.md"
+    assert builder.main(["--study-dir", "benchmarks/results/thesis", "--out", str(out)]) == 0
+    committed = (repo / "docs" / "results" / "study-reproduced.md").read_text(encoding="utf-8")
+    assert WRITTEN_BY.sub("", out.read_text(encoding="utf-8")) == WRITTEN_BY.sub("", committed)
+    assert sorted(os.listdir(tmp_path / "study-reproduced")) == sorted(
+        os.listdir(repo / "docs" / "results" / "study-reproduced"))

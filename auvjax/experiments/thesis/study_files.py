@@ -254,6 +254,9 @@ class Measured:
 
 
 def read_study(study_dir: str, experiments: Sequence[Experiment]) -> list[Measured]:
+    """Each experiment's training and tests: from the study's SUMMARY_FILE where it has one, else from its folders."""
+    if os.path.isfile(os.path.join(study_dir, SUMMARY_FILE)):
+        return read_summary(study_dir, experiments)
     out = []
     for e in experiments:
         root = os.path.join(study_dir, e.preset)
@@ -261,3 +264,55 @@ def read_study(study_dir: str, experiments: Sequence[Experiment]) -> list[Measur
         out.append(Measured(e, read_training(os.path.join(study_dir, e.training, "train")),
                             read_tested(os.path.join(root, "test")), tested))
     return out
+
+
+# A study's summary: what the page reads of each training and test folder, in one file beside them (or alone).
+SUMMARY_FILE = "study_summary.json"
+SUMMARY_FORMAT = "auvjax thesis study summary 1"
+
+
+def study_summary(study_dir: str, study: Sequence[Measured]) -> dict[str, Any]:
+    """The summary of `study` (read from `study_dir`): per training its config, summary.json, the counters of every
+    model (its tested models' from their checkpoints where validation.csv has no row) and its curves; per test
+    folder its models, metrics and episodes. Folders are named relative to `study_dir`."""
+    trainings: dict[str, Any] = {}
+    tests: dict[str, Any] = {}
+    for m in study:
+        evaluations = {"test": m.chosen, **{f"test_{n}": t for n, t in m.tested.items()}}
+        for name, t in evaluations.items():
+            if t is not None:
+                tests[f"{m.experiment.preset}/{name}"] = {"models": t.models, "metrics": t.metrics,
+                                                          "episodes": t.episodes}
+        if m.training is None:
+            continue
+        counters = dict(m.training.counters)
+        for t in filter(None, evaluations.values()):
+            for model in t.models:
+                key = (int(model["model"]), int(model.get("seed_index", 0)))
+                found = m.training.model_counters(model)
+                if key not in counters and found[0] is not None:
+                    counters[key] = (int(found[0]), int(found[1] or 0))
+        trainings[m.experiment.training] = {
+            "config": m.training.config, "summary": m.training.summary, "curves": m.training.curves,
+            "counters": [[model, member, *counts] for (model, member), counts in sorted(counters.items())]}
+    return {"format": SUMMARY_FORMAT, "trainings": trainings, "tests": tests}
+
+
+def read_summary(study_dir: str, experiments: Sequence[Experiment]) -> list[Measured]:
+    """`read_study` from the study's SUMMARY_FILE alone: the same values its folders gave when it was written."""
+    path = os.path.join(study_dir, SUMMARY_FILE)
+    data = read_json(path, "the study's summary")
+    if not isinstance(data, dict) or data.get("format") != SUMMARY_FORMAT:
+        raise InputError(f"{path} is not a study summary (format {SUMMARY_FORMAT!r})")
+    try:
+        tests = {name: Tested(folder=os.path.join(study_dir, name), models=t["models"], metrics=t["metrics"],
+                              episodes=t["episodes"]) for name, t in data["tests"].items()}
+        trainings = {name: Training(folder=os.path.join(study_dir, name, "train"), config=t["config"],
+                                    summary=t["summary"], curves=t["curves"],
+                                    counters={(m, s): (g, e) for m, s, g, e in t["counters"]})
+                     for name, t in data["trainings"].items()}
+    except (KeyError, TypeError, ValueError) as error:
+        raise InputError(f"{path} is not a study summary: {error!r}") from None
+    return [Measured(e, trainings.get(e.training), tests.get(f"{e.preset}/test"),
+                     {n: t for n in e.tables if (t := tests.get(f"{e.preset}/test_{n}")) is not None})
+            for e in experiments]
