@@ -6,8 +6,9 @@ nothing lost and nothing counted twice:
 - training: `train.py --seeds 4` with the defaults, cut to `--load-episodes` episodes per seed,
   SIGKILLed once at a random moment after its first validated model and continued with
   `--resume`. Its validation.csv must equal, row for row (wall_time_s aside), the same models of
-  an uninterrupted run of the defaults (`--load-reference`, by default the committed 4-seed run
-  benchmarks/results/default4_study_pid/validation.csv, 5000 episodes); with `--load-reference-run`
+  an uninterrupted run of the defaults (`--load-reference`, by default the 4-seed run
+  benchmarks/results/default4_study_pid/validation.csv, 5000 episodes, kept in git history: restore it
+  with the command of benchmarks/results/index.json); with `--load-reference-run`
   (a local full run folder) its episodes.csv and losses.csv must also be that run's first rows.
   Its episodes.csv holds each (member, episode) once and summary.json counts them.
 - sweep: two `sweep.py` workers on one SQLite study (configs/sweeps/bench_small.yaml trials,
@@ -376,6 +377,14 @@ def check_all(work: str, report: dict[str, Any], reference: str, reference_run: 
         part["identical"] = not part["problems"]
     return report
 
+def _restore_command(folder: str) -> str:
+    """The command of benchmarks/results/index.json that restores `folder` (a path from the repository root)."""
+    with open(os.path.join(REPO, "benchmarks", "results", "index.json"), encoding="utf-8") as f:
+        index = json.load(f)
+    entry = next(e for e in index["entries"] if e["path"] == folder)
+    return index["restore"].format(**entry)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seed", type=int, default=0, help="seed of the kill moments")
@@ -400,6 +409,9 @@ def _under_load(args: argparse.Namespace) -> int:
         raise SystemExit("--load-config needs --load-reference (the default reference is the default config's)")
     work = os.path.abspath(args.work_dir)
     reference = os.path.abspath(args.load_reference or os.path.join(REPO, DEFAULT_REFERENCE))
+    if not os.path.isfile(reference):
+        raise SystemExit(f"no reference validation.csv at {reference}: pass --load-reference, or restore the default "
+                         f"run's files from git history ({_restore_command(os.path.dirname(DEFAULT_REFERENCE))})")
     if args.load_check_only:
         with open(os.path.join(work, "tracks.json")) as f:
             tracks = check_all(work, json.load(f), reference, args.load_reference_run)
