@@ -2,6 +2,7 @@
 
 import csv
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -68,3 +69,15 @@ def test_thesis_ablation__an_unreadable_evaluation_is_one_line_and_exit_2(tmp_pa
     assert code == 2
     err = err.strip().splitlines()
     assert len(err) == 1 and "seeds.json" in err[0] and not os.path.exists(tmp_path / "p.md")
+
+
+def test_thesis_ablation__the_committed_page_is_what_the_committed_summaries_give(tmp_path):
+    """docs/results/thesis-ablation.md from benchmarks/results/thesis_ablation (the files the script reads: each
+    test's seeds.json, each training's summary.json and validation.csv), regenerated: the same page, its command
+    and commit aside."""
+    out = tmp_path / "thesis-ablation.md"
+    code, err = run_ablation("--study-dir", "benchmarks/results/thesis_ablation", "--out", out)
+    assert code == 0, err
+    written_by = re.compile(r"Written by `[^`]*` at commit `[^`]*`")
+    committed = (REPO / "docs" / "results" / "thesis-ablation.md").read_text(encoding="utf-8")
+    assert written_by.sub("", out.read_text(encoding="utf-8")) == written_by.sub("", committed)
