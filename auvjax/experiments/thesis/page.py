@@ -370,7 +370,8 @@ def build_page(thesis: Mapping[str, Any], study: Sequence[Measured], skipped: Se
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Exit 0 once the page and its figures are written; 2 with one line on a missing or unreadable input."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog=__doc__.split("\n\n", 1)[1],
+    parser = argparse.ArgumentParser(prog="python -m auvjax.experiments.thesis",
+                                     description=__doc__.split("\n\n")[0], epilog=__doc__.split("\n\n", 1)[1],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--study-dir", default="runs/thesis", help="the thesis study folder study.py wrote")
     parser.add_argument("--presets-dir", default="configs/thesis", help="the presets with their thesis: blocks")

@@ -25,7 +25,8 @@ from auvjax.files import results
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m auvjax.experiments.thesis.summary",
+                                     description=__doc__.split("\n\n")[0])
     parser.add_argument("--study-dir", required=True, help="the thesis study folder study.py wrote")
     parser.add_argument("--presets-dir", default="configs/thesis", help="the presets with their thesis: blocks")
     parser.add_argument("--out", required=True, help=f"the summary written (the page reads a folder's {SUMMARY_FILE})")

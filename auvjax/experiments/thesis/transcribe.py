@@ -101,7 +101,8 @@ def to_json_text(data: dict[str, Any]) -> str:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m auvjax.experiments.thesis.transcribe",
+                                     description=__doc__.split("\n\n")[0])
     parser.add_argument("--reference", type=Path, default=REFERENCE, help="the shared reference (default %(default)s)")
     parser.add_argument("--out", type=Path, default=OUT, help="the JSON written (default %(default)s)")
     args = parser.parse_args()
