@@ -10,6 +10,11 @@ model and the training's minutes; the thesis's own SAC and PID of the table besi
 one line, on an unreadable input.
 
     .venv/bin/python benchmarks/thesis_ablation.py --study-dir runs/thesis_ablation
+
+`--write-summary DIR/study_summary.json` also writes the numbers the page reads (each test's models and
+metrics, each training's summary.json and validation.csv counters) as one file, the format of
+`python -m auvjax.experiments.thesis.summary`; a study folder holding that file is read from it alone
+(benchmarks/results/thesis_ablation/ holds the committed study's).
 """
 
 import argparse
@@ -20,7 +25,7 @@ import shlex
 import sys
 
 from auvjax.cli import fail, run_script
-from auvjax.experiments.thesis.study_files import THESIS_FILE
+from auvjax.experiments.thesis.study_files import SUMMARY_FILE, SUMMARY_FORMAT, THESIS_FILE
 from auvjax.files import provenance, results
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -48,19 +53,68 @@ def read_json(path: str):
         raise ValueError(f"cannot read {path}: {error}") from None
 
 
-def counters(train_dir: str, tested_models: list[dict]) -> tuple[list[int], list[int]]:
-    """(updates, env steps) per seed at each seed's tested model, from the training's validation.csv."""
-    path = os.path.join(train_dir, "validation.csv")
+def read_counters(path: str) -> dict[tuple[int, int], tuple[int, int]]:
+    """{(model, member): (updates, env steps)} of a training's validation.csv."""
     try:
         with open(path, encoding="utf-8", newline="") as f:
-            rows = {(int(r["model"]), int(r["member"])): r for r in csv.DictReader(f)}
+            return {(int(r["model"]), int(r["member"])): (int(r["grad_steps"]), int(r["env_steps"]))
+                    for r in csv.DictReader(f)}
     except (OSError, KeyError, ValueError) as error:
         raise ValueError(f"cannot read {path}: {error}") from None
+
+
+class Study:
+    """The study's tests and trainings as the page reads them: its study_summary.json where it has one (the files
+    below, in one file: `--write-summary`), else its folders: each test's seeds.json, each training's summary.json
+    and validation.csv."""
+
+    def __init__(self, study_dir: str):
+        self.study_dir = study_dir
+        path = os.path.join(study_dir, SUMMARY_FILE)
+        self.packed = read_json(path) if os.path.isfile(path) else None
+        if self.packed is not None and self.packed.get("format") != SUMMARY_FORMAT:
+            raise ValueError(f"{path} is not a study summary (format {SUMMARY_FORMAT!r})")
+
+    def tested(self, name: str, model: int) -> dict | None:
+        """The seeds.json of preset `name`'s test of model `model` (models, metrics), None if not run."""
+        if self.packed is not None:
+            return self.packed["tests"].get(f"{name}/test_{model}")
+        path = os.path.join(self.study_dir, name, f"test_{model}", "seeds.json")
+        return read_json(path) if os.path.isfile(path) else None
+
+    def training(self, name: str) -> tuple[dict, dict[tuple[int, int], tuple[int, int]]]:
+        """(summary.json, validation.csv's counters) of the training `name`."""
+        if self.packed is not None:
+            entry = self.packed["trainings"][name]
+            return entry["summary"], {(m, s): (g, e) for m, s, g, e in entry["counters"]}
+        train = os.path.join(self.study_dir, name, "train")
+        return read_json(os.path.join(train, "summary.json")), read_counters(os.path.join(train, "validation.csv"))
+
+    def summary(self) -> dict:
+        """The study's summary (the format of auvjax.experiments.thesis's): every test and training the page reads."""
+        tests = {f"{name}/test_{model}": {"models": t["models"], "metrics": t["metrics"], "episodes": None}
+                 for name in PRESETS for model in MODELS if (t := self.tested(name, model)) is not None}
+        trainings = {}
+        for name in sorted({training_of(name) for name in PRESETS}):
+            if os.path.isfile(os.path.join(self.study_dir, name, "train", "summary.json")):
+                summary, counts = self.training(name)
+                trainings[name] = {"config": {}, "summary": summary, "curves": [],
+                                   "counters": [[m, s, *c] for (m, s), c in sorted(counts.items())]}
+        return {"format": SUMMARY_FORMAT, "trainings": trainings, "tests": tests}
+
+
+def training_of(name: str) -> str:
+    return "text" if name == "sampled_test" else name  # sampled_test tests the text preset's training
+
+
+def counters(study: Study, name: str, tested_models: list[dict]) -> tuple[list[int], list[int]]:
+    """(updates, env steps) per seed at each seed's tested model, from the training's validation.csv."""
+    _, rows = study.training(name)
     keys = [(int(m["model"]), int(m["seed_index"])) for m in tested_models]
     if any(key not in rows for key in keys):
-        raise ValueError(f"{path} has no row for a tested model: {[m['model'] for m in tested_models]}")
-    picked = [rows[key] for key in keys]
-    return [int(r["grad_steps"]) for r in picked], [int(r["env_steps"]) for r in picked]
+        raise ValueError(f"{name}'s training has no validation row for a tested model: "
+                         f"{[m['model'] for m in tested_models]}")
+    return [rows[key][0] for key in keys], [rows[key][1] for key in keys]
 
 
 def cell(entry: dict, decimals: int) -> str:
@@ -68,7 +122,7 @@ def cell(entry: dict, decimals: int) -> str:
     return f"{seeds}; **{entry['mean']:.{decimals}f}** [{entry['low']:.{decimals}f}, {entry['high']:.{decimals}f}]"
 
 
-def table(study_dir: str, model: int, thesis: dict) -> list[str]:
+def table(study: Study, model: int, thesis: dict) -> list[str]:
     rows = {r["metric"]: r for r in thesis["rows"]}
     head = ["preset", "the code's", *(label for _, label, _ in COLUMNS), "updates per seed", "env steps per seed",
             "training min"]
@@ -77,17 +131,15 @@ def table(study_dir: str, model: int, thesis: dict) -> list[str]:
              "| " + " | ".join(head) + " |", "|---|---|" + "---:|" * (len(head) - 2)]
     pids: dict[tuple[str, ...], list[str]] = {}  # the PID's cells on a preset's episodes -> the presets with them
     for name, switched in PRESETS.items():
-        folder = os.path.join(study_dir, name, f"test_{model}")
-        if not os.path.isfile(os.path.join(folder, "seeds.json")):
+        tested = study.tested(name, model)
+        if tested is None:
             lines.append(f"| `{name}` | {switched} | not run yet |" + " |" * (len(head) - 3))
             continue
-        tested = read_json(os.path.join(folder, "seeds.json"))
         metrics = tested["metrics"]
         pid = tuple(f"{metrics[metric]['PID']:.{decimals}f}" for metric, _, decimals in COLUMNS)
         pids.setdefault(pid, []).append(f"`{name}`")
-        train = os.path.join(study_dir, "text" if name == "sampled_test" else name, "train")
-        updates, env_steps = counters(train, tested["models"])
-        summary = read_json(os.path.join(train, "summary.json"))
+        updates, env_steps = counters(study, training_of(name), tested["models"])
+        summary, _ = study.training(training_of(name))
         minutes = summary.get("wall_time_s", float("nan")) / 60
         values = [cell(metrics[metric], decimals) for metric, _, decimals in COLUMNS]
         lines.append(f"| `{name}` | {switched} | " + " | ".join(values) + " | "
@@ -106,10 +158,15 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--study-dir", default="runs/thesis_ablation", help="study.py's folder of the presets")
     parser.add_argument("--out", default=os.path.join(REPO, "docs", "results", "thesis-ablation.md"))
+    parser.add_argument("--write-summary", default=None, metavar="PATH",
+                        help=f"also write the study's {SUMMARY_FILE}: the numbers the page reads, in one file")
     args = parser.parse_args()
     thesis = {t["table"]: t for t in read_json(THESIS_FILE)["tables"]}
     try:
-        body = [line for model in MODELS for line in table(args.study_dir, model, thesis[MODELS[model]])]
+        study = Study(args.study_dir)
+        body = [line for model in MODELS for line in table(study, model, thesis[MODELS[model]])]
+        if args.write_summary:
+            results.write_json_atomic(args.write_summary, study.summary())
     except (ValueError, KeyError) as error:
         fail(str(error))
     command = "python " + " ".join(shlex.quote(a) for a in [os.path.relpath(__file__, REPO), *sys.argv[1:]])

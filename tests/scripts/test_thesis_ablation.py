@@ -72,9 +72,9 @@ def test_thesis_ablation__an_unreadable_evaluation_is_one_line_and_exit_2(tmp_pa
 
 
 def test_thesis_ablation__the_committed_page_is_what_the_committed_summaries_give(tmp_path):
-    """docs/results/thesis-ablation.md from benchmarks/results/thesis_ablation (the files the script reads: each
-    test's seeds.json, each training's summary.json and validation.csv), regenerated: the same page, its command
-    and commit aside."""
+    """docs/results/thesis-ablation.md from benchmarks/results/thesis_ablation (its study_summary.json: each test's
+    models and metrics, each training's summary.json and validation counters), regenerated: the same page, its
+    command and commit aside."""
     out = tmp_path / "thesis-ablation.md"
     code, err = run_ablation("--study-dir", "benchmarks/results/thesis_ablation", "--out", out)
     assert code == 0, err
