@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from auvjax.config import EnvConfig, EvalConfig, TrainConfig
+from auvjax.config import EnvConfig, EvalConfig, SacConfig, TrainConfig
 from auvjax.evaluation import controllers, selection
 from auvjax.files import checkpoints, results
 from auvjax.learning.demonstrations import make_study_trainer
@@ -62,7 +62,8 @@ def _running_statistics(policy, layers, slope, obs, rng):
     return stats
 
 
-def make_run(out, sac, obs=None, env=ENV, seed=0):
+def make_run(out: str | os.PathLike, sac: SacConfig, obs: np.ndarray | None = None, env: EnvConfig = ENV,
+             seed: int = 0) -> TrainConfig:
     """A two-member run folder of random weights with models 4 and 8 (the module docstring); returns its TrainConfig.
 
     With batch norm the running statistics come from `obs` (observations of `env`).
@@ -94,7 +95,7 @@ def make_run(out, sac, obs=None, env=ENV, seed=0):
     return config
 
 
-def evaluate_commands(model, member, obs, env=ENV):
+def evaluate_commands(model: str, member: int, obs: np.ndarray, env: EnvConfig = ENV) -> np.ndarray:
     """What evaluate.py's SAC commands [rad/s] for each observation: its Controller's act, vmapped."""
     env_params = make_env_params(env)
     sac, _ = controllers.load_sac_controller(EvalConfig(model=model, member=member, env=env), env_params)
