@@ -51,3 +51,34 @@ def test_docs__every_relative_link_of_the_readme_and_the_docs_names_a_file_that_
             if not (page.parent / target).exists():
                 broken.append(f"{page.relative_to(REPO)}: {target}")
     assert not broken, broken
+
+
+def test_readme__its_generated_blocks_are_what_the_committed_summaries_give(tmp_path):
+    """The headline and the findings come from benchmarks/results/ by `python -m auvjax.readme`."""
+    from auvjax import readme
+
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    assert {m.group(2) for m in readme.BLOCK.finditer(text)} == set(readme.GENERATORS)
+    cwd = os.getcwd()
+    os.chdir(REPO)  # the summaries' paths are the repository's
+    try:
+        blocks = {name: make() for name, make in readme.GENERATORS.items()}
+        assert readme.render(text, blocks) == text, "README.md is stale: run python -m auvjax.readme"
+        assert readme.main(["--check"]) == 0
+        stale = tmp_path / "README.md"
+        stale.write_text(text.replace(blocks["headline"], "**Headline**: 100 % success, half the energy.\n"))
+        assert readme.main(["--check", "--readme", str(stale)]) == 1  # a hand-edited figure is caught
+    finally:
+        os.chdir(cwd)
+    assert len(text.splitlines()) <= 130, "the README is the front door: keep it short, details go to docs/"
+
+
+def test_readme__the_findings_table_marks_each_finding_under_both_sacs():
+    from auvjax import readme
+    from auvjax.experiments.thesis.findings import FINDINGS
+
+    marks = {"text": ["yes"] * len(FINDINGS), "code": [None] * len(FINDINGS)}
+    marks["text"][0], marks["code"][0] = "no", "partly"
+    rows = [line for line in readme.thesis_block(marks).splitlines() if line.startswith("| ") and "§" in line]
+    assert len(rows) == len(FINDINGS)
+    assert rows[0].endswith("| **not reproduced** | partly |") and rows[1].endswith("| reproduced | not run yet |")

@@ -1,0 +1,133 @@
+"""The README's figures, generated from the committed results summaries: `python -m auvjax.readme`.
+
+The README holds two generated blocks, each between `<!-- generated: NAME -->` and
+`<!-- end generated -->`: `headline` (the default SAC against the PID on the paired test
+episodes of its 4-seed run, and its failures on fresh episodes) and `thesis` (each of the thesis's
+findings marked under both of auvjax's SACs, as docs/results/study-reproduced.md marks them).
+Run from the repository's root, it rewrites those blocks in place; `--check` exits 1 when the
+README differs from what the summaries give (tests/test_readme.py runs it). Nothing in the
+blocks is typed by hand: a new result is a new summary file and a rerun of this command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from auvjax.experiments.thesis.findings import FINDINGS
+from auvjax.experiments.thesis.page import CODE_STUDY, auvjax_numbers
+from auvjax.experiments.thesis.study_files import THESIS_FILE, load_thesis, read_presets, read_study
+from auvjax.files import results
+
+RESULTS = os.path.join("benchmarks", "results")
+HEADLINE_RUN = os.path.join(RESULTS, "default4_plain")  # train.py --seeds 4, then evaluate.py --all-seeds
+FRESH_TAIL = os.path.join(RESULTS, "failures", "model_2966_test10000_seed4242.json")  # a fresh seed's tail
+SEED_TAILS = os.path.join(RESULTS, "failure_counts_2000.json")  # benchmarks/failure_counts.py on 4 seeds
+STUDIES = {"text": (os.path.join(RESULTS, "thesis"), "configs/thesis"),
+           "code": (CODE_STUDY, "configs/thesis_code")}
+BLOCK = re.compile(r"(<!-- generated: (\w+) -->\n)(.*?)(<!-- end generated -->)", re.S)
+SUCCESS, ENERGY, STEPS = "success rate (%)", "mean sum ||u|| (1e5 rad/s)", "mean steps"
+
+
+def _read(path: str) -> Any:
+    with open(path, encoding="utf-8") as f:
+        return json.load(f)
+
+
+def _span(values: Sequence[float], fmt: str) -> str:
+    low, high = min(values), max(values)
+    return format(low, fmt) if format(low, fmt) == format(high, fmt) else f"{format(low, fmt)} to {format(high, fmt)}"
+
+
+def headline(run: str = HEADLINE_RUN, fresh_tail: str = FRESH_TAIL, seed_tails: str = SEED_TAILS) -> str:
+    """The headline paragraph: the 4-seed run's test table in words, its cost, and the failures on fresh episodes."""
+    table, summary = _read(os.path.join(run, "test_metrics.json")), _read(os.path.join(run, "summary.json"))
+    pid = table["PID"]
+    sacs = [row for name, row in table.items() if name.startswith("SAC seed")]
+    saving = [100.0 * (1.0 - row[ENERGY] / pid[ENERGY]) for row in sacs]
+    fewer = [100.0 * (1.0 - row[STEPS] / pid[STEPS]) for row in sacs]
+    failed = [round(row["episodes"] * (100.0 - row[SUCCESS]) / 100.0) for row in sacs]
+    tested = int(sum(row["episodes"] for row in sacs))
+    tails = [row for row in _read(seed_tails)["rows"]  # the same models, on 2000 further episodes each
+             if row["training"] == os.path.basename(run) and row["controller"].startswith("SAC")]
+    fresh = _read(fresh_tail)["controllers"]
+    sac, pid_fresh = fresh["SAC"], fresh["PID"]
+    return (
+        f"**Headline** ({len(sacs)} seeds of `python train.py`, each tested on {int(pid['episodes'])} paired "
+        f"episodes of an unused seed; `{run}/`): the SAC reaches {_span([r[SUCCESS] for r in sacs], '.1f')} % "
+        f"success against the PID's {pid[SUCCESS]:.1f} % ({sum(failed)} failed episodes in {tested}) "
+        f"with **{_span(saving, '.0f')} % less energy** (Σ‖u‖) in {_span(fewer, '.0f')} % fewer steps, after "
+        f"{_span(summary['grad_steps'], ',')} updates and {_span(summary['env_steps'], ',')} env steps per seed. "
+        f"How often it fails, on fresh episodes: {sum(r['failures'] for r in tails)} in "
+        f"{sum(r['episodes'] for r in tails):,} further episodes of those seeds; on a training seed and a test seed "
+        f"nobody tuned on, {sac['failures']} in {sac['episodes']:,} ({100 * sac['failures'] / sac['episodes']:.2f} % "
+        f"[{sac['failure_low_pct']:.2f}, {sac['failure_high_pct']:.2f}] at 95 %), where the PID failed "
+        f"{pid_fresh['failures']} ([docs/results/failures.md](docs/results/failures.md): where and how it fails). "
+        f"These runs validated on 200 episodes; train.py now validates on 2000 and its stop asks for no more failures "
+        f"than the PID's there. The tables, the harder task and the BlueROV2 Heavy: "
+        f"[docs/results/headline.md](docs/results/headline.md).\n")
+
+
+def finding_statuses(studies: Mapping[str, tuple[str, str]] = STUDIES,
+                     thesis_file: str = THESIS_FILE) -> dict[str, list[str | None]]:
+    """{SAC: [each finding's status: yes, partly, no or None (not run)]} in FINDINGS' order."""
+    thesis = load_thesis(thesis_file)
+    out: dict[str, list[str | None]] = {}
+    for name, (study_dir, presets_dir) in studies.items():
+        measured = read_study(study_dir, read_presets(presets_dir, thesis)[0]) if os.path.isdir(study_dir) else []
+        numbers = auvjax_numbers(thesis, measured)
+        out[name] = [finding.check(numbers) for finding in FINDINGS]
+    return out
+
+
+def thesis_block(statuses: Mapping[str, Sequence[str | None]] | None = None) -> str:
+    """The findings as a table: each of the thesis's findings, marked under the text's SAC and the code's."""
+    statuses = finding_statuses() if statuses is None else statuses
+    words = {"yes": "reproduced", "partly": "partly", "no": "**not reproduced**", None: "not run yet"}
+    rows = [f"| {finding.text} | {words[statuses['text'][i]]} | {words[statuses['code'][i]]} |"
+            for i, finding in enumerate(FINDINGS)]
+    return ("[docs/results/study-reproduced.md](docs/results/study-reproduced.md) sets every table of the thesis's "
+            "chapter 6 beside auvjax's (its PID on the same paired episodes, 4 seeds of each SAC with intervals) and "
+            "marks each finding by a stated rule, under the SAC as the thesis's text describes it (`configs/thesis/`) "
+            "and as its author's published code ran it (`configs/thesis_code/`, one update per env step: "
+            "[docs/task.md](docs/task.md) §5):\n\n| the thesis's finding | the text's SAC | the code's SAC |\n"
+            "|---|---|---|\n" + "\n".join(rows) + "\n")
+
+
+GENERATORS: dict[str, Callable[[], str]] = {"headline": headline, "thesis": thesis_block}
+
+
+def render(readme: str, blocks: Mapping[str, str]) -> str:
+    """`readme` with each generated block's body replaced by `blocks[name]`; a block without a generator: error."""
+    def body(match: re.Match[str]) -> str:
+        if match.group(2) not in blocks:
+            raise KeyError(f"README block {match.group(2)!r} has no generator (known: {sorted(blocks)})")
+        return match.group(1) + blocks[match.group(2)] + match.group(4)
+    return BLOCK.sub(body, readme)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m auvjax.readme", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--readme", default="README.md", help="the README whose generated blocks are rewritten")
+    parser.add_argument("--check", action="store_true", help="write nothing; exit 1 if the README is not up to date")
+    args = parser.parse_args(argv)
+    with open(args.readme, encoding="utf-8") as f:
+        current = f.read()
+    names = {match.group(2) for match in BLOCK.finditer(current)}
+    fresh = render(current, {name: GENERATORS[name]() for name in names if name in GENERATORS})
+    if args.check:
+        if fresh != current:
+            print(f"{args.readme}: generated blocks out of date; run python -m auvjax.readme")
+            return 1
+        return 0
+    results.write_text_atomic(args.readme, fresh)
+    print(f"wrote {args.readme}'s blocks: {', '.join(sorted(names))}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
