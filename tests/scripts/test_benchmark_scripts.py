@@ -34,6 +34,11 @@ NOT_RUN = {
                  "tests/scripts/test_faults.py runs its short form (slow) and its comparison",
     "faults_under_load.py": "a 4-seed training, a sweep and a study at once, each hit by faults (an hour or more); "
                             "its comparison is auvjax.files.run_compare's, tested in tests/scripts/test_faults.py",
+    "failure_analysis.py": "it re-rolls an evaluation's failed episodes: tests/scripts/test_failure_analysis.py "
+                           "runs it (slow) on a tiny evaluation and checks every episode's class",
+    "safety_filter.py": "it needs an evaluation of a trained SAC (a training of minutes); the re-rolls it flies are "
+                        "auvjax.evaluation.failures', tested in tests/evaluation/test_failures.py; the handover itself "
+                        "has no test yet",
     "identify_payload.py": "its fit of 28 parameters compiles for about 100 s whatever the dive's length; "
                            "tests/identification/test_fit.py fits a 120 s dive through the same identify.py code",
 }
