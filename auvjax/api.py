@@ -9,7 +9,6 @@ implementation; each call is a few lines over the modules that `train.py` and `e
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import jax
@@ -65,9 +64,8 @@ def train_config(preset: str | None = None, vehicle: str | None = None,
     """
     data: dict[str, Any] = without_metadata(read_yaml(preset)) if preset is not None else {}
     data = merge_nested(data, fields)
-    if vehicle is not None:
-        env = data.get("env")
-        data = merge_nested(data, {"env": {**(env if isinstance(env, Mapping) else {}), "vehicle": vehicle}})
+    if vehicle is not None:  # as `--vehicle`: set again after the preset and the fields
+        data = merge_nested(data, {"env": {"vehicle": vehicle}})
     return from_dict(TrainConfig, with_vehicle_defaults(TrainConfig, data), where=preset or "train_config")
 
 

@@ -12,15 +12,13 @@ blocks is typed by hand: a new result is a new summary file and a rerun of this 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import re
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any
 
 from auvjax.experiments.thesis.findings import FINDINGS
 from auvjax.experiments.thesis.page import CODE_STUDY, auvjax_numbers
-from auvjax.experiments.thesis.study_files import THESIS_FILE, load_thesis, read_presets, read_study
+from auvjax.experiments.thesis.study_files import THESIS_FILE, load_thesis, read_json, read_presets, read_study
 from auvjax.files import results
 
 RESULTS = os.path.join("benchmarks", "results")
@@ -33,11 +31,6 @@ BLOCK = re.compile(r"(<!-- generated: (\w+) -->\n)(.*?)(<!-- end generated -->)"
 SUCCESS, ENERGY, STEPS = "success rate (%)", "mean sum ||u|| (1e5 rad/s)", "mean steps"
 
 
-def _read(path: str) -> Any:
-    with open(path, encoding="utf-8") as f:
-        return json.load(f)
-
-
 def _span(values: Sequence[float], fmt: str) -> str:
     low, high = min(values), max(values)
     return format(low, fmt) if format(low, fmt) == format(high, fmt) else f"{format(low, fmt)} to {format(high, fmt)}"
@@ -45,16 +38,17 @@ def _span(values: Sequence[float], fmt: str) -> str:
 
 def headline(run: str = HEADLINE_RUN, fresh_tail: str = FRESH_TAIL, seed_tails: str = SEED_TAILS) -> str:
     """The headline paragraph: the 4-seed run's test table in words, its cost, and the failures on fresh episodes."""
-    table, summary = _read(os.path.join(run, "test_metrics.json")), _read(os.path.join(run, "summary.json"))
+    table = read_json(os.path.join(run, "test_metrics.json"), "the headline's test table")
+    summary = read_json(os.path.join(run, "summary.json"), "the headline's training summary")
     pid = table["PID"]
     sacs = [row for name, row in table.items() if name.startswith("SAC seed")]
     saving = [100.0 * (1.0 - row[ENERGY] / pid[ENERGY]) for row in sacs]
     fewer = [100.0 * (1.0 - row[STEPS] / pid[STEPS]) for row in sacs]
     failed = [round(row["episodes"] * (100.0 - row[SUCCESS]) / 100.0) for row in sacs]
     tested = int(sum(row["episodes"] for row in sacs))
-    tails = [row for row in _read(seed_tails)["rows"]  # the same models, on 2000 further episodes each
+    tails = [row for row in read_json(seed_tails, "the failure counts")["rows"]  # the same models, 2000 more episodes
              if row["training"] == os.path.basename(run) and row["controller"].startswith("SAC")]
-    fresh = _read(fresh_tail)["controllers"]
+    fresh = read_json(fresh_tail, "the fresh seed's failures")["controllers"]
     sac, pid_fresh = fresh["SAC"], fresh["PID"]
     return (
         f"**Headline** ({len(sacs)} seeds of `python train.py`, each tested on {int(pid['episodes'])} paired "
