@@ -52,8 +52,9 @@ def headline(run: str = HEADLINE_RUN, fresh_tail: str = FRESH_TAIL, seed_tails: 
     sac, pid_fresh = fresh["SAC"], fresh["PID"]
     return (
         f"**Headline** ({len(sacs)} seeds of `python train.py`, each tested on {int(pid['episodes'])} paired "
-        f"episodes of an unused seed; `{run}/`): the SAC reaches {_span([r[SUCCESS] for r in sacs], '.1f')} % "
-        f"success against the PID's {pid[SUCCESS]:.1f} % ({sum(failed)} failed episodes in {tested}) "
+        f"episodes of an unused seed on the published code's waypoint box with the study's noise; `{run}/`): "
+        f"the SAC reaches {_span([r[SUCCESS] for r in sacs], '.1f')} % "
+        f"success against the study's PID's {pid[SUCCESS]:.1f} % ({sum(failed)} failed episodes in {tested}) "
         f"with **{_span(saving, '.0f')} % less energy** (Σ‖u‖) in {_span(fewer, '.0f')} % fewer steps, after "
         f"{_span(summary['grad_steps'], ',')} updates and {_span(summary['env_steps'], ',')} env steps per seed. "
         f"How often it fails, on fresh episodes: {sum(r['failures'] for r in tails)} in "
