@@ -15,8 +15,8 @@ import jax
 
 from auvjax import metrics
 from auvjax import rollout as rollout_lib
-from auvjax.cli import without_metadata
-from auvjax.config import EnvConfig, TrainConfig, from_dict, merge_nested, read_yaml, with_vehicle_defaults
+from auvjax.cli import layered_config, without_metadata
+from auvjax.config import EnvConfig, TrainConfig, from_dict, read_yaml, with_vehicle_defaults
 from auvjax.policies.base import Policy
 from auvjax.policies.baseline import vehicle_baseline
 from auvjax.rollout import RolloutRecord
@@ -63,10 +63,8 @@ def train_config(preset: str | None = None, vehicle: str | None = None,
     sac={"learning_rate": 3e-4})`. The vehicle's defaults go under the preset, as on the command line.
     """
     data: dict[str, Any] = without_metadata(read_yaml(preset)) if preset is not None else {}
-    data = merge_nested(data, fields)
-    if vehicle is not None:  # as `--vehicle`: set again after the preset and the fields
-        data = merge_nested(data, {"env": {"vehicle": vehicle}})
-    return from_dict(TrainConfig, with_vehicle_defaults(TrainConfig, data), where=preset or "train_config")
+    layered = layered_config(TrainConfig, data, fields, vehicle)  # `fields` stand where the flags would
+    return from_dict(TrainConfig, layered, where=preset or "train_config")
 
 
 def train(config: TrainConfig | str = "configs/train.yaml", progress: bool = False, **fields: Any) -> dict[str, Any]:

@@ -89,8 +89,12 @@ def _pre_parsed(argv: Sequence[str], prog: str | None) -> argparse.Namespace:
     return known
 
 
-def _layered(cls: type, base: Mapping[str, Any], preset: Mapping[str, Any], vehicle_flag: str | None) -> dict[str, Any]:
-    """The preset over `base`, both over the defaults of the vehicle named (`--vehicle`, else their `env.vehicle`)."""
+def layered_config(cls: type, base: Mapping[str, Any], preset: Mapping[str, Any],
+                   vehicle_flag: str | None) -> dict[str, Any]:
+    """The preset over `base`, both over the defaults of the vehicle named (`--vehicle`, else their `env.vehicle`).
+
+    The one layering of a `cls` config before its flags: the command lines and `auvjax.train_config` use it.
+    """
     data = merge_nested(base, preset)
     if vehicle_flag is not None and "env" in {field.name for field in dataclasses.fields(cls)}:
         data = merge_nested(data, {"env": {"vehicle": vehicle_flag}})  # the flag sets it again, after the preset
@@ -120,7 +124,7 @@ def parse_config(cls: type[ConfigT], argv: Sequence[str] | None = None, prog: st
         data = read_yaml(path) if path is not None else {}
         if cls is TrainConfig:  # a study preset's test_models and thesis block change no training
             data = without_metadata(data)
-        preset = from_dict(cls, _layered(cls, base or {}, data, pre.vehicle), where=path or "config")
+        preset = from_dict(cls, layered_config(cls, base or {}, data, pre.vehicle), where=path or "config")
     except ConfigError as error:
         fail(str(error))
     except OSError as error:
