@@ -157,7 +157,8 @@ def evaluate(config: EvalConfig, progress: bool = True) -> Evaluation:
     if config.all_seeds:
         sac_columns = [columns[c.label] for c in controllers[1:]]
         settings = [{"setting": sources[indices[0]]["setting"], "members": indices,
-                     "metrics": seed_intervals(columns["PID"], [sac_columns[i] for i in indices])}
+                     "metrics": seed_intervals(columns[controllers[0].label], [sac_columns[i] for i in indices],
+                                                 controllers[0].label)}
                     for indices in groups.values()]
         tables = [(f"setting {format_setting(group['setting'])}\n" if group["setting"] else "")
                   + results.format_table(interval_columns(group["metrics"])) for group in settings]
@@ -205,42 +206,53 @@ def write_evaluation(config: EvalConfig, evaluation: Evaluation) -> list[str]:
     return [os.path.join(config.out_dir, os.path.relpath(f, folder)) for f in files]
 
 
-def seed_intervals(pid: Mapping[str, float], per_seed: list[Mapping[str, float]]) -> dict[str, dict[str, Any]]:
-    """{metric: PID value, the SAC's mean across seeds with its bootstrap interval, the per-seed values}.
+def seed_intervals(reference: Mapping[str, float], per_seed: list[Mapping[str, float]],
+                   reference_label: str = "PID") -> dict[str, dict[str, Any]]:
+    """{metric: the baseline's value, the SAC's mean across seeds with its bootstrap interval, the per-seed values}.
+
+    The baseline's value is each row's first entry, under its label (`reference_label`: "PID", or a fin
+    vehicle's "autopilot").
 
     A seed whose value of a metric is NaN (an "(S)" row of a seed without successes) is left out of
     that metric's mean and interval; "seeds" counts the values used (mean, low, high NaN if none).
     """
     intervals = {}
-    for name in pid:
+    for name in reference:
         if name == "episodes":
             continue
         values = [summary[name] for summary in per_seed]
         finite = [value for value in values if np.isfinite(value)]
         mean, low, high = (selection.bootstrap_interval(finite, CONFIDENCE, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED)
                            if finite else (np.nan, np.nan, np.nan))
-        intervals[name] = {"PID": pid[name], "mean": mean, "low": low, "high": high, "seeds": len(finite),
-                           "per_seed": values}
+        intervals[name] = {reference_label: reference[name], "mean": mean, "low": low, "high": high,
+                           "seeds": len(finite), "per_seed": values}
     return intervals
 
 
 def interval_columns(intervals: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, float]]:
-    """Table columns PID | SAC mean | 95% low | 95% high of `seed_intervals` (for `results.format_table`)."""
+    """Table columns baseline | SAC mean | 95% low | 95% high of `seed_intervals` (for `results.format_table`)."""
     percent = f"{100 * CONFIDENCE:g}%"
-    names = {"PID": "PID", "mean": "SAC mean", "low": f"{percent} low", "high": f"{percent} high"}
+    reference = _reference_label(intervals)
+    names = {reference: reference, "mean": "SAC mean", "low": f"{percent} low", "high": f"{percent} high"}
     return {label: {metric: row[key] for metric, row in intervals.items()} for key, label in names.items()}
 
 
 def seed_rows(intervals: Mapping[str, Mapping[str, Any]], sources: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """Rows of seeds.csv: (grid setting,) metric, PID, mean, low, high, seeds used, then one column per seed.
+    """Rows of seeds.csv: (grid setting,) metric, baseline, mean, low, high, seeds used, then one column per seed.
 
     Without a grid a seed's column names its model (`seed 3 (model 2400)`); with one, the settings'
     rows share the columns `seed 3` and the models are in seeds.json.
     """
     setting = sources[0].get("setting") or {}
+    reference = _reference_label(intervals)
     column = (lambda source: f"seed {source['seed']}") if setting else (
         lambda source: f"seed {source['seed']} (model {source['model']})")
-    return [{**({"setting": format_setting(setting)} if setting else {}), "metric": metric, "PID": row["PID"],
+    return [{**({"setting": format_setting(setting)} if setting else {}), "metric": metric, reference: row[reference],
              "mean": row["mean"], "low": row["low"], "high": row["high"], "seeds": row["seeds"],
              **{column(source): value for source, value in zip(sources, row["per_seed"], strict=True)}}
             for metric, row in intervals.items()]
+
+
+def _reference_label(intervals: Mapping[str, Mapping[str, Any]]) -> str:
+    """The baseline's label in `seed_intervals` rows: each row's first key."""
+    return next(iter(next(iter(intervals.values()))))

@@ -29,12 +29,24 @@ def test_evaluate__the_pid_is_refused_on_a_fin_vehicle_in_one_line(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def test_train__a_tiny_sac_on_the_remus100_validates_against_its_autopilot(tmp_path):
+def test_train__a_tiny_sac_on_the_remus100_validates_against_its_autopilot_and_its_seeds_face_it(tmp_path):
+    run = tmp_path / "run"
     done = _run("train.py", "--vehicle", "remus100", "--config", "tests/tiny_train.yaml", "--max-steps", "10",
-                "--out-dir", str(tmp_path))
+                "--seeds", "2", "--out-dir", str(run))
     assert done.returncode == 0, done.stderr
-    reference = json.loads((tmp_path / "validation_pid.json").read_text())
+    reference = json.loads((run / "validation_pid.json").read_text())
     assert reference["controller"].startswith("autopilot") and reference["row"]["mean_steps"] == 10.0
-    config = json.loads((tmp_path / "config.json").read_text())
+    config = json.loads((run / "config.json").read_text())
     assert config["env"]["vehicle"] == "remus100" and config["env"]["max_command_rad_s"] == 1.0
-    assert len(list((tmp_path / "checkpoints").iterdir())) >= 3
+    assert len(list((run / "checkpoints").iterdir())) >= 3
+
+    done = _run("evaluate.py", "--policy", "autopilot", "--vehicle", "remus100", "--model", str(run), "--all-seeds",
+                "--episodes", "3", "--chunk", "3", "--max-steps", "10", "--out-dir", str(tmp_path / "eval"))
+    assert done.returncode == 0, done.stderr
+    columns = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    intervals = json.loads((tmp_path / "eval" / "seeds.json").read_text())["metrics"]
+    energy = intervals["mean energy (Wh)"]  # the seeds' intervals sit beside the autopilot's own value
+    assert list(energy)[0] == "autopilot" and energy["autopilot"] == columns["autopilot"]["mean energy (Wh)"]
+    assert energy["per_seed"] == [columns["SAC seed 0"]["mean energy (Wh)"], columns["SAC seed 1"]["mean energy (Wh)"]]
+    header = (tmp_path / "eval" / "seeds.csv").read_text().splitlines()[0].split(",")
+    assert header[:3] == ["metric", "autopilot", "mean"]
