@@ -77,7 +77,7 @@ class GymPathValidation:
 
 
 class PidActor:
-    """The vehicle's default PID (`env_pid_params`, as `validation.pid_stats_row`) on the gym path's env states."""
+    """The vehicle's default PID (`env_pid_params`, as `validation.baseline_stats_row`) on the gym path's env states."""
 
     def __init__(self, params: env_lib.EnvParams):
         pid = env_pid_params(params)

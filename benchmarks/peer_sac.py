@@ -47,7 +47,7 @@ Validation: `auvjax.gym_validation.GymPathValidation` rolls the validation episo
 episode of each env as `validation.episode_stats` does: success, collision, divergence, time-out
 (first in metrics.OUTCOMES order), mean steps, and mean over episodes of the sum of
 info["command_norm"] (||u|| of the command as the thrusters took it: `metrics.command_norm`, the
-project's mean_sum_u). The PID on this path matches `validation.pid_stats_row` up to float32
+project's mean_sum_u). The PID on this path matches `validation.baseline_stats_row` up to float32
 rounding (this run's "pid_gym_path"; tests/training/test_peer_validation.py): the same outcome in every
 episode, but the gym path is another XLA program (one jitted step per call, not the rollout's
 scan), and the rounding, grown over hundreds of steps, moves a few episodes' arrival by a step or
@@ -342,7 +342,7 @@ def main(argv: list[str] | None = None) -> None:
     config = dataclasses.replace(TrainConfig(), num_envs=args.num_envs,
                                  validation_episodes=args.validation_episodes)
     env_params = env_lib.make_env_params(config.env)
-    pid = validation.pid_stats_row(env_params, validation.validation_keys(args.validation_episodes, 0))
+    pid = validation.baseline_stats_row(env_params, validation.validation_keys(args.validation_episodes, 0))
     check = GymPathValidation(config.env, args.validation_episodes)
     pid_gym, _ = check.run(PidActor(env_params))
     print(f"PID on {args.validation_episodes} validation episodes: {selection.format_row(pid)}; "

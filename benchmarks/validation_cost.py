@@ -35,7 +35,7 @@ def main() -> None:
     keys = validation.validation_keys(args.episodes)
     print(f"jax {jax.__version__}, {jax.devices()}, {args.episodes} episodes of {env_params.max_steps} steps")
     tic = time.perf_counter()
-    validation.pid_stats_row(env_params, keys)
+    validation.baseline_stats_row(env_params, keys)
     print(f"PID: {time.perf_counter() - tic:.1f} s (compile included)")
     for num_seeds in args.seeds:
         params, stats = jax.vmap(lambda key: init_variables(key, networks))(

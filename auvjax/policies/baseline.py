@@ -15,8 +15,13 @@ from auvjax.policies.pid import PID_POLICY, env_pid_params
 from auvjax.task.params import EnvParams
 
 
+def baseline_label(env_params: EnvParams) -> str:
+    """The name of the env's vehicle's classical controller in tables and logs: "PID" or "autopilot"."""
+    return "autopilot" if env_params.vehicle.pid_gains is None else "PID"
+
+
 def vehicle_baseline(env_params: EnvParams) -> tuple[Policy, Any]:
     """(policy, policy params) of the env's vehicle's classical controller at its file's gains."""
-    if env_params.vehicle.pid_gains is None:
+    if baseline_label(env_params) == "autopilot":
         return AUTOPILOT_POLICY, make_autopilot_params(env_params.vehicle, env_params.control_dt)
     return PID_POLICY, env_pid_params(env_params)

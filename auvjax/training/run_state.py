@@ -36,6 +36,7 @@ from auvjax.evaluation.selection import (
 )
 from auvjax.files import checkpoints, provenance, results
 from auvjax.learning.trainer import Trainer, TrainerState
+from auvjax.policies.baseline import baseline_label
 from auvjax.sac.update import acting_params
 from auvjax.training import validation
 from auvjax.training.compile_cache import CompiledTrainer, Executables
@@ -221,9 +222,9 @@ def measure_pid_row(config: TrainConfig, trainer: Trainer, log: Callable[[str], 
             "measuring today's")
     tic = time.perf_counter()
     keys = validation.validation_keys(config.validation_episodes, config.validation_seed)
-    row = validation.pid_stats_row(trainer.env_params, keys)
+    row = validation.baseline_stats_row(trainer.env_params, keys)
     seconds = time.perf_counter() - tic
-    baseline = "PID" if trainer.env_params.vehicle.pid_gains is not None else "autopilot"
+    baseline = baseline_label(trainer.env_params)
     results.write_json_atomic(path, {"controller": f"{baseline} (the vehicle's defaults)", "pid": pid_config,
                                      "episodes": config.validation_episodes,
                                      "validation_seed": config.validation_seed, "seconds": seconds, "row": row})

@@ -93,7 +93,7 @@ def validate_policy(env_params: EnvParams, policy: Policy, params_per_seed: Any,
 _validate_policy_jit = jax.jit(validate_policy, static_argnums=1)
 
 
-def pid_stats_row(env_params: EnvParams, keys: Key) -> dict[str, float]:
+def baseline_stats_row(env_params: EnvParams, keys: Key) -> dict[str, float]:
     """The reference row of the vehicle's baseline on the validation episodes of `keys`: its default PID
     (`vehicle_pid_config`), or a fin vehicle's autopilot (a vehicle without PID gains)."""
     policy, params = vehicle_baseline(env_params)

@@ -40,7 +40,7 @@ def test_peer_validation__pid_through_the_gym_path_matches_the_projects_validati
     params = env_lib.make_env_params(config)
     keys = validation.validation_keys(EPISODES, 0)
     record = jax.jit(lambda k: validation.validation_record(params, PID_POLICY, env_pid_params(params), k))(keys)
-    # validation.pid_stats_row's reduction (episode_stats, stats_rows) of the same record
+    # validation.baseline_stats_row's reduction (episode_stats, stats_rows) of the same record
     expected = validation.stats_rows(jax.tree.map(lambda leaf: leaf[None], validation.episode_stats(record)))[0]
     outcomes = jax.device_get(metrics.episode_outcomes(record))
     sum_u = np.asarray(jnp.sum(jnp.where(record.valid, metrics.command_norm(record), 0.0), axis=-1))
