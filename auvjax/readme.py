@@ -1,25 +1,18 @@
-"""The README's figures, generated from the committed results summaries: `python -m auvjax.readme`.
+"""The README's generated blocks, made from the committed results summaries by `python -m auvjax.pages`.
 
-The README holds two generated blocks, each between `<!-- generated: NAME -->` and
-`<!-- end generated -->`: `headline` (the default SAC against the PID on the paired test
-episodes of its 4-seed run, and its failures on fresh episodes) and `thesis` (each of the thesis's
-findings marked under both of auvjax's SACs, as docs/results/study-reproduced.md marks them).
-Run from the repository's root, it rewrites those blocks in place; `--check` exits 1 when the
-README differs from what the summaries give (tests/test_readme.py runs it). Nothing in the
-blocks is typed by hand: a new result is a new summary file and a rerun of this command.
+`headline`: the default SAC against the PID on the paired test episodes of its 4-seed run, and its
+failures on fresh episodes; `thesis`: each of the thesis's findings marked under both of auvjax's
+SACs, as docs/results/study-reproduced.md marks them. Nothing in the blocks is typed by hand.
 """
 
 from __future__ import annotations
 
-import argparse
 import os
-import re
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 from auvjax.experiments.thesis.findings import FINDINGS
 from auvjax.experiments.thesis.page import CODE_STUDY, auvjax_numbers
 from auvjax.experiments.thesis.study_files import THESIS_FILE, load_thesis, read_json, read_presets, read_study
-from auvjax.files import results
 
 RESULTS = os.path.join("benchmarks", "results")
 HEADLINE_RUN = os.path.join(RESULTS, "default4_plain")  # train.py --seeds 4, then evaluate.py --all-seeds
@@ -27,7 +20,6 @@ FRESH_TAIL = os.path.join(RESULTS, "failures", "model_2966_test10000_seed4242.js
 SEED_TAILS = os.path.join(RESULTS, "failure_counts_2000.json")  # benchmarks/failure_counts.py on 4 seeds
 STUDIES = {"text": (os.path.join(RESULTS, "thesis"), "configs/thesis"),
            "code": (CODE_STUDY, "configs/thesis_code")}
-BLOCK = re.compile(r"(<!-- generated: (\w+) -->\n)(.*?)(<!-- end generated -->)", re.S)
 SUCCESS, ENERGY, STEPS = "success rate (%)", "mean sum ||u|| (1e5 rad/s)", "mean steps"
 
 
@@ -91,38 +83,3 @@ def thesis_block(statuses: Mapping[str, Sequence[str | None]] | None = None) -> 
             "and as its author's published code ran it (`configs/thesis_code/`, one update per env step: "
             "[docs/task.md](docs/task.md) §5):\n\n| the thesis's finding | the text's SAC | the code's SAC |\n"
             "|---|---|---|\n" + "\n".join(rows) + "\n")
-
-
-GENERATORS: dict[str, Callable[[], str]] = {"headline": headline, "thesis": thesis_block}
-
-
-def render(readme: str, blocks: Mapping[str, str]) -> str:
-    """`readme` with each generated block's body replaced by `blocks[name]`; a block without a generator: error."""
-    def body(match: re.Match[str]) -> str:
-        if match.group(2) not in blocks:
-            raise KeyError(f"README block {match.group(2)!r} has no generator (known: {sorted(blocks)})")
-        return match.group(1) + blocks[match.group(2)] + match.group(4)
-    return BLOCK.sub(body, readme)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m auvjax.readme", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--readme", default="README.md", help="the README whose generated blocks are rewritten")
-    parser.add_argument("--check", action="store_true", help="write nothing; exit 1 if the README is not up to date")
-    args = parser.parse_args(argv)
-    with open(args.readme, encoding="utf-8") as f:
-        current = f.read()
-    names = {match.group(2) for match in BLOCK.finditer(current)}
-    fresh = render(current, {name: GENERATORS[name]() for name in names if name in GENERATORS})
-    if args.check:
-        if fresh != current:
-            print(f"{args.readme}: generated blocks out of date; run python -m auvjax.readme")
-            return 1
-        return 0
-    results.write_text_atomic(args.readme, fresh)
-    print(f"wrote {args.readme}'s blocks: {', '.join(sorted(names))}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

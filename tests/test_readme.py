@@ -53,24 +53,37 @@ def test_docs__every_relative_link_of_the_readme_and_the_docs_names_a_file_that_
     assert not broken, broken
 
 
-def test_readme__its_generated_blocks_are_what_the_committed_summaries_give(tmp_path):
-    """The headline and the findings come from benchmarks/results/ by `python -m auvjax.readme`."""
-    from auvjax import readme
+def test_pages__the_generated_blocks_are_what_the_committed_summaries_give(tmp_path):
+    """The README's headline and findings, and the result pages' tables, come from benchmarks/results/."""
+    from auvjax import pages
 
     text = (REPO / "README.md").read_text(encoding="utf-8")
-    assert {m.group(2) for m in readme.BLOCK.finditer(text)} == set(readme.GENERATORS)
+    assert {name for name, _ in pages.blocks_of(text)} == {"headline", "thesis"}
     cwd = os.getcwd()
     os.chdir(REPO)  # the summaries' paths are the repository's
     try:
-        blocks = {name: make() for name, make in readme.GENERATORS.items()}
-        assert readme.render(text, blocks) == text, "README.md is stale: run python -m auvjax.readme"
-        assert readme.main(["--check"]) == 0
+        assert "README.md" in [os.path.relpath(p) for p in pages.generated_pages()]
+        for page in pages.generated_pages():
+            with open(page, encoding="utf-8") as f:
+                assert pages.render(f.read()) == Path(page).read_text(encoding="utf-8"), (
+                    f"{page} is stale: run python -m auvjax.pages")
+        assert pages.main(["--check"]) == 0
+        headline = pages.GENERATORS["headline"]()
         stale = tmp_path / "README.md"
-        stale.write_text(text.replace(blocks["headline"], "**Headline**: 100 % success, half the energy.\n"))
-        assert readme.main(["--check", "--readme", str(stale)]) == 1  # a hand-edited figure is caught
+        stale.write_text(text.replace(headline, "**Headline**: 100 % success, half the energy.\n"))
+        assert pages.main(["--check", str(stale)]) == 1  # a hand-edited figure is caught
+        assert "half the energy" in stale.read_text()  # and --check writes nothing
+        assert pages.main([str(stale)]) == 0 and stale.read_text() == text
     finally:
         os.chdir(cwd)
     assert len(text.splitlines()) <= 130, "the README is the front door: keep it short, details go to docs/"
+
+
+def test_pages__an_unknown_generator_is_named():
+    from auvjax import pages
+
+    with pytest.raises(KeyError, match="'tabel' has no generator"):
+        pages.render("<!-- generated: tabel runs/x -->\nold\n<!-- end generated -->\n")
 
 
 def test_readme__the_findings_table_marks_each_finding_under_both_sacs():

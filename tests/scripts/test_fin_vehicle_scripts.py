@@ -1,9 +1,12 @@
 """The REMUS 100 from the command line: evaluate.py with its autopilot and a tiny train.py, as a user runs them."""
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+from auvjax import pages
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -50,3 +53,14 @@ def test_train__a_tiny_sac_on_the_remus100_validates_against_its_autopilot_and_i
     assert energy["per_seed"] == [columns["SAC seed 0"]["mean energy (Wh)"], columns["SAC seed 1"]["mean energy (Wh)"]]
     header = (tmp_path / "eval" / "seeds.csv").read_text().splitlines()[0].split(",")
     assert header[:3] == ["metric", "autopilot", "mean"]
+
+    summaries = tmp_path / "summaries"  # what a results folder keeps, and the page's table made from it
+    summaries.mkdir()
+    for source, name in (("eval/seeds.json", "test_seeds.json"), ("eval/metrics.json", "test_metrics.json"),
+                         ("run/summary.json", "summary.json")):
+        shutil.copy(tmp_path / source, summaries / name)
+    table = pages.seeds_table(str(summaries)).splitlines()
+    assert table[0].startswith("| 3 paired test episodes | autopilot | seed 0 (model ") and "seed 1 (model " in table[0]
+    energy_row = next(line for line in table if line.startswith("| mean energy (Wh) |")).split(" | ")
+    assert energy_row[1] == f"{columns['autopilot']['mean energy (Wh)']:.4g}"
+    assert "updates" in table[-1] and "env steps" in table[-1]

@@ -1,0 +1,119 @@
+"""The figures of the README and the result pages, generated from the committed summaries: `python -m auvjax.pages`.
+
+A page holds generated blocks, each between `<!-- generated: NAME [ARGUMENT] -->` and
+`<!-- end generated -->`. The generators:
+- `headline` and `thesis` (the README's: `auvjax.readme`);
+- `seeds_table RUN`: the test table of a multi-seed run, from RUN/test_seeds.json and
+  RUN/test_metrics.json (an `evaluate.py --all-seeds` evaluation's seeds.json and metrics.json)
+  and RUN/summary.json (its training's): one
+  column for the baseline, one per seed with its model, then the mean across seeds with its
+  bootstrap interval.
+Run from the repository's root, it rewrites the blocks of README.md and of every page under docs/
+that has one; `--check` writes nothing and exits 1 when a page differs from what the summaries
+give (tests/test_pages.py runs it). A new result is a new summary file and a rerun of this command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import math
+import os
+import re
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from auvjax import readme
+from auvjax.experiments.thesis.study_files import read_json
+from auvjax.files import results
+
+BLOCK = re.compile(r"(<!-- generated: (\w+)(?: ([^>]*?))? -->\n)(.*?)(<!-- end generated -->)", re.S)
+PERCENT_METRICS = ("success rate (%)", "collision rate (%)", "timeout rate (%)", "diverged rate (%)")
+TABLE_METRICS = (*PERCENT_METRICS, "mean steps", "mean d_delta (m)", "mean ||u|| (rad/s)",
+                 "mean sum ||u|| (1e5 rad/s)", "mean energy (Wh)")
+
+
+def _number(metric: str, value: Any) -> str:
+    if value is None or not math.isfinite(float(value)):
+        return "n/a"
+    return f"{float(value):.1f}" if metric in PERCENT_METRICS else f"{float(value):.4g}"
+
+
+def seeds_table(run: str) -> str:
+    """The markdown test table of the multi-seed run folder `run` (module docstring)."""
+    seeds = read_json(os.path.join(run, "test_seeds.json"), "the seeds' test table")
+    columns = read_json(os.path.join(run, "test_metrics.json"), "the test table")
+    summary = read_json(os.path.join(run, "summary.json"), "the training summary")
+    intervals, models = seeds["metrics"], seeds["models"]
+    baseline = next(iter(next(iter(intervals.values()))))  # each row's first key: the baseline's label
+    percent = f"{100 * seeds['confidence']:g} %"
+    header = [f"{int(columns[baseline]['episodes'])} paired test episodes", baseline,
+              *[f"seed {m['seed']} (model {m['model']})" for m in models], f"SAC mean [{percent} bootstrap]"]
+    lines = ["| " + " | ".join(header) + " |", "|---|" + "---:|" * (len(header) - 1)]
+    for metric in (m for m in TABLE_METRICS if m in intervals):
+        row = intervals[metric]
+        cells = [_number(metric, row[baseline]), *[_number(metric, v) for v in row["per_seed"]],
+                 f"{_number(metric, row['mean'])} [{_number(metric, row['low'])}, {_number(metric, row['high'])}]"]
+        lines.append(f"| {metric} | " + " | ".join(cells) + " |")
+    costs = ", ".join(f"seed {seed}: {updates:,} updates, {steps:,} env steps"
+                      for seed, updates, steps in zip(summary["seeds"], summary["grad_steps"], summary["env_steps"],
+                                                      strict=True))
+    return "\n".join(lines) + f"\n\nTraining per seed ({run}/summary.json): {costs}.\n"
+
+
+GENERATORS: dict[str, Callable[..., str]] = {"headline": readme.headline, "thesis": readme.thesis_block,
+                                             "seeds_table": seeds_table}
+
+
+def blocks_of(text: str) -> list[tuple[str, str | None]]:
+    """The (generator, argument) of each generated block of `text`, in order."""
+    return [(match.group(2), match.group(3)) for match in BLOCK.finditer(text)]
+
+
+def render(text: str, generators: Mapping[str, Callable[..., str]] = GENERATORS) -> str:
+    """`text` with each generated block's body made again by its generator; an unknown generator: KeyError."""
+    def body(match: re.Match[str]) -> str:
+        name, argument = match.group(2), match.group(3)
+        if name not in generators:
+            raise KeyError(f"generated block {name!r} has no generator (known: {sorted(generators)})")
+        made = generators[name](argument) if argument is not None else generators[name]()
+        return match.group(1) + made + match.group(5)
+    return BLOCK.sub(body, text)
+
+
+def generated_pages(root: str = ".") -> list[str]:
+    """README.md and every page under docs/ with a generated block."""
+    candidates = [os.path.join(root, "README.md"),
+                  *sorted(glob.glob(os.path.join(root, "docs", "**", "*.md"), recursive=True))]
+    pages = []
+    for path in candidates:
+        with open(path, encoding="utf-8") as f:
+            if BLOCK.search(f.read()):
+                pages.append(path)
+    return pages
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m auvjax.pages", description=__doc__.split("\n\n")[0])
+    parser.add_argument("pages", nargs="*", help="pages to rewrite (default: README.md, docs/ pages with blocks)")
+    parser.add_argument("--check", action="store_true", help="write nothing; exit 1 if a page is not up to date")
+    args = parser.parse_args(argv)
+    stale = []
+    for page in args.pages or generated_pages():
+        with open(page, encoding="utf-8") as f:
+            current = f.read()
+        fresh = render(current)
+        if fresh == current:
+            continue
+        stale.append(page)
+        if not args.check:
+            results.write_text_atomic(page, fresh)
+            print(f"wrote {page}'s blocks: {', '.join(name for name, _ in blocks_of(current))}")
+    if args.check and stale:
+        print(f"generated blocks out of date in {', '.join(stale)}; run python -m auvjax.pages")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
