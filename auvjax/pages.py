@@ -3,8 +3,8 @@
 A page holds generated blocks, each between `<!-- generated: NAME [ARGUMENT] -->` and
 `<!-- end generated -->`. The generators:
 - `headline` and `thesis` (the README's: `auvjax.readme`);
-- `seeds_table RUN`: the test table of a multi-seed run, from RUN/test_seeds.json and
-  RUN/test_metrics.json (an `evaluate.py --all-seeds` evaluation's seeds.json and metrics.json)
+- `seeds_table RUN`: the test table of a multi-seed run, from RUN/test_intervals.json and
+  RUN/test_metrics.json (an `evaluate.py --all-seeds` evaluation's seeds.json, renamed, and metrics.json)
   and RUN/summary.json (its training's): one
   column for the baseline, one per seed with its model, then the mean across seeds with its
   bootstrap interval.
@@ -41,7 +41,7 @@ def _number(metric: str, value: Any) -> str:
 
 def seeds_table(run: str) -> str:
     """The markdown test table of the multi-seed run folder `run` (module docstring)."""
-    seeds = read_json(os.path.join(run, "test_seeds.json"), "the seeds' test table")
+    seeds = read_json(os.path.join(run, "test_intervals.json"), "the seeds' test table")
     columns = read_json(os.path.join(run, "test_metrics.json"), "the test table")
     summary = read_json(os.path.join(run, "summary.json"), "the training summary")
     intervals, models = seeds["metrics"], seeds["models"]

@@ -56,7 +56,7 @@ def test_train__a_tiny_sac_on_the_remus100_validates_against_its_autopilot_and_i
 
     summaries = tmp_path / "summaries"  # what a results folder keeps, and the page's table made from it
     summaries.mkdir()
-    for source, name in (("eval/seeds.json", "test_seeds.json"), ("eval/metrics.json", "test_metrics.json"),
+    for source, name in (("eval/seeds.json", "test_intervals.json"), ("eval/metrics.json", "test_metrics.json"),
                          ("run/summary.json", "summary.json")):
         shutil.copy(tmp_path / source, summaries / name)
     table = pages.seeds_table(str(summaries)).splitlines()
