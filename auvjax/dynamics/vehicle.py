@@ -23,7 +23,8 @@ from auvjax.vehicles.physics import VehicleParams
 
 __all__ = ["VehicleParams", "VehicleState", "derivative_of",
            "hull_derivative", "integrate_step", "kinetic_energy", "mass_matrix",
-           "num_thrusters", "plain_hull_derivative", "state_derivative", "step_vehicle"]
+           "num_thrusters", "plain_hull_derivative", "state_derivative", "step_vehicle",
+           "plain_derivative_of", "command_scale", "actuator_lags"]
 
 # Explicit Runge-Kutta schemes whose Butcher matrix is sub-diagonal (stage i uses only
 # slope i-1): (shift a_{i,i-1}, weight b_i, time c_i) per stage.
@@ -197,3 +198,22 @@ def step_vehicle(params: VehicleParams, state: VehicleState, command: Array | Ve
 def kinetic_energy(params: VehicleParams, nu: Array) -> Array:
     """1/2 nu^T M nu [J] with the full mass matrix M = M_RB + M_A."""
     return 0.5 * jnp.dot(nu, mass_matrix(params) @ nu)
+
+
+def plain_derivative_of(params: VehicleParams) -> DerivativeFn:
+    """`derivative_of` with the thruster vehicles' derivative left unmaterialised (`plain_hull_derivative`),
+    for transformations that nest vmap inside forward-mode derivatives (identification's fit)."""
+    return plain_hull_derivative if params.fins is None else fins.fin_vehicle_derivative
+
+
+def command_scale(params: VehicleParams) -> Array:
+    """(n,) each command's setpoint per unit of command: 1 for a thruster (a command is its propeller speed
+    [rad/s]), a fin vehicle's full scales (its commands are fractions, `step_vehicle`)."""
+    return jnp.ones(num_thrusters(params), jnp.float32) if params.fins is None else params.fins.full_scale
+
+
+def actuator_lags(params: VehicleParams) -> Array:
+    """(n,) each actuator's first-order lag [s], as `integrate_step` solves it."""
+    if params.fins is None:
+        return jnp.full(num_thrusters(params), params.thruster_time_constant, jnp.float32)
+    return params.fins.time_constants

@@ -14,11 +14,19 @@ The body origin is the CoG (auvjax.dynamics), so a centre of gravity moved by d 
 every thruster and the centre of buoyancy by -d relative to it: the thrusters' moments lose d x F
 (F each thruster's force), and the restoring moment sees the centre of buoyancy at r_B - d (r_B the
 fitted or the file's, in the file's frame). The inertia about the new CoG is not refitted.
+
+Which groups a vehicle allows comes from its actuator model (auvjax.vehicles: `ThrusterSet`,
+`FinSet`): the hull groups every kind shares (`SHARED_GROUPS`), the model's own of this module's
+(`fit_groups`: the thrusters' quadratic damping, rotor constants and moved centre of gravity) and
+its coefficient groups (`fit_coefficients`: positive numbers of its file group, such as a fin
+vehicle's lift slopes, put back into its traced constants by its `with_coefficients`), and the current.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+from collections.abc import Callable
 
 import jax.numpy as jnp
 import numpy as np
@@ -26,10 +34,12 @@ import numpy as np
 from auvjax.dynamics import rigid_body
 from auvjax.types import Array
 from auvjax.vehicles.physics import FRD_TO_FLU, VehicleParams, vehicle_params_from_data
+from auvjax.vehicles.vehicle import FinSet, ThrusterSet, actuators_from_data
 
 AXES = ("u", "v", "w", "p", "q", "r")
 GROUPS = ("linear_damping", "quadratic_damping", "added_mass", "rotor_constant", "center_of_buoyancy",
           "center_of_gravity", "buoyancy", "mass", "current")
+SHARED_GROUPS = ("linear_damping", "added_mass", "center_of_buoyancy", "buoyancy", "mass", "current")  # every kind's
 GROUP_UNITS = {"linear_damping": "N s/m, N m s/rad", "quadratic_damping": "N s^2/m^2, N m s^2/rad^2",
                "added_mass": "kg, kg m^2", "rotor_constant": "N/(rad/s)^2", "center_of_buoyancy": "m",
                "center_of_gravity": "m",
@@ -61,41 +71,61 @@ def _check_positive_definite(added_mass_flu: np.ndarray) -> None:
         raise ValueError("the vehicle file's added mass is not positive definite; its fit needs one that is")
 
 
+def allowed_groups(actuators: ThrusterSet | FinSet) -> tuple[str, ...]:
+    """The groups a vehicle of actuator model `actuators` can fit, in the order a fit frees them."""
+    native = tuple(group for group in GROUPS[:-1] if group in SHARED_GROUPS or group in actuators.fit_groups)
+    return native + tuple(group for group, _ in actuators.fit_coefficients) + ("current",)
+
+
+def _rotor_values(data: dict) -> np.ndarray:
+    rotor = data["rotor_constant"]
+    return np.asarray([rotor["value"]] + ([rotor["reverse_value"]] if "reverse_value" in rotor else []))
+
+
+def _coefficient_values(group: dict, keys: tuple[str, ...]) -> np.ndarray:
+    return np.asarray([float(group[key]["value"]) for key in keys])
+
+
 class Parametrisation:
     """theta (p,) <-> the vehicle of a file with the `groups` freed (the rest as in the file)."""
 
     def __init__(self, data: dict, groups: tuple[str, ...]):
-        unknown = [group for group in groups if group not in GROUPS]
+        self.actuators = actuators_from_data(data)
+        allowed = allowed_groups(self.actuators)
+        unknown = [group for group in groups if group not in allowed]
         if unknown:
-            raise ValueError(f"unknown parameter group(s) {', '.join(unknown)}; choose from {', '.join(GROUPS)}")
-        self.groups = tuple(group for group in GROUPS if group in groups)
+            raise ValueError(f"unknown parameter group(s) {', '.join(unknown)} for a vehicle of "
+                             f"{self.actuators.kind}; choose from {', '.join(allowed)}")
+        self.groups = tuple(group for group in allowed if group in groups)
+        self.coefficients = dict(self.actuators.fit_coefficients)  # group -> the actuator file group's keys
         self.base = vehicle_params_from_data(data)
         self.gravity = float(data["gravity"]["value"])
         base = self.base
         _check_positive_definite(np.asarray(base.added_mass, np.float64))
-        rotor = data["rotor_constant"]
-        self.reverse_rotor = "reverse_value" in rotor
-        file_values = {
-            "linear_damping": np.asarray(base.linear_damping, np.float64),
-            "quadratic_damping": np.asarray(base.quadratic_damping, np.float64),
-            "added_mass": np.diag(np.asarray(base.added_mass, np.float64)),
-            "rotor_constant": np.asarray([rotor["value"]] + ([rotor["reverse_value"]] if self.reverse_rotor else [])),
-            "center_of_buoyancy": np.asarray(base.center_of_buoyancy, np.float64),
-            "center_of_gravity": np.zeros(3),  # the move from the file's body origin
-            "buoyancy": np.asarray([float(base.buoyancy)]),
-            "mass": np.asarray([float(base.mass)]),
-            "current": np.zeros(3),
+        coefficient_group = data.get(self.actuators.coefficient_file_group or "", {})
+        file_values: dict[str, Callable[[], np.ndarray]] = {
+            "linear_damping": lambda: np.asarray(base.linear_damping, np.float64),
+            "quadratic_damping": lambda: np.asarray(base.quadratic_damping, np.float64),
+            "added_mass": lambda: np.diag(np.asarray(base.added_mass, np.float64)),
+            "rotor_constant": lambda: _rotor_values(data),
+            "center_of_buoyancy": lambda: np.asarray(base.center_of_buoyancy, np.float64),
+            "center_of_gravity": lambda: np.zeros(3),  # the move from the file's body origin
+            "buoyancy": lambda: np.asarray([float(base.buoyancy)]),
+            "mass": lambda: np.asarray([float(base.mass)]),
+            "current": lambda: np.zeros(3),
         }
-        labels = {"rotor_constant": ("forward", "reverse")[: file_values["rotor_constant"].size],
+        for group, keys in self.coefficients.items():
+            file_values[group] = functools.partial(_coefficient_values, coefficient_group, keys)
+        labels = {"rotor_constant": ("forward", "reverse"),
                   "center_of_buoyancy": POSITION_LABELS, "center_of_gravity": POSITION_LABELS,
-                  "current": POSITION_LABELS, "buoyancy": ("B",), "mass": ("m",)}
+                  "current": POSITION_LABELS, "buoyancy": ("B",), "mass": ("m",), **self.coefficients}
         self.parameters: list[Parameter] = []
         self.slices: dict[str, slice] = {}
         for group in self.groups:
-            values = file_values[group]
+            values = file_values[group]()
             starts = values if group in FREE_SCALE else _positive_starts(values)
             first = len(self.parameters)
-            for label, value, start in zip(labels.get(group, AXES), values, starts, strict=True):
+            for label, value, start in zip(labels.get(group, AXES)[: values.size], values, starts, strict=True):
                 self.parameters.append(Parameter(group, f"{group}[{label}]", float(value), float(start)))
             self.slices[group] = slice(first, len(self.parameters))
         self.starts = np.asarray([parameter.start for parameter in self.parameters])
@@ -145,6 +175,9 @@ class Parametrisation:
             elif group == "mass":
                 mass = get(group)[0]
                 params = dataclasses.replace(params, mass=mass, weight=mass * self.gravity)
+            elif group in self.coefficients:
+                params = self.actuators.with_coefficients(params, dict(zip(self.coefficients[group], get(group),
+                                                                           strict=True)))
             else:
                 current = get(group)
         mass_matrix = rigid_body.rigid_body_mass_matrix(params.mass, params.inertia) + params.added_mass
@@ -155,7 +188,8 @@ class Parametrisation:
         """The vehicle file's stored `value`s of the fitted `groups` (default: all) at theta, by field, in the
         file's conventions (damping stored negative, added mass in the FRD frame, buoyancy as a volume, a moved
         centre of gravity as the thrusters' and the centre of buoyancy's positions about it); the current is
-        not a property of the vehicle and is left out."""
+        not a property of the vehicle and is left out; an actuator model's coefficient is keyed by its path,
+        GROUP.KEY (the file's `fins` group's `rudder_lift_slope`: fins.rudder_lift_slope)."""
         values = np.asarray(self.values(jnp.asarray(theta, jnp.float32)), np.float64)
         groups = self.groups if groups is None else tuple(group for group in self.groups if group in groups)
         fields: dict[str, object] = {}
@@ -180,7 +214,16 @@ class Parametrisation:
                 fields["volume"] = float(piece[0]) / (density * gravity)
             elif group == "mass":
                 fields[group] = float(piece[0])
+            elif group in self.coefficients:
+                for key, value in zip(self.coefficients[group], piece, strict=True):
+                    fields[f"{self.actuators.coefficient_file_group}.{key}"] = float(value)
         return fields
+
+    def fields_of(self, group: str) -> tuple[str, ...]:
+        """The file fields (`file_fields`' keys) that fitting `group` writes."""
+        if group in self.coefficients:
+            return tuple(f"{self.actuators.coefficient_file_group}.{key}" for key in self.coefficients[group])
+        return {"buoyancy": ("volume",), "center_of_gravity": ("thrusters", "center_of_buoyancy")}.get(group, (group,))
 
 
 def moved_center_of_gravity(params: VehicleParams, move: Array) -> VehicleParams:

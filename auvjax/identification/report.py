@@ -14,7 +14,6 @@ from auvjax.identification.log import ATTITUDE, POSITION, VELOCITY
 
 CHANNEL_NAMES = VELOCITY + ATTITUDE + POSITION
 CHANNEL_UNITS = ("m/s",) * 3 + ("rad/s",) * 3 + ("rad",) * 3 + ("m",) * 3
-GROUP_FIELDS = {"buoyancy": ("volume",), "center_of_gravity": ("thrusters", "center_of_buoyancy")}  # else its own
 
 
 def file_digest(path: str) -> str:
@@ -38,8 +37,10 @@ def fitted_vehicle(data: dict, result: FitResult, log_path: str, today: datetime
     kept = kept_groups(result)
     fields = p.file_fields(result.theta, data, tuple(kept))
     for field, new in fields.items():
-        groups = [group for group in kept if field in GROUP_FIELDS.get(group, (group,))]
-        entry = out[field]
+        groups = [group for group in kept if field in p.fields_of(group)]
+        entry = out
+        for key in field.split("."):  # an actuator model's coefficient: GROUP.KEY
+            entry = entry[key]
         previous = {"value": entry["value"], "source": entry.get("source", "")}
         if isinstance(new, dict):  # the rotor's value and reverse_value
             previous.update({key: entry[key] for key in new if key in entry})

@@ -73,6 +73,26 @@ class FinSet:
     def count(self) -> int:
         return len(self.names)
 
+    # What identification may fit (auvjax.identification.parameters, docs/identification.md §6): the hull groups
+    # every kind shares, besides these, and the fins group's coefficients by group (each positive). The
+    # thruster model's groups (quadratic damping, rotor constant, a moved CoG) are not this model's terms.
+    fit_groups: tuple[str, ...] = ()
+    fit_coefficients: tuple[tuple[str, tuple[str, ...]], ...] = (
+        ("fin_lift", ("rudder_lift_slope", "stern_lift_slope")),
+        ("hull_drag", ("hull_drag_coefficient", "crossflow_drag_coefficient")),
+        ("hull_lift", ("hull_lift_slope",)),
+    )
+    coefficient_file_group: str | None = "fins"  # the vehicle file's group that holds the coefficients
+
+    @property
+    def command_names(self) -> tuple[str, ...]:
+        """The commands' names in a dive log's header (auvjax.identification.log)."""
+        return self.names
+
+    def with_coefficients(self, params: Any, values: dict[str, Any]) -> Any:
+        """`params` (a `VehicleParams` with fins) with the fins' coefficients `values` (by FinParams field)."""
+        return dataclasses.replace(params, fins=dataclasses.replace(params.fins, **values))
+
 
 def _number(group: dict[str, Any], key: str) -> float:
     return float(group[key]["value"])

@@ -18,7 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 from flax import struct
 
-from auvjax.vehicles.fins import fin_set_from_data
+from auvjax.vehicles.fins import FinSet, fin_set_from_data
 from auvjax.vehicles.physics import VehicleParams, max_propeller_command, vehicle_params_from_data
 
 CONFIG_SECTIONS = ("env", "pid", "sac", "train")  # the sections of a file's config_defaults
@@ -43,6 +43,10 @@ class Actuators(Protocol):
     def command_limit(self) -> float:
         """The env clips every command to +-this [the command's unit]."""
 
+    @property
+    def command_names(self) -> tuple[str, ...]:
+        """The commands' names, in order (a dive log's command columns, auvjax.identification.log)."""
+
 
 @dataclasses.dataclass(frozen=True)
 class ThrusterSet:
@@ -63,6 +67,22 @@ class ThrusterSet:
     @property
     def count(self) -> int:
         return len(self.ids)
+
+    # What identification may fit besides the hull groups every kind shares (auvjax.identification.parameters):
+    # the thruster vehicles' quadratic damping, the rotor constants, a moved centre of gravity (it moves every
+    # thruster); no coefficient groups of their own.
+    fit_groups: tuple[str, ...] = ("quadratic_damping", "rotor_constant", "center_of_gravity")
+    fit_coefficients: tuple[tuple[str, tuple[str, ...]], ...] = ()
+    coefficient_file_group: str | None = None
+
+    @property
+    def command_names(self) -> tuple[str, ...]:
+        """The commands' names in a dive log's header (auvjax.identification.log): thruster_0 .. thruster_<n-1>."""
+        return tuple(f"thruster_{i}" for i in range(self.count))
+
+    def with_coefficients(self, params: Any, values: dict[str, Any]) -> Any:
+        """No coefficient groups: `params` unchanged."""
+        return params
 
 
 @dataclasses.dataclass(frozen=True)
@@ -184,10 +204,15 @@ def vehicle_from_data(data: dict[str, Any], name: str) -> Vehicle:
                     if isinstance(entry, dict) and isinstance(entry.get("source"), str))
     pid_gains = None if gains is None else PidGains(kp=_frozen(gains["kp"]), ki=_frozen(gains["ki"]),
                                                     kd=_frozen(gains["kd"]))
-    actuators = fin_set_from_data(data) if "fins" in data else _thrusters(data)
+    actuators = actuators_from_data(data)
     return Vehicle(physics=vehicle_params_from_data(data, name), name=name, actuators=actuators,
                    task=_task(data["task"]), pid_gains=pid_gains,
                    config_defaults=defaults, power_curve=_power_curve(data.get("power_curve_16V"), name),
                    sources=sources, document=json.dumps(data),
                    autopilot_gains=None if autopilot is None else tuple(
                        (key, float(entry["value"])) for key, entry in autopilot.items() if isinstance(entry, dict)))
+
+
+def actuators_from_data(data: dict[str, Any]) -> ThrusterSet | FinSet:
+    """The actuator model of a vehicle file's numbers `data`: fins if it has a `fins` group, else thrusters."""
+    return fin_set_from_data(data) if "fins" in data else _thrusters(data)

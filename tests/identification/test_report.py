@@ -12,9 +12,10 @@ from auvjax import vehicles
 from auvjax.config import ConfigError, EnvConfig
 from auvjax.files.results import write_json_atomic as write_json
 from auvjax.identification.fit import FitResult, Windows
-from auvjax.identification.parameters import GROUPS, Parametrisation
+from auvjax.identification.parameters import Parametrisation, allowed_groups
 from auvjax.identification.report import fitted_vehicle, kept_groups
 from auvjax.vehicles.schema import check_data
+from auvjax.vehicles.vehicle import actuators_from_data
 
 
 def made_up_result(parametrisation: Parametrisation, theta: np.ndarray, excited: np.ndarray) -> FitResult:
@@ -76,7 +77,7 @@ def test_a_missing_or_broken_vehicle_file_is_named(tmp_path):
 @pytest.mark.parametrize("name", vehicles.names())
 def test_every_group_fitted_far_from_the_file_still_passes_the_vehicle_files_checks(name, tmp_path):
     data = vehicles.load(name)
-    p = Parametrisation(data, GROUPS)
+    p = Parametrisation(data, allowed_groups(actuators_from_data(data)))  # a fin vehicle's groups are its own
     log = tmp_path / "dive.csv"
     log.write_text("time\n0\n")
     for theta in np.random.default_rng(0).normal(0.0, 1.5, (5, p.size)).astype(np.float32):
