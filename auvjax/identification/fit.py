@@ -1,8 +1,10 @@
 """Fit a vehicle's parameters to a dive by Levenberg-Marquardt through the dynamics (docs/identification.md §2).
 
 The log is cut into windows of `window` samples, end to end. Each window is simulated under the
-logged commands through auvjax's own dynamics (`auvjax.dynamics.vehicle.integrate_step`, RK4 with
-substeps of at most `MAX_SUBSTEP_S`) from its own start, so a long log cannot make the fit diverge.
+logged commands through auvjax's own dynamics (`auvjax.dynamics.vehicle.integrate_step` with the
+vehicle's own derivative, thrusters' or fins', RK4 with substeps of at most `MAX_SUBSTEP_S`) from
+its own start, so a long log cannot make the fit diverge. The actuators' state at a window's start
+is the logged commands through their first-order lags from the log's start (`actuator_states`).
 The start (the window's channels at its first sample) is fitted too, window by window, for every
 trial vehicle (`WindowProblem`: variable projection). The residuals are the simulated minus the
 measured body velocities, attitude and (when logged) position at every sample, each channel divided
@@ -28,7 +30,8 @@ import numpy as np
 import optimistix as optx
 
 from auvjax.dynamics import kinematics
-from auvjax.dynamics.vehicle import VehicleParams, VehicleState, integrate_step, plain_hull_derivative
+from auvjax.dynamics import vehicle as dynamics
+from auvjax.dynamics.vehicle import VehicleParams, VehicleState, integrate_step
 from auvjax.identification.log import DiveLog
 from auvjax.identification.parameters import FREE_SCALE, Parametrisation
 from auvjax.types import Array
@@ -36,6 +39,7 @@ from auvjax.types import Array
 MAX_SUBSTEP_S = 0.05  # the RK4 substep's largest length [s] (the hull's modes: 0.2 s and slower; lag solved exactly)
 INNER_STEPS = 2  # Gauss-Newton steps of each window's start state
 HOLD_OUT_EVERY = 5  # every this many windows, one is held out of the fit
+COVARIANCE_RIDGE = 1e-10  # of J^T J's largest diagonal entry, added to its diagonal before inverting
 RELATIVE_STD_LIMIT = 0.3  # a positive parameter with std above this fraction of its value is not excited
 
 
@@ -43,8 +47,8 @@ RELATIVE_STD_LIMIT = 0.3  # a positive parameter with std above this fraction of
 class Windows:
     """Windows of a log as stacked arrays (K windows of W samples)."""
 
-    start_propeller: np.ndarray  # (K, n) the command held before the window (the lag is far shorter than a sample)
-    commands: np.ndarray  # (K, W-1, n)
+    start_propeller: np.ndarray  # (K, n) the actuators' state at the window's start [their setpoints' units]
+    commands: np.ndarray  # (K, W-1, n) as logged
     steps: np.ndarray  # (K, W-1) sample intervals [s]
     measured: np.ndarray  # (K, W, c) velocity (6), attitude (3), position (3, if logged) at each sample
     time: np.ndarray  # (K, W) sample times [s]
@@ -63,8 +67,23 @@ def channels(log: DiveLog) -> np.ndarray:
     return np.concatenate(parts, axis=1)
 
 
-def make_windows(log: DiveLog, window: int) -> tuple[Windows, Windows]:
-    """(fitted windows, held-out windows) of `window` samples each, end to end over the log."""
+def actuator_states(log: DiveLog, params: VehicleParams) -> np.ndarray:
+    """(T, n) the actuators' state at each sample [rad/s; a fin's rad]: the logged commands (held) through each
+    actuator's first-order lag, solved exactly, from the first command at the log's start."""
+    scale = np.asarray(dynamics.command_scale(params), np.float64)
+    lags = np.asarray(dynamics.actuator_lags(params), np.float64)
+    setpoints = log.commands * scale
+    states = np.empty_like(setpoints)
+    states[0] = setpoints[0]
+    decay = np.exp(-np.diff(log.time)[:, None] / lags[None, :])
+    for k in range(1, len(states)):
+        states[k] = setpoints[k - 1] + (states[k - 1] - setpoints[k - 1]) * decay[k - 1]
+    return states
+
+
+def make_windows(log: DiveLog, window: int, params: VehicleParams | None = None) -> tuple[Windows, Windows]:
+    """(fitted windows, held-out windows) of `window` samples each, end to end over the log; each starts from
+    the actuators' state of `params`' lags (`actuator_states`), or without it the command held before."""
     if window < 3:
         raise ValueError(f"a window needs at least 3 samples, not {window}")
     count = (len(log.time) - 1) // (window - 1)
@@ -74,7 +93,8 @@ def make_windows(log: DiveLog, window: int) -> tuple[Windows, Windows]:
     values = channels(log)
     firsts = np.arange(count) * (window - 1)
     rows = firsts[:, None] + np.arange(window)[None, :]
-    stacked = {"start_propeller": log.commands[np.maximum(firsts - 1, 0)], "commands": log.commands[rows[:, :-1]],
+    start = log.commands[np.maximum(firsts - 1, 0)] if params is None else actuator_states(log, params)[firsts]
+    stacked = {"start_propeller": start, "commands": log.commands[rows[:, :-1]],
                "steps": np.diff(log.time[rows], axis=1), "measured": values[rows], "time": log.time[rows]}
     held = np.arange(count) % HOLD_OUT_EVERY == HOLD_OUT_EVERY - 1
     pick = lambda mask: Windows(**{name: array[mask] for name, array in stacked.items()})
@@ -87,10 +107,11 @@ def simulate_window(params: VehicleParams, current: Array, start: Array, propell
     num_channels = start.shape[-1]
     position = start[9:12] if num_channels == 12 else jnp.zeros(3, start.dtype)
     eta, nu = jnp.concatenate([position, start[6:9]]), start[:6]
+    derivative, scale = dynamics.plain_derivative_of(params), dynamics.command_scale(params)
 
     def step(state, inputs):
         command, dt = inputs
-        state = integrate_step(plain_hull_derivative, params, state, command, current, dt, substeps, "rk4")
+        state = integrate_step(derivative, params, state, command * scale, current, dt, substeps, "rk4")
         eta_now, nu_now, _ = state.arrays()
         return state, jnp.concatenate([nu_now, eta_now[3:], eta_now[:3]])[:num_channels]
 
@@ -209,7 +230,11 @@ def deviations(parametrisation: Parametrisation, theta: Array, jacobian: Array, 
     """
     matrix = np.asarray(jacobian, np.float64)
     dof = max(residual.size - theta.shape[0] - num_start_values, 1)
-    covariance_theta = np.linalg.pinv(matrix.T @ matrix) * float(residual @ residual) / dof
+    normal = matrix.T @ matrix
+    # A direction the residuals do not see (a positive parameter the fit drove towards 0, where exp(theta) is flat)
+    # gets a huge variance from the ridge, not the zero a pseudo-inverse would give it.
+    ridge = COVARIANCE_RIDGE * max(float(np.max(np.diag(normal), initial=0.0)), 1e-30)
+    covariance_theta = np.linalg.pinv(normal + ridge * np.eye(normal.shape[0])) * float(residual @ residual) / dof
     to_values = np.asarray(jax.jacfwd(parametrisation.values)(theta), np.float64)
     return np.sqrt(np.maximum(np.diag(to_values @ covariance_theta @ to_values.T), 0.0))
 
@@ -217,7 +242,7 @@ def deviations(parametrisation: Parametrisation, theta: Array, jacobian: Array, 
 def fit(log: DiveLog, parametrisation: Parametrisation, window: int = 21, max_steps: int = 100) -> FitResult:
     """Fit `parametrisation`'s free parameters to `log` (see the module's docstring)."""
     began = time.perf_counter()
-    fitted, held_out = make_windows(log, window)
+    fitted, held_out = make_windows(log, window, parametrisation.base)
     substeps = max(1, math.ceil(float(np.max(np.diff(log.time))) / MAX_SUBSTEP_S - 1e-9))
     scale = noise_scale(channels(log))
     residuals = WindowProblem(parametrisation, fitted, scale, substeps).residuals

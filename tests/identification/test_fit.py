@@ -88,7 +88,7 @@ def test_the_deviations_are_the_curvature_at_the_optimum(full_fit):
     """The solver's kept Jacobian and residuals are those at the optimum it returns: the same deviations as a
     Jacobian computed afresh there (forward mode through the windows' residuals)."""
     result, _, start, log = full_fit
-    fitted, _ = make_windows(log, 21)
+    fitted, _ = make_windows(log, 21, start.base)
     problem = WindowProblem(start, fitted, noise_scale(channels(log)), substeps=2)  # 10 Hz: two 0.05 s substeps
     theta = jnp.asarray(result.theta, jnp.float32)
     jacobian = jax.jit(jax.jacfwd(problem.residuals))(theta)
