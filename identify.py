@@ -2,17 +2,20 @@
 
 `python identify.py --log DIVE.csv --vehicle NAME --fit GROUP [GROUP ...] --out NEW.json` simulates
 the logged commands through the vehicle's dynamics over short windows, each from its own start, and
-fits the parameter groups asked for (linear_damping, quadratic_damping, added_mass, rotor_constant,
-center_of_buoyancy, buoyancy, mass; current: a constant ocean current, fitted but not written) by
-Levenberg-Marquardt. It prints each parameter's file value, fitted value and standard deviation,
+fits the parameter groups asked for by Levenberg-Marquardt. The groups come from the vehicle's kind:
+a thruster vehicle's linear_damping, quadratic_damping, added_mass, rotor_constant, center_of_buoyancy,
+center_of_gravity, buoyancy, mass; a fin vehicle's (the REMUS 100) linear_damping, added_mass,
+center_of_buoyancy, buoyancy, mass, fin_lift (the rudder's and stern planes' lift slopes), hull_drag
+(the hull's drag and cross-flow drag coefficients), hull_lift; either's current (a constant ocean
+current, fitted but not written). It prints each parameter's file value, fitted value and standard deviation,
 names the parameters the log does not excite (they keep the file's values), prints the prediction
 error on held-out windows (every fifth) before and after, writes NEW.json (the vehicle file with the
 fitted numbers, each citing the log and the date: `train.py --vehicle NEW.json` trains on it), NEW.png
 (logged against simulated velocities) and NEW.report.json. The log's format: docs/identification.md §1.
 
 `python identify.py --make-log DIVE.csv --vehicle NAME [--seconds S]` writes a synthetic dive of the
-vehicle instead: the excitation of docs/identification.md §3 with the task's sensor noise and a
-current, for trying the fit on a vehicle whose numbers are known. Exit 2 on a bad log (one line).
+vehicle instead: the excitation of docs/identification.md §3 (thrusters) or §6 (fins) with the task's
+sensor noise and a current, for trying the fit on a vehicle whose numbers are known. Exit 2 on a bad log (one line).
 """
 
 from __future__ import annotations
@@ -31,17 +34,16 @@ if TYPE_CHECKING:  # imported where used: --help answers before JAX loads
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     """The command line (module docstring as --help)."""
-    from auvjax.identification.parameters import GROUPS
-
     parser = argparse.ArgumentParser(prog="identify.py", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--vehicle", required=True, help="a shipped vehicle's name or a vehicle file (.json): "
-                        "the starting values, and the thrusters the log's columns follow")
+                        "the starting values, and the actuators the log's command columns follow")
     mode = parser.add_mutually_exclusive_group(required=True)
     mode.add_argument("--log", help="the dive to fit (CSV, docs/identification.md §1)")
     mode.add_argument("--make-log", metavar="DIVE.csv", help="write a synthetic dive of --vehicle instead of fitting")
-    parser.add_argument("--fit", nargs="+", choices=GROUPS, metavar="GROUP",
-                        help=f"the parameter groups to fit, of: {', '.join(GROUPS)}")
+    parser.add_argument("--fit", nargs="+", metavar="GROUP",
+                        help="the parameter groups to fit, of the vehicle kind's (above; a group the kind does not "
+                        "have is refused, naming the kind's)")
     parser.add_argument("--out", help="the fitted vehicle file to write (.json); NEW.png and NEW.report.json beside it")
     parser.add_argument("--window", type=int, default=21, help="samples per window (21: 2 s at 10 Hz)")
     parser.add_argument("--max-steps", type=int, default=100, help="Levenberg-Marquardt steps at most")
@@ -53,7 +55,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--sensor-noise", type=float, nargs=2, default=(0.05, 0.1), metavar=("LOW", "HIGH"),
                         help="--make-log: each channel's noise scale range, the task's [SI unit of the channel]")
     parser.add_argument("--action-noise", type=float, nargs=2, default=(0.0, 0.0), metavar=("LOW", "HIGH"),
-                        help="--make-log: thrusters' command noise scale range, fraction of the command limit")
+                        help="--make-log: the commands' noise scale range, fraction of the command limit")
     args = parser.parse_args(argv)
     if args.log is not None and (not args.fit or not args.out):
         parser.error("a fit needs --fit GROUP ... and --out NEW.json")
@@ -106,12 +108,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def make_log(args: argparse.Namespace, vehicle: Vehicle) -> int:
+    from auvjax.identification.fin_dive import make_vehicle_dive
     from auvjax.identification.log import write_log
-    from auvjax.identification.synthetic import make_dive
 
-    log = make_dive(vehicle.numbers(), seconds=args.seconds, rate_hz=args.rate, seed=args.seed,
-                    current=tuple(args.current), sensor_noise=tuple(args.sensor_noise),
-                    action_noise=tuple(args.action_noise))
+    log = make_vehicle_dive(vehicle.numbers(), seconds=args.seconds, rate_hz=args.rate, seed=args.seed,
+                            current=tuple(args.current), sensor_noise=tuple(args.sensor_noise),
+                            action_noise=tuple(args.action_noise))
     write_log(args.make_log, log)
     print(f"wrote {args.make_log}: {len(log.time)} samples over {log.time[-1]:.1f} s of {args.vehicle}")
     return 0
@@ -126,8 +128,8 @@ def identify(args: argparse.Namespace, vehicle: Vehicle) -> int:
 
     try:
         data = vehicle.numbers()  # the file's numbers: the fit starts from them and writes a file of them
-        log = read_log(args.log, vehicle.actuators.count)
-        parametrisation = Parametrisation(data, tuple(args.fit))
+        parametrisation = Parametrisation(data, tuple(args.fit))  # a group the vehicle's kind lacks: one line
+        log = read_log(args.log, vehicle.actuators.command_names)
         result = fit(log, parametrisation, window=args.window, max_steps=args.max_steps)
     except (LogError, ValueError) as error:
         fail(str(error))

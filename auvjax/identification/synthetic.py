@@ -26,6 +26,7 @@ import numpy as np
 from auvjax.dynamics.actuators import command_for_thrust
 from auvjax.dynamics.vehicle import VehicleState, step_vehicle
 from auvjax.identification.log import DiveLog
+from auvjax.types import Array
 from auvjax.vehicles.physics import vehicle_params_from_data
 
 FORCE_FRACTION = 0.4
@@ -37,15 +38,35 @@ SUBSTEP_S = 0.01  # RK4 substeps finer than the fit's (auvjax.identification.fit
 
 def wrench_staircase(rng: np.random.Generator, num_samples: int, dt: float, scale: np.ndarray) -> np.ndarray:
     """(T, 6) piecewise-constant body wrench, each axis's level uniform in [-scale, scale] (a fifth zero)."""
-    wrench = np.zeros((num_samples, 6))
-    for axis in range(6):
-        sample = 0
-        while sample < num_samples:
-            hold = max(1, round(rng.uniform(*HOLD_S) / dt))
-            level = 0.0 if rng.uniform() < 0.2 else rng.uniform(-1.0, 1.0) * scale[axis]
-            wrench[sample:sample + hold, axis] = level
-            sample += hold
-    return wrench
+    return np.stack([staircase(rng, num_samples, dt, HOLD_S, -scale[axis], scale[axis]) for axis in range(6)], axis=1)
+
+
+def staircase(rng: np.random.Generator, num_samples: int, dt: float, hold_s: tuple[float, float], low: float,
+              high: float, zero_share: float = 0.2) -> np.ndarray:
+    """(T,) piecewise-constant levels, each held uniform in `hold_s` [s], uniform in [low, high] or, a
+    `zero_share` of them, zero."""
+    levels = np.zeros(num_samples)
+    sample = 0
+    while sample < num_samples:
+        hold = max(1, round(rng.uniform(*hold_s) / dt))
+        levels[sample:sample + hold] = 0.0 if rng.uniform() < zero_share else rng.uniform(low, high)
+        sample += hold
+    return levels
+
+
+def noise(rng: np.random.Generator, low_high: tuple[float, float], shape: tuple[int, ...]) -> np.ndarray:
+    """Gaussian noise whose scale is drawn per entry uniform in `low_high`, as the task draws it."""
+    return rng.uniform(low_high[0], low_high[1], size=shape) * rng.standard_normal(shape)
+
+
+def logged(rng: np.random.Generator, dt: float, commands: Array, states: Array, sensor_noise: tuple[float, float],
+           command_names: tuple[str, ...] | None = None) -> DiveLog:
+    """The dive log of the simulated `states` (T, 12: eta then nu) under `commands` (T, n), with sensor noise."""
+    noisy = np.asarray(states, np.float64)
+    noisy = noisy + noise(rng, sensor_noise, noisy.shape)
+    attitude = (noisy[:, 3:6] + np.pi) % (2 * np.pi) - np.pi
+    return DiveLog(time=np.arange(noisy.shape[0]) * dt, commands=np.asarray(commands, np.float64),
+                   attitude=attitude, velocity=noisy[:, 6:12], position=noisy[:, 0:3], command_names=command_names)
 
 
 def make_dive(data: dict, seconds: float = 600.0, rate_hz: float = 10.0, seed: int = 0,
@@ -67,8 +88,7 @@ def make_dive(data: dict, seconds: float = 600.0, rate_hz: float = 10.0, seed: i
     kp, kd = np.asarray(data["pid"]["kp"][3:5]), np.asarray(data["pid"]["kd"][3:5])
     allocation = np.linalg.pinv(tam)
     limit = float(params.max_propeller_command)
-    draw = lambda low_high, shape: rng.uniform(low_high[0], low_high[1], size=shape) * rng.standard_normal(shape)
-    actuator = draw(action_noise, (num_samples, tam.shape[1])) * limit
+    actuator = noise(rng, action_noise, (num_samples, tam.shape[1])) * limit
     substeps = max(1, math.ceil(dt / SUBSTEP_S - 1e-9))
     f32 = lambda x: jnp.asarray(x, jnp.float32)
 
@@ -87,8 +107,4 @@ def make_dive(data: dict, seconds: float = 600.0, rate_hz: float = 10.0, seed: i
     start = VehicleState.from_arrays(jnp.asarray([0.0, 0.0, START_DEPTH_M, 0.0, 0.0, 0.0]), jnp.zeros(6),
                                      jnp.zeros(tam.shape[1]))
     _, (commands, states) = jax.jit(lambda s, x: jax.lax.scan(step, s, x))(start, (f32(wrench), f32(actuator)))
-    states = np.asarray(states, np.float64)
-    states = states + draw(sensor_noise, states.shape)
-    attitude = (states[:, 3:6] + np.pi) % (2 * np.pi) - np.pi
-    return DiveLog(time=np.arange(num_samples) * dt, commands=np.asarray(commands, np.float64), attitude=attitude,
-                   velocity=states[:, 6:12], position=states[:, 0:3])
+    return logged(rng, dt, commands, states, sensor_noise)

@@ -199,6 +199,12 @@ IDENTIFY_CASES = [
     ([*FIT, "short.csv"], "dive log short.csv has 1 sample(s)"),
     ([*FIT, "six_thrusters.csv"], "dive log six_thrusters.csv has 6 thruster columns"),
     ([*FIT, "good.csv", "--window", "21"], "a fit needs 5 (one held out)"),
+    (["--vehicle", "bluerov2_heavy", "--fit", "inertia", "--out", "new.json", "--log", "good.csv"],
+     "unknown parameter group(s) inertia for a vehicle of thrusters; choose from linear_damping, quadratic_damping"),
+    (["--vehicle", "remus100", "--fit", "quadratic_damping", "fin_lift", "--out", "new.json", "--log", "good.csv"],
+     "unknown parameter group(s) quadratic_damping for a vehicle of fins; choose from linear_damping, added_mass"),
+    (["--vehicle", "remus100", "--fit", "fin_lift", "--out", "new.json", "--log", "good.csv"],
+     "dive log good.csv lacks the column(s) rudder, stern_planes, propeller"),
 ]
 
 
