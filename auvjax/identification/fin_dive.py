@@ -14,8 +14,9 @@ keeps the propeller forward and varies its speed, and moves the fins on top:
   The loop reads the true state (no sensor noise enters the commands), so the log stays within its
   depth band without the closed-loop bias of docs/identification.md §3.
 Every command stays within +-1 (the full scales). The vehicle starts at its first depth target,
-level, at `START_SPEED_M_S`, its actuators at their first commands (as a fit assumes of a log's start). The log records the commands as
-sent, with the task's sensor noise on every channel and `action_noise` on the commands applied.
+level, at `START_SPEED_M_S`, its actuators at their first commands (as a fit assumes of a log's
+start). The log records the commands as sent, with the task's sensor noise on every channel and
+`action_noise` on the commands applied.
 """
 
 from __future__ import annotations

@@ -30,7 +30,9 @@ GROUPS = ("linear_damping", "fin_lift", "hull_drag", "current")
 CURRENT = (0.1, -0.05, 0.0)
 OFF = {"rudder_lift_slope": 1.25, "stern_lift_slope": 0.75, "hull_drag_coefficient": 1.3,
        "crossflow_drag_coefficient": 0.75}  # each coefficient's start over its true value
-DAMPING_OFF = (0.75, 1.3, 0.75, 1.3, 0.75, 1.3)
+DAMPING_OFF = (0.75, 1.3, 1.3, 1.3, 0.75, 0.75)
+WINDOW = 41  # 4 s at 10 Hz (docs/identification.md §6: at 2 s the roll damping is called excited and is biased)
+NOISE_RMS = ((0.1**3 - 0.05**3) / (3 * 0.05)) ** 0.5  # the sensor noise's RMS: N(0, s^2), s ~ U[0.05, 0.1]
 
 
 def perturbed_start() -> dict:
@@ -111,7 +113,7 @@ def full_fit():
     log = make_fin_dive(vehicles.load("remus100"), seconds=120.0, seed=0, current=CURRENT)
     start = Parametrisation(perturbed_start(), GROUPS)
     truth = np.concatenate([Parametrisation(vehicles.load("remus100"), GROUPS[:-1]).starts, CURRENT])
-    return fit(log, start), truth, start
+    return fit(log, start, window=WINDOW), truth, start
 
 
 @pytest.mark.slow
@@ -128,5 +130,7 @@ def test_the_fin_fit_recovers_the_lift_slopes_drag_and_damping(full_fit):
     excited = {label for label, e in zip(labels, result.is_excited, strict=True) if e}
     assert {"fin_lift[rudder_lift_slope]", "fin_lift[stern_lift_slope]", "hull_drag[hull_drag_coefficient]",
             "hull_drag[crossflow_drag_coefficient]", "linear_damping[q]", "linear_damping[r]"} <= excited
-    assert np.all(result.rmse_after[:6] < result.rmse_before[:6] * 1.02)  # no axis worse
-    assert result.rmse_after[0] < 0.7 * result.rmse_before[0]  # surge: the drag and damping the start got wrong
+    assert np.all(result.rmse_after[:6] < 1.35 * NOISE_RMS)  # near the noise, the floor no model can beat
+    assert np.all(result.rmse_after[[0, 1, 2, 4, 5]] < result.rmse_before[[0, 1, 2, 4, 5]])  # u v w q r
+    assert result.rmse_after[0] < 0.7 * result.rmse_before[0]  # surge: the drag the start got wrong
+    assert result.rmse_after[3] < 1.05 * result.rmse_before[3]  # roll, which the fins do not drive: no worse
