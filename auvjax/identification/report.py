@@ -59,10 +59,11 @@ def fitted_vehicle(data: dict, result: FitResult, log_path: str, today: datetime
 
 def parameter_table(result: FitResult) -> str:
     """One line per parameter: file value, fitted value, standard deviation, and whether the log excites it."""
-    lines = [f"{'parameter':28s} {'file':>11s} {'fitted':>11s} {'std':>10s}  excited"]
+    width = max([28] + [len(parameter.label) for parameter in result.parametrisation.parameters])
+    lines = [f"{'parameter':{width}s} {'file':>11s} {'fitted':>11s} {'std':>10s}  excited"]
     for parameter, value, std, excited in zip(result.parametrisation.parameters, result.values, result.std,
                                               result.is_excited, strict=True):
-        lines.append(f"{parameter.label:28s} {parameter.file_value:11.5g} {value:11.5g} {std:10.3g}  "
+        lines.append(f"{parameter.label:{width}s} {parameter.file_value:11.5g} {value:11.5g} {std:10.3g}  "
                      f"{'yes' if excited else 'NO: kept at the file value'}")
     return "\n".join(lines)
 
