@@ -20,12 +20,13 @@ import os
 from importlib import resources
 from typing import Any
 
+from auvjax.vehicles.commands import CommandLabels
 from auvjax.vehicles.physics import VehicleParams
 from auvjax.vehicles.schema import SCHEMA_FILE, VehicleFileError, VehicleFileWarning, check_data
 from auvjax.vehicles.vehicle import Actuators, PowerCurve, ThrusterSet, Vehicle, vehicle_from_data
 
-__all__ = ["Actuators", "PowerCurve", "ThrusterSet", "Vehicle", "VehicleFileError", "VehicleFileWarning",
-           "VehicleParams", "check", "is_path", "load", "load_vehicle", "names"]
+__all__ = ["Actuators", "CommandLabels", "PowerCurve", "ThrusterSet", "Vehicle", "VehicleFileError",
+           "VehicleFileWarning", "VehicleParams", "check", "is_path", "load", "load_vehicle", "names"]
 
 
 @functools.cache  # the files present: package data, listed once

@@ -8,11 +8,14 @@ limit (1) and one action scale, as a thruster's does; `FinSet.full_scale` turns 
 physical units (rad, rad, rad/s) and the dynamics (auvjax.dynamics.fins) do the same. Each
 actuator follows its command through a first-order lag (`time_constants`), so a deflection never
 leaves its +-limit. The traced constants are `FinParams`, which `VehicleParams.fins` carries.
+`FinSet` also tells the layers above how to name the commands (`command_names`, `command_labels`)
+and what the exported actor's output is (`output_contract`: units, full scales, signs).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 import jax.numpy as jnp
@@ -20,9 +23,16 @@ import numpy as np
 from flax import struct
 
 from auvjax.types import Array
+from auvjax.vehicles.commands import CommandLabels
 
 ACTUATOR_NAMES = ("rudder", "stern_planes", "propeller")  # the order of a fin vehicle's commands
 ACTUATOR_UNITS = ("rad", "rad", "rad/s")  # each command times its full scale is in this unit
+ACTUATOR_SIGNS = (  # Fossen (2021) §8.4.2's signs, as auvjax.dynamics.fins applies them (tests/dynamics/test_fins.py)
+    "positive pushes the tail to port and turns the vehicle to starboard (clockwise seen from above)",
+    "positive lifts the tail and pitches the nose down",
+    "positive turns the propeller ahead: thrust forward",
+)
+COMMAND_UNIT = "fraction of full scale"  # a command is this; times its actuator's full scale, ACTUATOR_UNITS
 
 
 @struct.dataclass
@@ -92,6 +102,42 @@ class FinSet:
     def with_coefficients(self, params: Any, values: dict[str, Any]) -> Any:
         """`params` (a `VehicleParams` with fins) with the fins' coefficients `values` (by FinParams field)."""
         return dataclasses.replace(params, fins=dataclasses.replace(params.fins, **values))
+
+    @property
+    def command_labels(self) -> CommandLabels:
+        ticks = tuple(name.replace("_", " ") for name in self.names)
+        return CommandLabels(ticks=ticks, group="actuator", unit=COMMAND_UNIT, limit_key="command_limit",
+                             output_name="actuator_command",
+                             action=f"{', '.join(ticks)} commands, each a fraction in [-1, 1] of its full scale")
+
+    def output_contract(self, vehicle: str, max_command: float) -> dict[str, Any]:
+        return {
+            "unit": COMMAND_UNIT,
+            "meaning": "each actuator's command as a fraction of its full scale, max_command_rad_s * tanh(mean): the "
+                       "SAC's deterministic (mean) action; the actuator's setpoint is the command times its "
+                       "full_scale (in its unit), which the rudder angle, the stern-plane angle and the propeller "
+                       "speed each follow with a first-order lag",
+            "vehicle": vehicle,
+            "max_command_rad_s": max_command,
+            "command_limit": self.command_limit,
+            "limit": "|u| <= max_command_rad_s by construction; the env clips every command to command_limit (the "
+                     "actuator's full scale), so no setpoint leaves +-full_scale",
+            "actuators": [{"index": i, "name": name, "unit": unit, "full_scale": scale,
+                           "full_scale_readable": _readable(scale, unit), "time_constant_s": lag, "sign": sign}
+                          for i, (name, unit, scale, lag, sign) in enumerate(zip(
+                              self.names, self.units, self.full_scale, self.time_constants, ACTUATOR_SIGNS,
+                              strict=True))],
+            "actuator_source": self.source,
+        }
+
+
+def _readable(value: float, unit: str) -> str:
+    """A full scale in the unit people quote it in: an angle in degrees, a propeller speed in rpm."""
+    if unit == "rad":
+        return f"{math.degrees(value):.4g} deg"
+    if unit == "rad/s":
+        return f"{value * 60.0 / (2.0 * math.pi):.4g} rpm"
+    return f"{value:.4g} {unit}"
 
 
 def _number(group: dict[str, Any], key: str) -> float:

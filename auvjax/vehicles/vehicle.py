@@ -18,6 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 from flax import struct
 
+from auvjax.vehicles.commands import CommandLabels
 from auvjax.vehicles.fins import FinSet, fin_set_from_data
 from auvjax.vehicles.physics import VehicleParams, max_propeller_command, vehicle_params_from_data
 
@@ -45,7 +46,17 @@ class Actuators(Protocol):
 
     @property
     def command_names(self) -> tuple[str, ...]:
-        """The commands' names, in order (a dive log's command columns, auvjax.identification.log)."""
+        """One identifier per command, in the action's order ("thruster_0", "rudder"): the ONNX contract's
+        and a dive log's command columns (auvjax.identification.log)."""
+
+    @property
+    def command_labels(self) -> CommandLabels:
+        """How a figure or a message names the commands."""
+
+    def output_contract(self, vehicle: str, max_command: float) -> dict[str, Any]:
+        """The ONNX contract's description of the actor's output (`auvjax.export.to_onnx.sidecar`), JSON-able:
+        its unit, meaning, limits and signs for `vehicle` (a name) at the action scale `max_command`.
+        Its `limit_key` entry holds the limit the env clips a command to."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,6 +94,31 @@ class ThrusterSet:
     def with_coefficients(self, params: Any, values: dict[str, Any]) -> Any:
         """No coefficient groups: `params` unchanged."""
         return params
+
+    @property
+    def command_labels(self) -> CommandLabels:
+        return CommandLabels(ticks=tuple(str(i) for i in range(self.count)), group="thruster", unit="rad/s",
+                             action="normalised propeller commands in [-1, 1]", limit_key="thruster_limit_rad_s",
+                             output_name="thruster_command")
+
+    def output_contract(self, vehicle: str, max_command: float) -> dict[str, Any]:
+        return {
+            "unit": "rad/s",
+            "meaning": "propeller angular-velocity command of each thruster, max_command_rad_s * tanh(mean): the "
+                       "SAC's deterministic (mean) action; the propeller speed x follows it with a first-order lag "
+                       "and gives the thrust k_r |x| x along the thruster's axis (k_r: reverse_rotor_constant_k_r for "
+                       "x < 0)",
+            "vehicle": vehicle,
+            "rotor_constant_k_r": self.rotor_constant,
+            "reverse_rotor_constant_k_r": self.reverse_rotor_constant,
+            "propeller_time_constant_s": self.time_constant,
+            "max_command_rad_s": max_command,
+            "thruster_limit_rad_s": self.command_limit,
+            "limit": "|u| <= max_command_rad_s by construction; the env clips every command to thruster_limit_rad_s",
+            "thrusters": [{"index": i, "id": self.ids[i], "position_m": list(self.positions[i]),
+                           "rpy_rad": list(self.rpys[i])} for i in range(self.count)],
+            "thruster_frame": self.frame, "thruster_source": self.source,
+        }
 
 
 @dataclasses.dataclass(frozen=True)

@@ -62,6 +62,27 @@ def test_vehicle__a_fin_vehicle_has_three_commands_of_full_scale_fractions():
     assert load_vehicle("rexrov2").physics.fins is None and load_vehicle("rexrov2").autopilot_gains is None
 
 
+def test_vehicle__each_actuator_model_names_and_describes_its_own_commands():
+    """Labels and the ONNX contract's output come from the model: a fin vehicle's from its file's full scales."""
+    fins, thrusters = load_vehicle("remus100").actuators, load_vehicle("rexrov2").actuators
+    assert fins.command_names == ("rudder", "stern_planes", "propeller")
+    assert fins.command_labels.ticks == ("rudder", "stern planes", "propeller")
+    assert thrusters.command_names == tuple(f"thruster_{i}" for i in range(6))
+    assert (thrusters.command_labels.ticks, thrusters.command_labels.unit) == (tuple("012345"), "rad/s")
+    contract = fins.output_contract("remus100", 1.0)
+    assert contract[fins.command_labels.limit_key] == 1.0 and contract["unit"] == "fraction of full scale"
+    fin_data = vehicles.load("remus100")["fins"]
+    rows = contract["actuators"]
+    assert [(row["name"], row["unit"]) for row in rows] == [("rudder", "rad"), ("stern_planes", "rad"),
+                                                             ("propeller", "rad/s")]
+    assert [row["full_scale"] for row in rows] == [fin_data[key]["value"]
+                                                   for key in ("rudder_max", "stern_max", "propeller_max")]
+    assert [row["full_scale_readable"] for row in rows] == ["15 deg", "15 deg", "1525 rpm"]
+    assert "starboard" in rows[0]["sign"] and "nose down" in rows[1]["sign"]
+    assert thrusters.output_contract("rexrov2", 240.0)[thrusters.command_labels.limit_key] == pytest.approx(240.85,
+                                                                                                           abs=0.01)
+
+
 def test_vehicle__a_shipped_vehicle_is_built_once_and_a_file_once_per_version(tmp_path):
     assert load_vehicle("rexrov2") is load_vehicle("rexrov2")
     data = vehicles.load("rexrov2")
