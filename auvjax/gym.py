@@ -1,23 +1,27 @@
 """Gymnasium adapter: the waypoint task as a `gymnasium.Env` and a jitted `gymnasium.vector.VectorEnv`.
 
 Install with `pip install -e ".[gym]"`; `import auvjax.gym` registers `auvjax/Waypoint-v0`, any
-vehicle (`vehicle="bluerov2_heavy"`: a file of auvjax/vehicles/, the RexROV 2 by default), and
-`auvjax/RexROV2Waypoint-v0`, the same env with the study's vehicle (`gymnasium.make` for one env,
-`gymnasium.make_vec(..., vectorization_mode="vector_entry_point")` for N envs stepped by one jitted
-call). Keyword arguments are `EnvConfig` fields (`task`,
+vehicle (`vehicle="bluerov2_heavy"`: a file of auvjax/vehicles/, the RexROV 2 by default), one id
+per shipped vehicle, `auvjax/Waypoint-<name>-v0` (`env_id(name)`: `auvjax/Waypoint-remus100-v0`,
+the same env with that vehicle and its defaults), and `auvjax/RexROV2Waypoint-v0`, the study's
+vehicle (`gymnasium.make` for one env, `gymnasium.make_vec(..., vectorization_mode="vector_entry_point")`
+for N envs stepped by one jitted call). Keyword arguments are `EnvConfig` fields (`task`,
 `observation`, `reward`, ...); an unknown one is a ConfigError naming it.
 
-- Action: one normalised propeller command per thruster in [-1, 1], times `max_command_rad_s` (the
-  RexROV 2's 240 rad/s) as the SAC's; the env clips every command to the thrusters' limit (the
-  RexROV 2's 240.85 rad/s).
+- Action: one normalised command in [-1, 1] per actuator, as the vehicle's actuator model says
+  (`Actuators.command_labels`), times `max_command_rad_s` as the SAC's. A thruster vehicle's are
+  propeller commands (the RexROV 2's 240 rad/s; the env clips every command to the thrusters'
+  limit, the RexROV 2's 240.85 rad/s); a fin vehicle's (the REMUS 100) are the rudder, the stern
+  planes and the propeller, each a fraction of its full scale (action scale 1).
 - Observation: the chosen variant's vector (docs/task.md §4); its space is bounded where the
   quantity is (angles in [-pi, pi], their sines and cosines in [-1, 1], the previous action in
-  the thrusters' limit over the action scale, distance >= 0) and unbounded otherwise (noisy
+  the actuators' limit over the action scale, distance >= 0) and unbounded otherwise (noisy
   positions and velocities).
 - terminated: success, collision, divergence or invalid action; truncated: the time limit.
 - info: `is_success`, `is_collision`, `is_diverged` (a diverged state or an invalid action),
   `distance` (true, to the waypoint, after the step [m]) and `command_norm` (||u|| of the step
-  as the thrusters took it [rad/s]).
+  as the actuators took it, in the command's unit: rad/s for thrusters, the fraction of full
+  scale for fins).
 - Seeding: `reset(seed=s)` makes episode i of the single env (and the first episode of the
   vector env's sub-env i) the episode `auvjax.rollout` runs from `episode_keys(s, N)[i]`, so
   the same actions give the same episode as auvjax's own rollout and `evaluate.py --seed s`
@@ -47,7 +51,7 @@ from auvjax.task import env as env_lib
 from auvjax.task import random_numbers
 from auvjax.task.observations import VARIANTS, part_entries
 from auvjax.types import Array, Key
-from auvjax.vehicles import Vehicle
+from auvjax.vehicles import Vehicle, names
 
 ENV_ID = "auvjax/Waypoint-v0"  # any vehicle: gymnasium.make(ENV_ID, vehicle=NAME)
 REXROV2_ENV_ID = "auvjax/RexROV2Waypoint-v0"  # the study's vehicle
@@ -71,13 +75,13 @@ def observation_space(config: EnvConfig, vehicle: Vehicle) -> spaces.Box:
     """The Box of the observation vector of `config.observation` on `vehicle`, part by part (module docstring)."""
     pi = np.float32(np.pi)
     limit = vehicle.actuators.command_limit / config.max_command_rad_s
-    thrusters = vehicle.actuators.count
+    actuators = vehicle.actuators.count
     bounds = {"euler": pi, "euler_sin_cos": np.float32(1.0), "pitch_error": pi, "yaw_error": pi,
               "prev_action": np.float32(limit)}
     low, high = [], []
     for part in VARIANTS[config.observation]:
         bound = bounds.get(part, np.inf)
-        size = len(part_entries(part, thrusters))
+        size = len(part_entries(part, actuators))
         low += [0.0 if part == "distance" else -bound] * size
         high += [bound] * size
     return spaces.Box(np.asarray(low, np.float32), np.asarray(high, np.float32), dtype=np.float32)
@@ -116,7 +120,7 @@ def start_envs(num_envs: int, seed: Array, first_episode: Array, params: env_lib
 
 
 def step_envs(envs: Envs, action: Array, params: env_lib.EnvParams, autoreset: bool):
-    """One step of every env: action (N, 6) in [-1, 1]; where an episode ends and `autoreset`, the next one starts.
+    """One step of every env: action (N, commands) in [-1, 1]; where an episode ends and `autoreset`, the next starts.
 
     Returns (envs, reward, terminated, truncated, info, final_vector): info holds INFO_KEYS of the
     step, final_vector the observation after the step before any reset.
@@ -150,10 +154,17 @@ def _jitted(params: env_lib.EnvParams, num_envs: int, autoreset: bool) -> tuple[
     return start, step
 
 
-def _check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
+def env_id(vehicle: str) -> str:
+    """The registered id of the waypoint env on shipped vehicle `vehicle` (`auvjax/Waypoint-remus100-v0`)."""
+    return f"auvjax/Waypoint-{vehicle}-v0"
+
+
+def _check_action(action: Any, batch: tuple[int, ...], vehicle: Vehicle) -> np.ndarray:
+    """`action` as float32, ValueError unless its shape is `batch` + (one command per actuator,)."""
+    shape = (*batch, vehicle.actuators.count)
     array = np.asarray(action, np.float32)
     if array.shape != shape:
-        raise ValueError(f"action must have shape {shape} (normalised propeller commands in [-1, 1]), "
+        raise ValueError(f"action must have shape {shape} ({vehicle.actuators.command_labels.action}), "
                          f"got {array.shape}")
     return array
 
@@ -203,7 +214,7 @@ class WaypointEnv(gymnasium.Env):
     def step(self, action: Any):
         if self._envs is None or self._done:
             raise RuntimeError("the episode has ended (or never started): call reset() first")
-        array = _check_action(action, (self.params.num_thrusters,))
+        array = _check_action(action, (), self.params.vehicle)
         self._envs, *outputs = self._step(self._envs, array[None])
         obs, reward, terminated, truncated, info = jax.device_get((self._envs.vector, *outputs[:4]))
         terminated, truncated = bool(terminated[0]), bool(truncated[0])
@@ -246,7 +257,7 @@ class WaypointVectorEnv(VectorEnv):
     def step(self, actions: Any):
         if self._envs is None:
             raise RuntimeError("call reset() before step()")
-        array = _check_action(actions, (self.num_envs, self.params.num_thrusters))
+        array = _check_action(actions, (self.num_envs,), self.params.vehicle)
         self._envs, *outputs = self._step(self._envs, array)
         obs, reward, terminated, truncated, info, final = jax.device_get((self._envs.vector, *outputs))
         done = terminated | truncated
@@ -264,7 +275,9 @@ class WaypointVectorEnv(VectorEnv):
         return obs, reward, terminated, truncated, infos
 
 
-for _id, _fields in ((ENV_ID, {}), (REXROV2_ENV_ID, {"vehicle": "rexrov2"})):
+_IDS = ((ENV_ID, {}), (REXROV2_ENV_ID, {"vehicle": "rexrov2"}),
+        *((env_id(name), {"vehicle": name}) for name in names()))
+for _id, _fields in _IDS:
     if _id not in gymnasium.registry:
         gymnasium.register(id=_id, entry_point="auvjax.gym:WaypointEnv",
                            vector_entry_point="auvjax.gym:WaypointVectorEnv", kwargs=_fields)

@@ -11,7 +11,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from auvjax import gym as auvjax_gym
-from auvjax import rollout
+from auvjax import rollout, vehicles
 from auvjax.config import ConfigError, EnvConfig
 from auvjax.policies.base import Policy
 from auvjax.task import env as env_lib
@@ -66,11 +66,13 @@ def _replay_policy(max_command: float) -> Policy:
                   act=lambda actions, step, obs, key: (actions[step] * max_command, step + 1))
 
 
-def test_gym__an_episode_equals_auvjax_rollout_for_the_same_seed_and_actions():
-    config = EnvConfig(max_steps=60)
-    params = env_lib.make_env_params(config)
-    actions = np.random.default_rng(0).uniform(-1.0, 1.0, (60, 6)).astype(np.float32)
-    env = auvjax_gym.WaypointEnv(config)
+@pytest.mark.parametrize("vehicle", ["rexrov2", "remus100"])
+def test_gym__an_episode_equals_auvjax_rollout_for_the_same_seed_and_actions(vehicle):
+    env = gymnasium.make(auvjax_gym.env_id(vehicle), max_steps=60).unwrapped
+    config, params = env.config, env.params
+    assert vehicle != "rexrov2" or config == EnvConfig(max_steps=60)  # the study's id and env, under another name
+    count = params.vehicle.actuators.count  # six thrusters; the REMUS 100's rudder, stern planes and propeller
+    actions = np.random.default_rng(0).uniform(-1.0, 1.0, (60, count)).astype(np.float32)
     episodes = rollout.episode_keys(5, 2)
     for episode in range(2):  # reset(seed=5) then reset(): episodes 0 and 1 of evaluate.py's seed 5
         obs, _ = env.reset(seed=5) if episode == 0 else env.reset()
@@ -150,3 +152,35 @@ def test_gym__seeding_reproduces_and_bad_input_is_named():
         vec.step(np.zeros((3, 6)))
     with pytest.raises(ConfigError, match="num_envs"):
         auvjax_gym.WaypointVectorEnv(0)
+
+
+def test_gym__every_shipped_vehicle_has_its_id_and_the_fin_vehicle_takes_three_commands():
+    assert {auvjax_gym.ENV_ID, auvjax_gym.REXROV2_ENV_ID} < set(gymnasium.registry)
+    for name in vehicles.names():
+        assert gymnasium.make(auvjax_gym.env_id(name)).unwrapped.config.vehicle == name
+    env = gymnasium.make(auvjax_gym.env_id("remus100"))
+    remus = env.unwrapped
+    assert env.action_space.shape == (3,)
+    assert np.all(env.action_space.low == -1.0) and np.all(env.action_space.high == 1.0)
+    assert remus.config.success_radius == 20.0 and remus.config.max_command_rad_s == 1.0  # its file's env defaults
+    assert remus.observation_space.high[-1] == 1.0  # prev_action: the command limit (1) over the action scale (1)
+    env.reset(seed=3)
+    distances, speeds = [], []
+    for _ in range(30):  # full propeller, fins centred: the hull accelerates from rest along its axis
+        obs, reward, terminated, truncated, info = env.step(np.array([0.0, 0.0, 1.0], np.float32))
+        distances.append(info["distance"])
+        speeds.append(float(np.linalg.norm([component[0] for component in remus._envs.state.vehicle.nu[:3]])))
+    assert not (terminated or truncated) and np.all(np.isfinite(obs)) and obs.shape == remus.observation_space.shape
+    assert info["command_norm"] == pytest.approx(1.0, abs=0.2)  # the propeller's 1 plus the actuator noise
+    assert 0.5 < speeds[-1] < 2.6 and speeds[-1] > speeds[0]  # towards its 2.5 m/s top speed (docs/vehicles.md §9)
+    with pytest.raises(ValueError, match=r"shape \(3,\) \(rudder, stern planes, propeller commands"):
+        env.step(np.zeros(6, np.float32))
+    vec = gymnasium.make_vec(auvjax_gym.env_id("remus100"), num_envs=2, vectorization_mode="vector_entry_point")
+    assert vec.single_action_space.shape == (3,) and vec.action_space.shape == (2, 3)
+    obs, _ = vec.reset(seed=3)
+    single_obs, _ = gymnasium.make(auvjax_gym.env_id("remus100")).reset(seed=3)
+    np.testing.assert_allclose(obs[0], single_obs, rtol=1e-5, atol=1e-5)  # sub-env 0 flies the single env's episode
+    obs, reward, terminated, truncated, info = vec.step(np.tile([0.0, 0.0, 1.0], (2, 1)).astype(np.float32))
+    assert obs.shape == (2, remus.observation_space.shape[0]) and np.all(np.isfinite(reward))
+    with pytest.raises(ValueError, match=r"shape \(2, 3\)"):
+        vec.step(np.zeros((2, 6), np.float32))
