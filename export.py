@@ -5,14 +5,16 @@
 or a seed of a --grid setting). Writes `--out` (default RUN_DIR/export/model_<N>_member_<I>.onnx):
 the deterministic actor u = max_command_rad_s * tanh(mean(observation)), input `observation`
 [batch, obs_dim] float32 (the raw observation vector, in the units the JSON lists), output
-`thruster_command` [batch, 6] float32 [rad/s]; and the same name with .json: the observation
-variant and each value's name, unit and meaning, the thrusters and their limit, the control period,
-the source run and the package versions. Then it runs the ONNX file under onnxruntime on
-`--check-observations` observations of the training env (half met by the PID, half by the actor
-itself) and prints the largest difference from the JAX actor: at most 1e-5 of max_command_rad_s
-(the normalised actions agree to 1e-5), else exit 1. Then it times one single-observation inference
-(median of `--timing-calls` calls after a warm-up, one thread) against the control period. Needs
-the export extra: pip install -e ".[export]".
+`thruster_command` [batch, n] float32 [rad/s] for a thruster vehicle, `actuator_command` [batch, 3]
+(rudder, stern planes, propeller, fractions of their full scale) for a fin vehicle; and the same name
+with .json: the observation variant and each value's name, unit and meaning, the actuators, their
+units, limits and signs, the control period, the source run and the package versions. Then it runs
+the ONNX file under onnxruntime on `--check-observations` observations of the training env (half met
+by the vehicle's baseline, the PID or a fin vehicle's autopilot, half by the actor itself) and
+prints the largest difference from the JAX actor: at most 1e-5 of max_command_rad_s (the normalised
+actions agree to 1e-5), else exit 1. Then it times one single-observation inference (median of
+`--timing-calls` calls after a warm-up, one thread) against the control period. Needs the export
+extra: pip install -e ".[export]".
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
     from auvjax.export import check, to_onnx  # after parsing, so --help does not wait for JAX
     from auvjax.files.checkpoints import CheckpointError
+    from auvjax.vehicles import load_vehicle
 
     try:
         to_onnx.require("onnxruntime")
@@ -62,11 +65,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     observations = check.check_observations(model, args.check_observations)
     session = check.make_session(onnx_path)
     max_command = model.config.env.max_command_rad_s
+    unit = load_vehicle(model.config.env.vehicle).actuators.command_labels.unit
     errors = check.command_errors(check.onnx_commands(session, observations),
                                          check.jax_commands(model, observations), max_command)
     passed = errors["full_scale"] <= check.TOLERANCE
-    print(f"onnxruntime vs JAX on {len(observations)} observations of the training env (half PID, half this actor): "
-          f"max |u_onnx - u_jax| = {errors['max_abs_rad_s']:.2e} rad/s = {errors['full_scale']:.2e} of "
+    print(f"onnxruntime vs JAX on {len(observations)} observations of the training env (half its baseline, half "
+          f"this actor): max |u_onnx - u_jax| = {errors['max_abs_rad_s']:.2e} {unit} = {errors['full_scale']:.2e} of "
           f"max_command_rad_s {max_command:g} ({'ok' if passed else 'FAILED'}, tolerance "
           f"{check.TOLERANCE:g}); relative to |u_jax| where |u_jax| >= 1 % of it: {errors['relative']:.2e}")
     timing = check.time_inference(session, observations[0], calls=args.timing_calls)

@@ -50,7 +50,7 @@ def main() -> None:
     parser.add_argument("--calls", type=int, default=2000, help="timed inferences of each 256 x 256 export")
     parser.add_argument("--json", default=None, help="also write the rows and the machine to this file")
     args = parser.parse_args()
-    obs = check.pid_observations(make_env_params(ENV), jax.random.key(7), 4, args.steps, every=4)
+    obs = check.baseline_observations(make_env_params(ENV), jax.random.key(7), 4, args.steps, every=4)
     rows = []
     with tempfile.TemporaryDirectory() as folder:
         for i, (hidden, batch_norm, algorithm) in enumerate(SHAPES):

@@ -3,7 +3,8 @@
 `export.py --model RUN_DIR` writes the ONNX file and its JSON (docs/deploy.md). This script reads
 both, builds `auvjax/Waypoint-v0` with the training run's env (the JSON's source.env, so
 the observation variant is the one the actor expects), and runs one episode: at every step the
-observation goes into the ONNX session, its `thruster_command` [rad/s] divided by the JSON's
+observation goes into the ONNX session, its output (`thruster_command` [rad/s], or a fin vehicle's
+`actuator_command`: the JSON's output.name and output.unit) divided by the JSON's
 max_command_rad_s is the env's normalised action. Nothing in the loop calls JAX; constructing and
 stepping the env does (auvjax.gym simulates the vehicle with it), the policy does not. It prints the
 outcome (arrived, collision, diverged or timeout), the steps, the sum of ||u|| and the median time
@@ -62,14 +63,14 @@ def main() -> None:
     info: dict = {}
     while not (terminated or truncated):  # the control loop: onnxruntime and numpy only
         start = time.perf_counter()
-        command = session.run(None, {input_name: observation[None].astype(np.float32)})[0][0]  # [rad/s]
+        command = session.run(None, {input_name: observation[None].astype(np.float32)})[0][0]  # [output.unit]
         inference_s.append(time.perf_counter() - start)
         observation, _, terminated, truncated, info = env.step(command / max_command)
         steps += 1
         sum_u += info["command_norm"]
     dt = contract["control"]["control_dt_s"]
     print(f"outcome: {outcome(info, terminated, truncated)} after {steps} steps ({steps * dt:.1f} s), "
-          f"sum ||u|| = {sum_u:.6e} rad/s, final distance {info['distance']:.2f} m, "
+          f"sum ||u|| = {sum_u:.6e} {contract['output']['unit']}, final distance {info['distance']:.2f} m, "
           f"median inference {1e6 * float(np.median(inference_s)):.1f} us")
 
 

@@ -2,7 +2,8 @@
 
 `record_observations` steps a batch of envs (auto-reset, the policy's carry reset where an episode
 ends) under any Policy and keeps the observation vectors it acted on; `check_observations` is
-export.py's batch: half met by the study's PID, half by the exported actor itself. `jax_commands` is
+export.py's batch: half met by the vehicle's baseline controller (the study's PID, or a fin vehicle's
+autopilot: `auvjax.policies.baseline`), half by the exported actor itself. `jax_commands` is
 the reference, the function evaluate.py's SAC acts with (`sac_policy_action`, deterministic, then
 `scale_action`). `command_errors` measures the difference (`TOLERANCE` bounds it) and `time_inference` the median time
 of one single-observation call of an onnxruntime session.
@@ -21,7 +22,7 @@ import numpy as np
 from auvjax.evaluation.controllers import SacModel
 from auvjax.export.to_onnx import INPUT_NAME, require
 from auvjax.policies.base import Policy
-from auvjax.policies.pid import PID_POLICY, env_pid_params
+from auvjax.policies.baseline import vehicle_baseline
 from auvjax.sac.actor import make_sac_actor_params, make_sac_policy
 from auvjax.sac.update import sac_policy_action
 from auvjax.task import autoreset
@@ -66,26 +67,27 @@ def record_observations(env_params: env_lib.EnvParams, policy: Policy, params: A
     return np.asarray(_record(env_params, policy, params, key, num_envs, num_steps, every), np.float32)
 
 
-def pid_observations(env_params: env_lib.EnvParams, key: Key, num_envs: int, num_steps: int,
-                     every: int = 1) -> np.ndarray:
-    """`record_observations` of the vehicle's default PID (`vehicle_pid_config`, as validation's reference)."""
-    params = env_pid_params(env_params)
-    return record_observations(env_params, PID_POLICY, params, key, num_envs, num_steps, every)
+def baseline_observations(env_params: env_lib.EnvParams, key: Key, num_envs: int, num_steps: int,
+                          every: int = 1) -> np.ndarray:
+    """`record_observations` of the vehicle's baseline at its file's gains (`vehicle_baseline`: validation's
+    reference)."""
+    policy, params = vehicle_baseline(env_params)
+    return record_observations(env_params, policy, params, key, num_envs, num_steps, every)
 
 
 def check_observations(model: SacModel, count: int = 1000, seed: int = 0) -> np.ndarray:
-    """`count` (even) observations of the model's training env: half met by the PID, half by the actor itself.
+    """`count` (even) observations of the model's training env: half met by the baseline, half by the actor itself.
 
     Four envs each, over one episode's max_steps, a vector kept every max_steps * 8 / count-th step.
     """
     env_params = env_lib.make_env_params(model.config.env)
     num_envs, steps = 4, env_params.max_steps
     every = max(1, steps * 2 * num_envs // count)
-    key_pid, key_sac = jax.random.split(jax.random.key(seed))
+    key_baseline, key_sac = jax.random.split(jax.random.key(seed))
     actor = make_sac_actor_params(model.params, model.batch_stats, env_params.max_command_rad_s)
-    by_pid = pid_observations(env_params, key_pid, num_envs, steps, every)
+    by_baseline = baseline_observations(env_params, key_baseline, num_envs, steps, every)
     by_sac = record_observations(env_params, make_sac_policy(model.networks), actor, key_sac, num_envs, steps, every)
-    return np.concatenate([by_pid[: count // 2], by_sac[: count - count // 2]])
+    return np.concatenate([by_baseline[: count // 2], by_sac[: count - count // 2]])
 
 
 @functools.partial(jax.jit, static_argnums=0)
@@ -95,7 +97,7 @@ def _commands(networks: Any, params: Any, batch_stats: Any, max_command_rad_s: A
 
 
 def jax_commands(model: SacModel, obs: np.ndarray) -> np.ndarray:
-    """(B, 6) the JAX actor's deterministic commands [rad/s] for observations (B, obs_dim)."""
+    """(B, commands) the JAX actor's deterministic commands [the command's unit] for observations (B, obs_dim)."""
     scale = jnp.float32(model.config.env.max_command_rad_s)
     return np.asarray(_commands(model.networks, model.params, model.batch_stats, scale, jnp.asarray(obs, jnp.float32)))
 
@@ -110,18 +112,19 @@ def make_session(onnx_path: str, threads: int = 1) -> Any:
 
 
 def onnx_commands(session: Any, obs: np.ndarray) -> np.ndarray:
-    """(B, 6) the session's thruster commands [rad/s] for observations (B, obs_dim)."""
+    """(B, commands) the session's commands [the command's unit] for observations (B, obs_dim)."""
     return session.run(None, {INPUT_NAME: np.asarray(obs, np.float32)})[0]
 
 
 def command_errors(value: np.ndarray, reference: np.ndarray, max_command_rad_s: float) -> dict[str, float]:
-    """How far commands `value` are from `reference` (both (B, 6) [rad/s]), for a check against `TOLERANCE`.
+    """How far commands `value` are from `reference` (both (B, commands) in the command's unit), against `TOLERANCE`.
 
-    max_abs_rad_s: max |value - reference|; full_scale: that over max_command_rad_s, the largest
-    difference of the normalised actions u / max_command_rad_s in [-1, 1] (the measure TOLERANCE
-    bounds); relative: max |value - reference| / |reference| over the entries with |reference| >= 1 %
-    of max_command_rad_s (near u = 0 an elementwise ratio measures float32 rounding of the pre-tanh
-    mean, which does not shrink with u, rather than the export).
+    max_abs_rad_s: max |value - reference| (named for thrusters; a fin vehicle's is a fraction of full
+    scale); full_scale: that over max_command_rad_s, the largest difference of the normalised actions
+    u / max_command_rad_s in [-1, 1] (the measure TOLERANCE bounds); relative: max |value - reference| /
+    |reference| over the entries with |reference| >= 1 % of max_command_rad_s (near u = 0 an
+    elementwise ratio measures float32 rounding of the pre-tanh mean, which does not shrink with u,
+    rather than the export).
     """
     value, reference = np.asarray(value, np.float64), np.asarray(reference, np.float64)
     difference = np.abs(value - reference)

@@ -3,7 +3,9 @@
 `export_actor(model, member, out)` loads model N of a train.py run (`--model RUN_DIR[:N|latest]`
 and `--member` as evaluate.py reads them: `controllers.load_sac_model`) and writes `out` (.onnx)
 and `out` with `.json` (`sidecar`): the observation variant, each input value's name, unit and
-meaning (from `auvjax.task.observations.PARTS`), the output's thrusters, unit and limit, the
+meaning (from `auvjax.task.observations.PARTS`), the output's actuators, unit and limit (described by
+the vehicle's actuator model, `Actuators.output_contract`: a thruster vehicle's thrusters, a fin
+vehicle's rudder, stern planes and propeller with their full scales and signs), the
 control period, the source run and the package versions. Both files are written atomically
 (`results.atomic_write`), the ONNX file first.
 
@@ -18,7 +20,9 @@ x s + (b - m s) (microsoft/onnxruntime, onnxruntime/core/providers/cpu/nn/batch_
 running statistics of realistic data that op differed from the JAX actor by up to 8.8e-6 of
 max_command_rad_s (256 x 256), flax's order by 1.5e-6, the size of the difference between two XLA
 programs of the same actor (benchmarks/onnx_export.py, docs/deploy.md §7). Input `observation` [batch, obs_dim] float32,
-output `thruster_command` [batch, 6] float32 [rad/s]; the batch axis is dynamic. Opset 17 (ONNX
+output the actuator model's name for it (`CommandLabels.output_name`): a thruster vehicle's
+`thruster_command` [batch, n] float32 [rad/s], a fin vehicle's `actuator_command` [batch, 3]
+float32 [fraction of full scale]; the batch axis is dynamic. Opset 17 (ONNX
 1.12) and IR version 8, the pair `onnx.helper.VERSION_TABLE` gives for it: any runtime that
 implements opset 17 or later runs the file (checked with onnxruntime 1.32).
 
@@ -44,11 +48,10 @@ from auvjax.files.checkpoints import CheckpointError
 from auvjax.sac.networks import BATCH_NORM_EPSILON
 from auvjax.task import observations
 from auvjax.task.env import make_env_params
-from auvjax.vehicles import ThrusterSet
+from auvjax.vehicles import load_vehicle
 
 FORMAT = "auvjax-onnx-actor/1"  # the sidecar's format tag
 INPUT_NAME = "observation"
-OUTPUT_NAME = "thruster_command"
 OPSET = 17
 IR_VERSION = 8
 EXTRA = 'pip install -e ".[export]"'  # the extra that installs onnx and onnxruntime
@@ -66,6 +69,11 @@ def default_out(model: SacModel) -> str:
     """RUN_DIR/export/model_<N>_member_<I>.onnx: the export of a run's model N of member I, beside its checkpoints."""
     source = model.source
     return os.path.join(source["run_dir"], "export", f"model_{source['model']}_member_{source['seed_index']}.onnx")
+
+
+def output_name(model: SacModel) -> str:
+    """The ONNX output's name: the one the model's vehicle's actuators give it ("thruster_command")."""
+    return load_vehicle(model.config.env.vehicle).actuators.command_labels.output_name
 
 
 def sidecar_path(onnx_path: str) -> str:
@@ -145,11 +153,11 @@ def actor_graph(model: SacModel) -> Any:
     mean = node("Gemm", [x, constant("output.kernel_mean", np.asarray(output["kernel"])[:, :actions]),
                          constant("output.bias_mean", np.asarray(output["bias"])[:actions])])
     action = node("Tanh", [mean])  # the normalised action in [-1, 1], sac.distributions.mode
-    node("Mul", [action, constant("max_command_rad_s", model.config.env.max_command_rad_s)], OUTPUT_NAME)
+    node("Mul", [action, constant("max_command_rad_s", model.config.env.max_command_rad_s)], output_name(model))
     graph = helper.make_graph(
         nodes, "auvjax_sac_actor",
         [helper.make_tensor_value_info(INPUT_NAME, TensorProto.FLOAT, ["batch", networks.obs_dim])],
-        [helper.make_tensor_value_info(OUTPUT_NAME, TensorProto.FLOAT, ["batch", actions])],
+        [helper.make_tensor_value_info(output_name(model), TensorProto.FLOAT, ["batch", actions])],
         initializers)
     proto = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], ir_version=IR_VERSION,
                               producer_name="auvjax", doc_string=f"SAC actor: model {model.source['model']} of "
@@ -159,12 +167,16 @@ def actor_graph(model: SacModel) -> Any:
 
 
 def input_entries(model: SacModel) -> list[dict[str, Any]]:
-    """One dict per input value, in order: index, name, part, unit, meaning and the factor the graph applies."""
+    """One dict per input value, in order: index, name, part, unit, meaning and the factor the graph applies.
+
+    The previous action's entries are named by the actuators' commands (`prev_action.thruster_0`,
+    `prev_action.rudder`)."""
     variant = model.config.env.observation
-    thrusters = model.networks.action_dim
-    names = observations.entry_names(variant, thrusters)
+    commands = load_vehicle(model.config.env.vehicle).actuators.command_names
+    parts = observations.entry_parts(variant, len(commands))
+    names = [f"{part}.{entry}" for part in observations.VARIANTS[variant]
+             for entry in (commands if part == "prev_action" else observations.PARTS[part][0])]
     scale = model.networks.input_scale or (1.0,) * len(names)
-    parts = observations.entry_parts(variant, thrusters)
     return [{"index": i, "name": name, "part": part, "unit": observations.PARTS[part][1],
              "meaning": observations.PARTS[part][2], "scale_in_graph": scale[i]}
             for i, (name, part) in enumerate(zip(names, parts, strict=True))]
@@ -186,10 +198,8 @@ def sidecar(model: SacModel, onnx_path: str) -> dict[str, Any]:
     env, sac = model.config.env, model.config.sac
     env_params = make_env_params(env)
     vehicle = env_params.vehicle
-    thrusters = vehicle.actuators
-    if not isinstance(thrusters, ThrusterSet):
-        raise ConfigError(f"the ONNX contract describes propeller thrusters; the {vehicle.name} has "
-                          f"{thrusters.kind}")
+    actuators = vehicle.actuators
+    labels = actuators.command_labels
     return {
         "format": FORMAT,
         "onnx_file": os.path.basename(onnx_path),
@@ -206,25 +216,12 @@ def sidecar(model: SacModel, onnx_path: str) -> dict[str, Any]:
             "entries": input_entries(model),
         },
         "output": {
-            "name": OUTPUT_NAME, "shape": ["batch", model.networks.action_dim], "dtype": "float32", "unit": "rad/s",
-            "meaning": "propeller angular-velocity command of each thruster, max_command_rad_s * tanh(mean): the "
-                       "SAC's deterministic (mean) action; the propeller speed x follows it with a first-order lag "
-                       "and gives the thrust k_r |x| x along the thruster's axis (k_r: reverse_rotor_constant_k_r for "
-                       "x < 0)",
-            "vehicle": vehicle.name,
-            "rotor_constant_k_r": thrusters.rotor_constant,
-            "reverse_rotor_constant_k_r": thrusters.reverse_rotor_constant,
-            "propeller_time_constant_s": thrusters.time_constant,
-            "max_command_rad_s": env.max_command_rad_s,
-            "thruster_limit_rad_s": thrusters.command_limit,
-            "limit": "|u| <= max_command_rad_s by construction; the env clips every command to thruster_limit_rad_s",
-            "thrusters": [{"index": i, "id": thrusters.ids[i], "position_m": list(thrusters.positions[i]),
-                           "rpy_rad": list(thrusters.rpys[i])} for i in range(thrusters.count)],
-            "thruster_frame": thrusters.frame, "thruster_source": thrusters.source,
+            "name": labels.output_name, "shape": ["batch", model.networks.action_dim], "dtype": "float32",
+            **actuators.output_contract(vehicle.name, env.max_command_rad_s),
         },
         "control": {"control_dt_s": env.control_dt, "rate_hz": 1.0 / env.control_dt,
                     "note": "one inference per control step; the next observation's prev_action entries are this "
-                            "step's command (clipped to thruster_limit_rad_s) / max_command_rad_s"},
+                            f"step's command (clipped to {labels.limit_key}) / max_command_rad_s"},
         "training_domain": {
             "note": "the actor knows only the episodes it trained on: the world ENU frame of the task, this start, "
                     "waypoints in this box (the observation's position entries are absolute)",

@@ -172,8 +172,9 @@ def check_termination(eta: Array | kinematics.Vec, nu: Array | kinematics.Vec, d
 
 def _check_action(action: Array, params: EnvParams) -> None:
     if action.shape != (params.num_thrusters,):
-        raise ValueError(f"action must have shape ({params.num_thrusters},) per env (one command per thruster of the "
-                         f"{params.vehicle.name}) [rad/s], got {action.shape}")
+        labels = params.vehicle.actuators.command_labels
+        raise ValueError(f"action must have shape ({params.num_thrusters},) per env (one command per {labels.group} "
+                         f"of the {params.vehicle.name}) [{labels.unit}], got {action.shape}")
 
 
 def _actuate(state: EnvState, action: Array, action_uniforms: Array, params: EnvParams) -> tuple[Array, Array, Array]:

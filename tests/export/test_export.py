@@ -23,13 +23,13 @@ import numpy as np
 import onnx
 import pytest
 
-from auvjax import metrics, rollout
+from auvjax import metrics, rollout, vehicles
 from auvjax.config import ConfigError, EnvConfig, EvalConfig, SacConfig
 from auvjax.evaluation import controllers
 from auvjax.export import check, to_onnx
 from auvjax.export.random_run import ENV, evaluate_commands, make_run
 from auvjax.files import checkpoints
-from auvjax.gym import observation_space
+from auvjax.gym import make_env_config, observation_space
 from auvjax.task import env as env_lib
 from auvjax.task import observations
 from auvjax.task.env import make_env_params
@@ -41,7 +41,7 @@ REPO = Path(__file__).resolve().parents[2]
 @pytest.fixture(scope="module")
 def recorded():
     """1000 observations the PID met in real episodes of ENV (4 envs, 1000 steps with auto-reset, every 4th)."""
-    return check.pid_observations(make_env_params(ENV), jax.random.key(7), 4, 1000, every=4)
+    return check.baseline_observations(make_env_params(ENV), jax.random.key(7), 4, 1000, every=4)
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +88,7 @@ def test_export__an_eight_thruster_actor_of_the_bluerov2_heavy_matches_too(tmp_p
     """The BlueROV2 Heavy's actor: 8 commands, its limit and thrusters in the contract, ONNX = JAX."""
     env = EnvConfig(vehicle="bluerov2_heavy", max_steps=200, success_radius=0.5, max_command_rad_s=370.0,
                     current_speed_max=0.3, substeps=5)
-    obs = check.pid_observations(make_env_params(env), jax.random.key(3), 4, 400, every=4)
+    obs = check.baseline_observations(make_env_params(env), jax.random.key(3), 4, 400, every=4)
     run = tmp_path / "run"
     make_run(run, SacConfig(hidden_sizes=(16, 16), input_length_scale=5.0), obs, env=env)
     _, onnx_path, json_path = to_onnx.export_actor(f"{run}:8", 0, str(tmp_path / "actor.onnx"))
@@ -102,6 +102,37 @@ def test_export__an_eight_thruster_actor_of_the_bluerov2_heavy_matches_too(tmp_p
     assert output["thruster_limit_rad_s"] == pytest.approx(372.19, abs=0.01)
     assert [entry["name"] for entry in contract["input"]["entries"]][-8:] == [f"prev_action.thruster_{i}"
                                                                                for i in range(8)]
+
+
+def test_export__a_fin_vehicles_actor_names_its_rudder_stern_planes_and_propeller(tmp_path, load_script, capsys):
+    """The REMUS 100's actor: three commands, fractions of full scales read from its file, ONNX = JAX; export.py's
+    check flies its autopilot for the baseline half."""
+    env = make_env_config(None, {"vehicle": "remus100", "max_steps": 200})  # its file's defaults: action scale 1
+    obs = check.baseline_observations(make_env_params(env), jax.random.key(3), 4, 400, every=4)
+    run = tmp_path / "run"
+    make_run(run, SacConfig(hidden_sizes=(16, 16), batch_norm=True, input_length_scale=50.0), obs, env=env)
+    _, onnx_path, json_path = to_onnx.export_actor(f"{run}:8", 0, str(tmp_path / "actor.onnx"))
+    assert [o.name for o in onnx.load(onnx_path).graph.output] == ["actuator_command"]
+    reference = evaluate_commands(f"{run}:8", 0, obs, env)
+    assert reference.shape == (400, 3) and np.std(reference) > 0.2 and np.max(np.abs(reference)) > 0.5
+    ours = check.onnx_commands(check.make_session(onnx_path), obs)
+    assert check.command_errors(ours, reference, 1.0)["full_scale"] <= check.TOLERANCE
+    contract = json.loads(Path(json_path).read_text())
+    output, fins = contract["output"], vehicles.load("remus100")["fins"]
+    assert output["name"] == "actuator_command" and output["shape"] == ["batch", 3]
+    assert output["unit"] == "fraction of full scale" and output["command_limit"] == output["max_command_rad_s"] == 1.0
+    assert [(a["name"], a["unit"], a["full_scale"], a["full_scale_readable"]) for a in output["actuators"]] == [
+        ("rudder", "rad", fins["rudder_max"]["value"], "15 deg"),
+        ("stern_planes", "rad", fins["stern_max"]["value"], "15 deg"),
+        ("propeller", "rad/s", fins["propeller_max"]["value"], "1525 rpm")]
+    assert all(a["sign"].startswith("positive") for a in output["actuators"]) and "thrusters" not in output
+    assert [e["name"] for e in contract["input"]["entries"]][-3:] == [
+        "prev_action.rudder", "prev_action.stern_planes", "prev_action.propeller"]
+    assert "clipped to command_limit" in contract["control"]["note"]
+    code = load_script("export.py").main(["--model", f"{run}:8", "--out", str(tmp_path / "cli.onnx"),
+                                          "--check-observations", "200", "--timing-calls", "20"])
+    out = capsys.readouterr().out
+    assert code == 0 and re.search(r"fraction of full scale = [0-9.e+-]+ of max_command_rad_s 1 \(ok", out), out
 
 
 def test_export__a_small_change_of_the_graph_exceeds_the_tolerance(tmp_path, default_run, recorded):
