@@ -2,8 +2,10 @@
 
 Left panel: each controller's world-frame path (ENU, z up) drawn up to the frame's time, the
 vehicle's position as a dot, the straight start-waypoint line (the PID's guidance line) and the
-waypoint's success sphere. Right panel: each controller's thruster commands at that time, one
-group of bars per thruster, on the thrusters' limit [rad/s]. The records are those of
+waypoint's success sphere. Right panel: each controller's commands at that time, one group of bars
+per command, on the action scale, labelled as the vehicle's actuator model names them
+(`Actuators.command_labels`): a thruster vehicle's thrusters 0..n-1 [rad/s], a fin vehicle's
+rudder, stern planes and propeller [fraction of full scale]. The records are those of
 `auvjax.evaluation.plots` (single episodes, valid steps only, paired). Frames are drawn on an Agg canvas
 (no pyplot state), at most `max_frames` of them (every `stride`-th step, the last step always
 included), and written as a looping GIF with Pillow (matplotlib's own dependency) through
@@ -15,6 +17,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -23,6 +26,7 @@ from matplotlib.figure import Figure
 from auvjax.evaluation.plots import check_records, controller_colours, path_with_start
 from auvjax.files.results import atomic_write
 from auvjax.rollout import RolloutRecord
+from auvjax.vehicles import CommandLabels
 
 MAX_FRAMES = 150  # a 1000-step episode becomes about 150 frames: a GIF of a few MB at most
 FRAMES_PER_SECOND = 10
@@ -37,11 +41,29 @@ def frame_steps(num_steps: int, max_frames: int = MAX_FRAMES) -> np.ndarray:
     return steps if steps[-1] == num_steps else np.append(steps, num_steps)
 
 
+def command_panel(ax: Any, labels: CommandLabels, controllers: Mapping[str, str], max_command: float) -> dict[str, Any]:
+    """Draw the empty command bars on `ax`: one group per command named by `labels`, one bar per controller
+    of `controllers` ({label: colour}), on +-`max_command`; returns {controller: its bars}."""
+    count = len(labels.ticks)
+    width = 0.8 / len(controllers)
+    bars = {label: ax.bar(np.arange(count) + (i - (len(controllers) - 1) / 2) * width, np.zeros(count), width,
+                          color=colour, label=label) for i, (label, colour) in enumerate(controllers.items())}
+    ax.set_xticks(np.arange(count), list(labels.ticks))
+    ax.set_xlabel(labels.group)
+    ax.set_ylabel(f"command [{labels.unit}]")
+    ax.set_ylim(-1.05 * max_command, 1.05 * max_command)
+    ax.axhline(0.0, color="black", linewidth=0.5)
+    ax.grid(True, axis="y", alpha=0.3)
+    return bars
+
+
 def animate_episode(records: Mapping[str, RolloutRecord], path: str | os.PathLike, control_dt: float,
-                    max_command: float, success_radius: float = 3.0, title: str = "Episode",
+                    max_command: float, labels: CommandLabels, success_radius: float = 3.0, title: str = "Episode",
                     max_frames: int = MAX_FRAMES) -> str:
     """Write the GIF of one paired episode (module docstring); returns its path.
 
+    `labels` names the commands (the vehicle's `actuators.command_labels`); ValueError if a record's
+    commands are not one per label.
     Frame k shows the state after `frame_steps(T)[k]` steps of the longest record; a record that
     ended earlier stays at its last position, its bars at zero. Playback is FRAMES_PER_SECOND
     frames per second, so a frame's stride of s steps plays at s * control_dt * FRAMES_PER_SECOND
@@ -53,6 +75,10 @@ def animate_episode(records: Mapping[str, RolloutRecord], path: str | os.PathLik
     colours = controller_colours(records)
     paths = {label: path_with_start(record) for label, record in records.items()}
     commands = {label: np.asarray(record.command) for label, record in records.items()}
+    count = len(labels.ticks)
+    if any(c.shape[1] != count for c in commands.values()):
+        raise ValueError(f"the records' commands have {sorted({c.shape[1] for c in commands.values()})} entries, "
+                         f"the labels name {count} ({', '.join(labels.ticks)})")
     num_steps = max(len(p) - 1 for p in paths.values())
     steps = frame_steps(num_steps, max_frames)
     speed = (steps[1] - steps[0] if len(steps) > 1 else 1) * control_dt * FRAMES_PER_SECOND
@@ -82,17 +108,7 @@ def animate_episode(records: Mapping[str, RolloutRecord], path: str | os.PathLik
     dots = {label: ax.plot([], [], [], color=colours[label], marker="o", markersize=6)[0] for label in records}
     ax.legend(loc="upper left", fontsize=7)
 
-    num_thrusters = max(c.shape[1] for c in commands.values())
-    width = 0.8 / len(records)
-    offsets = {label: (i - (len(records) - 1) / 2) * width for i, label in enumerate(records)}
-    bars = {label: bars_ax.bar(np.arange(num_thrusters) + offsets[label], np.zeros(num_thrusters), width,
-                               color=colours[label], label=label) for label in records}
-    bars_ax.set_xticks(np.arange(num_thrusters), [str(i) for i in range(num_thrusters)])
-    bars_ax.set_xlabel("thruster")
-    bars_ax.set_ylabel("command [rad/s]")
-    bars_ax.set_ylim(-1.05 * max_command, 1.05 * max_command)
-    bars_ax.axhline(0.0, color="black", linewidth=0.5)
-    bars_ax.grid(True, axis="y", alpha=0.3)
+    bars = command_panel(bars_ax, labels, colours, max_command)
 
     frames = []
     for step in steps:
@@ -101,7 +117,7 @@ def animate_episode(records: Mapping[str, RolloutRecord], path: str | os.PathLik
             lines[label].set_data_3d(shown[:, 0], shown[:, 1], shown[:, 2])
             dots[label].set_data_3d(shown[-1:, 0], shown[-1:, 1], shown[-1:, 2])
             # the command issued at step k moves the vehicle from position k to k + 1
-            issued = commands[label][step] if step < len(commands[label]) else np.zeros(num_thrusters)
+            issued = commands[label][step] if step < len(commands[label]) else np.zeros(count)
             for bar, value in zip(bars[label], issued, strict=False):
                 bar.set_height(value)
         fig.suptitle(f"{title}: t = {step * control_dt:5.1f} s ({speed:g}x real time)")

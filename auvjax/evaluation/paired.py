@@ -44,6 +44,7 @@ from auvjax.evaluation.episodes import (
 from auvjax.files import checkpoints, provenance, results
 from auvjax.rollout import RolloutRecord
 from auvjax.task.env import EnvParams, make_env_params
+from auvjax.vehicles import CommandLabels
 
 CONFIDENCE = 0.95  # of the across-seed bootstrap intervals of --all-seeds
 BOOTSTRAP_RESAMPLES = 10_000
@@ -78,12 +79,14 @@ def write_example_figures(records: Mapping[str, RolloutRecord], index: int, out_
 
 
 def write_animations(records: Mapping[str, RolloutRecord], first: int, count: int, out_dir: str,
-                     control_dt: float, max_command: float, success_radius: float) -> list[str]:
-    """episode_N.gif of episodes first .. first + count - 1 (auvjax.evaluation.animation)."""
+                     control_dt: float, max_command: float, labels: CommandLabels,
+                     success_radius: float) -> list[str]:
+    """episode_N.gif of episodes first .. first + count - 1 (auvjax.evaluation.animation), its commands
+    named by `labels` (the vehicle's actuators')."""
     from auvjax.evaluation.animation import animate_episode
 
     return [animate_episode(labelled_episode(records, index), os.path.join(out_dir, f"episode_{index}.gif"),
-                            control_dt, max_command, success_radius, title=f"Episode {index}")
+                            control_dt, max_command, labels, success_radius, title=f"Episode {index}")
             for index in range(first, first + count)]
 
 
@@ -202,7 +205,8 @@ def write_evaluation(config: EvalConfig, evaluation: Evaluation) -> list[str]:
         control_dt = evaluation.env_params.control_dt
         files += write_example_figures(records, config.example_episode, folder, control_dt, config.env.success_radius)
         files += write_animations(records, config.example_episode, config.animate, folder, control_dt,
-                                  float(evaluation.env_params.max_command_rad_s), config.env.success_radius)
+                                  float(evaluation.env_params.max_command_rad_s),
+                                  evaluation.env_params.vehicle.actuators.command_labels, config.env.success_radius)
     return [os.path.join(config.out_dir, os.path.relpath(f, folder)) for f in files]
 
 
