@@ -3,7 +3,7 @@
 A pytree: its physics (`VehicleParams`) are traced, so `EnvParams` carries the vehicle into jitted
 code and the domain randomisation can replace them; the rest is static and hashable (tuples and
 floats), compared by value, so two loads of one file are equal and share a compiled program. Its
-parts are typed: the actuators (a `ThrusterSet` today, any `Actuators` model tomorrow: fins, say),
+parts are typed: the actuators (an `Actuators` model: a `ThrusterSet`, or a fin vehicle's `FinSet`),
 the task's geometry at its scale, the PID's gains, the command lines' defaults, the thrusters'
 power curve and every field's source. Nothing needs the file again once it is built; `numbers()`
 gives its parsed numbers back for the one job that writes a new file from them (`identify.py`).
@@ -176,7 +176,7 @@ class Vehicle:
 
     physics: VehicleParams  # the dynamics' constants (traced; auvjax.dynamics.vehicle)
     name: str = struct.field(pytree_node=False)  # for messages: a shipped vehicle's name or the file's path
-    actuators: Actuators = struct.field(pytree_node=False)  # a `ThrusterSet` for every shipped vehicle
+    actuators: Actuators = struct.field(pytree_node=False)  # a `ThrusterSet`, or a fin vehicle's `FinSet`
     task: TaskGeometry = struct.field(pytree_node=False)
     pid_gains: PidGains | None = struct.field(pytree_node=False)  # None: the file has no `pid` (a fin vehicle)
     config_defaults: ConfigDefaults = struct.field(pytree_node=False)
