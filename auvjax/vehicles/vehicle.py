@@ -26,10 +26,12 @@ CONFIG_SECTIONS = ("env", "pid", "sac", "train")  # the sections of a file's con
 
 
 class Actuators(Protocol):
-    """What every actuator model tells the layers above: its kind, its action dimension and its command limit.
+    """What every actuator model tells the layers above: its kind, its action dimension, its command limit and
+    how its commands are named and described (a figure's labels, a message's words, the ONNX contract).
 
-    A model is a frozen dataclass of its static description (`ThrusterSet`); its traced constants
-    live in `VehicleParams` beside the hull's, where the dynamics' term for it reads them.
+    A model is a frozen dataclass of its static description (`ThrusterSet`, `FinSet`); its traced
+    constants live in `VehicleParams` beside the hull's, where the dynamics' term for it reads them.
+    A feature that needs to say something about the commands asks the model, never its kind.
     """
 
     @property
