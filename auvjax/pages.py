@@ -5,7 +5,7 @@ A page holds generated blocks, each between `<!-- generated: NAME [ARGUMENT] -->
 - `headline` and `thesis` (the README's: `auvjax.readme`);
 - `seeds_table RUN`: the test table of a multi-seed run, from RUN/test_intervals.json and
   RUN/test_metrics.json (an `evaluate.py --all-seeds` evaluation's seeds.json, renamed, and metrics.json)
-  and RUN/summary.json (its training's): one
+  and RUN/summary.json (its training's), with the evaluation's config.json for the vehicle's command unit: one
   column for the baseline, one per seed with its model, then the mean across seeds with its
   bootstrap interval.
 Run from the repository's root, it rewrites the blocks of README.md and of every page under docs/
@@ -26,6 +26,7 @@ from typing import Any
 from auvjax import readme
 from auvjax.experiments.thesis.study_files import read_json
 from auvjax.files import results
+from auvjax.vehicles import load_vehicle
 
 BLOCK = re.compile(r"(<!-- generated: (\w+)(?: ([^>]*?))? -->\n)(.*?)(<!-- end generated -->)", re.S)
 PERCENT_METRICS = ("success rate (%)", "collision rate (%)", "timeout rate (%)", "diverged rate (%)")
@@ -33,10 +34,31 @@ TABLE_METRICS = (*PERCENT_METRICS, "mean steps", "mean d_delta (m)", "mean ||u||
                  "mean sum ||u|| (1e5 rad/s)", "mean energy (Wh)")
 
 
-def _number(metric: str, value: Any) -> str:
+COMMAND_METRICS = {"mean ||u|| (rad/s)": ("mean ‖u‖", 1.0), "mean sum ||u|| (1e5 rad/s)": ("mean Σ‖u‖", 1e5)}
+
+
+def _number(metric: str, value: Any, scale: float = 1.0) -> str:
     if value is None or not math.isfinite(float(value)):
         return "n/a"
-    return f"{float(value):.1f}" if metric in PERCENT_METRICS else f"{float(value):.4g}"
+    return f"{float(value):.1f}" if metric in PERCENT_METRICS else f"{float(value) * scale:.4g}"
+
+
+def _row_names(run: str) -> dict[str, tuple[str, float]]:
+    """{metric: (the row's name, the factor on its values)}: the command rows in the unit of the run's vehicle.
+
+    A summary's ‖u‖ columns are named in rad/s, a thruster's unit; a vehicle whose commands are another
+    unit (a fin vehicle's fractions of full scale) gets its rows named in that unit, read from RUN/config.json.
+    """
+    names = {metric: (metric.replace("||", "‖"), 1.0) for metric in TABLE_METRICS}
+    config_path = os.path.join(run, "config.json")
+    if not os.path.isfile(config_path):
+        return names
+    vehicle = load_vehicle(read_json(config_path, "the evaluation's config")["env"]["vehicle"])
+    unit = vehicle.actuators.command_labels.unit
+    if unit != "rad/s":
+        names.update({metric: (f"{name} ({unit})", 1.0 if scale == 1.0 else 1e5)
+                      for metric, (name, scale) in COMMAND_METRICS.items()})
+    return names
 
 
 def seeds_table(run: str) -> str:
@@ -50,15 +72,18 @@ def seeds_table(run: str) -> str:
     header = [f"{int(columns[baseline]['episodes'])} paired test episodes", baseline,
               *[f"seed {m['seed']} (model {m['model']})" for m in models], f"SAC mean [{percent} bootstrap]"]
     lines = ["| " + " | ".join(header) + " |", "|---|" + "---:|" * (len(header) - 1)]
+    names = _row_names(run)
     for metric in (m for m in TABLE_METRICS if m in intervals):
-        row = intervals[metric]
-        cells = [_number(metric, row[baseline]), *[_number(metric, v) for v in row["per_seed"]],
-                 f"{_number(metric, row['mean'])} [{_number(metric, row['low'])}, {_number(metric, row['high'])}]"]
-        lines.append(f"| {metric} | " + " | ".join(cells) + " |")
-    costs = ", ".join(f"seed {seed}: {updates:,} updates, {steps:,} env steps"
-                      for seed, updates, steps in zip(summary["seeds"], summary["grad_steps"], summary["env_steps"],
-                                                      strict=True))
-    return "\n".join(lines) + f"\n\nTraining per seed ({run}/summary.json): {costs}.\n"
+        row, (name, scale) = intervals[metric], names[metric]
+        number = lambda value: _number(metric, value, scale)  # noqa: B023 (used in this iteration only)
+        cells = [number(row[baseline]), *[number(v) for v in row["per_seed"]],
+                 f"{number(row['mean'])} [{number(row['low'])}, {number(row['high'])}]"]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    cost = list(zip(summary["grad_steps"], summary["env_steps"], strict=True))
+    costs = (f"each of the {len(cost)} seeds {cost[0][0]:,} updates and {cost[0][1]:,} env steps" if len(set(cost)) == 1
+             else "; ".join(f"seed {seed}: {updates:,} updates, {steps:,} env steps"
+                            for seed, (updates, steps) in zip(summary["seeds"], cost, strict=True)))
+    return "\n".join(lines) + f"\n\nTraining ({run}/summary.json): {costs}.\n"
 
 
 GENERATORS: dict[str, Callable[..., str]] = {"headline": readme.headline, "thesis": readme.thesis_block,

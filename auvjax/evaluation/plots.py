@@ -203,15 +203,16 @@ def plot_training_curve(curves: Mapping[str, tuple[np.ndarray, np.ndarray]], pat
 
 
 def plot_validation(curves: Mapping[str, Mapping[str, np.ndarray]], reference: Mapping[str, float],
-                    path: str | os.PathLike, reference_label: str = "PID") -> str:
-    """Validation success [%] and mean sum ||u|| [rad/s] per model (x: episodes), one line per seed.
+                    path: str | os.PathLike, reference_label: str = "PID", unit: str = "rad/s") -> str:
+    """Validation success [%] and mean sum ||u|| [`unit`, the commands'] per model (x: episodes), one line per seed.
 
     `curves` maps a label (a seed) to arrays "model", "success", "mean_sum_u"; `reference` (the
-    PID's row on the same episodes) is drawn as a horizontal line in each panel.
+    baseline's row on the same episodes, `reference_label`) is drawn as a horizontal line in each panel.
     """
     fig = Figure(figsize=(12, 4.5))
     axes = fig.subplots(1, 2)
-    for ax, name, label in zip(axes, ("success", "mean_sum_u"), ("success [%]", "mean sum ||u|| [rad/s]"), strict=True):
+    labels = ("success [%]", f"mean sum ||u|| [{unit}]")
+    for ax, name, label in zip(axes, ("success", "mean_sum_u"), labels, strict=True):
         for i, (seed, curve) in enumerate(curves.items()):
             ax.plot(curve["model"], curve[name], color=f"C{i}", marker="o", linewidth=1.2, label=seed)
         ax.axhline(float(reference[name]), color="black", linestyle="--", linewidth=1, label=reference_label)

@@ -20,6 +20,7 @@ from auvjax.files import checkpoints
 from auvjax.learning.trainer import TrainerState
 from auvjax.training.run_files import BLOCK, EPISODE_FIELDS, LOSS_FIELDS, MetricFile, successes_per_block
 from auvjax.training.run_state import Run
+from auvjax.vehicles import load_vehicle
 
 TRAINING_FIGURES = ("reward_per_episode", "q_loss", "value_loss", "policy_loss", "successes_per_100", "validation")
 
@@ -62,13 +63,15 @@ def write_figures(out_dir: str) -> list[str]:
                                            f"Successes per {BLOCK} episodes", marker="o", shade=shade))
     rows = selection.read_rows(os.path.join(out_dir, VALIDATION_FILE))
     with open(os.path.join(out_dir, PID_VALIDATION_FILE), encoding="utf-8") as f:
-        pid = json.load(f)["row"]
+        reference = json.load(f)
+    baseline = str(reference.get("controller", "PID")).split(" ")[0]  # "autopilot (the vehicle's defaults)"
+    unit = load_vehicle(config.env.vehicle).actuators.command_labels.unit
     validation_curves: dict[str, dict[str, np.ndarray]] = {}
     for m, label in enumerate(labels):
         mine = sorted((row for row in rows if row["member"] == m), key=lambda row: row["model"])
         validation_curves[label] = {name: np.array([row[name] for row in mine])
                                     for name in ("model", "success", "mean_sum_u")}
-    files.append(plots.plot_validation(validation_curves, pid, path("validation")))
+    files.append(plots.plot_validation(validation_curves, reference["row"], path("validation"), baseline, unit))
     return files
 
 
