@@ -8,6 +8,8 @@ A page holds generated blocks, each between `<!-- generated: NAME [ARGUMENT] -->
   and RUN/summary.json (its training's), with the evaluation's config.json for the vehicle's command unit: one
   column for the baseline, one per seed with its model, then the mean across seeds with its
   bootstrap interval.
+- `failure_classes RUN`: where and how the baseline and each seed's tested model failed, from
+  RUN/test_failure_classes.json (`benchmarks/failure_analysis.py --summary-into`).
 Run from the repository's root, it rewrites the blocks of README.md and of every page under docs/
 that has one; `--check` writes nothing and exits 1 when a page differs from what the summaries
 give (tests/test_pages.py runs it). A new result is a new summary file and a rerun of this command.
@@ -86,8 +88,26 @@ def seeds_table(run: str) -> str:
     return "\n".join(lines) + f"\n\nTraining ({run}/summary.json): {costs}.\n"
 
 
+def failure_classes(run: str) -> str:
+    """The markdown table of where and how each seed's tested model and the baseline failed, from
+    RUN/test_failure_classes.json (`benchmarks/failure_analysis.py --summary-into`, one entry per seed)."""
+    seeds = read_json(os.path.join(run, "test_failure_classes.json"), "the failure classes")["seeds"]
+    if not seeds:
+        raise ValueError(f"{run}/test_failure_classes.json holds no seed")
+    baseline = seeds[0]["baseline"]
+    columns = [(baseline, seeds[0]["controllers"][baseline])] + [
+        (f"SAC seed {entry['seed']} (model {entry['model']})", entry["controllers"]["SAC"]) for entry in seeds]
+    header = [f"failed test episodes (of {columns[0][1]['episodes']}), by class", *[name for name, _ in columns]]
+    lines = ["| " + " | ".join(header) + " |", "|---|" + "---:|" * len(columns),
+             "| all failures | " + " | ".join(str(c["failures"]) for _, c in columns) + " |"]
+    label = lambda name: "of which it came to the sphere first (overshoot)" if name == "overshoot" else name
+    lines += [f"| {label(name)} | " + " | ".join(str(c["classes"][name]) for _, c in columns) + " |"
+              for name in columns[0][1]["classes"] if any(c["classes"][name] for _, c in columns)]
+    return "\n".join(lines) + "\n"
+
+
 GENERATORS: dict[str, Callable[..., str]] = {"headline": readme.headline, "thesis": readme.thesis_block,
-                                             "seeds_table": seeds_table}
+                                             "seeds_table": seeds_table, "failure_classes": failure_classes}
 
 
 def blocks_of(text: str) -> list[tuple[str, str | None]]:

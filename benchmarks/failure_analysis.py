@@ -10,14 +10,15 @@ typical successes through the same rollout on the same keys and chunks
 is reported), and classifies where and how each failed (`failures.classify`: a wall, the surface,
 the floor, a timeout near or away from the sphere, a divergence; overshoots). Writes
 failures.json (per controller: the failure counts with their exact 95 % interval, the classes, one
-row per failed episode with the PID's outcome on it) and failures.png (the SAC's failed paths
-beside typical successes), and prints the table. Never asserts.
+row per failed episode with the baseline's outcome on it: the PID's, or a fin vehicle's autopilot's)
+and failures.png (the SAC's failed paths beside typical successes), and prints the table. Never asserts.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import json
 import os
 
 import numpy as np
@@ -58,10 +59,13 @@ def analyse(folder: str, out_dir: str, successes: int) -> dict:
     report: dict = {"folder": folder, "model": config.model, "seed": config.seed, "episodes": config.episodes,
                     "near_sphere_radii": failures.NEAR_SPHERE_RADII, "controllers": {}}
     figure = None
-    for controller in make_controllers(config, env_params):
+    controllers = make_controllers(config, env_params)
+    baseline = controllers[0].label  # the vehicle's PID, or a fin vehicle's autopilot
+    report["baseline"] = baseline
+    for controller in controllers:
         rows = outcomes[controller.label]
         failed = [int(row["episode"]) for row in rows if row["outcome"] != "success"]
-        shown = typical_successes(rows, successes) if controller.label != "PID" else []
+        shown = typical_successes(rows, successes) if controller.label != baseline else []
         records = failures.rerun_episodes(env_params, controller.policy, controller.params, config.seed,
                                           config.episodes, config.chunk, failed + shown, mission)
         counts = {name: sum(1 for row in rows if row["outcome"] == name) for name in OUTCOMES}
@@ -69,13 +73,13 @@ def analyse(folder: str, out_dir: str, successes: int) -> dict:
         for index in failed:
             row = {"episode": index, **failures.classify(records[index], env_params),
                    "recorded_outcome": rows[index]["outcome"],
-                   **{f"pid_{k}": outcomes["PID"][index][k] for k in ("outcome", "steps")}}
+                   **{f"baseline_{k}": outcomes[baseline][index][k] for k in ("outcome", "steps")}}
             classified.append(row)
         mismatched = [row["episode"] for row in classified if row["outcome"] != row["recorded_outcome"]]
         report["controllers"][controller.label] = {
             **selection.failure_columns(counts, len(rows)), "classes": failures.class_counts(classified),
             "rerun_outcome_differs": mismatched, "typical_successes": shown, "failed": classified}
-        if controller.label != "PID":
+        if controller.label != baseline:
             figure = failures.plot_failures(
                 {row["episode"]: (records[row["episode"]], row["class"]) for row in classified},
                 {index: records[index] for index in shown}, env_params, os.path.join(out_dir, "failures.png"),
@@ -87,6 +91,7 @@ def analyse(folder: str, out_dir: str, successes: int) -> dict:
 
 
 def print_report(report: dict) -> None:
+    baseline = report.get("baseline", "PID")
     for label, entry in report["controllers"].items():
         print(f"{label}: {selection.format_failures(entry)}, rate {100 * entry['failures'] / entry['episodes']:.2f} % "
               f"[{entry['failure_low_pct']:.2f}, {entry['failure_high_pct']:.2f}] (exact 95 %); classes "
@@ -96,7 +101,7 @@ def print_report(report: dict) -> None:
         if not entry["failed"]:
             continue
         print("| episode | class | overshoot | closest [m] (step) | final distance [m] | last speed [m/s] | steps "
-              "| waypoint clearance surface / floor / wall [m] | from start / box edge [m] | PID |")
+              f"| waypoint clearance surface / floor / wall [m] | from start / box edge [m] | {baseline} |")
         print("|---:|---|---|---:|---:|---:|---:|---|---|---|")
         for row in entry["failed"]:
             print(f"| {row['episode']} | {row['class']} | {'yes' if row['overshoot'] else 'no'} "
@@ -104,7 +109,7 @@ def print_report(report: dict) -> None:
                   f"| {row['final_speed_m_s']:.2f} | {row['steps']} | {row['waypoint_surface_clearance_m']:.1f} / "
                   f"{row['waypoint_floor_clearance_m']:.1f} / {row['waypoint_wall_clearance_m']:.1f} "
                   f"| {row['start_distance_m']:.1f} / {row['waypoint_box_edge_m']:.1f} "
-                  f"| {row['pid_outcome']} ({row['pid_steps']} steps) |")
+                  f"| {row['baseline_outcome']} ({row['baseline_steps']} steps) |")
 
 
 def main() -> None:
@@ -112,12 +117,38 @@ def main() -> None:
     parser.add_argument("folder", help="an evaluate.py output folder (config.json, episodes.csv, sac_model.json)")
     parser.add_argument("--out-dir", default=None, help="where failures.json and failures.png go (FOLDER/failures)")
     parser.add_argument("--successes", type=int, default=8, help="typical successes drawn beside the failures")
+    parser.add_argument("--summary-into", metavar="FILE.json", default=None,
+                        help="also put this folder's counts and classes into FILE.json, one entry per tested model "
+                             "(a results summary: python -m auvjax.pages draws its failure_classes table)")
     args = parser.parse_args()
     out_dir = args.out_dir or os.path.join(args.folder, "failures")
     os.makedirs(out_dir, exist_ok=True)
     report = analyse(args.folder, out_dir, args.successes)
     print_report(report)
     print(f"wrote {os.path.join(out_dir, 'failures.json')} and {report['figure']}")
+    if args.summary_into:
+        summarise_into(args.summary_into, args.folder, report)
+        print(f"wrote {args.summary_into}")
+
+
+def summarise_into(path: str, folder: str, report: dict) -> None:
+    """Put `report`'s counts and classes into the summary `path` under the model it tested (replacing its entry)."""
+    with open(os.path.join(folder, "sac_model.json"), encoding="utf-8") as f:
+        model = json.load(f)
+    summary = {"about": "benchmarks/failure_analysis.py --summary-into on evaluate.py folders of one --member each: "
+                        "every failed test episode re-rolled and classified (auvjax.evaluation.failures.classify)",
+               "seeds": []}
+    if os.path.isfile(path):
+        with open(path, encoding="utf-8") as f:
+            summary = json.load(f)
+    entry = {"seed": model["seed"], "model": model["model"], "test_seed": report["seed"],
+             "baseline": report["baseline"],
+             "controllers": {label: {key: value[key] for key in ("episodes", "failures", "classes",
+                                                                 "rerun_outcome_differs")}
+                             for label, value in report["controllers"].items()}}
+    summary["seeds"] = sorted([e for e in summary["seeds"] if e["seed"] != entry["seed"]] + [entry],
+                              key=lambda e: e["seed"])
+    results.write_json_atomic(path, summary)
 
 
 if __name__ == "__main__":

@@ -79,6 +79,24 @@ def test_pages__the_generated_blocks_are_what_the_committed_summaries_give(tmp_p
     assert len(text.splitlines()) <= 130, "the README is the front door: keep it short, details go to docs/"
 
 
+def test_pages__the_failure_classes_table_has_the_baseline_then_each_seed(tmp_path):
+    import json
+
+    from auvjax import pages
+
+    classes = lambda wall, surface: {"wall": wall, "surface": surface, "floor": 0, "overshoot": wall}
+    entry = lambda seed, sac: {"seed": seed, "model": 100 + seed, "baseline": "autopilot", "controllers": {
+        "autopilot": {"episodes": 50, "failures": 9, "classes": classes(9, 0)}, "SAC": sac}}
+    (tmp_path / "test_failure_classes.json").write_text(json.dumps({"seeds": [
+        entry(0, {"episodes": 50, "failures": 2, "classes": classes(0, 2)}),
+        entry(1, {"episodes": 50, "failures": 1, "classes": classes(1, 0)})]}))
+    table = pages.failure_classes(str(tmp_path)).splitlines()
+    assert table[0] == ("| failed test episodes (of 50), by class | autopilot | SAC seed 0 (model 100) "
+                        "| SAC seed 1 (model 101) |")
+    assert table[2:] == ["| all failures | 9 | 2 | 1 |", "| wall | 9 | 0 | 1 |", "| surface | 0 | 2 | 0 |",
+                         "| of which it came to the sphere first (overshoot) | 9 | 0 | 1 |"]  # no floor row: all 0
+
+
 def test_pages__an_unknown_generator_is_named():
     from auvjax import pages
 
