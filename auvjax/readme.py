@@ -10,8 +10,8 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping, Sequence
 
-from auvjax.experiments.thesis.findings import FINDINGS
-from auvjax.experiments.thesis.page import CODE_STUDY, auvjax_numbers
+from auvjax.experiments.thesis.findings import FINDINGS, not_run
+from auvjax.experiments.thesis.page import CODE_STUDY, STATUS_WORDS, auvjax_numbers
 from auvjax.experiments.thesis.study_files import THESIS_FILE, load_thesis, read_json, read_presets, read_study
 
 RESULTS = os.path.join("benchmarks", "results")
@@ -59,23 +59,32 @@ def headline(run: str = HEADLINE_RUN, fresh_tail: str = FRESH_TAIL, seed_tails: 
         f"[docs/results/headline.md](docs/results/headline.md).\n")
 
 
+Mark = tuple[str | None, Sequence[str]]  # a finding's status (yes, partly, no, untestable, None: not run), and
+# the thesis tables it rests on that have not run yet
+
+
 def finding_statuses(studies: Mapping[str, tuple[str, str]] = STUDIES,
-                     thesis_file: str = THESIS_FILE) -> dict[str, list[str | None]]:
-    """{SAC: [each finding's status: yes, partly, no or None (not run)]} in FINDINGS' order."""
+                     thesis_file: str = THESIS_FILE) -> dict[str, list[Mark]]:
+    """{SAC: [each finding's mark]} in FINDINGS' order."""
     thesis = load_thesis(thesis_file)
-    out: dict[str, list[str | None]] = {}
+    out: dict[str, list[Mark]] = {}
     for name, (study_dir, presets_dir) in studies.items():
         measured = read_study(study_dir, read_presets(presets_dir, thesis)[0]) if os.path.isdir(study_dir) else []
         numbers = auvjax_numbers(thesis, measured)
-        out[name] = [finding.check(numbers) for finding in FINDINGS]
+        out[name] = [(finding.check(numbers), not_run(finding, numbers)) for finding in FINDINGS]
     return out
 
 
-def thesis_block(statuses: Mapping[str, Sequence[str | None]] | None = None) -> str:
+def _mark_words(mark: Mark) -> str:
+    status, missing = mark
+    words = {**STATUS_WORDS["auvjax"], "no": "**not reproduced**"}  # the page's words, a failure in bold
+    return words[status] + (f" (on part: {', '.join(missing)} not run yet)" if missing and status is not None else "")
+
+
+def thesis_block(statuses: Mapping[str, Sequence[Mark]] | None = None) -> str:
     """The findings as a table: each of the thesis's findings, marked under the text's SAC and the code's."""
     statuses = finding_statuses() if statuses is None else statuses
-    words = {"yes": "reproduced", "partly": "partly", "no": "**not reproduced**", None: "not run yet"}
-    rows = [f"| {finding.text} | {words[statuses['text'][i]]} | {words[statuses['code'][i]]} |"
+    rows = [f"| {finding.text} | {_mark_words(statuses['text'][i])} | {_mark_words(statuses['code'][i])} |"
             for i, finding in enumerate(FINDINGS)]
     return ("[docs/results/study-reproduced.md](docs/results/study-reproduced.md) sets every table of the thesis's "
             "chapter 6 beside auvjax's (its PID on the same paired episodes, 4 seeds of each SAC with intervals) and "

@@ -108,8 +108,11 @@ def test_readme__the_findings_table_marks_each_finding_under_both_sacs():
     from auvjax import readme
     from auvjax.experiments.thesis.findings import FINDINGS
 
-    marks = {"text": ["yes"] * len(FINDINGS), "code": [None] * len(FINDINGS)}
-    marks["text"][0], marks["code"][0] = "no", "partly"
+    marks = {"text": [("yes", [])] * len(FINDINGS), "code": [(None, ["6.2"])] * len(FINDINGS)}
+    marks["text"][0], marks["code"][0] = ("no", []), ("partly", ["6.3", "6.4"])
+    marks["code"][-1] = ("untestable", [])  # run, but no table whose SAC matches the PID
     rows = [line for line in readme.thesis_block(marks).splitlines() if line.startswith("| ") and "§" in line]
     assert len(rows) == len(FINDINGS)
-    assert rows[0].endswith("| **not reproduced** | partly |") and rows[1].endswith("| reproduced | not run yet |")
+    assert rows[0].endswith("| **not reproduced** | partly (on part: 6.3, 6.4 not run yet) |")
+    assert rows[1].endswith("| reproduced | not run yet |")  # a finding not run names no tables
+    assert rows[-1].endswith("| reproduced | nothing to judge yet (no SAC run matches the PID) |")
