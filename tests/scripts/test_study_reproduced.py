@@ -132,8 +132,9 @@ def built(tmp_path_factory):
 
 def build(builder, study, *extra):
     pid_table = [] if "--pid-table" in extra else ["--pid-table", os.path.join(study["study"], "no_pid_table.json")]
+    code = [] if "--code-study-dir" in extra else ["--code-study-dir", os.path.join(study["study"], "no_code_study")]
     return builder.main(["--study-dir", study["study"], "--presets-dir", study["presets"], "--out", study["page"],
-                         *pid_table, *extra])
+                         *pid_table, *code, *extra])  # the repository's own results never reach the fake page
 
 
 def block(page, table):
