@@ -26,6 +26,7 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from auvjax import readme
+from auvjax.evaluation.paired import baseline_of
 from auvjax.experiments.thesis.study_files import read_json
 from auvjax.files import results
 from auvjax.vehicles import load_vehicle
@@ -69,7 +70,7 @@ def seeds_table(run: str) -> str:
     columns = read_json(os.path.join(run, "test_metrics.json"), "the test table")
     summary = read_json(os.path.join(run, "summary.json"), "the training summary")
     intervals, models = seeds["metrics"], seeds["models"]
-    baseline = next(iter(next(iter(intervals.values()))))  # each row's first key: the baseline's label
+    baseline = baseline_of(intervals)
     percent = f"{100 * seeds['confidence']:g} %"
     header = [f"{int(columns[baseline]['episodes'])} paired test episodes", baseline,
               *[f"seed {m['seed']} (model {m['model']})" for m in models], f"SAC mean [{percent} bootstrap]"]

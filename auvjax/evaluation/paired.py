@@ -236,7 +236,7 @@ def seed_intervals(reference: Mapping[str, float], per_seed: list[Mapping[str, f
 def interval_columns(intervals: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, float]]:
     """Table columns baseline | SAC mean | 95% low | 95% high of `seed_intervals` (for `results.format_table`)."""
     percent = f"{100 * CONFIDENCE:g}%"
-    reference = _reference_label(intervals)
+    reference = baseline_of(intervals)
     names = {reference: reference, "mean": "SAC mean", "low": f"{percent} low", "high": f"{percent} high"}
     return {label: {metric: row[key] for metric, row in intervals.items()} for key, label in names.items()}
 
@@ -248,7 +248,7 @@ def seed_rows(intervals: Mapping[str, Mapping[str, Any]], sources: Sequence[Mapp
     rows share the columns `seed 3` and the models are in seeds.json.
     """
     setting = sources[0].get("setting") or {}
-    reference = _reference_label(intervals)
+    reference = baseline_of(intervals)
     column = (lambda source: f"seed {source['seed']}") if setting else (
         lambda source: f"seed {source['seed']} (model {source['model']})")
     return [{**({"setting": format_setting(setting)} if setting else {}), "metric": metric, reference: row[reference],
@@ -257,6 +257,6 @@ def seed_rows(intervals: Mapping[str, Mapping[str, Any]], sources: Sequence[Mapp
             for metric, row in intervals.items()]
 
 
-def _reference_label(intervals: Mapping[str, Mapping[str, Any]]) -> str:
+def baseline_of(intervals: Mapping[str, Mapping[str, Any]]) -> str:
     """The baseline's label in `seed_intervals` rows: each row's first key."""
     return next(iter(next(iter(intervals.values()))))

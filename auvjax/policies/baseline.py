@@ -13,15 +13,16 @@ from auvjax.policies.autopilot import AUTOPILOT_POLICY, make_autopilot_params
 from auvjax.policies.base import Policy
 from auvjax.policies.pid import PID_POLICY, env_pid_params
 from auvjax.task.params import EnvParams
+from auvjax.vehicles import Vehicle
 
 
-def baseline_label(env_params: EnvParams) -> str:
-    """The name of the env's vehicle's classical controller in tables and logs: "PID" or "autopilot"."""
-    return "autopilot" if env_params.vehicle.pid_gains is None else "PID"
+def baseline_label(vehicle: Vehicle) -> str:
+    """The name of `vehicle`'s classical controller in tables and logs: "PID" or "autopilot"."""
+    return "autopilot" if vehicle.pid_gains is None else "PID"
 
 
 def vehicle_baseline(env_params: EnvParams) -> tuple[Policy, Any]:
     """(policy, policy params) of the env's vehicle's classical controller at its file's gains."""
-    if baseline_label(env_params) == "autopilot":
+    if baseline_label(env_params.vehicle) == "autopilot":
         return AUTOPILOT_POLICY, make_autopilot_params(env_params.vehicle, env_params.control_dt)
     return PID_POLICY, env_pid_params(env_params)

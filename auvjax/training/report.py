@@ -18,6 +18,7 @@ from auvjax.evaluation import plots, selection
 from auvjax.evaluation.selection import PID_VALIDATION_FILE, VALIDATION_FILE
 from auvjax.files import checkpoints
 from auvjax.learning.trainer import TrainerState
+from auvjax.policies.baseline import baseline_label
 from auvjax.training.run_files import BLOCK, EPISODE_FIELDS, LOSS_FIELDS, MetricFile, successes_per_block
 from auvjax.training.run_state import Run
 from auvjax.vehicles import load_vehicle
@@ -64,14 +65,14 @@ def write_figures(out_dir: str) -> list[str]:
     rows = selection.read_rows(os.path.join(out_dir, VALIDATION_FILE))
     with open(os.path.join(out_dir, PID_VALIDATION_FILE), encoding="utf-8") as f:
         reference = json.load(f)
-    baseline = str(reference.get("controller", "PID")).split(" ")[0]  # "autopilot (the vehicle's defaults)"
-    unit = load_vehicle(config.env.vehicle).actuators.command_labels.unit
+    vehicle = load_vehicle(config.env.vehicle)
     validation_curves: dict[str, dict[str, np.ndarray]] = {}
     for m, label in enumerate(labels):
         mine = sorted((row for row in rows if row["member"] == m), key=lambda row: row["model"])
         validation_curves[label] = {name: np.array([row[name] for row in mine])
                                     for name in ("model", "success", "mean_sum_u")}
-    files.append(plots.plot_validation(validation_curves, reference["row"], path("validation"), baseline, unit))
+    files.append(plots.plot_validation(validation_curves, reference["row"], path("validation"),
+                                       baseline_label(vehicle), vehicle.actuators.command_labels.unit))
     return files
 
 

@@ -224,7 +224,7 @@ def measure_pid_row(config: TrainConfig, trainer: Trainer, log: Callable[[str], 
     keys = validation.validation_keys(config.validation_episodes, config.validation_seed)
     row = validation.baseline_stats_row(trainer.env_params, keys)
     seconds = time.perf_counter() - tic
-    baseline = baseline_label(trainer.env_params)
+    baseline = baseline_label(trainer.env_params.vehicle)
     results.write_json_atomic(path, {"controller": f"{baseline} (the vehicle's defaults)", "pid": pid_config,
                                      "episodes": config.validation_episodes,
                                      "validation_seed": config.validation_seed, "seconds": seconds, "row": row})

@@ -22,6 +22,7 @@ from auvjax.identification.log import read_log, write_log
 from auvjax.identification.parameters import Parametrisation
 from auvjax.identification.report import fitted_vehicle
 from auvjax.vehicles.schema import check_data
+from tests.identification.recovery import assert_recovered
 from tests.identification.test_report import made_up_result
 
 TOLERANCE = 0.15  # relative, on an excited parameter
@@ -120,13 +121,7 @@ def full_fit():
 def test_the_fin_fit_recovers_the_lift_slopes_drag_and_damping(full_fit):
     result, truth, start = full_fit
     labels = [parameter.label for parameter in start.parameters]
-    for parameter, value, std, true, excited in zip(start.parameters, result.values, result.std, truth,
-                                                    result.is_excited, strict=True):
-        if parameter.group == "current":
-            assert abs(value - true) < 0.02, parameter.label  # [m/s]
-        elif excited:
-            assert abs(value - true) <= TOLERANCE * true, (parameter.label, value, true)
-            assert abs(value - true) <= Z_LIMIT * std, (parameter.label, value, true, std)
+    assert_recovered(start.parameters, result, truth, TOLERANCE, Z_LIMIT, current_tolerance=0.02)
     excited = {label for label, e in zip(labels, result.is_excited, strict=True) if e}
     assert {"fin_lift[rudder_lift_slope]", "fin_lift[stern_lift_slope]", "hull_drag[hull_drag_coefficient]",
             "hull_drag[crossflow_drag_coefficient]", "linear_damping[q]", "linear_damping[r]"} <= excited

@@ -19,6 +19,7 @@ from auvjax import vehicles
 from auvjax.identification.fit import WindowProblem, channels, deviations, fit, make_windows, noise_scale
 from auvjax.identification.parameters import Parametrisation
 from auvjax.identification.synthetic import make_dive
+from tests.identification.recovery import assert_recovered
 
 TOLERANCE = 0.15  # relative, on an excited parameter, for a 120 s dive
 Z_LIMIT = 3.0  # the error in units of the fit's own standard deviation
@@ -54,13 +55,7 @@ def test_the_fit_recovers_every_excited_parameter(full_fit):
     result, truth, start, _ = full_fit
     moved = np.abs(start.starts[:12] - truth[:12]) / truth[:12]
     assert moved.max() > 0.2  # the start is far from the truth
-    for parameter, value, std, true, excited in zip(start.parameters, result.values, result.std, truth,
-                                                    result.is_excited, strict=True):
-        if parameter.group == "current":
-            assert abs(value - true) < 0.01, parameter.label  # [m/s]
-        elif excited:
-            assert abs(value - true) <= TOLERANCE * true, (parameter.label, value, true)
-            assert abs(value - true) <= Z_LIMIT * std, (parameter.label, value, true, std)
+    assert_recovered(start.parameters, result, truth, TOLERANCE, Z_LIMIT, current_tolerance=0.01)
     assert result.is_excited[:12].sum() >= 10  # the dive drives every axis
 
 
