@@ -55,6 +55,7 @@ def fail(message: str, code: int = 2) -> NoReturn:
 
 
 INTERRUPTED = 130  # a command stopped by Ctrl-C (the shell's 128 + SIGINT)
+BROKEN_PIPE = 141  # a command whose reader closed its stdout (the shell's 128 + SIGPIPE)
 
 
 def run_script(main: Callable[[], int], stopped: str = "stopped (Ctrl-C)") -> NoReturn:
@@ -67,12 +68,19 @@ def run_script(main: Callable[[], int], stopped: str = "stopped (Ctrl-C)") -> No
     try here (train.py interrupted 15, 20 and 25 s after its start, mid-compile, 2 AMD EPYC cores).
     Nothing is lost by skipping the teardown: every file auvjax writes is written atomically and a
     checkpoint is complete before main returns (the run lock is the kernel's, dropped at exit).
+    A reader that closes the pipe early (`train.py --help | head`) ends the command quietly with the
+    shell's code for SIGPIPE rather than a BrokenPipeError traceback.
     """
     try:
         code = main()
     except KeyboardInterrupt:
         print(stopped, file=sys.stderr)
         code = INTERRUPTED
+    except BrokenPipeError:
+        # Python's own advice (the signal module's docs, "Note on SIGPIPE"): point stdout at devnull so the
+        # interpreter's final flush does not raise again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = BROKEN_PIPE
     if code == INTERRUPTED:
         sys.stdout.flush()
         sys.stderr.flush()

@@ -100,3 +100,19 @@ def test_train__ctrl_c_during_the_compile_is_one_line_and_exit_130_not_a_traceba
     assert process.returncode == 130, "".join(lines)[-1000:] + " ... " + output[:1500]
     assert "Traceback" not in text and "stopped" in text
     assert (list(out.glob("checkpoints/.tmp*")) if out.exists() else []) == []  # no partial checkpoint left
+
+
+def test_run_script__a_reader_that_closes_the_pipe_ends_it_quietly_with_exit_141(tmp_path):
+    # Measured before: `train.py --help | head` printed a BrokenPipeError traceback from tyro's help text.
+    import subprocess
+    import sys
+
+    code = ("from auvjax.cli import run_script\n"
+            "def main():\n    for i in range(200000):\n        print('line', i)\n    return 0\n"
+            "run_script(main)\n")
+    process = subprocess.Popen([sys.executable, "-c", code], cwd=str(tmp_path), stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE)
+    assert process.stdout.readline().strip() == b"line 0"
+    process.stdout.close()  # the reader goes away with the writer mid-stream
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 141 and stderr == b""
