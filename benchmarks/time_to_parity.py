@@ -6,7 +6,10 @@ For each configuration (a name below or a YAML preset of train.py) this trains K
 program with `auvjax.training.loop.run_training`, validating every `--every` episodes, and reads the run
 folder back. A seed reaches parity at the first model whose validation success is at least the
 PID's and whose mean sum ||u|| is lower than the PID's on the same validation episodes; "-25 %" is
-the stronger condition asked of the default (sum ||u|| at most 0.75 x the PID's). For each
+the stronger condition asked of the default (sum ||u|| at most 0.75 x the PID's); "bar" is train.py's
+stop rule on one validation (no more failed episodes than the PID's on the same episodes, of any kind,
+and sum ||u|| at most 0.75 x its), "done" the model where the bar has held train.py's stop_patience
+validations in a row: where train.py's default stop ends a seed. For each
 seed it reports the wall clock of that model since the command started (compile included) and
 without the compile, and the env steps and gradient updates spent; for each configuration the
 machine's steady-state updates/s (all members' updates over the wall clock without compile and
@@ -37,7 +40,7 @@ import shutil
 
 from auvjax.config import TrainConfig, load_yaml
 from auvjax.evaluation import selection
-from auvjax.evaluation.parity import STOP_RATIOS, first_row, reached, stop_when_all_reach
+from auvjax.evaluation.parity import BAR_RATIO, STOP_RATIOS, first_row, reached, stop_when_all_reach
 from auvjax.experiments.named_configs import NAMED, named_config
 from auvjax.files import provenance, results
 from auvjax.training.loop import run_training
@@ -54,32 +57,75 @@ def config_named(name: str, base: str) -> TrainConfig:
     return load_yaml(TrainConfig, STUDY_PRESET) if name == "study" else named_config(name, base)
 
 
+MILESTONE_KEYS = ("parity", "minus_25", "bar", "done")
+STOPS = ("never", *STOP_RATIOS, "bar", "done")
+
+
+def on_validation_stop(stop_at: str, out_dir: str):
+    """The on_validation callback of `--stop-at` ("done" is train.py's own stop rule, set on the config)."""
+    if stop_at == "bar":
+        return stop_when_all_reach(BAR_RATIO, out_dir, failure_bar=True)
+    return stop_when_all_reach(STOP_RATIOS.get(stop_at), out_dir)
+
+
+def milestones(rows: list[dict], pid: dict, compile_s: float, patience: int) -> dict:
+    """Each milestone's first model (`reached`, None if never) of one member's validation rows."""
+    found = {"parity": reached(first_row(rows, pid, 1.0), compile_s),
+             "minus_25": reached(first_row(rows, pid, 0.75), compile_s)}
+    if "failures" in pid:  # runs validated with failure counts
+        found["bar"] = reached(first_row(rows, pid, BAR_RATIO, failure_bar=True), compile_s)
+        found["done"] = reached(first_row(rows, pid, BAR_RATIO, failure_bar=True, patience=patience), compile_s)
+    return found
+
+
 def measure(name: str, config: TrainConfig, out_dir: str, stop_at: str = "never") -> dict:
     """Train `config` in `out_dir` (replaced) and read its time to parity per seed.
 
-    stop_at: "parity" or "minus_25" ends the training at the first validation by which every seed has
-    been there once (the rows after it would not change this benchmark's figures); "never": at the limits.
+    stop_at: "parity", "minus_25" or "bar" ends the training at the first validation by which every seed has
+    been there once (the rows after it would not change this benchmark's figures); "done": train.py's stop
+    rule (config.stop_energy_ratio); "never": at the limits.
     """
     shutil.rmtree(out_dir, ignore_errors=True)
     summary = run_training(config, progress=False, log=lambda line: print(f"  [{name}] {line}", flush=True),
-                           on_validation=stop_when_all_reach(STOP_RATIOS.get(stop_at), out_dir))
+                           on_validation=on_validation_stop(stop_at, out_dir))
     rows = selection.read_rows(os.path.join(out_dir, selection.VALIDATION_FILE))
     pid = summary["validation"]["pid"]
     compile_s = summary["compile_s"] + summary["validation_compile_s"]
     per_seed = []
     for member, seed in enumerate(summary["seeds"]):
         mine = [row for row in rows if row["member"] == member]
-        per_seed.append({"seed": seed, "parity": reached(first_row(mine, pid, 1.0), compile_s),
-                         "minus_25": reached(first_row(mine, pid, 0.75), compile_s),
-                         "curve": [{k: row[k] for k in ("model", "wall_time_s", "success", "mean_sum_u",
-                                                        "env_steps", "grad_steps")}
-                                   for row in sorted(mine, key=lambda r: r["model"])]})
+        curve_keys = ("model", "wall_time_s", "success", "mean_sum_u", "env_steps", "grad_steps",
+                      *(("failures",) if "failures" in pid else ()))
+        per_seed.append({"seed": seed, **milestones(mine, pid, compile_s, config.stop_patience),
+                         "curve": [{k: row[k] for k in curve_keys} for row in sorted(mine, key=lambda r: r["model"])]})
     steady_s = summary["wall_time_s"] - compile_s - summary["validation_s"]
     return {"name": name, "config": dataclasses.asdict(config), "compile_s": compile_s,
             "updates_per_s": sum(summary["grad_steps"]) / steady_s,
             "env_steps_per_s": sum(summary["env_steps"]) / steady_s,
             "wall_time_s": summary["wall_time_s"], "validation_share": summary["validation_share"],
             "env_steps": summary["env_steps"], "grad_steps": summary["grad_steps"], "pid": pid, "seeds": per_seed}
+
+
+def cost_table(measurements: list[dict]) -> str:
+    """Markdown: per configuration, the seeds that got to each milestone and the median updates, env steps and
+    seconds (without compile) over the seeds that did; the machine's steady updates/s."""
+    import statistics
+
+    keys = [key for key in ("parity", "bar", "done") if any(key in seed for m in measurements for seed in m["seeds"])]
+    header = ["configuration", "updates/s", *[f"{key}: seeds, median updates / env steps / s" for key in keys]]
+    lines = ["| " + " | ".join(header) + " |", "|---|" + "---:|" * (len(header) - 1)]
+    for m in measurements:
+        cells = [m["name"], f"{m['updates_per_s']:.0f}"]
+        for key in keys:
+            got = [seed[key] for seed in m["seeds"] if seed.get(key) is not None]
+            if not got:
+                cells.append(f"0/{len(m['seeds'])}")
+                continue
+            median = lambda field: statistics.median(r[field] for r in got)  # noqa: B023 (used in this cell)
+            cells.append(f"{len(got)}/{len(m['seeds'])}, {median('grad_steps'):,.0f} / {median('env_steps'):,.0f} / "
+                         f"{median('wall_s_without_compile'):.0f}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def plot(measurements: list[dict], path: str) -> str:
@@ -119,9 +165,9 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=50, help="validate (checkpoint) every this many episodes")
     parser.add_argument("--max-episodes", type=int, default=5000, help="episodes per seed at most")
     parser.add_argument("--out-dir", default="runs/time_to_parity", help="run folders (replaced)")
-    parser.add_argument("--stop-at", choices=("never", *STOP_RATIOS), default="never",
-                        help="end a configuration once every seed has reached parity (or -25 %%) once; never: "
-                             "train to --max-minutes / --max-episodes")
+    parser.add_argument("--stop-at", choices=STOPS, default="never",
+                        help="end a configuration once every seed has reached parity (or -25 %%, or the failure "
+                             "bar) once; done: train.py's stop rule; never: train to --max-minutes / --max-episodes")
     parser.add_argument("--json", default=os.path.join(RESULTS, "time_to_parity.json"))
     args = parser.parse_args()
     measurements = []
@@ -131,7 +177,8 @@ def main() -> None:
         label = os.path.splitext(os.path.basename(name))[0]
         out_dir = os.path.join(args.out_dir, label)
         config = dataclasses.replace(config, num_seeds=args.seeds, out_dir=out_dir, resume=False,
-                                     stop_energy_ratio=None, total_episodes=args.max_episodes,
+                                     stop_energy_ratio=BAR_RATIO if args.stop_at == "done" else None,
+                                     total_episodes=args.max_episodes,
                                      max_minutes=args.max_minutes,
                                      checkpoint_episodes=tuple(range(args.every, args.max_episodes + 1, args.every)))
         print(f"{label}: {args.seeds} seed(s), at most {args.max_minutes} min", flush=True)
@@ -141,12 +188,14 @@ def main() -> None:
             show = lambda r: ("not reached" if r is None else
                               f"{r['wall_s'] / 60:.2f} min ({r['wall_s_without_compile'] / 60:.2f} without compile), "
                               f"model {r['model']}, {r['env_steps']} env steps, {r['grad_steps']} updates")
-            print(f"  seed {seed['seed']}: parity {show(seed['parity'])}; -25 % {show(seed['minus_25'])}", flush=True)
+            print(f"  seed {seed['seed']}: " + "; ".join(f"{key} {show(seed[key])}" for key in MILESTONE_KEYS
+                                                           if key in seed), flush=True)
         print(f"  machine: {m['updates_per_s']:.0f} updates/s, {m['env_steps_per_s']:.0f} env steps/s (steady state, "
               f"all members), {cpu.get('model') or cpu['processor']}", flush=True)
         results.write_json_atomic(args.json, {"measurements": measurements, "versions": provenance.package_versions(),
                                               "cpu": cpu})
     plot(measurements, os.path.splitext(args.json)[0] + ".png")
+    print(cost_table(measurements))
     print(f"wrote {args.json}")
 
 

@@ -20,6 +20,7 @@ import dataclasses
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from auvjax.evaluation import parity
 from auvjax.evaluation.selection import format_failures
 
 
@@ -40,11 +41,7 @@ class StopRule:
 
     def meets(self, row: dict[str, Any]) -> bool:
         """Whether one validation row has at most the PID's failures and energy_ratio of its mean sum ||u||."""
-        pid = self.pid_row
-        if row["episodes"] != pid["episodes"]:
-            raise ValueError(f"the stop rule compares paired episodes: a row of {row['episodes']} validation episodes "
-                             f"against the PID's {pid['episodes']}")
-        return row["failures"] <= pid["failures"] and row["mean_sum_u"] <= self.energy_ratio * pid["mean_sum_u"]
+        return parity.meets(row, self.pid_row, self.energy_ratio, failure_bar=True)
 
     @property
     def all_done(self) -> bool:

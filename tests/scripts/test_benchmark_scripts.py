@@ -226,7 +226,14 @@ def test_time_to_parity__a_tiny_training_reports_its_seed_and_the_machine(parity
     assert measurement["name"] == "tiny" and [seed["seed"] for seed in measurement["seeds"]] == [0]
     assert [point["model"] for point in measurement["seeds"][0]["curve"]] == [4, 8]
     assert measurement["pid"]["success"] >= 0 and measurement["updates_per_s"] > 0 and (tmp / "ttp.png").is_file()
-    assert "seed 0: parity " in out
+    assert "seed 0: parity " in out and "; bar " in out and "; done " in out
+    seed = measurement["seeds"][0]
+    assert {"parity", "minus_25", "bar", "done"} <= set(seed) and "failures" in seed["curve"][0]
+    if seed["done"] is not None:  # done asks for the bar twice in a row: never before the bar itself
+        assert seed["bar"] is not None and seed["done"]["model"] > seed["bar"]["model"]
+    # The cost table: one row per configuration, a cell per milestone ("0/1" where the seed never got there).
+    assert re.search(r"^\| tiny \| \d+ \| (0/1|1/1, [\d,]+ / [\d,]+ / \d+) \| (0/1|1/1, .*) \| (0/1|1/1, .*) \|$",
+                     out, re.MULTILINE), out
 
 
 def test_selection__scores_the_models_of_a_run(parity, tmp_path):
