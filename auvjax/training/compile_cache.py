@@ -15,12 +15,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from auvjax.config import (
-    Member,
-    TrainConfig,
-    members,
-    program_key,
-)
+from auvjax.config import Member, TrainConfig, program_key
 from auvjax.learning.demonstrations import make_study_trainer
 from auvjax.learning.trainer import IterationMetrics, MemberParams, Trainer, TrainerState, member_params
 from auvjax.training import validation
@@ -77,12 +72,13 @@ def _compile_validation(compiled: CompiledTrainer, num_members: int, num_episode
     return jax.jit(validate).lower(state.sac.params, state.sac.batch_stats).compile()
 
 
-def compile_run(config: TrainConfig, compiled: CompiledTrainer) -> tuple[Executables, dict[str, float]]:
-    """The run's programs compiled ahead of time and the seconds this call spent compiling each part.
+def compile_run(config: TrainConfig, compiled: CompiledTrainer,
+                num_members: int) -> tuple[Executables, dict[str, float]]:
+    """The run's programs for `num_members` members (`config.members(config)`), compiled ahead of time, and the
+    seconds this call spent compiling each part.
 
     A process that already compiled them for the same config and member count reuses them (then ~0 s).
     """
-    num_members = len(members(config))
     tic = time.perf_counter()
     init, run_chunk = _compile_trainer(compiled, num_members)
     trainer_s = time.perf_counter() - tic

@@ -57,15 +57,16 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     if not config.resume and os.path.isdir(config.out_dir) and checkpoints.list_models(config.out_dir):
         raise ConfigError(f"{config.out_dir!r} already holds a training run; pass --resume to continue it "
                           "or pick another --out-dir")
+    run_members = members(config)  # the program's members: one list for the compile, the logs and the run
     compiled = compiled_trainer(config)
     if config.check_resources:  # before any compile: a run that cannot fit fails in seconds
         need, note = resources.check_resources(config, compiled)
         log(note or f"memory: about {need.memory_bytes / resources.GIB:.2f} GiB ({resources.describe(need)})")
     else:
         log("resources not checked (--no-check-resources)")
-    executables, compile_s = compile_run(config, compiled)
+    executables, compile_s = compile_run(config, compiled, len(run_members))
     log(f"compiled init and chunk in {compile_s['trainer']:.1f} s, the validation in {compile_s['validation']:.1f} s")
-    num_members = len(members(config))
+    num_members = len(run_members)
     obs_dim = compiled.trainer.env_params.obs_dim
     per_member = buffer_bytes(config.sac.buffer_size, obs_dim, compiled.trainer.env_params.num_thrusters)
     log(f"replay buffer: {per_member * num_members / 2**20:.1f} MiB ({num_members} {member_word(config)}(s) x "
@@ -73,7 +74,7 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     results.claim_run_dir(config.out_dir, "training")  # before anything is read or written: not a file or another kind
     try:
         with run_lock(config.out_dir):
-            run, state = start_run(config, compiled, executables, log, started)
+            run, state = start_run(config, run_members, compiled, executables, log, started)
             run.on_validation = on_validation
             if config.stop_energy_ratio is not None and not run.done:
                 run.stop_rule = StopRule(config.stop_energy_ratio, config.stop_patience, run.pid_row,

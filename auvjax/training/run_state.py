@@ -22,7 +22,6 @@ from auvjax.config import (
     ConfigError,
     Member,
     TrainConfig,
-    members,
     to_dict,
     vehicle_pid_config,
 )
@@ -137,12 +136,13 @@ class Run:
         return path
 
 
-def start_run(config: TrainConfig, compiled: CompiledTrainer, executables: Executables, log: Callable[[str], Any],
-           started: float) -> tuple[Run, Any]:
-    """A fresh run folder and initial state, or the latest checkpoint's state and cut-back metric files."""
+def start_run(config: TrainConfig, run_members: list[Member], compiled: CompiledTrainer, executables: Executables,
+              log: Callable[[str], Any], started: float) -> tuple[Run, Any]:
+    """A fresh run folder and initial state, or the latest checkpoint's state and cut-back metric files, for the
+    program's members (`config.members(config)`, computed once by the loop)."""
     out = config.out_dir
     trainer = compiled.trainer
-    run = Run(config=config, trainer=trainer, members=members(config),
+    run = Run(config=config, trainer=trainer, members=run_members,
                episodes_file=MetricFile(os.path.join(out, "episodes.csv"), EPISODE_FIELDS),
                losses_file=MetricFile(os.path.join(out, "losses.csv"), LOSS_FIELDS),
                validation_file=MetricFile(os.path.join(out, VALIDATION_FILE), VALIDATION_FIELDS),
