@@ -25,7 +25,7 @@ import re
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from auvjax import readme
+from auvjax import page_tables, readme
 from auvjax.evaluation.paired import baseline_of
 from auvjax.experiments.thesis.study_files import read_json
 from auvjax.files import results
@@ -38,12 +38,16 @@ TABLE_METRICS = (*PERCENT_METRICS, "mean steps", "mean d_delta (m)", "mean ||u||
 
 
 COMMAND_METRICS = {"mean ||u|| (rad/s)": ("mean ‖u‖", 1.0), "mean sum ||u|| (1e5 rad/s)": ("mean Σ‖u‖", 1e5)}
+AGAINST_BASELINE = {"mean sum ||u|| (1e5 rad/s)": "mean Σ‖u‖", "mean energy (Wh)": "mean energy"}  # a row each in %
 
 
-def _number(metric: str, value: Any, scale: float = 1.0) -> str:
+def _number(metric: str, value: Any, scale: float = 1.0, mean: bool = False) -> str:
+    """A table's cell: a rate with one decimal (a mean across seeds with two where it needs them), else 4 digits."""
     if value is None or not math.isfinite(float(value)):
         return "n/a"
-    return f"{float(value):.1f}" if metric in PERCENT_METRICS else f"{float(value) * scale:.4g}"
+    if metric in PERCENT_METRICS:
+        return f"{float(value):.2f}".removesuffix("0") if mean else f"{float(value):.1f}"
+    return f"{float(value) * scale:.4g}"
 
 
 def _row_names(run: str) -> dict[str, tuple[str, float]]:
@@ -64,10 +68,32 @@ def _row_names(run: str) -> dict[str, tuple[str, float]]:
     return names
 
 
+def _savings(row: Mapping[str, Any], baseline: str) -> list[str]:
+    """Each seed's and the mean's value against the baseline's, in % ("-29": 29 % below it)."""
+    base = float(row[baseline])
+    against = lambda value: f"{100.0 * (float(value) / base - 1.0):+.0f}" if base else "n/a"
+    return [against(value) for value in row["per_seed"]] + [against(row["mean"])]
+
+
+def _training_line(run: str, summary: Mapping[str, Any]) -> str:
+    """The training's cost: updates and env steps per seed, wall time, and where the stop found each seed done."""
+    cost = list(zip(summary["grad_steps"], summary["env_steps"], strict=True))
+    costs = (f"each of the {len(cost)} seeds {cost[0][0]:,} updates and {cost[0][1]:,} env steps" if len(set(cost)) == 1
+             else "; ".join(f"seed {seed}: {updates:,} updates, {steps:,} env steps"
+                            for seed, (updates, steps) in zip(summary["seeds"], cost, strict=True)))
+    if "wall_time_s" in summary:
+        costs += (f", {summary['wall_time_s']:.0f} s for the {len(cost)}-seed program "
+                  f"({summary['compile_s']:.0f} s of it compile)")
+    done = (summary.get("stop_rule") or {}).get("done_at")
+    if done:
+        costs += f"; seeds done at models {' / '.join(str(model) for model in done)}"
+    return f"Training ({run}/summary.json): {costs}.\n"
+
+
 def seeds_table(run: str) -> str:
     """The markdown test table of the multi-seed run folder `run` (module docstring)."""
-    seeds = read_json(os.path.join(run, "test_intervals.json"), "the seeds' test table")
-    columns = read_json(os.path.join(run, "test_metrics.json"), "the test table")
+    test = readme.read_test(run)
+    columns, seeds = test["metrics"], test["intervals"]
     summary = read_json(os.path.join(run, "summary.json"), "the training summary")
     intervals, models = seeds["metrics"], seeds["models"]
     baseline = baseline_of(intervals)
@@ -78,15 +104,14 @@ def seeds_table(run: str) -> str:
     names = _row_names(run)
     for metric in (m for m in TABLE_METRICS if m in intervals):
         row, (name, scale) = intervals[metric], names[metric]
-        number = lambda value: _number(metric, value, scale)  # noqa: B023 (used in this iteration only)
+        number = lambda value, mean=False: _number(metric, value, scale, mean)  # noqa: B023 (this iteration only)
         cells = [number(row[baseline]), *[number(v) for v in row["per_seed"]],
-                 f"{number(row['mean'])} [{number(row['low'])}, {number(row['high'])}]"]
+                 f"{number(row['mean'], True)} [{number(row['low'], True)}, {number(row['high'], True)}]"]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    cost = list(zip(summary["grad_steps"], summary["env_steps"], strict=True))
-    costs = (f"each of the {len(cost)} seeds {cost[0][0]:,} updates and {cost[0][1]:,} env steps" if len(set(cost)) == 1
-             else "; ".join(f"seed {seed}: {updates:,} updates, {steps:,} env steps"
-                            for seed, (updates, steps) in zip(summary["seeds"], cost, strict=True)))
-    return "\n".join(lines) + f"\n\nTraining ({run}/summary.json): {costs}.\n"
+        if metric in AGAINST_BASELINE:
+            lines.append(f"| {AGAINST_BASELINE[metric]} against the {baseline} (%) | | "
+                         + " | ".join(_savings(row, baseline)) + " |")
+    return "\n".join(lines) + "\n\n" + _training_line(run, summary)
 
 
 def failure_classes(run: str) -> str:
@@ -108,7 +133,15 @@ def failure_classes(run: str) -> str:
 
 
 GENERATORS: dict[str, Callable[..., str]] = {"headline": readme.headline, "thesis": readme.thesis_block,
-                                             "seeds_table": seeds_table, "failure_classes": failure_classes}
+                                             "seeds_table": seeds_table, "failure_classes": failure_classes,
+                                             **page_tables.GENERATORS}
+
+
+def write_test_summary(evaluation: str, run: str) -> str:
+    """RUN/test.json (`readme.read_test`) from the evaluation folder's metrics.json and seeds.json."""
+    test = {"metrics": read_json(os.path.join(evaluation, "metrics.json"), "the evaluation's metrics"),
+            "intervals": read_json(os.path.join(evaluation, "seeds.json"), "the evaluation's seed intervals")}
+    return results.write_json_atomic(os.path.join(run, readme.TEST_FILE), test)
 
 
 def blocks_of(text: str) -> list[tuple[str, str | None]]:
@@ -143,7 +176,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m auvjax.pages", description=__doc__.split("\n\n")[0])
     parser.add_argument("pages", nargs="*", help="pages to rewrite (default: README.md, docs/ pages with blocks)")
     parser.add_argument("--check", action="store_true", help="write nothing; exit 1 if a page is not up to date")
+    parser.add_argument("--test-summary", nargs=2, metavar=("EVAL_DIR", "RUN"),
+                        help="write RUN/test.json from an evaluate.py --all-seeds folder's metrics.json and seeds.json")
     args = parser.parse_args(argv)
+    if args.test_summary:
+        print(f"wrote {write_test_summary(*args.test_summary)}")
+        return 0
     stale = []
     for page in args.pages or generated_pages():
         with open(page, encoding="utf-8") as f:

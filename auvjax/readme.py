@@ -9,10 +9,18 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 from auvjax.experiments.thesis.findings import FINDINGS, not_run
 from auvjax.experiments.thesis.page import CODE_STUDY, STATUS_WORDS, auvjax_numbers
-from auvjax.experiments.thesis.study_files import THESIS_FILE, load_thesis, read_json, read_presets, read_study
+from auvjax.experiments.thesis.study_files import (
+    THESIS_FILE,
+    InputError,
+    load_thesis,
+    read_json,
+    read_presets,
+    read_study,
+)
 
 RESULTS = os.path.join("benchmarks", "results")
 HEADLINE_RUN = os.path.join(RESULTS, "default4_plain")  # train.py --seeds 4, then evaluate.py --all-seeds
@@ -21,6 +29,15 @@ SEED_TAILS = os.path.join(RESULTS, "failure_counts_2000.json")  # benchmarks/fai
 STUDIES = {"text": (os.path.join(RESULTS, "thesis"), "configs/thesis"),
            "code": (CODE_STUDY, "configs/thesis_code")}
 SUCCESS, ENERGY, STEPS = "success rate (%)", "mean sum ||u|| (1e5 rad/s)", "mean steps"
+TEST_FILE = "test.json"  # a run's test: {"metrics": the evaluation's metrics.json, "intervals": its seeds.json}
+
+
+def read_test(run: str) -> dict[str, Any]:
+    """RUN/test.json: the `evaluate.py --all-seeds` evaluation of the run's seeds, its two summaries in one file."""
+    test = read_json(os.path.join(run, TEST_FILE), "the run's test summary")
+    if not isinstance(test, dict) or not {"metrics", "intervals"} <= set(test):
+        raise InputError(f"{run}/{TEST_FILE} is not a test summary (no metrics and intervals)")
+    return test
 
 
 def _span(values: Sequence[float], fmt: str) -> str:
@@ -30,7 +47,7 @@ def _span(values: Sequence[float], fmt: str) -> str:
 
 def headline(run: str = HEADLINE_RUN, fresh_tail: str = FRESH_TAIL, seed_tails: str = SEED_TAILS) -> str:
     """The headline paragraph: the 4-seed run's test table in words, its cost, and the failures on fresh episodes."""
-    table = read_json(os.path.join(run, "test_metrics.json"), "the headline's test table")
+    table = read_test(run)["metrics"]
     summary = read_json(os.path.join(run, "summary.json"), "the headline's training summary")
     pid = table["PID"]
     sacs = [row for name, row in table.items() if name.startswith("SAC seed")]

@@ -36,7 +36,8 @@ LAYERS = (  # (layer, the modules or packages in it), lowest first
     ("training", ("auvjax.training",)),
     ("export", ("auvjax.export",)),
     ("experiments", ("auvjax.experiments",)),
-    ("adapters", ("auvjax.gym", "auvjax.gym_validation", "auvjax.api", "auvjax.readme", "auvjax.pages")),
+    ("adapters", ("auvjax.gym", "auvjax.gym_validation", "auvjax.api", "auvjax.readme", "auvjax.pages",
+                  "auvjax.page_tables")),
 )
 
 

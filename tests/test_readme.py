@@ -53,57 +53,6 @@ def test_docs__every_relative_link_of_the_readme_and_the_docs_names_a_file_that_
     assert not broken, broken
 
 
-def test_pages__the_generated_blocks_are_what_the_committed_summaries_give(tmp_path):
-    """The README's headline and findings, and the result pages' tables, come from benchmarks/results/."""
-    from auvjax import pages
-
-    text = (REPO / "README.md").read_text(encoding="utf-8")
-    assert {name for name, _ in pages.blocks_of(text)} == {"headline", "thesis"}
-    cwd = os.getcwd()
-    os.chdir(REPO)  # the summaries' paths are the repository's
-    try:
-        assert "README.md" in [os.path.relpath(p) for p in pages.generated_pages()]
-        for page in pages.generated_pages():
-            with open(page, encoding="utf-8") as f:
-                assert pages.render(f.read()) == Path(page).read_text(encoding="utf-8"), (
-                    f"{page} is stale: run python -m auvjax.pages")
-        assert pages.main(["--check"]) == 0
-        headline = pages.GENERATORS["headline"]()
-        stale = tmp_path / "README.md"
-        stale.write_text(text.replace(headline, "**Headline**: 100 % success, half the energy.\n"))
-        assert pages.main(["--check", str(stale)]) == 1  # a hand-edited figure is caught
-        assert "half the energy" in stale.read_text()  # and --check writes nothing
-        assert pages.main([str(stale)]) == 0 and stale.read_text() == text
-    finally:
-        os.chdir(cwd)
-    assert len(text.splitlines()) <= 130, "the README is the front door: keep it short, details go to docs/"
-
-
-def test_pages__the_failure_classes_table_has_the_baseline_then_each_seed(tmp_path):
-    import json
-
-    from auvjax import pages
-
-    classes = lambda wall, surface: {"wall": wall, "surface": surface, "floor": 0, "overshoot": wall}
-    entry = lambda seed, sac: {"seed": seed, "model": 100 + seed, "baseline": "autopilot", "controllers": {
-        "autopilot": {"episodes": 50, "failures": 9, "classes": classes(9, 0)}, "SAC": sac}}
-    (tmp_path / "test_failure_classes.json").write_text(json.dumps({"seeds": [
-        entry(0, {"episodes": 50, "failures": 2, "classes": classes(0, 2)}),
-        entry(1, {"episodes": 50, "failures": 1, "classes": classes(1, 0)})]}))
-    table = pages.failure_classes(str(tmp_path)).splitlines()
-    assert table[0] == ("| failed test episodes (of 50), by class | autopilot | SAC seed 0 (model 100) "
-                        "| SAC seed 1 (model 101) |")
-    assert table[2:] == ["| all failures | 9 | 2 | 1 |", "| wall | 9 | 0 | 1 |", "| surface | 0 | 2 | 0 |",
-                         "| of which it came to the sphere first (overshoot) | 9 | 0 | 1 |"]  # no floor row: all 0
-
-
-def test_pages__an_unknown_generator_is_named():
-    from auvjax import pages
-
-    with pytest.raises(KeyError, match="'tabel' has no generator"):
-        pages.render("<!-- generated: tabel runs/x -->\nold\n<!-- end generated -->\n")
-
-
 def test_readme__the_findings_table_marks_each_finding_under_both_sacs():
     from auvjax import readme
     from auvjax.experiments.thesis.findings import FINDINGS

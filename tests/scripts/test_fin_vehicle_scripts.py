@@ -56,8 +56,8 @@ def test_train__a_tiny_sac_on_the_remus100_validates_against_its_autopilot_and_i
 
     summaries = tmp_path / "summaries"  # what a results folder keeps, and the page's table made from it
     summaries.mkdir()
-    for source, name in (("eval/seeds.json", "test_intervals.json"), ("eval/metrics.json", "test_metrics.json"),
-                         ("run/summary.json", "summary.json"), ("eval/config.json", "config.json")):
+    assert pages.main(["--test-summary", str(tmp_path / "eval"), str(summaries)]) == 0
+    for source, name in (("run/summary.json", "summary.json"), ("eval/config.json", "config.json")):
         shutil.copy(tmp_path / source, summaries / name)
     table = pages.seeds_table(str(summaries)).splitlines()
     assert table[0].startswith("| 3 paired test episodes | autopilot | seed 0 (model ") and "seed 1 (model " in table[0]

@@ -1,0 +1,127 @@
+"""The result pages' tables of other shapes than a run's test table, for `python -m auvjax.pages`.
+
+- `seeds_overview RUN [RUN ...]`: one row per multi-seed run (RUN/test.json): the baseline's success, each
+  seed's success, the baseline's Σ‖u‖ and each seed's against it, the spans of d_delta and of the energy
+  where it was measured;
+- `fresh_failures RUN`: a sentence, how often RUN's tested models and the PID failed on further episodes
+  (benchmarks/results/failure_counts_2000.json, `benchmarks/failure_counts.py`), with the pooled interval;
+- `pid_table`: the PID variants of `benchmarks/pid_table.py` (benchmarks/results/pid_table/pid_table.json) on
+  both tasks and both boxes, with the thesis's PID's span over its tables (auvjax/experiments/thesis/chapter6.json).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from auvjax import readme
+from auvjax.evaluation.paired import baseline_of
+from auvjax.evaluation.selection import clopper_pearson
+from auvjax.experiments.thesis.study_files import THESIS_FILE, load_thesis, read_json
+
+FAILURE_COUNTS = os.path.join(readme.RESULTS, "failure_counts_2000.json")
+PID_TABLE = os.path.join(readme.RESULTS, "pid_table", "pid_table.json")
+ENERGY_1E5, ENERGY_WH = "mean sum ||u|| (1e5 rad/s)", "mean energy (Wh)"
+
+
+def _span(values: Sequence[float], fmt: str, joiner: str = " to ") -> str:
+    low, high = format(min(values), fmt), format(max(values), fmt)
+    return low if low == high else f"{low}{joiner}{high}"
+
+
+def seeds_overview(runs: str) -> str:
+    """The markdown table of the space-separated run folders `runs`, one row each (module docstring)."""
+    header = ["4 seeds, paired test episodes", "episodes", "baseline success (%)", "SAC success (per seed)",
+              "baseline Σ‖u‖ (1e5)", "SAC Σ‖u‖ against the baseline (per seed)", "d_delta baseline / SAC (m)",
+              "energy baseline / SAC (Wh)"]
+    lines = ["| " + " | ".join(header) + " |", "|---|" + "---:|" * (len(header) - 1)]
+    for run in runs.split():
+        test = readme.read_test(run)
+        intervals = test["intervals"]["metrics"]
+        baseline = baseline_of(intervals)
+        success, energy, delta = intervals["success rate (%)"], intervals[ENERGY_1E5], intervals["mean d_delta (m)"]
+        saving = ", ".join(f"{100.0 * (value / energy[baseline] - 1.0):+.0f}" for value in energy["per_seed"])
+        wh = intervals.get(ENERGY_WH)
+        cells = [f"`{run}` ({baseline})", str(int(test["metrics"][baseline]["episodes"])), f"{success[baseline]:.1f}",
+                 ", ".join(f"{value:.1f}" for value in success["per_seed"]), f"{energy[baseline]:.3f}", f"{saving} %",
+                 f"{delta[baseline]:.2f} / {_span(delta['per_seed'], '.2f')}",
+                 f"{wh[baseline]:.2f} / {_span(wh['per_seed'], '.2f')}" if wh else "n/a"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def fresh_failures(run: str, counts: str = FAILURE_COUNTS) -> str:
+    """How often the run's tested models and the PID failed on the further episodes of `counts` (a sentence).
+
+    A run of one seed per program (`main_command seed 0` ...) is named by its folder: its rows are pooled."""
+    data = read_json(counts, "the failure counts")
+    name = os.path.basename(run)
+    rows = [row for row in data["rows"] if row["training"] == name or row["training"].startswith(f"{name} seed ")]
+    sacs = [row for row in rows if row["controller"].startswith("SAC")]
+    if not sacs:
+        raise ValueError(f"{counts} holds no SAC row of training {name!r}")
+    failures, episodes = sum(row["failures"] for row in sacs), sum(row["episodes"] for row in sacs)
+    low, high = clopper_pearson(failures, episodes)
+    kinds = ", ".join(f"{count} {kind}{'s' if count > 1 else ''}" for kind in ("collision", "timeout", "diverged")
+                      if (count := sum(row[kind] for row in sacs)))
+    baseline = [row for row in rows if not row["controller"].startswith("SAC")]
+    against = f"; the {baseline[0]['controller']} {sum(row['failures'] for row in baseline)}" if baseline else ""
+    return (f"On {sacs[0]['episodes']:,} further episodes per seed (`{data['command']}`, {counts}) the models of "
+            f"`{name}` fail {' / '.join(str(row['failures']) for row in sacs)} times{f' ({kinds})' if kinds else ''}: "
+            f"{100.0 * failures / episodes:.2f} % [{100 * low:.2f}, {100 * high:.2f}] over the seeds{against}.\n")
+
+
+PID_ROWS = (("**trajectory, the study's noise (the default)**", "trajectory, study noise (default)", ""),
+            ("the default on the thesis text's box (`--waypoint-box text`)", "trajectory, study noise (default)",
+             ", text box"),
+            ("trajectory, 20 Hz (`--ticks-per-step 2`)", "trajectory, study noise, 20 Hz", ""),
+            ("trajectory, the earlier noise", "trajectory, earlier noise", ""),
+            ("setpoint, the study's noise", "setpoint, study noise", ""),
+            ("setpoint, the earlier noise (the earlier baseline)", "setpoint, earlier noise", ""))
+# The thesis's PID: each column's span over the tables of one task (the thesis's Tables 6.2-6.15 simple,
+# 6.16-6.28 harder), metric names as chapter6.json prints them.
+THESIS_TABLES = {"simple": (2, 15), "hard": (16, 28)}
+PID_COLUMNS = {"simple": (("success rate (%)", "Success rate (%)", ".1f"),
+                          ("mean d_delta (m)", "Mean of dδ (m)", ".2f"),
+                          ("mean steps", "Mean number of steps", ".1f"),
+                          (ENERGY_1E5, "Mean of Σ‖u‖ (·10^5)", ".3f")),
+               "hard": (("success rate (%)", "Success rate (%)", ".1f"),
+                        ("timeout rate (%)", "Timeout failure rate (%)", ".1f"),
+                        ("mean d_delta (m)", "Mean of dδ (m)", ".2f"), ("mean steps", "Mean number of steps", ".1f"),
+                        (ENERGY_1E5, "Mean of Σ‖u‖ (·10^5)", ".3f"))}
+
+PID_HEADER = ("| PID | simple: success (%) | d_delta (m) | steps | Σ‖u‖ (1e5) | hard: success (%) | timeout (%) "
+              "| d_delta (m) | steps | Σ‖u‖ (1e5) |")
+
+
+def _thesis_spans(thesis: Mapping[str, Any], task: str) -> list[str]:
+    first, last = THESIS_TABLES[task]
+    tables = [t for t in thesis["tables"] if t["table"].startswith("6.") and first <= int(t["table"][2:]) <= last]
+    spans = []
+    for _, row_name, _ in PID_COLUMNS[task]:
+        values = [row["pid"] for t in tables for row in t["rows"] if row["metric"] == row_name]
+        low, high = min(values), max(values)
+        spans.append(str(low) if low == high else f"{low}-{high}")
+    return spans
+
+
+def pid_table(source: str = PID_TABLE, thesis_file: str = THESIS_FILE) -> str:
+    """The markdown table of the PID variants on both tasks (module docstring)."""
+    data = read_json(source, "the PID table")
+    thesis = load_thesis(thesis_file)
+    lines = [PID_HEADER, "|---|" + "---:|" * sum(len(columns) for columns in PID_COLUMNS.values())]
+    for label, variant, box in PID_ROWS:
+        cells = [format(data["tasks"][task + box][variant]["metrics"][metric], fmt)
+                 for task in PID_COLUMNS for metric, _, fmt in PID_COLUMNS[task]]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        if variant.endswith("(default)") and not box:
+            lines.append(f"| the thesis's PID (Tables {'-'.join(f'6.{n}' for n in THESIS_TABLES['simple'])} / "
+                         f"{'-'.join(f'6.{n}' for n in THESIS_TABLES['hard'])}) | "
+                         + " | ".join(cell for task in PID_COLUMNS for cell in _thesis_spans(thesis, task)) + " |")
+    return (f"{data['episodes']} paired episodes of seed {data['seed']} per task ({source}):\n\n"
+            + "\n".join(lines) + "\n")
+
+
+GENERATORS: dict[str, Callable[..., str]] = {"seeds_overview": seeds_overview, "fresh_failures": fresh_failures,
+                                             "pid_table": pid_table}

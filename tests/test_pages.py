@@ -1,0 +1,199 @@
+"""The result pages' generated blocks: each generator on a small fixture of its own, and the repository's pages
+equal to what its committed summaries give (`python -m auvjax.pages --check`)."""
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from auvjax import page_tables, pages
+
+REPO = Path(__file__).resolve().parents[1]
+SUCCESS, ENERGY, STEPS = "success rate (%)", "mean sum ||u|| (1e5 rad/s)", "mean steps"
+
+
+def write_run(folder: Path, pid: dict, seeds: list[dict], grad_steps=(100, 100), wall=None) -> Path:
+    """A run folder as the pages read it: test.json (an all-seeds evaluation's metrics and intervals), summary.json.
+
+    `pid` and each of `seeds` map a metric to its value; the intervals' mean is the seeds' mean, the interval
+    the seeds' span (the generators print them, they do not compute them)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    metrics = {"PID": {"episodes": 40.0, **pid}, **{f"SAC seed {i}": {"episodes": 40.0, **row}
+                                                   for i, row in enumerate(seeds)}}
+    intervals = {metric: {"PID": pid[metric], "mean": sum(row[metric] for row in seeds) / len(seeds),
+                          "low": min(row[metric] for row in seeds), "high": max(row[metric] for row in seeds),
+                          "seeds": len(seeds), "per_seed": [row[metric] for row in seeds]} for metric in pid}
+    models = [{"model": 10 + i, "seed": i, "seed_index": i} for i in range(len(seeds))]
+    (folder / "test.json").write_text(json.dumps({"metrics": metrics, "intervals": {
+        "confidence": 0.95, "models": models, "metrics": intervals}}))
+    summary = {"seeds": list(range(len(seeds))), "grad_steps": list(grad_steps), "env_steps": [6400] * len(seeds)}
+    if wall is not None:
+        summary.update(wall_time_s=wall, compile_s=3.2, stop_rule={"done_at": [10, 11]})
+    (folder / "summary.json").write_text(json.dumps(summary))
+    return folder
+
+
+def rates(success, collision, steps, energy):
+    return {SUCCESS: success, "collision rate (%)": collision, STEPS: steps, ENERGY: energy}
+
+
+@pytest.fixture
+def run(tmp_path):
+    return write_run(tmp_path / "run", rates(100.0, 0.0, 200.0, 1.0),
+                     [rates(97.5, 2.5, 150.0, 0.7), rates(100.0, 0.0, 140.0, 0.8)], wall=61.4)
+
+
+def test_pages__a_seeds_table_has_the_baseline_each_seed_the_mean_and_the_savings(run):
+    table = pages.seeds_table(str(run)).splitlines()
+    assert table[0] == ("| 40 paired test episodes | PID | seed 0 (model 10) | seed 1 (model 11) "
+                        "| SAC mean [95 % bootstrap] |")
+    assert table[2] == "| success rate (%) | 100.0 | 97.5 | 100.0 | 98.75 [97.5, 100.0] |"  # a mean of 2 decimals
+    assert "| mean steps | 200 | 150 | 140 | 145 [140, 150] |" in table
+    assert "| mean Σ‖u‖ against the PID (%) | | -30 | -20 | -25 |" in table  # 0.7 of the PID's: 30 % below
+    assert table[-1] == (f"Training ({run}/summary.json): each of the 2 seeds 100 updates and 6,400 env steps, "
+                         "61 s for the 2-seed program (3 s of it compile); seeds done at models 10 / 11.")
+
+
+def test_pages__seeds_of_unequal_cost_are_named_one_by_one(tmp_path):
+    run = write_run(tmp_path / "run", rates(100.0, 0.0, 200.0, 1.0),
+                    [rates(100.0, 0.0, 150.0, 0.7), rates(100.0, 0.0, 140.0, 0.8)], grad_steps=(100, 1200))
+    assert pages.seeds_table(str(run)).splitlines()[-1] == (
+        f"Training ({run}/summary.json): seed 0: 100 updates, 6,400 env steps; seed 1: 1,200 updates, 6,400 env steps.")
+
+
+def test_pages__the_test_summary_is_an_evaluations_two_files_in_one(tmp_path):
+    evaluation = tmp_path / "eval"
+    evaluation.mkdir()
+    (evaluation / "metrics.json").write_text(json.dumps({"PID": {"episodes": 3.0}}))
+    (evaluation / "seeds.json").write_text(json.dumps({"models": [], "metrics": {}}))
+    assert pages.main(["--test-summary", str(evaluation), str(tmp_path)]) == 0
+    assert json.loads((tmp_path / "test.json").read_text()) == {
+        "metrics": {"PID": {"episodes": 3.0}}, "intervals": {"models": [], "metrics": {}}}
+    (tmp_path / "test.json").write_text(json.dumps({"metrics": {}}))
+    with pytest.raises(ValueError, match="test.json is not a test summary"):
+        pages.seeds_table(str(tmp_path))
+
+
+def test_pages__a_hand_edited_number_in_a_block_fails_the_check_and_a_rerun_restores_it(run, tmp_path):
+    page = tmp_path / "page.md"
+    fresh = f"# A run\n\n<!-- generated: seeds_table {run} -->\n{pages.seeds_table(str(run))}<!-- end generated -->\n"
+    page.write_text(fresh)
+    assert pages.main(["--check", str(page)]) == 0
+    page.write_text(fresh.replace("| 97.5 |", "| 99.5 |"))
+    assert pages.main(["--check", str(page)]) == 1
+    assert "| 99.5 |" in page.read_text()  # --check writes nothing
+    assert pages.main([str(page)]) == 0 and page.read_text() == fresh
+
+
+def test_pages__the_overview_has_a_row_per_run_with_each_seeds_success_and_saving(run, tmp_path):
+    other = write_run(tmp_path / "other", {**rates(100.0, 0.0, 200.0, 2.0), "mean d_delta (m)": 1.0,
+                                           "mean energy (Wh)": 1.5},
+                      [{**rates(100.0, 0.0, 150.0, 2.2), "mean d_delta (m)": 2.0, "mean energy (Wh)": 4.5},
+                       {**rates(99.0, 1.0, 150.0, 1.8), "mean d_delta (m)": 3.0, "mean energy (Wh)": 6.0}])
+    for row in (run, other):
+        test = json.loads((row / "test.json").read_text())
+        test["intervals"]["metrics"].setdefault("mean d_delta (m)", {"PID": 1.25, "per_seed": [2.5, 2.5]})
+        (row / "test.json").write_text(json.dumps(test))
+    table = page_tables.seeds_overview(f"{run} {other}").splitlines()
+    assert table[2] == f"| `{run}` (PID) | 40 | 100.0 | 97.5, 100.0 | 1.000 | -30, -20 % | 1.25 / 2.50 | n/a |"
+    assert table[3] == (f"| `{other}` (PID) | 40 | 100.0 | 100.0, 99.0 | 2.000 | +10, -10 % | 1.00 / 2.00 to 3.00 "
+                        "| 1.50 / 4.50 to 6.00 |")
+
+
+def test_pages__fresh_failures_pool_the_seeds_of_a_run_and_of_one_seed_programs(tmp_path):
+    def row(training, controller, collision, timeout):
+        return {"training": training, "controller": controller, "episodes": 1000, "failures": collision + timeout,
+                "collision": collision, "timeout": timeout, "diverged": 0}
+    counts = tmp_path / "counts.json"
+    counts.write_text(json.dumps({"command": "evaluate.py --seed 7", "rows": [
+        row("four", "PID", 0, 1), row("four", "SAC seed 0", 2, 0), row("four", "SAC seed 1", 0, 0),
+        row("four, model 9", "SAC seed 0", 5, 5),  # another model of the same training: not this row's
+        row("one seed 0", "PID", 0, 0), row("one seed 0", "SAC", 1, 0),
+        row("one seed 1", "PID", 0, 0), row("one seed 1", "SAC", 0, 1)]}))
+    four = page_tables.fresh_failures("runs/four", str(counts))
+    assert four == (f"On 1,000 further episodes per seed (`evaluate.py --seed 7`, {counts}) the models of `four` "
+                    "fail 2 / 0 times (2 collisions): 0.10 % [0.01, 0.36] over the seeds; the PID 1.\n")
+    assert "fail 1 / 1 times (1 collision, 1 timeout): 0.10 %" in page_tables.fresh_failures("one", str(counts))
+    with pytest.raises(ValueError, match="no SAC row of training 'none'"):
+        page_tables.fresh_failures("none", str(counts))
+
+
+def test_pages__the_pid_table_has_each_variant_on_both_tasks_and_the_thesiss_span(tmp_path):
+    metrics = lambda scale: {"metrics": {SUCCESS: 100.0 - scale, "timeout rate (%)": scale, "mean d_delta (m)": scale,
+                                         STEPS: 200.0 * scale, ENERGY: scale}}
+    variants = list(dict.fromkeys(variant for _, variant, _ in page_tables.PID_ROWS))  # the default is twice
+    source = tmp_path / "pid.json"
+    source.write_text(json.dumps({"episodes": 50, "seed": 0, "tasks": {
+        task: {variant: metrics(k + i / 10) for i, variant in enumerate(variants)}
+        for k, task in enumerate(("simple", "hard", "simple, text box", "hard, text box"), start=1)}}))
+    thesis_rows = lambda success, steps: [{"metric": "Success rate (%)", "pid": success},  # as printed
+                                          {"metric": "Timeout failure rate (%)", "pid": round(100 - success, 1)},
+                                          {"metric": "Mean of dδ (m)", "pid": 1.5},
+                                          {"metric": "Mean number of steps", "pid": steps},
+                                          {"metric": "Mean of Σ‖u‖ (·10^5)", "pid": 1.25}]
+    thesis = tmp_path / "thesis.json"
+    thesis.write_text(json.dumps({"tables": [{"table": "6.1", "rows": thesis_rows(10.0, 1)},  # not a PID table
+                                             {"table": "6.2", "rows": thesis_rows(95.0, 199)},
+                                             {"table": "6.15", "rows": thesis_rows(99.8, 209)},
+                                             {"table": "6.16", "rows": thesis_rows(90.6, 391)}], "curves": []}))
+    table = page_tables.pid_table(str(source), str(thesis)).splitlines()
+    assert table[0] == f"50 paired episodes of seed 0 per task ({source}):"
+    assert table[4] == ("| **trajectory, the study's noise (the default)** | 99.0 | 1.00 | 200.0 | 1.000 "
+                        "| 98.0 | 2.0 | 2.00 | 400.0 | 2.000 |")
+    assert table[5] == ("| the thesis's PID (Tables 6.2-6.15 / 6.16-6.28) | 95.0-99.8 | 1.5 | 199-209 | 1.25 "
+                        "| 90.6 | 9.4 | 1.5 | 391 | 1.25 |")
+    assert table[6].startswith("| the default on the thesis text's box (`--waypoint-box text`) | 97.0 | 3.00 |")
+
+
+def test_pages__the_generated_blocks_are_what_the_committed_summaries_give(tmp_path):
+    """The README's headline and findings, and the result pages' tables, come from benchmarks/results/."""
+
+
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    assert {name for name, _ in pages.blocks_of(text)} == {"headline", "thesis"}
+    cwd = os.getcwd()
+    os.chdir(REPO)  # the summaries' paths are the repository's
+    try:
+        assert "README.md" in [os.path.relpath(p) for p in pages.generated_pages()]
+        for page in pages.generated_pages():
+            with open(page, encoding="utf-8") as f:
+                assert pages.render(f.read()) == Path(page).read_text(encoding="utf-8"), (
+                    f"{page} is stale: run python -m auvjax.pages")
+        assert pages.main(["--check"]) == 0
+        headline = pages.GENERATORS["headline"]()
+        stale = tmp_path / "README.md"
+        stale.write_text(text.replace(headline, "**Headline**: 100 % success, half the energy.\n"))
+        assert pages.main(["--check", str(stale)]) == 1  # a hand-edited figure is caught
+        assert "half the energy" in stale.read_text()  # and --check writes nothing
+        assert pages.main([str(stale)]) == 0 and stale.read_text() == text
+    finally:
+        os.chdir(cwd)
+    assert len(text.splitlines()) <= 130, "the README is the front door: keep it short, details go to docs/"
+
+
+def test_pages__the_failure_classes_table_has_the_baseline_then_each_seed(tmp_path):
+    import json
+
+
+
+    classes = lambda wall, surface: {"wall": wall, "surface": surface, "floor": 0, "overshoot": wall}
+    entry = lambda seed, sac: {"seed": seed, "model": 100 + seed, "baseline": "autopilot", "controllers": {
+        "autopilot": {"episodes": 50, "failures": 9, "classes": classes(9, 0)}, "SAC": sac}}
+    (tmp_path / "test_failure_classes.json").write_text(json.dumps({"seeds": [
+        entry(0, {"episodes": 50, "failures": 2, "classes": classes(0, 2)}),
+        entry(1, {"episodes": 50, "failures": 1, "classes": classes(1, 0)})]}))
+    table = pages.failure_classes(str(tmp_path)).splitlines()
+    assert table[0] == ("| failed test episodes (of 50), by class | autopilot | SAC seed 0 (model 100) "
+                        "| SAC seed 1 (model 101) |")
+    assert table[2:] == ["| all failures | 9 | 2 | 1 |", "| wall | 9 | 0 | 1 |", "| surface | 0 | 2 | 0 |",
+                         "| of which it came to the sphere first (overshoot) | 9 | 0 | 1 |"]  # no floor row: all 0
+
+
+def test_pages__an_unknown_generator_is_named():
+
+
+    with pytest.raises(KeyError, match="'tabel' has no generator"):
+        pages.render("<!-- generated: tabel runs/x -->\nold\n<!-- end generated -->\n")
+
+
