@@ -6,18 +6,21 @@
 - `fresh_failures RUN`: a sentence, how often RUN's tested models and the PID failed on further episodes
   (benchmarks/results/failure_counts_2000.json, `benchmarks/failure_counts.py`), with the pooled interval;
 - `pid_table`: the PID variants of `benchmarks/pid_table.py` (benchmarks/results/pid_table/pid_table.json) on
-  both tasks and both boxes, with the thesis's PID's span over its tables (auvjax/experiments/thesis/chapter6.json).
+  both tasks and both boxes, with the thesis's PID's span over its tables (auvjax/experiments/thesis/chapter6.json);
+- `study_table STUDY_DIR PRESETS_DIR`: `study.py`'s table (STUDY_DIR/report.json), each preset's SAC against the PID.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 from auvjax import readme
 from auvjax.evaluation.paired import baseline_of
 from auvjax.evaluation.selection import clopper_pearson
+from auvjax.experiments.presets import read_preset
 from auvjax.experiments.thesis.study_files import THESIS_FILE, load_thesis, read_json
 
 FAILURE_COUNTS = os.path.join(readme.RESULTS, "failure_counts_2000.json")
@@ -123,5 +126,37 @@ def pid_table(source: str = PID_TABLE, thesis_file: str = THESIS_FILE) -> str:
             + "\n".join(lines) + "\n")
 
 
+STUDY_HEADER = ("| experiment | min | success (%) [95 %] | PID | collision / timeout (%) | PID "
+                "| Σ‖u‖ (1e5 rad/s) [95 %] | PID | Δ Σ‖u‖ |")
+
+
+def _study_cells(row: Mapping[str, Any], train_from: str | None) -> list[str]:
+    def value(metric: str, what: str, fmt: str) -> str:
+        return format(row[f"{metric} {what}"], fmt)
+
+    def interval(metric: str, fmt: str) -> str:
+        return f"{value(metric, 'mean', fmt)} [{value(metric, 'low', fmt)}, {value(metric, 'high', fmt)}]"
+
+    saving = 100.0 * (row[f"{ENERGY_1E5} mean"] / row[f"{ENERGY_1E5} PID"] - 1.0)
+    return [f"`{row['preset']}`", f"({train_from}'s)" if train_from else f"{row['training minutes']:.1f}",
+            interval("success rate (%)", ".2f"), value("success rate (%)", "PID", ".1f"),
+            f"{value('collision rate (%)', 'mean', '.2f')} / {value('timeout rate (%)', 'mean', '.2f')}",
+            f"{value('collision rate (%)', 'PID', '.1f')} / {value('timeout rate (%)', 'PID', '.1f')}",
+            interval(ENERGY_1E5, ".3f"), value(ENERGY_1E5, "PID", ".3f"), f"{saving:+.0f} %"]
+
+
+def study_table(arguments: str) -> str:
+    """`STUDY_DIR PRESETS_DIR`: the study's table from STUDY_DIR/report.json (`study.py`), one row per preset;
+    a preset that tests another's training (its `train_from` in PRESETS_DIR) names that training for its minutes."""
+    study_dir, presets_dir = arguments.split()
+    report = read_json(os.path.join(study_dir, "report.json"), "the study's report")
+    lines = [STUDY_HEADER, "|---|" + "---:|" * 8]
+    for row in report["rows"]:
+        preset = read_preset(Path(presets_dir, f"{row['preset']}.yaml"))
+        lines.append("| " + " | ".join(_study_cells(row, preset.train_from)) + " |")
+    return (f"{report['seeds']} seeds per experiment, each tested on {report['episodes']} paired episodes of seed "
+            f"{report['test_seed']} ({study_dir}/report.json):\n\n" + "\n".join(lines) + "\n")
+
+
 GENERATORS: dict[str, Callable[..., str]] = {"seeds_overview": seeds_overview, "fresh_failures": fresh_failures,
-                                             "pid_table": pid_table}
+                                             "pid_table": pid_table, "study_table": study_table}

@@ -197,3 +197,24 @@ def test_pages__an_unknown_generator_is_named():
         pages.render("<!-- generated: tabel runs/x -->\nold\n<!-- end generated -->\n")
 
 
+
+
+def test_pages__the_study_table_has_a_row_per_preset_and_names_a_borrowed_training(tmp_path):
+    def row(preset, success, energy, minutes):
+        metrics = {"success rate (%)": (success, 100.0), "collision rate (%)": (100.0 - success, 0.0),
+                   "timeout rate (%)": (0.0, 0.0), ENERGY: (energy, 2.0)}
+        cells = {f"{metric} {what}": value for metric, (mean, pid) in metrics.items()
+                 for what, value in (("mean", mean), ("low", mean - 1.0), ("high", mean + 1.0), ("PID", pid))}
+        return {"preset": preset, "training minutes": minutes, **cells}
+    (tmp_path / "report.json").write_text(json.dumps({"episodes": 50, "test_seed": 0, "seeds": 2, "rows": [
+        row("plain", 97.5, 1.5, 6.79), row("plain_as_missions", 90.0, 2.5, 6.79)]}))
+    presets = tmp_path / "presets"
+    presets.mkdir()
+    (presets / "plain.yaml").write_text("# The defaults.\nout_dir: runs/plain\n")
+    (presets / "plain_as_missions.yaml").write_text("# Its models as missions.\ntrain_from: plain\n")
+    table = page_tables.study_table(f"{tmp_path} {presets}").splitlines()
+    assert table[0] == f"2 seeds per experiment, each tested on 50 paired episodes of seed 0 ({tmp_path}/report.json):"
+    assert table[4] == ("| `plain` | 6.8 | 97.50 [96.50, 98.50] | 100.0 | 2.50 / 0.00 | 0.0 / 0.0 "
+                        "| 1.500 [0.500, 2.500] | 2.000 | -25 % |")
+    assert table[5].startswith("| `plain_as_missions` | (plain's) | 90.00 [89.00, 91.00] |")
+    assert table[5].endswith("| +25 % |")
