@@ -7,6 +7,9 @@
   (benchmarks/results/failure_counts_2000.json, `benchmarks/failure_counts.py`), with the pooled interval;
 - `pid_table`: the PID variants of `benchmarks/pid_table.py` (benchmarks/results/pid_table/pid_table.json) on
   both tasks and both boxes, with the thesis's PID's span over its tables (auvjax/experiments/thesis/chapter6.json);
+- `failure_rates PATH [PATH ...]`: each controller's failures, kinds and exact interval (and its energy and the
+  PID's share of a safety filter's steps, where the file holds them);
+- `failed_episodes PATH`: the SAC's failed episodes of a failures.json, where each came closest and ended;
 - `study_table STUDY_DIR PRESETS_DIR`: `study.py`'s table (STUDY_DIR/report.json), each preset's SAC against the PID.
 """
 
@@ -126,6 +129,52 @@ def pid_table(source: str = PID_TABLE, thesis_file: str = THESIS_FILE) -> str:
             + "\n".join(lines) + "\n")
 
 
+FAILURE_HEADER = ("controller", "episodes", "failures (kind)", "failure rate [exact 95 %]", "mean Σ‖u‖ (1e5 rad/s)",
+                  "PID's share of the steps")
+
+
+def _failure_cells(label: str, row: Mapping[str, Any]) -> list[str]:
+    named = (("collision", "collisions"), ("timeout", "timeouts"), ("diverged", "divergences"))
+    kinds = ", ".join(f"{kind} {row[plural]}" for kind, plural in named if row[plural])
+    rate = 100.0 * row["failures"] / row["episodes"]
+    share = row.get("pid_share_of_steps")
+    return [label, f"{row['episodes']:,}", f"{row['failures']} ({kinds})" if kinds else "0",
+            f"{rate:.2f} % [{row['failure_low_pct']:.2f}, {row['failure_high_pct']:.2f}]",
+            f"{row['mean_sum_u'] / 1e5:.3f}" if "mean_sum_u" in row else "",
+            "" if share is None else f"{100.0 * share:.2f} % ({row['episodes_handed']} episodes handed over)"]
+
+
+def failure_rates(paths: str) -> str:
+    """The failures of each controller in the space-separated `paths`: `benchmarks/failure_analysis.py`'s
+    failures.json (its `controllers`) or `benchmarks/safety_filter.py --json` (its `rows`); a row met twice once,
+    a column no file holds left out."""
+    rows: list[list[str]] = []
+    for path in paths.split():
+        data = read_json(path, "the failure counts")
+        model = f"model {data['model'].rsplit(':', 1)[-1]}"
+        named = data["controllers"].items() if "controllers" in data else [(r["controller"], r) for r in data["rows"]]
+        for name, row in named:
+            cells = _failure_cells(name if name == "PID" else f"{model}: {name}", row)
+            if cells not in rows:
+                rows.append(cells)
+    keep = [i for i in range(len(FAILURE_HEADER)) if any(cells[i] for cells in rows)]
+    lines = ["| " + " | ".join(FAILURE_HEADER[i] for i in keep) + " |",
+             "|---|" + "".join("---|" if i == 2 else "---:|" for i in keep[1:])]
+    lines += ["| " + " | ".join(cells[i] for i in keep) + " |" for cells in rows]
+    return f"From {', '.join(paths.split())}:\n\n" + "\n".join(lines) + "\n"
+
+
+def failed_episodes(path: str) -> str:
+    """The SAC's failed episodes in `benchmarks/failure_analysis.py`'s failures.json `path`, one row each."""
+    failed = read_json(path, "the failure analysis")["controllers"]["SAC"]["failed"]
+    lines = ["| episode | class | came within [m] (step) | ended [m] from the waypoint | from the start [m] | PID |",
+             "|---:|---|---:|---:|---:|---|"]
+    lines += [f"| {row['episode']} | {row['class']}{', overshoot' if row['overshoot'] else ''} "
+              f"| {row['closest_m']:.1f} ({row['closest_step']}) | {row['final_distance_m']:.1f} "
+              f"| {row['start_distance_m']:.1f} | {row['pid_outcome']}, {row['pid_steps']} steps |" for row in failed]
+    return f"From {path}:\n\n" + "\n".join(lines) + "\n"
+
+
 STUDY_HEADER = ("| experiment | min | success (%) [95 %] | PID | collision / timeout (%) | PID "
                 "| Σ‖u‖ (1e5 rad/s) [95 %] | PID | Δ Σ‖u‖ |")
 
@@ -159,4 +208,5 @@ def study_table(arguments: str) -> str:
 
 
 GENERATORS: dict[str, Callable[..., str]] = {"seeds_overview": seeds_overview, "fresh_failures": fresh_failures,
-                                             "pid_table": pid_table, "study_table": study_table}
+                                             "pid_table": pid_table, "study_table": study_table,
+                                             "failure_rates": failure_rates, "failed_episodes": failed_episodes}

@@ -218,3 +218,33 @@ def test_pages__the_study_table_has_a_row_per_preset_and_names_a_borrowed_traini
                         "| 1.500 [0.500, 2.500] | 2.000 | -25 % |")
     assert table[5].startswith("| `plain_as_missions` | (plain's) | 90.00 [89.00, 91.00] |")
     assert table[5].endswith("| +25 % |")
+
+
+def counted(failures, collisions, **more):
+    return {"episodes": 200, "failures": failures, "collisions": collisions, "timeouts": failures - collisions,
+            "divergences": 0, "failure_low_pct": 0.5, "failure_high_pct": 1.5, **more}
+
+
+def test_pages__failure_rates_read_both_files_once_each_row_and_leave_out_columns_none_holds(tmp_path):
+    analysis, filtered = tmp_path / "failures.json", tmp_path / "filter.json"
+    analysis.write_text(json.dumps({"model": "runs/a:12", "controllers": {
+        "PID": counted(0, 0), "SAC": counted(3, 2)}}))
+    filtered.write_text(json.dumps({"model": "runs/a:12", "rows": [
+        {"controller": "SAC + PID near a plane", **counted(1, 0, mean_sum_u=1.25e5, pid_share_of_steps=0.0123,
+                                                          episodes_handed=5)},
+        {"controller": "PID", **counted(0, 0, mean_sum_u=1.5e5)}]}))
+    assert page_tables.failure_rates(str(analysis)).splitlines()[2:] == [
+        "| controller | episodes | failures (kind) | failure rate [exact 95 %] |", "|---|---:|---|---:|",
+        "| PID | 200 | 0 | 0.00 % [0.50, 1.50] |",  # the interval is the file's, not made again
+        "| model 12: SAC | 200 | 3 (collision 2, timeout 1) | 1.50 % [0.50, 1.50] |"]
+    both = page_tables.failure_rates(f"{filtered} {filtered}").splitlines()
+    assert both[4:] == ["| model 12: SAC + PID near a plane | 200 | 1 (timeout 1) | 0.50 % [0.50, 1.50] | 1.250 "
+                        "| 1.23 % (5 episodes handed over) |", "| PID | 200 | 0 | 0.00 % [0.50, 1.50] | 1.500 |  |"]
+
+
+def test_pages__failed_episodes_have_a_row_each_with_where_it_came_closest_and_ended(tmp_path):
+    episode = {"episode": 7, "class": "wall", "overshoot": True, "closest_m": 5.66, "closest_step": 140,
+               "final_distance_m": 50.24, "start_distance_m": 19.26, "pid_outcome": "success", "pid_steps": "166"}
+    (tmp_path / "failures.json").write_text(json.dumps({"controllers": {"SAC": {"failed": [episode]}}}))
+    table = page_tables.failed_episodes(str(tmp_path / "failures.json")).splitlines()
+    assert table[-1] == "| 7 | wall, overshoot | 5.7 (140) | 50.2 | 19.3 | success, 166 steps |"
