@@ -3,6 +3,8 @@
 - `seeds_overview RUN [RUN ...]`: one row per multi-seed run (RUN/test.json): the baseline's success, each
   seed's success, the baseline's Σ‖u‖ and each seed's against it, the spans of d_delta and of the energy
   where it was measured;
+- `runs_side_by_side RUN [RUN ...]`: multi-seed runs tested on the same episodes, a column each (RUN/test.json,
+  or an evaluation's metrics.json alone as RUN/test_metrics.json: its means then without an interval);
 - `fresh_failures RUN`: a sentence, how often RUN's tested models and the PID failed on further episodes
   (benchmarks/results/failure_counts_2000.json, `benchmarks/failure_counts.py`), with the pooled interval;
 - `pid_table`: the PID variants of `benchmarks/pid_table.py` (benchmarks/results/pid_table/pid_table.json) on
@@ -29,6 +31,8 @@ from auvjax.experiments.thesis.study_files import THESIS_FILE, load_thesis, read
 FAILURE_COUNTS = os.path.join(readme.RESULTS, "failure_counts_2000.json")
 PID_TABLE = os.path.join(readme.RESULTS, "pid_table", "pid_table.json")
 ENERGY_1E5, ENERGY_WH = "mean sum ||u|| (1e5 rad/s)", "mean energy (Wh)"
+SUCCESS, COLLISION, TIMEOUT = "success rate (%)", "collision rate (%)", "timeout rate (%)"
+STEPS, COMMAND = "mean steps", "mean ||u|| (rad/s)"
 
 
 def _span(values: Sequence[float], fmt: str, joiner: str = " to ") -> str:
@@ -54,6 +58,61 @@ def seeds_overview(runs: str) -> str:
                  f"{delta[baseline]:.2f} / {_span(delta['per_seed'], '.2f')}",
                  f"{wh[baseline]:.2f} / {_span(wh['per_seed'], '.2f')}" if wh else "n/a"]
         lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _seed_columns(run: str) -> tuple[Mapping[str, Any], list[Mapping[str, Any]], Mapping[str, Any]]:
+    """(the baseline's metrics, each seed's, the intervals or {}) of RUN/test.json, else RUN/test_metrics.json
+    (an evaluation's metrics.json alone: the means across seeds are then made here, without an interval)."""
+    if os.path.isfile(os.path.join(run, readme.TEST_FILE)):
+        test = readme.read_test(run)
+        columns, intervals = test["metrics"], test["intervals"]["metrics"]
+    else:
+        columns, intervals = read_json(os.path.join(run, "test_metrics.json"), "the test table"), {}
+    seeds = [row for name, row in columns.items() if name.startswith("SAC seed")]
+    baseline = next(name for name in columns if not name.startswith("SAC"))
+    return columns[baseline], seeds, intervals
+
+
+def runs_side_by_side(runs: str) -> str:
+    """The space-separated multi-seed runs `runs`, a column each, tested on the same paired episodes."""
+    names = runs.split()
+    read = [_seed_columns(run) for run in names]
+    baseline = read[0][0]
+    if any(pid != baseline for pid, _, _ in read):
+        raise ValueError(f"{runs}: the runs were not tested on the same episodes (their baselines differ)")
+
+    def mean(seeds: Sequence[Mapping[str, Any]], metric: str, fmt: str) -> str:
+        return format(sum(row[metric] for row in seeds) / len(seeds), fmt)
+
+    def interval(intervals: Mapping[str, Any], metric: str, fmt: str) -> str:
+        row = intervals.get(metric)
+        return f" [{row['low']:{fmt}}, {row['high']:{fmt}}]" if row else ""
+
+    def against(value: float) -> str:
+        return f"{100.0 * (value / baseline[ENERGY_1E5] - 1.0):+.0f} %"
+
+    rows = {
+        "success (%), per seed": (f"{baseline[SUCCESS]:.1f}", [" / ".join(f"{r[SUCCESS]:.1f}" for r in seeds)
+                                                              for _, seeds, _ in read]),
+        "success (%), mean [95 % bootstrap]": ("", [mean(seeds, SUCCESS, ".2f") + interval(iv, SUCCESS, ".2f")
+                                                    for _, seeds, iv in read]),
+        "collision (%), per seed": (f"{baseline[COLLISION]:.1f}", [" / ".join(f"{r[COLLISION]:.1f}" for r in seeds)
+                                                                  for _, seeds, _ in read]),
+        "collision / timeout (%), mean": (f"{baseline[COLLISION]:.1f} / {baseline[TIMEOUT]:.1f}",
+                                          [f"{mean(seeds, COLLISION, '.2f')} / {mean(seeds, TIMEOUT, '.2f')}"
+                                           for _, seeds, _ in read]),
+        "mean ‖u‖ (rad/s), mean": (f"{baseline[COMMAND]:.1f}", [mean(seeds, COMMAND, ".1f") for _, seeds, _ in read]),
+        "mean steps, mean": (f"{baseline[STEPS]:.1f}", [mean(seeds, STEPS, ".1f") for _, seeds, _ in read]),
+        "mean Σ‖u‖ (1e5 rad/s), mean [95 % bootstrap]": (
+            f"{baseline[ENERGY_1E5]:.3f}", [f"{mean(seeds, ENERGY_1E5, '.3f')} "
+                                            f"({against(sum(r[ENERGY_1E5] for r in seeds) / len(seeds))})"
+                                            + interval(iv, ENERGY_1E5, ".3f") for _, seeds, iv in read]),
+        "Σ‖u‖ against the PID, per seed": ("", [" / ".join(against(r[ENERGY_1E5]) for r in seeds)
+                                                for _, seeds, _ in read])}
+    lines = [f"| {int(baseline['episodes'])} paired test episodes | PID | " + " | ".join(f"`{n}`" for n in names)
+             + " |", "|---|" + "---:|" * (len(names) + 1)]
+    lines += [f"| {name} | {pid} | " + " | ".join(cells) + " |" for name, (pid, cells) in rows.items()]
     return "\n".join(lines) + "\n"
 
 
@@ -207,6 +266,7 @@ def study_table(arguments: str) -> str:
             f"{report['test_seed']} ({study_dir}/report.json):\n\n" + "\n".join(lines) + "\n")
 
 
-GENERATORS: dict[str, Callable[..., str]] = {"seeds_overview": seeds_overview, "fresh_failures": fresh_failures,
-                                             "pid_table": pid_table, "study_table": study_table,
-                                             "failure_rates": failure_rates, "failed_episodes": failed_episodes}
+GENERATORS: dict[str, Callable[..., str]] = {
+    "seeds_overview": seeds_overview, "runs_side_by_side": runs_side_by_side, "fresh_failures": fresh_failures,
+    "pid_table": pid_table, "study_table": study_table, "failure_rates": failure_rates,
+    "failed_episodes": failed_episodes}

@@ -248,3 +248,25 @@ def test_pages__failed_episodes_have_a_row_each_with_where_it_came_closest_and_e
     (tmp_path / "failures.json").write_text(json.dumps({"controllers": {"SAC": {"failed": [episode]}}}))
     table = page_tables.failed_episodes(str(tmp_path / "failures.json")).splitlines()
     assert table[-1] == "| 7 | wall, overshoot | 5.7 (140) | 50.2 | 19.3 | success, 166 steps |"
+
+
+def test_pages__runs_side_by_side_take_an_interval_where_one_is_kept_and_refuse_other_episodes(run, tmp_path):
+    columns = json.loads((run / "test.json").read_text())["metrics"]
+    for row in columns.values():
+        row.update({"timeout rate (%)": 0.0, "mean ||u|| (rad/s)": 500.0})
+    (run / "test.json").write_text(json.dumps({**json.loads((run / "test.json").read_text()), "metrics": columns}))
+    bare = tmp_path / "bare"  # an evaluation's metrics.json alone: its means made here, with no interval
+    bare.mkdir()
+    (bare / "test_metrics.json").write_text(json.dumps(
+        {**columns, "SAC seed 1": {**columns["SAC seed 1"], ENERGY: 0.9, SUCCESS: 99.0}}))
+    table = page_tables.runs_side_by_side(f"{run} {bare}").splitlines()
+    assert table[0] == f"| 40 paired test episodes | PID | `{run}` | `{bare}` |"
+    rows = {line.split(" | ")[0][2:]: line.split(" | ")[1:] for line in table[2:]}
+    assert rows["success (%), per seed"] == ["100.0", "97.5 / 100.0", "97.5 / 99.0 |"]
+    assert rows["success (%), mean [95 % bootstrap]"] == ["", "98.75 [97.50, 100.00]", "98.25 |"]
+    assert rows["mean Σ‖u‖ (1e5 rad/s), mean [95 % bootstrap]"] == ["1.000", "0.750 (-25 %) [0.700, 0.800]",
+                                                                    "0.800 (-20 %) |"]
+    assert rows["Σ‖u‖ against the PID, per seed"] == ["", "-30 % / -20 %", "-30 % / -10 % |"]
+    (bare / "test_metrics.json").write_text(json.dumps({**columns, "PID": {**columns["PID"], STEPS: 201.0}}))
+    with pytest.raises(ValueError, match="not tested on the same episodes"):
+        page_tables.runs_side_by_side(f"{run} {bare}")
