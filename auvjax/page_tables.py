@@ -5,6 +5,8 @@
   where it was measured;
 - `runs_side_by_side RUN [RUN ...]`: multi-seed runs tested on the same episodes, a column each (RUN/test.json,
   or an evaluation's metrics.json alone as RUN/test_metrics.json: its means then without an interval);
+- `evaluations_table FOLDER [FOLDER ...]`: evaluations of the same seeds' models (direct, as missions, ...), a
+  group of rows each, the seeds in columns;
 - `fresh_failures RUN`: a sentence, how often RUN's tested models and the PID failed on further episodes
   (benchmarks/results/failure_counts_2000.json, `benchmarks/failure_counts.py`), with the pooled interval;
 - `pid_table`: the PID variants of `benchmarks/pid_table.py` (benchmarks/results/pid_table/pid_table.json) on
@@ -113,6 +115,34 @@ def runs_side_by_side(runs: str) -> str:
     lines = [f"| {int(baseline['episodes'])} paired test episodes | PID | " + " | ".join(f"`{n}`" for n in names)
              + " |", "|---|" + "---:|" * (len(names) + 1)]
     lines += [f"| {name} | {pid} | " + " | ".join(cells) + " |" for name, (pid, cells) in rows.items()]
+    return "\n".join(lines) + "\n"
+
+
+EVALUATION_ROWS = ((SUCCESS, "success (%)", ".1f"), (f"{COLLISION} / {TIMEOUT}", "collision / timeout (%)", ".2f"),
+                   (STEPS, "mean steps", ".1f"), (ENERGY_1E5, "mean Σ‖u‖ (1e5 rad/s)", ".3f"))
+
+
+def evaluations_table(folders: str) -> str:
+    """The space-separated evaluation folders `folders` (each a test.json or test_metrics.json), a group of rows
+    each named by its folder: the baseline, each seed and the mean across seeds with its interval where kept."""
+    lines: list[str] = []
+    for folder in folders.split():
+        baseline, seeds, intervals = _seed_columns(folder)
+        if not lines:
+            lines = [f"| {int(baseline['episodes'])} paired episodes | PID | "
+                     + " | ".join(f"seed {i}" for i in range(len(seeds))) + " | SAC mean [95 % bootstrap] |",
+                     "|---|" + "---:|" * (len(seeds) + 2)]
+        for metric, name, fmt in EVALUATION_ROWS:
+            parts = metric.split(" / ")
+            cell = lambda row: " / ".join(format(row[part], fmt) for part in parts)  # noqa: B023 (this row only)
+            mean = {part: sum(row[part] for row in seeds) / len(seeds) for part in parts}
+            kept = intervals.get(metric)
+            spread = f" [{kept['low']:{fmt}}, {kept['high']:{fmt}}]" if kept else ""
+            lines.append(f"| `{os.path.basename(folder)}`: {name} | {cell(baseline)} | "
+                         + " | ".join(cell(row) for row in seeds) + f" | {cell(mean)}{spread} |")
+        against = [f"{100.0 * (row[ENERGY_1E5] / baseline[ENERGY_1E5] - 1.0):+.0f}"
+                   for row in [*seeds, {ENERGY_1E5: sum(row[ENERGY_1E5] for row in seeds) / len(seeds)}]]
+        lines.append(f"| `{os.path.basename(folder)}`: Σ‖u‖ against the PID (%) | | " + " | ".join(against) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -269,4 +299,4 @@ def study_table(arguments: str) -> str:
 GENERATORS: dict[str, Callable[..., str]] = {
     "seeds_overview": seeds_overview, "runs_side_by_side": runs_side_by_side, "fresh_failures": fresh_failures,
     "pid_table": pid_table, "study_table": study_table, "failure_rates": failure_rates,
-    "failed_episodes": failed_episodes}
+    "failed_episodes": failed_episodes, "evaluations_table": evaluations_table}

@@ -270,3 +270,21 @@ def test_pages__runs_side_by_side_take_an_interval_where_one_is_kept_and_refuse_
     (bare / "test_metrics.json").write_text(json.dumps({**columns, "PID": {**columns["PID"], STEPS: 201.0}}))
     with pytest.raises(ValueError, match="not tested on the same episodes"):
         page_tables.runs_side_by_side(f"{run} {bare}")
+
+
+def test_pages__evaluations_table_has_a_group_of_rows_per_folder_with_each_seed_and_the_saving(run, tmp_path):
+    columns = json.loads((run / "test.json").read_text())["metrics"]
+    for row in columns.values():
+        row["timeout rate (%)"] = 0.0
+    (run / "test.json").write_text(json.dumps({**json.loads((run / "test.json").read_text()), "metrics": columns}))
+    missions = tmp_path / "missions"
+    missions.mkdir()
+    (missions / "test_metrics.json").write_text(json.dumps(
+        {**columns, "PID": {**columns["PID"], ENERGY: 2.0}}))
+    table = page_tables.evaluations_table(f"{run} {missions}").splitlines()
+    assert table[0] == "| 40 paired episodes | PID | seed 0 | seed 1 | SAC mean [95 % bootstrap] |"
+    assert table[2] == "| `run`: success (%) | 100.0 | 97.5 | 100.0 | 98.8 [97.5, 100.0] |"
+    assert table[3] == "| `run`: collision / timeout (%) | 0.00 / 0.00 | 2.50 / 0.00 | 0.00 / 0.00 | 1.25 / 0.00 |"
+    assert table[6] == "| `run`: Σ‖u‖ against the PID (%) | | -30 | -20 | -25 |"
+    assert table[10] == "| `missions`: mean Σ‖u‖ (1e5 rad/s) | 2.000 | 0.700 | 0.800 | 0.750 |"  # no interval kept
+    assert table[11] == "| `missions`: Σ‖u‖ against the PID (%) | | -65 | -60 | -62 |"
