@@ -7,6 +7,7 @@
   or an evaluation's metrics.json alone as RUN/test_metrics.json: its means then without an interval);
 - `evaluations_table FOLDER [FOLDER ...]`: evaluations of the same seeds' models (direct, as missions, ...), a
   group of rows each, the seeds in columns;
+- `baseline_table FOLDER [FOLDER ...]`: the baseline's every metric in each test folder, a column each;
 - `fresh_failures RUN`: a sentence, how often RUN's tested models and the PID failed on further episodes
   (benchmarks/results/failure_counts_2000.json, `benchmarks/failure_counts.py`), with the pooled interval;
 - `pid_table`: the PID variants of `benchmarks/pid_table.py` (benchmarks/results/pid_table/pid_table.json) on
@@ -144,6 +145,18 @@ def evaluations_table(folders: str) -> str:
                    for row in [*seeds, {ENERGY_1E5: sum(row[ENERGY_1E5] for row in seeds) / len(seeds)}]]
         lines.append(f"| `{os.path.basename(folder)}`: Σ‖u‖ against the PID (%) | | " + " | ".join(against) + " |")
     return "\n".join(lines) + "\n"
+
+
+def baseline_table(folders: str) -> str:
+    """The baseline's every metric in each of the space-separated test folders `folders` (a column each)."""
+    baselines = [(os.path.basename(folder), _seed_columns(folder)[0]) for folder in folders.split()]
+    lines = ["| metric | " + " | ".join(f"`{name}`" for name, _ in baselines) + " |",
+             "|---|" + "---:|" * len(baselines)]
+    for metric in (m for m in baselines[0][1] if m != "episodes"):
+        fmt = ".1f" if metric.endswith("rate (%)") else ".3f"
+        name = metric.replace("sum ||u||", "Σ‖u‖").replace("||", "‖")
+        lines.append(f"| {name} | " + " | ".join(format(row[metric], fmt) for _, row in baselines) + " |")
+    return f"{int(baselines[0][1]['episodes'])} paired episodes each:\n\n" + "\n".join(lines) + "\n"
 
 
 def fresh_failures(run: str, counts: str = FAILURE_COUNTS) -> str:
@@ -299,4 +312,5 @@ def study_table(arguments: str) -> str:
 GENERATORS: dict[str, Callable[..., str]] = {
     "seeds_overview": seeds_overview, "runs_side_by_side": runs_side_by_side, "fresh_failures": fresh_failures,
     "pid_table": pid_table, "study_table": study_table, "failure_rates": failure_rates,
-    "failed_episodes": failed_episodes, "evaluations_table": evaluations_table}
+    "failed_episodes": failed_episodes, "evaluations_table": evaluations_table,
+    "baseline_table": baseline_table}

@@ -288,3 +288,11 @@ def test_pages__evaluations_table_has_a_group_of_rows_per_folder_with_each_seed_
     assert table[6] == "| `run`: Σ‖u‖ against the PID (%) | | -30 | -20 | -25 |"
     assert table[10] == "| `missions`: mean Σ‖u‖ (1e5 rad/s) | 2.000 | 0.700 | 0.800 | 0.750 |"  # no interval kept
     assert table[11] == "| `missions`: Σ‖u‖ against the PID (%) | | -65 | -60 | -62 |"
+
+
+def test_pages__the_baseline_table_has_every_metric_of_the_baseline_in_each_folder(run, tmp_path):
+    other = write_run(tmp_path / "other", rates(94.0, 0.4, 554.896, 3.0316), [rates(90.0, 1.0, 400.0, 2.0)])
+    table = page_tables.baseline_table(f"{run} {other}").splitlines()
+    assert table[2] == "| metric | `run` | `other` |"
+    assert table[4:] == ["| success rate (%) | 100.0 | 94.0 |", "| collision rate (%) | 0.0 | 0.4 |",
+                         "| mean steps | 200.000 | 554.896 |", "| mean Σ‖u‖ (1e5 rad/s) | 1.000 | 3.032 |"]
