@@ -100,8 +100,12 @@ def runs_side_by_side(runs: str) -> str:
                                                               for _, seeds, _ in read]),
         "success (%), mean [95 % bootstrap]": ("", [mean(seeds, SUCCESS, ".2f") + interval(iv, SUCCESS, ".2f")
                                                     for _, seeds, iv in read]),
-        "collision (%), per seed": (f"{baseline[COLLISION]:.1f}", [" / ".join(f"{r[COLLISION]:.1f}" for r in seeds)
-                                                                  for _, seeds, _ in read]),
+        "collision / timeout (%), per seed": (
+            f"{baseline[COLLISION]:.1f} / {baseline[TIMEOUT]:.1f}",
+            [", ".join(f"{r[COLLISION]:.1f} / {r[TIMEOUT]:.1f}" for r in seeds) for _, seeds, _ in read]),
+        "failed test episodes, all seeds": (
+            "", [f"{round(sum(r['episodes'] * (100.0 - r[SUCCESS]) / 100.0 for r in seeds))} of "
+                 f"{int(sum(r['episodes'] for r in seeds)):,}" for _, seeds, _ in read]),
         "collision / timeout (%), mean": (f"{baseline[COLLISION]:.1f} / {baseline[TIMEOUT]:.1f}",
                                           [f"{mean(seeds, COLLISION, '.2f')} / {mean(seeds, TIMEOUT, '.2f')}"
                                            for _, seeds, _ in read]),
@@ -111,8 +115,14 @@ def runs_side_by_side(runs: str) -> str:
             f"{baseline[ENERGY_1E5]:.3f}", [f"{mean(seeds, ENERGY_1E5, '.3f')} "
                                             f"({against(sum(r[ENERGY_1E5] for r in seeds) / len(seeds))})"
                                             + interval(iv, ENERGY_1E5, ".3f") for _, seeds, iv in read]),
+        "mean Σ‖u‖ (1e5 rad/s), per seed": ("", [" / ".join(f"{r[ENERGY_1E5]:.3f}" for r in seeds)
+                                                 for _, seeds, _ in read]),
         "Σ‖u‖ against the PID, per seed": ("", [" / ".join(against(r[ENERGY_1E5]) for r in seeds)
                                                 for _, seeds, _ in read])}
+    summaries = [os.path.join(run, "summary.json") for run in names]
+    if all(os.path.isfile(path) for path in summaries):
+        rows["training wall clock (min)"] = ("", [f"{read_json(path, 'the training summary')['wall_time_s'] / 60:.1f}"
+                                                  for path in summaries])
     lines = [f"| {int(baseline['episodes'])} paired test episodes | PID | " + " | ".join(f"`{n}`" for n in names)
              + " |", "|---|" + "---:|" * (len(names) + 1)]
     lines += [f"| {name} | {pid} | " + " | ".join(cells) + " |" for name, (pid, cells) in rows.items()]
