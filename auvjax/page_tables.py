@@ -8,6 +8,7 @@
 - `evaluations_table FOLDER [FOLDER ...]`: evaluations of the same seeds' models (direct, as missions, ...), a
   group of rows each, the seeds in columns;
 - `baseline_table FOLDER [FOLDER ...]`: the baseline's every metric in each test folder, a column each;
+- `throughput ENV_JSON SAC_JSON ENVS`: the kept runs of the env and SAC throughput benchmarks, in sentences;
 - `fresh_failures RUN`: a sentence, how often RUN's tested models and the PID failed on further episodes
   (benchmarks/results/failure_counts_2000.json, `benchmarks/failure_counts.py`), with the pooled interval;
 - `pid_table`: the PID variants of `benchmarks/pid_table.py` (benchmarks/results/pid_table/pid_table.json) on
@@ -169,6 +170,29 @@ def baseline_table(folders: str) -> str:
     return f"{int(baselines[0][1]['episodes'])} paired episodes each:\n\n" + "\n".join(lines) + "\n"
 
 
+def throughput(files: str) -> str:
+    """`ENV_JSON SAC_JSON ENVS`: the kept run of `benchmarks/env_throughput.py` and of `benchmarks/sac_throughput.py`,
+    in two sentences (the task step at ENVS envs on each number of devices; the SAC update and iteration)."""
+    env_path, sac_path, count = files.split()
+    envs = int(count)
+    env, sac = read_json(env_path, "the env throughput"), read_json(sac_path, "the SAC throughput")
+    task = [row for row in env["rows"] if row["what"] == "task"]
+    by_devices = {row["devices"]: row["env_steps_per_s"] for row in task if row["num_envs"] == envs}
+    update = {(row["impl"], row["seeds"]): row["updates_per_s_aggregate"] for row in sac["update"]}
+    train = {row["seeds"]: row for row in sac["train"]}
+    return (f"The kept run ({env_path}: `{env['meta']['command']}` at `{env['meta']['git_commit'][:7]}`, "
+            f"{env['meta']['cpu']['model']}): at {envs} envs the task step ran at "
+            + ", ".join(f"{steps / 1e6:.2f} M env-steps/s on {n} core{'s' if n > 1 else ''}"
+                        for n, steps in sorted(by_devices.items()))
+            + f", the NumPy loop at {env['numpy_baseline']['env_steps_per_s']:,.0f} steps/s. "
+            f"{sac_path} (`{sac['command']}`): the update at {update[('auvjax', 1)]:.0f} updates/s for one seed "
+            f"({update[('auvjax', 1)] / update[('minimal', 1)]:.2f}x the minimal SAC's {update[('minimal', 1)]:.0f}), "
+            + ", ".join(f"{update[('auvjax', n)]:.0f} in aggregate for {n} seeds" for n in sorted(train) if n > 1)
+            + f"; a training iteration ({train[1]['num_envs']} envs, {train[1]['updates_per_iteration']} updates) at "
+            + ", ".join(f"{row['env_steps_per_s_aggregate']:.0f} env-steps/s for {n} seed{'s' if n > 1 else ''}"
+                        for n, row in sorted(train.items())) + ".\n")
+
+
 def fresh_failures(run: str, counts: str = FAILURE_COUNTS) -> str:
     """How often the run's tested models and the PID failed on the further episodes of `counts` (a sentence).
 
@@ -323,4 +347,4 @@ GENERATORS: dict[str, Callable[..., str]] = {
     "seeds_overview": seeds_overview, "runs_side_by_side": runs_side_by_side, "fresh_failures": fresh_failures,
     "pid_table": pid_table, "study_table": study_table, "failure_rates": failure_rates,
     "failed_episodes": failed_episodes, "evaluations_table": evaluations_table,
-    "baseline_table": baseline_table}
+    "baseline_table": baseline_table, "throughput": throughput}

@@ -296,3 +296,24 @@ def test_pages__the_baseline_table_has_every_metric_of_the_baseline_in_each_fold
     assert table[2] == "| metric | `run` | `other` |"
     assert table[4:] == ["| success rate (%) | 100.0 | 94.0 |", "| collision rate (%) | 0.0 | 0.4 |",
                          "| mean steps | 200.000 | 554.896 |", "| mean Σ‖u‖ (1e5 rad/s) | 1.000 | 3.032 |"]
+
+
+def test_pages__the_throughput_sentences_name_the_kept_runs_and_their_rates(tmp_path):
+    task = lambda envs, devices, rate: {"what": "task", "num_envs": envs, "devices": devices, "env_steps_per_s": rate}
+    (tmp_path / "env.json").write_text(json.dumps({
+        "meta": {"command": "env_throughput.py", "git_commit": "abcdef123", "cpu": {"model": "A CPU"}},
+        "numpy_baseline": {"env_steps_per_s": 1234.4},
+        "rows": [task(64, 1, 9e4), task(4096, 1, 1.5e6), task(4096, 2, 2.655e6),
+                 {"what": "physics", "num_envs": 4096, "devices": 2, "env_steps_per_s": 9e9}]}))
+    update = lambda impl, seeds, rate: {"impl": impl, "seeds": seeds, "updates_per_s_aggregate": rate}
+    train = lambda seeds, rate: {"seeds": seeds, "num_envs": 16, "updates_per_iteration": 4,
+                                 "env_steps_per_s_aggregate": rate}
+    (tmp_path / "sac.json").write_text(json.dumps({"command": "sac_throughput.py", "update": [
+        update("minimal", 1, 200.0), update("auvjax", 1, 230.0), update("auvjax", 4, 260.0)],
+        "train": [train(1, 900.0), train(4, 880.0)]}))
+    text = page_tables.throughput(f"{tmp_path}/env.json {tmp_path}/sac.json 4096")
+    assert ("at 4096 envs the task step ran at 1.50 M env-steps/s on 1 core, 2.65 M env-steps/s on 2 cores, "
+            "the NumPy loop at 1,234 steps/s.") in text  # the physics-only row is not the task step
+    assert "at `abcdef1`, A CPU" in text
+    assert "230 updates/s for one seed (1.15x the minimal SAC's 200), 260 in aggregate for 4 seeds" in text
+    assert text.endswith("at 900 env-steps/s for 1 seed, 880 env-steps/s for 4 seeds.\n")
