@@ -9,6 +9,7 @@
   group of rows each, the seeds in columns;
 - `baseline_table FOLDER [FOLDER ...]`: the baseline's every metric in each test folder, a column each;
 - `throughput ENV_JSON SAC_JSON ENVS`: the kept runs of the env and SAC throughput benchmarks, in sentences;
+- `validation_failures VALIDATION_CSV PID_JSON`: each validated model's failures and Σ‖u‖ against the PID's;
 - `fresh_failures RUN`: a sentence, how often RUN's tested models and the PID failed on further episodes
   (benchmarks/results/failure_counts_2000.json, `benchmarks/failure_counts.py`), with the pooled interval;
 - `pid_table`: the PID variants of `benchmarks/pid_table.py` (benchmarks/results/pid_table/pid_table.json) on
@@ -21,6 +22,7 @@
 
 from __future__ import annotations
 
+import csv
 import os
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -193,6 +195,25 @@ def throughput(files: str) -> str:
                         for n, row in sorted(train.items())) + ".\n")
 
 
+def validation_failures(files: str) -> str:
+    """`VALIDATION_CSV PID_JSON`: each validated model's failures on a run's validation episodes and its Σ‖u‖
+    against the PID's on the same episodes (a training's validation.csv and validation_pid.json)."""
+    csv_path, pid_path = files.split()
+    try:
+        with open(csv_path, encoding="utf-8", newline="") as f:
+            rows = list(csv.DictReader(f))
+    except OSError as error:
+        raise ValueError(f"cannot read the validation rows {csv_path}: {error.strerror}") from None
+    pid = read_json(pid_path, "the PID's validation")["row"]
+    lines = [f"{pid['episodes']} validation episodes ({csv_path}; the PID: {pid['failures']} failures, {pid_path}):",
+             "", "| model | failures (collision / timeout) | Σ‖u‖ / PID's |", "|---:|---|---:|"]
+    for row in rows:
+        failures = int(row["failures"])
+        kinds = f" ({row['collisions']} / {row['timeouts']})" if failures else ""
+        lines.append(f"| {row['model']} | {failures}{kinds} | {float(row['mean_sum_u']) / pid['mean_sum_u']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
 def fresh_failures(run: str, counts: str = FAILURE_COUNTS) -> str:
     """How often the run's tested models and the PID failed on the further episodes of `counts` (a sentence).
 
@@ -347,4 +368,5 @@ GENERATORS: dict[str, Callable[..., str]] = {
     "seeds_overview": seeds_overview, "runs_side_by_side": runs_side_by_side, "fresh_failures": fresh_failures,
     "pid_table": pid_table, "study_table": study_table, "failure_rates": failure_rates,
     "failed_episodes": failed_episodes, "evaluations_table": evaluations_table,
-    "baseline_table": baseline_table, "throughput": throughput}
+    "baseline_table": baseline_table, "throughput": throughput,
+    "validation_failures": validation_failures}

@@ -317,3 +317,14 @@ def test_pages__the_throughput_sentences_name_the_kept_runs_and_their_rates(tmp_
     assert "at `abcdef1`, A CPU" in text
     assert "230 updates/s for one seed (1.15x the minimal SAC's 200), 260 in aggregate for 4 seeds" in text
     assert text.endswith("at 900 env-steps/s for 1 seed, 880 env-steps/s for 4 seeds.\n")
+
+
+def test_pages__validation_failures_have_a_row_per_model_against_the_pids_energy(tmp_path):
+    (tmp_path / "validation.csv").write_text("model,failures,collisions,timeouts,mean_sum_u\n"
+                                             "100,45,5,40,128000.0\n200,0,0,0,80000.0\n")
+    (tmp_path / "pid.json").write_text(json.dumps({"row": {"episodes": 2000, "failures": 0, "mean_sum_u": 110000.0}}))
+    table = page_tables.validation_failures(f"{tmp_path}/validation.csv {tmp_path}/pid.json").splitlines()
+    assert table[0].startswith("2000 validation episodes (") and "the PID: 0 failures" in table[0]
+    assert table[4:] == ["| 100 | 45 (5 / 40) | 1.16 |", "| 200 | 0 | 0.73 |"]
+    with pytest.raises(ValueError, match="cannot read the validation rows"):
+        page_tables.validation_failures(f"{tmp_path}/none.csv {tmp_path}/pid.json")
