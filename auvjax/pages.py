@@ -3,13 +3,15 @@
 A page holds generated blocks, each between `<!-- generated: NAME [ARGUMENT] -->` and
 `<!-- end generated -->`. The generators:
 - `headline` and `thesis` (the README's: `auvjax.readme`);
-- `seeds_table RUN`: the test table of a multi-seed run, from RUN/test_intervals.json and
-  RUN/test_metrics.json (an `evaluate.py --all-seeds` evaluation's seeds.json, renamed, and metrics.json)
-  and RUN/summary.json (its training's), with the evaluation's config.json for the vehicle's command unit: one
+- `seeds_table RUN`: the test table of a multi-seed run, from RUN/test.json (an `evaluate.py --all-seeds`
+  evaluation's metrics.json and seeds.json in one file: `--test-summary EVAL_DIR RUN` writes it) and
+  RUN/summary.json (its training's), with the evaluation's config.json for the vehicle's command unit: one
   column for the baseline, one per seed with its model, then the mean across seeds with its
-  bootstrap interval.
+  bootstrap interval, Σ‖u‖ (and the energy) against the baseline, and the training's cost.
 - `failure_classes RUN`: where and how the baseline and each seed's tested model failed, from
-  RUN/test_failure_classes.json (`benchmarks/failure_analysis.py --summary-into`).
+  RUN/test_failure_classes.json (`benchmarks/failure_analysis.py --summary-into`);
+- the tables of other shapes (several runs side by side, the PID variants, failure counts, the study's
+  table, the throughput): `auvjax.page_tables`.
 Run from the repository's root, it rewrites the blocks of README.md and of every page under docs/
 that has one; `--check` writes nothing and exits 1 when a page differs from what the summaries
 give (tests/test_pages.py runs it). A new result is a new summary file and a rerun of this command.
