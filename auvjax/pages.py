@@ -58,7 +58,7 @@ def _row_names(run: str) -> dict[str, tuple[str, float]]:
     A summary's ‖u‖ columns are named in rad/s, a thruster's unit; a vehicle whose commands are another
     unit (a fin vehicle's fractions of full scale) gets its rows named in that unit, read from RUN/config.json.
     """
-    names = {metric: (metric.replace("||", "‖"), 1.0) for metric in TABLE_METRICS}
+    names = {metric: (metric.replace("sum ||u||", "Σ‖u‖").replace("||", "‖"), 1.0) for metric in TABLE_METRICS}
     config_path = os.path.join(run, "config.json")
     if not os.path.isfile(config_path):
         return names
