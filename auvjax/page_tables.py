@@ -258,6 +258,30 @@ PID_HEADER = ("| PID | simple: success (%) | d_delta (m) | steps | Σ‖u‖ (1e
               "| d_delta (m) | steps | Σ‖u‖ (1e5) |")
 
 
+def test_failures(run: str) -> str:
+    """How often each seed's tested model failed on the run's own paired test episodes (RUN/test.json), pooled over
+    the seeds with its exact interval, beside the baseline's failures on the same episodes (a sentence)."""
+    metrics = readme.read_test(run)["metrics"]
+    baseline = next(name for name in metrics if not name.startswith("SAC"))
+    count = lambda row, metric: round(float(row["episodes"]) * float(row[metric]) / 100.0)
+    sacs = [row for name, row in metrics.items() if name.startswith("SAC")]
+    failures = [count(row, "collision rate (%)") + count(row, "timeout rate (%)") + count(row, "diverged rate (%)")
+                for row in sacs]
+    episodes = sum(int(row["episodes"]) for row in sacs)
+    low, high = clopper_pearson(sum(failures), episodes)
+    kinds = ", ".join(f"{n} {kind}{'s' if n > 1 else ''}" for kind, metric in
+                      (("collision", "collision rate (%)"), ("timeout", "timeout rate (%)"),
+                       ("diverged", "diverged rate (%)")) if (n := sum(count(row, metric) for row in sacs)))
+    mine = metrics[baseline]
+    theirs = sum(count(mine, metric) for metric in ("collision rate (%)", "timeout rate (%)", "diverged rate (%)"))
+    as_few = sum(f <= theirs for f in failures)
+    return (f"On its {int(sacs[0]['episodes']):,} paired test episodes per seed the tested models fail "
+            f"{' / '.join(map(str, failures))} times{f' ({kinds})' if kinds else ''}: "
+            f"{100.0 * sum(failures) / episodes:.2f} % [{100 * low:.2f}, {100 * high:.2f}] of the {episodes:,} "
+            f"(exact 95 %); the {baseline} {theirs} times. {as_few} of the {len(sacs)} seeds fail no more often than "
+            f"the {baseline} there.\n")
+
+
 def _thesis_spans(thesis: Mapping[str, Any], task: str) -> list[str]:
     first, last = THESIS_TABLES[task]
     tables = [t for t in thesis["tables"] if t["table"].startswith("6.") and first <= int(t["table"][2:]) <= last]
@@ -369,4 +393,4 @@ GENERATORS: dict[str, Callable[..., str]] = {
     "pid_table": pid_table, "study_table": study_table, "failure_rates": failure_rates,
     "failed_episodes": failed_episodes, "evaluations_table": evaluations_table,
     "baseline_table": baseline_table, "throughput": throughput,
-    "validation_failures": validation_failures}
+    "validation_failures": validation_failures, "test_failures": test_failures}

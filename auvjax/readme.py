@@ -11,6 +11,7 @@ import os
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from auvjax.evaluation.selection import clopper_pearson
 from auvjax.experiments.thesis.findings import FINDINGS, not_run
 from auvjax.experiments.thesis.page import CODE_STUDY, STATUS_WORDS, auvjax_numbers
 from auvjax.experiments.thesis.study_files import (
@@ -23,9 +24,8 @@ from auvjax.experiments.thesis.study_files import (
 )
 
 RESULTS = os.path.join("benchmarks", "results")
-HEADLINE_RUN = os.path.join(RESULTS, "default4_plain")  # train.py --seeds 4, then evaluate.py --all-seeds
+HEADLINE_RUN = os.path.join(RESULTS, "default4_tail")  # train.py --seeds 4, then evaluate.py --all-seeds
 FRESH_TAIL = os.path.join(RESULTS, "failures", "model_2966_test10000_seed4242.json")  # a fresh seed's tail
-SEED_TAILS = os.path.join(RESULTS, "failure_counts_2000.json")  # benchmarks/failure_counts.py on 4 seeds
 STUDIES = {"text": (os.path.join(RESULTS, "thesis"), "configs/thesis"),
            "code": (CODE_STUDY, "configs/thesis_code")}
 SUCCESS, ENERGY, STEPS = "success rate (%)", "mean sum ||u|| (1e5 rad/s)", "mean steps"
@@ -45,8 +45,9 @@ def _span(values: Sequence[float], fmt: str) -> str:
     return format(low, fmt) if format(low, fmt) == format(high, fmt) else f"{format(low, fmt)} to {format(high, fmt)}"
 
 
-def headline(run: str = HEADLINE_RUN, fresh_tail: str = FRESH_TAIL, seed_tails: str = SEED_TAILS) -> str:
-    """The headline paragraph: the 4-seed run's test table in words, its cost, and the failures on fresh episodes."""
+def headline(run: str = HEADLINE_RUN, fresh_tail: str = FRESH_TAIL) -> str:
+    """The headline paragraph: the 4-seed run's test table in words, its failures there with their exact interval,
+    its cost and its stop, and the failures of a model nobody tuned on, on fresh episodes."""
     table = read_test(run)["metrics"]
     summary = read_json(os.path.join(run, "summary.json"), "the headline's training summary")
     pid = table["PID"]
@@ -54,26 +55,33 @@ def headline(run: str = HEADLINE_RUN, fresh_tail: str = FRESH_TAIL, seed_tails: 
     saving = [100.0 * (1.0 - row[ENERGY] / pid[ENERGY]) for row in sacs]
     fewer = [100.0 * (1.0 - row[STEPS] / pid[STEPS]) for row in sacs]
     failed = [round(row["episodes"] * (100.0 - row[SUCCESS]) / 100.0) for row in sacs]
+    pid_failed = round(pid["episodes"] * (100.0 - pid[SUCCESS]) / 100.0)
     tested = int(sum(row["episodes"] for row in sacs))
-    tails = [row for row in read_json(seed_tails, "the failure counts")["rows"]  # the same models, 2000 more episodes
-             if row["training"] == os.path.basename(run) and row["controller"].startswith("SAC")]
+    low, high = clopper_pearson(sum(failed), tested)
+    done = summary["stop_rule"]["done_at"]
+    stop = (f"train.py's stop (no more failures than the PID's on {summary['validation']['episodes']:,} validation "
+            f"episodes, at most {summary['stop_rule']['energy_ratio']:g} x its Σ‖u‖, "
+            f"{summary['stop_rule']['patience']} validations in a row) "
+            + ("ended every seed" if all(m is not None for m in done) else
+               f"had ended {sum(m is not None for m in done)} of the {len(done)} seeds when the program hit its "
+               f"episode limit (at {min(summary['episodes']):,} episodes)"))
     fresh = read_json(fresh_tail, "the fresh seed's failures")["controllers"]
     sac, pid_fresh = fresh["SAC"], fresh["PID"]
     return (
-        f"**Headline** ({len(sacs)} seeds of `python train.py`, each tested on {int(pid['episodes'])} paired "
+        f"**Headline** ({len(sacs)} seeds of `python train.py`, each tested on {int(pid['episodes']):,} paired "
         f"episodes of an unused seed on the published code's waypoint box with the study's noise; `{run}/`): "
         f"the SAC reaches {_span([r[SUCCESS] for r in sacs], '.1f')} % "
-        f"success against the study's PID's {pid[SUCCESS]:.1f} % ({sum(failed)} failed episodes in {tested}) "
-        f"with **{_span(saving, '.0f')} % less energy** (Σ‖u‖) in {_span(fewer, '.0f')} % fewer steps, after "
-        f"{_span(summary['grad_steps'], ',')} updates and {_span(summary['env_steps'], ',')} env steps per seed. "
-        f"How often it fails, on fresh episodes: {sum(r['failures'] for r in tails)} in "
-        f"{sum(r['episodes'] for r in tails):,} further episodes of those seeds; on a training seed and a test seed "
-        f"nobody tuned on, {sac['failures']} in {sac['episodes']:,} ({100 * sac['failures'] / sac['episodes']:.2f} % "
-        f"[{sac['failure_low_pct']:.2f}, {sac['failure_high_pct']:.2f}] at 95 %), where the PID failed "
-        f"{pid_fresh['failures']} ([docs/results/failures.md](docs/results/failures.md): where and how it fails). "
-        f"These runs validated on 200 episodes; train.py now validates on 2000 and its stop asks for no more failures "
-        f"than the PID's there. The tables, the harder task and the BlueROV2 Heavy: "
-        f"[docs/results/headline.md](docs/results/headline.md).\n")
+        f"success against the study's PID's {pid[SUCCESS]:.1f} % with **{_span(saving, '.0f')} % less energy** "
+        f"(Σ‖u‖) in {_span(fewer, '.0f')} % fewer steps, after {_span(summary['grad_steps'], ',')} updates and "
+        f"{_span(summary['env_steps'], ',')} env steps per seed; {stop}. How often it fails: "
+        f"{' / '.join(map(str, failed))} of each seed's {int(sacs[0]['episodes']):,} test episodes, "
+        f"{100.0 * sum(failed) / tested:.2f} % [{100 * low:.2f}, {100 * high:.2f}] at 95 %, where the PID failed "
+        f"{pid_failed}; an earlier training's model, of a training seed and a test seed nobody tuned on: "
+        f"{sac['failures']} in "
+        f"{sac['episodes']:,} ({100 * sac['failures'] / sac['episodes']:.2f} % [{sac['failure_low_pct']:.2f}, "
+        f"{sac['failure_high_pct']:.2f}]), the PID {pid_fresh['failures']} "
+        f"([docs/results/failures.md](docs/results/failures.md): where and how it fails). The tables, the harder "
+        f"task and the BlueROV2 Heavy: [docs/results/headline.md](docs/results/headline.md).\n")
 
 
 Mark = tuple[str | None, Sequence[str]]  # a finding's status (yes, partly, no, untestable, None: not run), and

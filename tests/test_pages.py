@@ -119,6 +119,20 @@ def test_pages__fresh_failures_pool_the_seeds_of_a_run_and_of_one_seed_programs(
         page_tables.fresh_failures("none", str(counts))
 
 
+def test_pages__test_failures_count_each_seeds_failed_test_episodes_and_pool_them(tmp_path):
+    rates = lambda collision, timeout: {"episodes": 2000.0, "success rate (%)": 100.0 - collision - timeout,
+                                        "collision rate (%)": collision, "timeout rate (%)": timeout,
+                                        "diverged rate (%)": 0.0}
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "test.json").write_text(json.dumps({"intervals": {}, "metrics": {
+        "PID": rates(0.0, 0.05), "SAC seed 0": rates(0.0, 0.0), "SAC seed 1": rates(0.2, 0.05)}}))
+    assert page_tables.test_failures(str(run)) == (
+        "On its 2,000 paired test episodes per seed the tested models fail 0 / 5 times (4 collisions, 1 timeout): "
+        "0.12 % [0.04, 0.29] of the 4,000 (exact 95 %); the PID 1 times. 1 of the 2 seeds fail no more often than "
+        "the PID there.\n")
+
+
 def test_pages__the_pid_table_has_each_variant_on_both_tasks_and_the_thesiss_span(tmp_path):
     metrics = lambda scale: {"metrics": {SUCCESS: 100.0 - scale, "timeout rate (%)": scale, "mean d_delta (m)": scale,
                                          STEPS: 200.0 * scale, ENERGY: scale}}
