@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import csv
 import os
+import statistics
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -282,6 +283,37 @@ def test_failures(run: str) -> str:
             f"the {baseline} there.\n")
 
 
+def cost_table(measurements: Sequence[Mapping[str, Any]]) -> str:
+    """Markdown: per configuration of a time_to_parity.py file's measurements, the seeds that got to each milestone
+    (parity, the failure bar, done) and the median updates, env steps and seconds (without compile) over the seeds
+    that did; the machine's steady updates/s over all members."""
+    keys = [key for key in ("parity", "bar", "done") if any(key in seed for m in measurements for seed in m["seeds"])]
+    header = ["configuration", "updates/s", *[f"{key}: seeds, median updates / env steps / s" for key in keys]]
+    lines = ["| " + " | ".join(header) + " |", "|---|" + "---:|" * (len(header) - 1)]
+    for m in measurements:
+        cells = [m["name"], f"{m['updates_per_s']:.0f}"]
+        for key in keys:
+            got = [seed[key] for seed in m["seeds"] if seed.get(key) is not None]
+            if not got:
+                cells.append(f"0/{len(m['seeds'])}")
+                continue
+            median = lambda field: statistics.median(r[field] for r in got)  # noqa: B023 (used in this cell)
+            cells.append(f"{len(got)}/{len(m['seeds'])}, {median('grad_steps'):,.0f} / {median('env_steps'):,.0f} / "
+                         f"{median('wall_s_without_compile'):.0f}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def cost_of_parity(path: str) -> str:
+    """The cost table of a time_to_parity.py JSON file, with the machine it records (and its commit, if it does)."""
+    data = read_json(path, "the time-to-parity measurements")
+    cpu = data.get("cpu", {})
+    machine = f"{cpu.get('model') or cpu.get('processor') or 'an unnamed CPU'}" + (
+        " with AVX-512" if cpu.get("avx512f") else "") + f", {cpu.get('logical_cpus', '?')} logical CPUs"
+    commit = f" at `{data['commit']}`" if data.get("commit") else ""
+    return cost_table(data["measurements"]) + f"\n`{path}`: measured on {machine}{commit}.\n"
+
+
 def _thesis_spans(thesis: Mapping[str, Any], task: str) -> list[str]:
     first, last = THESIS_TABLES[task]
     tables = [t for t in thesis["tables"] if t["table"].startswith("6.") and first <= int(t["table"][2:]) <= last]
@@ -393,4 +425,5 @@ GENERATORS: dict[str, Callable[..., str]] = {
     "pid_table": pid_table, "study_table": study_table, "failure_rates": failure_rates,
     "failed_episodes": failed_episodes, "evaluations_table": evaluations_table,
     "baseline_table": baseline_table, "throughput": throughput,
-    "validation_failures": validation_failures, "test_failures": test_failures}
+    "validation_failures": validation_failures, "test_failures": test_failures,
+    "cost_of_parity": cost_of_parity}

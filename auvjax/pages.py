@@ -12,9 +12,9 @@ A page holds generated blocks, each between `<!-- generated: NAME [ARGUMENT] -->
   RUN/test_failure_classes.json (`benchmarks/failure_analysis.py --summary-into`);
 - the tables of other shapes (several runs side by side, the PID variants, failure counts, the study's
   table, the throughput): `auvjax.page_tables`.
-Run from the repository's root, it rewrites the blocks of README.md and of every page under docs/
-that has one; `--check` writes nothing and exits 1 when a page differs from what the summaries
-give (tests/test_pages.py runs it). A new result is a new summary file and a rerun of this command.
+Run from the repository's root, it rewrites the blocks of README.md, benchmarks/README.md and of
+every page under docs/ that has one; `--check` writes nothing and exits 1 when a page differs from
+what the summaries give (tests/test_pages.py runs it). A new result is a new summary file and a rerun of this command.
 """
 
 from __future__ import annotations
@@ -163,8 +163,8 @@ def render(text: str, generators: Mapping[str, Callable[..., str]] = GENERATORS)
 
 
 def generated_pages(root: str = ".") -> list[str]:
-    """README.md and every page under docs/ with a generated block."""
-    candidates = [os.path.join(root, "README.md"),
+    """README.md, benchmarks/README.md and every page under docs/ with a generated block."""
+    candidates = [os.path.join(root, "README.md"), os.path.join(root, "benchmarks", "README.md"),
                   *sorted(glob.glob(os.path.join(root, "docs", "**", "*.md"), recursive=True))]
     pages = []
     for path in candidates:

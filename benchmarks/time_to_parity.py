@@ -43,6 +43,7 @@ from auvjax.evaluation import selection
 from auvjax.evaluation.parity import BAR_RATIO, STOP_RATIOS, first_row, reached, stop_when_all_reach
 from auvjax.experiments.named_configs import NAMED, named_config
 from auvjax.files import provenance, results
+from auvjax.page_tables import cost_table
 from auvjax.training.loop import run_training
 
 REPO = os.path.join(os.path.dirname(__file__), "..")
@@ -104,28 +105,6 @@ def measure(name: str, config: TrainConfig, out_dir: str, stop_at: str = "never"
             "env_steps_per_s": sum(summary["env_steps"]) / steady_s,
             "wall_time_s": summary["wall_time_s"], "validation_share": summary["validation_share"],
             "env_steps": summary["env_steps"], "grad_steps": summary["grad_steps"], "pid": pid, "seeds": per_seed}
-
-
-def cost_table(measurements: list[dict]) -> str:
-    """Markdown: per configuration, the seeds that got to each milestone and the median updates, env steps and
-    seconds (without compile) over the seeds that did; the machine's steady updates/s."""
-    import statistics
-
-    keys = [key for key in ("parity", "bar", "done") if any(key in seed for m in measurements for seed in m["seeds"])]
-    header = ["configuration", "updates/s", *[f"{key}: seeds, median updates / env steps / s" for key in keys]]
-    lines = ["| " + " | ".join(header) + " |", "|---|" + "---:|" * (len(header) - 1)]
-    for m in measurements:
-        cells = [m["name"], f"{m['updates_per_s']:.0f}"]
-        for key in keys:
-            got = [seed[key] for seed in m["seeds"] if seed.get(key) is not None]
-            if not got:
-                cells.append(f"0/{len(m['seeds'])}")
-                continue
-            median = lambda field: statistics.median(r[field] for r in got)  # noqa: B023 (used in this cell)
-            cells.append(f"{len(got)}/{len(m['seeds'])}, {median('grad_steps'):,.0f} / {median('env_steps'):,.0f} / "
-                         f"{median('wall_s_without_compile'):.0f}")
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
 
 
 def plot(measurements: list[dict], path: str) -> str:
@@ -193,7 +172,7 @@ def main() -> None:
         print(f"  machine: {m['updates_per_s']:.0f} updates/s, {m['env_steps_per_s']:.0f} env steps/s (steady state, "
               f"all members), {cpu.get('model') or cpu['processor']}", flush=True)
         results.write_json_atomic(args.json, {"measurements": measurements, "versions": provenance.package_versions(),
-                                              "cpu": cpu})
+                                              "cpu": cpu, "commit": provenance.git_commit(REPO)})
     plot(measurements, os.path.splitext(args.json)[0] + ".png")
     print(cost_table(measurements))
     print(f"wrote {args.json}")

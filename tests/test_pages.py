@@ -133,6 +133,24 @@ def test_pages__test_failures_count_each_seeds_failed_test_episodes_and_pool_the
         "the PID there.\n")
 
 
+def test_pages__the_cost_table_gives_each_milestones_seeds_and_medians(tmp_path):
+    at = lambda updates: {"grad_steps": updates, "env_steps": 64 * updates, "wall_s_without_compile": updates / 100}
+    seeds = [{"parity": at(1000), "bar": at(3000), "done": None}, {"parity": at(2000), "bar": None, "done": None},
+             {"parity": at(4000), "bar": at(5000), "done": at(6000)}]
+    file = tmp_path / "ttp.json"
+    file.write_text(json.dumps({"cpu": {"model": "AMD EPYC", "avx512f": True, "logical_cpus": 2}, "commit": "abc1234",
+                                "measurements": [{"name": "wide", "updates_per_s": 212.4, "seeds": seeds},
+                                                 {"name": "never", "updates_per_s": 50.0,
+                                                  "seeds": [{"parity": None, "bar": None, "done": None}]}]}))
+    table = page_tables.cost_of_parity(str(file)).splitlines()
+    assert table[0] == ("| configuration | updates/s | parity: seeds, median updates / env steps / s | bar: seeds, "
+                        "median updates / env steps / s | done: seeds, median updates / env steps / s |")
+    assert table[2] == ("| wide | 212 | 3/3, 2,000 / 128,000 / 20 | 2/3, 4,000 / 256,000 / 40 "
+                        "| 1/3, 6,000 / 384,000 / 60 |")
+    assert table[3] == "| never | 50 | 0/1 | 0/1 | 0/1 |"
+    assert table[-1] == f"`{file}`: measured on AMD EPYC with AVX-512, 2 logical CPUs at `abc1234`."
+
+
 def test_pages__the_pid_table_has_each_variant_on_both_tasks_and_the_thesiss_span(tmp_path):
     metrics = lambda scale: {"metrics": {SUCCESS: 100.0 - scale, "timeout rate (%)": scale, "mean d_delta (m)": scale,
                                          STEPS: 200.0 * scale, ENERGY: scale}}
