@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 from typing import Any
 
+import jax
 import jax.numpy as jnp
 from flax import struct
 
@@ -56,3 +57,24 @@ def _act(networks: SacNetworks, params: SacActorParams, carry: Array, obs: Obser
 def make_sac_policy(networks: SacNetworks) -> Policy:
     """The Policy of an actor network; cached so one network shape gives one (hashable) Policy and one compile."""
     return Policy(init_carry=_init_carry, act=functools.partial(_act, networks), reads_sensors=False)
+
+
+def stack_actor_params(members: list[SacActorParams]) -> SacActorParams:
+    """The actors of several members of one run (the same network shapes) stacked on a leading member axis."""
+    if not members:
+        raise ValueError("an ensemble needs at least one actor")
+    return jax.tree.map(lambda *leaves: jnp.stack(leaves), *members)
+
+
+def _act_ensemble(networks: SacNetworks, params: SacActorParams, carry: Array, obs: Observation,
+                  key: Key) -> tuple[Array, Array]:
+    keys = jax.random.split(key, params.max_command_rad_s.shape[0])
+    commands = jax.vmap(lambda p, k: _act(networks, p, carry, obs, k)[0])(params, keys)
+    return jnp.mean(commands, axis=0), carry
+
+
+@functools.lru_cache(maxsize=8)
+def make_ensemble_policy(networks: SacNetworks) -> Policy:
+    """The Policy of an ensemble of actors (`stack_actor_params`): the mean of the members' commands on the same
+    observation (each member's tanh(mean) when deterministic, else its own sample)."""
+    return Policy(init_carry=_init_carry, act=functools.partial(_act_ensemble, networks), reads_sensors=False)

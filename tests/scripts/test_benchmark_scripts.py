@@ -170,9 +170,9 @@ RUNS = {
     "tune_pid.py": (["--episodes", "2", "--scales", "1", "--out", "{tmp}/tune.json"], check_tune_pid),
     "validation_cost.py": (["--episodes", "2", "--seeds", "1", "--repeats", "1"], check_validation_cost),
 }
-# Run by the tests below them: time_to_parity.py trains, and selection.py, loitering.py --model and last_weights.py
-# read its run (last_weights.py a second one, with an averaged actor).
-ON_A_TRAINING = {"time_to_parity.py", "selection.py", "loitering.py", "last_weights.py"}
+# Run by the tests below them: time_to_parity.py trains, and selection.py, loitering.py --model, last_weights.py and
+# ensemble.py read its run (last_weights.py a second one, with an averaged actor).
+ON_A_TRAINING = {"time_to_parity.py", "selection.py", "loitering.py", "last_weights.py", "ensemble.py"}
 
 
 def test_benchmark_scripts__every_file_is_a_script_run_or_not_with_a_reason():
@@ -244,6 +244,22 @@ def test_selection__scores_the_models_of_a_run(parity, tmp_path):
     assert report["models"] == [4, 8] and len(report["rows"]["test"]) == 2
     (seed,) = report["per_seed"]
     assert {"the run's own validation", "2 other episodes", "oracle (best on test)"} < set(seed)
+
+
+def test_ensemble__of_one_member_flies_the_tests_episodes_as_that_member(parity, tmp_path):
+    done = subprocess.run([sys.executable, str(REPO / "evaluate.py"), "--model", parity[1] / "runs" / "tiny",
+                           "--all-seeds", "--episodes", "4", "--chunk", "4", "--seed", "0", "--out-dir",
+                           tmp_path / "eval"], cwd=tmp_path, capture_output=True, text=True, timeout=900,
+                          env={**os.environ, "JAX_PLATFORMS": "cpu"})
+    assert done.returncode == 0, done.stderr[-3000:]
+    out = run("ensemble.py", tmp_path / "eval", "--json", tmp_path / "ensemble.json", cwd=tmp_path)
+    ensemble, *tested = read_json(tmp_path / "ensemble.json")["rows"]
+    assert ensemble["controller"].startswith("ensemble of seed 0 (model ") and ensemble["episodes"] == 4
+    (alone,) = [row for row in tested if row["controller"].startswith("SAC")]
+    assert [ensemble[k] for k in ("failures", "collisions", "timeouts")] == [alone[k] for k in
+                                                                             ("failures", "collisions", "timeouts")]
+    assert ensemble["mean_sum_u"] == pytest.approx(alone["mean_sum_u"], rel=1e-4)
+    assert "| PID |" in out
 
 
 def test_loitering__a_models_timeouts(parity, tmp_path):
