@@ -31,7 +31,7 @@ from typing import Any
 
 from auvjax import readme
 from auvjax.evaluation.paired import baseline_of
-from auvjax.evaluation.selection import clopper_pearson
+from auvjax.evaluation.selection import clopper_pearson, format_failures
 from auvjax.experiments.presets import read_preset
 from auvjax.experiments.thesis.study_files import THESIS_FILE, load_thesis, read_json
 
@@ -314,6 +314,24 @@ def cost_of_parity(path: str) -> str:
     return cost_table(data["measurements"]) + f"\n`{path}`: measured on {machine}{commit}.\n"
 
 
+def ensemble(paths: str) -> str:
+    """Markdown: benchmarks/ensemble.py's rows (the ensemble, the baseline, each member) of each file, on its test
+    episodes: failures by kind with the exact interval, mean Σ‖u‖ and its change against the PID, mean steps."""
+    lines = ["| test episodes | controller | failures | rate (%) [exact 95 %] | mean Σ‖u‖ (1e5 rad/s) | "
+             "against the PID | mean steps |", "|---|---|---|---:|---:|---:|---:|"]
+    for path in paths.split():
+        data = read_json(path, "the ensemble's rows")
+        pid = next(row for row in data["rows"] if row["controller"] == "PID")
+        for row in data["rows"]:
+            name = "ensemble of the seeds" if row["controller"].startswith("ensemble") else row["controller"]
+            change = "" if row is pid else f"{100.0 * (row['mean_sum_u'] / pid['mean_sum_u'] - 1.0):+.0f} %"
+            lines.append(f"| {data['episodes']:,} of seed {data['seed']} | {name} | {format_failures(row)} | "
+                         f"{100.0 * row['failures'] / row['episodes']:.2f} [{row['failure_low_pct']:.2f}, "
+                         f"{row['failure_high_pct']:.2f}] | {row['mean_sum_u'] / 1e5:.3f} | {change} | "
+                         f"{row['mean_steps']:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
 def _thesis_spans(thesis: Mapping[str, Any], task: str) -> list[str]:
     first, last = THESIS_TABLES[task]
     tables = [t for t in thesis["tables"] if t["table"].startswith("6.") and first <= int(t["table"][2:]) <= last]
@@ -426,4 +444,4 @@ GENERATORS: dict[str, Callable[..., str]] = {
     "failed_episodes": failed_episodes, "evaluations_table": evaluations_table,
     "baseline_table": baseline_table, "throughput": throughput,
     "validation_failures": validation_failures, "test_failures": test_failures,
-    "cost_of_parity": cost_of_parity}
+    "cost_of_parity": cost_of_parity, "ensemble": ensemble}

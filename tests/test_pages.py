@@ -151,6 +151,23 @@ def test_pages__the_cost_table_gives_each_milestones_seeds_and_medians(tmp_path)
     assert table[-1] == f"`{file}`: measured on AMD EPYC with AVX-512, 2 logical CPUs at `abc1234`."
 
 
+def test_pages__the_ensemble_table_has_each_files_rows_against_its_pid(tmp_path):
+    row = lambda name, failures, sum_u: {"controller": name, "episodes": 2000, "failures": failures,
+                                         "collisions": failures, "divergences": 0, "timeouts": 0,
+                                         "failure_low_pct": 0.0, "failure_high_pct": 0.18, "mean_sum_u": sum_u,
+                                         "mean_steps": 150.0}
+    file = tmp_path / "ensemble.json"
+    file.write_text(json.dumps({"episodes": 2000, "seed": 7, "rows": [
+        row("ensemble of seed 0 (model 9), seed 1 (model 9)", 0, 0.7e5), row("PID", 0, 1.0e5),
+        row("SAC seed 0", 2, 0.8e5)]}))
+    table = page_tables.ensemble(f"{file} {file}").splitlines()
+    assert len(table) == 2 + 6
+    assert table[2] == ("| 2,000 of seed 7 | ensemble of the seeds | 0 failures of 2000 | 0.00 [0.00, 0.18] | 0.700 "
+                        "| -30 % | 150.0 |")
+    assert table[3].startswith("| 2,000 of seed 7 | PID | 0 failures of 2000 |") and "|  |" in table[3]
+    assert table[4].startswith("| 2,000 of seed 7 | SAC seed 0 | 2 failures (collision 2) of 2000 | 0.10 [")
+
+
 def test_pages__the_pid_table_has_each_variant_on_both_tasks_and_the_thesiss_span(tmp_path):
     metrics = lambda scale: {"metrics": {SUCCESS: 100.0 - scale, "timeout rate (%)": scale, "mean d_delta (m)": scale,
                                          STEPS: 200.0 * scale, ENERGY: scale}}
