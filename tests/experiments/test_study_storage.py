@@ -93,8 +93,21 @@ def test_study_jobs__workers_claiming_at_once_never_claim_one_job_twice(tmp_path
     assert {held.state for held in study_jobs.states(jobs).values()} == {"running"}
 
 
-def test_study_jobs__two_workers_share_the_experiments_and_each_writes_the_report(tmp_path, stub_experiments):
+def test_study_jobs__two_workers_share_the_experiments_and_each_writes_the_report(tmp_path, monkeypatch,
+                                                                                  stub_experiments):
     presets = _write_presets(tmp_path / "presets", decomposed=True)
+    # Each worker's first experiment waits until the other worker has one too, so that they share the study by
+    # construction: without it, one worker took all three experiments while the other was still opening the
+    # storage (a fresh-clone run of the suite on 2 cores loaded by two trainings).
+    started, both, stub = set(), threading.Barrier(2), study.run_preset
+
+    def run_preset(preset, *args, **kwargs):
+        if threading.current_thread().name not in started:
+            started.add(threading.current_thread().name)
+            both.wait(timeout=120)
+        stub(preset, *args, **kwargs)
+
+    monkeypatch.setattr(study, "run_preset", run_preset)
     reports = {}
     threads = [threading.Thread(target=lambda i=i: reports.update({i: _worker(presets, tmp_path)}), name=f"w{i}")
                for i in range(2)]
