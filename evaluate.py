@@ -10,11 +10,14 @@ RUN_DIR/validation.csv), `RUN_DIR:N` model N and `RUN_DIR:latest` the newest che
 `--all-seeds` evaluates every member's model on the same episodes (a member is a seed, or a seed
 of a `--grid` setting; `--member I` picks member I), prints one column per member and each
 metric's mean across seeds with its 95 % bootstrap interval next to the PID (per grid setting),
-and writes them to seeds.json and seeds.csv. `--mission fixed|random|decompose` flies every episode as a mission
-of several waypoints (a list, random legs, or the episode's waypoint split every --leg-length m,
-thesis §6.5, docs/task.md §7): the table is then per mission (success = last waypoint reached), a per-leg table
-follows, legs.csv holds it, and the figures draw every waypoint's sphere. With --model the env
-defaults to the training run's env; `--config PRESET.yaml` (when given) and then flags override it.
+and writes them to seeds.json and seeds.csv. `--ensemble` flies the run's seeds as one controller, one
+more column "SAC ensemble": on each observation every seed's model (as --model selects it for each)
+computes its command and the mean is sent (a forward pass per seed and step); ensemble.json names the
+models. `--mission fixed|random|decompose` flies every episode as a mission of several waypoints (a
+list, random legs, or the episode's waypoint split every --leg-length m, thesis §6.5, docs/task.md §7):
+the table is then per mission (success = last waypoint reached), a per-leg table follows, legs.csv
+holds it, and the figures draw every waypoint's sphere. With --model the env defaults to the training
+run's env; `--config PRESET.yaml` (when given) and then flags override it.
 """
 
 from __future__ import annotations

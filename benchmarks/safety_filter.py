@@ -15,9 +15,7 @@ position first comes within the margin, 0.05-0.1 m from the odometry's). Never a
 from __future__ import annotations
 
 import argparse
-import csv
 import json
-import os
 from typing import Any
 
 import jax
@@ -25,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from auvjax import metrics, rollout
-from auvjax.evaluation import failures, selection
+from auvjax.evaluation import failures
 from auvjax.evaluation.controllers import make_controllers, mission_spec
 from auvjax.evaluation.episodes import HOST_FIELDS, evaluate_policy
 from auvjax.files import results
@@ -61,18 +59,14 @@ def filtered_policy(sac: Policy, pid: Policy, env_params: EnvParams, margin: flo
     return Policy(init_carry=init_carry, act=act, reads_sensors=True)
 
 
-def row_of(label: str, record: Any, env_params: EnvParams, margin: float | None) -> dict:
-    outcomes = {name: int(np.sum(flags)) for name, flags in metrics.episode_outcomes(record).items()}
+def row_of(label: str, record: Any, env_params: EnvParams, margin: float) -> dict:
+    """`failures.record_row` plus the share of the steps from the first one within `margin` on (true position)."""
+    row = failures.record_row(label, record)
     steps = np.asarray(metrics.episode_length(record))
-    row = {"controller": label, **selection.failure_columns(outcomes, len(steps)),
-           "mean_sum_u": float(np.mean(np.sum(np.where(record.valid, metrics.command_norm(record), 0.0), axis=-1))),
-           "mean_steps": float(np.mean(steps))}
-    if margin is not None:  # the steps from the first one within the margin on (true position)
-        near = (np.asarray(clearance(jnp.asarray(record.position), env_params)) < margin) & record.valid
-        first = np.where(near.any(axis=-1), near.argmax(axis=-1), steps)
-        row.update(pid_share_of_steps=float(np.sum(steps - first) / np.sum(steps)),
-                   episodes_handed=int(np.sum(near.any(axis=-1))))
-    return row
+    near = (np.asarray(clearance(jnp.asarray(record.position), env_params)) < margin) & record.valid
+    first = np.where(near.any(axis=-1), near.argmax(axis=-1), steps)
+    return {**row, "pid_share_of_steps": float(np.sum(steps - first) / np.sum(steps)),
+            "episodes_handed": int(np.sum(near.any(axis=-1)))}
 
 
 def main() -> None:
@@ -89,23 +83,11 @@ def main() -> None:
                              (sac.params, pid.params), keys, config.chunk, fields=HOST_FIELDS,
                              mission=mission_spec(config, env_params))
     rows = [row_of(f"SAC + PID within {args.margin:g} m of a plane", record, env_params, args.margin)]
-    with open(os.path.join(args.folder, "episodes.csv"), newline="", encoding="utf-8") as f:
-        recorded = list(csv.DictReader(f))
-    for label in ("SAC", "PID"):  # the test's own rows, the same episodes
-        mine = [r for r in recorded if r["controller"] == label]
-        counts = {name: sum(1 for r in mine if r["outcome"] == name) for name in metrics.OUTCOMES}
-        rows.append({"controller": label, **selection.failure_columns(counts, len(mine)),
-                     "mean_sum_u": float(np.mean([float(r["sum_command_norm_rad_s"]) for r in mine])),
-                     "mean_steps": float(np.mean([int(r["steps"]) for r in mine]))})
+    rows.extend(failures.recorded_rows(args.folder, ("SAC", "PID")))  # the test's own rows, the same episodes
     print(f"{config.model}, {config.episodes} test episodes of seed {config.seed}")
-    print("| controller | failures (kind) | rate [exact 95 %] | mean Σ‖u‖ (1e5 rad/s) | mean steps | PID's share |")
-    print("|---|---|---:|---:|---:|---:|")
-    for row in rows:
-        share = (f"{100 * row['pid_share_of_steps']:.2f} % ({row['episodes_handed']} episodes)"
-                 if "pid_share_of_steps" in row else "")
-        print(f"| {row['controller']} | {selection.format_failures(row)} | "
-              f"{100 * row['failures'] / row['episodes']:.2f} % [{row['failure_low_pct']:.2f}, "
-              f"{row['failure_high_pct']:.2f}] | {row['mean_sum_u'] / 1e5:.3f} | {row['mean_steps']:.1f} | {share} |")
+    share = lambda row: (f"{100 * row['pid_share_of_steps']:.2f} % ({row['episodes_handed']} episodes)"
+                         if "pid_share_of_steps" in row else "")
+    print(failures.row_table(rows, ("PID's share", share)))
     if args.json:
         results.write_json_atomic(args.json, {"folder": args.folder, "model": config.model, "margin_m": args.margin,
                                               "rows": rows})

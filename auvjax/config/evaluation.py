@@ -33,6 +33,8 @@ class EvalConfig:
     """Which member of a multi-seed run --model loads (index into its seeds; with a grid, into its members; was --model-seed)."""  # noqa: E501 (one-line --help text)
     all_seeds: bool = False
     """With --model RUN_DIR: every member's model, one column each, and 95 % bootstrap intervals across seeds (per grid setting)."""  # noqa: E501 (one-line --help text)
+    ensemble: bool = False
+    """With --model RUN_DIR: one column "SAC ensemble", every seed's model (as --model selects each) acting as one controller that sends the mean of their commands (after the seeds' columns with --all-seeds)."""  # noqa: E501 (one-line --help text)
     stochastic: bool = False
     """The SAC samples its actions instead of acting with its mean action."""
     other_vehicle: bool = False
@@ -65,6 +67,8 @@ class EvalConfig:
             raise ConfigError("eval.member must be >= 0")
         if self.all_seeds and self.model is None:
             raise ConfigError("eval.all_seeds needs --model RUN_DIR (the run whose seeds are evaluated)")
+        if self.ensemble and self.model is None:
+            raise ConfigError("eval.ensemble needs --model RUN_DIR (the run whose seeds act together)")
         given = (self.mission_waypoints != (), self.mission_file is not None)
         if self.mission == "fixed" and sum(given) != 1:
             raise ConfigError("eval.mission fixed needs exactly one of --mission-waypoints X Y Z ... "

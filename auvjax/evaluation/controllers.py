@@ -21,7 +21,13 @@ from auvjax.files import checkpoints
 from auvjax.policies.autopilot import autopilot_policy, make_autopilot_params
 from auvjax.policies.base import Policy
 from auvjax.policies.pid import env_pid_params, pid_policy
-from auvjax.sac.actor import make_sac_actor_params, make_sac_policy
+from auvjax.sac.actor import (
+    SacActorParams,
+    make_ensemble_policy,
+    make_sac_actor_params,
+    make_sac_policy,
+    stack_actor_params,
+)
 from auvjax.sac.networks import SacBatchStats, SacNetworks, SacParams
 from auvjax.sac.update import acting_params
 from auvjax.task import missions
@@ -110,15 +116,16 @@ def load_sac_model(model: str, member: int) -> SacModel:
     return SacModel(trainer.networks, acting_params(sac), sac.batch_stats, train_config, source)
 
 
-def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Controller, dict[str, Any]]:
-    """The SAC column: model N of member `config.member` of a train.py run, and where it came from.
+def load_checked_model(config: EvalConfig, env_params: EnvParams, member: int) -> SacModel:
+    """Model `config.model` of member `member`, checked to fly the evaluation env (its vehicle, commands, observation).
 
     Raises CheckpointError (no run folder, no such model, corrupt checkpoint) or ConfigError (a
-    member index out of range, or an observation variant other than the one the actor was trained on).
+    member index out of range, another vehicle without `other_vehicle`, or another command or
+    observation size than the evaluation env's).
     """
     if config.model is None:
-        raise ConfigError("load_sac_controller needs config.model (--model RUN_DIR)")
-    sac = load_sac_model(config.model, config.member)
+        raise ConfigError("a SAC column needs config.model (--model RUN_DIR)")
+    sac = load_sac_model(config.model, member)
     if sac.config.env.vehicle != env_params.vehicle.name and not config.other_vehicle:
         raise ConfigError(f"model {sac.source['model']} of {sac.source['run_dir']} was trained on the "
                           f"{sac.config.env.vehicle}; the evaluation env flies the {env_params.vehicle.name} "
@@ -131,14 +138,53 @@ def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Cont
         raise ConfigError(f"model {sac.source['model']} of {sac.source['run_dir']} was trained on observation "
                           f"{sac.config.env.observation!r} ({sac.networks.obs_dim} values); the evaluation env "
                           f"gives {env_params.obs_dim}")
-    params = make_sac_actor_params(sac.params, sac.batch_stats, env_params.max_command_rad_s,
-                                   deterministic=not config.stochastic)
+    return sac
+
+
+def _actor_params(sac: SacModel, config: EvalConfig, env_params: EnvParams) -> SacActorParams:
+    return make_sac_actor_params(sac.params, sac.batch_stats, env_params.max_command_rad_s,
+                                 deterministic=not config.stochastic)
+
+
+def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Controller, dict[str, Any]]:
+    """The SAC column: model N of member `config.member` of a train.py run, and where it came from.
+
+    Raises CheckpointError or ConfigError as `load_checked_model`.
+    """
+    sac = load_checked_model(config, env_params, config.member)
     source = {**sac.source, "stochastic": config.stochastic}
-    return Controller("SAC", make_sac_policy(sac.networks), params), source
+    return Controller("SAC", make_sac_policy(sac.networks), _actor_params(sac, config, env_params)), source
+
+
+ENSEMBLE_LABEL = "SAC ensemble"
+
+
+def load_ensemble_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Controller, dict[str, Any]]:
+    """The "SAC ensemble" column: every member of the run acting as one controller, and where it came from.
+
+    Each member's model is the one `config.model` selects for it (`RUN_DIR`: each member's best
+    validated model). On each observation every member computes its command (its tanh(mean),
+    or its own sample with `config.stochastic`) and the ensemble sends their mean
+    (`auvjax.sac.actor.make_ensemble_policy`): one forward pass per member and step. The source
+    lists the members' sources. ConfigError for a run with a grid (its members are different
+    settings, not seeds of one) and as `load_checked_model`.
+    """
+    if config.model is None:
+        raise ConfigError("an ensemble needs config.model (--model RUN_DIR)")
+    run = members(checkpoints.load_config(parse_model_spec(config.model)[0]))
+    if any(member.setting for member in run):
+        raise ConfigError(f"--ensemble averages the seeds of one setting; {config.model} trained a --grid of "
+                          f"settings: train the setting alone to fly its seeds as an ensemble")
+    models = [load_checked_model(config, env_params, member.index) for member in run]
+    params = stack_actor_params([_actor_params(sac, config, env_params) for sac in models])
+    source = {"rule": "the mean of the members' commands on each observation", "stochastic": config.stochastic,
+              "members": [sac.source for sac in models]}
+    return Controller(ENSEMBLE_LABEL, make_ensemble_policy(models[0].networks), params), source
 
 
 def make_controllers(config: EvalConfig, env_params: EnvParams) -> list[Controller]:
-    """The controllers `config.policy` names, in table-column order (the baseline, then the SAC of --model).
+    """The controllers `config.policy` names, in table-column order (the baseline, then the SAC of --model, or with
+    --ensemble the run's members as one controller).
 
     The baseline is the thruster vehicles' PID ("pid") or a fin vehicle's autopilot ("autopilot").
     """
@@ -156,7 +202,8 @@ def make_controllers(config: EvalConfig, env_params: EnvParams) -> list[Controll
     else:
         raise ConfigError(f"unknown policy {config.policy!r}; choose pid or autopilot")
     if config.model is not None:
-        controllers.append(load_sac_controller(config, env_params)[0])
+        load = load_ensemble_controller if config.ensemble else load_sac_controller
+        controllers.append(load(config, env_params)[0])
     return controllers
 
 

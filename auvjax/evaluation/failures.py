@@ -6,23 +6,27 @@ test's own (a record depends on its key, the chunk size and its place in the chu
 other chunks). `classify` names where a failed episode ended (FAILURE_CLASSES: a wall, the
 surface, the floor, a timeout near or away from the waypoint's sphere, a divergence) and whether
 it came to the sphere first (an overshoot), from its recorded path; `plot_failures` draws the
-failed paths beside typical successes, with the box's collision planes.
+failed paths beside typical successes, with the box's collision planes. `record_row` (of a record) and
+`recorded_rows` (of an evaluation's episodes.csv) count a controller's failures by kind with their
+exact interval, and `row_table` prints them.
 """
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 import jax
 import numpy as np
 from matplotlib.figure import Figure
 
-from auvjax import rollout
+from auvjax import metrics, rollout
 from auvjax.config import ConfigError, EvalConfig, from_dict
+from auvjax.evaluation import selection
 from auvjax.evaluation.episodes import HOST_FIELDS, evaluate_policy, outcome_names, select_episode
 from auvjax.evaluation.plots import path_with_start, save_figure
 from auvjax.policies.base import Policy
@@ -187,3 +191,43 @@ def class_counts(classes: Sequence[Mapping[str, Any]]) -> dict[str, int]:
     """{class: episodes} over FAILURE_CLASSES (zeros kept), plus "overshoot" (collisions after the sphere)."""
     counts = {name: sum(1 for row in classes if row["class"] == name) for name in FAILURE_CLASSES}
     return {**counts, "overshoot": sum(1 for row in classes if row["overshoot"])}
+
+
+def record_row(label: str, record: RolloutRecord) -> dict[str, Any]:
+    """A controller's failures by kind with their exact interval, mean Σ‖u‖ and mean steps, from its episodes."""
+    outcomes = {name: int(np.sum(flags)) for name, flags in metrics.episode_outcomes(record).items()}
+    steps = np.asarray(metrics.episode_length(record))
+    sum_u = np.sum(np.where(record.valid, metrics.command_norm(record), 0.0), axis=-1)
+    return {"controller": label, **selection.failure_columns(outcomes, len(steps)),
+            "mean_sum_u": float(np.mean(sum_u)), "mean_steps": float(np.mean(steps))}
+
+
+def recorded_rows(folder: str, labels: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    """`record_row`'s row of each controller of an evaluate.py folder (all, or `labels`), from its episodes.csv."""
+    with open(os.path.join(folder, "episodes.csv"), newline="", encoding="utf-8") as f:
+        recorded = list(csv.DictReader(f))
+    rows = []
+    for label in labels or list(dict.fromkeys(r["controller"] for r in recorded)):
+        mine = [r for r in recorded if r["controller"] == label]
+        if not mine:
+            raise ConfigError(f"{folder}/episodes.csv has no episodes of {label!r}")
+        counts = {name: sum(1 for r in mine if r["outcome"] == name) for name in metrics.OUTCOMES}
+        rows.append({"controller": label, **selection.failure_columns(counts, len(mine)),
+                     "mean_sum_u": float(np.mean([float(r["sum_command_norm_rad_s"]) for r in mine])),
+                     "mean_steps": float(np.mean([int(r["steps"]) for r in mine]))})
+    return rows
+
+
+def row_table(rows: Sequence[Mapping[str, Any]], extra: tuple[str, Callable[[Mapping[str, Any]], str]] | None = None
+              ) -> str:
+    """A Markdown table of `record_row` rows: failures by kind, the rate with its exact 95 % interval, mean Σ‖u‖
+    and steps; `extra` = (header, cell of a row) adds a last column."""
+    head, cell = extra or ("", lambda row: "")
+    lines = ["| controller | failures (kind) | rate [exact 95 %] | mean Σ‖u‖ (1e5 rad/s) | mean steps |"
+             + (f" {head} |" if extra else ""), "|---|---|---:|---:|---:|" + ("---:|" if extra else "")]
+    for row in rows:
+        lines.append(f"| {row['controller']} | {selection.format_failures(row)} | "
+                     f"{100 * row['failures'] / row['episodes']:.2f} % [{row['failure_low_pct']:.2f}, "
+                     f"{row['failure_high_pct']:.2f}] | {row['mean_sum_u'] / 1e5:.3f} | {row['mean_steps']:.1f} |"
+                     + (f" {cell(row)} |" if extra else ""))
+    return "\n".join(lines)

@@ -28,6 +28,7 @@ from auvjax import metrics, rollout
 from auvjax.config import EvalConfig, format_setting, members, to_dict
 from auvjax.evaluation import plots, selection
 from auvjax.evaluation.controllers import (
+    load_ensemble_controller,
     load_sac_controller,
     make_controllers,
     mission_spec,
@@ -98,6 +99,7 @@ class Evaluation:
     sources: list[dict[str, Any]]  # each SAC's source (run folder, model N, seed)
     result: dict[str, Any]  # what run_evaluation returns, but "files"
     env_params: EnvParams  # the env the episodes flew (control step, command scale, vehicle's power curve)
+    ensemble: dict[str, Any] | None = None  # with --ensemble: its rule and its members' sources
 
 
 def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
@@ -105,7 +107,9 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
 
     Writes config.json, versions.json, metrics.json ({label: summary}), metrics.csv, episodes.csv,
     the example episode's four PNGs and `config.animate` GIFs into `config.out_dir`; with `config.model`
-    also sac_model.json (run folder, resolved model N, seed). With `config.all_seeds` the columns
+    also sac_model.json (run folder, resolved model N, seed); with `config.ensemble` the column "SAC ensemble"
+    (the run's members as one controller, after the seeds' columns with all_seeds, left out of the seeds'
+    intervals) and ensemble.json (its rule and members) instead of sac_model.json. With `config.all_seeds` the columns
     are PID and "SAC <member label>" for every member ("SAC seed 3", "SAC seed 3, sac.alpha=0.1"),
     and seeds.json / seeds.csv hold each metric's mean across seeds with its bootstrap interval, per
     grid setting (instead of sac_model.json; seeds.json names the models; "metrics" is the one
@@ -126,7 +130,8 @@ def run_evaluation(config: EvalConfig, progress: bool = True) -> dict[str, Any]:
 def evaluate(config: EvalConfig, progress: bool = True) -> Evaluation:
     """The controllers of `config` on its paired episodes: records, tables and intervals (run_evaluation's)."""
     env_params = make_env_params(config.env)
-    controllers = make_controllers(dataclasses.replace(config, model=None, all_seeds=False), env_params)
+    controllers = make_controllers(dataclasses.replace(config, model=None, all_seeds=False, ensemble=False),
+                                   env_params)
     sources = []
     groups: dict[str, list[int]] = {}  # all_seeds: the members of each grid setting ("" without a grid)
     if config.all_seeds:
@@ -136,10 +141,14 @@ def evaluate(config: EvalConfig, progress: bool = True) -> Evaluation:
             controllers.append(dataclasses.replace(sac, label=f"SAC {member.label}"))
             sources.append(source)
             groups.setdefault(format_setting(member.setting), []).append(member.index)
-    elif config.model is not None:
+    elif config.model is not None and not config.ensemble:
         sac, source = load_sac_controller(config, env_params)
         controllers.append(sac)
         sources.append(source)
+    ensemble = None
+    if config.ensemble:
+        sac, ensemble = load_ensemble_controller(config, env_params)
+        controllers.append(sac)
     mission = mission_spec(config, env_params)
     keys = rollout.episode_keys(config.seed, config.episodes)
     records: dict[str, RolloutRecord] = {}
@@ -158,7 +167,7 @@ def evaluate(config: EvalConfig, progress: bool = True) -> Evaluation:
             columns[label]["mean legs"] = float(np.mean(record.num_legs))
     result: dict[str, Any] = {"metrics": columns, "table": results.format_table(columns), "seconds": seconds}
     if config.all_seeds:
-        sac_columns = [columns[c.label] for c in controllers[1:]]
+        sac_columns = [columns[c.label] for c in controllers[1:1 + len(sources)]]  # the seeds, not the ensemble
         settings = [{"setting": sources[indices[0]]["setting"], "members": indices,
                      "metrics": seed_intervals(columns[controllers[0].label], [sac_columns[i] for i in indices],
                                                  controllers[0].label)}
@@ -170,7 +179,7 @@ def evaluate(config: EvalConfig, progress: bool = True) -> Evaluation:
     if mission is not None:
         legs = {label: metrics.leg_table(record, env_params) for label, record in records.items()}
         result.update(legs=legs, legs_table=leg_text(legs))
-    return Evaluation(records, sources, result, env_params)
+    return Evaluation(records, sources, result, env_params, ensemble)
 
 
 def write_evaluation(config: EvalConfig, evaluation: Evaluation) -> list[str]:
@@ -190,6 +199,8 @@ def write_evaluation(config: EvalConfig, evaluation: Evaluation) -> list[str]:
         ]
         if sources and not config.all_seeds:
             files.append(results.write_json_atomic(path("sac_model.json"), sources[0]))
+        if evaluation.ensemble is not None:
+            files.append(results.write_json_atomic(path("ensemble.json"), evaluation.ensemble))
         if has_legs:
             files.append(results.write_csv_atomic(path("legs.csv"), [
                 {"controller": label, **row} for label, rows in result["legs"].items() for row in rows]))

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from auvjax import rollout
-from auvjax.config import EnvConfig
-from auvjax.evaluation import failures
+from auvjax.config import ConfigError, EnvConfig, EvalConfig
+from auvjax.evaluation import failures, paired
 from auvjax.evaluation.episodes import evaluate_policy, select_episode
 from auvjax.policies.pid import PID_POLICY, env_pid_params
 from auvjax.rollout import RolloutRecord
@@ -72,3 +72,23 @@ def test_rerun_episodes__give_the_test_s_own_records_of_the_chosen_episodes():
         np.testing.assert_array_equal(episode.distance, expected.distance)
     with pytest.raises(ValueError, match="episode indices"):
         failures.rerun_episodes(env, PID_POLICY, params, 5, 10, 4, [10])
+
+
+@pytest.mark.slow
+def test_record_row__counts_a_records_failures_as_its_evaluations_episodes_csv_does(tmp_path):
+    # Episodes of 40 steps: the PID reaches near waypoints and times out on far ones (mixed outcomes).
+    config = EvalConfig(episodes=6, chunk=3, out_dir=str(tmp_path / "eval"), env=EnvConfig(max_steps=40))
+    evaluation = paired.evaluate(config, progress=False)
+    paired.write_evaluation(config, evaluation)
+    row = failures.record_row("PID", evaluation.records["PID"])
+    (written,) = failures.recorded_rows(config.out_dir)
+    assert row["timeouts"] > 0 and row["failures"] == row["collisions"] + row["divergences"] + row["timeouts"]
+    assert {k: v for k, v in row.items() if k not in ("mean_sum_u", "mean_steps")} == {
+        k: v for k, v in written.items() if k not in ("mean_sum_u", "mean_steps")}
+    assert row["mean_sum_u"] == pytest.approx(written["mean_sum_u"], rel=1e-6)
+    assert row["mean_steps"] == written["mean_steps"] <= 40
+    assert row["failure_low_pct"] <= 100 * row["failures"] / 6 <= row["failure_high_pct"]
+    table = failures.row_table([row], ("extra", lambda r: "x")).splitlines()
+    assert len(table) == 3 and table[0].endswith("| extra |") and table[2].endswith("| x |")
+    with pytest.raises(ConfigError, match="no episodes of 'SAC'"):
+        failures.recorded_rows(config.out_dir, ("SAC",))

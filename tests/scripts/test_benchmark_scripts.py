@@ -36,9 +36,6 @@ NOT_RUN = {
                             "its comparison is auvjax.files.run_compare's, tested in tests/scripts/test_faults.py",
     "failure_analysis.py": "it re-rolls an evaluation's failed episodes: tests/scripts/test_failure_analysis.py "
                            "runs it (slow) on a tiny evaluation and checks every episode's class",
-    "safety_filter.py": "it needs an evaluation of a trained SAC (a training of minutes); the re-rolls it flies are "
-                        "auvjax.evaluation.failures', tested in tests/evaluation/test_failures.py; the handover itself "
-                        "has no test yet",
     "identify_payload.py": "its fit of 28 parameters compiles for about 100 s whatever the dive's length; "
                            "tests/identification/test_fit.py fits a 120 s dive through the same identify.py code",
 }
@@ -171,8 +168,9 @@ RUNS = {
     "validation_cost.py": (["--episodes", "2", "--seeds", "1", "--repeats", "1"], check_validation_cost),
 }
 # Run by the tests below them: time_to_parity.py trains, and selection.py, loitering.py --model, last_weights.py and
-# ensemble.py read its run (last_weights.py a second one, with an averaged actor).
-ON_A_TRAINING = {"time_to_parity.py", "selection.py", "loitering.py", "last_weights.py", "ensemble.py"}
+# ensemble.py and safety_filter.py read its run (last_weights.py a second one, with an averaged actor).
+ON_A_TRAINING = {"time_to_parity.py", "selection.py", "loitering.py", "last_weights.py", "ensemble.py",
+                 "safety_filter.py"}
 
 
 def test_benchmark_scripts__every_file_is_a_script_run_or_not_with_a_reason():
@@ -260,6 +258,22 @@ def test_ensemble__of_one_member_flies_the_tests_episodes_as_that_member(parity,
                                                                              ("failures", "collisions", "timeouts")]
     assert ensemble["mean_sum_u"] == pytest.approx(alone["mean_sum_u"], rel=1e-4)
     assert "| PID |" in out
+
+
+def test_safety_filter__hands_every_step_or_none_to_the_pid_at_the_margins_extremes(parity, tmp_path):
+    done = subprocess.run([sys.executable, str(REPO / "evaluate.py"), "--model", parity[1] / "runs" / "tiny",
+                           "--episodes", "4", "--chunk", "4", "--out-dir", tmp_path / "eval"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=900, env={**os.environ, "JAX_PLATFORMS": "cpu"})
+    assert done.returncode == 0, done.stderr[-3000:]
+    for margin, flown_as in (("1000", "PID"), ("0", "SAC")):  # within 1 km of a plane from the start; never within 0
+        run("safety_filter.py", tmp_path / "eval", "--margin", margin, "--json", tmp_path / "filter.json",
+            cwd=tmp_path)
+        filtered, *tested = read_json(tmp_path / "filter.json")["rows"]
+        (alone,) = [row for row in tested if row["controller"] == flown_as]
+        assert filtered["pid_share_of_steps"] == (1.0 if flown_as == "PID" else 0.0), margin
+        assert [filtered[k] for k in ("failures", "collisions", "timeouts", "mean_steps")] == [
+            alone[k] for k in ("failures", "collisions", "timeouts", "mean_steps")], margin
+        assert filtered["mean_sum_u"] == pytest.approx(alone["mean_sum_u"], rel=1e-4), margin
 
 
 def test_loitering__a_models_timeouts(parity, tmp_path):

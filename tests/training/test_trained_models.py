@@ -18,7 +18,7 @@ from auvjax.config import (
     ConfigError,
     EvalConfig,
 )
-from auvjax.evaluation import controllers, episodes, selection
+from auvjax.evaluation import controllers, episodes, paired, selection
 from auvjax.files import checkpoints
 from auvjax.files.results import write_json_atomic
 from auvjax.task.env import make_env_params
@@ -150,6 +150,9 @@ def test_grid__settings_times_seeds_train_in_one_run_and_evaluate_with_intervals
     csv_rows = read_rows(test / "seeds.csv")
     assert {row["setting"] for row in csv_rows} == {"sac.alpha=0.01", "sac.alpha=0.2"}
     assert controllers.resolve_model(str(out), "best", 3) == summary["validation"]["best"][3]["model"]
+    with pytest.raises(ConfigError, match="averages the seeds of one setting"):
+        controllers.load_ensemble_controller(EvalConfig(model=str(out), ensemble=True, env=config.env),
+                                             make_env_params(config.env))
 
 
 def test_evaluate__all_seeds_gives_per_seed_columns_and_bootstrap_intervals(load_script, full_run, tmp_path, capsys):
@@ -179,6 +182,37 @@ def test_evaluate__all_seeds_gives_per_seed_columns_and_bootstrap_intervals(load
     success = next(row for row in csv_rows if row["metric"] == "success rate (%)")
     assert float(success["mean"]) == pytest.approx(written["metrics"]["success rate (%)"]["mean"])
     assert not (out / "sac_model.json").exists()
+
+
+def test_evaluate__ensemble_flies_the_seeds_as_one_controller_sending_the_mean_of_their_commands(
+        load_script, full_run, tmp_path, capsys):
+    config, _ = full_run
+    out = tmp_path / "ensemble"
+    code = load_script("evaluate.py").main(["--model", config.out_dir, "--all-seeds", "--ensemble", "--episodes",
+                                            "3", "--chunk", "3", "--out-dir", str(out)])
+    assert code == 0
+    columns = json.loads((out / "metrics.json").read_text())
+    assert list(columns) == ["PID", "SAC seed 0", "SAC seed 1", "SAC ensemble"]
+    written = json.loads((out / "seeds.json").read_text())
+    success = written["metrics"]["success rate (%)"]
+    assert success["per_seed"] == [columns[f"SAC seed {s}"]["success rate (%)"] for s in (0, 1)]  # seeds alone
+    ensemble = json.loads((out / "ensemble.json").read_text())
+    assert [m["model"] for m in ensemble["members"]] == [m["model"] for m in written["models"]]
+    assert {row["controller"] for row in read_rows(out / "episodes.csv")} == set(columns)
+    # The first step of an episode sees the same observation under every controller (the same reset and noise
+    # keys, no previous action yet): the ensemble's command there is the mean of the seeds' commands.
+    evaluation = paired.evaluate(EvalConfig(model=config.out_dir, all_seeds=True, ensemble=True, episodes=3,
+                                            chunk=3, env=config.env), progress=False)
+    first = {label: record.command[:, 0] for label, record in evaluation.records.items()}
+    assert not np.allclose(first["SAC seed 0"], first["SAC seed 1"], atol=1e-3)  # two different seeds
+    np.testing.assert_allclose(first["SAC ensemble"], (first["SAC seed 0"] + first["SAC seed 1"]) / 2,
+                               rtol=1e-5, atol=1e-3)
+    alone = paired.evaluate(EvalConfig(model=config.out_dir, ensemble=True, episodes=3, chunk=3, env=config.env),
+                            progress=False)
+    assert list(alone.records) == ["PID", "SAC ensemble"] and alone.sources == []
+    np.testing.assert_array_equal(alone.records["SAC ensemble"].command, evaluation.records["SAC ensemble"].command)
+    with pytest.raises(ConfigError, match="ensemble needs --model"):
+        EvalConfig(ensemble=True)
 
 
 def test_evaluate__missing_model_is_one_line_exit_2(load_script, full_run, tmp_path, capsys):
