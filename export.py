@@ -13,8 +13,11 @@ the ONNX file under onnxruntime on `--check-observations` observations of the tr
 by the vehicle's baseline, the PID or a fin vehicle's autopilot, half by the actor itself) and
 prints the largest difference from the JAX actor: at most 1e-5 of max_command_rad_s (the normalised
 actions agree to 1e-5), else exit 1. Then it times one single-observation inference (median of
-`--timing-calls` calls after a warm-up, one thread) against the control period. Needs the export
-extra: pip install -e ".[export]".
+`--timing-calls` calls after a warm-up, one thread) against the control period. `--ensemble` exports
+every seed of the run as one actor (default RUN_DIR/export/ensemble_models_<N0>_<N1>_....onnx), each
+at the model --model selects for it: the controller `evaluate.py --ensemble` flies, the mean of the
+seeds' commands (an ONNX `Mean` of the members' outputs), checked and timed the same way. Needs the
+export extra: pip install -e ".[export]".
 """
 
 from __future__ import annotations
@@ -33,6 +36,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--model", required=True, help="RUN_DIR (best validated model), RUN_DIR:N or RUN_DIR:latest")
     parser.add_argument("--member", type=int, default=0, help="member (seed) index of a multi-seed run (default 0)")
+    parser.add_argument("--ensemble", action="store_true", help="every seed of the run as one actor, the mean of "
+                        "their commands (as evaluate.py --ensemble); --member is not used")
     parser.add_argument("--out", default=None, help="the .onnx file to write (default RUN_DIR/export/"
                         "model_<N>_member_<I>.onnx); its .json is written beside it")
     parser.add_argument("--check-observations", type=int, default=1000,
@@ -55,19 +60,29 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         to_onnx.require("onnxruntime")
-        model, onnx_path, json_path = to_onnx.export_actor(args.model, args.member, args.out)
+        if args.ensemble:
+            models, onnx_path, json_path = to_onnx.export_ensemble(args.model, args.out)
+        else:
+            single, onnx_path, json_path = to_onnx.export_actor(args.model, args.member, args.out)
+            models = [single]
     except (ConfigError, CheckpointError) as error:
         fail(str(error))
-    source = model.source
-    print(f"exported model {source['model']} of {source['run_dir']} (member {source['seed_index']}, seed "
-          f"{source['seed']}, {source['episodes']} episodes; {model.config.env.observation}, obs_dim "
-          f"{model.networks.obs_dim}) to {onnx_path} and {json_path}")
-    observations = check.check_observations(model, args.check_observations)
+    model, source = models[0], models[0].source
+    variant = f"{model.config.env.observation}, obs_dim {model.networks.obs_dim}"
+    if args.ensemble:
+        described = "; ".join(f"model {m.source['model']} (member {m.source['seed_index']}, seed {m.source['seed']}, "
+                              f"{m.source['episodes']} episodes)" for m in models)
+        print(f"exported an ensemble of {described} of {source['run_dir']} ({variant}) to {onnx_path} and "
+              f"{json_path}")
+    else:
+        print(f"exported model {source['model']} of {source['run_dir']} (member {source['seed_index']}, seed "
+              f"{source['seed']}, {source['episodes']} episodes; {variant}) to {onnx_path} and {json_path}")
+    observations = check.check_observations(models, args.check_observations)
     session = check.make_session(onnx_path)
     max_command = model.config.env.max_command_rad_s
     unit = load_vehicle(model.config.env.vehicle).actuators.command_labels.unit
     errors = check.command_errors(check.onnx_commands(session, observations),
-                                         check.jax_commands(model, observations), max_command)
+                                         check.jax_commands(models, observations), max_command)
     passed = errors["full_scale"] <= check.TOLERANCE
     print(f"onnxruntime vs JAX on {len(observations)} observations of the training env (half its baseline, half "
           f"this actor): max |u_onnx - u_jax| = {errors['max_abs_rad_s']:.2e} {unit} = {errors['full_scale']:.2e} of "

@@ -159,6 +159,16 @@ def load_sac_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Cont
 ENSEMBLE_LABEL = "SAC ensemble"
 
 
+def ensemble_members(model: str) -> list[int]:
+    """The member indices of run `model` (`RUN_DIR[:N|latest]`) an ensemble flies: all of them, the seeds of one
+    setting. ConfigError for a run with a grid (its members are different settings); CheckpointError for no run."""
+    run = members(checkpoints.load_config(parse_model_spec(model)[0]))
+    if any(member.setting for member in run):
+        raise ConfigError(f"an ensemble averages the seeds of one setting; {model} trained a --grid of "
+                          f"settings: train the setting alone to fly its seeds as an ensemble")
+    return [member.index for member in run]
+
+
 def load_ensemble_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Controller, dict[str, Any]]:
     """The "SAC ensemble" column: every member of the run acting as one controller, and where it came from.
 
@@ -171,11 +181,7 @@ def load_ensemble_controller(config: EvalConfig, env_params: EnvParams) -> tuple
     """
     if config.model is None:
         raise ConfigError("an ensemble needs config.model (--model RUN_DIR)")
-    run = members(checkpoints.load_config(parse_model_spec(config.model)[0]))
-    if any(member.setting for member in run):
-        raise ConfigError(f"--ensemble averages the seeds of one setting; {config.model} trained a --grid of "
-                          f"settings: train the setting alone to fly its seeds as an ensemble")
-    models = [load_checked_model(config, env_params, member.index) for member in run]
+    models = [load_checked_model(config, env_params, member) for member in ensemble_members(config.model)]
     params = stack_actor_params([_actor_params(sac, config, env_params) for sac in models])
     source = {"rule": "the mean of the members' commands on each observation", "stochastic": config.stochastic,
               "members": [sac.source for sac in models]}

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import jax
@@ -20,10 +21,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from auvjax.evaluation.controllers import SacModel
-from auvjax.export.to_onnx import INPUT_NAME, require
+from auvjax.export.to_onnx import INPUT_NAME, as_members, require
 from auvjax.policies.base import Policy
 from auvjax.policies.baseline import vehicle_baseline
-from auvjax.sac.actor import make_sac_actor_params, make_sac_policy
+from auvjax.sac.actor import make_ensemble_policy, make_sac_actor_params, make_sac_policy, stack_actor_params
 from auvjax.sac.update import sac_policy_action
 from auvjax.task import autoreset
 from auvjax.task import env as env_lib
@@ -75,18 +76,22 @@ def baseline_observations(env_params: env_lib.EnvParams, key: Key, num_envs: int
     return record_observations(env_params, policy, params, key, num_envs, num_steps, every)
 
 
-def check_observations(model: SacModel, count: int = 1000, seed: int = 0) -> np.ndarray:
-    """`count` (even) observations of the model's training env: half met by the baseline, half by the actor itself.
+def check_observations(model: SacModel | Sequence[SacModel], count: int = 1000, seed: int = 0) -> np.ndarray:
+    """`count` (even) observations of the model's training env: half met by the baseline, half by the actor itself
+    (an ensemble's members: by the ensemble).
 
     Four envs each, over one episode's max_steps, a vector kept every max_steps * 8 / count-th step.
     """
-    env_params = env_lib.make_env_params(model.config.env)
+    models = as_members(model)
+    env_params = env_lib.make_env_params(models[0].config.env)
     num_envs, steps = 4, env_params.max_steps
     every = max(1, steps * 2 * num_envs // count)
     key_baseline, key_sac = jax.random.split(jax.random.key(seed))
-    actor = make_sac_actor_params(model.params, model.batch_stats, env_params.max_command_rad_s)
+    actors = [make_sac_actor_params(m.params, m.batch_stats, env_params.max_command_rad_s) for m in models]
+    policy, actor = ((make_sac_policy(models[0].networks), actors[0]) if len(models) == 1 else
+                     (make_ensemble_policy(models[0].networks), stack_actor_params(actors)))
     by_baseline = baseline_observations(env_params, key_baseline, num_envs, steps, every)
-    by_sac = record_observations(env_params, make_sac_policy(model.networks), actor, key_sac, num_envs, steps, every)
+    by_sac = record_observations(env_params, policy, actor, key_sac, num_envs, steps, every)
     return np.concatenate([by_baseline[: count // 2], by_sac[: count - count // 2]])
 
 
@@ -96,10 +101,13 @@ def _commands(networks: Any, params: Any, batch_stats: Any, max_command_rad_s: A
     return env_lib.scale_action(action, max_command_rad_s)
 
 
-def jax_commands(model: SacModel, obs: np.ndarray) -> np.ndarray:
-    """(B, commands) the JAX actor's deterministic commands [the command's unit] for observations (B, obs_dim)."""
-    scale = jnp.float32(model.config.env.max_command_rad_s)
-    return np.asarray(_commands(model.networks, model.params, model.batch_stats, scale, jnp.asarray(obs, jnp.float32)))
+def jax_commands(model: SacModel | Sequence[SacModel], obs: np.ndarray) -> np.ndarray:
+    """(B, commands) the JAX actor's deterministic commands [the command's unit] for observations (B, obs_dim);
+    an ensemble's members': the mean of their commands (as `make_ensemble_policy`)."""
+    models = as_members(model)
+    scale, vectors = jnp.float32(models[0].config.env.max_command_rad_s), jnp.asarray(obs, jnp.float32)
+    commands = [_commands(m.networks, m.params, m.batch_stats, scale, vectors) for m in models]
+    return np.asarray(commands[0] if len(commands) == 1 else jnp.mean(jnp.stack(commands), axis=0))
 
 
 def make_session(onnx_path: str, threads: int = 1) -> Any:

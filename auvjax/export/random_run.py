@@ -95,10 +95,14 @@ def make_run(out: str | os.PathLike, sac: SacConfig, obs: np.ndarray | None = No
     return config
 
 
-def evaluate_commands(model: str, member: int, obs: np.ndarray, env: EnvConfig = ENV) -> np.ndarray:
-    """What evaluate.py's SAC commands [rad/s] for each observation: its Controller's act, vmapped."""
+def evaluate_commands(model: str, member: int, obs: np.ndarray, env: EnvConfig = ENV,
+                      ensemble: bool = False) -> np.ndarray:
+    """What evaluate.py's SAC commands [rad/s] for each observation: its Controller's act, vmapped (with `ensemble`
+    the run's seeds as one controller, `evaluate.py --ensemble`'s, and `member` not used)."""
     env_params = make_env_params(env)
-    sac, _ = controllers.load_sac_controller(EvalConfig(model=model, member=member, env=env), env_params)
+    config = EvalConfig(model=model, member=member, env=env, ensemble=ensemble)
+    load = controllers.load_ensemble_controller if ensemble else controllers.load_sac_controller
+    sac, _ = load(config, env_params)
     # The SAC reads only the vector of an Observation (sac/actor.py): the other fields stay empty.
     observe = lambda vector: Observation(vector, None, None, None)  # type: ignore[arg-type]
     act = lambda vector: sac.policy.act(sac.params, None, observe(vector), jax.random.key(0))[0]

@@ -7,7 +7,8 @@ meaning (from `auvjax.task.observations.PARTS`), the output's actuators, unit an
 the vehicle's actuator model, `Actuators.output_contract`: a thruster vehicle's thrusters, a fin
 vehicle's rudder, stern planes and propeller with their full scales and signs), the
 control period, the source run and the package versions. Both files are written atomically
-(`results.atomic_write`), the ONNX file first.
+(`results.atomic_write`), the ONNX file first. `export_ensemble` writes a run's seeds as one actor, the
+mean of their commands (`evaluate.py --ensemble`'s controller).
 
 The graph is the deterministic actor, node for node as `sac/networks.Mlp` and `sac/actor` compute
 it: `Mul` by the network's input scale (1 / input_length_scale on the lengths, so it reads the raw
@@ -37,12 +38,13 @@ from __future__ import annotations
 import importlib
 import importlib.metadata
 import os
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from auvjax.config import ConfigError, to_dict
-from auvjax.evaluation.controllers import SacModel, load_sac_model
+from auvjax.evaluation.controllers import SacModel, ensemble_members, load_sac_model
 from auvjax.files import provenance, results
 from auvjax.files.checkpoints import CheckpointError
 from auvjax.sac.networks import BATCH_NORM_EPSILON
@@ -65,10 +67,14 @@ def require(package: str) -> Any:
         raise ConfigError(f"the ONNX export needs the {package} package, which is not installed: {EXTRA}") from error
 
 
-def default_out(model: SacModel) -> str:
-    """RUN_DIR/export/model_<N>_member_<I>.onnx: the export of a run's model N of member I, beside its checkpoints."""
-    source = model.source
-    return os.path.join(source["run_dir"], "export", f"model_{source['model']}_member_{source['seed_index']}.onnx")
+def default_out(model: SacModel | Sequence[SacModel]) -> str:
+    """RUN_DIR/export/model_<N>_member_<I>.onnx: the export of a run's model N of member I, beside its checkpoints;
+    an ensemble's RUN_DIR/export/ensemble_models_<N0>_<N1>_....onnx (member i's model N_i)."""
+    models = as_members(model)
+    source = models[0].source
+    name = (f"model_{source['model']}_member_{source['seed_index']}" if len(models) == 1 else
+            "ensemble_models_" + "_".join(str(m.source["model"]) for m in models))
+    return os.path.join(source["run_dir"], "export", f"{name}.onnx")
 
 
 def output_name(model: SacModel) -> str:
@@ -109,24 +115,66 @@ def check_exportable(model: SacModel) -> None:
         width = size
 
 
-def actor_graph(model: SacModel) -> Any:
-    """The deterministic actor of `model` as an `onnx.ModelProto` (module docstring); CheckpointError if not one."""
-    onnx = require("onnx")
-    from onnx import TensorProto, helper, numpy_helper
+def actor_graph(model: SacModel | Sequence[SacModel]) -> Any:
+    """The deterministic actor of `model` as an `onnx.ModelProto` (module docstring); CheckpointError if not one.
 
-    check_exportable(model)
-    networks, policy, stats = model.networks, model.params.policy, model.batch_stats.policy
+    A sequence of models (an ensemble's members, the same network shapes) gives one graph of all
+    of them, each member's nodes and weights prefixed `member_<i>.`, and their commands' `Mean` as the output:
+    the ensemble `evaluate.py --ensemble` flies."""
+    onnx = require("onnx")
+    from onnx import TensorProto, helper
+
+    models = as_members(model)
+    for member in models:
+        check_exportable(member)
+    first = models[0]
+    if any(m.networks != first.networks for m in models[1:]):
+        raise CheckpointError("cannot export an ensemble of networks of different shapes")
     initializers: list[Any] = []
     nodes: list[Any] = []
+    name = output_name(first)
+    if len(models) == 1:
+        _member_nodes(first, "", name, initializers, nodes)
+    else:
+        commands = [_member_nodes(m, f"member_{i}.", f"member_{i}.command", initializers, nodes)
+                    for i, m in enumerate(models)]
+        nodes.append(helper.make_node("Mean", commands, [name], name=f"Mean_{len(nodes)}"))
+    networks = first.networks
+    graph = helper.make_graph(
+        nodes, "auvjax_sac_actor",
+        [helper.make_tensor_value_info(INPUT_NAME, TensorProto.FLOAT, ["batch", networks.obs_dim])],
+        [helper.make_tensor_value_info(name, TensorProto.FLOAT, ["batch", networks.action_dim])],
+        initializers)
+    described = ", ".join(f"model {m.source['model']} of member {m.source['seed_index']}" for m in models)
+    proto = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], ir_version=IR_VERSION,
+                              producer_name="auvjax", doc_string=f"SAC actor{' ensemble' if len(models) > 1 else ''}: "
+                              f"{described} of {first.source['run_dir']}")
+    onnx.checker.check_model(proto, full_check=True)
+    return proto
+
+
+def as_members(model: SacModel | Sequence[SacModel]) -> list[SacModel]:
+    """A model as the one-member list of an actor, or an ensemble's members; ValueError for none."""
+    models = [model] if isinstance(model, SacModel) else list(model)
+    if not models:
+        raise ValueError("an ensemble needs at least one model")
+    return models
+
+
+def _member_nodes(model: SacModel, prefix: str, output: str, initializers: list[Any], nodes: list[Any]) -> str:
+    """Append one actor's nodes and weights (names prefixed `prefix`), its command named `output`; returns it."""
+    from onnx import helper, numpy_helper
+
+    networks, policy, stats = model.networks, model.params.policy, model.batch_stats.policy
 
     def constant(name: str, value: Any) -> str:
-        initializers.append(numpy_helper.from_array(np.asarray(value, np.float32), name))
-        return name
+        initializers.append(numpy_helper.from_array(np.asarray(value, np.float32), prefix + name))
+        return prefix + name
 
-    def node(op: str, inputs: list[str], output: str | None = None, **attributes: Any) -> str:
-        output = output or f"{op.lower()}_{len(nodes)}"
-        nodes.append(helper.make_node(op, inputs, [output], name=f"{op}_{len(nodes)}", **attributes))
-        return output
+    def node(op: str, inputs: list[str], out: str | None = None, **attributes: Any) -> str:
+        out = out or f"{prefix}{op.lower()}_{len(nodes)}"
+        nodes.append(helper.make_node(op, inputs, [out], name=f"{prefix}{op}_{len(nodes)}", **attributes))
+        return out
 
     def normalise(x: str, layer: str) -> str:
         if not networks.batch_norm:
@@ -148,22 +196,12 @@ def actor_graph(model: SacModel) -> Any:
         x = node("Gemm", [x, *weights])
         x = normalise(x, f"hidden_norm_{i}")
         x = node("LeakyRelu", [x], alpha=float(networks.policy_module.leaky_relu_slope))
-    output = policy["output"]
+    final = policy["output"]
     actions = networks.action_dim  # the output's first half is the mean (SacNetworks.policy_apply)
-    mean = node("Gemm", [x, constant("output.kernel_mean", np.asarray(output["kernel"])[:, :actions]),
-                         constant("output.bias_mean", np.asarray(output["bias"])[:actions])])
+    mean = node("Gemm", [x, constant("output.kernel_mean", np.asarray(final["kernel"])[:, :actions]),
+                         constant("output.bias_mean", np.asarray(final["bias"])[:actions])])
     action = node("Tanh", [mean])  # the normalised action in [-1, 1], sac.distributions.mode
-    node("Mul", [action, constant("max_command_rad_s", model.config.env.max_command_rad_s)], output_name(model))
-    graph = helper.make_graph(
-        nodes, "auvjax_sac_actor",
-        [helper.make_tensor_value_info(INPUT_NAME, TensorProto.FLOAT, ["batch", networks.obs_dim])],
-        [helper.make_tensor_value_info(output_name(model), TensorProto.FLOAT, ["batch", actions])],
-        initializers)
-    proto = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], ir_version=IR_VERSION,
-                              producer_name="auvjax", doc_string=f"SAC actor: model {model.source['model']} of "
-                              f"{model.source['run_dir']}, member {model.source['seed_index']}")
-    onnx.checker.check_model(proto, full_check=True)
-    return proto
+    return node("Mul", [action, constant("max_command_rad_s", model.config.env.max_command_rad_s)], output)
 
 
 def input_entries(model: SacModel) -> list[dict[str, Any]]:
@@ -193,8 +231,13 @@ def export_versions() -> dict[str, Any]:
     return versions
 
 
-def sidecar(model: SacModel, onnx_path: str) -> dict[str, Any]:
-    """What the ONNX file's input and output are, the control period and where the actor came from (JSON-able)."""
+def sidecar(model: SacModel | Sequence[SacModel], onnx_path: str) -> dict[str, Any]:
+    """What the ONNX file's input and output are, the control period and where the actor came from (JSON-able).
+
+    An ensemble's (`actor_graph` of several models) adds "ensemble": how many members and how they combine;
+    its "source" lists each member's source."""
+    models = as_members(model)
+    model = models[0]
     env, sac = model.config.env, model.config.sac
     env_params = make_env_params(env)
     vehicle = env_params.vehicle
@@ -232,12 +275,16 @@ def sidecar(model: SacModel, onnx_path: str) -> dict[str, Any]:
                     "leaky_relu_slope": sac.leaky_relu_slope, "batch_norm": sac.batch_norm,
                     "batch_norm_epsilon": BATCH_NORM_EPSILON if sac.batch_norm else None,
                     "input_length_scale": sac.input_length_scale, "algorithm": sac.algorithm},
-        "source": {**model.source, "env": to_dict(env)},
+        **({} if len(models) == 1 else {"ensemble": {
+            "members": len(models), "combine": "the mean of the members' commands (ONNX Mean), each member's "
+            "max_command_rad_s * tanh(mean(observation))"}}),
+        "source": ({**model.source, "env": to_dict(env)} if len(models) == 1 else
+                   {"run_dir": model.source["run_dir"], "members": [m.source for m in models], "env": to_dict(env)}),
         "versions": export_versions(),
     }
 
 
-def write_export(model: SacModel, out: str) -> tuple[str, str]:
+def write_export(model: SacModel | Sequence[SacModel], out: str) -> tuple[str, str]:
     """Write the ONNX file `out` and its sidecar JSON atomically; returns both paths. ConfigError for a bad `out`."""
     if not out.endswith(".onnx"):
         raise ConfigError(f"--out must name an .onnx file, got {out!r}")
@@ -265,3 +312,15 @@ def export_actor(model_spec: str, member: int, out: str | None = None) -> tuple[
     model = load_sac_model(model_spec, member)
     onnx_path, json_path = write_export(model, default_out(model) if out is None else out)
     return model, onnx_path, json_path
+
+
+def export_ensemble(model_spec: str, out: str | None = None) -> tuple[list[SacModel], str, str]:
+    """Every seed of run `model_spec` as one ONNX actor (`actor_graph` of all members, `ensemble_members`), each
+    at the model `model_spec` selects for it, and its sidecar; returns (the members' models, ONNX path, JSON path).
+
+    Raises as `export_actor`, and ConfigError for a run with a grid.
+    """
+    require("onnx")
+    models = [load_sac_model(model_spec, member) for member in ensemble_members(model_spec)]
+    onnx_path, json_path = write_export(models, default_out(models) if out is None else out)
+    return models, onnx_path, json_path

@@ -84,6 +84,26 @@ def test_export__onnxruntime_matches_the_jax_actor_on_recorded_observations(tmp_
     assert own["full_scale"] <= check.TOLERANCE, own
 
 
+def test_export__an_ensemble_is_one_graph_sending_the_mean_of_its_members_commands(tmp_path, default_run, recorded):
+    run = default_run.out_dir
+    models, onnx_path, json_path = to_onnx.export_ensemble(f"{run}:8")
+    assert onnx_path == os.path.join(run, "export", "ensemble_models_8_8.onnx")
+    ours = check.onnx_commands(check.make_session(onnx_path), recorded)
+    reference = evaluate_commands(f"{run}:8", 0, recorded, ensemble=True)  # evaluate.py --ensemble's controller
+    errors = check.command_errors(ours, reference, ENV.max_command_rad_s)
+    assert errors["full_scale"] <= check.TOLERANCE, errors
+    members = [evaluate_commands(f"{run}:8", member, recorded) for member in (0, 1)]
+    assert check.command_errors(members[0], members[1], ENV.max_command_rad_s)["full_scale"] > 0.01  # two actors
+    np.testing.assert_allclose(ours, (members[0] + members[1]) / 2, atol=check.TOLERANCE * ENV.max_command_rad_s)
+    own = check.command_errors(check.jax_commands(models, recorded), reference, ENV.max_command_rad_s)
+    assert own["full_scale"] <= check.TOLERANCE, own
+    contract = json.loads(Path(json_path).read_text())
+    assert contract["ensemble"]["members"] == 2 and [m["model"] for m in contract["source"]["members"]] == [8, 8]
+    assert [m["seed_index"] for m in contract["source"]["members"]] == [0, 1]
+    graph = onnx.load(onnx_path).graph
+    assert [node.op_type for node in graph.node][-1] == "Mean" and len(graph.output) == 1
+
+
 def test_export__an_eight_thruster_actor_of_the_bluerov2_heavy_matches_too(tmp_path):
     """The BlueROV2 Heavy's actor: 8 commands, its limit and thrusters in the contract, ONNX = JAX."""
     env = EnvConfig(vehicle="bluerov2_heavy", max_steps=200, success_radius=0.5, max_command_rad_s=370.0,
@@ -276,6 +296,17 @@ def test_cli__exports_checks_and_times(load_script, capsys, default_run):
     median = float(re.search(r"median ([0-9.]+) us", out).group(1))
     assert 0 < median < 100_000  # below the 100 ms control period (measured: about 20 us)
     assert os.path.isfile(os.path.join(default_run.out_dir, "export", "model_8_member_1.onnx"))
+
+
+def test_cli__exports_checks_and_times_an_ensemble(load_script, capsys, default_run, tmp_path):
+    code = load_script("export.py").main(["--model", f"{default_run.out_dir}:4", "--ensemble", "--out",
+                                          str(tmp_path / "both.onnx"), "--check-observations", "200",
+                                          "--timing-calls", "20"])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert (f"exported an ensemble of model 4 (member 0, seed 0, 4 episodes); model 4 (member 1, seed 1, 4 episodes) "
+            f"of {default_run.out_dir}") in out
+    assert re.search(r"on 200 observations .* \(ok, tolerance 1e-05\)", out) and (tmp_path / "both.json").is_file()
 
 
 def test_example__an_onnx_episode_flies_as_the_jax_actor_does(tmp_path, default_run):
