@@ -147,6 +147,8 @@ class TrainConfig:
     """Stop when done: end the training once every member has had stop_patience validations in a row with no more failed validation episodes than the PID's and at most this fraction of its mean sum ||u|| (None: train all total_episodes) (auvjax.training.stopping)."""  # noqa: E501 (one-line --help text)
     stop_patience: int = dataclasses.field(default=2, metadata=RESUMABLE)
     """Stop when done: the validations in a row a member must pass (one per checkpoint)."""
+    stop_on: Literal["members", "ensemble"] = dataclasses.field(default="members", metadata=RESUMABLE)
+    """Stop when done on: members = every member alone; ensemble = the seeds as one controller (the mean of their commands, evaluate.py --ensemble), validated on the same episodes into validation_ensemble.csv at each checkpoint (not with a --grid)."""  # noqa: E501 (one-line --help text)
     out_dir: str = dataclasses.field(default="runs/train", metadata=RESUMABLE)
     """Run folder: config, versions, metrics, validation, figures, checkpoints."""
     resume: bool = dataclasses.field(default=False, metadata=RESUMABLE)

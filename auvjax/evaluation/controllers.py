@@ -169,11 +169,24 @@ def ensemble_members(model: str) -> list[int]:
     return [member.index for member in run]
 
 
+def ensemble_spec(model: str) -> str:
+    """The models an ensemble of run `model` flies: `RUN_DIR` (best) of a run validated as an ensemble
+    (train.stop_on ensemble, validation_ensemble.csv) is `RUN_DIR:N`, N the ensemble's best model there by
+    BEST_MODEL_RULE (one model for every member); otherwise `model` as given (`RUN_DIR`: each member's best)."""
+    run_dir, selector = parse_model_spec(model)
+    path = os.path.join(run_dir, selection.ENSEMBLE_VALIDATION_FILE)
+    if selector != "best" or not os.path.isfile(path):
+        return model
+    rows = selection.read_rows(path)
+    return f"{run_dir}:{selection.best_model(rows)['model']}" if rows else model
+
+
 def load_ensemble_controller(config: EvalConfig, env_params: EnvParams) -> tuple[Controller, dict[str, Any]]:
     """The "SAC ensemble" column: every member of the run acting as one controller, and where it came from.
 
     Each member's model is the one `config.model` selects for it (`RUN_DIR`: each member's best
-    validated model). On each observation every member computes its command (its tanh(mean),
+    validated model, or of a run validated as an ensemble its best model there: `ensemble_spec`). On each
+    observation every member computes its command (its tanh(mean),
     or its own sample with `config.stochastic`) and the ensemble sends their mean
     (`auvjax.sac.actor.make_ensemble_policy`): one forward pass per member and step. The source
     lists the members' sources. ConfigError for a run with a grid (its members are different
@@ -181,9 +194,13 @@ def load_ensemble_controller(config: EvalConfig, env_params: EnvParams) -> tuple
     """
     if config.model is None:
         raise ConfigError("an ensemble needs config.model (--model RUN_DIR)")
-    models = [load_checked_model(config, env_params, member) for member in ensemble_members(config.model)]
+    spec = ensemble_spec(config.model)
+    models = [load_checked_model(dataclasses.replace(config, model=spec), env_params, member)
+              for member in ensemble_members(spec)]
     params = stack_actor_params([_actor_params(sac, config, env_params) for sac in models])
     source = {"rule": "the mean of the members' commands on each observation", "stochastic": config.stochastic,
+              "selected_by": (f"best ensemble validation ({selection.BEST_MODEL_RULE})" if spec != config.model
+                              else models[0].source["selected_by"]),
               "members": [sac.source for sac in models]}
     return Controller(ENSEMBLE_LABEL, make_ensemble_policy(models[0].networks), params), source
 

@@ -18,6 +18,10 @@ from scipy import stats
 
 VALIDATION_FILE = "validation.csv"
 PID_VALIDATION_FILE = "validation_pid.json"
+# train.stop_on ensemble: the members as one controller (the mean of their commands), one row per checkpoint with
+# validation.csv's columns, its member and seed ENSEMBLE_MEMBER (none of the members alone).
+ENSEMBLE_VALIDATION_FILE = "validation_ensemble.csv"
+ENSEMBLE_MEMBER = -1
 # Columns of validation.csv. Rates are % of the validation episodes; "diverged" (non-finite state,
 # speed guard or invalid action) is its own outcome, as in the test table, so the four rates sum to 100.
 # "member" is the row's member of the training program (auvjax.config.members; without a grid member i

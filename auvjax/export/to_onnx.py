@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from auvjax.config import ConfigError, to_dict
-from auvjax.evaluation.controllers import SacModel, ensemble_members, load_sac_model
+from auvjax.evaluation.controllers import SacModel, ensemble_members, ensemble_spec, load_sac_model
 from auvjax.files import provenance, results
 from auvjax.files.checkpoints import CheckpointError
 from auvjax.sac.networks import BATCH_NORM_EPSILON
@@ -321,6 +321,7 @@ def export_ensemble(model_spec: str, out: str | None = None) -> tuple[list[SacMo
     Raises as `export_actor`, and ConfigError for a run with a grid.
     """
     require("onnx")
-    models = [load_sac_model(model_spec, member) for member in ensemble_members(model_spec)]
+    spec = ensemble_spec(model_spec)  # a run validated as an ensemble: its best model there, for every member
+    models = [load_sac_model(spec, member) for member in ensemble_members(spec)]
     onnx_path, json_path = write_export(models, default_out(models) if out is None else out)
     return models, onnx_path, json_path

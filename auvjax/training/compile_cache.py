@@ -50,6 +50,7 @@ class Executables:
     init: Callable[[jax.Array], TrainerState]
     run_chunk: Callable[[TrainerState, MemberParams], tuple[TrainerState, IterationMetrics]]
     validate: Callable[[Any, Any], validation.ValidationStats]
+    validate_ensemble: Callable[[Any, Any], validation.ValidationStats] | None = None  # train.stop_on ensemble
 
 
 @functools.lru_cache(maxsize=4)
@@ -64,11 +65,12 @@ def _compile_trainer(compiled: CompiledTrainer, num_members: int) -> tuple[Calla
 
 
 @functools.lru_cache(maxsize=4)
-def _compile_validation(compiled: CompiledTrainer, num_members: int, num_episodes: int, seed: int) -> Callable:
+def _compile_validation(compiled: CompiledTrainer, num_members: int, num_episodes: int, seed: int,
+                        ensemble: bool = False) -> Callable:
     trainer = compiled.trainer
     state = jax.eval_shape(compiled.init, jax.ShapeDtypeStruct((num_members,), jnp.int32))
-    validate = validation.make_sac_validate(trainer.env_params, trainer.networks,
-                                            validation.validation_keys(num_episodes, seed))
+    make = validation.make_ensemble_validate if ensemble else validation.make_sac_validate
+    validate = make(trainer.env_params, trainer.networks, validation.validation_keys(num_episodes, seed))
     return jax.jit(validate).lower(state.sac.params, state.sac.batch_stats).compile()
 
 
@@ -84,7 +86,10 @@ def compile_run(config: TrainConfig, compiled: CompiledTrainer,
     trainer_s = time.perf_counter() - tic
     tic = time.perf_counter()
     validate = _compile_validation(compiled, num_members, config.validation_episodes, config.validation_seed)
-    return Executables(init, run_chunk, validate), {"trainer": trainer_s, "validation": time.perf_counter() - tic}
+    ensemble = (_compile_validation(compiled, num_members, config.validation_episodes, config.validation_seed, True)
+                if config.stop_on == "ensemble" else None)
+    return (Executables(init, run_chunk, validate, ensemble),
+            {"trainer": trainer_s, "validation": time.perf_counter() - tic})
 
 
 def stacked_member_params(run_members: Sequence[Member]) -> MemberParams:

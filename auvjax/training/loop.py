@@ -54,6 +54,9 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     if config.resume and not os.path.isdir(config.out_dir):  # before the compile: a typo fails at once
         raise checkpoints.CheckpointError(f"--resume: run folder {config.out_dir!r} does not exist")
     results.check_run_dir(config.out_dir, "training")
+    if config.stop_on == "ensemble" and config.grid:
+        raise ConfigError("train.stop_on ensemble flies the seeds of one setting as one controller; a --grid "
+                          "trains several settings (stop on members, or train the setting alone)")
     if not config.resume and os.path.isdir(config.out_dir) and checkpoints.list_models(config.out_dir):
         raise ConfigError(f"{config.out_dir!r} already holds a training run; pass --resume to continue it "
                           "or pick another --out-dir")
@@ -77,8 +80,8 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
             run, state = start_run(config, run_members, compiled, executables, log, started)
             run.on_validation = on_validation
             if config.stop_energy_ratio is not None and not run.done:
-                run.stop_rule = StopRule(config.stop_energy_ratio, config.stop_patience, run.pid_row,
-                                         [m.label for m in run.members])
+                judged = ["the ensemble"] if config.stop_on == "ensemble" else [m.label for m in run.members]
+                run.stop_rule = StopRule(config.stop_energy_ratio, config.stop_patience, run.pid_row, judged)
             try:
                 state, interrupted, stopped_by_time_limit = _train_chunks(run, state, executables, stop_after_chunks,
                                                                           progress)

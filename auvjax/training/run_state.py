@@ -27,6 +27,8 @@ from auvjax.config import (
 )
 from auvjax.evaluation import selection
 from auvjax.evaluation.selection import (
+    ENSEMBLE_MEMBER,
+    ENSEMBLE_VALIDATION_FILE,
     PID_VALIDATION_FILE,
     VALIDATION_FIELDS,
     VALIDATION_FIELDS_BEFORE_COUNTS,
@@ -64,6 +66,9 @@ class Run:
     losses_file: MetricFile
     validation_file: MetricFile
     validate: Callable[[Any, Any], validation.ValidationStats]  # (seed-batched SAC params, batch stats)
+    # train.stop_on ensemble: the members as one controller, and its rows' file (validation_ensemble.csv)
+    validate_ensemble: Callable[[Any, Any], validation.ValidationStats] | None
+    ensemble_file: MetricFile | None
     log: Callable[[str], Any]
     started: float  # perf_counter at the start of this command [s]
     chunk: int = 0
@@ -96,23 +101,32 @@ class Run:
         """
         wall_time = self.wall_time()
         tic = time.perf_counter()
-        stats = validation.stats_rows(self.validate(acting_params(state.sac), state.sac.batch_stats))  # blocks
+        params = acting_params(state.sac)
+        stats = validation.stats_rows(self.validate(params, state.sac.batch_stats))  # blocks
+        model = min(self.counts)
+        counts = lambda s: {"env_steps": int(np.asarray(host.env_steps)[s]),
+                            "grad_steps": int(np.asarray(host.grad_steps)[s]), "wall_time_s": round(wall_time, 3)}
+        rows = [{"model": model, "member": s, "seed": seed, **row, **counts(s)}
+                for s, (seed, row) in enumerate(zip(self.seeds, stats, strict=True))]
+        ensemble = None
+        if self.validate_ensemble is not None and self.ensemble_file is not None:
+            (row,) = validation.stats_rows(self.validate_ensemble(params, state.sac.batch_stats))
+            ensemble = {"model": model, "member": ENSEMBLE_MEMBER, "seed": ENSEMBLE_MEMBER, **row, **counts(0)}
+            self.ensemble_file.append([ensemble])
         seconds = time.perf_counter() - tic
         self.validation_s += seconds
-        model = min(self.counts)
-        rows = [{"model": model, "member": s, "seed": seed, **row, "env_steps": int(np.asarray(host.env_steps)[s]),
-                 "grad_steps": int(np.asarray(host.grad_steps)[s]), "wall_time_s": round(wall_time, 3)}
-                for s, (seed, row) in enumerate(zip(self.seeds, stats, strict=True))]
         self.validation_file.append(rows)
         if not is_resume_point:
             self.tensorboard.validation(rows, self.pid_row)
             if self.on_validation is not None and self.on_validation(rows):
                 self.stop_after_validation = True
-            if self.stop_rule is not None and self.stop_rule.update(rows, self.log):
+            judged = rows if ensemble is None else [ensemble]
+            if self.stop_rule is not None and self.stop_rule.update(judged, self.log):
                 self.done = True
         self.log(f"validation of model {model} ({self.config.validation_episodes} episodes, {seconds:.1f} s): "
                  + "; ".join(f"{m.label} {selection.format_row(row)}"
                              for m, row in zip(self.members, rows, strict=True))
+                 + ("" if ensemble is None else f"; the ensemble {selection.format_row(ensemble)}")
                  + f"; PID {selection.format_row(self.pid_row)}")
         return rows
 
@@ -120,6 +134,7 @@ class Run:
         """Validate, then checkpoint `state`; a resume point's validation rows are cut off by its resume."""
         host = jax.device_get(state)
         before = self.validation_file.position()
+        ensemble_before = None if self.ensemble_file is None else self.ensemble_file.position()
         self.validate_checkpoint(state, host, is_resume_point)
         meta = {
             "chunk": self.chunk, "seeds": self.seeds, "episodes": list(self.counts),
@@ -128,7 +143,9 @@ class Run:
             "validation_s": self.validation_s, "milestones": list(milestones),
             "done": {"total_episodes": self.config.total_episodes} if self.done else None,
             "files": {"episodes.csv": self.episodes_file.position(), "losses.csv": self.losses_file.position(),
-                      VALIDATION_FILE: before if is_resume_point else self.validation_file.position()},
+                      VALIDATION_FILE: before if is_resume_point else self.validation_file.position(),
+                      **({} if self.ensemble_file is None else {ENSEMBLE_VALIDATION_FILE: (
+                          ensemble_before if is_resume_point else self.ensemble_file.position())})},
         }
         path = checkpoints.save(self.config.out_dir, host, meta, self.config, prunable=(".buffer",))
         checkpoints.prune(self.config.out_dir, keep=int(meta["episodes_min"]))  # older models keep their networks
@@ -146,7 +163,10 @@ def start_run(config: TrainConfig, run_members: list[Member], compiled: Compiled
                episodes_file=MetricFile(os.path.join(out, "episodes.csv"), EPISODE_FIELDS),
                losses_file=MetricFile(os.path.join(out, "losses.csv"), LOSS_FIELDS),
                validation_file=MetricFile(os.path.join(out, VALIDATION_FILE), VALIDATION_FIELDS),
-               validate=executables.validate, log=log, started=started)
+               validate=executables.validate, validate_ensemble=executables.validate_ensemble,
+               ensemble_file=None if executables.validate_ensemble is None else
+               MetricFile(os.path.join(out, ENSEMBLE_VALIDATION_FILE), VALIDATION_FIELDS),
+               log=log, started=started)
     seeds = run.seeds
     seed_array = jnp.asarray(seeds, jnp.int32)
     has_models = bool(checkpoints.list_models(out))
@@ -164,8 +184,12 @@ def start_run(config: TrainConfig, run_members: list[Member], compiled: Compiled
             run.validation_file = MetricFile(run.validation_file.path, VALIDATION_FIELDS_BEFORE_COUNTS,
                                              drop_extra=True)
             log(f"{VALIDATION_FILE} of {out} predates the failure counts: its new rows keep its columns")
-        metric_files = ((run.episodes_file, "episodes.csv"), (run.losses_file, "losses.csv"),
-                        (run.validation_file, VALIDATION_FILE))
+        metric_files = [(run.episodes_file, "episodes.csv"), (run.losses_file, "losses.csv"),
+                        (run.validation_file, VALIDATION_FILE)]
+        if run.ensemble_file is not None and ENSEMBLE_VALIDATION_FILE in meta["files"]:
+            metric_files.append((run.ensemble_file, ENSEMBLE_VALIDATION_FILE))
+        elif run.ensemble_file is not None:  # a run that stopped on its members until this command
+            run.ensemble_file.create()
         for metric_file, name in metric_files:  # every file checked before any is cut back
             metric_file.check(meta["files"][name])
         for metric_file, name in metric_files:
@@ -197,6 +221,8 @@ def start_run(config: TrainConfig, run_members: list[Member], compiled: Compiled
     run.episodes_file.create()
     run.losses_file.create()
     run.validation_file.create()
+    if run.ensemble_file is not None:
+        run.ensemble_file.create()
     if config.tensorboard:
         run.tensorboard = TensorBoardLog(out, run.members)
         run.tensorboard.config(to_dict(config))

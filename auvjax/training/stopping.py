@@ -11,6 +11,10 @@ whether its results were kept or masked, and only ending the program saves time.
 model is still the one the validation chooses (auvjax.evaluation.selection), which may be an
 earlier model than the stop's.
 
+With train.stop_on ensemble the rule judges one row instead, the members flown as one controller
+(the mean of their commands, `validation.make_ensemble_validate`, validation_ensemble.csv): the
+training ends when the ensemble is done, whatever each member alone would have scored.
+
 The rule counts the validations of one command: a resumed run starts its streaks afresh.
 """
 
@@ -58,8 +62,9 @@ class StopRule:
                     f"{self.energy_ratio:g} x its mean sum||u|| ({format_failures(row)}, "
                     f"{row['mean_sum_u'] / self.pid_row['mean_sum_u']:.2f} x)")
         if self.all_done:
-            log(f"every member is done (models {self.done_at}): the training ends here, before its "
-                "total episodes; --resume with --stop-energy-ratio None and a larger --total-episodes trains on")
+            judged = "every member is" if len(self.labels) > 1 else f"{self.labels[0]} is"
+            log(f"{judged} done (models {self.done_at}): the training ends here, before its total episodes; "
+                "--resume with --stop-energy-ratio None and a larger --total-episodes trains on")
         return self.all_done
 
     def summary(self) -> dict[str, Any]:

@@ -5,8 +5,9 @@ from the test episodes of `evaluate.py`, so choosing a model never looks at the 
 frozen policy (mean action) of every seed of a run is rolled out on them through the one rollout
 (`rollout.rollout_batch`) in one jitted program, vmapped over the seed axis of the parameters,
 and reduced on the device to per-seed counts and means (`ValidationStats`); `stats_rows` turns
-those into the rows of `validation.csv`. Choosing a model from those rows, and the intervals
-across seeds, are `auvjax.evaluation.selection`.
+those into the rows of `validation.csv`. `make_ensemble_validate` validates the members as one
+controller, the mean of their commands (train.stop_on ensemble: validation_ensemble.csv). Choosing
+a model from those rows, and the intervals across seeds, are `auvjax.evaluation.selection`.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from auvjax import metrics, rollout
 from auvjax.evaluation.selection import failure_columns
 from auvjax.policies.base import Policy
 from auvjax.policies.baseline import vehicle_baseline
-from auvjax.sac.actor import make_sac_actor_params, make_sac_policy
+from auvjax.sac.actor import make_ensemble_policy, make_sac_actor_params, make_sac_policy
 from auvjax.sac.networks import SacBatchStats, SacNetworks, SacParams
 from auvjax.task.env import EnvParams
 from auvjax.types import Array, Key
@@ -112,6 +113,19 @@ def make_sac_validate(env_params: EnvParams, networks: SacNetworks,
     def validate(params: SacParams, batch_stats: SacBatchStats) -> ValidationStats:
         actors = jax.vmap(lambda p, b: mean_action_actor(env_params, p, b))(params, batch_stats)
         return validate_policy(env_params, policy, actors, keys)
+
+    return validate
+
+
+def make_ensemble_validate(env_params: EnvParams, networks: SacNetworks,
+                           keys: Key) -> Callable[[SacParams, SacBatchStats], ValidationStats]:
+    """Pure `validate(params, batch_stats) -> ValidationStats (1,)`: the members of seed-batched SAC params as one
+    controller (`make_ensemble_policy`: the mean of their mean-action commands) on the episodes of `keys`."""
+    policy = make_ensemble_policy(networks)
+
+    def validate(params: SacParams, batch_stats: SacBatchStats) -> ValidationStats:
+        actors = jax.vmap(lambda p, b: mean_action_actor(env_params, p, b))(params, batch_stats)
+        return validate_policy(env_params, policy, jax.tree.map(lambda leaf: leaf[None], actors), keys)
 
     return validate
 

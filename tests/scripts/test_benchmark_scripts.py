@@ -8,6 +8,7 @@ benchmark: tests/test_architecture.py). The subprocesses share the suite's compi
 (tests/conftest.py), so a rerun compiles only what changed.
 """
 
+import csv
 import json
 import os
 import re
@@ -168,9 +169,10 @@ RUNS = {
     "validation_cost.py": (["--episodes", "2", "--seeds", "1", "--repeats", "1"], check_validation_cost),
 }
 # Run by the tests below them: time_to_parity.py trains, and selection.py, loitering.py --model, last_weights.py and
-# ensemble.py and safety_filter.py read its run (last_weights.py a second one, with an averaged actor).
+# ensemble.py, ensemble_curve.py and safety_filter.py read its run (last_weights.py a second one, with an averaged
+# actor).
 ON_A_TRAINING = {"time_to_parity.py", "selection.py", "loitering.py", "last_weights.py", "ensemble.py",
-                 "safety_filter.py"}
+                 "ensemble_curve.py", "safety_filter.py"}
 
 
 def test_benchmark_scripts__every_file_is_a_script_run_or_not_with_a_reason():
@@ -258,6 +260,22 @@ def test_ensemble__of_one_member_flies_the_tests_episodes_as_that_member(parity,
                                                                              ("failures", "collisions", "timeouts")]
     assert ensemble["mean_sum_u"] == pytest.approx(alone["mean_sum_u"], rel=1e-4)
     assert "| PID |" in out
+
+
+def test_ensemble_curve__an_ensemble_of_one_validates_as_its_member_did(parity, tmp_path):
+    run_dir = parity[1] / "runs" / "tiny"
+    out = run("ensemble_curve.py", run_dir, "--json", tmp_path / "curve.json", cwd=tmp_path)
+    curve = read_json(tmp_path / "curve.json")
+    validated = {row["model"]: row for row in csv.DictReader((run_dir / "validation.csv").open())}
+    assert [row["model"] for row in curve["rows"]] == [4, 8] == sorted(int(m) for m in validated)
+    for row in curve["rows"]:  # the same episodes, the same reduction: the member's own validation row
+        member = validated[str(row["model"])]
+        assert [row[k] for k in ("episodes", "failures", "collisions", "timeouts")] == [
+            int(member[k]) for k in ("episodes", "failures", "collisions", "timeouts")]
+        assert row["mean_sum_u"] == pytest.approx(float(member["mean_sum_u"]), rel=1e-4)
+        assert row["grad_steps"] == int(member["grad_steps"])
+    assert (curve["done"]["ensemble"] is None) == (curve["done"]["member 0"] is None)
+    assert "ensemble: " in out and "member 0: " in out
 
 
 def test_safety_filter__hands_every_step_or_none_to_the_pid_at_the_margins_extremes(parity, tmp_path):

@@ -7,7 +7,8 @@ import pytest
 from tiny_run import TINY
 
 from auvjax.config import ConfigError, TrainConfig, from_dict, run_config_from_dict, to_dict, vehicle_pid_config
-from auvjax.evaluation.selection import PID_VALIDATION_FILE, with_failure_columns
+from auvjax.evaluation import controllers, selection
+from auvjax.evaluation.selection import ENSEMBLE_VALIDATION_FILE, PID_VALIDATION_FILE, with_failure_columns
 from auvjax.files import results
 from auvjax.training import loop
 from auvjax.training.stopping import StopRule
@@ -100,3 +101,61 @@ def test_a_training_ends_when_done_and_resumes_past_it_only_with_more_episodes(t
     more = loop.run_training(dataclasses.replace(config, resume=True, total_episodes=40), progress=False,
                              log=said.append)
     assert min(more["episodes"]) >= 12 and more["stop_rule"]["done_at"] == [12, 12] and more["models"] == [6, 12]
+
+
+def _easy_pid_run(tmp_path, **changes):
+    """TINY in a fresh folder whose stored PID row every validation beats (the stop's plumbing, not the learner)."""
+    easy = {"success": 0.0, "collision": 0.0, "diverged": 0.0, "timeout": 100.0, "mean_steps": 10.0,
+            "mean_sum_u": 1e12}
+    config = dataclasses.replace(TINY, out_dir=str(tmp_path / "run"), **{"stop_energy_ratio": 0.75, **changes})
+    os.makedirs(config.out_dir)
+    results.write_json_atomic(os.path.join(config.out_dir, PID_VALIDATION_FILE),
+                              {"pid": to_dict(vehicle_pid_config(load_vehicle(config.env.vehicle))), "row": easy})
+    return config
+
+
+@pytest.mark.slow
+def test_a_training_that_stops_on_the_ensemble_validates_it_ends_when_it_is_done_and_resumes_its_file(tmp_path):
+    config = _easy_pid_run(tmp_path, stop_patience=2, stop_on="ensemble")
+    said = []
+    first = loop.run_training(config, progress=False, log=said.append)
+    assert first["stopped_when_done"] and first["stop_rule"]["done_at"] == [12] and first["models"] == [6, 12]
+    assert any(line.startswith("the ensemble is done at model 12") for line in said)
+    assert any(line.startswith("the ensemble is done (models [12])") for line in said)
+    ensemble = selection.read_rows(os.path.join(config.out_dir, ENSEMBLE_VALIDATION_FILE))
+    members = selection.read_rows(os.path.join(config.out_dir, selection.VALIDATION_FILE))
+    assert [(row["model"], row["member"], row["episodes"]) for row in ensemble] == [(6, -1, 4), (12, -1, 4)]
+    assert [row["model"] for row in members] == [6, 6, 12, 12]  # the members are validated as before
+    assert all(row["grad_steps"] == members[2 * i]["grad_steps"] for i, row in enumerate(ensemble))
+    # Resumed with more episodes: the ensemble's file is cut back to the checkpoint and goes on.
+    more = loop.run_training(dataclasses.replace(config, resume=True, total_episodes=30,
+                                                 checkpoint_episodes=(6, 12, 18, 24)), progress=False,
+                             log=said.append)
+    assert more["stop_rule"]["done_at"] == [24] and more["models"] == [6, 12, 18, 24]
+    again = selection.read_rows(os.path.join(config.out_dir, ENSEMBLE_VALIDATION_FILE))
+    assert [row["model"] for row in again] == [6, 12, 18, 24] and again[:2] == ensemble
+    # evaluate.py --ensemble of this run flies its best ensemble model, the same for every member.
+    best = selection.best_model(again)["model"]
+    assert controllers.ensemble_spec(config.out_dir) == f"{config.out_dir}:{best}"
+    assert controllers.ensemble_spec(f"{config.out_dir}:6") == f"{config.out_dir}:6"
+
+
+@pytest.mark.slow
+def test_an_ensemble_of_one_seed_validates_as_that_seed(tmp_path):
+    config = _easy_pid_run(tmp_path, num_seeds=1, stop_energy_ratio=None, stop_on="ensemble")
+    loop.run_training(dataclasses.replace(config, total_episodes=12), progress=False, log=lambda line: None)
+    ensemble = selection.read_rows(os.path.join(config.out_dir, ENSEMBLE_VALIDATION_FILE))
+    members = selection.read_rows(os.path.join(config.out_dir, selection.VALIDATION_FILE))
+    assert len(ensemble) == len(members) == 2
+    for one, alone in zip(ensemble, members, strict=True):
+        assert [one[k] for k in ("model", "episodes", "failures", "timeouts", "collisions", "mean_steps")] == [
+            alone[k] for k in ("model", "episodes", "failures", "timeouts", "collisions", "mean_steps")]
+        assert one["mean_sum_u"] == pytest.approx(alone["mean_sum_u"], rel=1e-5)
+
+
+def test_stop_on_ensemble_is_refused_with_a_grid(tmp_path):
+    config = dataclasses.replace(TINY, out_dir=str(tmp_path / "grid"), grid=("sac.alpha=0.1,0.2",),
+                                 stop_on="ensemble")
+    with pytest.raises(ConfigError, match="stop_on ensemble flies the seeds of one setting"):
+        loop.run_training(config, progress=False, log=lambda line: None)
+    assert not os.path.exists(config.out_dir)

@@ -32,12 +32,12 @@ def test_config__every_train_field_has_a_role_and_run_fields_share_the_compiled_
     roles = {f.name: f.metadata.get("role") for f in dataclasses.fields(TrainConfig)}
     assert all(role in FIELD_ROLES for role in roles.values()), roles
     assert resumable_fields() == ("total_episodes", "checkpoint_episodes", "max_minutes", "stop_energy_ratio",
-                                  "stop_patience", "out_dir", "resume", "check_resources", "tensorboard")
+                                  "stop_patience", "stop_on", "out_dir", "resume", "check_resources", "tensorboard")
     # Every field that is not of role "program" changed at once: the same compiled programs.
     run_only = dataclasses.replace(TINY, seed=7, num_seeds=3, grid=("sac.alpha=0.1,0.2,0.3", "sac.tau=0.01"),
                                    validation_episodes=9, validation_seed=5,
                                    total_episodes=99, checkpoint_episodes=(), max_minutes=1.5, stop_energy_ratio=0.5,
-                                   stop_patience=3, out_dir="elsewhere",
+                                   stop_patience=3, stop_on="ensemble", out_dir="elsewhere",
                                    resume=True, check_resources=False, tensorboard=True)
     assert {name for name in roles if getattr(run_only, name) != getattr(TINY, name)} == {
         name for name, role in roles.items() if role != "program"}
