@@ -262,25 +262,16 @@ PID_HEADER = ("| PID | simple: success (%) | d_delta (m) | steps | Σ‖u‖ (1e
 def test_failures(run: str) -> str:
     """How often each seed's tested model failed on the run's own paired test episodes (RUN/test.json), pooled over
     the seeds with its exact interval, beside the baseline's failures on the same episodes (a sentence)."""
-    metrics = readme.read_test(run)["metrics"]
-    baseline = next(name for name in metrics if not name.startswith("SAC"))
-    count = lambda row, metric: round(float(row["episodes"]) * float(row[metric]) / 100.0)
-    sacs = [row for name, row in metrics.items() if name.startswith("SAC")]
-    failures = [count(row, "collision rate (%)") + count(row, "timeout rate (%)") + count(row, "diverged rate (%)")
-                for row in sacs]
-    episodes = sum(int(row["episodes"]) for row in sacs)
-    low, high = clopper_pearson(sum(failures), episodes)
-    kinds = ", ".join(f"{n} {kind}{'s' if n > 1 else ''}" for kind, metric in
-                      (("collision", "collision rate (%)"), ("timeout", "timeout rate (%)"),
-                       ("diverged", "diverged rate (%)")) if (n := sum(count(row, metric) for row in sacs)))
-    mine = metrics[baseline]
-    theirs = sum(count(mine, metric) for metric in ("collision rate (%)", "timeout rate (%)", "diverged rate (%)"))
+    tail = readme.test_failures(readme.read_test(run)["metrics"])
+    failures, episodes, baseline = tail["per_seed"], tail["episodes"], tail["baseline"]
+    theirs, low, high = tail["baseline_failures"], tail["low"], tail["high"]
+    kinds = ", ".join(f"{n} {kind}{'s' if n > 1 else ''}" for kind, n in tail["kinds"].items() if n)
     as_few = sum(f <= theirs for f in failures)
-    return (f"On its {int(sacs[0]['episodes']):,} paired test episodes per seed the tested models fail "
+    return (f"On its {tail['episodes_per_seed']:,} paired test episodes per seed the tested models fail "
             f"{' / '.join(map(str, failures))} times{f' ({kinds})' if kinds else ''}: "
             f"{100.0 * sum(failures) / episodes:.2f} % [{100 * low:.2f}, {100 * high:.2f}] of the {episodes:,} "
-            f"(exact 95 %); the {baseline} {theirs} times. {as_few} of the {len(sacs)} seeds fail no more often than "
-            f"the {baseline} there.\n")
+            f"(exact 95 %); the {baseline} {theirs} times. {as_few} of the {len(failures)} seeds fail no more often "
+            f"than the {baseline} there.\n")
 
 
 def cost_table(measurements: Sequence[Mapping[str, Any]]) -> str:

@@ -40,6 +40,26 @@ def read_test(run: str) -> dict[str, Any]:
     return test
 
 
+FAILURE_RATES = {"collision": "collision rate (%)", "timeout": "timeout rate (%)", "diverged": "diverged rate (%)"}
+
+
+def test_failures(metrics: Mapping[str, Mapping[str, float]]) -> dict[str, Any]:
+    """The failures of a test's seeds (its "SAC seed ..." columns of metrics.json), each seed's and pooled with the
+    exact 95 % interval, by kind, and the baseline's (its first other column) on the same episodes.
+
+    Each count is its rate's whole number of the column's episodes (the rates were counts / episodes)."""
+    count = lambda row, metric: round(float(row["episodes"]) * float(row[metric]) / 100.0)
+    sacs = [row for name, row in metrics.items() if name.startswith("SAC seed")]
+    baseline = next(name for name in metrics if not name.startswith("SAC"))
+    per_seed = [sum(count(row, metric) for metric in FAILURE_RATES.values()) for row in sacs]
+    episodes = sum(int(row["episodes"]) for row in sacs)
+    low, high = clopper_pearson(sum(per_seed), episodes)
+    return {"per_seed": per_seed, "episodes_per_seed": int(sacs[0]["episodes"]), "episodes": episodes,
+            "kinds": {kind: sum(count(row, metric) for row in sacs) for kind, metric in FAILURE_RATES.items()},
+            "low": low, "high": high, "baseline": baseline,
+            "baseline_failures": sum(count(metrics[baseline], metric) for metric in FAILURE_RATES.values())}
+
+
 def _span(values: Sequence[float], fmt: str) -> str:
     low, high = min(values), max(values)
     return format(low, fmt) if format(low, fmt) == format(high, fmt) else f"{format(low, fmt)} to {format(high, fmt)}"
@@ -54,10 +74,9 @@ def headline(run: str = HEADLINE_RUN, fresh_tail: str = FRESH_TAIL) -> str:
     sacs = [row for name, row in table.items() if name.startswith("SAC seed")]
     saving = [100.0 * (1.0 - row[ENERGY] / pid[ENERGY]) for row in sacs]
     fewer = [100.0 * (1.0 - row[STEPS] / pid[STEPS]) for row in sacs]
-    failed = [round(row["episodes"] * (100.0 - row[SUCCESS]) / 100.0) for row in sacs]
-    pid_failed = round(pid["episodes"] * (100.0 - pid[SUCCESS]) / 100.0)
-    tested = int(sum(row["episodes"] for row in sacs))
-    low, high = clopper_pearson(sum(failed), tested)
+    failures = test_failures(table)
+    failed, pid_failed, tested = failures["per_seed"], failures["baseline_failures"], failures["episodes"]
+    low, high = failures["low"], failures["high"]
     done = summary["stop_rule"]["done_at"]
     stop = (f"train.py's stop (no more failures than the PID's on {summary['validation']['episodes']:,} validation "
             f"episodes, at most {summary['stop_rule']['energy_ratio']:g} x its Σ‖u‖, "
