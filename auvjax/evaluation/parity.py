@@ -40,12 +40,18 @@ def meets(row: Mapping[str, Any], pid: Mapping[str, Any], energy_ratio: float, f
 def first_row(rows: Sequence[Mapping[str, Any]], pid: Mapping[str, Any], energy_ratio: float,
               failure_bar: bool = False, patience: int = 1) -> Mapping[str, Any] | None:
     """The first validation row (by model) that ends `patience` rows in a row which each `meets` the condition."""
-    streak = 0
+    count = 0
     for row in sorted(rows, key=lambda r: r["model"]):
-        streak = streak + 1 if meets(row, pid, energy_ratio, failure_bar) else 0
-        if streak >= patience:
+        count = streak(count, row, pid, energy_ratio, failure_bar)
+        if count >= patience:
             return row
     return None
+
+
+def streak(previous: int, row: Mapping[str, Any], pid: Mapping[str, Any], energy_ratio: float,
+           failure_bar: bool = False) -> int:
+    """The validations in a row that `meets` the condition, after `row`: one more than `previous`, or 0."""
+    return previous + 1 if meets(row, pid, energy_ratio, failure_bar) else 0
 
 
 def reached(row: Mapping[str, Any] | None, compile_s: float) -> dict[str, Any] | None:

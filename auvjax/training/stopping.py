@@ -54,7 +54,8 @@ class StopRule:
     def update(self, rows: Sequence[dict[str, Any]], log: Callable[[str], Any]) -> bool:
         """Count one validation's rows (one per member, in member order); True when every member is done."""
         for member, row in enumerate(rows):
-            self.streaks[member] = self.streaks[member] + 1 if self.meets(row) else 0
+            self.streaks[member] = parity.streak(self.streaks[member], row, self.pid_row, self.energy_ratio,
+                                                 failure_bar=True)
             if self.done_at[member] is None and self.streaks[member] >= self.patience:
                 self.done_at[member] = int(row["model"])
                 log(f"{self.labels[member]} is done at model {row['model']}: {self.patience} validation(s) in a row "
