@@ -47,7 +47,8 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"steps in {summary['wall_time_s']:.1f} s; models {summary['models']} in {config.out_dir}")
     if summary["stopped_when_done"]:
         done_at = summary["stop_rule"]["done_at"] if summary["stop_rule"] else "of an earlier command"
-        print(f"ended when done (--stop-energy-ratio; each seed done at model {done_at}): "
+        judged = "the ensemble" if config.stop_on == "ensemble" else "each seed"
+        print(f"ended when done (--stop-energy-ratio; {judged} done at model {done_at}): "
               f"python train.py --resume --out-dir {config.out_dir} --stop-energy-ratio None --total-episodes N "
               "trains on to N episodes")
     if not summary["finished"]:

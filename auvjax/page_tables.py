@@ -30,8 +30,9 @@ from pathlib import Path
 from typing import Any
 
 from auvjax import readme
+from auvjax.evaluation.controllers import ENSEMBLE_LABEL
 from auvjax.evaluation.paired import baseline_of
-from auvjax.evaluation.selection import clopper_pearson, format_failures
+from auvjax.evaluation.selection import clopper_pearson, failure_columns, format_failures
 from auvjax.experiments.presets import read_preset
 from auvjax.experiments.thesis.study_files import THESIS_FILE, load_thesis, read_json
 
@@ -323,6 +324,51 @@ def ensemble(paths: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def ensemble_curves(path: str) -> str:
+    """Markdown: per run of a benchmarks/ensemble_curve.py collection, where the ensemble and each member first met
+    the stop rule (patience validations in a row), with its updates and env steps per seed, then each checkpoint's
+    failures on the validation episodes (the ensemble's, with its Σ‖u‖ against the PID's, and each member's)."""
+    data = read_json(path, "the ensemble curves")
+    lines = ["| run | judged | done at model | updates per seed | env steps per seed |", "|---|---|---:|---:|---:|"]
+    for name, run in data["runs"].items():
+        for judged, row in run["done"].items():
+            cells = ("never", "", "") if row is None else (
+                str(row["model"]), f"{row['grad_steps']:,}", f"{row['env_steps']:,}")
+            lines.append(f"| {name} | {judged} | " + " | ".join(cells) + " |")
+    lines += ["", "| run | model | updates | the ensemble's failures | its Σ‖u‖ / the PID's | the members' failures |",
+              "|---|---:|---:|---|---:|---|"]
+    for name, run in data["runs"].items():
+        for row in run["rows"]:
+            alone = " / ".join(map(str, row["member_failures"]))
+            lines.append(f"| {name} | {row['model']} | {row['grad_steps']:,} | {format_failures(row)}"
+                         f"{' (meets the rule)' if row['meets'] else ''} | "
+                         f"{row['mean_sum_u'] / run['pid']['mean_sum_u']:.3f} | {alone} |")
+    return "\n".join(lines) + f"\n\n`{path}`, at `{data['commit']}`: {data['machine']}.\n"
+
+
+def ensemble_tests(paths: str) -> str:
+    """Markdown: the "SAC ensemble" column of each test summary (`python -m auvjax.pages --test-summary`) against
+    its baseline on the same episodes: failures by kind with the exact interval, mean Σ‖u‖ and steps."""
+    lines = ["| test episodes | controller | failures | rate (%) [exact 95 %] | mean Σ‖u‖ (1e5 rad/s) | "
+             "against the baseline | mean steps |", "|---|---|---|---:|---:|---:|---:|"]
+    for path in paths.split():
+        test = read_json(path, "the test summary")
+        metrics = test["metrics"]
+        baseline = next(name for name in metrics if not name.startswith("SAC"))
+        for name in (ENSEMBLE_LABEL, baseline):
+            row = metrics[name]
+            counts = {kind: round(float(row["episodes"]) * float(row[metric]) / 100.0)
+                      for kind, metric in readme.FAILURE_RATES.items()}
+            failed = failure_columns(counts, int(row["episodes"]))
+            change = ("" if name == baseline else
+                      f"{100.0 * (row[readme.ENERGY] / metrics[baseline][readme.ENERGY] - 1.0):+.0f} %")
+            lines.append(f"| {int(row['episodes']):,} of seed {test['seed']} | {name} | {format_failures(failed)} | "
+                         f"{100.0 * failed['failures'] / failed['episodes']:.2f} [{failed['failure_low_pct']:.2f}, "
+                         f"{failed['failure_high_pct']:.2f}] | {row[readme.ENERGY]:.3f} | {change} | "
+                         f"{row[readme.STEPS]:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
 def _thesis_spans(thesis: Mapping[str, Any], task: str) -> list[str]:
     first, last = THESIS_TABLES[task]
     tables = [t for t in thesis["tables"] if t["table"].startswith("6.") and first <= int(t["table"][2:]) <= last]
@@ -435,4 +481,5 @@ GENERATORS: dict[str, Callable[..., str]] = {
     "failed_episodes": failed_episodes, "evaluations_table": evaluations_table,
     "baseline_table": baseline_table, "throughput": throughput,
     "validation_failures": validation_failures, "test_failures": test_failures,
-    "cost_of_parity": cost_of_parity, "ensemble": ensemble}
+    "cost_of_parity": cost_of_parity, "ensemble": ensemble, "ensemble_curves": ensemble_curves,
+    "ensemble_tests": ensemble_tests}

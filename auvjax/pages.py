@@ -88,7 +88,9 @@ def _training_line(run: str, summary: Mapping[str, Any]) -> str:
                   f"({summary['compile_s']:.0f} s of it compile)")
     done = (summary.get("stop_rule") or {}).get("done_at")
     if done:
-        costs += f"; seeds done at models {' / '.join(str(model) for model in done)}"
+        judged = "the seeds as one controller (--stop-on ensemble) done at model" if (
+            len(done) == 1 and len(cost) > 1) else "seeds done at models"
+        costs += f"; {judged} {' / '.join(str(model) for model in done)}"
     return f"Training ({run}/summary.json): {costs}.\n"
 
 
@@ -139,11 +141,15 @@ GENERATORS: dict[str, Callable[..., str]] = {"headline": readme.headline, "thesi
                                              **page_tables.GENERATORS}
 
 
-def write_test_summary(evaluation: str, run: str) -> str:
-    """RUN/test.json (`readme.read_test`) from the evaluation folder's metrics.json and seeds.json."""
+def write_test_summary(evaluation: str, run: str, name: str = readme.TEST_FILE) -> str:
+    """RUN/test.json (`readme.read_test`, or RUN/`name`) from the evaluation folder's metrics.json and seeds.json
+    (null for an evaluation of one SAC column, without --all-seeds), with its test episodes' count and seed."""
+    config = read_json(os.path.join(evaluation, "config.json"), "the evaluation's config")
+    seeds = os.path.join(evaluation, "seeds.json")
     test = {"metrics": read_json(os.path.join(evaluation, "metrics.json"), "the evaluation's metrics"),
-            "intervals": read_json(os.path.join(evaluation, "seeds.json"), "the evaluation's seed intervals")}
-    return results.write_json_atomic(os.path.join(run, readme.TEST_FILE), test)
+            "intervals": read_json(seeds, "the evaluation's seed intervals") if os.path.isfile(seeds) else None,
+            "episodes": config["episodes"], "seed": config["seed"]}
+    return results.write_json_atomic(os.path.join(run, name), test)
 
 
 def blocks_of(text: str) -> list[tuple[str, str | None]]:
@@ -180,9 +186,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--check", action="store_true", help="write nothing; exit 1 if a page is not up to date")
     parser.add_argument("--test-summary", nargs=2, metavar=("EVAL_DIR", "RUN"),
                         help="write RUN/test.json from an evaluate.py --all-seeds folder's metrics.json and seeds.json")
+    parser.add_argument("--test-name", default=readme.TEST_FILE,
+                        help=f"with --test-summary: the file's name in RUN (default {readme.TEST_FILE})")
     args = parser.parse_args(argv)
     if args.test_summary:
-        print(f"wrote {write_test_summary(*args.test_summary)}")
+        evaluation, run = args.test_summary
+        print(f"wrote {write_test_summary(evaluation, run, name=args.test_name)}")
         return 0
     stale = []
     for page in args.pages or generated_pages():

@@ -26,6 +26,8 @@ from auvjax.experiments.thesis.study_files import (
 RESULTS = os.path.join("benchmarks", "results")
 HEADLINE_RUN = os.path.join(RESULTS, "default4_tail")  # train.py --seeds 4, then evaluate.py --all-seeds
 FRESH_TAIL = os.path.join(RESULTS, "failures", "model_2966_test10000_seed4242.json")  # a fresh seed's tail
+ENSEMBLE_RUN = os.path.join(RESULTS, "ensemble4")  # train.py --seeds 4 --stop-on ensemble, tested as an ensemble
+ENSEMBLE_TESTS = ("test.json", "test_seed7.json")
 STUDIES = {"text": (os.path.join(RESULTS, "thesis"), "configs/thesis"),
            "code": (CODE_STUDY, "configs/thesis_code")}
 SUCCESS, ENERGY, STEPS = "success rate (%)", "mean sum ||u|| (1e5 rad/s)", "mean steps"
@@ -65,6 +67,24 @@ def _span(values: Sequence[float], fmt: str) -> str:
     return format(low, fmt) if format(low, fmt) == format(high, fmt) else f"{format(low, fmt)} to {format(high, fmt)}"
 
 
+def ensemble_sentence(run: str = ENSEMBLE_RUN, tests: Sequence[str] = ENSEMBLE_TESTS) -> str:
+    """The seeds as one controller: its failures and energy on each test of the run (the "SAC ensemble" column
+    against the PID), and its training's cost."""
+    summary = read_json(os.path.join(run, "summary.json"), "the ensemble's training summary")
+    rows = [(test["metrics"]["SAC ensemble"], test["metrics"]["PID"])
+            for test in (read_json(os.path.join(run, name), "the ensemble's test") for name in tests)]
+    count = lambda row: sum(round(float(row["episodes"]) * float(row[m]) / 100.0) for m in FAILURE_RATES.values())
+    failed, episodes = sum(count(mine) for mine, _ in rows), int(sum(mine["episodes"] for mine, _ in rows))
+    low, high = clopper_pearson(failed, episodes)
+    saving = [100.0 * (1.0 - mine[ENERGY] / pid[ENERGY]) for mine, pid in rows]
+    return (f"The {len(summary['seeds'])} seeds flown as one controller, the mean of their commands (`train.py --seeds "
+            f"{len(summary['seeds'])} --stop-on ensemble`, then `evaluate.py --model runs/train --ensemble`; "
+            f"`{run}/`): {failed} failures in {episodes:,} fresh test episodes ({100.0 * failed / episodes:.2f} % "
+            f"[{100 * low:.2f}, {100 * high:.2f}]), the PID {sum(count(pid) for _, pid in rows)}, with "
+            f"**{_span(saving, '.0f')} % less energy**, after {_span(summary['grad_steps'], ',')} updates and "
+            f"{_span(summary['env_steps'], ',')} env steps per seed.")
+
+
 def headline(run: str = HEADLINE_RUN, fresh_tail: str = FRESH_TAIL) -> str:
     """The headline paragraph: the 4-seed run's test table in words, its failures there with their exact interval,
     its cost and its stop, and the failures of a model nobody tuned on, on fresh episodes."""
@@ -99,8 +119,8 @@ def headline(run: str = HEADLINE_RUN, fresh_tail: str = FRESH_TAIL) -> str:
         f"{sac['failures']} in "
         f"{sac['episodes']:,} ({100 * sac['failures'] / sac['episodes']:.2f} % [{sac['failure_low_pct']:.2f}, "
         f"{sac['failure_high_pct']:.2f}]), the PID {pid_fresh['failures']} "
-        f"([docs/results/failures.md](docs/results/failures.md): where and how it fails). The tables, the harder "
-        f"task and the BlueROV2 Heavy: [docs/results/headline.md](docs/results/headline.md).\n")
+        f"([docs/results/failures.md](docs/results/failures.md): where and how it fails). {ensemble_sentence()} "
+        f"The tables, the harder task and the BlueROV2 Heavy: [docs/results/headline.md](docs/results/headline.md).\n")
 
 
 Mark = tuple[str | None, Sequence[str]]  # a finding's status (yes, partly, no, untestable, None: not run), and

@@ -19,15 +19,18 @@ from __future__ import annotations
 import argparse
 import json
 import os
+from pathlib import Path
 
 import jax
 
 from auvjax.config import EvalConfig
 from auvjax.evaluation import parity, selection
 from auvjax.evaluation.controllers import load_ensemble_controller
-from auvjax.files import checkpoints, results
+from auvjax.files import checkpoints, provenance, results
 from auvjax.task.env import make_env_params
 from auvjax.training import validation
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def main() -> None:
@@ -50,7 +53,8 @@ def main() -> None:
         stats = validate(env_params, ensemble.policy, jax.tree.map(lambda x: x[None], ensemble.params), keys)
         mine = [r for r in members if r["model"] == model]
         row = {"model": model, **validation.stats_rows(stats)[0], "grad_steps": mine[0]["grad_steps"] if mine else None,
-               "env_steps": mine[0]["env_steps"] if mine else None}
+               "env_steps": mine[0]["env_steps"] if mine else None,
+               "member_failures": [r["failures"] for r in sorted(mine, key=lambda r: r["member"])]}
         row["meets"] = parity.meets(row, pid, ratio, failure_bar=True)
         rows.append(row)
         alone = ", ".join(f"{r['failures']} ({r['mean_sum_u'] / pid['mean_sum_u']:.2f} x)" for r in mine)
@@ -69,7 +73,8 @@ def main() -> None:
         print(f"{name}: " + ("never" if row is None else
                              f"model {row['model']}, {row['grad_steps']:,} updates, {row['env_steps']:,} env steps"))
     if args.json:
-        results.write_json_atomic(args.json, {"run_dir": args.run_dir, "pid": pid, "energy_ratio": ratio,
+        results.write_json_atomic(args.json, {"run_dir": args.run_dir, "commit": provenance.git_commit(REPO),
+                                              "cpu": provenance.cpu_info(), "pid": pid, "energy_ratio": ratio,
                                               "patience": patience, "rows": rows,
                                               "done": {k: v and dict(v) for k, v in done.items()}})
 

@@ -67,9 +67,13 @@ def test_pages__the_test_summary_is_an_evaluations_two_files_in_one(tmp_path):
     evaluation.mkdir()
     (evaluation / "metrics.json").write_text(json.dumps({"PID": {"episodes": 3.0}}))
     (evaluation / "seeds.json").write_text(json.dumps({"models": [], "metrics": {}}))
+    (evaluation / "config.json").write_text(json.dumps({"episodes": 3, "seed": 7}))
     assert pages.main(["--test-summary", str(evaluation), str(tmp_path)]) == 0
     assert json.loads((tmp_path / "test.json").read_text()) == {
-        "metrics": {"PID": {"episodes": 3.0}}, "intervals": {"models": [], "metrics": {}}}
+        "metrics": {"PID": {"episodes": 3.0}}, "intervals": {"models": [], "metrics": {}}, "episodes": 3, "seed": 7}
+    (evaluation / "seeds.json").unlink()  # an evaluation of one SAC column (no --all-seeds): no intervals
+    assert pages.main(["--test-summary", str(evaluation), str(tmp_path), "--test-name", "one.json"]) == 0
+    assert json.loads((tmp_path / "one.json").read_text())["intervals"] is None
     (tmp_path / "test.json").write_text(json.dumps({"metrics": {}}))
     with pytest.raises(ValueError, match="test.json is not a test summary"):
         pages.seeds_table(str(tmp_path))
@@ -166,6 +170,36 @@ def test_pages__the_ensemble_table_has_each_files_rows_against_its_pid(tmp_path)
                         "| -30 % | 150.0 |")
     assert table[3].startswith("| 2,000 of seed 7 | PID | 0 failures of 2000 |") and "|  |" in table[3]
     assert table[4].startswith("| 2,000 of seed 7 | SAC seed 0 | 2 failures (collision 2) of 2000 | 0.10 [")
+
+
+def test_pages__the_ensemble_tests_count_the_ensembles_failures_from_its_rates(tmp_path):
+    column = lambda collisions, timeouts, energy: {"episodes": 2000.0, "collision rate (%)": collisions / 20.0,
+                                                   "timeout rate (%)": timeouts / 20.0, "diverged rate (%)": 0.0,
+                                                   ENERGY: energy, STEPS: 190.0}
+    file = tmp_path / "test.json"
+    file.write_text(json.dumps({"episodes": 2000, "seed": 7, "intervals": None, "metrics": {
+        "PID": column(0, 1, 1.0), "SAC seed 0": column(5, 5, 0.5), "SAC ensemble": column(2, 1, 0.75)}}))
+    table = page_tables.ensemble_tests(str(file)).splitlines()
+    assert len(table) == 4  # the ensemble and the baseline, not the seeds
+    assert table[2] == ("| 2,000 of seed 7 | SAC ensemble | 3 failures (collision 2, timeout 1) of 2000 | 0.15 [0.03, "
+                        "0.44] | 0.750 | -25 % | 190.0 |")
+    assert table[3].startswith("| 2,000 of seed 7 | PID | 1 failures (timeout 1) of 2000 | 0.05 [")
+
+
+def test_pages__the_ensemble_curves_give_each_runs_stops_and_checkpoints(tmp_path):
+    row = lambda model, failures, meets: {"model": model, "grad_steps": 10 * model, "env_steps": 640 * model,
+                                          "episodes": 2000, "failures": failures, "collisions": 0, "divergences": 0,
+                                          "timeouts": failures, "mean_sum_u": 50.0, "meets": meets,
+                                          "member_failures": [failures + 1, 0]}
+    file = tmp_path / "curves.json"
+    file.write_text(json.dumps({"commit": "abc1234", "machine": "a 2-core machine", "runs": {"simple": {
+        "pid": {"mean_sum_u": 100.0}, "rows": [row(100, 3, False), row(200, 0, True)],
+        "done": {"ensemble": row(200, 0, True), "member 0": None}}}}))
+    table = page_tables.ensemble_curves(str(file)).splitlines()
+    assert table[2:4] == ["| simple | ensemble | 200 | 2,000 | 128,000 |", "| simple | member 0 | never |  |  |"]
+    assert table[7] == "| simple | 100 | 1,000 | 3 failures (timeout 3) of 2000 | 0.500 | 4 / 0 |"
+    assert table[8] == "| simple | 200 | 2,000 | 0 failures of 2000 (meets the rule) | 0.500 | 1 / 0 |"
+    assert table[-1] == f"`{file}`, at `abc1234`: a 2-core machine."
 
 
 def test_pages__the_pid_table_has_each_variant_on_both_tasks_and_the_thesiss_span(tmp_path):
