@@ -296,14 +296,19 @@ def cost_table(measurements: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def cost_of_parity(path: str) -> str:
-    """The cost table of a time_to_parity.py JSON file, with the machine it records (and its commit, if it does)."""
-    data = read_json(path, "the time-to-parity measurements")
-    cpu = data.get("cpu", {})
-    machine = f"{cpu.get('model') or cpu.get('processor') or 'an unnamed CPU'}" + (
-        " with AVX-512" if cpu.get("avx512f") else "") + f", {cpu.get('logical_cpus', '?')} logical CPUs"
-    commit = f" at `{data['commit']}`" if data.get("commit") else ""
-    return cost_table(data["measurements"]) + f"\n`{path}`: measured on {machine}{commit}.\n"
+def cost_of_parity(paths: str) -> str:
+    """The cost table of one or more time_to_parity.py JSON files (space-separated), their rows in one table, then
+    the machine each file records (and its commit, if it does)."""
+    measurements, sources = [], []
+    for path in paths.split():
+        data = read_json(path, "the time-to-parity measurements")
+        cpu = data.get("cpu", {})
+        machine = f"{cpu.get('model') or cpu.get('processor') or 'an unnamed CPU'}" + (
+            " with AVX-512" if cpu.get("avx512f") else "") + f", {cpu.get('logical_cpus', '?')} logical CPUs"
+        commit = f" at `{data['commit']}`" if data.get("commit") else ""
+        measurements += data["measurements"]
+        sources.append(f"`{path}`: measured on {machine}{commit}.\n")
+    return cost_table(measurements) + "\n" + "".join(sources)
 
 
 def ensemble(paths: str) -> str:

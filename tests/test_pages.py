@@ -153,6 +153,12 @@ def test_pages__the_cost_table_gives_each_milestones_seeds_and_medians(tmp_path)
                         "| 1/3, 6,000 / 384,000 / 60 |")
     assert table[3] == "| never | 50 | 0/1 | 0/1 | 0/1 |"
     assert table[-1] == f"`{file}`: measured on AMD EPYC with AVX-512, 2 logical CPUs at `abc1234`."
+    other = tmp_path / "more.json"
+    other.write_text(json.dumps({"cpu": {"processor": "x86_64", "logical_cpus": 16}, "measurements": [
+        {"name": "narrow", "updates_per_s": 400.0, "seeds": [{"parity": at(500), "bar": None, "done": None}]}]}))
+    both = page_tables.cost_of_parity(f"{file} {other}").splitlines()
+    assert both[4] == "| narrow | 400 | 1/1, 500 / 32,000 / 5 | 0/1 | 0/1 |"
+    assert both[-2:] == [table[-1], f"`{other}`: measured on x86_64, 16 logical CPUs."]
 
 
 def test_pages__the_ensemble_table_has_each_files_rows_against_its_pid(tmp_path):

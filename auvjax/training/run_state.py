@@ -117,7 +117,7 @@ class Run:
         self.validation_s += seconds
         self.validation_file.append(rows)
         if not is_resume_point:
-            self.tensorboard.validation(rows, self.pid_row)
+            self.tensorboard.validation(rows if ensemble is None else [*rows, ensemble], self.pid_row)
             if self.on_validation is not None and self.on_validation(rows):
                 self.stop_after_validation = True
             judged = rows if ensemble is None else [ensemble]
@@ -211,7 +211,8 @@ def start_run(config: TrainConfig, run_members: list[Member], compiled: Compiled
         for row in run.episodes_file.read():
             run.successes[int(row["member"])].append(int(row["success"]))
         if config.tensorboard:  # drop what was logged after the checkpoint, as the CSVs were cut back
-            run.tensorboard = TensorBoardLog(out, run.members, purge_steps=[n + 1 for n in meta["env_steps"]])
+            run.tensorboard = TensorBoardLog(out, run.members, purge_steps=[n + 1 for n in meta["env_steps"]],
+                                             ensemble=run.ensemble_file is not None)
         log(f"resumed {out} from model {meta['episodes_min']} (chunk {run.chunk}, episodes per seed {run.counts})")
         return run, state
     if os.path.exists(run.episodes_file.path):  # a run that stopped before its first checkpoint: nothing to keep
@@ -224,7 +225,7 @@ def start_run(config: TrainConfig, run_members: list[Member], compiled: Compiled
     if run.ensemble_file is not None:
         run.ensemble_file.create()
     if config.tensorboard:
-        run.tensorboard = TensorBoardLog(out, run.members)
+        run.tensorboard = TensorBoardLog(out, run.members, ensemble=run.ensemble_file is not None)
         run.tensorboard.config(to_dict(config))
     run.pid_row = measure_pid_row(config, trainer, log)
     run.counts, run.successes = [0] * len(seeds), [[] for _ in seeds]

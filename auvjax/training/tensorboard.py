@@ -8,9 +8,11 @@ chunk's mean losses (`loss/...`) and rates (`rate/env_steps_per_s`, `rate/update
 each validation (`validation/success`, `validation/collision`, `validation/timeout`,
 `validation/mean_steps`, `validation/mean_sum_u`, `validation/model`, and the PID's success and
 sum ||u|| on the same episodes as `validation/pid_success`, `validation/pid_mean_sum_u`), and the
-run's config as text. A resume opens the writers with `purge_step` just after the checkpoint's env
-steps, so TensorBoard drops what the interrupted command logged after the checkpoint (the CSVs
-are cut back the same way); the provisional validation of a Ctrl-C checkpoint is not logged.
+run's config as text. A run that stops on the ensemble (`--stop-on ensemble`) also has a run
+`ensemble`: the seeds flown as one controller, its validation scalars on member 0's env steps. A
+resume opens the writers with `purge_step` just after the checkpoint's env steps, so TensorBoard
+drops what the interrupted command logged after the checkpoint (the CSVs are cut back the same
+way); the provisional validation of a Ctrl-C checkpoint is not logged.
 Open with `tensorboard --logdir OUT_DIR/tensorboard`.
 The writer is tensorboardX; the extra `[tensorboard]` installs it and TensorBoard itself.
 """
@@ -24,8 +26,10 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from auvjax.config import ConfigError, Member
+from auvjax.evaluation.selection import ENSEMBLE_MEMBER
 
 TENSORBOARD_DIR = "tensorboard"
+ENSEMBLE_RUN = "ensemble"  # the run of the validation rows of the seeds as one controller
 OUTCOMES = ("success", "collision", "timeout", "diverged")
 VALIDATION_SCALARS = ("success", "collision", "timeout", "mean_steps", "mean_sum_u")
 
@@ -39,9 +43,11 @@ def _summary_writer():
 
 
 class TensorBoardLog:
-    """One tensorboardX writer per member (config.Member); with no writers (tensorboard off) it does nothing."""
+    """One tensorboardX writer per member (config.Member), and one for the ensemble's rows (member ENSEMBLE_MEMBER)
+    when `ensemble`; with no writers (tensorboard off) it does nothing."""
 
-    def __init__(self, out_dir: str | None, members: Sequence[Member], purge_steps: Sequence[int] | None = None):
+    def __init__(self, out_dir: str | None, members: Sequence[Member], purge_steps: Sequence[int] | None = None,
+                 ensemble: bool = False):
         self.writers: dict[int, Any] = {}
         if out_dir is None:
             return
@@ -54,6 +60,10 @@ class TensorBoardLog:
             name = f"member_{member.index}" if member.setting else f"seed_{member.seed}"
             self.writers[member.index] = writer_class(os.path.join(out_dir, TENSORBOARD_DIR, name), purge_step=purge,
                                                       filename_suffix=suffix)
+        if ensemble:  # its rows count member 0's env steps
+            purge = None if purge_steps is None else int(purge_steps[0])
+            self.writers[ENSEMBLE_MEMBER] = writer_class(os.path.join(out_dir, TENSORBOARD_DIR, ENSEMBLE_RUN),
+                                                         purge_step=purge, filename_suffix=suffix)
 
     def config(self, config: Mapping[str, Any]) -> None:
         text = "```\n" + json.dumps(config, indent=2, default=str) + "\n```"
@@ -90,7 +100,7 @@ class TensorBoardLog:
             writer.flush()
 
     def validation(self, rows: Sequence[Mapping[str, Any]], pid: Mapping[str, float]) -> None:
-        """Rows of validation.csv (model, member, metrics, env_steps) and the PID's row."""
+        """Rows of validation.csv or validation_ensemble.csv (model, member, metrics, env_steps) and the PID's row."""
         for row in rows:
             writer = self.writers.get(int(row["member"]))
             if writer is None:

@@ -116,7 +116,7 @@ def _easy_pid_run(tmp_path, **changes):
 
 @pytest.mark.slow
 def test_a_training_that_stops_on_the_ensemble_validates_it_ends_when_it_is_done_and_resumes_its_file(tmp_path):
-    config = _easy_pid_run(tmp_path, stop_patience=2, stop_on="ensemble")
+    config = _easy_pid_run(tmp_path, stop_patience=2, stop_on="ensemble", tensorboard=True)
     said = []
     first = loop.run_training(config, progress=False, log=said.append)
     assert first["stopped_when_done"] and first["stop_rule"]["done_at"] == [12] and first["models"] == [6, 12]
@@ -134,6 +134,13 @@ def test_a_training_that_stops_on_the_ensemble_validates_it_ends_when_it_is_done
     assert more["stop_rule"]["done_at"] == [24] and more["models"] == [6, 12, 18, 24]
     again = selection.read_rows(os.path.join(config.out_dir, ENSEMBLE_VALIDATION_FILE))
     assert [row["model"] for row in again] == [6, 12, 18, 24] and again[:2] == ensemble
+    # TensorBoard has the ensemble as a run of its own, each kept row once (the resume purged nothing kept).
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+    events = EventAccumulator(os.path.join(config.out_dir, "tensorboard", "ensemble"))
+    events.Reload()
+    logged = events.Scalars("validation/success")
+    assert [(e.step, e.value) for e in logged] == [(row["env_steps"], pytest.approx(row["success"])) for row in again]
+    assert sorted(os.listdir(os.path.join(config.out_dir, "tensorboard"))) == ["ensemble", "seed_0", "seed_1"]
     # evaluate.py --ensemble of this run flies its best ensemble model, the same for every member.
     best = selection.best_model(again)["model"]
     assert controllers.ensemble_spec(config.out_dir) == f"{config.out_dir}:{best}"
