@@ -56,6 +56,31 @@ def fail(message: str, code: int = 2) -> NoReturn:
 
 INTERRUPTED = 130  # a command stopped by Ctrl-C (the shell's 128 + SIGINT)
 BROKEN_PIPE = 141  # a command whose reader closed its stdout (the shell's 128 + SIGPIPE)
+_IGNORED_CTRL_C: list[bool] = []  # Ctrl-Cs whose KeyboardInterrupt Python ignored (see run_script)
+
+
+def _keep_ignored_ctrl_c(hook: Callable[[Any], Any]) -> Callable[[Any], Any]:
+    """sys.unraisablehook that keeps an ignored KeyboardInterrupt for raise_ignored_ctrl_c, the rest to `hook`."""
+    def unraisable(report: Any) -> None:
+        if isinstance(report.exc_value, KeyboardInterrupt):
+            _IGNORED_CTRL_C.append(True)
+        else:
+            hook(report)
+    return unraisable
+
+
+def raise_ignored_ctrl_c() -> None:
+    """Raise the KeyboardInterrupt of a Ctrl-C that Python ignored since run_script started, if there was one.
+
+    Python raises a Ctrl-C's KeyboardInterrupt in whatever Python code runs next; when that is a
+    garbage-collector callback (jax's `_xla_gc_callback`, during a compile) or a `__del__`, Python
+    prints "Exception ignored" and goes on, and the Ctrl-C is lost: a fresh-clone CI run saw train.py,
+    interrupted mid-compile, train to its end and exit 0. Long commands call this where they would
+    start work a Ctrl-C should have stopped (train.py: after the compile, before the chunk loop).
+    """
+    if _IGNORED_CTRL_C:
+        _IGNORED_CTRL_C.clear()
+        raise KeyboardInterrupt
 
 
 def run_script(main: Callable[[], int], stopped: str = "stopped (Ctrl-C)") -> NoReturn:
@@ -69,8 +94,10 @@ def run_script(main: Callable[[], int], stopped: str = "stopped (Ctrl-C)") -> No
     Nothing is lost by skipping the teardown: every file auvjax writes is written atomically and a
     checkpoint is complete before main returns (the run lock is the kernel's, dropped at exit).
     A reader that closes the pipe early (`train.py --help | head`) ends the command quietly with the
-    shell's code for SIGPIPE rather than a BrokenPipeError traceback.
+    shell's code for SIGPIPE rather than a BrokenPipeError traceback. A Ctrl-C whose KeyboardInterrupt
+    Python ignores (raise_ignored_ctrl_c) is kept, not printed, for the command to raise.
     """
+    sys.unraisablehook = _keep_ignored_ctrl_c(sys.unraisablehook)
     try:
         code = main()
     except KeyboardInterrupt:

@@ -26,6 +26,7 @@ from typing import Any
 import jax
 from tqdm import tqdm
 
+from auvjax.cli import raise_ignored_ctrl_c
 from auvjax.config import ConfigError, TrainConfig, format_setting, members
 from auvjax.files import checkpoints, results
 from auvjax.learning.replay_buffer import buffer_bytes
@@ -68,6 +69,7 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     else:
         log("resources not checked (--no-check-resources)")
     executables, compile_s = compile_run(config, compiled, len(run_members))
+    raise_ignored_ctrl_c()  # a Ctrl-C during the compile that Python ignored: stop before anything is written
     log(f"compiled init and chunk in {compile_s['trainer']:.1f} s, the validation in {compile_s['validation']:.1f} s")
     num_members = len(run_members)
     obs_dim = compiled.trainer.env_params.obs_dim

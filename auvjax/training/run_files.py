@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from auvjax.cli import raise_ignored_ctrl_c
 from auvjax.files import checkpoints, results
 from auvjax.learning.trainer import IterationMetrics
 from auvjax.metrics import outcome_name
@@ -123,11 +124,15 @@ def successes_per_block(successes: Sequence[int]) -> list[int]:
 
 @contextlib.contextmanager
 def stop_on_interrupt() -> Iterator[Callable[[], bool]]:
-    """Turn the first Ctrl-C into a stop request honoured after the running chunk; a second one aborts."""
+    """Turn the first Ctrl-C into a stop request honoured after the running chunk; a second one aborts.
+
+    A Ctrl-C that came before (during the compile or the PID's validation) and that Python ignored
+    raises its KeyboardInterrupt here, before the first chunk (auvjax.cli.raise_ignored_ctrl_c)."""
     requested: list[bool] = []
     if threading.current_thread() is not threading.main_thread():
         yield lambda: False
         return
+    raise_ignored_ctrl_c()
 
     def handler(signum, frame):
         if requested:

@@ -78,6 +78,23 @@ def test_run_script__a_ctrl_c_anywhere_is_one_line_and_exit_130(tmp_path):
     assert process.returncode == 130 and output.strip() == "stopped (Ctrl-C): test"
 
 
+def test_run_script__a_ctrl_c_that_python_ignores_is_kept_and_raised_where_the_command_asks(tmp_path):
+    # A fresh-clone CI run saw train.py's Ctrl-C land in jax's garbage-collector callback mid-compile:
+    # Python printed "Exception ignored ... KeyboardInterrupt", and the training ran to its end with exit 0.
+    code = ("import time\nfrom auvjax.cli import raise_ignored_ctrl_c, run_script\n"
+            "class Slow:\n    def __del__(self):\n        time.sleep(60)\n"
+            "def main():\n    print('ready', flush=True)\n    Slow()\n"
+            "    print('went on', flush=True)\n    raise_ignored_ctrl_c()\n    print('not stopped', flush=True)\n"
+            "    return 0\n"
+            "run_script(main, 'stopped (Ctrl-C): test')\n")
+    process = _popen_with_ctrl_c(["-c", code], str(tmp_path))
+    assert process.stdout.readline().strip() == "ready"
+    process.send_signal(2)  # lands in __del__, where Python ignores what is raised
+    output, _ = process.communicate(timeout=60)
+    assert process.returncode == 130, output
+    assert output.split() == ["went", "on", "stopped", "(Ctrl-C):", "test"], output  # no "Exception ignored"
+
+
 @pytest.mark.slow
 def test_train__ctrl_c_during_the_compile_is_one_line_and_exit_130_not_a_traceback_or_a_crash(tmp_path):
     # Measured before run_script: a KeyboardInterrupt traceback, then SIGSEGV in the interpreter's teardown.
