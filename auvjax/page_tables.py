@@ -362,9 +362,7 @@ def ensemble_tests(paths: str) -> str:
         baseline = next(name for name in metrics if not name.startswith("SAC"))
         for name in (ENSEMBLE_LABEL, baseline):
             row = metrics[name]
-            counts = {kind: round(float(row["episodes"]) * float(row[metric]) / 100.0)
-                      for kind, metric in readme.FAILURE_RATES.items()}
-            failed = failure_columns(counts, int(row["episodes"]))
+            failed = failure_columns(readme.column_failures(row), int(row["episodes"]))
             change = ("" if name == baseline else
                       f"{100.0 * (row[readme.ENERGY] / metrics[baseline][readme.ENERGY] - 1.0):+.0f} %")
             lines.append(f"| {int(row['episodes']):,} of seed {test['seed']} | {name} | {format_failures(failed)} | "

@@ -45,21 +45,26 @@ def read_test(run: str) -> dict[str, Any]:
 FAILURE_RATES = {"collision": "collision rate (%)", "timeout": "timeout rate (%)", "diverged": "diverged rate (%)"}
 
 
+def column_failures(row: Mapping[str, float]) -> dict[str, int]:
+    """{kind: episodes} of a metrics.json column: each rate's whole number of the column's episodes (the rates
+    were counts / episodes)."""
+    return {kind: round(float(row["episodes"]) * float(row[metric]) / 100.0) for kind, metric in FAILURE_RATES.items()}
+
+
 def test_failures(metrics: Mapping[str, Mapping[str, float]]) -> dict[str, Any]:
     """The failures of a test's seeds (its "SAC seed ..." columns of metrics.json), each seed's and pooled with the
-    exact 95 % interval, by kind, and the baseline's (its first other column) on the same episodes.
-
-    Each count is its rate's whole number of the column's episodes (the rates were counts / episodes)."""
-    count = lambda row, metric: round(float(row["episodes"]) * float(row[metric]) / 100.0)
-    sacs = [row for name, row in metrics.items() if name.startswith("SAC seed")]
+    exact 95 % interval, by kind, and the baseline's (its first other column) on the same episodes
+    (`column_failures`)."""
+    sacs = [column_failures(row) for name, row in metrics.items() if name.startswith("SAC seed")]
+    episodes_per_seed = [int(row["episodes"]) for name, row in metrics.items() if name.startswith("SAC seed")]
     baseline = next(name for name in metrics if not name.startswith("SAC"))
-    per_seed = [sum(count(row, metric) for metric in FAILURE_RATES.values()) for row in sacs]
-    episodes = sum(int(row["episodes"]) for row in sacs)
+    per_seed = [sum(counts.values()) for counts in sacs]
+    episodes = sum(episodes_per_seed)
     low, high = clopper_pearson(sum(per_seed), episodes)
-    return {"per_seed": per_seed, "episodes_per_seed": int(sacs[0]["episodes"]), "episodes": episodes,
-            "kinds": {kind: sum(count(row, metric) for row in sacs) for kind, metric in FAILURE_RATES.items()},
+    return {"per_seed": per_seed, "episodes_per_seed": episodes_per_seed[0], "episodes": episodes,
+            "kinds": {kind: sum(counts[kind] for counts in sacs) for kind in FAILURE_RATES},
             "low": low, "high": high, "baseline": baseline,
-            "baseline_failures": sum(count(metrics[baseline], metric) for metric in FAILURE_RATES.values())}
+            "baseline_failures": sum(column_failures(metrics[baseline]).values())}
 
 
 def _span(values: Sequence[float], fmt: str) -> str:
@@ -73,7 +78,7 @@ def ensemble_sentence(run: str = ENSEMBLE_RUN, tests: Sequence[str] = ENSEMBLE_T
     summary = read_json(os.path.join(run, "summary.json"), "the ensemble's training summary")
     rows = [(test["metrics"]["SAC ensemble"], test["metrics"]["PID"])
             for test in (read_json(os.path.join(run, name), "the ensemble's test") for name in tests)]
-    count = lambda row: sum(round(float(row["episodes"]) * float(row[m]) / 100.0) for m in FAILURE_RATES.values())
+    count = lambda row: sum(column_failures(row).values())
     failed, episodes = sum(count(mine) for mine, _ in rows), int(sum(mine["episodes"] for mine, _ in rows))
     low, high = clopper_pearson(failed, episodes)
     saving = [100.0 * (1.0 - mine[ENERGY] / pid[ENERGY]) for mine, pid in rows]
