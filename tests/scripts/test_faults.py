@@ -82,14 +82,14 @@ def test_run_script__a_ctrl_c_that_python_ignores_is_kept_and_raised_where_the_c
     # A fresh-clone CI run saw train.py's Ctrl-C land in jax's garbage-collector callback mid-compile:
     # Python printed "Exception ignored ... KeyboardInterrupt", and the training ran to its end with exit 0.
     code = ("import time\nfrom auvjax.cli import raise_ignored_ctrl_c, run_script\n"
-            "class Slow:\n    def __del__(self):\n        time.sleep(60)\n"
-            "def main():\n    print('ready', flush=True)\n    Slow()\n"
+            "class Slow:\n    def __del__(self):\n        print('ready', flush=True)\n        time.sleep(60)\n"
+            "def main():\n    Slow()\n"
             "    print('went on', flush=True)\n    raise_ignored_ctrl_c()\n    print('not stopped', flush=True)\n"
             "    return 0\n"
             "run_script(main, 'stopped (Ctrl-C): test')\n")
     process = _popen_with_ctrl_c(["-c", code], str(tmp_path))
     assert process.stdout.readline().strip() == "ready"
-    process.send_signal(2)  # lands in __del__, where Python ignores what is raised
+    process.send_signal(2)  # lands in __del__ (it printed "ready" there), where Python ignores what is raised
     output, _ = process.communicate(timeout=60)
     assert process.returncode == 130, output
     assert output.split() == ["went", "on", "stopped", "(Ctrl-C):", "test"], output  # no "Exception ignored"
