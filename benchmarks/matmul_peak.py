@@ -27,8 +27,9 @@ ACTION_DIM = 6  # the RexROV 2's thrusters: train.py's default vehicle
 
 def update_flops(obs_dim: int = 23) -> float:
     config = TrainConfig().sac
-    update = make_update(config, make_networks(config, obs_dim, ACTION_DIM))
-    state = init_sac_state(jax.random.key(0), config, obs_dim, ACTION_DIM)
+    networks = make_networks(config, obs_dim, ACTION_DIM)
+    update = make_update(config, networks)
+    state = init_sac_state(jax.random.key(0), config, networks)
     batch = jax.tree.map(lambda x: jnp.zeros((config.batch_size, *x.shape), x.dtype),
                          example_transition(obs_dim, ACTION_DIM))
     cost = jax.jit(update).lower(state, batch, jax.random.key(1), default_hyperparams(config)).compile().cost_analysis()

@@ -170,7 +170,7 @@ def prepare_update(config: TrainConfig, seeds: int, updates: int, minimal: bool 
     else:
         networks = make_networks(config.sac, obs_dim, action_dim)
         update, hyperparams = make_update(config.sac, networks), default_hyperparams(config.sac)
-        init = lambda k: init_sac_state(k, config.sac, obs_dim, action_dim)  # noqa: E731
+        init = lambda k: init_sac_state(k, config.sac, networks)  # noqa: E731
 
         def step(state, batch, key):  # same outputs as minimal_update: (state, J_Q)
             state, metrics = update(state, batch, key, hyperparams)

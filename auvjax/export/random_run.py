@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from auvjax.config import EnvConfig, EvalConfig, SacConfig, TrainConfig
+from auvjax.config import EnvConfig, EvalConfig, SacConfig, TrainConfig, to_dict
 from auvjax.evaluation import controllers, selection
 from auvjax.files import checkpoints, results
 from auvjax.learning.demonstrations import make_study_trainer
@@ -87,7 +87,7 @@ def make_run(out: str | os.PathLike, sac: SacConfig, obs: np.ndarray | None = No
         sac_state = state.sac.replace(params=state.sac.params.replace(policy=policy),
                                       batch_stats=state.sac.batch_stats.replace(policy=stats))
         checkpoints.save(str(out), state.replace(sac=sac_state), {"episodes_min": n, "seeds": [0, 1],
-                                                                  "episodes": [n, n]}, config)
+                                                                  "episodes": [n, n]}, to_dict(config))
     rows = [{"model": n, "member": m, "seed": m, "success": 100.0 if (n == 4) == (m == 0) else 50.0,
              "collision": 0.0, "diverged": 0.0, "timeout": 0.0, "mean_steps": 100.0, "mean_sum_u": 1.0,
              "env_steps": 0, "grad_steps": 0, "wall_time_s": 0.0} for n in MODELS for m in (0, 1)]

@@ -33,7 +33,7 @@ import jax
 import numpy as np
 import orbax.checkpoint as ocp
 
-from auvjax.config import ConfigError, TrainConfig, run_config_from_dict, to_dict
+from auvjax.config import ConfigError, TrainConfig, run_config_from_dict
 from auvjax.files import results
 from auvjax.files.checkpoint_files import (
     CheckpointError,
@@ -105,10 +105,12 @@ def _remove_stale_temporaries(folder: str) -> None:
             shutil.rmtree(os.path.join(folder, name), ignore_errors=True)
 
 
-def save(run_dir: str, state: Any, meta: dict[str, Any], config: TrainConfig, prunable: tuple[str, ...] = ()) -> str:
+def save(run_dir: str, state: Any, meta: dict[str, Any], config: dict[str, Any],
+         prunable: tuple[str, ...] = ()) -> str:
     """Save `state` (any pytree of arrays) as model <meta['episodes_min']> atomically; returns its folder.
 
-    `meta` is JSON-able and must hold `episodes_min` [episodes]. An existing `model_<N>` (the same
+    `meta` is JSON-able and must hold `episodes_min` [episodes]; `config` is the run's config as
+    `to_dict` gives it (written as the checkpoint's config.json). An existing `model_<N>` (the same
     N reached again by a later chunk) is replaced by the newer state; its milestones are kept.
     Leaves whose path starts with one of `prunable` (the trainer: its replay buffer) are stored in
     their own part, `prunable/`, which `prune` can later delete without touching the rest.
@@ -140,7 +142,7 @@ def save(run_dir: str, state: Any, meta: dict[str, Any], config: TrainConfig, pr
             checkpointer.wait_until_finished()
             checkpointer.close()
         meta["stored_files"] = {part: file_manifest(os.path.join(tmp, part)) for part in sorted(set(parts))}
-        results.write_json_atomic(os.path.join(tmp, "config.json"), to_dict(config))
+        results.write_json_atomic(os.path.join(tmp, "config.json"), config)
         results.write_json_atomic(os.path.join(tmp, "meta.json"), meta)  # written last: its presence marks completion
         fsync_tree(tmp)
         if os.path.isdir(final):

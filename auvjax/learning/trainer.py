@@ -180,7 +180,7 @@ def make_trainer(config: TrainConfig, demonstrator: Demonstrator | None = None) 
         obs, env_state = batched_reset(jax.random.split(key_reset, num_envs), train_env_params)
         zero = jnp.zeros((), jnp.int32)
         return TrainerState(
-            sac=init_sac_state(key_sac, config.sac, obs_dim, num_thrusters),
+            sac=init_sac_state(key_sac, config.sac, networks),
             buffer=buffer.init(example_transition(obs_dim, num_thrusters)),
             env_state=env_state,
             obs=obs,

@@ -33,7 +33,7 @@ from auvjax.sac.losses import (
     twin_policy_loss,
     twin_q_loss,
 )
-from auvjax.sac.networks import SacBatchStats, SacNetworks, SacParams, init_variables, make_networks
+from auvjax.sac.networks import SacBatchStats, SacNetworks, SacParams, init_variables
 from auvjax.types import Array, Key, Transition
 
 
@@ -98,9 +98,9 @@ def make_optimizer(learning_rate: Array | float) -> optax.GradientTransformation
     return optax.adam(learning_rate)
 
 
-def init_sac_state(key: Key, config: SacConfig, obs_dim: int, action_dim: int) -> SacState:
-    """Fresh networks (targets = their nets), zeroed optimiser states; v3: log alpha = log(config.alpha)."""
-    networks = make_networks(config, obs_dim, action_dim)
+def init_sac_state(key: Key, config: SacConfig, networks: SacNetworks) -> SacState:
+    """Fresh parameters of `networks` (targets = their nets), zeroed optimiser states; v3: log alpha =
+    log(config.alpha)."""
     params, batch_stats = init_variables(key, networks)
     optimizer = make_optimizer(config.learning_rate)
     average = jax.tree.map(jnp.copy, params.policy) if config.actor_average > 0 else None

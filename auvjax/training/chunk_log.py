@@ -3,13 +3,12 @@ block of 100 episodes' successes to the log, the progress bar's episodes, succes
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
-from auvjax.config import TrainConfig
 from auvjax.learning.trainer import IterationMetrics
 from auvjax.training.run_files import BLOCK, LOSS_NAMES, chunk_rows
 from auvjax.training.run_state import Counters, Run
@@ -40,14 +39,14 @@ def log_blocks(run: Run, printed_blocks: int, log: Callable[[str], Any]) -> int:
     while min(len(s) for s in run.successes) >= (printed_blocks + 1) * BLOCK:
         block = [int(sum(s[printed_blocks * BLOCK:(printed_blocks + 1) * BLOCK])) for s in run.successes]
         log(f"episodes {printed_blocks * BLOCK + 1}-{(printed_blocks + 1) * BLOCK}: successes per "
-            f"{member_word(run.config)} {block}")
+            f"{member_word(run.config.grid)} {block}")
         printed_blocks += 1
     return printed_blocks
 
 
-def member_word(config: TrainConfig) -> str:
-    """How logs name a member: "seed" without a grid (members are the seeds), else "member"."""
-    return "member" if config.grid else "seed"
+def member_word(grid: Sequence[str]) -> str:
+    """How logs name a member: "seed" without a grid (`train.grid`; members are the seeds), else "member"."""
+    return "member" if grid else "seed"
 
 
 def show_progress(bar: tqdm, run: Run, before: Counters, host: Counters, seconds: float) -> None:

@@ -90,5 +90,5 @@ def check_divergence(run: Run, metrics: IterationMetrics, state: TrainerState) -
             if last is not None else "no checkpoint was written yet, so a plain rerun may reuse the folder")
     raise TrainingDivergedError(
         f"training stopped: {report} in chunk {run.chunk + 1} (episodes per "
-        f"{member_word(run.config)} before it {run.counts}); nothing of that chunk was written and {kept}; "
+        f"{member_word(run.config.grid)} before it {run.counts}); nothing of that chunk was written and {kept}; "
         "lower the learning rate or change the run's settings in a new --out-dir")

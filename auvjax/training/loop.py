@@ -64,7 +64,7 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     run_members = members(config)  # the program's members: one list for the compile, the logs and the run
     compiled = compiled_trainer(config)
     if config.check_resources:  # before any compile: a run that cannot fit fails in seconds
-        need, note = resources.check_resources(config, compiled)
+        need, note = resources.check_resources(config, compiled, len(run_members))
         log(note or f"memory: about {need.memory_bytes / resources.GIB:.2f} GiB ({resources.describe(need)})")
     else:
         log("resources not checked (--no-check-resources)")
@@ -74,7 +74,7 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
     num_members = len(run_members)
     obs_dim = compiled.trainer.env_params.obs_dim
     per_member = buffer_bytes(config.sac.buffer_size, obs_dim, compiled.trainer.env_params.num_thrusters)
-    log(f"replay buffer: {per_member * num_members / 2**20:.1f} MiB ({num_members} {member_word(config)}(s) x "
+    log(f"replay buffer: {per_member * num_members / 2**20:.1f} MiB ({num_members} {member_word(config.grid)}(s) x "
         f"{per_member / 2**20:.1f} MiB: {config.sac.buffer_size} transitions, obs_dim {obs_dim})")
     results.claim_run_dir(config.out_dir, "training")  # before anything is read or written: not a file or another kind
     try:
@@ -117,7 +117,7 @@ def _train_chunks(run: Run, state: TrainerState, executables: Executables, stop_
     pending = sorted(n for n in config.checkpoint_episodes if n > min(run.counts))
     printed_blocks = min(len(s) for s in run.successes) // BLOCK
     if printed_blocks:
-        log(f"successes per {BLOCK} episodes so far, per {member_word(config)}: "
+        log(f"successes per {BLOCK} episodes so far, per {member_word(config.grid)}: "
             f"{[successes_per_block(s) for s in run.successes]}")
     chunks_this_call, interrupted, stopped_by_time_limit = 0, False, False
     bar = tqdm(total=config.total_episodes, initial=min(min(run.counts), config.total_episodes), unit="episode",

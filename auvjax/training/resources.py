@@ -22,7 +22,7 @@ import shutil
 import jax
 import jax.numpy as jnp
 
-from auvjax.config import ConfigError, TrainConfig, grid_settings
+from auvjax.config import ConfigError, TrainConfig
 from auvjax.sac.actor import make_sac_policy
 from auvjax.sac.update import acting_params
 from auvjax.training import validation
@@ -69,13 +69,13 @@ def _episode_record_bytes(compiled: CompiledTrainer) -> int:
     return _nbytes(jax.eval_shape(validation_episode, member_state, jax.random.key(0)))
 
 
-def estimate(config: TrainConfig, compiled: CompiledTrainer) -> ResourceEstimate:
-    """The run's needs, from `jax.eval_shape` (nothing is compiled or allocated).
+def estimate(config: TrainConfig, compiled: CompiledTrainer, num_members: int) -> ResourceEstimate:
+    """The needs of the run of `num_members` members (`config.members(config)`), from `jax.eval_shape`
+    (nothing is compiled or allocated).
 
     The state's shapes come from the jitted, member-vmapped init that `compile_run` lowers next, so
     tracing it here costs that compile nothing more.
     """
-    num_members = len(grid_settings(config)) * config.num_seeds
     state = jax.eval_shape(compiled.init, jax.ShapeDtypeStruct((num_members,), jnp.int32))
     state_bytes, buffer_bytes = _nbytes(state), _nbytes(state.buffer)
     validation_bytes = _episode_record_bytes(compiled) * config.validation_episodes * num_members
@@ -114,13 +114,13 @@ def describe(need: ResourceEstimate) -> str:
             f"{need.validation_bytes / GIB:.2f} GiB")
 
 
-def check_resources(config: TrainConfig, compiled: CompiledTrainer, memory: int | None = None,
+def check_resources(config: TrainConfig, compiled: CompiledTrainer, num_members: int, memory: int | None = None,
                     disk: int | None = None) -> tuple[ResourceEstimate, str | None]:
     """(the estimate, a note if it fits tightly); raise ResourceError if the run would not fit.
 
     memory, disk: what is available [bytes] (default: this machine's, `available_memory`, `free_disk`).
     """
-    need = estimate(config, compiled)
+    need = estimate(config, compiled, num_members)
     memory = available_memory() if memory is None else memory
     disk = free_disk(config.out_dir) if disk is None else disk
     advice = ("lower --seeds, --buffer-size or --validation-episodes (or the grid), or pass --no-check-resources "

@@ -60,6 +60,7 @@ class Run:
     """Host-side bookkeeping of a run between chunks (not part of the pure trainer)."""
 
     config: TrainConfig
+    config_dict: dict[str, Any]  # `to_dict(config)`, made once: config.json, TensorBoard and every checkpoint's copy
     trainer: Trainer
     members: list[Member]
     episodes_file: MetricFile
@@ -147,7 +148,7 @@ class Run:
                       **({} if self.ensemble_file is None else {ENSEMBLE_VALIDATION_FILE: (
                           ensemble_before if is_resume_point else self.ensemble_file.position())})},
         }
-        path = checkpoints.save(self.config.out_dir, host, meta, self.config, prunable=(".buffer",))
+        path = checkpoints.save(self.config.out_dir, host, meta, self.config_dict, prunable=(".buffer",))
         checkpoints.prune(self.config.out_dir, keep=int(meta["episodes_min"]))  # older models keep their networks
         self.saved_chunk = self.chunk
         return path
@@ -159,7 +160,7 @@ def start_run(config: TrainConfig, run_members: list[Member], compiled: Compiled
     program's members (`config.members(config)`, computed once by the loop)."""
     out = config.out_dir
     trainer = compiled.trainer
-    run = Run(config=config, trainer=trainer, members=run_members,
+    run = Run(config=config, config_dict=to_dict(config), trainer=trainer, members=run_members,
                episodes_file=MetricFile(os.path.join(out, "episodes.csv"), EPISODE_FIELDS),
                losses_file=MetricFile(os.path.join(out, "losses.csv"), LOSS_FIELDS),
                validation_file=MetricFile(os.path.join(out, VALIDATION_FILE), VALIDATION_FIELDS),
@@ -196,7 +197,7 @@ def start_run(config: TrainConfig, run_members: list[Member], compiled: Compiled
             metric_file.truncate(meta["files"][name])
         run.chunk, run.counts, run.wall_time_before = meta["chunk"], list(meta["episodes"]), meta["wall_time_s"]
         run.validation_s = meta["validation_s"]
-        run.pid_row = measure_pid_row(config, trainer, log)
+        run.pid_row = measure_pid_row(run)
         done = meta.get("done")  # the run ended when done: only a larger --total-episodes trains on
         if done is not None and config.total_episodes <= done["total_episodes"]:
             run.done = True
@@ -217,7 +218,7 @@ def start_run(config: TrainConfig, run_members: list[Member], compiled: Compiled
         return run, state
     if os.path.exists(run.episodes_file.path):  # a run that stopped before its first checkpoint: nothing to keep
         log(f"{out} has no checkpoint yet (a run stopped before its first one): starting it from scratch")
-    results.write_json_atomic(os.path.join(out, "config.json"), to_dict(config))
+    results.write_json_atomic(os.path.join(out, "config.json"), run.config_dict)
     results.write_json_atomic(os.path.join(out, "versions.json"), provenance.package_versions())
     run.episodes_file.create()
     run.losses_file.create()
@@ -226,18 +227,19 @@ def start_run(config: TrainConfig, run_members: list[Member], compiled: Compiled
         run.ensemble_file.create()
     if config.tensorboard:
         run.tensorboard = TensorBoardLog(out, run.members, ensemble=run.ensemble_file is not None)
-        run.tensorboard.config(to_dict(config))
-    run.pid_row = measure_pid_row(config, trainer, log)
+        run.tensorboard.config(run.config_dict)
+    run.pid_row = measure_pid_row(run)
     run.counts, run.successes = [0] * len(seeds), [[] for _ in seeds]
     return run, executables.init(seed_array)
 
 
-def measure_pid_row(config: TrainConfig, trainer: Trainer, log: Callable[[str], Any]) -> dict[str, float]:
+def measure_pid_row(run: Run) -> dict[str, float]:
     """The PID's validation row of the run: read from validation_pid.json, or computed once and written there.
 
     The file names the PID it was measured with (`pid`, PidConfig's fields); one of another PID
     (a run folder from before the trajectory guidance, whose file names none) is measured again.
     """
+    config, trainer, log = run.config, run.trainer, run.log
     path = os.path.join(config.out_dir, PID_VALIDATION_FILE)
     pid_config = to_dict(vehicle_pid_config(trainer.env_params.vehicle))
     if os.path.isfile(path):

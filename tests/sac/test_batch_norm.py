@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from auvjax.config import EnvConfig, SacConfig, TrainConfig
+from auvjax.config import EnvConfig, SacConfig, TrainConfig, to_dict
 from auvjax.files import checkpoints
 from auvjax.learning.demonstrations import make_study_trainer
 from auvjax.learning.trainer import member_params
@@ -77,7 +77,7 @@ def test_batch_norm__running_statistics_are_learned_saved_and_used_by_the_evalua
     for net in ("policy", "q", "value"):
         assert not np.allclose(np.asarray(getattr(stats, net)["input_norm"]["mean"]), 0.0), net
     host = jax.device_get(state)
-    checkpoints.save(config.out_dir, host, {"episodes_min": 1, "seeds": [0], "episodes": [1]}, config)
+    checkpoints.save(config.out_dir, host, {"episodes_min": 1, "seeds": [0], "episodes": [1]}, to_dict(config))
     template = jax.eval_shape(jax.vmap(trainer.init), jnp.arange(1))
     restored, _ = checkpoints.restore(config.out_dir, None, template)
     chex.assert_trees_all_equal(restored.sac.batch_stats, host.sac.batch_stats)

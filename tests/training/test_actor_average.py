@@ -31,8 +31,9 @@ def _batch(key):
 
 def _train(config, updates=5):
     """(state after each update), from the same initial weights and batches whatever config.actor_average is."""
-    update = jax.jit(make_update(config, make_networks(config, OBS_DIM, ACTION_DIM)))
-    state, states = init_sac_state(jax.random.key(0), config, OBS_DIM, ACTION_DIM), []
+    networks = make_networks(config, OBS_DIM, ACTION_DIM)
+    update = jax.jit(make_update(config, networks))
+    state, states = init_sac_state(jax.random.key(0), config, networks), []
     for i in range(updates):
         state, _ = update(state, _batch(jax.random.key(10 + i)), jax.random.key(100 + i), default_hyperparams(config))
         states.append(state)
@@ -47,7 +48,7 @@ def test_the_average_is_the_polyak_recurrence_over_the_policys_weights_and_chang
     # The learning is the same number for number: the average only reads the policy.
     jax.tree.map(np.testing.assert_array_equal, averaged[-1].params, plain[-1].params)
     # a_0 = the initial policy, a_k = (1 - rate) a_{k-1} + rate p_k, computed in float64 from the updates' policies.
-    initial = init_sac_state(jax.random.key(0), CONFIG, OBS_DIM, ACTION_DIM).params.policy
+    initial = init_sac_state(jax.random.key(0), CONFIG, make_networks(CONFIG, OBS_DIM, ACTION_DIM)).params.policy
     expected = jax.tree.map(lambda x: np.asarray(x, np.float64), initial)
     for state in averaged:
         expected = jax.tree.map(lambda a, p: (1 - rate) * a + rate * np.asarray(p, np.float64), expected,
@@ -63,7 +64,7 @@ def test_the_average_is_the_polyak_recurrence_over_the_policys_weights_and_chang
 def test_rate_1_keeps_the_last_weights_and_no_average_adds_no_leaves():
     last = _train(dataclasses.replace(CONFIG, actor_average=1.0), updates=2)[-1]
     jax.tree.map(np.testing.assert_array_equal, last.policy_average, last.params.policy)
-    plain = init_sac_state(jax.random.key(0), CONFIG, OBS_DIM, ACTION_DIM)
+    plain = init_sac_state(jax.random.key(0), CONFIG, make_networks(CONFIG, OBS_DIM, ACTION_DIM))
     assert plain.policy_average is None  # older checkpoints (no average) have the same leaves
     with pytest.raises(ConfigError, match="actor_average"):
         SacConfig(actor_average=1.5)

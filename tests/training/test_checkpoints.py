@@ -14,6 +14,7 @@ import jax.numpy as jnp
 import pytest
 from tiny_run import template_of
 
+from auvjax.config import to_dict
 from auvjax.files import checkpoints
 
 pytestmark = pytest.mark.slow  # whole train.py runs (the session's `full_run` trains one: conftest.py)
@@ -22,7 +23,7 @@ pytestmark = pytest.mark.slow  # whole train.py runs (the session's `full_run` t
 def test_checkpoint__save_restore_round_trip_is_exact(full_run, tmp_path):
     config, summary = full_run
     state = jax.tree.map(lambda leaf: leaf + 1 if jnp.issubdtype(leaf.dtype, jnp.floating) else leaf, summary["state"])
-    path = checkpoints.save(str(tmp_path), state, {"episodes_min": 7, "seeds": [0, 1]}, config)
+    path = checkpoints.save(str(tmp_path), state, {"episodes_min": 7, "seeds": [0, 1]}, to_dict(config))
     assert path.endswith("model_7") and not [name for name in os.listdir(tmp_path / "checkpoints") if name != "model_7"]
     restored, meta = checkpoints.restore(str(tmp_path), 7, template_of(config))
     chex.assert_trees_all_equal(restored, state)
@@ -33,7 +34,7 @@ def test_checkpoint__save_restore_round_trip_is_exact(full_run, tmp_path):
 def test_checkpoint__restore_part_reads_only_the_named_leaves_and_checks_each(full_run, tmp_path):
     config, summary = full_run
     state = jax.tree.map(lambda leaf: leaf + 1 if jnp.issubdtype(leaf.dtype, jnp.floating) else leaf, summary["state"])
-    folder = Path(checkpoints.save(str(tmp_path), state, {"episodes_min": 7, "seeds": [0, 1]}, config))
+    folder = Path(checkpoints.save(str(tmp_path), state, {"episodes_min": 7, "seeds": [0, 1]}, to_dict(config)))
     prefixes = (".sac.params.policy", ".sac.batch_stats.policy")
     part, _ = checkpoints.restore_part(str(tmp_path), 7, template_of(config), prefixes)
     chex.assert_trees_all_equal(part.sac.params.policy, state.sac.params.policy)

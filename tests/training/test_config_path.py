@@ -3,15 +3,19 @@
 The trace follows every auvjax function called with the config (or its env or sac part) as an argument,
 in call order, and counts the stays: the runs of consecutive such calls in one file (a file left and
 entered again counts twice). It also counts the returns to a package (a room: training/, config/, sac/,
-...) that the path had already left. The bounds are what the code measures today. A change that spreads
-the config over more files or more back-and-forth fails here: pass the value the callee needs (the
-members, a count) rather than the whole config.
+...) that the path had already left, and the climbs: the steps from a stay to one in a higher layer
+(tests/test_architecture.py's LAYERS), where the config went back up to be handed down again. The
+bounds are what the code measures today. A change that spreads the config over more files or more
+back-and-forth fails here: pass the value the callee needs (the members' count, the config's dict, the
+networks) rather than the whole config.
 """
 
 import dataclasses
 import os
 import sys
 from pathlib import Path
+
+from test_architecture import layer_of
 
 import auvjax
 from auvjax.config import TrainConfig, load_yaml
@@ -54,6 +58,17 @@ def returns_to_rooms_left(path: list[str]) -> int:
     return returns
 
 
+def climbs(path: list[str]) -> int:
+    layers = [layer_of("auvjax." + file.removesuffix(".py").replace(os.sep, ".").removesuffix(".__init__"))
+              for file in path]
+    return sum(there > here for here, there in zip(layers, layers[1:], strict=False))
+
+
+def test_config_path__the_counts_see_a_climb():
+    assert climbs(["training/loop.py", "config/a.py", "training/b.py", "sac/c.py", "training/d.py"]) == 2
+    assert climbs(["training/loop.py", "sac/a.py", "config/b.py"]) == 0
+
+
 def test_config_path__the_counts_see_a_return_to_a_room():
     assert returns_to_rooms_left(["training/loop.py", "config/a.py", "training/b.py", "config/a.py"]) == 2
     assert returns_to_rooms_left(["training/loop.py", "training/b.py", "config/a.py"]) == 0
@@ -63,4 +78,5 @@ def test_config_path__a_training_keeps_its_config_in_few_files_and_rooms(tmp_pat
     config = dataclasses.replace(load_yaml(TrainConfig, str(TINY)), out_dir=str(tmp_path / "run"))
     path = config_path(config)
     assert path[0] == os.path.join("training", "loop.py")
-    assert len(path) <= 25 and len(set(path)) <= 13 and returns_to_rooms_left(path) <= 12, " -> ".join(path)
+    assert len(path) <= 17 and len(set(path)) <= 11, " -> ".join(path)
+    assert returns_to_rooms_left(path) <= 9 and climbs(path) <= 7, " -> ".join(path)

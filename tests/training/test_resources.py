@@ -26,7 +26,7 @@ def nbytes(tree):
 
 def test_estimate__the_state_and_buffers_are_the_bytes_the_trainer_allocates():
     compiled = compiled_trainer(SMALL)
-    need = resources.estimate(SMALL, compiled)
+    need = resources.estimate(SMALL, compiled, 2)
     state = compiled.init(jnp.arange(SMALL.num_seeds, dtype=jnp.int32))
     assert need.members == 2
     assert need.state_bytes == nbytes(state) and need.buffer_bytes == nbytes(state.buffer)
@@ -36,30 +36,30 @@ def test_estimate__the_state_and_buffers_are_the_bytes_the_trainer_allocates():
                                  + resources.RUNTIME_BYTES)
     # The validation's records: members x episodes x one episode, which grows with the episode's steps.
     longer = dataclasses.replace(SMALL, env=EnvConfig(max_steps=20))
-    assert resources.estimate(longer, compiled_trainer(longer)).validation_bytes > need.validation_bytes
+    assert resources.estimate(longer, compiled_trainer(longer), 2).validation_bytes > need.validation_bytes
     assert need.validation_bytes % (2 * 3) == 0
 
 
 def test_estimate__scales_with_members_and_the_buffer_without_allocating_them():
     many = dataclasses.replace(SMALL, num_seeds=100_000)  # 100,000 replay buffers: shapes only
-    need = resources.estimate(many, compiled_trainer(many))
-    one = resources.estimate(SMALL, compiled_trainer(SMALL))
+    need = resources.estimate(many, compiled_trainer(many), 100_000)
+    one = resources.estimate(SMALL, compiled_trainer(SMALL), 2)
     assert need.members == 100_000 and need.buffer_bytes == 50_000 * one.buffer_bytes
 
 
 def test_check_resources__refuses_what_does_not_fit_and_says_when_it_fits_tightly():
     compiled = compiled_trainer(SMALL)
-    need = resources.estimate(SMALL, compiled)
-    roomy = resources.check_resources(SMALL, compiled, memory=10 * need.memory_bytes, disk=10 * need.disk_bytes)
+    need = resources.estimate(SMALL, compiled, 2)
+    roomy = resources.check_resources(SMALL, compiled, 2, memory=10 * need.memory_bytes, disk=10 * need.disk_bytes)
     assert roomy[1] is None
-    _, note = resources.check_resources(SMALL, compiled, memory=int(need.memory_bytes / 0.9),
+    _, note = resources.check_resources(SMALL, compiled, 2, memory=int(need.memory_bytes / 0.9),
                                         disk=need.disk_bytes)
     assert note is not None and note.startswith("this run fits tightly") and "\n" not in note
     with pytest.raises(resources.ResourceError, match=r"needs about \d+\.\d GiB of memory .* the machine has 0\.5 GiB "
                                                       r"available; lower --seeds.*--no-check-resources"):
-        resources.check_resources(SMALL, compiled, memory=GIB // 2, disk=10 * need.disk_bytes)
+        resources.check_resources(SMALL, compiled, 2, memory=GIB // 2, disk=10 * need.disk_bytes)
     with pytest.raises(resources.ResourceError, match="checkpoints may take up to .* GiB free; free space"):
-        resources.check_resources(SMALL, compiled, memory=10 * need.memory_bytes, disk=need.disk_bytes - 1)
+        resources.check_resources(SMALL, compiled, 2, memory=10 * need.memory_bytes, disk=need.disk_bytes - 1)
 
 
 def test_check_resources__the_machine_s_memory_and_disk_are_read():
