@@ -298,17 +298,27 @@ def cost_table(measurements: Sequence[Mapping[str, Any]]) -> str:
 
 def cost_of_parity(paths: str) -> str:
     """The cost table of one or more time_to_parity.py JSON files (space-separated), their rows in one table, then
-    the machine each file records (and its commit, if it does)."""
-    measurements, sources = [], []
-    for path in paths.split():
+    the machine each file records (and its commit, if it does). A configuration a later file measures again takes
+    the earlier row's place, and the earlier file's line says so."""
+    rows: dict[str, Mapping[str, Any]] = {}  # by configuration name, in the order first measured
+    measured_by: dict[str, int] = {}  # configuration name -> the file (its index) whose row is shown
+    machines = []
+    for index, path in enumerate(paths.split()):
         data = read_json(path, "the time-to-parity measurements")
         cpu = data.get("cpu", {})
         machine = f"{cpu.get('model') or cpu.get('processor') or 'an unnamed CPU'}" + (
             " with AVX-512" if cpu.get("avx512f") else "") + f", {cpu.get('logical_cpus', '?')} logical CPUs"
         commit = f" at `{data['commit']}`" if data.get("commit") else ""
-        measurements += data["measurements"]
-        sources.append(f"`{path}`: measured on {machine}{commit}.\n")
-    return cost_table(measurements) + "\n" + "".join(sources)
+        for measurement in data["measurements"]:
+            rows[measurement["name"]], measured_by[measurement["name"]] = measurement, index
+        machines.append((path, f"measured on {machine}{commit}", [m["name"] for m in data["measurements"]]))
+    sources = []
+    for index, (path, measured, names) in enumerate(machines):
+        replaced = [name for name in names if measured_by[name] != index]
+        later = ("" if not replaced else " (" + ", ".join(f"`{name}`" for name in replaced)
+                 + " measured again by a later file: the table shows that row)")
+        sources.append(f"`{path}`: {measured}{later}.\n")
+    return cost_table(list(rows.values())) + "\n" + "".join(sources)
 
 
 def ensemble(paths: str) -> str:

@@ -159,6 +159,14 @@ def test_pages__the_cost_table_gives_each_milestones_seeds_and_medians(tmp_path)
     both = page_tables.cost_of_parity(f"{file} {other}").splitlines()
     assert both[4] == "| narrow | 400 | 1/1, 500 / 32,000 / 5 | 0/1 | 0/1 |"
     assert both[-2:] == [table[-1], f"`{other}`: measured on x86_64, 16 logical CPUs."]
+    again = tmp_path / "again.json"  # the wide configuration measured again: its row takes the first one's place
+    again.write_text(json.dumps({"cpu": {"processor": "x86_64", "logical_cpus": 16}, "measurements": [
+        {"name": "wide", "updates_per_s": 300.0, "seeds": [{"parity": at(700), "bar": None, "done": None}]}]}))
+    replaced = page_tables.cost_of_parity(f"{file} {again}").splitlines()
+    assert replaced[2] == "| wide | 300 | 1/1, 700 / 44,800 / 7 | 0/1 | 0/1 |" and replaced[3] == table[3]
+    assert len(replaced) == len(table) + 1 and replaced[-2] == (
+        f"`{file}`: measured on AMD EPYC with AVX-512, 2 logical CPUs at `abc1234` (`wide` measured again by a "
+        "later file: the table shows that row).")
 
 
 def test_pages__the_ensemble_table_has_each_files_rows_against_its_pid(tmp_path):
