@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 from typing import Any
@@ -96,24 +97,39 @@ def load_sac_model(model: str, member: int) -> SacModel:
     Raises CheckpointError (no run folder, no such model, corrupt checkpoint) or ConfigError (a
     member index out of range).
     """
-    from auvjax.learning.demonstrations import make_study_trainer  # only needed to shape the checkpoint
-
     run_dir, selector = parse_model_spec(model)
     number, meta = checkpoints.load_meta(run_dir, resolve_model(run_dir, selector, member))
-    train_config = checkpoints.load_config(run_dir, number)
     seeds = meta["seeds"]
+    train_config, networks, batched = _restored_policies(os.path.abspath(run_dir), number, meta["sha256"],
+                                                         tuple(seeds))
+    sac = jax.tree.map(lambda leaf: leaf[member], batched)
+    source = {"run_dir": run_dir, "model": number, "selected_by": selector if selector != "best" else
+              f"best validation ({selection.BEST_MODEL_RULE})", "seed_index": member,
+              "seed": seeds[member], "setting": members(train_config)[member].setting,
+              "episodes": meta["episodes"][member]}
+    return SacModel(networks, acting_params(sac), sac.batch_stats, train_config, source)
+
+
+@functools.lru_cache(maxsize=4)
+def _restored_policies(run_dir: str, number: int, checksum: str,
+                       seeds: tuple[int, ...]) -> tuple[TrainConfig, SacNetworks, Any]:
+    """Model `number` of a run (its members' `seeds`): its config, networks and member-batched SAC state with
+    only the policy read.
+
+    Cached per process, so the members of one model (an ensemble, `--all-seeds`) read it once; `checksum`
+    (meta.json's SHA-256 of the whole state) keys it, so a model saved again is read again.
+    """
+    from auvjax.learning.demonstrations import make_study_trainer  # only needed to shape the checkpoint
+
+    del checksum  # a key of the cache only
+    train_config = checkpoints.load_config(run_dir, number)
     trainer = make_study_trainer(train_config)
     template = jax.eval_shape(jax.vmap(trainer.init), jax.numpy.asarray(seeds))
     # Only the policy network (parameters, batch statistics) is read, not the replay buffer.
     # With sac.actor_average the policy acts with its average (`acting_params`), read as well.
     state, _ = checkpoints.restore_part(run_dir, number, template,
                                         (".sac.params.policy", ".sac.batch_stats.policy", ".sac.policy_average"))
-    sac = jax.tree.map(lambda leaf: leaf[member], state.sac)
-    source = {"run_dir": run_dir, "model": number, "selected_by": selector if selector != "best" else
-              f"best validation ({selection.BEST_MODEL_RULE})", "seed_index": member,
-              "seed": seeds[member], "setting": members(train_config)[member].setting,
-              "episodes": meta["episodes"][member]}
-    return SacModel(trainer.networks, acting_params(sac), sac.batch_stats, train_config, source)
+    return train_config, trainer.networks, state.sac
 
 
 def load_checked_model(config: EvalConfig, env_params: EnvParams, member: int) -> SacModel:
