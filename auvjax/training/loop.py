@@ -62,16 +62,16 @@ def run_training(config: TrainConfig, progress: bool = True, stop_after_chunks: 
         raise ConfigError(f"{config.out_dir!r} already holds a training run; pass --resume to continue it "
                           "or pick another --out-dir")
     run_members = members(config)  # the program's members: one list for the compile, the logs and the run
+    num_members = len(run_members)
     compiled = compiled_trainer(config)
     if config.check_resources:  # before any compile: a run that cannot fit fails in seconds
-        need, note = resources.check_resources(config, compiled, len(run_members))
+        need, note = resources.check_resources(config, compiled, num_members)
         log(note or f"memory: about {need.memory_bytes / resources.GIB:.2f} GiB ({resources.describe(need)})")
     else:
         log("resources not checked (--no-check-resources)")
-    executables, compile_s = compile_run(config, compiled, len(run_members))
+    executables, compile_s = compile_run(config, compiled, num_members)
     raise_ignored_ctrl_c()  # a Ctrl-C during the compile that Python ignored: stop before anything is written
     log(f"compiled init and chunk in {compile_s['trainer']:.1f} s, the validation in {compile_s['validation']:.1f} s")
-    num_members = len(run_members)
     obs_dim = compiled.trainer.env_params.obs_dim
     per_member = buffer_bytes(config.sac.buffer_size, obs_dim, compiled.trainer.env_params.num_thrusters)
     log(f"replay buffer: {per_member * num_members / 2**20:.1f} MiB ({num_members} {member_word(config.grid)}(s) x "

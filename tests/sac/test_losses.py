@@ -192,8 +192,8 @@ def test_losses__polyak_update_matches_formula():
 
 
 def test_update__target_value_follows_new_value_by_polyak(setup, jitted_update):
-    config, *_ = setup
-    state = init_sac_state(jax.random.key(10), config, make_networks(config, OBS_DIM, ACTION_DIM))
+    config, networks, *_ = setup
+    state = init_sac_state(jax.random.key(10), config, networks)
     new_state, _ = jitted_update(state, make_batch(jax.random.key(11)), jax.random.key(12))
     expected = losses.polyak_update(state.params.target_value, new_state.params.value, config.tau)
     chex.assert_trees_all_close(new_state.params.target_value, expected, rtol=1e-6)
@@ -201,8 +201,8 @@ def test_update__target_value_follows_new_value_by_polyak(setup, jitted_update):
 
 
 def test_update__repeated_steps_decrease_q_loss(setup, jitted_update):
-    config, *_ = setup
-    state = init_sac_state(jax.random.key(13), config, make_networks(config, OBS_DIM, ACTION_DIM))
+    config, networks, *_ = setup
+    state = init_sac_state(jax.random.key(13), config, networks)
     batch = make_batch(jax.random.key(14))
     first = None
     for key in jax.random.split(jax.random.key(15), 60):
@@ -212,8 +212,8 @@ def test_update__repeated_steps_decrease_q_loss(setup, jitted_update):
 
 
 def test_update__jits_once_with_finite_metrics(setup, jitted_update):
-    config, *_ = setup
-    state = init_sac_state(jax.random.key(16), config, make_networks(config, OBS_DIM, ACTION_DIM))
+    config, networks, *_ = setup
+    state = init_sac_state(jax.random.key(16), config, networks)
     flags = dict(
         terminated=jnp.array([False, True, False, False, True]), truncated=jnp.array([False, False, True, False, False])
     )
@@ -239,7 +239,7 @@ def test_update__jits_once_with_finite_metrics(setup, jitted_update):
 @pytest.mark.slow
 def test_update__hyperparams_act_as_a_config_with_those_values_and_vmap_over_settings():
     config, networks, *_ = build(False)
-    state = init_sac_state(jax.random.key(30), config, make_networks(config, OBS_DIM, ACTION_DIM))
+    state = init_sac_state(jax.random.key(30), config, networks)
     batch, key = make_batch(jax.random.key(31)), jax.random.key(32)
     update = make_update(config, networks)
     # Each setting, vmapped: the same as that setting alone (alpha, the learning rate, tau and gamma all matter).

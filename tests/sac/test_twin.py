@@ -109,7 +109,7 @@ def test_twin__v3_learns_log_alpha_in_the_right_direction_and_v2_keeps_alpha():
     results = {}
     for algorithm in ("v2", "v3"):
         config, networks, *_ = build(algorithm)
-        state = init_sac_state(jax.random.key(10), config, make_networks(config, OBS_DIM, ACTION_DIM))
+        state = init_sac_state(jax.random.key(10), config, networks)
         chex.clear_trace_counter()  # v2 and v3 share the update's code: count each one's traces
         update = jax.jit(chex.assert_max_traces(make_update(config, networks), n=1))
         hyperparams = default_hyperparams(config)
